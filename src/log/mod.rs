@@ -1,0 +1,47 @@
+//! MCAP I/O only: the log writer, the typed reader, and recovery of damaged
+//! files. No stage logic lives here.
+//!
+//! Every error names the file it is about, and where it can, the channel, the
+//! log time or the byte offset.
+
+mod reader;
+mod recover;
+mod writer;
+
+use std::path::PathBuf;
+
+pub use reader::{Filter, LogFile, LoggedMsg, ScanEnd, ScanReport, ChannelInfo};
+pub use recover::{recover, RecoveryReport};
+pub use writer::{LogWriter, RecordingMeta, WriterOptions, METADATA_NAME};
+
+/// What can go wrong reading or writing a log.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    #[error("{path}: cannot open: {source}")]
+    Open { path: PathBuf, source: std::io::Error },
+    #[error("{path}: cannot write: {source}")]
+    Write { path: PathBuf, source: mcap::McapError },
+    #[error("{path}: the file is empty, not an MCAP log")]
+    Empty { path: PathBuf },
+    #[error("{path}: not an MCAP log (the file does not start with the MCAP magic bytes)")]
+    NotMcap { path: PathBuf },
+    #[error("{path}: corrupt record at byte {offset}: {reason}")]
+    Corrupt { path: PathBuf, offset: u64, reason: String },
+    #[error(
+        "{path}: the file is truncated at byte {offset} of {len} (the writer stopped mid-record); \
+         {messages} messages before that are readable; run `mi20 recover` to rewrite it"
+    )]
+    Truncated { path: PathBuf, offset: u64, len: u64, messages: u64 },
+    #[error(
+        "{path}: channel {topic:?} has schema {schema:?} (encoding {encoding:?}), which mi20 cannot decode"
+    )]
+    UnknownSchema { path: PathBuf, topic: String, schema: String, encoding: String },
+    #[error("{path}: channel {topic:?} is not an mi20 topic")]
+    UnknownTopic { path: PathBuf, topic: String },
+    #[error("{path}: channel {topic:?} at log time {log_time_s:.3} s: {source}")]
+    Decode { path: PathBuf, topic: String, log_time_s: f64, source: crate::msg::DecodeError },
+    #[error("{path}: message on channel {topic:?} at log time {log_time_s:.3} s goes back in time")]
+    TimeOrder { path: PathBuf, topic: String, log_time_s: f64 },
+    #[error("{path}: {reason}")]
+    Schema { path: PathBuf, reason: String },
+}

@@ -1,0 +1,470 @@
+//! The typed reader. It walks an MCAP file record by record, so it reads a
+//! finished file and one whose writer crashed (no summary section) alike,
+//! and it can say at which byte a damaged file stops making sense.
+
+use std::borrow::Cow;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use std::io::Read as _;
+use mcap::records::Record;
+
+use super::LogError;
+use crate::msg::{Msg, Topic, PROTOBUF_ENCODING};
+
+/// The bytes of an MCAP file, memory-mapped or in memory.
+pub struct LogFile {
+    path: PathBuf,
+    bytes: Bytes,
+}
+
+enum Bytes {
+    Mapped(memmap2::Mmap),
+    Owned(Vec<u8>),
+}
+
+impl std::ops::Deref for Bytes {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        match self {
+            Bytes::Mapped(m) => m,
+            Bytes::Owned(v) => v,
+        }
+    }
+}
+
+/// A channel as the file declares it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelInfo {
+    pub id: u16,
+    pub topic: String,
+    pub message_encoding: String,
+    pub schema_name: String,
+    pub schema_encoding: String,
+    /// The schema record's data, as the file holds it.
+    pub schema_data: std::sync::Arc<Vec<u8>>,
+}
+
+/// How a scan ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ScanEnd {
+    /// The file ends with a footer and the closing magic.
+    Complete,
+    /// The file stops cleanly between two records, but has no summary or
+    /// footer: a writer was stopped before it could finish.
+    Unfinished { offset: u64 },
+    /// The file stops in the middle of a record (or a chunk does not
+    /// decompress); everything before `offset` was read.
+    Truncated { offset: u64, reason: String },
+}
+
+/// What a scan found, apart from the messages it handed out.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScanReport {
+    pub channels: BTreeMap<u16, ChannelInfo>,
+    /// Metadata records, by name.
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    pub messages: u64,
+    pub end: ScanEnd,
+    pub file_len: u64,
+}
+
+/// One message handed out by [`LogFile::scan`].
+pub struct RawMessage<'a> {
+    pub channel: &'a ChannelInfo,
+    pub sequence: u32,
+    pub log_time_ns: u64,
+    pub publish_time_ns: u64,
+    pub data: &'a [u8],
+}
+
+/// One decoded message, with the channel it came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoggedMsg {
+    /// The full channel name (with any prefix such as `/replay`).
+    pub channel: String,
+    pub log_time_ns: u64,
+    pub msg: Msg,
+}
+
+/// Which messages to read.
+#[derive(Clone, Debug, Default)]
+pub struct Filter {
+    /// Channel names to keep; `None` keeps all.
+    pub channels: Option<BTreeSet<String>>,
+    /// Keep messages with `start_ns <= log_time`.
+    pub start_ns: Option<u64>,
+    /// Keep messages with `log_time < end_ns`.
+    pub end_ns: Option<u64>,
+}
+
+impl Filter {
+    /// Keep only these topics (unprefixed).
+    pub fn topics(topics: &[Topic]) -> Filter {
+        Filter { channels: Some(topics.iter().map(|t| t.name().to_owned()).collect()), ..Filter::default() }
+    }
+
+    fn keeps_channel(&self, channel: &str) -> bool {
+        self.channels.as_ref().is_none_or(|c| c.contains(channel))
+    }
+
+    fn keeps_time(&self, t: u64) -> bool {
+        self.start_ns.is_none_or(|s| s <= t) && self.end_ns.is_none_or(|e| t < e)
+    }
+}
+
+struct Schema {
+    name: String,
+    encoding: String,
+    data: std::sync::Arc<Vec<u8>>,
+}
+
+impl LogFile {
+    /// Map `path` into memory. An empty file or one without the MCAP magic is
+    /// refused here.
+    pub fn open(path: &Path) -> Result<LogFile, LogError> {
+        let file = std::fs::File::open(path).map_err(|source| LogError::Open { path: path.to_owned(), source })?;
+        let len = file.metadata().map_err(|source| LogError::Open { path: path.to_owned(), source })?.len();
+        let bytes = if len == 0 {
+            Bytes::Owned(Vec::new())
+        } else {
+            // SAFETY: the map is read-only and lives as long as `LogFile`. A
+            // log that another process truncates while we read it can fault;
+            // mi20 never rewrites a log in place.
+            let map = unsafe { memmap2::Mmap::map(&file) }
+                .map_err(|source| LogError::Open { path: path.to_owned(), source })?;
+            Bytes::Mapped(map)
+        };
+        LogFile::check_magic(path, &bytes)?;
+        Ok(LogFile { path: path.to_owned(), bytes })
+    }
+
+    /// A log held in memory; `name` stands for its path in errors.
+    pub fn from_bytes(name: &Path, bytes: Vec<u8>) -> Result<LogFile, LogError> {
+        LogFile::check_magic(name, &bytes)?;
+        Ok(LogFile { path: name.to_owned(), bytes: Bytes::Owned(bytes) })
+    }
+
+    fn check_magic(path: &Path, bytes: &[u8]) -> Result<(), LogError> {
+        if bytes.is_empty() {
+            return Err(LogError::Empty { path: path.to_owned() });
+        }
+        if !bytes.starts_with(mcap::MAGIC) {
+            return Err(LogError::NotMcap { path: path.to_owned() });
+        }
+        Ok(())
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Walk every record in file order and hand each message to `on_message`.
+    /// A damaged tail ends the walk; the report says where and why.
+    pub fn scan(
+        &self,
+        mut on_message: impl FnMut(RawMessage<'_>) -> Result<(), LogError>,
+    ) -> Result<ScanReport, LogError> {
+        let buf: &[u8] = &self.bytes;
+        let file_len = buf.len() as u64;
+        let mut schemas: BTreeMap<u16, Schema> = BTreeMap::new();
+        let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
+        let mut pending_channels: Vec<mcap::records::Channel> = Vec::new();
+        let mut metadata = BTreeMap::new();
+        let mut messages = 0u64;
+        let mut pos = mcap::MAGIC.len();
+        let mut in_summary = false;
+
+        let end = loop {
+            if pos == buf.len() {
+                break ScanEnd::Unfinished { offset: pos as u64 };
+            }
+            let Some((opcode, body)) = record_at(buf, pos) else {
+                break ScanEnd::Truncated {
+                    offset: pos as u64,
+                    reason: "the file ends in the middle of a record".to_owned(),
+                };
+            };
+            let next = pos + 9 + body.len();
+            let record = match mcap::read::parse_record(opcode, body) {
+                Ok(r) => r,
+                Err(e) => break ScanEnd::Truncated { offset: pos as u64, reason: format!("record 0x{opcode:02x}: {e}") },
+            };
+            match record {
+                Record::Footer(_) => {
+                    if buf[next..] == *mcap::MAGIC {
+                        break ScanEnd::Complete;
+                    }
+                    break ScanEnd::Truncated {
+                        offset: next as u64,
+                        reason: "the footer is not followed by the closing magic bytes".to_owned(),
+                    };
+                }
+                Record::DataEnd(_) => in_summary = true,
+                Record::Chunk { header, data } if !in_summary => {
+                    let content = match decompress_chunk(&header, &data) {
+                        Ok(c) => c,
+                        Err(reason) => break ScanEnd::Truncated { offset: pos as u64, reason },
+                    };
+                    let mut failure = None;
+                    let mut inner = 0;
+                    while inner < content.len() {
+                        let Some((opcode, body)) = record_at(&content, inner) else {
+                            failure = Some("a chunk ends in the middle of a record".to_owned());
+                            break;
+                        };
+                        inner += 9 + body.len();
+                        let record = match mcap::read::parse_record(opcode, body) {
+                            Ok(r) => r,
+                            Err(e) => {
+                                failure = Some(format!("record 0x{opcode:02x} in a chunk: {e}"));
+                                break;
+                            }
+                        };
+                        if let Err(reason) = self.visit(
+                            record,
+                            &mut schemas,
+                            &mut channels,
+                            &mut pending_channels,
+                            &mut metadata,
+                            &mut messages,
+                            &mut on_message,
+                        )? {
+                            failure = Some(reason);
+                            break;
+                        }
+                    }
+                    if let Some(reason) = failure {
+                        break ScanEnd::Truncated { offset: pos as u64, reason };
+                    }
+                }
+                other if !in_summary => {
+                    if let Err(reason) = self.visit(
+                        other,
+                        &mut schemas,
+                        &mut channels,
+                        &mut pending_channels,
+                        &mut metadata,
+                        &mut messages,
+                        &mut on_message,
+                    )? {
+                        break ScanEnd::Truncated { offset: pos as u64, reason };
+                    }
+                }
+                _ => {}
+            }
+            pos = next;
+        };
+        Ok(ScanReport { channels, metadata, messages, end, file_len })
+    }
+
+    /// Handle one record. `Ok(Err(reason))` marks the file as damaged here;
+    /// `Err` is an error of the message callback.
+    #[allow(clippy::too_many_arguments)]
+    fn visit(
+        &self,
+        record: Record<'_>,
+        schemas: &mut BTreeMap<u16, Schema>,
+        channels: &mut BTreeMap<u16, ChannelInfo>,
+        pending: &mut Vec<mcap::records::Channel>,
+        metadata: &mut BTreeMap<String, BTreeMap<String, String>>,
+        messages: &mut u64,
+        on_message: &mut impl FnMut(RawMessage<'_>) -> Result<(), LogError>,
+    ) -> Result<Result<(), String>, LogError> {
+        match record {
+            Record::Schema { header, data } => {
+                schemas.insert(
+                    header.id,
+                    Schema { name: header.name, encoding: header.encoding, data: std::sync::Arc::new(data.into_owned()) },
+                );
+                // A channel may arrive before its schema only in broken files;
+                // resolve any that were waiting.
+                let waiting = std::mem::take(pending);
+                for channel in waiting {
+                    add_channel(channel, schemas, channels, pending);
+                }
+            }
+            Record::Channel(channel) => add_channel(channel, schemas, channels, pending),
+            Record::Metadata(m) => {
+                metadata.insert(m.name, m.metadata);
+            }
+            Record::Message { header, data } => {
+                let Some(channel) = channels.get(&header.channel_id) else {
+                    return Ok(Err(format!("message refers to unknown channel id {}", header.channel_id)));
+                };
+                *messages += 1;
+                let data: Cow<'_, [u8]> = data;
+                on_message(RawMessage {
+                    channel,
+                    sequence: header.sequence,
+                    log_time_ns: header.log_time,
+                    publish_time_ns: header.publish_time,
+                    data: &data,
+                })?;
+            }
+            _ => {}
+        }
+        Ok(Ok(()))
+    }
+
+    /// Decode the messages the filter keeps, in log-time order (file order
+    /// among equal times). A file whose tail is damaged yields what came
+    /// before the damage; the report says what happened.
+    pub fn read(&self, filter: &Filter) -> Result<(Vec<LoggedMsg>, ScanReport), LogError> {
+        let mut out = Vec::new();
+        let mut checked: BTreeSet<u16> = BTreeSet::new();
+        let report = self.scan(|raw| {
+            if !filter.keeps_channel(&raw.channel.topic) {
+                return Ok(());
+            }
+            let topic = self.check_channel(raw.channel, &mut checked)?;
+            if !filter.keeps_time(raw.log_time_ns) {
+                return Ok(());
+            }
+            let msg = Msg::decode(topic, &raw.channel.schema_name, raw.data).map_err(|source| LogError::Decode {
+                path: self.path.clone(),
+                topic: raw.channel.topic.clone(),
+                log_time_s: raw.log_time_ns as f64 * 1e-9,
+                source,
+            })?;
+            out.push(LoggedMsg { channel: raw.channel.topic.clone(), log_time_ns: raw.log_time_ns, msg });
+            Ok(())
+        })?;
+        // Stable: messages of equal time keep file order.
+        if !out.is_sorted_by_key(|m| m.log_time_ns) {
+            out.sort_by_key(|m| m.log_time_ns);
+        }
+        Ok((out, report))
+    }
+
+    /// Like [`LogFile::read`], but a file that is not complete is an error.
+    pub fn read_complete(&self, filter: &Filter) -> Result<Vec<LoggedMsg>, LogError> {
+        let (msgs, report) = self.read(filter)?;
+        self.require_readable(&report)?;
+        Ok(msgs)
+    }
+
+    /// Turn a damaged scan end into an error. An unfinished file (stopped
+    /// between records) is readable and is not an error.
+    pub fn require_readable(&self, report: &ScanReport) -> Result<(), LogError> {
+        match &report.end {
+            ScanEnd::Complete | ScanEnd::Unfinished { .. } => Ok(()),
+            ScanEnd::Truncated { offset, reason } if reason.contains("ends in the middle") => {
+                Err(LogError::Truncated {
+                    path: self.path.clone(),
+                    offset: *offset,
+                    len: report.file_len,
+                    messages: report.messages,
+                })
+            }
+            ScanEnd::Truncated { offset, reason } => {
+                Err(LogError::Corrupt { path: self.path.clone(), offset: *offset, reason: reason.clone() })
+            }
+        }
+    }
+
+    /// Check once per channel that mi20 can decode it.
+    fn check_channel(&self, channel: &ChannelInfo, checked: &mut BTreeSet<u16>) -> Result<Topic, LogError> {
+        let unknown_schema = || LogError::UnknownSchema {
+            path: self.path.clone(),
+            topic: channel.topic.clone(),
+            schema: channel.schema_name.clone(),
+            encoding: channel.schema_encoding.clone(),
+        };
+        let Some((_, topic)) = Topic::from_channel(&channel.topic) else {
+            return Err(LogError::UnknownTopic { path: self.path.clone(), topic: channel.topic.clone() });
+        };
+        if !checked.contains(&channel.id) {
+            if channel.schema_encoding != PROTOBUF_ENCODING
+                || channel.message_encoding != PROTOBUF_ENCODING
+                || !topic.schema_names().contains(&channel.schema_name)
+            {
+                return Err(unknown_schema());
+            }
+            checked.insert(channel.id);
+        }
+        Ok(topic)
+    }
+}
+
+fn add_channel(
+    channel: mcap::records::Channel,
+    schemas: &BTreeMap<u16, Schema>,
+    channels: &mut BTreeMap<u16, ChannelInfo>,
+    pending: &mut Vec<mcap::records::Channel>,
+) {
+    let (schema_name, schema_encoding, schema_data) = if channel.schema_id == 0 {
+        (String::new(), String::new(), Default::default())
+    } else if let Some(s) = schemas.get(&channel.schema_id) {
+        (s.name.clone(), s.encoding.clone(), s.data.clone())
+    } else {
+        pending.push(channel);
+        return;
+    };
+    channels.insert(
+        channel.id,
+        ChannelInfo {
+            id: channel.id,
+            topic: channel.topic,
+            message_encoding: channel.message_encoding,
+            schema_name,
+            schema_encoding,
+            schema_data,
+        },
+    );
+}
+
+/// Largest uncompressed chunk the reader accepts.
+pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+/// Decompress a chunk and check it against its header. Done here rather
+/// than by the mcap crate's chunk reader, which allocates whatever a damaged
+/// length field claims and so aborts the process on a bad file.
+fn decompress_chunk<'a>(header: &mcap::records::ChunkHeader, data: &'a [u8]) -> Result<Cow<'a, [u8]>, String> {
+    let claimed = header.uncompressed_size;
+    if claimed > MAX_CHUNK_BYTES {
+        return Err(format!("a chunk claims {claimed} bytes uncompressed, more than the {MAX_CHUNK_BYTES} mi20 accepts"));
+    }
+    let size = claimed as usize;
+    let content: Cow<'a, [u8]> = match header.compression.as_str() {
+        "" => Cow::Borrowed(data),
+        "zstd" => Cow::Owned(zstd::bulk::decompress(data, size).map_err(|e| format!("a zstd chunk does not decompress: {e}"))?),
+        "lz4" => {
+            let mut out = Vec::with_capacity(size);
+            lz4_flex::frame::FrameDecoder::new(data)
+                .take(claimed + 1)
+                .read_to_end(&mut out)
+                .map_err(|e| format!("an lz4 chunk does not decompress: {e}"))?;
+            Cow::Owned(out)
+        }
+        other => return Err(format!("chunk compression {other:?} is not supported (mi20 reads zstd, lz4 and none)")),
+    };
+    if content.len() != size {
+        return Err(format!("a chunk holds {} bytes uncompressed, its header says {size}", content.len()));
+    }
+    if header.uncompressed_crc != 0 {
+        let computed = crc32fast::hash(&content);
+        if computed != header.uncompressed_crc {
+            return Err(format!(
+                "a chunk's CRC is {computed:08x}, its header says {:08x}",
+                header.uncompressed_crc
+            ));
+        }
+    }
+    Ok(content)
+}
+
+/// The opcode and body of the record starting at `pos`, if it is whole.
+fn record_at(buf: &[u8], pos: usize) -> Option<(u8, &[u8])> {
+    let opcode = *buf.get(pos)?;
+    let len_bytes: [u8; 8] = buf.get(pos + 1..pos + 9)?.try_into().ok()?;
+    let len = usize::try_from(u64::from_le_bytes(len_bytes)).ok()?;
+    let start = pos + 9;
+    let body = buf.get(start..start.checked_add(len)?)?;
+    // Opcode 0 is reserved by the format: a run of zero bytes is a tail the
+    // writer never filled in.
+    if opcode == 0 {
+        return None;
+    }
+    Some((opcode, body))
+}

@@ -1,0 +1,119 @@
+//! Recovery: rewrite a damaged or unfinished log into a valid, indexed file,
+//! keeping every message that can still be read and the original schemas.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Compression, WriteOptions};
+
+use super::reader::{LogFile, ScanEnd};
+use super::LogError;
+
+/// What recovery kept and what it lost.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecoveryReport {
+    pub input: PathBuf,
+    pub output: PathBuf,
+    pub messages_recovered: u64,
+    pub channels: usize,
+    pub first_log_time_ns: Option<u64>,
+    pub last_log_time_ns: Option<u64>,
+    /// Bytes of the input that were read as whole records.
+    pub bytes_read: u64,
+    /// Bytes after the last readable record (for a finished file, 0).
+    pub bytes_lost: u64,
+    pub input_len: u64,
+    pub end: ScanEnd,
+}
+
+impl RecoveryReport {
+    /// Share of the input's bytes that could not be read.
+    pub fn lost_fraction(&self) -> f64 {
+        if self.input_len == 0 { 0.0 } else { self.bytes_lost as f64 / self.input_len as f64 }
+    }
+}
+
+/// Read what `input` still holds and write it to `output` as a finished file.
+pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> {
+    let log = LogFile::open(input)?;
+    let out_err = |source| LogError::Write { path: output.to_owned(), source };
+    let file = File::create(output).map_err(|source| LogError::Open { path: output.to_owned(), source })?;
+    let mut writer = WriteOptions::new()
+        .profile("")
+        .library(format!("mi20 {} (recover)", env!("CARGO_PKG_VERSION")))
+        .compression(Some(Compression::Zstd))
+        .create(BufWriter::new(file))
+        .map_err(out_err)?;
+
+    // input channel id -> output channel id
+    let mut channel_map: BTreeMap<u16, u16> = BTreeMap::new();
+    let mut schema_map: BTreeMap<(String, String), u16> = BTreeMap::new();
+    let mut first = None;
+    let mut last = None;
+    let report = log.scan(|raw| {
+        let out_id = match channel_map.get(&raw.channel.id) {
+            Some(id) => *id,
+            None => {
+                let c = raw.channel;
+                let schema_id = if c.schema_name.is_empty() {
+                    0
+                } else {
+                    let key = (c.schema_name.clone(), c.schema_encoding.clone());
+                    match schema_map.get(&key) {
+                        Some(id) => *id,
+                        None => {
+                            let id = writer
+                                .add_schema(&c.schema_name, &c.schema_encoding, &c.schema_data)
+                                .map_err(out_err)?;
+                            schema_map.insert(key, id);
+                            id
+                        }
+                    }
+                };
+                let id = writer
+                    .add_channel(schema_id, &c.topic, &c.message_encoding, &BTreeMap::new())
+                    .map_err(out_err)?;
+                channel_map.insert(c.id, id);
+                id
+            }
+        };
+        first.get_or_insert(raw.log_time_ns);
+        last = Some(last.map_or(raw.log_time_ns, |l: u64| l.max(raw.log_time_ns)));
+        writer
+            .write_to_known_channel(
+                &MessageHeader {
+                    channel_id: out_id,
+                    sequence: raw.sequence,
+                    log_time: raw.log_time_ns,
+                    publish_time: raw.publish_time_ns,
+                },
+                raw.data,
+            )
+            .map_err(out_err)
+    })?;
+    for (name, entries) in &report.metadata {
+        writer.write_metadata(&Metadata { name: name.clone(), metadata: entries.clone() }).map_err(out_err)?;
+    }
+    writer.finish().map_err(out_err)?;
+    drop(writer);
+
+    let bytes_read = match &report.end {
+        ScanEnd::Complete => report.file_len,
+        ScanEnd::Unfinished { offset } | ScanEnd::Truncated { offset, .. } => *offset,
+    };
+    Ok(RecoveryReport {
+        input: input.to_owned(),
+        output: output.to_owned(),
+        messages_recovered: report.messages,
+        channels: channel_map.len(),
+        first_log_time_ns: first,
+        last_log_time_ns: last,
+        bytes_read,
+        bytes_lost: report.file_len - bytes_read,
+        input_len: report.file_len,
+        end: report.end,
+    })
+}

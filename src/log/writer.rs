@@ -1,0 +1,218 @@
+//! The log writer: one chunked, zstd-compressed MCAP channel per topic, with a
+//! metadata record describing the recording.
+//!
+//! Crash safety: a chunk is closed and flushed to the operating system at
+//! least once per `max_chunk_duration_ns` of log time (one second by
+//! default), so a writer killed with SIGKILL loses at most that much. Drop or
+//! [`LogWriter::finish`] writes the summary section.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Seek, Write};
+use std::path::{Path, PathBuf};
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Compression, WriteOptions};
+
+use super::LogError;
+use crate::msg::{schema_data, Msg, PROTOBUF_ENCODING};
+
+/// Name of the metadata record that describes a recording.
+pub const METADATA_NAME: &str = "mi20";
+
+/// What a recording was made with. Written as the `mi20` metadata record.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RecordingMeta {
+    /// Extra entries (for example `mode`, `vision`, `open_loop`).
+    pub entries: BTreeMap<String, String>,
+}
+
+impl RecordingMeta {
+    /// Metadata with the tool version, the command line, the seed and the
+    /// configuration (as JSON).
+    pub fn new(command_line: &str, seed: u64, config_json: &str) -> Self {
+        let mut entries = BTreeMap::new();
+        entries.insert("tool".to_owned(), "mi20".to_owned());
+        entries.insert("tool_version".to_owned(), env!("CARGO_PKG_VERSION").to_owned());
+        entries.insert("command_line".to_owned(), command_line.to_owned());
+        entries.insert("seed".to_owned(), seed.to_string());
+        entries.insert("config".to_owned(), config_json.to_owned());
+        RecordingMeta { entries }
+    }
+
+    /// Add or replace one entry.
+    pub fn with(mut self, key: &str, value: impl Into<String>) -> Self {
+        self.entries.insert(key.to_owned(), value.into());
+        self
+    }
+}
+
+/// Knobs of the writer.
+#[derive(Clone, Copy, Debug)]
+pub struct WriterOptions {
+    /// Close a chunk once it holds this many uncompressed bytes.
+    pub chunk_size_bytes: u64,
+    /// Close a chunk at least this often, in log time.
+    pub max_chunk_duration_ns: u64,
+    pub zstd_level: u32,
+}
+
+impl Default for WriterOptions {
+    fn default() -> Self {
+        WriterOptions { chunk_size_bytes: 4 << 20, max_chunk_duration_ns: 1_000_000_000, zstd_level: 3 }
+    }
+}
+
+/// Writes typed messages to an MCAP file.
+pub struct LogWriter<W: Write + Seek> {
+    path: PathBuf,
+    writer: mcap::Writer<W>,
+    options: WriterOptions,
+    /// channel name -> (channel id, next sequence number)
+    channels: BTreeMap<String, (u16, u32)>,
+    /// schema name -> schema id
+    schemas: BTreeMap<String, u16>,
+    chunk_started_ns: Option<u64>,
+    messages_written: u64,
+}
+
+impl LogWriter<BufWriter<File>> {
+    /// Create `path` (overwriting it) and write the metadata record.
+    pub fn create(path: &Path, meta: &RecordingMeta, options: WriterOptions) -> Result<Self, LogError> {
+        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent)
+                .map_err(|source| LogError::Open { path: path.to_owned(), source })?;
+        }
+        let file = File::create(path).map_err(|source| LogError::Open { path: path.to_owned(), source })?;
+        LogWriter::new(path, BufWriter::with_capacity(1 << 20, file), meta, options)
+    }
+}
+
+impl<W: Write + Seek> LogWriter<W> {
+    /// Start a log on `w`. `path` only names the log in errors.
+    pub fn new(path: &Path, w: W, meta: &RecordingMeta, options: WriterOptions) -> Result<Self, LogError> {
+        let err = |source| LogError::Write { path: path.to_owned(), source };
+        let mut writer = WriteOptions::new()
+            .profile("")
+            .library(format!("mi20 {}", env!("CARGO_PKG_VERSION")))
+            .compression(Some(Compression::Zstd))
+            .compression_level(options.zstd_level)
+            .chunk_size(Some(options.chunk_size_bytes))
+            .create(w)
+            .map_err(err)?;
+        writer
+            .write_metadata(&Metadata { name: METADATA_NAME.to_owned(), metadata: meta.entries.clone() })
+            .map_err(err)?;
+        // Make the header and metadata durable at once, so even a writer
+        // killed before its first chunk leaves a file that says what it was.
+        writer.flush().map_err(err)?;
+        Ok(LogWriter {
+            path: path.to_owned(),
+            writer,
+            options,
+            channels: BTreeMap::new(),
+            schemas: BTreeMap::new(),
+            chunk_started_ns: None,
+            messages_written: 0,
+        })
+    }
+
+    fn err(&self) -> impl Fn(mcap::McapError) -> LogError + '_ {
+        |source| LogError::Write { path: self.path.clone(), source }
+    }
+
+    fn channel_id(&mut self, channel: &str, schema_name: &str) -> Result<u16, LogError> {
+        if let Some((id, _)) = self.channels.get(channel) {
+            return Ok(*id);
+        }
+        let schema_id = match self.schemas.get(schema_name) {
+            Some(id) => *id,
+            None => {
+                let data = schema_data(schema_name).map_err(|e| LogError::Schema {
+                    path: self.path.clone(),
+                    reason: e.to_string(),
+                })?;
+                let id = self
+                    .writer
+                    .add_schema(schema_name, PROTOBUF_ENCODING, &data)
+                    .map_err(|source| LogError::Write { path: self.path.clone(), source })?;
+                self.schemas.insert(schema_name.to_owned(), id);
+                id
+            }
+        };
+        let id = self
+            .writer
+            .add_channel(schema_id, channel, PROTOBUF_ENCODING, &BTreeMap::new())
+            .map_err(|source| LogError::Write { path: self.path.clone(), source })?;
+        self.channels.insert(channel.to_owned(), (id, 0));
+        Ok(id)
+    }
+
+    /// Write `msg` on its own topic.
+    pub fn write(&mut self, log_time_ns: u64, msg: &Msg) -> Result<(), LogError> {
+        self.write_on("", log_time_ns, msg)
+    }
+
+    /// Write `msg` on its topic under `prefix` (for example `/replay`).
+    pub fn write_on(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), LogError> {
+        let channel = format!("{prefix}{}", msg.topic().name());
+        self.write_encoded(&channel, &msg.schema_name(), log_time_ns, &msg.encode())
+    }
+
+    /// Write already-encoded bytes of schema `schema_name` on `channel`.
+    pub fn write_encoded(
+        &mut self,
+        channel: &str,
+        schema_name: &str,
+        log_time_ns: u64,
+        data: &[u8],
+    ) -> Result<(), LogError> {
+        self.close_chunk_if_old(log_time_ns)?;
+        let channel_id = self.channel_id(channel, schema_name)?;
+        let sequence = match self.channels.get_mut(channel) {
+            Some((_, seq)) => {
+                *seq += 1;
+                *seq
+            }
+            None => 0,
+        };
+        let header = MessageHeader { channel_id, sequence, log_time: log_time_ns, publish_time: log_time_ns };
+        let path = self.path.clone();
+        self.writer
+            .write_to_known_channel(&header, data)
+            .map_err(|source| LogError::Write { path, source })?;
+        self.chunk_started_ns.get_or_insert(log_time_ns);
+        self.messages_written += 1;
+        Ok(())
+    }
+
+    fn close_chunk_if_old(&mut self, log_time_ns: u64) -> Result<(), LogError> {
+        if let Some(started) = self.chunk_started_ns
+            && log_time_ns.saturating_sub(started) >= self.options.max_chunk_duration_ns
+        {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Close the current chunk and hand everything written so far to the
+    /// operating system.
+    pub fn flush(&mut self) -> Result<(), LogError> {
+        self.writer.flush().map_err(self.err())?;
+        self.chunk_started_ns = None;
+        Ok(())
+    }
+
+    /// Messages written so far.
+    pub fn messages_written(&self) -> u64 {
+        self.messages_written
+    }
+
+    /// Write the summary section and finish the file.
+    pub fn finish(mut self) -> Result<W, LogError> {
+        self.writer.finish().map_err(self.err())?;
+        let mut inner = self.writer.into_inner();
+        inner.flush().map_err(|e| LogError::Write { path: self.path.clone(), source: e.into() })?;
+        Ok(inner)
+    }
+}

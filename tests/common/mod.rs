@@ -1,0 +1,73 @@
+//! Shared fixtures for the integration tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use mi20::msg::foxglove::{CompressedImage, RawImage};
+use mi20::msg::v1::*;
+use mi20::msg::Msg;
+
+pub fn mi20() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mi20"))
+}
+
+pub fn run(args: &[&str]) -> Output {
+    mi20().args(args).output().expect("mi20 runs")
+}
+
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+pub fn tmp() -> tempfile::TempDir {
+    tempfile::tempdir().expect("temp dir")
+}
+
+pub fn path_str(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+pub fn in_dir(dir: &tempfile::TempDir, name: &str) -> PathBuf {
+    dir.path().join(name)
+}
+
+fn h(frame: u64) -> Option<Header> {
+    Some(Header { frame, log_time_ns: frame * 30_000_000 })
+}
+
+fn p(x: f64, y: f64) -> Option<Point2> {
+    Some(Point2 { x_mm: x, y_mm: y })
+}
+
+fn pose(x: f64, y: f64, t: f64) -> Option<Pose2> {
+    Some(Pose2 { x_mm: x, y_mm: y, theta_rad: t })
+}
+
+/// One message of every schema, each with non-default fields, and the
+/// channel prefix to write it under (the raw image goes on `/raw` so both
+/// image schemas can live in one file).
+pub fn one_of_each() -> Vec<(&'static str, Msg)> {
+    let ts = Some(prost_types::Timestamp { seconds: 1, nanos: 500 });
+    vec![
+        ("", Msg::CompressedImage(CompressedImage { timestamp: ts, frame_id: "camera".into(), data: vec![0xff, 0xd8, 1, 2], format: "jpeg".into() })),
+        ("/raw", Msg::RawImage(RawImage { timestamp: ts, frame_id: "camera".into(), width: 2, height: 1, encoding: "bgr8".into(), step: 6, data: vec![1, 2, 3, 4, 5, 6] })),
+        ("", Msg::CameraFrame(CameraFrame { header: h(1), width_px: 640, height_px: 480, source: "sim".into(), dropped_frames: 2, capture_latency_ns: 12_000_000 })),
+        ("", Msg::Blobs(Blobs { header: h(1), blobs: vec![Blob { colour: ColourClass::Pink as i32, centre_x_px: 10.5, centre_y_px: 20.25, area_px: 30, min_x_px: 8, min_y_px: 18, max_x_px: 13, max_y_px: 23, field: p(-100.0, 50.0) }] })),
+        ("", Msg::Snapshot(Snapshot { header: h(1), robots: vec![RobotDetection { robot_id: 3, seen: true, pose: pose(1.0, 2.0, 0.5), confidence: 0.9, match_error_mm: 1.5 }, RobotDetection { robot_id: 4, seen: false, ..Default::default() }], ball: Some(BallDetection { seen: true, position: p(3.0, -4.0) }), opponents: vec![OpponentDetection { position: p(5.0, 6.0), area_px: 40.0 }], our_colour: TeamColour::Blue as i32 })),
+        ("", Msg::WorldData(WorldData { header: h(1), robots: vec![RobotState { robot_id: 1, team: Team::Home as i32, status: TrackStatus::Predicted as i32, observed: pose(1.0, 1.0, 0.1), predicted: pose(2.0, 2.0, 0.2), velocity: Some(Velocity2 { vx_mm_s: 10.0, vy_mm_s: -3.0 }), speed_mm_s: 10.4, angular_velocity_rad_s: 0.3, frames_missing: 2 }], opponents: vec![RobotState { robot_id: 0, team: Team::Away as i32, ..Default::default() }], ball: Some(BallState { status: TrackStatus::Tracked as i32, observed: p(1.0, 2.0), predicted: p(1.5, 2.5), velocity: Some(Velocity2 { vx_mm_s: 500.0, vy_mm_s: 0.0 }), frames_missing: 0 }), dead_time_s: 0.099, estimator: "smith".into() })),
+        ("", Msg::Observations(Observations { header: h(1), players: vec![PlayerObservations { robot_id: 2, role: "keeper".into(), values: vec![ObservationValue { observation: Observation::BallX as i32, value: 0.25 }] }] })),
+        ("", Msg::StrategyDecisions(StrategyDecisions { header: h(1), strategy: "one-three-rotational".into(), formation: "1-3".into(), tactic: "rotational".into(), players: vec![PlayerDecision { robot_id: 2, role: "keeper".into(), state: "S1".into(), time_in_state_s: 1.25, transitions: vec![TransitionTrace { name: "T1".into(), entry_state: "S2".into(), preferability: 3, conditions: vec![ConditionTrace { observation: Observation::BallX as i32, comparison: Comparison::Less as i32, threshold: 0.5, value: 0.25, holds: true }], enabled: true, fired: true }], transition_fired: "T1".into(), next_state: "S2".into(), plan: Some(Plan { r#type: PlanType::PenDefender as i32, index: 2, attributes: vec![PlanAttribute { name: "distance_mm".into(), value: 600.0 }] }) }] })),
+        ("", Msg::ActionSet(ActionSet { header: h(1), actions: vec![Action { robot_id: 2, plan: PlanType::Keeper as i32, controller: Controller::Cosine as i32, target: pose(-1000.0, 0.0, 1.57), use_target_heading: true, pass_speed_mm_s: 100.0, max_speed_mm_s: 1500.0, speed_mm_s: 0.0, angular_velocity_rad_s: 0.0, avoid_obstacles: true }] })),
+        ("", Msg::Velocities(Velocities { header: h(1), commands: vec![WheelCommand { robot_id: 2, speed_mm_s: 300.0, angular_velocity_rad_s: 1.0, left_mm_s: 262.5, right_mm_s: 337.5 }] })),
+        ("", Msg::MotionPaths(MotionPaths { header: h(1), paths: vec![PlannedPath { robot_id: 2, avoidance: "astar".into(), target: p(100.0, 0.0), sub_goal: p(50.0, 60.0), waypoints: vec![Point2 { x_mm: 50.0, y_mm: 60.0 }] }] })),
+        ("", Msg::MotionEvent(MotionEvent { header: h(1), robot_id: 2, kind: MotionEventKind::StuckDetected as i32, cause: "3 observed speeds below 70% of command".into(), outcome: RecoveryOutcome::Progress as i32, position: p(1090.0, 0.0) })),
+        ("", Msg::RadioPacket(RadioPacket { header: h(1), sequence: 9, payload: vec![0xaa, 0x55, 9, 0], halt: true, write_error: String::new() })),
+        ("", Msg::SimTruth(SimTruth { header: h(1), robots: vec![TruthRobot { team: Team::Away as i32, robot_id: 4, pose: pose(3.0, 4.0, -1.0), velocity: Some(Velocity2 { vx_mm_s: 1.0, vy_mm_s: 2.0 }), angular_velocity_rad_s: 0.5, left_mm_s: 10.0, right_mm_s: 20.0 }], ball: Some(TruthBall { position: p(0.0, 1.0), velocity: Some(Velocity2 { vx_mm_s: 3.0, vy_mm_s: 4.0 }) }), dead_time_s: 0.099 })),
+        ("", Msg::GameEvent(GameEvent { header: h(1), kind: GameEventKind::Goal as i32, team: Team::Home as i32, ball: p(1110.0, 10.0), score: Some(Score { home: 1, away: 0 }), half: 1, detail: "goal".into() })),
+    ]
+}
