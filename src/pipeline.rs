@@ -1,0 +1,120 @@
+//! The mi20 pipeline: the order of its slots, the topics each slot writes,
+//! and the registry of every stage implementation by name.
+//!
+//! Recording runs every slot; replay `--from SLOT` keeps the slots upstream of
+//! SLOT recorded and runs SLOT and everything downstream of it.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use crate::estimator::differences::Differences;
+use crate::msg::v1::{Team, TeamColour};
+use crate::msg::Topic;
+use crate::sim::kinematic::{KinematicConfig, KinematicWorld};
+use crate::stage::{boxed, Pipeline, Registry, Slot, StageConfig, StageError};
+use crate::vision::truth::TruthVision;
+
+/// Slots in pipeline order.
+pub const SLOTS: [&str; 6] = ["world", "vision", "estimator", "strategy", "motion", "radio"];
+
+/// Slots a replay may start from.
+pub const REPLAY_FROM: [&str; 4] = ["vision", "estimator", "strategy", "motion"];
+
+/// Topics each slot writes, whichever implementation fills it.
+pub fn slot_outputs(slot: &str) -> Vec<Topic> {
+    match slot {
+        "world" => vec![Topic::CameraImage, Topic::CameraFrame, Topic::SimTruth, Topic::GameEvents],
+        "vision" => vec![Topic::VisionBlobs, Topic::VisionSnapshot],
+        "estimator" => vec![Topic::EstimatorWorld],
+        "strategy" => vec![Topic::StrategyObservations, Topic::StrategyDecisions, Topic::StrategyActions],
+        "motion" => vec![Topic::MotionVelocities, Topic::MotionPaths, Topic::MotionEvents],
+        "radio" => vec![Topic::RfPackets],
+        _ => Vec::new(),
+    }
+}
+
+fn config_error(slot: &str, implementation: &str, e: impl std::fmt::Display) -> StageError {
+    StageError::Config { slot: slot.to_owned(), implementation: implementation.to_owned(), reason: e.to_string() }
+}
+
+/// Every implementation mi20 knows.
+pub fn registry() -> Registry {
+    let mut r = Registry::new();
+    r.register("world", "kinematic", "seeded kinematic world: unicycle robots, rolling ball, goals", |config| {
+        let cfg: KinematicConfig =
+            serde_json::from_value(config.get("world").cloned().unwrap_or_default()).map_err(|e| config_error("world", "kinematic", e))?;
+        Ok(boxed("kinematic", KinematicWorld::new(cfg)))
+    });
+    r.register("vision", "truth", "snapshot from /sim/truth: every robot seen at its true pose", |_| {
+        Ok(boxed("truth", TruthVision { team: Team::Home, colour: TeamColour::Yellow }))
+    });
+    r.register("estimator", "differences", "raw finite differences of consecutive snapshots", |_| {
+        Ok(boxed("differences", Differences::new("differences", 1.0)?))
+    });
+    r.register("estimator", "smoothed", "exponentially smoothed differences (alpha 0.3)", |_| {
+        Ok(boxed("smoothed", Differences::new("smoothed", 0.3)?))
+    });
+    r
+}
+
+/// The implementation of each slot that a recording uses by default.
+pub fn default_implementations() -> BTreeMap<String, String> {
+    [("world", "kinematic"), ("vision", "truth"), ("estimator", "differences")]
+        .into_iter()
+        .map(|(s, i)| (s.to_owned(), i.to_owned()))
+        .collect()
+}
+
+/// A pipeline where every slot in `implementations` runs.
+pub fn record_pipeline(
+    registry: &Registry,
+    implementations: &BTreeMap<String, String>,
+    config: &StageConfig,
+) -> Result<Pipeline, StageError> {
+    let mut slots = Vec::new();
+    for slot in SLOTS {
+        if let Some(name) = implementations.get(slot) {
+            slots.push(Slot::run(slot, registry.build(slot, name, config)?));
+        }
+    }
+    Ok(Pipeline::new(slots))
+}
+
+/// A replay pipeline: slots before `from` are recorded, `from` and later
+/// slots run. `recorded` names the implementation each slot had in the log;
+/// `overrides` swaps in others by slot; `present` lists the topics the log
+/// holds, which is what a recorded slot re-emits.
+pub fn replay_pipeline(
+    registry: &Registry,
+    from: &str,
+    recorded: &BTreeMap<String, String>,
+    overrides: &BTreeMap<String, String>,
+    present: &BTreeSet<Topic>,
+    config: &StageConfig,
+) -> Result<Pipeline, StageError> {
+    let Some(start) = SLOTS.iter().position(|s| *s == from).filter(|_| REPLAY_FROM.contains(&from)) else {
+        return Err(StageError::UnknownSlot { slot: from.to_owned(), known: REPLAY_FROM.join(", ") });
+    };
+    for slot in overrides.keys() {
+        let position = SLOTS.iter().position(|s| s == slot);
+        if position.is_none_or(|p| p < start) {
+            return Err(StageError::Config {
+                slot: slot.clone(),
+                implementation: overrides[slot].clone(),
+                reason: format!("slot {slot:?} is upstream of --from {from} and stays recorded; replay --from {slot} to swap it"),
+            });
+        }
+    }
+    let mut slots = Vec::new();
+    for (i, slot) in SLOTS.iter().enumerate() {
+        let chosen = overrides.get(*slot).or_else(|| recorded.get(*slot));
+        if i < start {
+            let outputs: Vec<Topic> = slot_outputs(slot).into_iter().filter(|t| present.contains(t)).collect();
+            if recorded.contains_key(*slot) || !outputs.is_empty() {
+                slots.push(Slot::recorded(slot, outputs));
+            }
+        } else if let Some(name) = chosen {
+            slots.push(Slot::run(slot, registry.build(slot, name, config)?));
+        }
+    }
+    Ok(Pipeline::new(slots))
+}

@@ -1,0 +1,285 @@
+//! A kinematic world: ten unicycle robots and a ball that rolls, bounces off
+//! the walls and is kicked on contact, with goals and kick-offs.
+//!
+//! It has no rigid-body physics (robots pass through each other); it is a
+//! small, fast, seeded world for demos and for testing the runner, logs and
+//! replay. Everything it does is a function of the seed and the frame count.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::field::*;
+use crate::msg::v1::{
+    CameraFrame, GameEvent, GameEventKind, Point2, Pose2, Score, SimTruth, Team, TruthBall, TruthRobot, Velocity2,
+};
+use crate::stage::{Ctx, Stage, StageError};
+
+/// Tuning of the kinematic world.
+#[derive(Clone, Debug, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KinematicConfig {
+    pub seed: u64,
+    pub max_speed_mm_s: f64,
+    pub max_turn_rad_s: f64,
+    pub kick_speed_mm_s: f64,
+    /// Share of the ball's speed kept per second of rolling.
+    pub ball_speed_kept_per_s: f64,
+    pub wall_restitution: f64,
+}
+
+impl Default for KinematicConfig {
+    fn default() -> Self {
+        KinematicConfig {
+            seed: 7,
+            max_speed_mm_s: 900.0,
+            max_turn_rad_s: 8.0,
+            kick_speed_mm_s: 1800.0,
+            ball_speed_kept_per_s: 0.6,
+            wall_restitution: 0.7,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Body {
+    team: Team,
+    robot_id: u32,
+    x: f64,
+    y: f64,
+    theta: f64,
+    v: f64,
+    omega: f64,
+}
+
+/// The kinematic world, a source stage: no input, ground truth out.
+pub struct KinematicWorld {
+    config: KinematicConfig,
+    rng: ChaCha8Rng,
+    robots: Vec<Body>,
+    ball: (f64, f64, f64, f64),
+    score: Score,
+    started: bool,
+    last_time_ns: Option<u64>,
+}
+
+impl KinematicWorld {
+    pub fn new(config: KinematicConfig) -> KinematicWorld {
+        let rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let mut world = KinematicWorld {
+            config,
+            rng,
+            robots: Vec::new(),
+            ball: (0.0, 0.0, 0.0, 0.0),
+            score: Score::default(),
+            started: false,
+            last_time_ns: None,
+        };
+        world.kick_off_positions();
+        world
+    }
+
+    fn kick_off_positions(&mut self) {
+        // Keeper, two defenders, two attackers per side; home plays towards +x.
+        const SPOTS: [(f64, f64); TEAM_SIZE] = [(-1000.0, 0.0), (-650.0, 300.0), (-650.0, -300.0), (-300.0, 200.0), (-150.0, -150.0)];
+        self.robots.clear();
+        for (team, side) in [(Team::Home, 1.0), (Team::Away, -1.0)] {
+            for (id, (x, y)) in SPOTS.iter().enumerate() {
+                let jitter: f64 = self.rng.random_range(-20.0..20.0);
+                self.robots.push(Body {
+                    team,
+                    robot_id: id as u32,
+                    x: x * side,
+                    y: (y + jitter) * side,
+                    theta: if side > 0.0 { 0.0 } else { std::f64::consts::PI },
+                    v: 0.0,
+                    omega: 0.0,
+                });
+            }
+        }
+        self.ball = (0.0, self.rng.random_range(-30.0..30.0), 0.0, 0.0);
+    }
+
+    fn target_for(&self, body: &Body, chaser: bool) -> (f64, f64) {
+        let attack = if body.team == Team::Home { 1.0 } else { -1.0 };
+        let (bx, by, _, _) = self.ball;
+        if body.robot_id == 0 {
+            // Keeper: on its goal line, following the ball's y.
+            return (-attack * (HALF_LENGTH_MM - 60.0), by.clamp(-GOAL_WIDTH_MM / 2.0, GOAL_WIDTH_MM / 2.0));
+        }
+        if chaser {
+            // Behind the ball as seen from the attacked goal, then through it.
+            let gx = attack * HALF_LENGTH_MM;
+            let (dx, dy) = (gx - bx, -by);
+            let d = dx.hypot(dy).max(1.0);
+            let behind = (bx - dx / d * 60.0, by - dy / d * 60.0);
+            let aligned = ((body.x - behind.0) * dx + (body.y - behind.1) * dy) < 0.0;
+            return if aligned { (bx + dx / d * 100.0, by + dy / d * 100.0) } else { behind };
+        }
+        // Support players hold a spot that follows the ball.
+        let lane = if body.robot_id % 2 == 0 { 1.0 } else { -1.0 };
+        let depth = if body.robot_id <= 2 { -500.0 } else { -150.0 };
+        ((bx * 0.5 + attack * depth).clamp(-900.0, 900.0), lane * 350.0 + by * 0.3)
+    }
+
+    fn step_world(&mut self, dt: f64) -> Vec<(GameEventKind, Team, String)> {
+        let mut events = Vec::new();
+        // The robot of each team nearest to the ball (not the keeper) chases it.
+        let chasers: Vec<usize> = [Team::Home, Team::Away]
+            .iter()
+            .filter_map(|team| {
+                self.robots
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, b)| b.team == *team && b.robot_id != 0)
+                    .min_by(|(_, a), (_, b)| {
+                        let da = (a.x - self.ball.0).hypot(a.y - self.ball.1);
+                        let db = (b.x - self.ball.0).hypot(b.y - self.ball.1);
+                        da.total_cmp(&db)
+                    })
+                    .map(|(i, _)| i)
+            })
+            .collect();
+        for i in 0..self.robots.len() {
+            let body = self.robots[i].clone();
+            let (tx, ty) = self.target_for(&body, chasers.contains(&i));
+            let (dx, dy) = (tx - body.x, ty - body.y);
+            let dist = dx.hypot(dy);
+            let err = wrap(dy.atan2(dx) - body.theta);
+            let omega = (8.0 * err).clamp(-self.config.max_turn_rad_s, self.config.max_turn_rad_s);
+            let v = (3.0 * dist).min(self.config.max_speed_mm_s) * err.cos().max(0.0);
+            let b = &mut self.robots[i];
+            b.v = v;
+            b.omega = omega;
+            b.theta = wrap(b.theta + omega * dt);
+            b.x = (b.x + v * b.theta.cos() * dt).clamp(-HALF_LENGTH_MM + 40.0, HALF_LENGTH_MM - 40.0);
+            b.y = (b.y + v * b.theta.sin() * dt).clamp(-HALF_WIDTH_MM + 40.0, HALF_WIDTH_MM - 40.0);
+        }
+        // Kicks: a robot touching the ball sends it along its heading.
+        let (mut bx, mut by, mut vx, mut vy) = self.ball;
+        for b in &self.robots {
+            let (dx, dy) = (bx - b.x, by - b.y);
+            let touching = dx.hypot(dy) < ROBOT_SIZE_MM / 2.0 + BALL_RADIUS_MM + 5.0;
+            if touching && (dx * b.theta.cos() + dy * b.theta.sin()) > 0.0 {
+                let spread: f64 = self.rng.random_range(-0.15..0.15);
+                let speed = self.config.kick_speed_mm_s * self.rng.random_range(0.7..1.0);
+                vx = speed * (b.theta + spread).cos();
+                vy = speed * (b.theta + spread).sin();
+            }
+        }
+        // Roll, slow down, bounce.
+        let keep = self.config.ball_speed_kept_per_s.powf(dt);
+        bx += vx * dt;
+        by += vy * dt;
+        vx *= keep;
+        vy *= keep;
+        let y_limit = HALF_WIDTH_MM - BALL_RADIUS_MM;
+        if by.abs() > y_limit {
+            by = by.signum() * y_limit;
+            vy = -vy * self.config.wall_restitution;
+        }
+        let x_limit = HALF_LENGTH_MM - BALL_RADIUS_MM;
+        if bx.abs() > x_limit {
+            if by.abs() < GOAL_WIDTH_MM / 2.0 - BALL_RADIUS_MM {
+                let scorer = if bx > 0.0 { Team::Home } else { Team::Away };
+                match scorer {
+                    Team::Home => self.score.home += 1,
+                    _ => self.score.away += 1,
+                }
+                events.push((GameEventKind::Goal, scorer, format!("goal at y = {by:.0} mm")));
+                self.kick_off_positions();
+                let receiver = if scorer == Team::Home { Team::Away } else { Team::Home };
+                events.push((GameEventKind::KickOff, receiver, "kick-off after goal".to_owned()));
+                return events;
+            }
+            bx = bx.signum() * x_limit;
+            vx = -vx * self.config.wall_restitution;
+        }
+        self.ball = (bx, by, vx, vy);
+        events
+    }
+
+    fn truth(&self, ctx: &Ctx) -> SimTruth {
+        SimTruth {
+            header: ctx.header(),
+            robots: self
+                .robots
+                .iter()
+                .map(|b| TruthRobot {
+                    team: b.team as i32,
+                    robot_id: b.robot_id,
+                    pose: Some(Pose2 { x_mm: b.x, y_mm: b.y, theta_rad: b.theta }),
+                    velocity: Some(Velocity2 { vx_mm_s: b.v * b.theta.cos(), vy_mm_s: b.v * b.theta.sin() }),
+                    angular_velocity_rad_s: b.omega,
+                    left_mm_s: b.v - b.omega * ROBOT_SIZE_MM / 2.0,
+                    right_mm_s: b.v + b.omega * ROBOT_SIZE_MM / 2.0,
+                })
+                .collect(),
+            ball: Some(TruthBall {
+                position: Some(Point2 { x_mm: self.ball.0, y_mm: self.ball.1 }),
+                velocity: Some(Velocity2 { vx_mm_s: self.ball.2, vy_mm_s: self.ball.3 }),
+            }),
+            dead_time_s: 0.0,
+        }
+    }
+
+    /// The score so far.
+    pub fn score(&self) -> Score {
+        self.score
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    let mut a = a % std::f64::consts::TAU;
+    if a > std::f64::consts::PI {
+        a -= std::f64::consts::TAU;
+    } else if a <= -std::f64::consts::PI {
+        a += std::f64::consts::TAU;
+    }
+    a
+}
+
+impl Stage for KinematicWorld {
+    type Input = ();
+    type Output = (CameraFrame, SimTruth, Vec<GameEvent>);
+
+    fn step(&mut self, ctx: &Ctx, _: ()) -> Result<Self::Output, StageError> {
+        let dt = match self.last_time_ns {
+            Some(last) if ctx.log_time_ns > last => (ctx.log_time_ns - last) as f64 * 1e-9,
+            Some(_) => return Err(StageError::failed(format!("log time {} ns does not advance", ctx.log_time_ns))),
+            None => 0.0,
+        };
+        self.last_time_ns = Some(ctx.log_time_ns);
+        let mut events = Vec::new();
+        let event = |kind: GameEventKind, team: Team, detail: String, world: &KinematicWorld| GameEvent {
+            header: ctx.header(),
+            kind: kind as i32,
+            team: team as i32,
+            ball: Some(Point2 { x_mm: world.ball.0, y_mm: world.ball.1 }),
+            score: Some(world.score),
+            half: 1,
+            detail,
+        };
+        if !self.started {
+            self.started = true;
+            events.push(event(GameEventKind::MatchStart, Team::Unspecified, "match start".to_owned(), self));
+            events.push(event(GameEventKind::KickOff, Team::Home, "first kick-off".to_owned(), self));
+        } else {
+            for (kind, team, detail) in self.step_world(dt) {
+                events.push(event(kind, team, detail, self));
+            }
+        }
+        let frame = CameraFrame {
+            header: ctx.header(),
+            width_px: 0,
+            height_px: 0,
+            source: "kinematic".to_owned(),
+            dropped_frames: 0,
+            capture_latency_ns: 0,
+        };
+        Ok((frame, self.truth(ctx), events))
+    }
+
+    fn reset(&mut self) {
+        *self = KinematicWorld::new(self.config.clone());
+    }
+}

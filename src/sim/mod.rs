@@ -1,0 +1,4 @@
+//! World sources: what stands in for the camera and the robots when none are
+//! attached. No file or device I/O.
+
+pub mod kinematic;
