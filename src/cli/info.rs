@@ -1,0 +1,152 @@
+//! `mi20 info`: describe a log.
+
+use std::collections::BTreeMap;
+use std::process::ExitCode;
+
+use serde::Serialize;
+
+use super::InfoArgs;
+use crate::log::{LogFile, ScanEnd, ScanReport};
+use crate::msg::{Topic, PROTOBUF_ENCODING};
+
+/// One channel's line of `mi20 info`.
+#[derive(Debug, Serialize, PartialEq)]
+pub struct ChannelSummary {
+    pub topic: String,
+    pub schema: String,
+    pub message_count: u64,
+    pub rate_hz: f64,
+    /// Empty when mi20 can decode the channel; otherwise why not.
+    #[serde(skip_serializing_if = "String::is_empty")]
+    pub problem: String,
+}
+
+/// What `mi20 info` reports.
+#[derive(Debug, Serialize, PartialEq)]
+pub struct LogSummary {
+    pub file: String,
+    pub status: String,
+    pub duration_s: f64,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub message_count: u64,
+    pub channels: Vec<ChannelSummary>,
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    pub problems: Vec<String>,
+}
+
+/// Compute the summary of an open log. Never prints.
+pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
+    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
+    let (mut start, mut end) = (u64::MAX, 0u64);
+    let report: ScanReport = log.scan(|raw| {
+        *counts.entry(raw.channel.id).or_default() += 1;
+        start = start.min(raw.log_time_ns);
+        end = end.max(raw.log_time_ns);
+        Ok(())
+    })?;
+    if report.messages == 0 {
+        start = 0;
+    }
+    let duration_s = (end.saturating_sub(start)) as f64 * 1e-9;
+    let mut problems = Vec::new();
+    let status = match &report.end {
+        ScanEnd::Complete => "complete".to_owned(),
+        ScanEnd::Unfinished { offset } => {
+            problems.push(format!(
+                "the log is unfinished: it stops cleanly at byte {offset} but has no summary or footer \
+                 (its writer was killed); run `mi20 recover` to rewrite it"
+            ));
+            "unfinished".to_owned()
+        }
+        ScanEnd::Truncated { offset, reason } => {
+            problems.push(format!(
+                "the log is damaged at byte {offset} of {}: {reason}; {} messages before it are readable; \
+                 run `mi20 recover` to rewrite it",
+                report.file_len, report.messages
+            ));
+            "damaged".to_owned()
+        }
+    };
+    let mut channels = Vec::new();
+    for (id, channel) in &report.channels {
+        let count = counts.get(id).copied().unwrap_or(0);
+        let known = Topic::from_channel(&channel.topic).is_some_and(|(_, t)| {
+            channel.schema_encoding == PROTOBUF_ENCODING && t.schema_names().contains(&channel.schema_name)
+        });
+        let problem = if known {
+            String::new()
+        } else {
+            format!(
+                "channel {:?} has schema {:?} (encoding {:?}), which mi20 cannot decode",
+                channel.topic, channel.schema_name, channel.schema_encoding
+            )
+        };
+        if !problem.is_empty() {
+            problems.push(problem.clone());
+        }
+        channels.push(ChannelSummary {
+            topic: channel.topic.clone(),
+            schema: channel.schema_name.clone(),
+            message_count: count,
+            rate_hz: if duration_s > 0.0 { count.saturating_sub(1) as f64 / duration_s } else { 0.0 },
+            problem,
+        });
+    }
+    channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+    Ok(LogSummary {
+        file: log.path().display().to_string(),
+        status,
+        duration_s,
+        start_s: start as f64 * 1e-9,
+        end_s: end as f64 * 1e-9,
+        message_count: report.messages,
+        channels,
+        metadata: report.metadata,
+        problems,
+    })
+}
+
+pub fn run(args: InfoArgs) -> anyhow::Result<ExitCode> {
+    let log = LogFile::open(&args.file)?;
+    let summary = summarize(&log)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print_table(&summary);
+    }
+    if summary.problems.is_empty() {
+        return Ok(ExitCode::SUCCESS);
+    }
+    for problem in &summary.problems {
+        eprintln!("error: {}: {problem}", summary.file);
+    }
+    Ok(ExitCode::FAILURE)
+}
+
+fn print_table(s: &LogSummary) {
+    println!("file:      {}", s.file);
+    println!("status:    {}", s.status);
+    println!("duration:  {:.3} s ({:.3} s to {:.3} s)", s.duration_s, s.start_s, s.end_s);
+    println!("messages:  {}", s.message_count);
+    println!("channels:");
+    let width = s.channels.iter().map(|c| c.topic.len()).max().unwrap_or(0);
+    let schema_width = s.channels.iter().map(|c| c.schema.len()).max().unwrap_or(0);
+    for c in &s.channels {
+        println!(
+            "  {:<width$}  {:<schema_width$}  {:>7} msgs  {:>6.1} Hz{}",
+            c.topic,
+            c.schema,
+            c.message_count,
+            c.rate_hz,
+            if c.problem.is_empty() { "" } else { "  (cannot decode)" },
+        );
+    }
+    println!("metadata:");
+    for (name, entries) in &s.metadata {
+        println!("  {name}:");
+        for (k, v) in entries {
+            println!("    {k}: {v}");
+        }
+    }
+}

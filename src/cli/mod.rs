@@ -1,0 +1,108 @@
+//! The command line: clap types only. Each subcommand's `run` lives in its
+//! own file. This layer is the edge: it opens files, handles signals, reads
+//! the wall clock where a command needs it, and prints.
+
+mod info;
+mod record;
+mod recover;
+mod replay;
+mod sink;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+
+/// Run a FIRA MiroSot robot-soccer team and record every step it takes.
+#[derive(Debug, Parser)]
+#[command(name = "mi20", version, about, long_about = None, propagate_version = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Play a match and record every channel to an MCAP log under logs/.
+    #[command(after_help = "Examples:\n  mi20 record\n  mi20 record --duration 60 --seed 3 -o logs/long.mcap")]
+    Record(RecordArgs),
+    /// Describe a log: channels, schemas, counts, rates, time span, metadata.
+    #[command(after_help = "Examples:\n  mi20 info logs/demo.mcap\n  mi20 info logs/demo.mcap --json | jq .channels")]
+    Info(InfoArgs),
+    /// Rewrite a damaged or unfinished log into a valid, indexed file.
+    #[command(after_help = "Example:\n  mi20 recover crashed.mcap -o crashed-recovered.mcap")]
+    Recover(RecoverArgs),
+    /// Re-run a recorded match from a stage on, through swapped-in components.
+    #[command(after_help = "Examples:\n  mi20 replay logs/demo.mcap --from estimator --dry-run\n  mi20 replay logs/demo.mcap --from estimator --estimator smoothed -o out.mcap")]
+    Replay(ReplayArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RecordArgs {
+    /// Match length in seconds of log time.
+    #[arg(long, default_value_t = 20.0)]
+    pub duration: f64,
+    /// Seed of every random choice in the match.
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Output file [default: logs/match-<date>-<time>-seed<N>.mcap].
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Estimator implementation.
+    #[arg(long, default_value = "differences")]
+    pub estimator: String,
+    /// Pace the match to the wall clock instead of running as fast as possible.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Fault injection for crash tests: kill this process with SIGKILL right
+    /// after the frame at this log time (seconds) is written.
+    #[arg(long, hide = true)]
+    pub crash_at_s: Option<f64>,
+}
+
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// The MCAP log.
+    pub file: PathBuf,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct RecoverArgs {
+    /// The damaged or unfinished log.
+    pub input: PathBuf,
+    /// Where to write the recovered log.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The recorded log.
+    pub log: PathBuf,
+    /// First slot to recompute: vision, estimator, strategy or motion.
+    #[arg(long)]
+    pub from: String,
+    /// Estimator implementation to run instead of the recorded one.
+    #[arg(long)]
+    pub estimator: Option<String>,
+    /// Output log: the original channels plus the recomputed ones under /replay.
+    #[arg(short, long, required_unless_present = "dry_run")]
+    pub output: Option<PathBuf>,
+    /// Print which slots are recorded and which implementation runs each one.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+/// Run one command. Errors carry the context a user needs (file, channel,
+/// time); the caller prints them.
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Record(args) => record::run(args),
+        Command::Info(args) => info::run(args),
+        Command::Recover(args) => recover::run(args),
+        Command::Replay(args) => replay::run(args),
+    }
+}

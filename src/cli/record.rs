@@ -1,0 +1,132 @@
+//! `mi20 record`: play a match and record every channel.
+
+use std::io::IsTerminal as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use anyhow::Context as _;
+
+use super::sink::LogSink;
+use super::RecordArgs;
+use crate::field::FRAME_PERIOD_NS;
+use crate::log::{LogWriter, RecordingMeta, WriterOptions};
+use crate::pipeline::{default_implementations, record_pipeline, registry};
+use crate::stage::{Ctx, Runner};
+
+pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
+    if !(args.duration.is_finite() && args.duration > 0.0) {
+        anyhow::bail!("--duration must be a positive number of seconds, got {}", args.duration);
+    }
+    let output = args.output.clone().unwrap_or_else(|| default_output(args.seed));
+    let mut implementations = default_implementations();
+    implementations.insert("estimator".to_owned(), args.estimator.clone());
+    let config = serde_json::json!({ "world": { "seed": args.seed } });
+    let registry = registry();
+    let pipeline = record_pipeline(&registry, &implementations, &config)?;
+
+    let command_line = std::env::args().collect::<Vec<_>>().join(" ");
+    let meta = RecordingMeta::new(&command_line, args.seed, &config.to_string())
+        .with("mode", "record")
+        .with("pipeline", serde_json::to_string(&implementations)?)
+        .with("vision", implementations.get("vision").cloned().unwrap_or_default())
+        .with("duration_s", args.duration.to_string())
+        .with("recorded_at_utc", utc_timestamp());
+    // SIGINT and SIGTERM end the match after the current frame; the file is
+    // then finished as usual. A second signal exits at once. Installed before
+    // the file exists, so a signal sent once the file is there finds it.
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(signal, 130, stop.clone())
+            .context("installing the signal handler")?;
+        signal_hook::flag::register(signal, stop.clone()).context("installing the signal handler")?;
+    }
+    let writer = LogWriter::create(&output, &meta, WriterOptions::default())?;
+    let mut sink = LogSink::new(writer);
+    let mut runner = Runner::new(pipeline, "");
+
+
+    let frames = (args.duration * 1e9 / FRAME_PERIOD_NS as f64).round() as u64;
+    let progress = if std::io::stderr().is_terminal() {
+        let bar = indicatif::ProgressBar::new(frames);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Some(bar)
+    } else {
+        None
+    };
+    #[allow(clippy::disallowed_methods)] // --realtime paces against the wall clock, at the edge only
+    let started = std::time::Instant::now();
+    let mut interrupted = false;
+    let mut frames_run = 0;
+    for frame in 0..frames {
+        if stop.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
+        let ctx = Ctx::new(frame, frame * FRAME_PERIOD_NS);
+        runner.step(&ctx, &[], &mut sink).with_context(|| format!("recording {}", output.display()))?;
+        frames_run += 1;
+        if let Some(bar) = &progress {
+            bar.set_position(frame + 1);
+            bar.set_message(format!("{}:{}", sink.score.home, sink.score.away));
+        }
+        if args.crash_at_s.is_some_and(|t| ctx.time_s() >= t) {
+            // Fault injection: die as a crash would, with no chance to finish.
+            let _ = nix::sys::signal::raise(nix::sys::signal::Signal::SIGKILL);
+        }
+        if args.realtime {
+            let due = std::time::Duration::from_nanos((frame + 1) * FRAME_PERIOD_NS);
+            if let Some(wait) = due.checked_sub(started.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+    }
+    if let Some(bar) = progress {
+        bar.finish_and_clear();
+    }
+    let messages = sink.writer.messages_written();
+    sink.writer.finish().with_context(|| format!("finishing {}", output.display()))?;
+
+    let seconds = frames_run as f64 * FRAME_PERIOD_NS as f64 * 1e-9;
+    if interrupted {
+        println!("interrupted after {seconds:.2} s; the log is finished and valid");
+    }
+    println!("match:    {seconds:.2} s, {frames_run} frames, seed {}", args.seed);
+    println!("score:    home {} - {} away ({} goals)", sink.score.home, sink.score.away, sink.goals);
+    println!("messages: {messages} on {} channels", sink.counts.len());
+    for (channel, count) in &sink.counts {
+        println!("  {channel:<24} {count}");
+    }
+    println!("written:  {}", output.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn default_output(seed: u64) -> PathBuf {
+    let stamp = utc_timestamp().replace([':', '-'], "").replace('T', "-");
+    PathBuf::from("logs").join(format!("match-{}-seed{seed}.mcap", stamp.trim_end_matches('Z')))
+}
+
+/// Now, in UTC, as `YYYY-MM-DDTHH:MM:SSZ`. Only the edge reads the clock.
+fn utc_timestamp() -> String {
+    #[allow(clippy::disallowed_methods)]
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}

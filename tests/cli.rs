@@ -1,0 +1,295 @@
+//! The `mi20` binary end to end: recording, info, recovery after SIGKILL,
+//! clean stops on SIGTERM, bad input, replay determinism, and a third-party
+//! reader decoding every channel.
+
+mod common;
+
+use std::io::Cursor;
+use std::os::unix::process::ExitStatusExt as _;
+use std::path::Path;
+
+use common::{in_dir, path_str, run, stderr, stdout, tmp};
+use mi20::log::{Filter, LogFile, LogWriter, LoggedMsg, RecordingMeta, ScanEnd, WriterOptions};
+
+fn record(dir: &tempfile::TempDir, name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let out = in_dir(dir, name);
+    let mut args = vec!["record", "-o", path_str(&out)];
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    assert!(o.status.success(), "record failed: {}", stderr(&o));
+    out
+}
+
+fn messages(path: &Path) -> Vec<LoggedMsg> {
+    LogFile::open(path).unwrap().read_complete(&Filter::default()).unwrap()
+}
+
+#[test]
+fn help_lists_the_subcommands_with_examples() {
+    let o = run(&["--help"]);
+    assert!(o.status.success());
+    let text = stdout(&o);
+    for cmd in ["record", "info", "recover", "replay"] {
+        assert!(text.contains(cmd), "{text}");
+    }
+    let o = run(&["info", "--help"]);
+    assert!(stdout(&o).contains("Examples:"));
+}
+
+#[test]
+fn record_writes_every_stage_and_prints_a_summary() {
+    let dir = tmp();
+    let out = in_dir(&dir, "m.mcap");
+    let o = run(&["record", "--duration", "3", "--seed", "7", "-o", path_str(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("score:") && text.contains("written:") && text.contains("100 frames"), "{text}");
+    let msgs = messages(&out);
+    for topic in ["/camera/frame", "/sim/truth", "/vision/snapshot", "/estimator/world", "/game/events"] {
+        assert!(msgs.iter().any(|m| m.channel == topic), "no {topic}");
+    }
+    assert_eq!(msgs.iter().filter(|m| m.channel == "/sim/truth").count(), 100);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_match_message_for_message() {
+    let dir = tmp();
+    let a = messages(&record(&dir, "a.mcap", &["--duration", "5", "--seed", "3"]));
+    let b = messages(&record(&dir, "b.mcap", &["--duration", "5", "--seed", "3"]));
+    let c = messages(&record(&dir, "c.mcap", &["--duration", "5", "--seed", "4"]));
+    assert!(!a.is_empty());
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+}
+
+#[test]
+fn info_json_reports_channels_counts_span_and_metadata() {
+    let dir = tmp();
+    let log = record(&dir, "m.mcap", &["--duration", "3"]);
+    let o = run(&["info", path_str(&log), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!((v["duration_s"].as_f64().unwrap() - 2.97).abs() < 1e-9);
+    let channels = v["channels"].as_array().unwrap();
+    let truth = channels.iter().find(|c| c["topic"] == "/sim/truth").unwrap();
+    assert_eq!(truth["schema"], "mi20.v1.SimTruth");
+    assert_eq!(truth["message_count"], 100);
+    assert_eq!(v["metadata"]["mi20"]["seed"], "7");
+    assert_eq!(v["metadata"]["mi20"]["tool_version"], env!("CARGO_PKG_VERSION"));
+    assert!(v["metadata"]["mi20"]["command_line"].as_str().unwrap().contains("record"));
+    assert_eq!(v["status"], "complete");
+    let o = run(&["info", path_str(&log)]);
+    let text = stdout(&o);
+    assert!(text.contains("/estimator/world") && text.contains("mi20.v1.WorldData") && text.contains("Hz"), "{text}");
+}
+
+#[test]
+fn sigkill_mid_write_loses_at_most_one_second_and_recover_keeps_the_rest() {
+    let dir = tmp();
+    let clean = messages(&record(&dir, "clean.mcap", &["--duration", "10", "--seed", "5"]));
+    let killed = in_dir(&dir, "killed.mcap");
+    let o = run(&["record", "--duration", "10", "--seed", "5", "--crash-at-s", "6.5", "-o", path_str(&killed)]);
+    assert_eq!(o.status.signal(), Some(9), "the recorder should have died of SIGKILL");
+    let kill_ns = 6_500_000_000u64;
+
+    // The typed reader reads the unfinished file by scanning.
+    let (read, report) = LogFile::open(&killed).unwrap().read(&Filter::default()).unwrap();
+    assert!(!matches!(report.end, ScanEnd::Complete));
+    let must_have: Vec<_> = clean.iter().filter(|m| m.log_time_ns + 1_000_000_000 <= kill_ns).collect();
+    assert!(read.len() >= must_have.len(), "{} of {} messages", read.len(), must_have.len());
+    for (got, want) in read.iter().zip(&clean) {
+        assert_eq!(got, want);
+    }
+
+    // info says what is wrong and fails; recover rewrites a valid file.
+    let o = run(&["info", path_str(&killed)]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("killed.mcap") && stderr(&o).contains("mi20 recover"), "{}", stderr(&o));
+    let fixed = in_dir(&dir, "fixed.mcap");
+    let o = run(&["recover", path_str(&killed), "-o", path_str(&fixed)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains(&format!("recovered {} messages", read.len())), "{}", stdout(&o));
+    let o = run(&["info", path_str(&fixed), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["status"], "complete");
+    assert_eq!(v["metadata"]["mi20"]["seed"], "5");
+    assert_eq!(messages(&fixed), read);
+}
+
+#[test]
+fn sigterm_finishes_the_file_cleanly() {
+    let dir = tmp();
+    let out = in_dir(&dir, "term.mcap");
+    let child = common::mi20()
+        .args(["record", "--realtime", "--duration", "600", "-o", path_str(&out)])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The handler is installed before the file is created.
+    while !out.exists() {
+        std::thread::yield_now();
+    }
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(child.id() as i32), nix::sys::signal::Signal::SIGTERM).unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{:?}", o.status);
+    assert!(stdout(&o).contains("interrupted"), "{}", stdout(&o));
+    let (_, report) = LogFile::open(&out).unwrap().read(&Filter::default()).unwrap();
+    assert_eq!(report.end, ScanEnd::Complete);
+}
+
+#[test]
+fn bad_files_give_a_clear_error_and_a_failing_exit_without_panicking() {
+    let dir = tmp();
+    let good = record(&dir, "good.mcap", &["--duration", "4"]);
+    let bytes = std::fs::read(&good).unwrap();
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("empty.mcap", Vec::new(), "empty"),
+        ("random.mcap", (0..5000u32).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect(), "not an MCAP log"),
+        ("truncated.mcap", bytes[..bytes.len() * 2 / 3].to_vec(), "mi20 recover"),
+    ];
+    for (name, content, expect) in cases {
+        let path = in_dir(&dir, name);
+        std::fs::write(&path, content).unwrap();
+        let o = run(&["info", path_str(&path)]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+        assert!(err.contains(name) && err.contains(expect), "{name}: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+    // A channel whose schema mi20 does not know.
+    let mut w = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
+    let schema = w.add_schema("ros.sensor_msgs.Image", "ros2msg", b"uint32 height").unwrap();
+    let channel = w.add_channel(schema, "/camera/image", "cdr", &Default::default()).unwrap();
+    w.write_to_known_channel(
+        &mcap::records::MessageHeader { channel_id: channel, sequence: 0, log_time: 0, publish_time: 0 },
+        b"\0\0\0\0",
+    )
+    .unwrap();
+    w.finish().unwrap();
+    let path = in_dir(&dir, "foreign.mcap");
+    std::fs::write(&path, w.into_inner().into_inner()).unwrap();
+    let o = run(&["info", path_str(&path)]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("foreign.mcap") && err.contains("ros.sensor_msgs.Image") && err.contains("/camera/image"), "{err}");
+    // A missing file.
+    let o = run(&["info", path_str(&in_dir(&dir, "nope.mcap"))]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("nope.mcap"));
+}
+
+#[test]
+fn replay_with_the_same_components_reproduces_the_logged_channels_byte_for_byte() {
+    let dir = tmp();
+    let log = record(&dir, "m.mcap", &["--duration", "4"]);
+    let o = run(&["replay", path_str(&log), "--from", "estimator", "--dry-run"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plan = stdout(&o);
+    assert!(plan.contains("world") && plan.contains("recorded") && plan.contains("run differences"), "{plan}");
+
+    let out1 = in_dir(&dir, "r1.mcap");
+    let out2 = in_dir(&dir, "r2.mcap");
+    for out in [&out1, &out2] {
+        let o = run(&["replay", path_str(&log), "--from", "vision", "-o", path_str(out)]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read(&out1).unwrap(), std::fs::read(&out2).unwrap(), "replays differ");
+    let msgs = messages(&out1);
+    for topic in ["/vision/snapshot", "/estimator/world"] {
+        let original: Vec<_> = msgs.iter().filter(|m| m.channel == topic).map(|m| (m.log_time_ns, &m.msg)).collect();
+        let replayed: Vec<_> =
+            msgs.iter().filter(|m| m.channel == format!("/replay{topic}")).map(|m| (m.log_time_ns, &m.msg)).collect();
+        assert_eq!(original.len(), 133);
+        assert_eq!(original, replayed, "{topic}");
+    }
+    let o = run(&["info", path_str(&out1), "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["metadata"]["mi20"]["open_loop"], "true");
+    assert_eq!(v["metadata"]["mi20"]["mode"], "replay");
+
+    // A swapped estimator changes its channel and nothing upstream.
+    let swapped = in_dir(&dir, "s.mcap");
+    let o = run(&["replay", path_str(&log), "--from", "estimator", "--estimator", "smoothed", "-o", path_str(&swapped)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let msgs = messages(&swapped);
+    let world = |c: &str| msgs.iter().filter(|m| m.channel == c).map(|m| &m.msg).collect::<Vec<_>>();
+    assert_eq!(world("/replay/estimator/world").len(), 133);
+    assert_ne!(world("/estimator/world"), world("/replay/estimator/world"));
+    assert!(world("/replay/vision/snapshot").is_empty());
+}
+
+#[test]
+fn replay_refuses_a_log_that_lacks_a_needed_channel_and_names_it() {
+    let dir = tmp();
+    let path = in_dir(&dir, "partial.mcap");
+    let meta = RecordingMeta::new("test", 1, "{}")
+        .with("pipeline", r#"{"world":"kinematic","vision":"truth","estimator":"differences"}"#);
+    let mut w = LogWriter::create(&path, &meta, WriterOptions::default()).unwrap();
+    for (prefix, msg) in common::one_of_each() {
+        if prefix.is_empty() && msg.topic() != mi20::msg::Topic::SimTruth {
+            w.write(0, &msg).unwrap();
+        }
+    }
+    w.finish().unwrap();
+    let o = run(&["replay", path_str(&path), "--from", "vision", "-o", path_str(&in_dir(&dir, "o.mcap"))]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/sim/truth") && stderr(&o).contains("partial.mcap"), "{}", stderr(&o));
+    let o = run(&["replay", path_str(&path), "--from", "kitchen", "--dry-run"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("kitchen") && stderr(&o).contains("estimator"), "{}", stderr(&o));
+}
+
+fn python() -> String {
+    std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned())
+}
+
+fn decode_with_python(path: &Path) -> serde_json::Value {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/decode_log.py");
+    let o = std::process::Command::new(python()).arg(script).arg(path).output().expect("python3 runs");
+    assert!(
+        o.status.success(),
+        "the Python mcap reader failed (pip install mcap mcap-protobuf-support): {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+#[test]
+fn the_official_python_reader_decodes_every_channel() {
+    let dir = tmp();
+    // One message of every schema...
+    let fixture = in_dir(&dir, "every-schema.mcap");
+    let mut w = LogWriter::create(&fixture, &RecordingMeta::new("test", 1, "{}"), WriterOptions::default()).unwrap();
+    let samples = common::one_of_each();
+    for (prefix, msg) in &samples {
+        w.write_on(prefix, 1, msg).unwrap();
+    }
+    w.finish().unwrap();
+    let v = decode_with_python(&fixture);
+    let channels = v["channels"].as_object().unwrap();
+    assert_eq!(channels.len(), samples.len());
+    for (prefix, msg) in &samples {
+        let c = &channels[&format!("{prefix}{}", msg.topic().name())];
+        assert_eq!(c["schema"], msg.schema_name());
+        assert_eq!(c["count"], 1);
+    }
+    assert_eq!(channels["/camera/image"]["first"]["format"], "jpeg");
+    assert_eq!(channels["/raw/camera/image"]["first"]["encoding"], "bgr8");
+    let decision = &channels["/strategy/decisions"]["first"]["players"][0];
+    assert_eq!(decision["plan"]["type"], "PLAN_TYPE_PEN_DEFENDER");
+    assert_eq!(decision["plan"]["attributes"][0]["value"], 600.0);
+    assert_eq!(decision["transitions"][0]["conditions"][0]["comparison"], "COMPARISON_LESS");
+    assert_eq!(channels["/vision/snapshot"]["first"]["robots"][0]["pose"]["theta_rad"], 0.5);
+
+    // ...and a recorded match: the same counts as our own reader.
+    let log = record(&dir, "m.mcap", &["--duration", "2"]);
+    let v = decode_with_python(&log);
+    let ours = messages(&log);
+    let channels = v["channels"].as_object().unwrap();
+    for (topic, c) in channels {
+        let count = ours.iter().filter(|m| &m.channel == topic).count() as u64;
+        assert_eq!(c["count"].as_u64(), Some(count), "{topic}");
+    }
+    assert_eq!(channels.len(), 5);
+}
