@@ -20,6 +20,7 @@ pub mod cli;
 pub mod estimator;
 pub mod field;
 pub mod log;
+pub mod motion;
 pub mod msg;
 pub mod pipeline;
 pub mod radio;
