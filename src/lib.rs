@@ -17,6 +17,7 @@
 //!   signals handled and exit codes decided.
 
 pub mod cli;
+pub mod edge;
 pub mod estimator;
 pub mod field;
 pub mod log;

@@ -8,7 +8,9 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use crate::estimator::differences::Differences;
 use crate::msg::v1::{Team, TeamColour};
+use crate::motion::{Motion, MotionConfig};
 use crate::msg::Topic;
+use crate::radio::RadioEncoder;
 use crate::sim::kinematic::{KinematicConfig, KinematicWorld};
 use crate::stage::{boxed, Pipeline, Registry, Slot, StageConfig, StageError};
 use crate::vision::truth::TruthVision;
@@ -41,7 +43,7 @@ pub fn registry() -> Registry {
     let mut r = Registry::new();
     r.register("world", "kinematic", "seeded kinematic world: unicycle robots, rolling ball, goals", |config| {
         let cfg: KinematicConfig =
-            serde_json::from_value(config.get("world").cloned().unwrap_or_default()).map_err(|e| config_error("world", "kinematic", e))?;
+            serde_json::from_value(config.get("world").cloned().unwrap_or_else(|| serde_json::json!({}))).map_err(|e| config_error("world", "kinematic", e))?;
         Ok(boxed("kinematic", KinematicWorld::new(cfg)))
     });
     r.register("vision", "truth", "snapshot from /sim/truth: every robot seen at its true pose", |_| {
@@ -49,6 +51,14 @@ pub fn registry() -> Registry {
     });
     r.register("estimator", "differences", "raw finite differences of consecutive snapshots", |_| {
         Ok(boxed("differences", Differences::new("differences", 1.0)?))
+    });
+    r.register("motion", "thesis", "cosine/pursuit per action, avoidance from config, stuck recovery", |config| {
+        let cfg: MotionConfig = serde_json::from_value(config.get("motion").cloned().unwrap_or_else(|| serde_json::json!({})))
+            .map_err(|e| config_error("motion", "thesis", e))?;
+        Ok(boxed("thesis", Motion::new(cfg)))
+    });
+    r.register("radio", "packet", "26-byte wheel-speed packets, one per frame", |_| {
+        Ok(boxed("packet", RadioEncoder::default()))
     });
     r.register("estimator", "smoothed", "exponentially smoothed differences (alpha 0.3)", |_| {
         Ok(boxed("smoothed", Differences::new("smoothed", 0.3)?))

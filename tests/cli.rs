@@ -293,3 +293,65 @@ fn the_official_python_reader_decodes_every_channel() {
     }
     assert_eq!(channels.len(), 5);
 }
+
+/// Read packets from the master side of a pty until `done` says so. Each
+/// read waits at most 20 s for data, so a broken sender fails the test
+/// instead of hanging it.
+fn read_packets(
+    master: &std::os::fd::OwnedFd,
+    deframer: &mut mi20::radio::packet::Deframer,
+    out: &mut Vec<mi20::radio::packet::Packet>,
+    done: impl Fn(&[mi20::radio::packet::Packet]) -> bool,
+) {
+    use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
+    use std::os::fd::AsFd as _;
+    let mut buf = [0u8; 256];
+    while !done(out) {
+        let mut fds = [PollFd::new(master.as_fd(), PollFlags::POLLIN)];
+        let ready = poll(&mut fds, PollTimeout::from(20_000u16)).unwrap();
+        assert!(ready > 0, "no bytes from the radio within 20 s; got {} packets", out.len());
+        match nix::unistd::read(master, &mut buf) {
+            Ok(n) => out.extend(deframer.push(&buf[..n])),
+            Err(nix::errno::Errno::EIO) => std::thread::yield_now(), // no slave open yet
+            Err(e) => panic!("reading the pty: {e}"),
+        }
+    }
+}
+
+#[test]
+fn the_radio_sends_wheel_speeds_over_a_pty_and_a_halt_packet_on_sigterm() {
+    let pty = nix::pty::openpty(None, None).unwrap();
+    let slave = nix::unistd::ttyname(&pty.slave).unwrap();
+    let slave = slave.to_str().unwrap();
+    let child = common::mi20()
+        .args(["radio", "--serial", slave, "--left", "250", "--right", "-125.5", "--robot", "2"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut deframer = mi20::radio::packet::Deframer::default();
+    let mut packets = Vec::new();
+    read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 5);
+    for (i, p) in packets.iter().enumerate() {
+        assert!(!p.halt);
+        assert_eq!(p.wheels[2].left_mm_s, 250.0);
+        assert_eq!(p.wheels[2].right_mm_s, -125.5);
+        assert!(p.wheels.iter().enumerate().all(|(id, w)| id == 2 || (w.left_mm_s == 0.0 && w.right_mm_s == 0.0)));
+        assert_eq!(p.sequence as usize, i);
+    }
+    assert_eq!(deframer.skipped_bytes, 0);
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(child.id() as i32), nix::sys::signal::Signal::SIGTERM).unwrap();
+    read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
+    let halt = packets.last().unwrap();
+    assert!(halt.wheels.iter().all(|w| w.left_mm_s == 0.0 && w.right_mm_s == 0.0));
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("halted"), "{}", stdout(&o));
+}
+
+#[test]
+fn a_missing_serial_port_is_a_clear_error_at_start() {
+    let o = run(&["radio", "--serial", "/dev/mi20-no-such-port", "--duration", "1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/dev/mi20-no-such-port") && stderr(&o).contains("cannot open"), "{}", stderr(&o));
+}

@@ -3,6 +3,7 @@
 //! the wall clock where a command needs it, and prints.
 
 mod info;
+mod radio;
 mod record;
 mod recover;
 mod replay;
@@ -35,6 +36,10 @@ pub enum Command {
     /// Re-run a recorded match from a stage on, through swapped-in components.
     #[command(after_help = "Examples:\n  mi20 replay logs/demo.mcap --from estimator --dry-run\n  mi20 replay logs/demo.mcap --from estimator --estimator smoothed -o out.mcap")]
     Replay(ReplayArgs),
+    /// Check the radio link: drive the robots' wheels at a test speed over the
+    /// serial port until the duration ends or Ctrl-C, then send halt.
+    #[command(after_help = "Examples:\n  mi20 radio --serial /dev/ttyUSB0 --left 200 --right 200 --duration 2\n  mi20 radio --serial /dev/ttyUSB0 --robot 3 --left -150 --right 150")]
+    Radio(RadioArgs),
 }
 
 #[derive(Debug, Args)]
@@ -96,6 +101,30 @@ pub struct ReplayArgs {
     pub dry_run: bool,
 }
 
+#[derive(Debug, Args)]
+pub struct RadioArgs {
+    /// Serial port of the radio transmitter.
+    #[arg(long)]
+    pub serial: String,
+    #[arg(long, default_value_t = 115_200)]
+    pub baud: u32,
+    /// Left wheel speed in mm/s.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub left: f64,
+    /// Right wheel speed in mm/s.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub right: f64,
+    /// Drive only this robot id (0 to 4); the others get zero.
+    #[arg(long)]
+    pub robot: Option<u32>,
+    /// Seconds to send for [default: until Ctrl-C].
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Write timeout in milliseconds.
+    #[arg(long, default_value_t = 20)]
+    pub timeout_ms: u64,
+}
+
 /// Run one command. Errors carry the context a user needs (file, channel,
 /// time); the caller prints them.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -104,5 +133,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Info(args) => info::run(args),
         Command::Recover(args) => recover::run(args),
         Command::Replay(args) => replay::run(args),
+        Command::Radio(args) => radio::run(args),
     }
 }

@@ -1,0 +1,62 @@
+//! `mi20 radio`: drive the robots at a test speed over the serial radio.
+
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Context as _;
+
+use super::RadioArgs;
+use crate::edge::serial::{RadioLink, SerialConfig};
+use crate::field::{FRAME_PERIOD_NS, TEAM_SIZE};
+use crate::radio::packet::{Packet, WheelSpeeds};
+
+pub fn run(args: RadioArgs) -> anyhow::Result<ExitCode> {
+    if let Some(id) = args.robot
+        && id as usize >= TEAM_SIZE
+    {
+        anyhow::bail!("--robot must be 0 to {}, got {id}", TEAM_SIZE - 1);
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, stop.clone()).context("installing the signal handler")?;
+    }
+    let mut cfg = SerialConfig::new(&args.serial);
+    cfg.baud = args.baud;
+    cfg.timeout = Duration::from_millis(args.timeout_ms);
+    let link = RadioLink::open(cfg)?;
+    let mut wheels = [WheelSpeeds::default(); TEAM_SIZE];
+    for (id, w) in wheels.iter_mut().enumerate() {
+        if args.robot.is_none_or(|r| r as usize == id) {
+            *w = WheelSpeeds { left_mm_s: args.left, right_mm_s: args.right };
+        }
+    }
+    println!("sending on {} at {} baud; Ctrl-C halts the robots", args.serial, args.baud);
+    #[allow(clippy::disallowed_methods)] // the edge: packets go out at the camera rate on the wall clock
+    let started = std::time::Instant::now();
+    let mut frame = 0u64;
+    while !stop.load(Ordering::Relaxed) {
+        if args.duration.is_some_and(|d| started.elapsed().as_secs_f64() >= d) {
+            break;
+        }
+        link.send(Packet { sequence: 0, halt: false, spin: false, wheels });
+        if let Some(e) = link.take_error() {
+            eprintln!("warning: {e}");
+        }
+        frame += 1;
+        let due = Duration::from_nanos(frame * FRAME_PERIOD_NS);
+        if let Some(wait) = due.checked_sub(started.elapsed()) {
+            std::thread::sleep(wait);
+        }
+    }
+    let stats = link.stats();
+    let (sent, errors, dropped) = (
+        stats.packets_sent.load(Ordering::Relaxed),
+        stats.write_errors.load(Ordering::Relaxed),
+        stats.dropped.load(Ordering::Relaxed),
+    );
+    link.shutdown();
+    println!("halted; {sent} packets sent before the halt, {errors} write errors, {dropped} dropped");
+    Ok(if errors == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
