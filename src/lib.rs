@@ -26,5 +26,6 @@ pub mod msg;
 pub mod pipeline;
 pub mod radio;
 pub mod sim;
+pub mod strategy;
 pub mod stage;
 pub mod vision;

@@ -1,0 +1,475 @@
+//! Strategy files: the thesis's description language for FSMs, as TOML.
+//! Parsed with `deny_unknown_fields`, then validated; every error names the
+//! file and line, and the role, state or transition at fault.
+//!
+//! ```toml
+//! name = "ball-chaser"
+//! formation = "1-4"
+//! tactic = "chase"
+//! role_switching = true            # optional: exact min-distance assignment of switchable roles
+//!
+//! [conditions]                     # named ConditionExpressions, reusable by name
+//! ball_in_defence = ["BALL_X < 0.375"]
+//!
+//! [timer]                          # ELAPSED_TIME, shared by all Players
+//! restart_on = ["BALL_ON_OUR_SIDE"]   # restart when these observations change value
+//! period_s = 3.0                      # and every 3 s
+//!
+//! [[roles]]
+//! name = "keeper"
+//! robot = 0                        # robot id the role starts on
+//! states = ["guard"]
+//! initial = "guard"
+//! initial_plan = "KEEPER"
+//!
+//! [[roles.transitions]]
+//! name = "T1"
+//! from = "guard"
+//! to = "guard"
+//! when = ["BALL_IN_PENALTY_AREA >= 1", "ball_in_defence"]
+//! plan = "PANIC_SHOOT"
+//! index = 0                        # for PEN_DEFENDER[1..3] and the like
+//! attributes = { speed_mm_s = 1500 }
+//! preferability = 2
+//! ```
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use super::fsm::{can_both_hold, satisfiable, Condition, StateMachine, Transition};
+use super::plan::{self, PlanSpec};
+use super::observation;
+use crate::field::TEAM_SIZE;
+use crate::msg::v1::{Comparison, Observation, PlanType};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StrategyFile {
+    name: String,
+    formation: String,
+    tactic: String,
+    #[serde(default)]
+    description: String,
+    #[serde(default)]
+    role_switching: bool,
+    #[serde(default)]
+    conditions: BTreeMap<String, Vec<Spanned<String>>>,
+    #[serde(default)]
+    timer: TimerFile,
+    roles: Vec<RoleFile>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TimerFile {
+    #[serde(default)]
+    restart_on: Vec<Spanned<String>>,
+    period_s: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RoleFile {
+    name: Spanned<String>,
+    robot: Spanned<u32>,
+    #[serde(default)]
+    switchable: bool,
+    states: Vec<Spanned<String>>,
+    initial: Spanned<String>,
+    #[serde(default)]
+    initial_plan: Option<Spanned<String>>,
+    #[serde(default)]
+    transitions: Vec<TransitionFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TransitionFile {
+    name: Spanned<String>,
+    from: Spanned<String>,
+    to: Spanned<String>,
+    #[serde(default)]
+    when: Vec<Spanned<String>>,
+    plan: Spanned<String>,
+    #[serde(default)]
+    index: u32,
+    #[serde(default)]
+    attributes: BTreeMap<String, f64>,
+    #[serde(default)]
+    preferability: i32,
+}
+
+/// A role of a strategy: its machine and the robot it starts on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Role {
+    pub machine: StateMachine,
+    pub robot_id: u32,
+    pub switchable: bool,
+}
+
+/// When ELAPSED_TIME restarts.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TimerSpec {
+    pub restart_on: Vec<Observation>,
+    pub period_s: Option<f64>,
+}
+
+/// A validated strategy.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Strategy {
+    pub name: String,
+    pub formation: String,
+    pub tactic: String,
+    pub description: String,
+    pub role_switching: bool,
+    pub timer: TimerSpec,
+    pub roles: Vec<Role>,
+    /// Where it came from: a path, or `builtin:NAME`.
+    pub source: String,
+}
+
+/// What is wrong with a strategy file.
+#[derive(Debug, thiserror::Error)]
+pub enum StrategyError {
+    #[error("{path}: cannot read: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("{file}: {message}")]
+    Syntax { file: String, message: String },
+    #[error("{file}:{line}: {message}")]
+    Invalid { file: String, line: usize, message: String },
+    #[error("no strategy is called {name:?}; built in: {known}")]
+    Unknown { name: String, known: String },
+}
+
+/// A strategy and the warnings its validation raised.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub strategy: Strategy,
+    pub warnings: Vec<String>,
+}
+
+/// The strategies that ship with mi20, by name.
+pub const BUILTIN: [(&str, &str); 1] = [("ball-chaser", include_str!("builtin/ball-chaser.toml"))];
+
+/// Load a built-in strategy by name, or a file by path.
+pub fn load(name_or_path: &str) -> Result<Loaded, StrategyError> {
+    if let Some((name, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+        return parse(&format!("builtin:{name}"), text);
+    }
+    let path = Path::new(name_or_path);
+    if path.exists() || name_or_path.ends_with(".toml") {
+        let text = std::fs::read_to_string(path).map_err(|source| StrategyError::Read { path: path.to_owned(), source })?;
+        return parse(&path.display().to_string(), &text);
+    }
+    Err(StrategyError::Unknown {
+        name: name_or_path.to_owned(),
+        known: BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+    })
+}
+
+struct Ctx<'a> {
+    file: &'a str,
+    text: &'a str,
+}
+
+impl Ctx<'_> {
+    fn line(&self, offset: usize) -> usize {
+        self.text[..offset.min(self.text.len())].matches('\n').count() + 1
+    }
+
+    fn err<T>(&self, at: &Spanned<T>, message: String) -> StrategyError {
+        StrategyError::Invalid { file: self.file.to_owned(), line: self.line(at.span().start), message }
+    }
+}
+
+fn parse_condition(text: &str) -> Option<Condition> {
+    let parts: Vec<&str> = text.split_whitespace().collect();
+    let [obs, op, value] = parts.as_slice() else { return None };
+    let comparison = match *op {
+        "<" => Comparison::Less,
+        "<=" => Comparison::LessEqual,
+        ">" => Comparison::Greater,
+        ">=" => Comparison::GreaterEqual,
+        _ => return None,
+    };
+    Some(Condition { observation: observation::from_name(obs)?, comparison, threshold: value.parse().ok()? })
+}
+
+/// Parse and validate strategy text; `file` names it in errors.
+pub fn parse(file: &str, text: &str) -> Result<Loaded, StrategyError> {
+    let ctx = Ctx { file, text };
+    let raw: StrategyFile =
+        toml::from_str(text).map_err(|e| StrategyError::Syntax { file: file.to_owned(), message: e.to_string().trim_end().to_owned() })?;
+    let mut warnings = Vec::new();
+
+    // Conditions, with named expressions expanded.
+    let expand = |item: &Spanned<String>, named: &BTreeMap<String, Vec<Condition>>, role: &str, transition: &str| {
+        let s = item.get_ref().trim();
+        if let Some(list) = named.get(s) {
+            return Ok(list.clone());
+        }
+        parse_condition(s).map(|c| vec![c]).ok_or_else(|| {
+            let first = s.split_whitespace().next().unwrap_or("");
+            let why = if !first.is_empty() && observation::from_name(first).is_none() && s.split_whitespace().count() == 3 {
+                format!("unknown observation {first:?}")
+            } else {
+                "expected `OBSERVATION < value` (or <=, >, >=) or the name of a [conditions] entry".to_owned()
+            };
+            ctx.err(item, format!("role {role:?}, transition {transition:?}: condition {s:?}: {why}"))
+        })
+    };
+    let mut named: BTreeMap<String, Vec<Condition>> = BTreeMap::new();
+    for (name, items) in &raw.conditions {
+        let mut list = Vec::new();
+        for item in items {
+            let s = item.get_ref().trim();
+            let c = parse_condition(s).ok_or_else(|| ctx.err(item, format!("[conditions] {name:?}: {s:?} is not `OBSERVATION < value` with a known observation")))?;
+            list.push(c);
+        }
+        named.insert(name.clone(), list);
+    }
+    let mut timer = TimerSpec { restart_on: Vec::new(), period_s: raw.timer.period_s };
+    for item in &raw.timer.restart_on {
+        let o = observation::from_name(item.get_ref())
+            .ok_or_else(|| ctx.err(item, format!("[timer] restart_on: unknown observation {:?}", item.get_ref())))?;
+        timer.restart_on.push(o);
+    }
+    if let Some(p) = timer.period_s
+        && !(p.is_finite() && p > 0.0)
+    {
+        return Err(StrategyError::Invalid { file: file.to_owned(), line: 1, message: format!("[timer] period_s must be positive, got {p}") });
+    }
+
+    if raw.roles.is_empty() || raw.roles.len() > TEAM_SIZE {
+        return Err(StrategyError::Invalid { file: file.to_owned(), line: 1, message: format!("a strategy needs 1 to {TEAM_SIZE} roles, this one has {}", raw.roles.len()) });
+    }
+    let mut robots_used = BTreeSet::new();
+    let mut role_names = BTreeSet::new();
+    let mut roles = Vec::new();
+    for r in &raw.roles {
+        let role = r.name.get_ref().as_str();
+        if !role_names.insert(role.to_owned()) {
+            return Err(ctx.err(&r.name, format!("role {role:?} is defined twice")));
+        }
+        let robot = *r.robot.get_ref();
+        if robot as usize >= TEAM_SIZE || !robots_used.insert(robot) {
+            return Err(ctx.err(&r.robot, format!("role {role:?}: robot {robot} is out of 0..{} or taken by another role", TEAM_SIZE - 1)));
+        }
+        let states: Vec<String> = r.states.iter().map(|s| s.get_ref().clone()).collect();
+        let mut seen = BTreeSet::new();
+        for s in &r.states {
+            if !seen.insert(s.get_ref().clone()) {
+                return Err(ctx.err(s, format!("role {role:?}: state {:?} is listed twice", s.get_ref())));
+            }
+        }
+        let state_index = |s: &Spanned<String>, what: &str, transition: &str| {
+            states.iter().position(|x| x == s.get_ref()).ok_or_else(|| {
+                ctx.err(s, format!("role {role:?}{transition}: {what} state {:?} does not exist (states: {})", s.get_ref(), states.join(", ")))
+            })
+        };
+        let initial = state_index(&r.initial, "initial", "")?;
+        let plan_of = |s: &Spanned<String>, index: u32, transition: &str| -> Result<PlanSpec, StrategyError> {
+            let p = plan::from_name(s.get_ref())
+                .ok_or_else(|| ctx.err(s, format!("role {role:?}{transition}: unknown plan {:?}", s.get_ref())))?;
+            let max = plan::max_index(p);
+            if (max == 0 && index != 0) || index > max {
+                return Err(ctx.err(s, format!("role {role:?}{transition}: plan {} takes an index of 1 to {max}, got {index}", s.get_ref())));
+            }
+            let mut spec = PlanSpec::new(p);
+            spec.index = if max > 0 { index.max(1) } else { 0 };
+            Ok(spec)
+        };
+        let initial_plan = match &r.initial_plan {
+            Some(p) => plan_of(p, 0, "")?,
+            None => PlanSpec::new(PlanType::Halt),
+        };
+        let mut transitions = Vec::new();
+        let mut transition_names = BTreeSet::new();
+        for t in &r.transitions {
+            let tname = t.name.get_ref().as_str();
+            if !transition_names.insert(tname.to_owned()) {
+                return Err(ctx.err(&t.name, format!("role {role:?}: transition {tname:?} is defined twice")));
+            }
+            let label = format!(", transition {tname:?}");
+            let from = state_index(&t.from, "exit", &label)?;
+            let to = state_index(&t.to, "entry", &label)?;
+            let mut conditions = Vec::new();
+            for item in &t.when {
+                conditions.extend(expand(item, &named, role, tname)?);
+            }
+            if !satisfiable(&conditions) {
+                warnings.push(format!("{file}:{}: role {role:?}, transition {tname:?}: its conditions can never all hold", ctx.line(t.name.span().start)));
+            }
+            let mut plan = plan_of(&t.plan, t.index, &label)?;
+            plan.attributes = t.attributes.clone();
+            transitions.push(Transition { name: tname.to_owned(), from, to, conditions, plan, preferability: t.preferability });
+        }
+        // Every state must be reachable from the initial one.
+        let mut reached = BTreeSet::from([initial]);
+        loop {
+            let before = reached.len();
+            for t in &transitions {
+                if reached.contains(&t.from) {
+                    reached.insert(t.to);
+                }
+            }
+            if reached.len() == before {
+                break;
+            }
+        }
+        for (i, s) in r.states.iter().enumerate() {
+            if !reached.contains(&i) {
+                return Err(ctx.err(s, format!("role {role:?}: state {:?} is unreachable from the initial state {:?}", s.get_ref(), states[initial])));
+            }
+        }
+        // Equal preferability out of one state that can both be enabled: the
+        // file order decides, which is rarely what the author meant.
+        for (i, a) in transitions.iter().enumerate() {
+            for b in &transitions[i + 1..] {
+                if a.from == b.from && a.preferability == b.preferability && can_both_hold(&a.conditions, &b.conditions) {
+                    warnings.push(format!(
+                        "{file}: role {role:?}, state {:?}: transitions {:?} and {:?} have equal preferability {} and can both be enabled; {:?} wins because it is listed first",
+                        states[a.from], a.name, b.name, a.preferability, a.name
+                    ));
+                }
+            }
+        }
+        roles.push(Role {
+            machine: StateMachine { role: role.to_owned(), states, initial, initial_plan, transitions },
+            robot_id: robot,
+            switchable: r.switchable,
+        });
+    }
+    Ok(Loaded {
+        strategy: Strategy {
+            name: raw.name,
+            formation: raw.formation,
+            tactic: raw.tactic,
+            description: raw.description,
+            role_switching: raw.role_switching,
+            timer,
+            roles,
+            source: file.to_owned(),
+        },
+        warnings,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"name = "t"
+formation = "1-1"
+tactic = "test"
+
+[conditions]
+ahead = ["BALL_X >= 0.5"]
+
+[timer]
+restart_on = ["BALL_ON_OUR_SIDE"]
+period_s = 3.0
+
+[[roles]]
+name = "striker"
+robot = 1
+states = ["wait", "go"]
+initial = "wait"
+
+[[roles.transitions]]
+name = "T1"
+from = "wait"
+to = "go"
+when = ["ahead", "BALL_Y < 0.5"]
+plan = "PEN_DEFENDER"
+index = 2
+attributes = { line_step_mm = 80 }
+preferability = 2
+
+[[roles.transitions]]
+name = "T2"
+from = "go"
+to = "wait"
+when = ["BALL_X < 0.5"]
+plan = "HALT"
+"#;
+
+    fn broken(find: &str, replace: &str) -> String {
+        assert!(GOOD.contains(find), "{find}");
+        parse("bad.toml", &GOOD.replacen(find, replace, 1)).err().expect("refused").to_string()
+    }
+
+    #[test]
+    fn a_good_file_compiles_named_conditions_and_indexed_plans() {
+        let loaded = parse("good.toml", GOOD).unwrap();
+        assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+        let s = loaded.strategy;
+        let t = &s.roles[0].machine.transitions[0];
+        assert_eq!(t.conditions.len(), 2);
+        assert_eq!(t.conditions[0].to_string(), "BALL_X >= 0.5");
+        assert_eq!((t.plan.plan, t.plan.index, t.plan.attributes["line_step_mm"]), (PlanType::PenDefender, 2, 80.0));
+        assert_eq!(s.timer.restart_on, vec![Observation::BallOnOurSide]);
+        assert_eq!(s.timer.period_s, Some(3.0));
+    }
+
+    #[test]
+    fn an_unknown_observation_names_file_line_role_and_transition() {
+        let e = broken(r#""BALL_Y < 0.5""#, r#""BALL_SIZE < 0.5""#);
+        assert!(e.starts_with("bad.toml:22:"), "{e}");
+        assert!(e.contains("striker") && e.contains("T1") && e.contains("unknown observation \"BALL_SIZE\""), "{e}");
+    }
+
+    #[test]
+    fn an_unknown_plan_is_refused() {
+        let e = broken(r#"plan = "HALT""#, r#"plan = "DANCE""#);
+        assert!(e.starts_with("bad.toml:33:") && e.contains("unknown plan \"DANCE\"") && e.contains("T2"), "{e}");
+    }
+
+    #[test]
+    fn a_transition_to_a_missing_state_is_refused() {
+        let e = broken(r#"to = "go""#, r#"to = "gone""#);
+        assert!(e.starts_with("bad.toml:21:") && e.contains("entry state \"gone\" does not exist") && e.contains("T1"), "{e}");
+    }
+
+    #[test]
+    fn an_unreachable_state_is_refused() {
+        let e = broken(r#"states = ["wait", "go"]"#, r#"states = ["wait", "go", "sulk"]"#);
+        assert!(e.starts_with("bad.toml:15:") && e.contains("state \"sulk\" is unreachable"), "{e}");
+    }
+
+    #[test]
+    fn equal_preferability_that_can_both_fire_is_a_warning() {
+        let text = GOOD.replace(
+            "[[roles.transitions]]\nname = \"T2\"",
+            "[[roles.transitions]]\nname = \"T3\"\nfrom = \"wait\"\nto = \"wait\"\nwhen = [\"BALL_Y < 0.9\"]\nplan = \"HALT\"\npreferability = 2\n\n[[roles.transitions]]\nname = \"T2\"",
+        );
+        let loaded = parse("warn.toml", &text).unwrap();
+        assert_eq!(loaded.warnings.len(), 1, "{:?}", loaded.warnings);
+        assert!(loaded.warnings[0].contains("\"T1\" and \"T3\"") && loaded.warnings[0].contains("listed first"));
+        // Disjoint guards do not warn.
+        let text = text.replace("when = [\"BALL_Y < 0.9\"]", "when = [\"BALL_X < 0.5\"]");
+        assert!(parse("ok.toml", &text).unwrap().warnings.is_empty());
+    }
+
+    #[test]
+    fn syntax_errors_and_unknown_fields_name_the_file_and_line() {
+        let e = broken("preferability = 2", "preferability = ");
+        assert!(e.starts_with("bad.toml:") && e.contains("line 26"), "{e}");
+        let e = broken("preferability = 2", "preference = 2");
+        assert!(e.contains("bad.toml") && e.contains("preference"), "{e}");
+        let e = broken("index = 2", "index = 7");
+        assert!(e.contains("takes an index of 1 to 3"), "{e}");
+    }
+
+    #[test]
+    fn strategies_load_by_name_or_path_and_unknown_names_list_the_builtins() {
+        assert_eq!(load("ball-chaser").unwrap().strategy.source, "builtin:ball-chaser");
+        let e = load("tiki-taka").err().unwrap().to_string();
+        assert!(e.contains("tiki-taka") && e.contains("ball-chaser"), "{e}");
+        let e = load("/nonexistent/strategy.toml").err().unwrap().to_string();
+        assert!(e.contains("/nonexistent/strategy.toml") && e.contains("cannot read"), "{e}");
+    }
+}

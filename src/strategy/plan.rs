@@ -1,0 +1,391 @@
+//! The plans of thesis Table 6 and the Action Creator that turns a Plan into
+//! an Action for Motion. Pure geometry.
+//!
+//! Every plan reads its attributes by name, with the defaults below. Plans
+//! that keep a defensive line use the proportional cosine controller; the
+//! others use pure pursuit (Table 15).
+//!
+//! Two placements follow the thesis exactly:
+//! * `PEN_DEFENDER[id]` (Appendix A.3.1): the robot keeps to the straight
+//!   lines of a rectangle around our goal area, `id · line_step_mm` (default
+//!   100 mm) outside it. It stands where the line from the ball to our goal
+//!   centre crosses those lines; when that line does not cross them (the
+//!   ball is level with or behind them), it stands on the front line at the
+//!   ball's height (its y) or on the side line at the ball's width (its x).
+//! * `BACKUP_ATTACKER` (A.3.2): between our goal and the ball,
+//!   `distance_mm` (default 600 mm) behind the ball on the line to our goal
+//!   centre.
+
+use std::collections::BTreeMap;
+use std::f64::consts::FRAC_PI_2;
+
+use super::observation::{Scene, OWN_GOAL, THEIR_GOAL};
+use crate::field::*;
+use crate::motion::control::V2;
+use crate::msg::v1::{Action, Controller, PlanType, Pose2};
+
+/// Every plan type, in Table 6 order.
+pub const ALL: [PlanType; 25] = [
+    PlanType::GoBehindBall,
+    PlanType::Keeper,
+    PlanType::FirstDefender,
+    PlanType::PanicShoot,
+    PlanType::Intercept,
+    PlanType::ScoreDirect,
+    PlanType::BlockBall,
+    PlanType::BlockOpponent,
+    PlanType::Pong,
+    PlanType::OffensivePosition,
+    PlanType::Kick,
+    PlanType::Spin,
+    PlanType::Move,
+    PlanType::PenDefender,
+    PlanType::ScoreDirectPursuit,
+    PlanType::CentralAttacker,
+    PlanType::Halt,
+    PlanType::ReactiveMove,
+    PlanType::BackupAttacker,
+    PlanType::RunUpAttacker,
+    PlanType::SimpleDefender,
+    PlanType::BlockDefender,
+    PlanType::RayShoot,
+    PlanType::SecondpileAttacker,
+    PlanType::Velocities,
+];
+
+/// Largest index of the indexed plans.
+pub fn max_index(p: PlanType) -> u32 {
+    match p {
+        PlanType::PenDefender => 3,
+        PlanType::SimpleDefender => 4,
+        PlanType::BlockDefender => 2,
+        _ => 0,
+    }
+}
+
+/// The name a strategy file uses.
+pub fn name(p: PlanType) -> &'static str {
+    p.as_str_name().trim_start_matches("PLAN_TYPE_")
+}
+
+pub fn from_name(s: &str) -> Option<PlanType> {
+    ALL.into_iter().find(|p| name(*p) == s)
+}
+
+/// A plan with its attributes, as a strategy file states it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlanSpec {
+    pub plan: PlanType,
+    pub index: u32,
+    pub attributes: BTreeMap<String, f64>,
+}
+
+impl PlanSpec {
+    pub fn new(plan: PlanType) -> PlanSpec {
+        PlanSpec { plan, index: 0, attributes: BTreeMap::new() }
+    }
+
+    fn attr(&self, key: &str, default: f64) -> f64 {
+        self.attributes.get(key).copied().unwrap_or(default)
+    }
+}
+
+fn unit(v: V2) -> V2 {
+    let n = v.norm();
+    if n > 1e-9 { v / n } else { V2::new(1.0, 0.0) }
+}
+
+fn clamp_to_field(p: V2) -> V2 {
+    let m = ROBOT_SIZE_MM / 2.0 + 5.0;
+    V2::new(p.x.clamp(-HALF_LENGTH_MM + m, HALF_LENGTH_MM - m), p.y.clamp(-HALF_WIDTH_MM + m, HALF_WIDTH_MM - m))
+}
+
+fn heading(v: V2) -> f64 {
+    v.y.atan2(v.x)
+}
+
+struct Target {
+    at: V2,
+    theta: Option<f64>,
+    controller: Controller,
+    pass_speed: f64,
+    avoid: bool,
+}
+
+impl Target {
+    fn pursuit(at: V2) -> Target {
+        Target { at, theta: None, controller: Controller::Pursuit, pass_speed: 0.0, avoid: true }
+    }
+    fn cosine(at: V2) -> Target {
+        Target { at, theta: None, controller: Controller::Cosine, pass_speed: 0.0, avoid: false }
+    }
+    fn facing(mut self, theta: f64) -> Target {
+        self.theta = Some(theta);
+        self
+    }
+    fn through(mut self, speed: f64) -> Target {
+        self.pass_speed = speed;
+        self.avoid = false;
+        self
+    }
+}
+
+/// PEN_DEFENDER's spot for line offset `d` (mm outside the goal area).
+pub fn pen_defender_spot(ball: V2, d: f64) -> V2 {
+    let front_x = -HALF_LENGTH_MM + GOAL_AREA_DEPTH_MM + d;
+    let half_w = GOAL_AREA_WIDTH_MM / 2.0 + d;
+    // Where the line from the ball to our goal centre crosses the front line.
+    if ball.x > front_x {
+        let t = (front_x - OWN_GOAL.x) / (ball.x - OWN_GOAL.x);
+        let y = OWN_GOAL.y + t * (ball.y - OWN_GOAL.y);
+        if y.abs() <= half_w {
+            return V2::new(front_x, y);
+        }
+        // ...or one of the side lines.
+        let side = half_w.copysign(ball.y);
+        let t = (side - OWN_GOAL.y) / (ball.y - OWN_GOAL.y);
+        let x = OWN_GOAL.x + t * (ball.x - OWN_GOAL.x);
+        return V2::new(x.clamp(-HALF_LENGTH_MM + ROBOT_SIZE_MM / 2.0, front_x), side);
+    }
+    // Ball level with or behind the front line: at its width on the side
+    // line when it is wide, at its height on the front line otherwise.
+    if ball.y.abs() > half_w {
+        V2::new(ball.x.clamp(-HALF_LENGTH_MM + ROBOT_SIZE_MM / 2.0, front_x), half_w.copysign(ball.y))
+    } else {
+        V2::new(front_x, ball.y)
+    }
+}
+
+/// BACKUP_ATTACKER's spot: `distance` behind the ball towards our goal.
+pub fn backup_attacker_spot(ball: V2, distance: f64) -> V2 {
+    clamp_to_field(ball + unit(OWN_GOAL - ball) * distance)
+}
+
+/// The Action Creator: what `spec` asks of robot `robot_id` in `scene`.
+pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
+    let ball = scene.ball;
+    let (me, my_theta) = scene.robot(robot_id).unwrap_or((ball, 0.0));
+    let to_goal = unit(THEIR_GOAL - ball);
+    let behind = |d: f64| clamp_to_field(ball - to_goal * d);
+    let mut speed = (0.0, 0.0);
+    let target = match spec.plan {
+        PlanType::GoBehindBall => Target::pursuit(behind(spec.attr("distance_mm", 120.0))).facing(heading(to_goal)),
+        PlanType::Keeper => {
+            // On the goal line, where the ball's path would cross it (its y
+            // when it is still), inside the posts.
+            let v = scene.ball_velocity;
+            let mut y = ball.y;
+            if v.x < -50.0 {
+                y = ball.y + v.y * (OWN_GOAL.x - ball.x) / v.x;
+            }
+            let limit = GOAL_WIDTH_MM / 2.0 - ROBOT_SIZE_MM / 2.0;
+            Target::cosine(V2::new(OWN_GOAL.x + spec.attr("line_offset_mm", 60.0), y.clamp(-limit, limit))).facing(FRAC_PI_2)
+        }
+        PlanType::FirstDefender => Target::pursuit(clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm", 150.0))),
+        PlanType::PanicShoot => Target::pursuit(ball + unit(ball - OWN_GOAL) * 100.0).through(spec.attr("speed_mm_s", 1500.0)),
+        PlanType::Intercept => Target::pursuit(ball),
+        PlanType::ScoreDirect | PlanType::ScoreDirectPursuit | PlanType::RayShoot => {
+            // Aim at where the ball will be when the robot gets there (RAY_SHOOT
+            // leads further along the ball's ray).
+            let lead = if spec.plan == PlanType::RayShoot { 0.4 } else { 0.1 };
+            let aim_ball = ball + scene.ball_velocity * lead;
+            let line = unit(THEIR_GOAL - aim_ball);
+            let aligned = (aim_ball - me).norm() < 250.0 && (aim_ball - me).angle(&line) < 25f64.to_radians();
+            let t = if aligned {
+                Target::pursuit(aim_ball + line * 150.0).through(spec.attr("speed_mm_s", 1200.0))
+            } else {
+                Target::pursuit(clamp_to_field(aim_ball - line * 120.0)).facing(heading(line))
+            };
+            if spec.plan == PlanType::ScoreDirect && aligned { Target { controller: Controller::Cosine, ..t } } else { t }
+        }
+        PlanType::BlockBall => Target::cosine(clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm", 200.0))),
+        PlanType::BlockOpponent => {
+            let opp = scene
+                .opponents
+                .iter()
+                .min_by(|a, b| (*a - ball).norm().total_cmp(&(*b - ball).norm()))
+                .copied()
+                .unwrap_or(ball);
+            Target::pursuit(clamp_to_field(opp + unit(OWN_GOAL - opp) * spec.attr("distance_mm", 150.0)))
+        }
+        PlanType::Pong => Target::cosine(ball).through(spec.attr("speed_mm_s", 800.0)),
+        PlanType::OffensivePosition => {
+            let x = -HALF_LENGTH_MM + FIELD_LENGTH_MM * spec.attr("x", 0.75);
+            let y = -ball.y * 0.5;
+            Target::pursuit(V2::new(x, y)).facing(heading(THEIR_GOAL - V2::new(x, y)))
+        }
+        PlanType::Kick => {
+            let dir = V2::new(my_theta.cos(), my_theta.sin());
+            Target::pursuit(ball + dir * 100.0).through(spec.attr("speed_mm_s", 1500.0))
+        }
+        PlanType::Spin => {
+            // Spin so the robot's side sweeps the ball towards their goal.
+            let side = (ball - me).perp(&V2::new(1.0, 0.0));
+            speed = (0.0, spec.attr("angular_velocity_rad_s", 12.0) * if side > 0.0 { -1.0 } else { 1.0 });
+            Target { controller: Controller::Velocities, ..Target::pursuit(me) }
+        }
+        PlanType::Move | PlanType::ReactiveMove => {
+            let at = V2::new(
+                -HALF_LENGTH_MM + FIELD_LENGTH_MM * spec.attr("x", norm(me.x, HALF_LENGTH_MM)),
+                -HALF_WIDTH_MM + FIELD_WIDTH_MM * spec.attr("y", norm(me.y, HALF_WIDTH_MM)),
+            );
+            let t = if spec.plan == PlanType::Move { Target::cosine(at) } else { Target::pursuit(at) };
+            match spec.attributes.get("theta_rad") {
+                Some(theta) => t.facing(*theta),
+                None => t,
+            }
+        }
+        PlanType::PenDefender => {
+            let d = spec.attr("line_step_mm", 100.0) * f64::from(spec.index.max(1));
+            Target::cosine(pen_defender_spot(ball, d)).facing(FRAC_PI_2)
+        }
+        PlanType::CentralAttacker => {
+            let at = V2::new((ball.x - spec.attr("distance_mm", 250.0)).max(-200.0), 0.0);
+            Target::pursuit(at).facing(heading(THEIR_GOAL - at))
+        }
+        PlanType::Halt => Target { controller: Controller::Halt, ..Target::pursuit(me) },
+        PlanType::BackupAttacker => {
+            Target::pursuit(backup_attacker_spot(ball, spec.attr("distance_mm", 600.0))).facing(heading(ball - me))
+        }
+        PlanType::RunUpAttacker => Target::pursuit(behind(spec.attr("distance_mm", 300.0))).facing(heading(to_goal)),
+        PlanType::SimpleDefender => {
+            let lanes = [-300.0, -100.0, 100.0, 300.0];
+            let lane = lanes[(spec.index.clamp(1, 4) - 1) as usize];
+            let x = -HALF_LENGTH_MM + PENALTY_AREA_DEPTH_MM + spec.attr("line_offset_mm", 100.0);
+            Target::cosine(V2::new(x, (lane + ball.y * 0.3).clamp(-HALF_WIDTH_MM + 60.0, HALF_WIDTH_MM - 60.0))).facing(FRAC_PI_2)
+        }
+        PlanType::BlockDefender => {
+            // Two defenders on the shooting line, 60 mm either side of it.
+            let line = unit(ball - OWN_GOAL);
+            let at = OWN_GOAL + line * spec.attr("distance_mm", 420.0);
+            let side = if spec.index <= 1 { 1.0 } else { -1.0 };
+            Target::cosine(clamp_to_field(at + V2::new(-line.y, line.x) * 60.0 * side)).facing(heading(V2::new(-line.y, line.x)))
+        }
+        PlanType::SecondpileAttacker => {
+            let back = unit(OWN_GOAL - ball) * spec.attr("distance_mm", 400.0);
+            let lateral = if ball.y > 0.0 { -300.0 } else { 300.0 };
+            Target::pursuit(clamp_to_field(ball + back + V2::new(0.0, lateral)))
+        }
+        PlanType::Velocities => {
+            speed = (spec.attr("speed_mm_s", 0.0), spec.attr("angular_velocity_rad_s", 0.0));
+            Target { controller: Controller::Velocities, ..Target::pursuit(me) }
+        }
+        PlanType::Unspecified => Target { controller: Controller::Halt, ..Target::pursuit(me) },
+    };
+    Action {
+        robot_id,
+        plan: spec.plan as i32,
+        controller: target.controller as i32,
+        target: Some(Pose2 { x_mm: target.at.x, y_mm: target.at.y, theta_rad: target.theta.unwrap_or(0.0) }),
+        use_target_heading: target.theta.is_some(),
+        pass_speed_mm_s: target.pass_speed,
+        max_speed_mm_s: spec.attr("max_speed_mm_s", 0.0),
+        speed_mm_s: speed.0,
+        angular_velocity_rad_s: speed.1,
+        avoid_obstacles: target.avoid,
+    }
+}
+
+fn norm(v: f64, half: f64) -> f64 {
+    (v + half) / (2.0 * half)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene(ball: (f64, f64)) -> Scene {
+        Scene { ball: V2::new(ball.0, ball.1), ball_velocity: V2::zeros(), ours: vec![(1, V2::new(0.0, 0.0), 0.0)], opponents: vec![] }
+    }
+
+    fn target(a: &Action) -> V2 {
+        let t = a.target.unwrap();
+        V2::new(t.x_mm, t.y_mm)
+    }
+
+    #[test]
+    fn every_plan_has_a_name_and_an_action() {
+        assert_eq!(ALL.len(), 25);
+        let s = scene((300.0, 200.0));
+        for p in ALL {
+            assert_eq!(from_name(name(p)), Some(p));
+            let mut spec = PlanSpec::new(p);
+            spec.index = max_index(p).min(1);
+            let a = action(&spec, 1, &s);
+            assert_eq!(a.plan, p as i32);
+            let t = target(&a);
+            assert!(t.x.abs() <= HALF_LENGTH_MM && t.y.abs() <= HALF_WIDTH_MM, "{p:?} {t:?}");
+        }
+    }
+
+    #[test]
+    fn backup_attacker_stands_600_mm_behind_the_ball_towards_our_goal() {
+        let s = scene((300.0, 200.0));
+        let a = action(&PlanSpec::new(PlanType::BackupAttacker), 1, &s);
+        let t = target(&a);
+        assert!(((t - s.ball).norm() - 600.0).abs() < 1e-9);
+        // On the segment from the ball to our goal centre.
+        let along = (t - s.ball).normalize().dot(&(OWN_GOAL - s.ball).normalize());
+        assert!((along - 1.0).abs() < 1e-12);
+        assert_eq!(a.controller, Controller::Pursuit as i32);
+        let mut spec = PlanSpec::new(PlanType::BackupAttacker);
+        spec.attributes.insert("distance_mm".into(), 400.0);
+        assert!(((target(&action(&spec, 1, &s)) - s.ball).norm() - 400.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn pen_defenders_keep_to_their_lines_around_the_goal_area() {
+        let front = |id: f64| -HALF_LENGTH_MM + GOAL_AREA_DEPTH_MM + 100.0 * id;
+        for id in 1..=3u32 {
+            let mut spec = PlanSpec::new(PlanType::PenDefender);
+            spec.index = id;
+            // Ball straight ahead: on the front line, on the ball-goal line.
+            let a = action(&spec, 1, &scene((0.0, 0.0)));
+            assert_eq!(target(&a), V2::new(front(f64::from(id)), 0.0));
+            assert_eq!(a.controller, Controller::Cosine as i32);
+            // Ball up the field to the left: where the ball-goal line crosses the front line.
+            let ball = V2::new(400.0, 300.0);
+            let t = target(&action(&spec, 1, &scene((ball.x, ball.y))));
+            assert!((t.x - front(f64::from(id))).abs() < 1e-9);
+            let expected_y = 300.0 * (t.x - OWN_GOAL.x) / (ball.x - OWN_GOAL.x);
+            assert!((t.y - expected_y).abs() < 1e-9);
+        }
+        // Ball wide and deep: the line crosses the side line.
+        let mut spec = PlanSpec::new(PlanType::PenDefender);
+        spec.index = 1;
+        let t = target(&action(&spec, 1, &scene((-700.0, 800.0))));
+        assert!((t.y - 350.0).abs() < 1e-9 && t.x < front(1.0) + 1e-9, "{t:?}");
+        // Ball behind the front line and wide: at its width on the side line.
+        let t = target(&action(&spec, 1, &scene((-1000.0, 700.0))));
+        assert_eq!(t, V2::new(-1000.0, 350.0));
+        // Ball behind the front line inside the lines: at its height on the front line.
+        let t = target(&action(&spec, 1, &scene((-1050.0, 100.0))));
+        assert_eq!(t, V2::new(front(1.0), 100.0));
+        // Lines grow with the id.
+        spec.index = 3;
+        assert!(target(&action(&spec, 1, &scene((0.0, 0.0)))).x > front(2.0));
+    }
+
+    #[test]
+    fn keeper_stays_between_the_posts_on_the_goal_line() {
+        let a = action(&PlanSpec::new(PlanType::Keeper), 1, &scene((0.0, 800.0)));
+        let t = target(&a);
+        assert!((t.x - (OWN_GOAL.x + 60.0)).abs() < 1e-9);
+        assert!(t.y <= GOAL_WIDTH_MM / 2.0 && t.y > 100.0);
+        // A ball rolling at the far post is met where it will cross.
+        let s = Scene { ball_velocity: V2::new(-1000.0, -100.0), ..scene((-500.0, 0.0)) };
+        assert!(target(&action(&PlanSpec::new(PlanType::Keeper), 1, &s)).y < -50.0);
+    }
+
+    #[test]
+    fn velocities_and_spin_drive_directly() {
+        let mut spec = PlanSpec::new(PlanType::Velocities);
+        spec.attributes.insert("speed_mm_s".into(), 300.0);
+        spec.attributes.insert("angular_velocity_rad_s".into(), -2.0);
+        let a = action(&spec, 1, &scene((0.0, 0.0)));
+        assert_eq!((a.controller, a.speed_mm_s, a.angular_velocity_rad_s), (Controller::Velocities as i32, 300.0, -2.0));
+        let a = action(&PlanSpec::new(PlanType::Spin), 1, &scene((50.0, 20.0)));
+        assert_eq!(a.controller, Controller::Velocities as i32);
+        assert_eq!(a.angular_velocity_rad_s.abs(), 12.0);
+    }
+}
