@@ -11,6 +11,8 @@ use crate::msg::v1::{Team, TeamColour};
 use crate::motion::{Motion, MotionConfig};
 use crate::msg::Topic;
 use crate::radio::RadioEncoder;
+use crate::strategy::file::load as load_strategy;
+use crate::strategy::StrategyStage;
 use crate::sim::kinematic::{KinematicConfig, KinematicWorld};
 use crate::stage::{boxed, Pipeline, Registry, Slot, StageConfig, StageError};
 use crate::vision::truth::TruthVision;
@@ -52,6 +54,11 @@ pub fn registry() -> Registry {
     r.register("estimator", "differences", "raw finite differences of consecutive snapshots", |_| {
         Ok(boxed("differences", Differences::new("differences", 1.0)?))
     });
+    r.register("strategy", "fsm", "the thesis FSM engine running the strategy named by config strategy.home", |config| {
+        let name = config.pointer("/strategy/home").and_then(|v| v.as_str()).unwrap_or("ball-chaser");
+        let loaded = load_strategy(name).map_err(|e| config_error("strategy", "fsm", e))?;
+        Ok(boxed("fsm", StrategyStage::new(loaded.strategy)))
+    });
     r.register("motion", "thesis", "cosine/pursuit per action, avoidance from config, stuck recovery", |config| {
         let cfg: MotionConfig = serde_json::from_value(config.get("motion").cloned().unwrap_or_else(|| serde_json::json!({})))
             .map_err(|e| config_error("motion", "thesis", e))?;
@@ -68,7 +75,14 @@ pub fn registry() -> Registry {
 
 /// The implementation of each slot that a recording uses by default.
 pub fn default_implementations() -> BTreeMap<String, String> {
-    [("world", "kinematic"), ("vision", "truth"), ("estimator", "differences")]
+    [
+        ("world", "kinematic"),
+        ("vision", "truth"),
+        ("estimator", "differences"),
+        ("strategy", "fsm"),
+        ("motion", "thesis"),
+        ("radio", "packet"),
+    ]
         .into_iter()
         .map(|(s, i)| (s.to_owned(), i.to_owned()))
         .collect()

@@ -45,7 +45,19 @@ fn record_writes_every_stage_and_prints_a_summary() {
     let text = stdout(&o);
     assert!(text.contains("score:") && text.contains("written:") && text.contains("100 frames"), "{text}");
     let msgs = messages(&out);
-    for topic in ["/camera/frame", "/sim/truth", "/vision/snapshot", "/estimator/world", "/game/events"] {
+    for topic in [
+        "/camera/frame",
+        "/sim/truth",
+        "/vision/snapshot",
+        "/estimator/world",
+        "/strategy/observations",
+        "/strategy/decisions",
+        "/strategy/actions",
+        "/motion/velocities",
+        "/motion/paths",
+        "/rf/packets",
+        "/game/events",
+    ] {
         assert!(msgs.iter().any(|m| m.channel == topic), "no {topic}");
     }
     assert_eq!(msgs.iter().filter(|m| m.channel == "/sim/truth").count(), 100);
@@ -196,7 +208,16 @@ fn replay_with_the_same_components_reproduces_the_logged_channels_byte_for_byte(
     }
     assert_eq!(std::fs::read(&out1).unwrap(), std::fs::read(&out2).unwrap(), "replays differ");
     let msgs = messages(&out1);
-    for topic in ["/vision/snapshot", "/estimator/world"] {
+    for topic in [
+        "/vision/snapshot",
+        "/estimator/world",
+        "/strategy/observations",
+        "/strategy/decisions",
+        "/strategy/actions",
+        "/motion/velocities",
+        "/motion/paths",
+        "/rf/packets",
+    ] {
         let original: Vec<_> = msgs.iter().filter(|m| m.channel == topic).map(|m| (m.log_time_ns, &m.msg)).collect();
         let replayed: Vec<_> =
             msgs.iter().filter(|m| m.channel == format!("/replay{topic}")).map(|m| (m.log_time_ns, &m.msg)).collect();
@@ -291,7 +312,9 @@ fn the_official_python_reader_decodes_every_channel() {
         let count = ours.iter().filter(|m| &m.channel == topic).count() as u64;
         assert_eq!(c["count"].as_u64(), Some(count), "{topic}");
     }
-    assert_eq!(channels.len(), 5);
+    let our_channels: std::collections::BTreeSet<&str> = ours.iter().map(|m| m.channel.as_str()).collect();
+    assert_eq!(channels.len(), our_channels.len());
+    assert!(channels.contains_key("/strategy/decisions") && channels.contains_key("/rf/packets"));
 }
 
 /// Read packets from the master side of a pty until `done` says so. Each

@@ -56,6 +56,12 @@ pub struct RecordArgs {
     /// Estimator implementation.
     #[arg(long, default_value = "differences")]
     pub estimator: String,
+    /// Our strategy: a built-in name or a TOML file.
+    #[arg(long, default_value = "ball-chaser")]
+    pub home: String,
+    /// Dead time between a radio command and its effect on the robots, ms.
+    #[arg(long, default_value_t = 99.0)]
+    pub dead_time_ms: f64,
     /// Pace the match to the wall clock instead of running as fast as possible.
     #[arg(long)]
     pub realtime: bool,

@@ -22,7 +22,13 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let output = args.output.clone().unwrap_or_else(|| default_output(args.seed));
     let mut implementations = default_implementations();
     implementations.insert("estimator".to_owned(), args.estimator.clone());
-    let config = serde_json::json!({ "world": { "seed": args.seed } });
+    if !(args.dead_time_ms.is_finite() && args.dead_time_ms >= 0.0) {
+        anyhow::bail!("--dead-time-ms must be zero or more, got {}", args.dead_time_ms);
+    }
+    let config = serde_json::json!({
+        "world": { "seed": args.seed, "home_driver": "radio", "dead_time_ms": args.dead_time_ms },
+        "strategy": { "home": args.home },
+    });
     let registry = registry();
     let pipeline = record_pipeline(&registry, &implementations, &config)?;
 
@@ -97,6 +103,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     }
     println!("match:    {seconds:.2} s, {frames_run} frames, seed {}", args.seed);
     println!("score:    home {} - {} away ({} goals)", sink.score.home, sink.score.away, sink.goals);
+    println!("stuck:    {} detections, {} recoveries restored progress", sink.stuck_detections, sink.recoveries_with_progress);
     println!("messages: {messages} on {} channels", sink.counts.len());
     for (channel, count) in &sink.counts {
         println!("  {channel:<24} {count}");

@@ -6,7 +6,7 @@ use std::fs::File;
 use std::io::BufWriter;
 
 use crate::log::LogWriter;
-use crate::msg::v1::{GameEventKind, Score};
+use crate::msg::v1::{GameEventKind, MotionEventKind, RecoveryOutcome, Score};
 use crate::msg::Msg;
 use crate::stage::Sink;
 
@@ -15,11 +15,13 @@ pub struct LogSink {
     pub counts: BTreeMap<String, u64>,
     pub score: Score,
     pub goals: u64,
+    pub stuck_detections: u64,
+    pub recoveries_with_progress: u64,
 }
 
 impl LogSink {
     pub fn new(writer: LogWriter<BufWriter<File>>) -> LogSink {
-        LogSink { writer, counts: BTreeMap::new(), score: Score::default(), goals: 0 }
+        LogSink { writer, counts: BTreeMap::new(), score: Score::default(), goals: 0, stuck_detections: 0, recoveries_with_progress: 0 }
     }
 }
 
@@ -35,6 +37,16 @@ impl Sink for LogSink {
             }
             if event.kind == GameEventKind::Goal as i32 {
                 self.goals += 1;
+            }
+        }
+        if prefix.is_empty()
+            && let Msg::MotionEvent(event) = msg
+        {
+            if event.kind == MotionEventKind::StuckDetected as i32 {
+                self.stuck_detections += 1;
+            }
+            if event.kind == MotionEventKind::RecoveryEnded as i32 && event.outcome == RecoveryOutcome::Progress as i32 {
+                self.recoveries_with_progress += 1;
             }
         }
         Ok(())

@@ -324,8 +324,8 @@ mod tests {
                 recovery_speeds.push(v.commands[0].speed_mm_s);
             }
         }
-        assert_eq!(kinds[0], (5, MotionEventKind::StuckDetected as i32));
-        assert_eq!(kinds[1], (5, MotionEventKind::RecoveryStarted as i32));
+        assert_eq!(kinds[0], (6, MotionEventKind::StuckDetected as i32));
+        assert_eq!(kinds[1], (6, MotionEventKind::RecoveryStarted as i32));
         // Driving back at 800 mm/s (the slip limit may trim it while turning at 5.5 rad/s).
         assert!(recovery_speeds.iter().all(|v| *v < -500.0), "{recovery_speeds:?}");
         assert!(kinds.iter().any(|(_, k)| *k == MotionEventKind::RecoveryEnded as i32));

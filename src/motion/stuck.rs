@@ -7,6 +7,12 @@
 //! then drives it, for `recovery_frames`, the other way at `recovery_speed`
 //! while turning at `recovery_turn`. Whether the recovery restored progress
 //! is judged one dead time plus a window after it ends.
+//!
+//! One refinement over the thesis rule: the commands the window answers,
+//! and the one before them, must all point the same way. A robot whose
+//! controller just reversed it needs a few frames to swing its wheels
+//! through zero; that is not a stall (without this, bidirectional pursuit
+//! raised a false stuck event at almost every reversal in simulation).
 
 use std::collections::VecDeque;
 
@@ -84,14 +90,23 @@ impl StuckDetector {
         // d frames before it, which is k + d - 1 entries from the end of `sent`.
         let (w, d) = (self.cfg.window, self.cfg.dead_time_frames.max(1));
         let n = self.observed.len();
-        if n < w || self.sent.len() < w + d - 1 {
+        if n < w || self.sent.len() < w + d {
+            return None;
+        }
+        // The command just before the window keeps the direction too.
+        let before = self.sent[self.sent.len() - w - d];
+        let direction = self.sent[self.sent.len() - d].signum();
+        if before.signum() != direction {
             return None;
         }
         let mut last = (0.0, 0.0);
         for k in 0..w {
             let observed = self.observed[n - 1 - k];
             let commanded = self.sent[self.sent.len() - k - d];
-            if commanded.abs() < self.cfg.min_command_mm_s || observed.abs() >= self.cfg.ratio * commanded.abs() {
+            if commanded.abs() < self.cfg.min_command_mm_s
+                || commanded.signum() != direction
+                || observed.abs() >= self.cfg.ratio * commanded.abs()
+            {
                 return None;
             }
             if k == 0 {
@@ -177,14 +192,30 @@ mod tests {
         }
         let at = detected_at.expect("stuck detected");
         // The first observation answering a command arrives one dead time
-        // after it; three of them take two more frames.
+        // after it; three of them take two more frames, and the frame before
+        // the window must show the same direction: within 3 frames after the
+        // dead time.
         assert!(at <= cfg.dead_time_frames + cfg.window, "detected at frame {at}");
-        assert_eq!(at, cfg.dead_time_frames + cfg.window - 1);
+        assert_eq!(at, cfg.dead_time_frames + cfg.window);
         // Recovery: 13 frames backwards at 800 mm/s, turning at 5.5 rad/s.
         let first: Vec<_> = recovery.iter().take_while(|(f, _)| *f < at + 13).collect();
         assert_eq!(first.len(), 13);
         assert!(first.iter().all(|(_, t)| *t == (-800.0, 5.5)));
         assert_eq!(first[0].0, at);
+    }
+
+    #[test]
+    fn a_reversal_is_not_a_stall() {
+        let mut d = StuckDetector::new(StuckConfig::default());
+        // Forwards at 700, then reversed to -700; the wheels take 3 frames
+        // to swing through zero, after which the robot follows.
+        let mut observed = vec![700.0; 10];
+        observed.extend([700.0, 700.0, 700.0, 100.0, -300.0, -500.0]);
+        observed.extend(vec![-650.0; 20]);
+        for (f, o) in observed.iter().enumerate() {
+            let cmd = if f < 10 { 700.0 } else { -700.0 };
+            assert!(d.step(*o, cmd).1.is_empty(), "frame {f}");
+        }
     }
 
     #[test]

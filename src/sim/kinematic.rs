@@ -9,10 +9,25 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::field::*;
+use std::collections::VecDeque;
+
 use crate::msg::v1::{
-    CameraFrame, GameEvent, GameEventKind, Point2, Pose2, Score, SimTruth, Team, TruthBall, TruthRobot, Velocity2,
+    CameraFrame, GameEvent, GameEventKind, Point2, Pose2, RadioPacket, Score, SimTruth, Team, TruthBall, TruthRobot,
+    Velocity2,
 };
-use crate::stage::{Ctx, Stage, StageError};
+use crate::radio::packet;
+use crate::stage::{Ctx, Latest, Stage, StageError};
+
+/// Who drives our (home) robots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HomeDriver {
+    /// The radio packets the pipeline sends, decoded as a robot would,
+    /// applied after the dead time.
+    Radio,
+    /// The world's own scripted players, as for the opponent.
+    Scripted,
+}
 
 /// Tuning of the kinematic world.
 #[derive(Clone, Debug, serde::Deserialize, serde::Serialize)]
@@ -25,6 +40,13 @@ pub struct KinematicConfig {
     /// Share of the ball's speed kept per second of rolling.
     pub ball_speed_kept_per_s: f64,
     pub wall_restitution: f64,
+    pub home_driver: HomeDriver,
+    /// Delay between a radio packet and its effect on the wheels, ms.
+    pub dead_time_ms: f64,
+    /// Wheel acceleration limit, mm/s².
+    pub wheel_accel_mm_s2: f64,
+    /// Distance between the wheels, mm.
+    pub wheel_base_mm: f64,
 }
 
 impl Default for KinematicConfig {
@@ -36,6 +58,10 @@ impl Default for KinematicConfig {
             kick_speed_mm_s: 1800.0,
             ball_speed_kept_per_s: 0.6,
             wall_restitution: 0.7,
+            home_driver: HomeDriver::Scripted,
+            dead_time_ms: 99.0,
+            wheel_accel_mm_s2: 20000.0,
+            wheel_base_mm: 66.0,
         }
     }
 }
@@ -49,6 +75,8 @@ struct Body {
     theta: f64,
     v: f64,
     omega: f64,
+    left: f64,
+    right: f64,
 }
 
 /// The kinematic world, a source stage: no input, ground truth out.
@@ -60,6 +88,11 @@ pub struct KinematicWorld {
     score: Score,
     started: bool,
     last_time_ns: Option<u64>,
+    /// Radio packets received, with their arrival time, not yet in effect.
+    radio_queue: VecDeque<(u64, packet::Packet)>,
+    /// Wheel speeds (left, right) in effect for each home robot.
+    wheel_commands: [(f64, f64); TEAM_SIZE],
+    last_sequence: Option<u32>,
 }
 
 impl KinematicWorld {
@@ -73,6 +106,9 @@ impl KinematicWorld {
             score: Score::default(),
             started: false,
             last_time_ns: None,
+            radio_queue: VecDeque::new(),
+            wheel_commands: [(0.0, 0.0); TEAM_SIZE],
+            last_sequence: None,
         };
         world.kick_off_positions();
         world
@@ -93,6 +129,8 @@ impl KinematicWorld {
                     theta: if side > 0.0 { 0.0 } else { std::f64::consts::PI },
                     v: 0.0,
                     omega: 0.0,
+                    left: 0.0,
+                    right: 0.0,
                 });
             }
         }
@@ -141,6 +179,10 @@ impl KinematicWorld {
             .collect();
         for i in 0..self.robots.len() {
             let body = self.robots[i].clone();
+            if body.team == Team::Home && self.config.home_driver == HomeDriver::Radio {
+                self.drive_by_wheels(i, dt);
+                continue;
+            }
             let (tx, ty) = self.target_for(&body, chasers.contains(&i));
             let (dx, dy) = (tx - body.x, ty - body.y);
             let dist = dx.hypot(dy);
@@ -198,6 +240,54 @@ impl KinematicWorld {
         events
     }
 
+    /// A home robot under radio control: wheels approach the commanded
+    /// speeds within the acceleration limit; walls stop it.
+    fn drive_by_wheels(&mut self, i: usize, dt: f64) {
+        let id = self.robots[i].robot_id as usize;
+        let (l_cmd, r_cmd) = self.wheel_commands.get(id).copied().unwrap_or((0.0, 0.0));
+        let step = self.config.wheel_accel_mm_s2 * dt;
+        let b = &mut self.robots[i];
+        b.left += (l_cmd - b.left).clamp(-step, step);
+        b.right += (r_cmd - b.right).clamp(-step, step);
+        let v = (b.left + b.right) / 2.0;
+        let omega = (b.right - b.left) / self.config.wheel_base_mm;
+        b.theta = wrap(b.theta + omega * dt);
+        let (x0, y0) = (b.x, b.y);
+        b.x = (b.x + v * b.theta.cos() * dt).clamp(-HALF_LENGTH_MM + 40.0, HALF_LENGTH_MM - 40.0);
+        b.y = (b.y + v * b.theta.sin() * dt).clamp(-HALF_WIDTH_MM + 40.0, HALF_WIDTH_MM - 40.0);
+        // Pressed against a wall the wheels spin but the robot does not move.
+        b.v = if dt > 0.0 { ((b.x - x0) * b.theta.cos() + (b.y - y0) * b.theta.sin()) / dt } else { 0.0 };
+        b.omega = omega;
+    }
+
+    /// Queue a radio packet as a robot's receiver would: corrupt packets and
+    /// repeats are dropped. The dead time counts from when the pipeline sent
+    /// it (its header time), so it is the whole delay from command to motion.
+    fn receive(&mut self, now_ns: u64, radio: &RadioPacket) {
+        let sent_ns = radio.header.map_or(now_ns, |h| h.log_time_ns);
+        if self.last_sequence == Some(radio.sequence) {
+            return;
+        }
+        if let Ok(p) = packet::decode(&radio.payload) {
+            self.last_sequence = Some(radio.sequence);
+            self.radio_queue.push_back((sent_ns, p));
+        }
+    }
+
+    /// Put in effect the newest packet that is at least a dead time old.
+    fn apply_due_packets(&mut self, now_ns: u64) {
+        let dead_ns = (self.config.dead_time_ms * 1e6) as u64;
+        while let Some((t, p)) = self.radio_queue.front().copied() {
+            if t + dead_ns > now_ns {
+                break;
+            }
+            self.radio_queue.pop_front();
+            for (id, w) in p.wheels.iter().enumerate() {
+                self.wheel_commands[id] = if p.halt { (0.0, 0.0) } else { (w.left_mm_s, w.right_mm_s) };
+            }
+        }
+    }
+
     fn truth(&self, ctx: &Ctx) -> SimTruth {
         SimTruth {
             header: ctx.header(),
@@ -210,15 +300,15 @@ impl KinematicWorld {
                     pose: Some(Pose2 { x_mm: b.x, y_mm: b.y, theta_rad: b.theta }),
                     velocity: Some(Velocity2 { vx_mm_s: b.v * b.theta.cos(), vy_mm_s: b.v * b.theta.sin() }),
                     angular_velocity_rad_s: b.omega,
-                    left_mm_s: b.v - b.omega * ROBOT_SIZE_MM / 2.0,
-                    right_mm_s: b.v + b.omega * ROBOT_SIZE_MM / 2.0,
+                    left_mm_s: b.v - b.omega * self.config.wheel_base_mm / 2.0,
+                    right_mm_s: b.v + b.omega * self.config.wheel_base_mm / 2.0,
                 })
                 .collect(),
             ball: Some(TruthBall {
                 position: Some(Point2 { x_mm: self.ball.0, y_mm: self.ball.1 }),
                 velocity: Some(Velocity2 { vx_mm_s: self.ball.2, vy_mm_s: self.ball.3 }),
             }),
-            dead_time_s: 0.0,
+            dead_time_s: if self.config.home_driver == HomeDriver::Radio { self.config.dead_time_ms * 1e-3 } else { 0.0 },
         }
     }
 
@@ -239,10 +329,15 @@ fn wrap(a: f64) -> f64 {
 }
 
 impl Stage for KinematicWorld {
-    type Input = ();
+    /// The newest radio packet: last frame's, since radio runs after the world.
+    type Input = Latest<RadioPacket>;
     type Output = (CameraFrame, SimTruth, Vec<GameEvent>);
 
-    fn step(&mut self, ctx: &Ctx, _: ()) -> Result<Self::Output, StageError> {
+    fn step(&mut self, ctx: &Ctx, Latest(radio): Latest<RadioPacket>) -> Result<Self::Output, StageError> {
+        if let Some(radio) = &radio {
+            self.receive(ctx.log_time_ns, radio);
+        }
+        self.apply_due_packets(ctx.log_time_ns);
         let dt = match self.last_time_ns {
             Some(last) if ctx.log_time_ns > last => (ctx.log_time_ns - last) as f64 * 1e-9,
             Some(_) => return Err(StageError::failed(format!("log time {} ns does not advance", ctx.log_time_ns))),
