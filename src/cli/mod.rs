@@ -2,6 +2,8 @@
 //! own file. This layer is the edge: it opens files, handles signals, reads
 //! the wall clock where a command needs it, and prints.
 
+mod explain;
+mod fsm;
 mod info;
 mod radio;
 mod record;
@@ -40,6 +42,35 @@ pub enum Command {
     /// serial port until the duration ends or Ctrl-C, then send halt.
     #[command(after_help = "Examples:\n  mi20 radio --serial /dev/ttyUSB0 --left 200 --right 200 --duration 2\n  mi20 radio --serial /dev/ttyUSB0 --robot 3 --left -150 --right 150")]
     Radio(RadioArgs),
+    /// Say in plain words why a robot did what it did at a moment of a match.
+    #[command(after_help = "Example:\n  mi20 explain logs/demo.mcap --robot 2 --at 12.5")]
+    Explain(ExplainArgs),
+    /// Draw a strategy's state machines as Graphviz dot or Mermaid.
+    #[command(after_help = "Examples:\n  mi20 fsm ball-chaser | dot -Tsvg > ball-chaser.svg\n  mi20 fsm my-strategy.toml --role keeper --format mermaid")]
+    Fsm(FsmArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ExplainArgs {
+    /// The recorded log.
+    pub log: PathBuf,
+    /// Robot id (0 to 4).
+    #[arg(long)]
+    pub robot: u32,
+    /// Log time in seconds; the last decision at or before it is explained.
+    #[arg(long)]
+    pub at: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct FsmArgs {
+    /// A built-in strategy name or a TOML file.
+    pub strategy: String,
+    /// Draw only this role.
+    #[arg(long)]
+    pub role: Option<String>,
+    #[arg(long, value_enum, default_value = "dot")]
+    pub format: crate::strategy::explain::DrawFormat,
 }
 
 #[derive(Debug, Args)]
@@ -140,5 +171,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Recover(args) => recover::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Radio(args) => radio::run(args),
+        Command::Explain(args) => explain::run(args),
+        Command::Fsm(args) => fsm::run(args),
     }
 }

@@ -152,7 +152,12 @@ pub struct Loaded {
 }
 
 /// The strategies that ship with mi20, by name.
-pub const BUILTIN: [(&str, &str); 1] = [("ball-chaser", include_str!("builtin/ball-chaser.toml"))];
+pub const BUILTIN: [(&str, &str); 4] = [
+    ("one-three-rotational", include_str!("builtin/one-three-rotational.toml")),
+    ("two-two-wings", include_str!("builtin/two-two-wings.toml")),
+    ("two-two-rotational", include_str!("builtin/two-two-rotational.toml")),
+    ("ball-chaser", include_str!("builtin/ball-chaser.toml")),
+];
 
 /// Load a built-in strategy by name, or a file by path.
 pub fn load(name_or_path: &str) -> Result<Loaded, StrategyError> {

@@ -6,6 +6,7 @@
 //! the Action Creator turns into an Action for Motion. ELAPSED_TIME comes
 //! from log time, never the wall clock.
 
+pub mod explain;
 pub mod file;
 pub mod fsm;
 pub mod observation;
@@ -272,6 +273,52 @@ mod tests {
         assert!((d.players[0].time_in_state_s - 0.03).abs() < 1e-9);
         let (_, d, _) = s.step(&Ctx::new(2, 60_000_000), Current(world((0.0, 0.0), &[(0, -1050.0, 0.0)]))).unwrap();
         assert_eq!(d.players[0].next_state, "guard");
+    }
+
+    /// Walk the 1-3 attackers through their time-action tables: 3.5 s with
+    /// the ball in the offense, then 3.5 s with it in the defense.
+    #[test]
+    fn the_rotational_attackers_never_hold_the_same_plan_while_the_ball_stays_in_one_half() {
+        use crate::msg::v1::PlanType;
+        let mut s = StrategyStage::new(file::load("one-three-rotational").unwrap().strategy);
+        let robots = [(0, -1000.0, 0.0), (1, -800.0, 0.0), (2, 0.0, 300.0), (3, -200.0, -300.0), (4, 200.0, 0.0)];
+        let mut timeline: Vec<(f64, [i32; 3])> = Vec::new();
+        for frame in 0..234u64 {
+            let t_ns = frame * 30_000_000;
+            let ball = if t_ns < 3_500_000_000 { (400.0, 100.0) } else { (-400.0, -100.0) };
+            let (_, decisions, actions) = s.step(&Ctx::new(frame, t_ns), Current(world(ball, &robots))).unwrap();
+            let plans = [2, 3, 4].map(|i: usize| actions.actions[i].plan);
+            assert!(plans[0] != plans[1] && plans[1] != plans[2] && plans[0] != plans[2], "frame {frame}: {plans:?}");
+            assert!(decisions.players[2..].iter().all(|p| p.next_state == if ball.0 > 0.0 { "offense" } else { "defense" }));
+            timeline.push((t_ns as f64 * 1e-9, plans));
+        }
+        let at = |t: f64| timeline.iter().find(|(s, _)| (*s - t).abs() < 0.016).unwrap().1;
+        let (sd, ba, op) = (PlanType::ScoreDirect as i32, PlanType::BackupAttacker as i32, PlanType::OffensivePosition as i32);
+        // Offense, one step per second, each attacker in its own order.
+        assert_eq!(at(0.51), [sd, ba, op]);
+        assert_eq!(at(1.5), [ba, op, sd]);
+        assert_eq!(at(2.49), [op, sd, ba]);
+        // After 3 s the cycle starts again.
+        assert_eq!(at(3.3), [sd, ba, op]);
+        // The ball enters the defense at 3.51 s: the timer restarts there.
+        let (ic, bo, ca) = (PlanType::Intercept as i32, PlanType::BlockOpponent as i32, PlanType::CentralAttacker as i32);
+        assert_eq!(at(3.6), [ic, bo, ca]);
+        assert_eq!(at(4.71), [bo, ca, ic]);
+        assert_eq!(at(5.7), [ca, ic, bo]);
+        assert_eq!(at(6.6), [ic, bo, ca]);
+    }
+
+    #[test]
+    fn every_builtin_strategy_loads_without_warnings_and_decides() {
+        for (name, _) in file::BUILTIN {
+            let loaded = file::load(name).unwrap();
+            assert!(loaded.warnings.is_empty(), "{name}: {:?}", loaded.warnings);
+            assert_eq!(loaded.strategy.roles.len(), 5, "{name}");
+            let mut s = StrategyStage::new(loaded.strategy);
+            let w = world((100.0, 50.0), &[(0, -1000.0, 0.0), (1, -700.0, 0.0), (2, -300.0, 200.0), (3, -300.0, -200.0), (4, 0.0, 0.0)]);
+            let (_, d, a) = s.step(&Ctx::new(0, 0), Current(w)).unwrap();
+            assert_eq!((d.players.len(), a.actions.len()), (5, 5), "{name}");
+        }
     }
 
     #[test]

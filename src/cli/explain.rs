@@ -1,0 +1,36 @@
+//! `mi20 explain`: why a robot did what it did.
+
+use std::process::ExitCode;
+
+use super::ExplainArgs;
+use crate::log::{Filter, LogFile};
+use crate::msg::{Msg, Topic};
+use crate::strategy::explain::explain;
+
+pub fn run(args: ExplainArgs) -> anyhow::Result<ExitCode> {
+    if !(args.at.is_finite() && args.at >= 0.0) {
+        anyhow::bail!("--at must be a time in seconds, got {}", args.at);
+    }
+    let log = LogFile::open(&args.log)?;
+    let at_ns = (args.at * 1e9).round() as u64;
+    let mut filter = Filter::topics(&[Topic::StrategyDecisions]);
+    filter.end_ns = Some(at_ns + 1);
+    let (messages, report) = log.read(&filter)?;
+    log.require_readable(&report)?;
+    if !report.channels.values().any(|c| c.topic == Topic::StrategyDecisions.name()) {
+        anyhow::bail!("{}: has no {} channel, so there is nothing to explain", args.log.display(), Topic::StrategyDecisions.name());
+    }
+    let Some((time_ns, decisions)) = messages.iter().rev().find_map(|m| match &m.msg {
+        Msg::StrategyDecisions(d) => Some((m.log_time_ns, d)),
+        _ => None,
+    }) else {
+        anyhow::bail!("{}: no decision at or before {:.3} s", args.log.display(), args.at);
+    };
+    let Some(player) = decisions.players.iter().find(|p| p.robot_id == args.robot) else {
+        let ids: Vec<String> = decisions.players.iter().map(|p| p.robot_id.to_string()).collect();
+        anyhow::bail!("{}: robot {} made no decision at {:.3} s; robots: {}", args.log.display(), args.robot, time_ns as f64 * 1e-9, ids.join(", "));
+    };
+    println!("strategy {} ({}, {})", decisions.strategy, decisions.formation, decisions.tactic);
+    print!("{}", explain(player, time_ns as f64 * 1e-9));
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,17 @@
+//! `mi20 fsm`: draw a strategy's state machines.
+
+use std::process::ExitCode;
+
+use super::FsmArgs;
+use crate::strategy::explain::draw;
+use crate::strategy::file::load;
+
+pub fn run(args: FsmArgs) -> anyhow::Result<ExitCode> {
+    let loaded = load(&args.strategy)?;
+    for w in &loaded.warnings {
+        eprintln!("warning: {w}");
+    }
+    let text = draw(&loaded.strategy, args.role.as_deref(), args.format).map_err(anyhow::Error::msg)?;
+    print!("{text}");
+    Ok(ExitCode::SUCCESS)
+}
