@@ -322,6 +322,105 @@ mod tests {
     }
 
     #[test]
+    fn observations_from_hand_built_world_data() {
+        // Our robot 1 at (0, 0) with the ball behind it at (-400, 0); a team
+        // mate far forward with a free line from the ball.
+        let w = world((-400.0, 0.0), &[(1, 0.0, 0.0), (2, 600.0, 300.0)]);
+        let scene = Scene::from_world(&w).unwrap();
+        let v = observation::observe(&scene, 1, 0.0);
+        let get = |o| v[observation::index(o).unwrap()];
+        use crate::msg::v1::Observation as O;
+        assert_eq!((get(O::BallIsBackward), get(O::BallIsForward)), (1.0, 0.0));
+        assert_eq!(get(O::PassTeamMate), 1.0);
+        assert_eq!(get(O::BallOnOurSide), 1.0);
+        assert!((get(O::XPos) - 0.5).abs() < 1e-12);
+        // An opponent on the passing line takes the pass away.
+        let mut w = w;
+        w.opponents.push(RobotState {
+            robot_id: 0,
+            team: Team::Away as i32,
+            status: TrackStatus::Tracked as i32,
+            observed: Some(Pose2 { x_mm: 100.0, y_mm: 150.0, theta_rad: 0.0 }),
+            ..Default::default()
+        });
+        let v = observation::observe(&Scene::from_world(&w).unwrap(), 1, 0.0);
+        assert_eq!(v[observation::index(O::PassTeamMate).unwrap()], 0.0);
+    }
+
+    /// Two switchable roles whose targets lie each near the other's robot:
+    /// role switching swaps them; with it off, they keep their robots.
+    #[test]
+    fn role_switching_assigns_roles_to_minimise_travel_exactly() {
+        let text = r#"
+name = "switch"
+formation = "0-3"
+tactic = "test"
+role_switching = true
+
+[[roles]]
+name = "left"
+robot = 1
+switchable = true
+states = ["s"]
+initial = "s"
+initial_plan = "MOVE"
+
+[[roles.transitions]]
+name = "L"
+from = "s"
+to = "s"
+plan = "MOVE"
+attributes = { x = 0.5, y = 0.9 }
+
+[[roles]]
+name = "right"
+robot = 2
+switchable = true
+states = ["s"]
+initial = "s"
+initial_plan = "MOVE"
+
+[[roles.transitions]]
+name = "R"
+from = "s"
+to = "s"
+plan = "MOVE"
+attributes = { x = 0.5, y = 0.1 }
+
+[[roles]]
+name = "centre"
+robot = 3
+switchable = true
+states = ["s"]
+initial = "s"
+initial_plan = "MOVE"
+
+[[roles.transitions]]
+name = "C"
+from = "s"
+to = "s"
+plan = "MOVE"
+attributes = { x = 0.5, y = 0.5 }
+"#;
+        let strategy = file::parse("switch.toml", text).unwrap().strategy;
+        // Robot 1 stands at the right target, robot 2 at the left, robot 3 in between.
+        let w = world((0.0, 0.0), &[(1, 0.0, -720.0), (2, 0.0, 720.0), (3, 0.0, 0.0)]);
+        let mut s = StrategyStage::new(strategy.clone());
+        // Frame 0 sets the plans; frame 1 switches on their targets.
+        s.step(&Ctx::new(0, 0), Current(w.clone())).unwrap();
+        let (_, d, a) = s.step(&Ctx::new(1, 30_000_000), Current(w.clone())).unwrap();
+        let robot_of = |role: &str| d.players.iter().find(|p| p.role == role).unwrap().robot_id;
+        assert_eq!((robot_of("left"), robot_of("right"), robot_of("centre")), (2, 1, 3));
+        assert!(a.actions.iter().all(|a| a.target.unwrap().y_mm.abs() < 721.0));
+        let mut fixed = strategy;
+        fixed.role_switching = false;
+        let mut s = StrategyStage::new(fixed);
+        s.step(&Ctx::new(0, 0), Current(w.clone())).unwrap();
+        let (_, d, _) = s.step(&Ctx::new(1, 30_000_000), Current(w)).unwrap();
+        assert_eq!(d.players.iter().map(|p| p.robot_id).collect::<Vec<_>>(), vec![1, 2, 3]);
+    }
+
+    #[test]
     fn without_a_ball_every_player_halts() {
         let mut s = StrategyStage::new(file::load("ball-chaser").unwrap().strategy);
         let mut w = world((0.0, 0.0), &[(0, -1000.0, 0.0)]);

@@ -377,6 +377,65 @@ mod tests {
         assert!(target(&action(&PlanSpec::new(PlanType::Keeper), 1, &s)).y < -50.0);
     }
 
+    /// Each plan's target in one fixed scene: ball at (300, 200), our robot
+    /// at the centre facing +x, an opponent at (500, 250).
+    #[test]
+    fn each_plan_puts_its_target_where_its_definition_says() {
+        let mut s = scene((300.0, 200.0));
+        s.opponents.push(V2::new(500.0, 250.0));
+        let ball = s.ball;
+        let to_goal = (THEIR_GOAL - ball).normalize();
+        let to_own = (OWN_GOAL - ball).normalize();
+        let t = |p: PlanType| target(&action(&PlanSpec::new(p), 1, &s));
+        let close = |a: V2, b: V2| (a - b).norm() < 1e-9;
+        assert!(close(t(PlanType::GoBehindBall), ball - to_goal * 120.0));
+        assert!(close(t(PlanType::RunUpAttacker), ball - to_goal * 300.0));
+        assert!(close(t(PlanType::FirstDefender), ball + to_own * 150.0));
+        assert!(close(t(PlanType::BlockBall), ball + to_own * 200.0));
+        let opp = V2::new(500.0, 250.0);
+        assert!(close(t(PlanType::BlockOpponent), opp + (OWN_GOAL - opp).normalize() * 150.0));
+        assert!(close(t(PlanType::PanicShoot), ball + (ball - OWN_GOAL).normalize() * 100.0));
+        assert!(close(t(PlanType::Intercept), ball));
+        assert!(close(t(PlanType::Pong), ball));
+        assert!(close(t(PlanType::Kick), ball + V2::new(100.0, 0.0)));
+        assert!(close(t(PlanType::CentralAttacker), V2::new(50.0, 0.0)));
+        assert!(close(t(PlanType::OffensivePosition), V2::new(550.0, -100.0)));
+        assert!(close(t(PlanType::SecondpileAttacker), ball + to_own * 400.0 + V2::new(0.0, -300.0)));
+        // The robot is 360 mm from the ball, not lined up: SCORE_DIRECT first goes behind it.
+        assert!(close(t(PlanType::ScoreDirect), ball - to_goal * 120.0));
+        assert!(close(t(PlanType::ScoreDirectPursuit), ball - to_goal * 120.0));
+        // Lined up behind the ball: through it towards the goal, passing at speed.
+        let lined = Scene { ours: vec![(1, ball - to_goal * 100.0, 0.0)], ..scene((300.0, 200.0)) };
+        let a = action(&PlanSpec::new(PlanType::ScoreDirect), 1, &lined);
+        assert!(close(target(&a), ball + to_goal * 150.0) && a.pass_speed_mm_s == 1200.0);
+        assert_eq!(a.controller, Controller::Cosine as i32);
+        // RAY_SHOOT leads the ball along its ray.
+        let rolling = Scene { ball_velocity: V2::new(0.0, 500.0), ..scene((300.0, 200.0)) };
+        let aim = ball + V2::new(0.0, 200.0);
+        assert!(close(target(&action(&PlanSpec::new(PlanType::RayShoot), 1, &rolling)), aim - (THEIR_GOAL - aim).normalize() * 120.0));
+        // Defensive lines.
+        for (index, lane) in [(1, -300.0), (2, -100.0), (3, 100.0), (4, 300.0)] {
+            let mut spec = PlanSpec::new(PlanType::SimpleDefender);
+            spec.index = index;
+            let x = -HALF_LENGTH_MM + PENALTY_AREA_DEPTH_MM + 100.0;
+            assert!(close(target(&action(&spec, 1, &s)), V2::new(x, lane + 60.0)));
+        }
+        let line = (ball - OWN_GOAL).normalize();
+        let normal = V2::new(-line.y, line.x);
+        for (index, side) in [(1, 1.0), (2, -1.0)] {
+            let mut spec = PlanSpec::new(PlanType::BlockDefender);
+            spec.index = index;
+            assert!(close(target(&action(&spec, 1, &s)), OWN_GOAL + line * 420.0 + normal * 60.0 * side));
+        }
+        // MOVE goes to its attributes (normalised), HALT stops.
+        let mut spec = PlanSpec::new(PlanType::Move);
+        spec.attributes.insert("x".into(), 0.25);
+        spec.attributes.insert("y".into(), 0.65);
+        assert!(close(target(&action(&spec, 1, &s)), V2::new(-550.0, 270.0)));
+        assert_eq!(action(&PlanSpec::new(PlanType::Halt), 1, &s).controller, Controller::Halt as i32);
+        assert_eq!(action(&PlanSpec::new(PlanType::ReactiveMove), 1, &s).controller, Controller::Pursuit as i32);
+    }
+
     #[test]
     fn velocities_and_spin_drive_directly() {
         let mut spec = PlanSpec::new(PlanType::Velocities);
