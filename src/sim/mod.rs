@@ -1,4 +1,5 @@
 //! World sources: what stands in for the camera and the robots when none are
 //! attached. No file or device I/O.
 
+pub mod camera;
 pub mod kinematic;

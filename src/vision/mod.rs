@@ -1,6 +1,249 @@
-//! The vision stage: pixels in, Snapshot out. Pure code, no I/O.
+//! The vision stage: pixels in, Snapshot out, on OpenCV. Pure code: images
+//! arrive as messages, calibrations as values.
 //!
-//! So far this holds the `truth` implementation, which reads the simulator's
-//! ground truth instead of pixels (the explicit `--vision truth` option).
+//! * [`colour`]: HSV calibration compiled into a BGR lookup table.
+//! * [`blobs`]: one-pass segmentation and connected regions.
+//! * [`geometry`]: pixels to field millimetres (homography, lens).
+//! * [`identify`]: the match function with the black-space check.
+//! * [`truth`]: a Snapshot from the simulator's ground truth instead.
 
+pub mod blobs;
+pub mod colour;
+pub mod geometry;
+pub mod identify;
+pub mod patches;
 pub mod truth;
+
+use opencv::core::{Mat, Vector};
+use opencv::prelude::*;
+
+use crate::field::{BALL_RADIUS_MM, TEAM_SIZE};
+use crate::msg::foxglove::{CompressedImage, RawImage};
+use crate::msg::v1::{Blob, Blobs, BallDetection, ColourClass, OpponentDetection, Point2, Pose2, RobotDetection, Snapshot, TeamColour};
+use crate::stage::{Ctx, Current, Stage, StageError};
+use colour::{ColourCalibration, Lut};
+use geometry::{FieldCalibration, Mapping};
+use identify::{identify, FieldBlob, MatchConfig};
+
+/// What can go wrong in vision.
+#[derive(Debug, thiserror::Error)]
+pub enum VisionError {
+    #[error("{file}: colour calibration: {reason}")]
+    Calibration { file: String, reason: String },
+    #[error("field calibration: {0}")]
+    Geometry(String),
+    #[error("image: {0}")]
+    Image(String),
+    #[error("OpenCV: {0}")]
+    OpenCv(#[from] opencv::Error),
+}
+
+/// Blob size limits per class, in pixels (at the calibration's scale).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SizeLimits {
+    /// Blobs smaller than this share of the expected area are noise.
+    pub min_share: f64,
+    /// Blobs larger than this multiple of the expected area are not patches
+    /// (two patches grown together are refused rather than misplaced).
+    pub max_share: f64,
+}
+
+impl Default for SizeLimits {
+    fn default() -> Self {
+        SizeLimits { min_share: 0.3, max_share: 2.2 }
+    }
+}
+
+/// Everything vision needs to know.
+#[derive(Clone, Debug)]
+pub struct VisionConfig {
+    pub colours: ColourCalibration,
+    pub field: FieldCalibration,
+    pub our_colour: TeamColour,
+    pub matching: MatchConfig,
+    pub sizes: SizeLimits,
+}
+
+impl VisionConfig {
+    pub fn default_for(width_px: u32, height_px: u32) -> VisionConfig {
+        VisionConfig {
+            colours: ColourCalibration::default_for_sim(),
+            field: FieldCalibration::default_for(width_px, height_px),
+            our_colour: TeamColour::Yellow,
+            matching: MatchConfig::default(),
+            sizes: SizeLimits::default(),
+        }
+    }
+}
+
+/// Compiled vision: the lookup table and the mapping.
+pub struct Vision {
+    cfg: VisionConfig,
+    lut: Lut,
+    mapping: Mapping,
+}
+
+/// What vision found in one image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Seen {
+    pub blobs: Vec<Blob>,
+    pub snapshot: Snapshot,
+}
+
+fn team_class(c: TeamColour) -> ColourClass {
+    if c == TeamColour::Blue { ColourClass::Blue } else { ColourClass::Yellow }
+}
+
+impl Vision {
+    pub fn new(cfg: VisionConfig) -> Result<Vision, VisionError> {
+        let lut = cfg.colours.lut()?;
+        let mapping = cfg.field.mapping()?;
+        Ok(Vision { cfg, lut, mapping })
+    }
+
+    pub fn mapping(&self) -> &Mapping {
+        &self.mapping
+    }
+
+    /// Expected area in pixels of a patch of `mm2` square millimetres.
+    fn expected_px(&self, mm2: f64) -> f64 {
+        let s = self.mapping.scale_at(0.0, 0.0);
+        mm2 * s * s
+    }
+
+    /// Run vision on a BGR image.
+    pub fn process(&self, image: &Mat, ctx: &Ctx) -> Result<Seen, VisionError> {
+        if image.typ() != opencv::core::CV_8UC3 {
+            return Err(VisionError::Image(format!("expected an 8-bit BGR image, got OpenCV type {}", image.typ())));
+        }
+        let (w, h) = (image.cols() as usize, image.rows() as usize);
+        if w == 0 || h == 0 {
+            return Err(VisionError::Image("the image is empty".to_owned()));
+        }
+        let step = image.step1(0)? * image.elem_size1();
+        let bytes = image.data_bytes()?;
+        let found = blobs::find_blobs(bytes, w, h, step, &self.lut);
+
+        let team = team_class(self.cfg.our_colour);
+        let opponent = if team == ColourClass::Yellow { ColourClass::Blue } else { ColourClass::Yellow };
+        let expected = |c: ColourClass| match c {
+            ColourClass::Ball => self.expected_px(std::f64::consts::PI * BALL_RADIUS_MM * BALL_RADIUS_MM),
+            ColourClass::Yellow | ColourClass::Blue => self.expected_px(patches::TEAM_PATCH.area()),
+            _ => self.expected_px(patches::SLOTS[0].area()),
+        };
+        let sized: Vec<&blobs::PixelBlob> = found
+            .iter()
+            .filter(|b| {
+                let e = expected(b.class);
+                f64::from(b.area) >= self.cfg.sizes.min_share * e && f64::from(b.area) <= self.cfg.sizes.max_share * e
+            })
+            .collect();
+        let field = self.mapping.to_field(&sized.iter().map(|b| (b.cx, b.cy)).collect::<Vec<_>>())?;
+        let field_blobs: Vec<FieldBlob> = sized
+            .iter()
+            .zip(&field)
+            .map(|(b, f)| FieldBlob { class: b.class, x_mm: f.0, y_mm: f.1, area_px: b.area })
+            .collect();
+        let identified = identify(&field_blobs, team, &self.cfg.matching);
+        let robots = (0..TEAM_SIZE as u32)
+            .map(|id| match identified.iter().find(|r| r.robot_id == id) {
+                Some(r) => RobotDetection {
+                    robot_id: id,
+                    seen: true,
+                    pose: Some(Pose2 { x_mm: r.x_mm, y_mm: r.y_mm, theta_rad: r.theta_rad }),
+                    confidence: (-r.error_mm / 3.0).exp(),
+                    match_error_mm: r.error_mm,
+                },
+                None => RobotDetection { robot_id: id, seen: false, ..Default::default() },
+            })
+            .collect();
+        // Opponents by their team colour alone: the patch barycentre.
+        let opponents = field_blobs
+            .iter()
+            .filter(|b| b.class == opponent)
+            .map(|b| OpponentDetection { position: Some(Point2 { x_mm: b.x_mm, y_mm: b.y_mm }), area_px: f64::from(b.area_px) })
+            .collect();
+        let ball = field_blobs
+            .iter()
+            .filter(|b| b.class == ColourClass::Ball)
+            .max_by_key(|b| b.area_px)
+            .map(|b| Point2 { x_mm: b.x_mm, y_mm: b.y_mm });
+        let blobs = sized
+            .iter()
+            .zip(&field)
+            .map(|(b, f)| Blob {
+                colour: b.class as i32,
+                centre_x_px: b.cx,
+                centre_y_px: b.cy,
+                area_px: b.area,
+                min_x_px: b.min_x,
+                min_y_px: b.min_y,
+                max_x_px: b.max_x,
+                max_y_px: b.max_y,
+                field: Some(Point2 { x_mm: f.0, y_mm: f.1 }),
+            })
+            .collect();
+        Ok(Seen {
+            blobs,
+            snapshot: Snapshot {
+                header: ctx.header(),
+                robots,
+                ball: Some(BallDetection { seen: ball.is_some(), position: ball }),
+                opponents,
+                our_colour: self.cfg.our_colour as i32,
+            },
+        })
+    }
+}
+
+/// Decode an encoded image (JPEG, PNG, ...) to BGR.
+pub fn decode_image(data: &[u8]) -> Result<Mat, VisionError> {
+    let buf = Vector::<u8>::from_slice(data);
+    let mat = opencv::imgcodecs::imdecode(&buf, opencv::imgcodecs::IMREAD_COLOR)?;
+    if mat.empty() {
+        return Err(VisionError::Image(format!("{} bytes do not decode as an image", data.len())));
+    }
+    Ok(mat)
+}
+
+/// A raw image message as a BGR Mat.
+pub fn raw_to_mat(raw: &RawImage) -> Result<Mat, VisionError> {
+    let (w, h) = (raw.width as i32, raw.height as i32);
+    if raw.encoding != "bgr8" || raw.data.len() != (raw.step as usize) * (raw.height as usize) || (raw.step as usize) < 3 * raw.width as usize {
+        return Err(VisionError::Image(format!(
+            "raw image {}x{} {:?} with {} bytes (step {}) is not a bgr8 image",
+            raw.width, raw.height, raw.encoding, raw.data.len(), raw.step
+        )));
+    }
+    let flat = Mat::from_slice(&raw.data)?;
+    let shaped = flat.reshape_nd(3, &[h, w])?;
+    Ok(shaped.try_clone()?)
+}
+
+/// The stage: `/camera/image` in, `/vision/blobs` and `/vision/snapshot` out.
+pub struct PixelVision {
+    vision: Vision,
+}
+
+impl PixelVision {
+    pub fn new(cfg: VisionConfig) -> Result<PixelVision, VisionError> {
+        Ok(PixelVision { vision: Vision::new(cfg)? })
+    }
+}
+
+impl Stage for PixelVision {
+    type Input = (Option<Current<CompressedImage>>, Option<Current<RawImage>>);
+    type Output = (Blobs, Snapshot);
+
+    fn step(&mut self, ctx: &Ctx, (compressed, raw): Self::Input) -> Result<Self::Output, StageError> {
+        let image = match (compressed, raw) {
+            (Some(Current(c)), _) => decode_image(&c.data),
+            (None, Some(Current(r))) => raw_to_mat(&r),
+            (None, None) => return Err(StageError::failed("no /camera/image in this frame")),
+        }
+        .map_err(|e| StageError::failed(e.to_string()))?;
+        let seen = self.vision.process(&image, ctx).map_err(|e| StageError::failed(e.to_string()))?;
+        Ok((Blobs { header: ctx.header(), blobs: seen.blobs }, seen.snapshot))
+    }
+}

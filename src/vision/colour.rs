@@ -1,0 +1,167 @@
+//! Colour segmentation: a calibration file of HSV ranges per colour class,
+//! compiled into a 32x32x32 lookup table over BGR so classification is one
+//! table read per pixel.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use opencv::core::{Mat, Vec3b, CV_8UC3};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::VisionError;
+use crate::msg::v1::ColourClass;
+
+/// An HSV box in OpenCV units: hue 0..180, saturation and value 0..255.
+/// A hue range with `h_min > h_max` wraps through red.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct HsvRange {
+    pub h: [u8; 2],
+    pub s: [u8; 2],
+    pub v: [u8; 2],
+}
+
+impl HsvRange {
+    pub fn contains(&self, h: u8, s: u8, v: u8) -> bool {
+        let hue = if self.h[0] <= self.h[1] { h >= self.h[0] && h <= self.h[1] } else { h >= self.h[0] || h <= self.h[1] };
+        hue && s >= self.s[0] && s <= self.s[1] && v >= self.v[0] && v <= self.v[1]
+    }
+}
+
+/// The colour classes a calibration must define.
+pub const REQUIRED: [(&str, ColourClass); 5] = [
+    ("ball", ColourClass::Ball),
+    ("yellow", ColourClass::Yellow),
+    ("blue", ColourClass::Blue),
+    ("green", ColourClass::Green),
+    ("pink", ColourClass::Pink),
+];
+
+/// A colour calibration file.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColourCalibration {
+    /// HSV ranges per class name (ball, yellow, blue, green, pink, and
+    /// optionally field). Earlier classes in REQUIRED order win overlaps.
+    pub classes: BTreeMap<String, Vec<HsvRange>>,
+}
+
+impl ColourCalibration {
+    /// The ranges that suit mi20's synthetic camera, and a starting point for
+    /// `mi20 calibrate colours` on real footage.
+    pub fn default_for_sim() -> ColourCalibration {
+        let r = |h: [u8; 2], s: [u8; 2], v: [u8; 2]| vec![HsvRange { h, s, v }];
+        let mut classes = BTreeMap::new();
+        classes.insert("ball".into(), r([4, 19], [110, 255], [70, 255]));
+        classes.insert("yellow".into(), r([20, 38], [90, 255], [70, 255]));
+        classes.insert("blue".into(), r([95, 130], [120, 255], [70, 255]));
+        classes.insert("green".into(), r([45, 88], [90, 255], [70, 255]));
+        classes.insert("pink".into(), r([145, 178], [60, 255], [90, 255]));
+        ColourCalibration { classes }
+    }
+
+    /// Parse and check a calibration; `file` names it in errors.
+    pub fn parse(file: &str, text: &str) -> Result<ColourCalibration, VisionError> {
+        let cal: ColourCalibration =
+            toml::from_str(text).map_err(|e| VisionError::Calibration { file: file.to_owned(), reason: e.to_string() })?;
+        let missing: Vec<&str> = REQUIRED.iter().map(|(n, _)| *n).filter(|n| cal.classes.get(*n).is_none_or(|r| r.is_empty())).collect();
+        if !missing.is_empty() {
+            return Err(VisionError::Calibration {
+                file: file.to_owned(),
+                reason: format!("missing colour classes: {} (every calibration needs {})", missing.join(", "), REQUIRED.map(|(n, _)| n).join(", ")),
+            });
+        }
+        if let Some(unknown) = cal.classes.keys().find(|k| k.as_str() != "field" && !REQUIRED.iter().any(|(n, _)| n == k)) {
+            return Err(VisionError::Calibration { file: file.to_owned(), reason: format!("unknown colour class {unknown:?}") });
+        }
+        Ok(cal)
+    }
+
+    pub fn load(path: &Path) -> Result<ColourCalibration, VisionError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| VisionError::Calibration { file: path.display().to_string(), reason: format!("cannot read: {e}") })?;
+        ColourCalibration::parse(&path.display().to_string(), &text)
+    }
+
+    /// Compile the lookup table.
+    pub fn lut(&self) -> Result<Lut, VisionError> {
+        // The HSV value of every cell centre, converted by OpenCV itself.
+        let mut cells = Mat::new_rows_cols_with_default(1, 32 * 32 * 32, CV_8UC3, opencv::core::Scalar::all(0.0))?;
+        {
+            let data = cells.data_typed_mut::<Vec3b>()?;
+            for (i, px) in data.iter_mut().enumerate() {
+                let (b, g, r) = ((i >> 10) & 31, (i >> 5) & 31, i & 31);
+                *px = Vec3b::from([(b * 8 + 4) as u8, (g * 8 + 4) as u8, (r * 8 + 4) as u8]);
+            }
+        }
+        let mut hsv = Mat::default();
+        imgproc::cvt_color(&cells, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
+        let hsv = hsv.data_typed::<Vec3b>()?;
+        let mut table = vec![ColourClass::Background as u8; 32 * 32 * 32];
+        for (i, px) in hsv.iter().enumerate() {
+            let (h, s, v) = (px[0], px[1], px[2]);
+            table[i] = REQUIRED
+                .iter()
+                .find(|(name, _)| self.classes.get(*name).is_some_and(|rs| rs.iter().any(|r| r.contains(h, s, v))))
+                .map(|(_, c)| *c as u8)
+                .unwrap_or(if self.classes.get("field").is_some_and(|rs| rs.iter().any(|r| r.contains(h, s, v))) {
+                    ColourClass::Field as u8
+                } else {
+                    ColourClass::Background as u8
+                });
+        }
+        Ok(Lut { table })
+    }
+}
+
+/// The compiled table: class of every 5-bit BGR cell.
+#[derive(Clone)]
+pub struct Lut {
+    table: Vec<u8>,
+}
+
+impl Lut {
+    #[inline]
+    pub fn class_of(&self, b: u8, g: u8, r: u8) -> u8 {
+        self.table[((b as usize >> 3) << 10) | ((g as usize >> 3) << 5) | (r as usize >> 3)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sim_calibration_classifies_the_paint_colours() {
+        let lut = ColourCalibration::default_for_sim().lut().unwrap();
+        let c = |b, g, r| ColourClass::try_from(i32::from(lut.class_of(b, g, r))).unwrap();
+        assert_eq!(c(0, 128, 255), ColourClass::Ball);
+        assert_eq!(c(0, 220, 255), ColourClass::Yellow);
+        assert_eq!(c(255, 90, 0), ColourClass::Blue);
+        assert_eq!(c(60, 200, 40), ColourClass::Green);
+        assert_eq!(c(200, 60, 255), ColourClass::Pink);
+        assert_eq!(c(20, 20, 20), ColourClass::Background);
+        assert_eq!(c(240, 240, 240), ColourClass::Background);
+        // Dim light: the same paints at half brightness.
+        assert_eq!(c(0, 64, 128), ColourClass::Ball);
+        assert_eq!(c(40, 120, 25), ColourClass::Green);
+    }
+
+    #[test]
+    fn a_calibration_with_missing_classes_names_them() {
+        let e = ColourCalibration::parse("hall.toml", "[classes]\nball = [{ h = [5, 20], s = [100, 255], v = [60, 255] }]\n")
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("hall.toml") && e.contains("missing colour classes: yellow, blue, green, pink"), "{e}");
+        let e = ColourCalibration::parse("x.toml", "[classes\n").err().unwrap().to_string();
+        assert!(e.contains("x.toml"), "{e}");
+    }
+
+    #[test]
+    fn hue_ranges_may_wrap_through_red() {
+        let r = HsvRange { h: [170, 10], s: [0, 255], v: [0, 255] };
+        assert!(r.contains(175, 100, 100) && r.contains(5, 100, 100) && !r.contains(90, 100, 100));
+    }
+}

@@ -1,0 +1,219 @@
+//! Vision on rendered frames: the synthetic camera paints random scenes,
+//! the real OpenCV pipeline reads them back, and ground truth grades it.
+
+use mi20::msg::v1::{Point2, Pose2, SimTruth, Team, TruthBall, TruthRobot};
+use mi20::sim::camera::{CameraConfig, SyntheticCamera};
+use mi20::stage::Ctx;
+use mi20::vision::identify::MatchConfig;
+use mi20::vision::{decode_image, Vision, VisionConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn robot(team: Team, id: u32, x: f64, y: f64, theta: f64) -> TruthRobot {
+    TruthRobot { team: team as i32, robot_id: id, pose: Some(Pose2 { x_mm: x, y_mm: y, theta_rad: theta }), ..Default::default() }
+}
+
+/// Ten robots at random non-overlapping poses and a ball.
+fn random_scene(rng: &mut ChaCha8Rng) -> SimTruth {
+    let mut placed: Vec<(f64, f64)> = Vec::new();
+    let mut free = |rng: &mut ChaCha8Rng, clearance: f64| loop {
+        let p = (rng.random_range(-1040.0..1040.0), rng.random_range(-840.0..840.0));
+        if placed.iter().all(|q| (p.0 - q.0).hypot(p.1 - q.1) > clearance) {
+            placed.push(p);
+            return p;
+        }
+    };
+    let mut robots = Vec::new();
+    for team in [Team::Home, Team::Away] {
+        for id in 0..5 {
+            let (x, y) = free(rng, 130.0);
+            robots.push(robot(team, id, x, y, rng.random_range(-3.14..3.14)));
+        }
+    }
+    let (bx, by) = free(rng, 80.0);
+    SimTruth { robots, ball: Some(TruthBall { position: Some(Point2 { x_mm: bx, y_mm: by }), velocity: None }), ..Default::default() }
+}
+
+fn angle_error(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::TAU);
+    d.min(std::f64::consts::TAU - d)
+}
+
+#[test]
+fn rendered_patches_are_identified_with_the_right_id_position_and_heading() {
+    let camera = SyntheticCamera::new(CameraConfig::default()).unwrap();
+    let vision = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut visible, mut right, mut wrong) = (0, 0, 0);
+    let (mut worst_mm, mut worst_deg, mut balls) = (0.0f64, 0.0f64, 0);
+    let frames = 60;
+    for frame in 0..frames {
+        let truth = random_scene(&mut rng);
+        // Through JPEG, as the camera channel carries it.
+        let img = camera.render(&truth, frame).unwrap();
+        let jpeg = SyntheticCamera::encode_jpeg(&img, 90).unwrap();
+        let seen = vision.process(&decode_image(&jpeg).unwrap(), &Ctx::new(frame, 0)).unwrap();
+        for t in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
+            visible += 1;
+            let p = t.pose.unwrap();
+            let det = &seen.snapshot.robots[t.robot_id as usize];
+            if let (true, Some(d)) = (det.seen, det.pose) {
+                let err = (d.x_mm - p.x_mm).hypot(d.y_mm - p.y_mm);
+                if err < 40.0 {
+                    right += 1;
+                    worst_mm = worst_mm.max(err);
+                    worst_deg = worst_deg.max(angle_error(d.theta_rad, p.theta_rad).to_degrees());
+                } else {
+                    wrong += 1;
+                }
+            }
+        }
+        let ball = truth.ball.unwrap().position.unwrap();
+        if let Some(b) = seen.snapshot.ball.unwrap().position
+            && (b.x_mm - ball.x_mm).hypot(b.y_mm - ball.y_mm) < 5.0
+        {
+            balls += 1;
+        }
+        assert_eq!(seen.snapshot.opponents.len(), 5, "frame {frame}: the five opponents by their team colour");
+    }
+    let rate = f64::from(right) / f64::from(visible);
+    println!("identified {right} of {visible} ({:.1} %), {wrong} wrong, worst {worst_mm:.2} mm, {worst_deg:.2} deg, ball {balls}/{frames}", rate * 100.0);
+    assert!(rate >= 0.99, "identified {right} of {visible}");
+    assert_eq!(wrong, 0);
+    assert!(worst_mm <= 5.0, "worst position error {worst_mm} mm");
+    assert!(worst_deg <= 3.0, "worst heading error {worst_deg} deg");
+    assert_eq!(balls, frames);
+}
+
+/// Pairs of our robots touching side by side, at random headings: count
+/// the identities the plain match function and the black-space check get wrong.
+#[test]
+fn the_black_space_check_makes_fewer_wrong_identities_when_robots_touch() {
+    let camera = SyntheticCamera::new(CameraConfig::default()).unwrap();
+    let plain = Vision::new(VisionConfig { matching: MatchConfig { black_space_check: false, ..MatchConfig::default() }, ..VisionConfig::default_for(640, 480) }).unwrap();
+    let checked = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (mut wrong_plain, mut wrong_checked, mut robots) = (0, 0, 0);
+    for frame in 0..80 {
+        let mut truth = SimTruth::default();
+        // Robot ids in pairs: (0,4), (1,2), (3,0), ... touching along their sides.
+        let a = rng.random_range(0..5u32);
+        let b = (a + rng.random_range(1..5u32)) % 5;
+        let (x, y) = (rng.random_range(-600.0..600.0), rng.random_range(-500.0..500.0));
+        let theta: f64 = rng.random_range(-3.14..3.14);
+        let gap = 76.0 + rng.random_range(0.0..4.0);
+        let (s, c) = theta.sin_cos();
+        let turn: f64 = rng.random_range(-0.3..0.3);
+        truth.robots.push(robot(Team::Home, a, x, y, theta));
+        truth.robots.push(robot(Team::Home, b, x - s * gap, y + c * gap, theta + turn));
+        robots += 2;
+        let img = camera.render(&truth, frame).unwrap();
+        for (vision, wrong) in [(&plain, &mut wrong_plain), (&checked, &mut wrong_checked)] {
+            let seen = vision.process(&img, &Ctx::new(frame, 0)).unwrap();
+            for det in seen.snapshot.robots.iter().filter(|d| d.seen) {
+                let p = det.pose.unwrap();
+                let truly = truth.robots.iter().find(|t| {
+                    let q = t.pose.unwrap();
+                    (q.x_mm - p.x_mm).hypot(q.y_mm - p.y_mm) < 20.0
+                });
+                if truly.is_none_or(|t| t.robot_id != det.robot_id) {
+                    *wrong += 1;
+                    if std::env::var("MI20_DEBUG_DIR").is_ok() {
+                        println!("frame {frame}: saw {} at ({:.0}, {:.0}); truth {:?}", det.robot_id, p.x_mm, p.y_mm,
+                            truth.robots.iter().map(|t| (t.robot_id, t.pose.unwrap().x_mm as i32, t.pose.unwrap().y_mm as i32)).collect::<Vec<_>>());
+                    }
+                }
+            }
+        }
+    }
+    println!("touching robots: {wrong_plain} wrong identities with the plain match, {wrong_checked} with the black-space check, of {robots}");
+    assert!(wrong_checked < wrong_plain, "plain {wrong_plain}, checked {wrong_checked}");
+}
+
+#[test]
+fn a_corrupt_image_is_a_clear_error() {
+    let e = decode_image(b"\xff\xd8 this is not a jpeg").unwrap_err().to_string();
+    assert!(e.contains("do not decode as an image"), "{e}");
+}
+
+/// Not a check: writes one rendered frame and its blobs for a person to
+/// look at, when MI20_DEBUG_DIR is set.
+#[test]
+fn debug_dump_when_asked() {
+    let Ok(dir) = std::env::var("MI20_DEBUG_DIR") else { return };
+    let camera = SyntheticCamera::new(CameraConfig::default()).unwrap();
+    let vision = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
+    let truth = random_scene(&mut ChaCha8Rng::seed_from_u64(11));
+    let img = camera.render(&truth, 0).unwrap();
+    opencv::imgcodecs::imwrite(&format!("{dir}/frame.png"), &img, &opencv::core::Vector::new()).unwrap();
+    let img = decode_image(&SyntheticCamera::encode_jpeg(&img, 90).unwrap()).unwrap();
+    let seen = vision.process(&img, &Ctx::new(0, 0)).unwrap();
+    for b in &seen.blobs {
+        println!("blob {:?} area {} at {:.1},{:.1}", b.colour, b.area_px, b.centre_x_px, b.centre_y_px);
+    }
+    for r in &truth.robots {
+        println!("truth {:?} {} {:?}", r.team, r.robot_id, r.pose);
+    }
+    for r in &seen.snapshot.robots {
+        println!("seen {} {} {:?} err {:.2}", r.robot_id, r.seen, r.pose, r.match_error_mm);
+    }
+}
+
+/// Not a check: prints the HSV of JPEG'd patch centres, when MI20_DEBUG_DIR is set.
+#[test]
+fn debug_patch_colours_when_asked() {
+    use opencv::prelude::*;
+    if std::env::var("MI20_DEBUG_DIR").is_err() {
+        return;
+    }
+    let camera = SyntheticCamera::new(CameraConfig::default()).unwrap();
+    let vision = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
+    let truth = random_scene(&mut ChaCha8Rng::seed_from_u64(11));
+    let img = decode_image(&SyntheticCamera::encode_jpeg(&camera.render(&truth, 0).unwrap(), 90).unwrap()).unwrap();
+    let mut hsv = opencv::core::Mat::default();
+    opencv::imgproc::cvt_color(&img, &mut hsv, opencv::imgproc::COLOR_BGR2HSV, 0).unwrap();
+    for r in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
+        let p = r.pose.unwrap();
+        let (s, c) = p.theta_rad.sin_cos();
+        for (name, (px, py)) in [("team", (-20.0, 0.0)), ("left", (20.0, 20.0)), ("right", (20.0, -20.0))] {
+            let (x, y) = (p.x_mm + c * px - s * py, p.y_mm + s * px + c * py);
+            let (u, v) = vision.mapping().to_image(x, y);
+            let at = *hsv.at_2d::<opencv::core::Vec3b>(v as i32, u as i32).unwrap();
+            println!("robot {} {name}: hsv {:?}", r.robot_id, at);
+        }
+    }
+}
+
+/// Not a check: lists the blobs around every robot vision got wrong, when
+/// MI20_DEBUG_DIR is set.
+#[test]
+fn debug_failures_when_asked() {
+    if std::env::var("MI20_DEBUG_DIR").is_err() {
+        return;
+    }
+    let camera = SyntheticCamera::new(CameraConfig::default()).unwrap();
+    let vision = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for frame in 0..60 {
+        let truth = random_scene(&mut rng);
+        let img = decode_image(&SyntheticCamera::encode_jpeg(&camera.render(&truth, frame).unwrap(), 90).unwrap()).unwrap();
+        let seen = vision.process(&img, &Ctx::new(frame, 0)).unwrap();
+        for t in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
+            let p = t.pose.unwrap();
+            let det = &seen.snapshot.robots[t.robot_id as usize];
+            let ok = det.seen && det.pose.is_some_and(|d| (d.x_mm - p.x_mm).hypot(d.y_mm - p.y_mm) < 40.0);
+            if ok {
+                continue;
+            }
+            let (s, c) = p.theta_rad.sin_cos();
+            println!("frame {frame} robot {} missed (seen {} at {:?})", t.robot_id, det.seen, det.pose.map(|d| (d.x_mm as i32, d.y_mm as i32)));
+            for b in &seen.blobs {
+                let f = b.field.unwrap();
+                let (dx, dy) = (f.x_mm - p.x_mm, f.y_mm - p.y_mm);
+                if dx.hypot(dy) < 90.0 {
+                    println!("   blob {:?} area {} at robot frame ({:.1}, {:.1})", b.colour, b.area_px, c * dx + s * dy, -s * dx + c * dy);
+                }
+            }
+        }
+    }
+}
