@@ -1,0 +1,72 @@
+//! Vision speed. Issue target: a 640x480 frame with ten robots and a ball
+//! in at most 2 ms, and at least 3 times faster than a plain OpenCV
+//! baseline timed in the same run: convert to HSV, then one inRange and one
+//! connectedComponentsWithStats per colour class.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use mi20::msg::v1::{Point2, Pose2, SimTruth, Team, TruthBall, TruthRobot};
+use mi20::sim::camera::{CameraConfig, SyntheticCamera};
+use mi20::stage::Ctx;
+use mi20::vision::{Vision, VisionConfig};
+use opencv::core::{Mat, Scalar};
+use opencv::imgproc;
+
+fn scene() -> SimTruth {
+    let mut robots = Vec::new();
+    for (team, side) in [(Team::Home, -1.0), (Team::Away, 1.0)] {
+        for id in 0..5u32 {
+            let (x, y) = (side * (200.0 + 150.0 * f64::from(id)), 300.0 * f64::from(id) - 600.0);
+            robots.push(TruthRobot {
+                team: team as i32,
+                robot_id: id,
+                pose: Some(Pose2 { x_mm: x, y_mm: y, theta_rad: 0.5 * f64::from(id) }),
+                ..Default::default()
+            });
+        }
+    }
+    SimTruth { robots, ball: Some(TruthBall { position: Some(Point2 { x_mm: 30.0, y_mm: -40.0 }), velocity: None }), ..Default::default() }
+}
+
+/// The classes as HSV boxes, for the baseline.
+fn baseline(img: &Mat, boxes: &[(Scalar, Scalar)]) -> i32 {
+    let mut hsv = Mat::default();
+    imgproc::cvt_color(img, &mut hsv, imgproc::COLOR_BGR2HSV, 0).expect("hsv");
+    let mut total = 0;
+    for (lo, hi) in boxes {
+        let mut mask = Mat::default();
+        opencv::core::in_range(&hsv, lo, hi, &mut mask).expect("inRange");
+        let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
+        total += imgproc::connected_components_with_stats(&mask, &mut labels, &mut stats, &mut centroids, 4, opencv::core::CV_32S)
+            .expect("components");
+    }
+    total
+}
+
+fn bench(c: &mut Criterion) {
+    let camera = SyntheticCamera::new(CameraConfig::default()).expect("camera");
+    let img = camera.render(&scene(), 0).expect("render");
+    let cfg = VisionConfig::default_for(640, 480);
+    let boxes: Vec<(Scalar, Scalar)> = mi20::vision::colour::REQUIRED
+        .iter()
+        .map(|(name, _)| {
+            let r = cfg.colours.classes[*name][0];
+            let f = |v: [u8; 2], i: usize| f64::from(v[i]);
+            (Scalar::new(f(r.h, 0), f(r.s, 0), f(r.v, 0), 0.0), Scalar::new(f(r.h, 1), f(r.s, 1), f(r.v, 1), 0.0))
+        })
+        .collect();
+    let vision = Vision::new(cfg).expect("vision");
+    let seen = vision.process(&img, &Ctx::default()).expect("process");
+    assert_eq!(seen.snapshot.robots.iter().filter(|r| r.seen).count(), 5, "the bench frame must be a real one");
+    let mut group = c.benchmark_group("vision 640x480, 10 robots and a ball");
+    group.bench_function("mi20 (LUT, runs, identification)", |b| b.iter(|| black_box(vision.process(black_box(&img), &Ctx::default()).expect("process"))));
+    group.bench_function("OpenCV baseline (HSV, inRange + connectedComponentsWithStats per class)", |b| {
+        b.iter(|| black_box(baseline(black_box(&img), &boxes)))
+    });
+    group.bench_function("synthetic camera render", |b| b.iter(|| black_box(camera.render(&scene(), 1).expect("render"))));
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
