@@ -15,7 +15,9 @@ use crate::strategy::file::load as load_strategy;
 use crate::strategy::StrategyStage;
 use crate::sim::kinematic::{KinematicConfig, KinematicWorld};
 use crate::stage::{boxed, Pipeline, Registry, Slot, StageConfig, StageError};
+use crate::sim::camera::CameraConfig;
 use crate::vision::truth::TruthVision;
+use crate::vision::{PixelVision, VisionConfig};
 
 /// Slots in pipeline order.
 pub const SLOTS: [&str; 6] = ["world", "vision", "estimator", "strategy", "motion", "radio"];
@@ -46,7 +48,15 @@ pub fn registry() -> Registry {
     r.register("world", "kinematic", "seeded kinematic world: unicycle robots, rolling ball, goals", |config| {
         let cfg: KinematicConfig =
             serde_json::from_value(config.get("world").cloned().unwrap_or_else(|| serde_json::json!({}))).map_err(|e| config_error("world", "kinematic", e))?;
-        Ok(boxed("kinematic", KinematicWorld::new(cfg)))
+        let world = KinematicWorld::new(cfg).map_err(|e| config_error("world", "kinematic", e))?;
+        Ok(boxed("kinematic", world))
+    });
+    r.register("vision", "pixels", "OpenCV vision on /camera/image: segmentation, blobs, patch identification", |config| {
+        let camera: CameraConfig = serde_json::from_value(config.pointer("/world/camera").cloned().unwrap_or_else(|| serde_json::json!({})))
+            .map_err(|e| config_error("vision", "pixels", e))?;
+        let vision = PixelVision::new(VisionConfig::default_for(camera.width_px, camera.height_px))
+            .map_err(|e| config_error("vision", "pixels", e))?;
+        Ok(boxed("pixels", vision))
     });
     r.register("vision", "truth", "snapshot from /sim/truth: every robot seen at its true pose", |_| {
         Ok(boxed("truth", TruthVision { team: Team::Home, colour: TeamColour::Yellow }))
@@ -77,7 +87,7 @@ pub fn registry() -> Registry {
 pub fn default_implementations() -> BTreeMap<String, String> {
     [
         ("world", "kinematic"),
-        ("vision", "truth"),
+        ("vision", "pixels"),
         ("estimator", "differences"),
         ("strategy", "fsm"),
         ("motion", "thesis"),

@@ -61,6 +61,15 @@ fn record_writes_every_stage_and_prints_a_summary() {
         assert!(msgs.iter().any(|m| m.channel == topic), "no {topic}");
     }
     assert_eq!(msgs.iter().filter(|m| m.channel == "/sim/truth").count(), 100);
+    assert_eq!(msgs.iter().filter(|m| m.channel == "/camera/image").count(), 100);
+
+    // --no-images: ground-truth vision, named so in the metadata, and no pixels.
+    let small = in_dir(&dir, "small.mcap");
+    let o = run(&["record", "--duration", "1", "--no-images", "-o", path_str(&small)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (msgs, report) = LogFile::open(&small).unwrap().read(&Filter::default()).unwrap();
+    assert!(msgs.iter().all(|m| m.channel != "/camera/image" && m.channel != "/vision/blobs"));
+    assert_eq!(report.metadata["mi20"]["vision"], "truth");
 }
 
 #[test]

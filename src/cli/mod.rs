@@ -93,6 +93,16 @@ pub struct RecordArgs {
     /// Dead time between a radio command and its effect on the robots, ms.
     #[arg(long, default_value_t = 99.0)]
     pub dead_time_ms: f64,
+    /// Vision: `pixels` reads the rendered camera images with OpenCV;
+    /// `truth` takes the simulator's ground truth (recorded as such).
+    #[arg(long, value_parser = ["pixels", "truth"], default_value = "pixels")]
+    pub vision: String,
+    /// Write no camera images (implies --vision truth), so long batch runs stay small.
+    #[arg(long)]
+    pub no_images: bool,
+    /// Camera resolution, WIDTHxHEIGHT.
+    #[arg(long, default_value = "640x480")]
+    pub resolution: String,
     /// Pace the match to the wall clock instead of running as fast as possible.
     #[arg(long)]
     pub realtime: bool,

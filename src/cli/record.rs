@@ -22,11 +22,19 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let output = args.output.clone().unwrap_or_else(|| default_output(args.seed));
     let mut implementations = default_implementations();
     implementations.insert("estimator".to_owned(), args.estimator.clone());
+    let vision = if args.no_images { "truth" } else { args.vision.as_str() };
+    implementations.insert("vision".to_owned(), vision.to_owned());
+    let (width, height) = parse_resolution(&args.resolution)?;
     if !(args.dead_time_ms.is_finite() && args.dead_time_ms >= 0.0) {
         anyhow::bail!("--dead-time-ms must be zero or more, got {}", args.dead_time_ms);
     }
     let config = serde_json::json!({
-        "world": { "seed": args.seed, "home_driver": "radio", "dead_time_ms": args.dead_time_ms },
+        "world": {
+            "seed": args.seed,
+            "home_driver": "radio",
+            "dead_time_ms": args.dead_time_ms,
+            "camera": if args.no_images { serde_json::Value::Null } else { serde_json::json!({ "width_px": width, "height_px": height }) },
+        },
         "strategy": { "home": args.home },
     });
     let registry = registry();
@@ -110,6 +118,14 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     }
     println!("written:  {}", output.display());
     Ok(ExitCode::SUCCESS)
+}
+
+fn parse_resolution(text: &str) -> anyhow::Result<(u32, u32)> {
+    let parsed = text.split_once('x').and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)));
+    match parsed {
+        Some((w, h)) if (160..=4096).contains(&w) && (120..=4096).contains(&h) => Ok((w, h)),
+        _ => anyhow::bail!("--resolution must be WIDTHxHEIGHT between 160x120 and 4096x4096, got {text:?}"),
+    }
 }
 
 fn default_output(seed: u64) -> PathBuf {

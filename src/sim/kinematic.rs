@@ -11,6 +11,8 @@ use rand_chacha::ChaCha8Rng;
 use crate::field::*;
 use std::collections::VecDeque;
 
+use super::camera::{CameraConfig, SyntheticCamera};
+use crate::msg::foxglove::CompressedImage;
 use crate::msg::v1::{
     CameraFrame, GameEvent, GameEventKind, Point2, Pose2, RadioPacket, Score, SimTruth, Team, TruthBall, TruthRobot,
     Velocity2,
@@ -47,6 +49,9 @@ pub struct KinematicConfig {
     pub wheel_accel_mm_s2: f64,
     /// Distance between the wheels, mm.
     pub wheel_base_mm: f64,
+    /// The synthetic camera; `None` writes no images.
+    pub camera: Option<CameraConfig>,
+    pub jpeg_quality: i32,
 }
 
 impl Default for KinematicConfig {
@@ -62,6 +67,8 @@ impl Default for KinematicConfig {
             dead_time_ms: 99.0,
             wheel_accel_mm_s2: 20000.0,
             wheel_base_mm: 66.0,
+            camera: None,
+            jpeg_quality: 90,
         }
     }
 }
@@ -79,9 +86,11 @@ struct Body {
     right: f64,
 }
 
-/// The kinematic world, a source stage: no input, ground truth out.
+/// The kinematic world: last frame's radio packet in; ground truth, game
+/// events and (with a camera) the rendered image out.
 pub struct KinematicWorld {
     config: KinematicConfig,
+    camera: Option<SyntheticCamera>,
     rng: ChaCha8Rng,
     robots: Vec<Body>,
     ball: (f64, f64, f64, f64),
@@ -96,9 +105,22 @@ pub struct KinematicWorld {
 }
 
 impl KinematicWorld {
-    pub fn new(config: KinematicConfig) -> KinematicWorld {
+    pub fn new(config: KinematicConfig) -> Result<KinematicWorld, crate::vision::VisionError> {
+        let camera = match config.camera {
+            Some(mut c) => {
+                // The camera's noise follows the match seed.
+                c.seed ^= config.seed;
+                Some(SyntheticCamera::new(c)?)
+            }
+            None => None,
+        };
+        Ok(KinematicWorld::with_camera(config, camera))
+    }
+
+    fn with_camera(config: KinematicConfig, camera: Option<SyntheticCamera>) -> KinematicWorld {
         let rng = ChaCha8Rng::seed_from_u64(config.seed);
         let mut world = KinematicWorld {
+            camera,
             config,
             rng,
             robots: Vec::new(),
@@ -331,7 +353,7 @@ fn wrap(a: f64) -> f64 {
 impl Stage for KinematicWorld {
     /// The newest radio packet: last frame's, since radio runs after the world.
     type Input = Latest<RadioPacket>;
-    type Output = (CameraFrame, SimTruth, Vec<GameEvent>);
+    type Output = (Option<CompressedImage>, CameraFrame, SimTruth, Vec<GameEvent>);
 
     fn step(&mut self, ctx: &Ctx, Latest(radio): Latest<RadioPacket>) -> Result<Self::Output, StageError> {
         if let Some(radio) = &radio {
@@ -363,18 +385,35 @@ impl Stage for KinematicWorld {
                 events.push(event(kind, team, detail, self));
             }
         }
+        let truth = self.truth(ctx);
+        let (image, width_px, height_px) = match &self.camera {
+            Some(camera) => {
+                let img = camera.render(&truth, ctx.frame).map_err(|e| StageError::failed(e.to_string()))?;
+                let data = SyntheticCamera::encode_jpeg(&img, self.config.jpeg_quality).map_err(|e| StageError::failed(e.to_string()))?;
+                let t = ctx.log_time_ns;
+                let image = CompressedImage {
+                    timestamp: Some(prost_types::Timestamp { seconds: (t / 1_000_000_000) as i64, nanos: (t % 1_000_000_000) as i32 }),
+                    frame_id: "camera".to_owned(),
+                    data,
+                    format: "jpeg".to_owned(),
+                };
+                (Some(image), camera.config().width_px, camera.config().height_px)
+            }
+            None => (None, 0, 0),
+        };
         let frame = CameraFrame {
             header: ctx.header(),
-            width_px: 0,
-            height_px: 0,
-            source: "kinematic".to_owned(),
+            width_px,
+            height_px,
+            source: if self.camera.is_some() { "sim camera" } else { "kinematic" }.to_owned(),
             dropped_frames: 0,
             capture_latency_ns: 0,
         };
-        Ok((frame, self.truth(ctx), events))
+        Ok((image, frame, truth, events))
     }
 
     fn reset(&mut self) {
-        *self = KinematicWorld::new(self.config.clone());
+        let camera = self.camera.take();
+        *self = KinematicWorld::with_camera(self.config.clone(), camera);
     }
 }
