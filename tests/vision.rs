@@ -217,3 +217,52 @@ fn debug_failures_when_asked() {
         }
     }
 }
+
+fn mi20(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_mi20")).args(args).output().expect("mi20 runs")
+}
+
+#[test]
+fn mi20_vision_reports_a_picture_as_json_and_draws_what_it_found() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = random_scene(&mut ChaCha8Rng::seed_from_u64(3));
+    let img = SyntheticCamera::new(CameraConfig::default()).unwrap().render(&truth, 0).unwrap();
+    let frame = dir.path().join("frame.png");
+    assert!(opencv::imgcodecs::imwrite(frame.to_str().unwrap(), &img, &opencv::core::Vector::new()).unwrap());
+    let drawn = dir.path().join("found.png");
+    let o = mi20(&["vision", frame.to_str().unwrap(), "--json", "--debug-image", drawn.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!((v["width_px"].as_u64(), v["height_px"].as_u64()), (Some(640), Some(480)));
+    for t in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
+        let r = &v["robots"][t.robot_id as usize];
+        assert_eq!(r["seen"], true, "robot {}", t.robot_id);
+        let p = t.pose.unwrap();
+        assert!((r["x_mm"].as_f64().unwrap() - p.x_mm).hypot(r["y_mm"].as_f64().unwrap() - p.y_mm) < 5.0);
+    }
+    assert_eq!(v["opponents"].as_array().unwrap().len(), 5);
+    assert!(v["ball"]["x_mm"].is_number());
+    let written = opencv::imgcodecs::imread(drawn.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
+    assert_eq!(opencv::prelude::MatTraitConst::cols(&written), 640);
+}
+
+#[test]
+fn mi20_vision_refuses_bad_pictures_and_calibrations_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("broken.jpg");
+    std::fs::write(&bad, b"\xff\xd8\xff\xe0 truncated jpeg").unwrap();
+    let o = mi20(&["vision", bad.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(err.contains("broken.jpg") && err.contains("not a picture"), "{err}");
+
+    let img = SyntheticCamera::new(CameraConfig::default()).unwrap().render(&SimTruth::default(), 0).unwrap();
+    let frame = dir.path().join("frame.png");
+    assert!(opencv::imgcodecs::imwrite(frame.to_str().unwrap(), &img, &opencv::core::Vector::new()).unwrap());
+    let cal = dir.path().join("hall.toml");
+    std::fs::write(&cal, "[colours.classes]\nball = [{ h = [5, 20], s = [100, 255], v = [60, 255] }]\n").unwrap();
+    let o = mi20(&["vision", frame.to_str().unwrap(), "--calibration", cal.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(err.contains("hall.toml") && err.contains("missing colour classes: yellow, blue, green, pink"), "{err}");
+}

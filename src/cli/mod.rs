@@ -6,6 +6,7 @@ mod explain;
 mod fsm;
 mod info;
 mod radio;
+mod vision;
 mod record;
 mod recover;
 mod replay;
@@ -48,6 +49,23 @@ pub enum Command {
     /// Draw a strategy's state machines as Graphviz dot or Mermaid.
     #[command(after_help = "Examples:\n  mi20 fsm ball-chaser | dot -Tsvg > ball-chaser.svg\n  mi20 fsm my-strategy.toml --role keeper --format mermaid")]
     Fsm(FsmArgs),
+    /// Run vision on one picture and show what it found.
+    #[command(after_help = "Examples:\n  mi20 vision frame.png\n  mi20 vision frame.jpg --calibration hall.toml --json --debug-image found.png")]
+    Vision(VisionArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct VisionArgs {
+    /// The picture (PNG, JPEG, anything OpenCV reads).
+    pub image: PathBuf,
+    /// Vision calibration (colours, field corners, our colour) [default: the synthetic camera's].
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
+    /// Write the picture with what vision found drawn on it.
+    #[arg(long)]
+    pub debug_image: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -183,5 +201,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Radio(args) => radio::run(args),
         Command::Explain(args) => explain::run(args),
         Command::Fsm(args) => fsm::run(args),
+        Command::Vision(args) => vision::run(args),
     }
 }

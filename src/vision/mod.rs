@@ -8,7 +8,9 @@
 //! * [`truth`]: a Snapshot from the simulator's ground truth instead.
 
 pub mod blobs;
+pub mod calibration;
 pub mod colour;
+pub mod debug;
 pub mod geometry;
 pub mod identify;
 pub mod patches;

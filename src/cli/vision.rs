@@ -1,0 +1,72 @@
+//! `mi20 vision`: run vision on one picture.
+
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use opencv::prelude::*;
+use serde_json::json;
+
+use super::VisionArgs;
+use crate::msg::v1::ColourClass;
+use crate::stage::Ctx;
+use crate::vision::calibration::VisionCalibration;
+use crate::vision::{debug, decode_image, Vision};
+
+pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
+    let name = args.image.display().to_string();
+    let bytes = std::fs::read(&args.image).with_context(|| format!("{name}: cannot read"))?;
+    let image = decode_image(&bytes).with_context(|| format!("{name}: not a picture OpenCV can read"))?;
+    let (w, h) = (image.cols() as u32, image.rows() as u32);
+    let calibration = match &args.calibration {
+        Some(path) => VisionCalibration::load(path)?,
+        None => VisionCalibration::default(),
+    };
+    let vision = Vision::new(calibration.config_for(w, h)?)?;
+    let seen = vision.process(&image, &Ctx::default()).with_context(|| format!("{name}: vision failed"))?;
+    if let Some(out) = &args.debug_image {
+        let drawn = debug::overlay(&image, &seen, vision.mapping())?;
+        let ok = opencv::imgcodecs::imwrite(&out.display().to_string(), &drawn, &opencv::core::Vector::new())
+            .with_context(|| format!("{}: cannot write the debug image", out.display()))?;
+        if !ok {
+            anyhow::bail!("{}: OpenCV could not write the debug image (is the extension a picture format?)", out.display());
+        }
+    }
+    let s = &seen.snapshot;
+    let class_name = |c: i32| ColourClass::try_from(c).map_or("?".to_owned(), |c| c.as_str_name().trim_start_matches("COLOUR_CLASS_").to_lowercase());
+    if args.json {
+        let v = json!({
+            "image": name,
+            "width_px": w,
+            "height_px": h,
+            "ball": s.ball.as_ref().and_then(|b| b.position).map(|p| json!({ "x_mm": p.x_mm, "y_mm": p.y_mm })),
+            "robots": s.robots.iter().map(|r| match r.pose.filter(|_| r.seen) {
+                Some(p) => json!({ "robot_id": r.robot_id, "seen": true, "x_mm": p.x_mm, "y_mm": p.y_mm, "theta_rad": p.theta_rad, "confidence": r.confidence }),
+                None => json!({ "robot_id": r.robot_id, "seen": false }),
+            }).collect::<Vec<_>>(),
+            "opponents": s.opponents.iter().filter_map(|o| o.position).map(|p| json!({ "x_mm": p.x_mm, "y_mm": p.y_mm })).collect::<Vec<_>>(),
+            "blobs": seen.blobs.iter().map(|b| json!({ "class": class_name(b.colour), "area_px": b.area_px, "centre_x_px": b.centre_x_px, "centre_y_px": b.centre_y_px })).collect::<Vec<_>>(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("image:     {name} ({w}x{h})");
+        match s.ball.as_ref().and_then(|b| b.position) {
+            Some(p) => println!("ball:      ({:.1}, {:.1}) mm", p.x_mm, p.y_mm),
+            None => println!("ball:      not seen"),
+        }
+        for r in &s.robots {
+            match r.pose.filter(|_| r.seen) {
+                Some(p) => println!(
+                    "robot {}:   ({:.1}, {:.1}) mm, heading {:.1} deg, confidence {:.2}",
+                    r.robot_id, p.x_mm, p.y_mm, p.theta_rad.to_degrees(), r.confidence
+                ),
+                None => println!("robot {}:   not seen", r.robot_id),
+            }
+        }
+        println!("opponents: {}", s.opponents.len());
+        println!("blobs:     {}", seen.blobs.len());
+        if let Some(out) = &args.debug_image {
+            println!("drawn:     {}", out.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
