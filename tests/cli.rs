@@ -387,3 +387,39 @@ fn a_missing_serial_port_is_a_clear_error_at_start() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("/dev/mi20-no-such-port") && stderr(&o).contains("cannot open"), "{}", stderr(&o));
 }
+
+#[test]
+fn calibrate_dead_time_recovers_the_simulated_dead_time_within_10_ms() {
+    let dir = tmp();
+    for dead_time in [66.0, 99.0, 150.0] {
+        let log = record(&dir, &format!("dt{dead_time}.mcap"), &["--duration", "20", "--seed", "2", "--dead-time-ms", &dead_time.to_string()]);
+        let config = in_dir(&dir, "estimator.toml");
+        let chart = in_dir(&dir, "lag.png");
+        let o = run(&["calibrate", "dead-time", path_str(&log), "--json", "--write-config", path_str(&config), "--chart", path_str(&chart)]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        let found = v["dead_time_ms"].as_f64().unwrap();
+        println!("dead time {dead_time} ms: found {found:.1} ± {:.1} ms, R² {:.3}", v["uncertainty_ms"], v["fit_r2"]);
+        assert!((found - dead_time).abs() <= 10.0, "{dead_time}: {v}");
+        assert!(v["uncertainty_ms"].as_f64().unwrap() > 0.0 && !v["per_robot"].as_array().unwrap().is_empty());
+        let written = std::fs::read_to_string(&config).unwrap();
+        assert!(written.contains("[estimator]") && written.contains(&format!("dead_time_ms = {found:.1}")), "{written}");
+        assert!(std::fs::metadata(&chart).unwrap().len() > 1000);
+    }
+}
+
+#[test]
+fn calibrate_dead_time_names_the_missing_control_history() {
+    let dir = tmp();
+    let path = in_dir(&dir, "no-control.mcap");
+    let mut w = LogWriter::create(&path, &RecordingMeta::new("test", 1, "{}"), WriterOptions::default()).unwrap();
+    for (prefix, msg) in common::one_of_each() {
+        if prefix.is_empty() && msg.topic() != mi20::msg::Topic::MotionVelocities {
+            w.write(0, &msg).unwrap();
+        }
+    }
+    w.finish().unwrap();
+    let o = run(&["calibrate", "dead-time", path_str(&path)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/motion/velocities") && stderr(&o).contains("control history"), "{}", stderr(&o));
+}

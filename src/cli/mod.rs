@@ -2,6 +2,7 @@
 //! own file. This layer is the edge: it opens files, handles signals, reads
 //! the wall clock where a command needs it, and prints.
 
+mod calibrate;
 mod explain;
 mod fsm;
 mod info;
@@ -52,6 +53,33 @@ pub enum Command {
     /// Run vision on one picture and show what it found.
     #[command(after_help = "Examples:\n  mi20 vision frame.png\n  mi20 vision frame.jpg --calibration hall.toml --json --debug-image found.png")]
     Vision(VisionArgs),
+    /// Calibrate the dead time from a log, or the colours from pictures.
+    #[command(subcommand)]
+    Calibrate(CalibrateCommand),
+}
+
+#[derive(Debug, Subcommand)]
+pub enum CalibrateCommand {
+    /// Estimate the dead time from the control history and the speeds vision observed.
+    #[command(after_help = "Examples:\n  mi20 calibrate dead-time logs/match.mcap\n  mi20 calibrate dead-time logs/match.mcap --json --write-config estimator.toml --chart lag.png")]
+    DeadTime(DeadTimeArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct DeadTimeArgs {
+    /// A log with /motion/velocities (the control history) and /vision/snapshot.
+    pub log: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+    /// Longest lag to search, ms.
+    #[arg(long, default_value_t = 400.0)]
+    pub max_lag_ms: f64,
+    /// Write the estimate as `[estimator] dead_time_ms = ...` to this TOML file.
+    #[arg(long)]
+    pub write_config: Option<PathBuf>,
+    /// Save a chart of commanded (shifted by the estimate) against observed speed.
+    #[arg(long)]
+    pub chart: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -202,5 +230,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Explain(args) => explain::run(args),
         Command::Fsm(args) => fsm::run(args),
         Command::Vision(args) => vision::run(args),
+        Command::Calibrate(CalibrateCommand::DeadTime(args)) => calibrate::dead_time(args),
     }
 }

@@ -3,4 +3,5 @@
 //! So far this holds `differences`, a velocity estimate from filtered
 //! differences of consecutive snapshots, without dead-time prediction.
 
+pub mod deadtime;
 pub mod differences;

@@ -181,7 +181,7 @@ impl KinematicWorld {
         ((bx * 0.5 + attack * depth).clamp(-900.0, 900.0), lane * 350.0 + by * 0.3)
     }
 
-    fn step_world(&mut self, dt: f64) -> Vec<(GameEventKind, Team, String)> {
+    fn step_world(&mut self, dt: f64, prev_ns: u64, now_ns: u64) -> Vec<(GameEventKind, Team, String)> {
         let mut events = Vec::new();
         // The robot of each team nearest to the ball (not the keeper) chases it.
         let chasers: Vec<usize> = [Team::Home, Team::Away]
@@ -202,7 +202,6 @@ impl KinematicWorld {
         for i in 0..self.robots.len() {
             let body = self.robots[i].clone();
             if body.team == Team::Home && self.config.home_driver == HomeDriver::Radio {
-                self.drive_by_wheels(i, dt);
                 continue;
             }
             let (tx, ty) = self.target_for(&body, chasers.contains(&i));
@@ -217,6 +216,9 @@ impl KinematicWorld {
             b.theta = wrap(b.theta + omega * dt);
             b.x = (b.x + v * b.theta.cos() * dt).clamp(-HALF_LENGTH_MM + 40.0, HALF_LENGTH_MM - 40.0);
             b.y = (b.y + v * b.theta.sin() * dt).clamp(-HALF_WIDTH_MM + 40.0, HALF_WIDTH_MM - 40.0);
+        }
+        if self.config.home_driver == HomeDriver::Radio {
+            self.drive_home(prev_ns, now_ns);
         }
         // Kicks: a robot touching the ball sends it along its heading.
         let (mut bx, mut by, mut vx, mut vy) = self.ball;
@@ -263,8 +265,16 @@ impl KinematicWorld {
     }
 
     /// A home robot under radio control: wheels approach the commanded
-    /// speeds within the acceleration limit; walls stop it.
+    /// speeds within the acceleration limit; walls stop it. Integrated in
+    /// steps of at most 2 ms, so an acceleration ramp is not taken early.
     fn drive_by_wheels(&mut self, i: usize, dt: f64) {
+        let steps = (dt / 0.002).ceil().max(1.0) as usize;
+        for _ in 0..steps {
+            self.drive_by_wheels_step(i, dt / steps as f64);
+        }
+    }
+
+    fn drive_by_wheels_step(&mut self, i: usize, dt: f64) {
         let id = self.robots[i].robot_id as usize;
         let (l_cmd, r_cmd) = self.wheel_commands.get(id).copied().unwrap_or((0.0, 0.0));
         let step = self.config.wheel_accel_mm_s2 * dt;
@@ -296,16 +306,27 @@ impl KinematicWorld {
         }
     }
 
-    /// Put in effect the newest packet that is at least a dead time old.
-    fn apply_due_packets(&mut self, now_ns: u64) {
-        let dead_ns = (self.config.dead_time_ms * 1e6) as u64;
-        while let Some((t, p)) = self.radio_queue.front().copied() {
-            if t + dead_ns > now_ns {
-                break;
+    /// Drive our robots from `prev_ns` to `now_ns`, switching each packet's
+    /// wheel speeds in exactly one dead time after it was sent, even in the
+    /// middle of a frame: the dead time is continuous, not whole frames.
+    fn drive_home(&mut self, prev_ns: u64, now_ns: u64) {
+        let dead_ns = (self.config.dead_time_ms * 1e6).round() as u64;
+        let home: Vec<usize> = (0..self.robots.len()).filter(|i| self.robots[*i].team == Team::Home).collect();
+        let mut t = prev_ns;
+        loop {
+            let due = self.radio_queue.front().map(|(sent, _)| sent + dead_ns).filter(|e| *e <= now_ns);
+            let until = due.unwrap_or(now_ns).max(t);
+            if until > t {
+                for &i in &home {
+                    self.drive_by_wheels(i, (until - t) as f64 * 1e-9);
+                }
+                t = until;
             }
-            self.radio_queue.pop_front();
-            for (id, w) in p.wheels.iter().enumerate() {
-                self.wheel_commands[id] = if p.halt { (0.0, 0.0) } else { (w.left_mm_s, w.right_mm_s) };
+            let Some(_) = due else { break };
+            if let Some((_, p)) = self.radio_queue.pop_front() {
+                for (id, w) in p.wheels.iter().enumerate() {
+                    self.wheel_commands[id] = if p.halt { (0.0, 0.0) } else { (w.left_mm_s, w.right_mm_s) };
+                }
             }
         }
     }
@@ -359,7 +380,7 @@ impl Stage for KinematicWorld {
         if let Some(radio) = &radio {
             self.receive(ctx.log_time_ns, radio);
         }
-        self.apply_due_packets(ctx.log_time_ns);
+        let prev_ns = self.last_time_ns.unwrap_or(ctx.log_time_ns);
         let dt = match self.last_time_ns {
             Some(last) if ctx.log_time_ns > last => (ctx.log_time_ns - last) as f64 * 1e-9,
             Some(_) => return Err(StageError::failed(format!("log time {} ns does not advance", ctx.log_time_ns))),
@@ -381,7 +402,7 @@ impl Stage for KinematicWorld {
             events.push(event(GameEventKind::MatchStart, Team::Unspecified, "match start".to_owned(), self));
             events.push(event(GameEventKind::KickOff, Team::Home, "first kick-off".to_owned(), self));
         } else {
-            for (kind, team, detail) in self.step_world(dt) {
+            for (kind, team, detail) in self.step_world(dt, prev_ns, ctx.log_time_ns) {
                 events.push(event(kind, team, detail, self));
             }
         }

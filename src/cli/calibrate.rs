@@ -1,0 +1,136 @@
+//! `mi20 calibrate`: dead time from a log.
+
+use std::collections::BTreeMap;
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use opencv::core::{Mat, Point, Scalar, CV_8UC3};
+use opencv::imgproc::{self, LINE_AA};
+
+use super::DeadTimeArgs;
+use crate::estimator::deadtime::{estimate, DeadTimeEstimate, RobotSeries};
+use crate::log::{Filter, LogFile};
+use crate::msg::{Msg, Topic};
+
+pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
+    let log = LogFile::open(&args.log)?;
+    let (messages, report) = log.read(&Filter::topics(&[Topic::MotionVelocities, Topic::VisionSnapshot]))?;
+    log.require_readable(&report)?;
+    for topic in [Topic::MotionVelocities, Topic::VisionSnapshot] {
+        if !report.channels.values().any(|c| c.topic == topic.name()) {
+            let what = if topic == Topic::MotionVelocities { "the control history" } else { "the observed poses" };
+            anyhow::bail!("{}: has no {} channel ({what}), so the dead time cannot be estimated", args.log.display(), topic.name());
+        }
+    }
+    let mut series: BTreeMap<u32, RobotSeries> = BTreeMap::new();
+    for m in &messages {
+        match &m.msg {
+            Msg::Velocities(v) => {
+                for c in &v.commands {
+                    let s = series.entry(c.robot_id).or_insert_with(|| RobotSeries { robot_id: c.robot_id, ..Default::default() });
+                    s.commands.push((m.log_time_ns, c.speed_mm_s));
+                }
+            }
+            Msg::Snapshot(snap) => {
+                for r in snap.robots.iter().filter(|r| r.seen) {
+                    let Some(p) = r.pose else { continue };
+                    let s = series.entry(r.robot_id).or_insert_with(|| RobotSeries { robot_id: r.robot_id, ..Default::default() });
+                    s.poses.push((m.log_time_ns, p.x_mm, p.y_mm, p.theta_rad));
+                }
+            }
+            _ => {}
+        }
+    }
+    let series: Vec<RobotSeries> = series.into_values().collect();
+    let e = estimate(&series, args.max_lag_ms).with_context(|| format!("{}", args.log.display()))?;
+    if let Some(path) = &args.write_config {
+        let text = format!(
+            "# Written by `mi20 calibrate dead-time {}`: {:.1} ms ± {:.1} ms, fit R² {:.3}.\n[estimator]\ndead_time_ms = {:.1}\n",
+            args.log.display(),
+            e.dead_time_ms,
+            e.uncertainty_ms,
+            e.fit_r2,
+            e.dead_time_ms
+        );
+        std::fs::write(path, text).with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    if let Some(path) = &args.chart
+        && let Some(s) = series.iter().max_by_key(|s| s.poses.len())
+    {
+        chart(s, &e, path)?;
+    }
+    if args.json {
+        let v = serde_json::json!({
+            "dead_time_ms": e.dead_time_ms,
+            "uncertainty_ms": e.uncertainty_ms,
+            "fit_r2": e.fit_r2,
+            "frames": e.frames,
+            "acceleration_mm_s2": if e.acceleration_mm_s2.is_finite() { serde_json::json!(e.acceleration_mm_s2) } else { serde_json::Value::Null },
+            "per_robot": e.per_robot.iter().map(|(id, f)| serde_json::json!({
+                "robot_id": id, "dead_time_ms": f.dead_time_ms, "fit_r2": f.fit_r2, "frames": f.frames,
+            })).collect::<Vec<_>>(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "dead time: {:.1} ms ± {:.1} ms ({:.2} frames at 33 fps), fit R² {:.3} over {} frames",
+            e.dead_time_ms,
+            e.uncertainty_ms,
+            e.dead_time_ms / 30.0,
+            e.fit_r2,
+            e.frames
+        );
+        if e.acceleration_mm_s2.is_finite() {
+            println!("  best fit with the motors accelerating at {:.0} mm/s²", e.acceleration_mm_s2);
+        }
+        for (id, f) in &e.per_robot {
+            println!("  robot {id}: {:.1} ms, R² {:.3}, {} frames", f.dead_time_ms, f.fit_r2, f.frames);
+        }
+        if let Some(p) = &args.write_config {
+            println!("written: {}", p.display());
+        }
+        if let Some(p) = &args.chart {
+            println!("chart:   {}", p.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Commanded speed shifted by the estimate (grey) against observed speed
+/// (orange) for the first 10 s of one robot.
+fn chart(s: &RobotSeries, e: &DeadTimeEstimate, path: &std::path::Path) -> anyhow::Result<()> {
+    let (w, h) = (900, 360);
+    let mut img = Mat::new_rows_cols_with_default(h, w, CV_8UC3, Scalar::all(255.0))?;
+    let t0 = s.poses.first().map_or(0, |p| p.0);
+    let span_ns = 10e9;
+    let x = |t: u64| ((t.saturating_sub(t0)) as f64 / span_ns * f64::from(w - 60) + 40.0) as i32;
+    let y = |v: f64| (f64::from(h) / 2.0 - v / 2500.0 * f64::from(h - 40)) as i32;
+    imgproc::line(&mut img, Point::new(40, y(0.0)), Point::new(w - 20, y(0.0)), Scalar::all(200.0), 1, LINE_AA, 0)?;
+    let lag = (e.dead_time_ms * 1e6) as u64;
+    let grey = Scalar::new(120.0, 120.0, 120.0, 0.0);
+    for c in s.commands.windows(2) {
+        let (a, b) = (c[0].0 + lag, c[1].0 + lag);
+        if a.saturating_sub(t0) as f64 > span_ns {
+            break;
+        }
+        imgproc::line(&mut img, Point::new(x(a), y(c[0].1)), Point::new(x(b), y(c[0].1)), grey, 2, LINE_AA, 0)?;
+        imgproc::line(&mut img, Point::new(x(b), y(c[0].1)), Point::new(x(b), y(c[1].1)), grey, 2, LINE_AA, 0)?;
+    }
+    let orange = Scalar::new(0.0, 128.0, 255.0, 0.0);
+    for p in s.poses.windows(3) {
+        if p[1].0.saturating_sub(t0) as f64 > span_ns {
+            break;
+        }
+        let dt = (p[2].0 - p[0].0) as f64 * 1e-9;
+        let v = ((p[2].1 - p[0].1) * p[1].3.cos() + (p[2].2 - p[0].2) * p[1].3.sin()) / dt;
+        imgproc::circle(&mut img, Point::new(x(p[1].0), y(v)), 2, orange, -1, LINE_AA, 0)?;
+    }
+    let label = format!("robot {}: commanded (grey, shifted {:.1} ms) vs observed speed (orange), first 10 s", s.robot_id, e.dead_time_ms);
+    imgproc::put_text(&mut img, &label, Point::new(40, 20), imgproc::FONT_HERSHEY_SIMPLEX, 0.45, Scalar::all(0.0), 1, LINE_AA, false)?;
+    let ok = opencv::imgcodecs::imwrite(&path.display().to_string(), &img, &opencv::core::Vector::new())
+        .with_context(|| format!("{}: cannot write the chart", path.display()))?;
+    if !ok {
+        anyhow::bail!("{}: OpenCV could not write the chart", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,243 @@
+//! Dead-time calibration: the lag between the speeds commanded (control
+//! history) and the speeds vision observes, estimated by least squares over
+//! lags at sub-frame resolution. Pure functions over series.
+//!
+//! Observed speed at frame k is the central difference of the vision poses
+//! at k-1 and k+1, projected on the heading: it has no lag of its own. The
+//! robots execute each command until the next arrives (a zero-order hold),
+//! and their motors reach it no faster than some acceleration; the model
+//! simulates that response at 1 ms resolution and predicts its average over
+//! the same window, shifted by the lag tau. The lag (and acceleration, from
+//! a few candidates) with the least squared error wins; a parabola through
+//! its neighbours refines the lag below the 1 ms grid. Without the
+//! acceleration in the model, a controller that swings its commands by
+//! 3 m/s in one frame reads as 20 ms or more of extra dead time.
+
+/// One robot's series.
+#[derive(Clone, Debug, Default)]
+pub struct RobotSeries {
+    pub robot_id: u32,
+    /// (time ns, commanded linear speed mm/s), in time order.
+    pub commands: Vec<(u64, f64)>,
+    /// (time ns, x mm, y mm, heading rad) as vision saw it, in time order.
+    pub poses: Vec<(u64, f64, f64, f64)>,
+}
+
+/// The estimate for one robot or for all.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct LagFit {
+    pub dead_time_ms: f64,
+    /// Share of the observed speed's variance the model explains at the best lag.
+    pub fit_r2: f64,
+    pub frames: usize,
+}
+
+/// The calibration result.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct DeadTimeEstimate {
+    pub dead_time_ms: f64,
+    pub uncertainty_ms: f64,
+    pub fit_r2: f64,
+    pub frames: usize,
+    pub per_robot: Vec<(u32, LagFit)>,
+    /// The motor acceleration that fitted best, mm/s² (infinite: none).
+    pub acceleration_mm_s2: f64,
+}
+
+/// Motor accelerations the fit tries, mm/s².
+pub const ACCELERATIONS_MM_S2: [f64; 7] = [f64::INFINITY, 60_000.0, 30_000.0, 20_000.0, 12_000.0, 8_000.0, 5_000.0];
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum DeadTimeError {
+    #[error("too little data: {frames} usable frames (need {needed}); the robots must move under varying commands")]
+    TooLittle { frames: usize, needed: usize },
+}
+
+/// The motors' response to the held commands, integrated at 1 ms steps.
+struct Response {
+    t0_ns: u64,
+    /// Distance travelled from t0 after each millisecond, mm.
+    cumulative: Vec<f64>,
+}
+
+impl Response {
+    fn new(commands: &[(u64, f64)], a_max: f64) -> Response {
+        let (Some(first), Some(last)) = (commands.first(), commands.last()) else {
+            return Response { t0_ns: 0, cumulative: vec![0.0] };
+        };
+        let steps = ((last.0 - first.0) / 1_000_000) as usize;
+        let mut cumulative = Vec::with_capacity(steps + 1);
+        let (mut r, mut acc, mut i) = (first.1, 0.0, 0);
+        let dv = a_max * 1e-3;
+        cumulative.push(0.0);
+        for k in 0..steps {
+            let t = first.0 + k as u64 * 1_000_000;
+            while i + 1 < commands.len() && commands[i + 1].0 <= t {
+                i += 1;
+            }
+            let target = commands[i].1;
+            r += (target - r).clamp(-dv, dv);
+            acc += r * 1e-3;
+            cumulative.push(acc);
+        }
+        Response { t0_ns: first.0, cumulative }
+    }
+
+    fn span(&self) -> (f64, f64) {
+        (self.t0_ns as f64, self.t0_ns as f64 + (self.cumulative.len() - 1) as f64 * 1e6)
+    }
+
+    /// Distance travelled from t0 to `t` (ns), interpolated.
+    fn integral(&self, t: f64) -> f64 {
+        let ms = ((t - self.t0_ns as f64) / 1e6).clamp(0.0, (self.cumulative.len() - 1) as f64);
+        let i = (ms.floor() as usize).min(self.cumulative.len().saturating_sub(2));
+        let f = ms - i as f64;
+        let next = self.cumulative.get(i + 1).copied().unwrap_or(self.cumulative[i]);
+        self.cumulative[i] * (1.0 - f) + next * f
+    }
+
+    /// Average speed over [a, b] (ns).
+    fn average(&self, a: f64, b: f64) -> f64 {
+        (self.integral(b) - self.integral(a)) / ((b - a) * 1e-9)
+    }
+}
+
+/// Observed speeds by central differences: (window start, window end, speed).
+fn observed(poses: &[(u64, f64, f64, f64)]) -> Vec<(f64, f64, f64)> {
+    let mut out = Vec::new();
+    for w in poses.windows(3) {
+        let (a, k, b) = (w[0], w[1], w[2]);
+        let dt = (b.0 - a.0) as f64 * 1e-9;
+        // Only neighbouring frames: a gap in detections breaks the difference.
+        if dt <= 0.0 || (k.0 - a.0) > 50_000_000 || (b.0 - k.0) > 50_000_000 {
+            continue;
+        }
+        let v = ((b.1 - a.1) * k.3.cos() + (b.2 - a.2) * k.3.sin()) / dt;
+        out.push((a.0 as f64, b.0 as f64, v));
+    }
+    out
+}
+
+/// Squared error of every lag on the grid, and the sum of squares about the mean.
+fn errors(series: &RobotSeries, lags_ms: &[f64], a_max: f64) -> (Vec<f64>, f64, usize) {
+    let held = Response::new(&series.commands, a_max);
+    let (first, last) = held.span();
+    let max_lag_ns = lags_ms.last().copied().unwrap_or(0.0) * 1e6;
+    let obs: Vec<(f64, f64, f64)> =
+        observed(&series.poses).into_iter().filter(|(a, b, _)| a - max_lag_ns >= first && *b <= last).collect();
+    let mean = obs.iter().map(|o| o.2).sum::<f64>() / obs.len().max(1) as f64;
+    let sst = obs.iter().map(|o| (o.2 - mean).powi(2)).sum::<f64>();
+    let sse = lags_ms
+        .iter()
+        .map(|lag| {
+            let l = lag * 1e6;
+            obs.iter().map(|(a, b, v)| (v - held.average(a - l, b - l)).powi(2)).sum()
+        })
+        .collect();
+    (sse, sst, obs.len())
+}
+
+/// The minimum of `sse` on the grid, refined by a parabola through its neighbours.
+fn refine(lags_ms: &[f64], sse: &[f64]) -> (f64, f64) {
+    let (i, &best) = sse.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).unwrap_or((0, &0.0));
+    if i == 0 || i + 1 >= sse.len() {
+        return (lags_ms.get(i).copied().unwrap_or(0.0), best);
+    }
+    let (a, b, c) = (sse[i - 1], sse[i], sse[i + 1]);
+    let denom = a - 2.0 * b + c;
+    let step = lags_ms[i + 1] - lags_ms[i];
+    if denom <= 0.0 {
+        return (lags_ms[i], best);
+    }
+    let offset = 0.5 * (a - c) / denom;
+    (lags_ms[i] + offset * step, b - 0.25 * (a - c) * offset)
+}
+
+/// Estimate the dead time from every robot's series, searching lags from 0
+/// to `max_lag_ms` in 1 ms steps and the accelerations of
+/// [`ACCELERATIONS_MM_S2`].
+pub fn estimate(series: &[RobotSeries], max_lag_ms: f64) -> Result<DeadTimeEstimate, DeadTimeError> {
+    let lags: Vec<f64> = (0..=max_lag_ms.max(1.0) as usize).map(|l| l as f64).collect();
+    let mut best: Option<(f64, DeadTimeEstimate)> = None;
+    for a_max in ACCELERATIONS_MM_S2 {
+        let mut total = vec![0.0; lags.len()];
+        let (mut sst_total, mut frames) = (0.0, 0);
+        let mut per_robot = Vec::new();
+        for s in series {
+            let (sse, sst, n) = errors(s, &lags, a_max);
+            if n < 30 || sst <= 0.0 {
+                continue;
+            }
+            let (lag, min) = refine(&lags, &sse);
+            per_robot.push((s.robot_id, LagFit { dead_time_ms: lag, fit_r2: 1.0 - min / sst, frames: n }));
+            for (t, e) in total.iter_mut().zip(&sse) {
+                *t += e;
+            }
+            sst_total += sst;
+            frames += n;
+        }
+        if per_robot.is_empty() {
+            return Err(DeadTimeError::TooLittle { frames, needed: 30 });
+        }
+        let (lag, min) = refine(&lags, &total);
+        // Spread of the robots' own estimates, as a standard error; never
+        // below the grid's refinement resolution.
+        let n = per_robot.len() as f64;
+        let mean = per_robot.iter().map(|(_, f)| f.dead_time_ms).sum::<f64>() / n;
+        let var = per_robot.iter().map(|(_, f)| (f.dead_time_ms - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+        let uncertainty = (var / n).sqrt().max(0.5);
+        let estimate = DeadTimeEstimate {
+            dead_time_ms: lag,
+            uncertainty_ms: uncertainty,
+            fit_r2: 1.0 - min / sst_total,
+            frames,
+            per_robot,
+            acceleration_mm_s2: a_max,
+        };
+        if best.as_ref().is_none_or(|(m, _)| min < *m) {
+            best = Some((min, estimate));
+        }
+    }
+    best.map(|(_, e)| e).ok_or(DeadTimeError::TooLittle { frames: 0, needed: 30 })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A robot driving straight along x with speeds that change every few
+    /// frames, whose motion follows the commands `lag_ms` late.
+    fn synthetic(lag_ms: f64, robot_id: u32) -> RobotSeries {
+        let period = 30_000_000u64;
+        let commands: Vec<(u64, f64)> = (0..400u64)
+            .map(|k| (k * period, 400.0 * ((k / 7) as f64 * 1.7 + f64::from(robot_id)).sin()))
+            .collect();
+        let held = Response::new(&commands, f64::INFINITY);
+        let lag = lag_ms * 1e6;
+        let poses = (20..390u64)
+            .map(|k| {
+                let t = (k * period) as f64;
+                let x = held.integral(t - lag);
+                (k * period, x, 0.0, 0.0)
+            })
+            .collect();
+        RobotSeries { robot_id, commands, poses }
+    }
+
+    #[test]
+    fn recovers_known_lags_at_sub_frame_resolution() {
+        for lag in [66.0, 99.0, 150.0, 12.5] {
+            let series: Vec<RobotSeries> = (0..5).map(|r| synthetic(lag, r)).collect();
+            let e = estimate(&series, 300.0).unwrap();
+            assert!((e.dead_time_ms - lag).abs() < 1.0, "{lag}: {e:?}");
+            assert!(e.fit_r2 > 0.99);
+            assert_eq!(e.per_robot.len(), 5);
+        }
+    }
+
+    #[test]
+    fn a_robot_that_never_moves_is_too_little_data() {
+        let s = RobotSeries { robot_id: 0, commands: (0..100).map(|k| (k * 30_000_000, 0.0)).collect(), poses: (0..100).map(|k| (k * 30_000_000, 0.0, 0.0, 0.0)).collect() };
+        assert!(matches!(estimate(&[s], 300.0), Err(DeadTimeError::TooLittle { .. })));
+    }
+}
