@@ -7,6 +7,9 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use crate::estimator::differences::Differences;
+use crate::estimator::kalman::Kalman;
+use crate::estimator::smith::Smith;
+use crate::estimator::EstimatorConfig;
 use crate::msg::v1::{Team, TeamColour};
 use crate::motion::{Motion, MotionConfig};
 use crate::msg::Topic;
@@ -42,6 +45,11 @@ fn config_error(slot: &str, implementation: &str, e: impl std::fmt::Display) -> 
     StageError::Config { slot: slot.to_owned(), implementation: implementation.to_owned(), reason: e.to_string() }
 }
 
+fn estimator_config(config: &StageConfig) -> Result<EstimatorConfig, StageError> {
+    serde_json::from_value(config.get("estimator").cloned().unwrap_or_else(|| serde_json::json!({})))
+        .map_err(|e| config_error("estimator", "smith", e))
+}
+
 /// Every implementation mi20 knows.
 pub fn registry() -> Registry {
     let mut r = Registry::new();
@@ -60,6 +68,12 @@ pub fn registry() -> Registry {
     });
     r.register("vision", "truth", "snapshot from /sim/truth: every robot seen at its true pose", |_| {
         Ok(boxed("truth", TruthVision { team: Team::Home, colour: TeamColour::Yellow }))
+    });
+    r.register("estimator", "smith", "smoothed differences plus the Smith predictor over the control history", |config| {
+        Ok(boxed("smith", Smith::new(estimator_config(config)?)))
+    });
+    r.register("estimator", "kalman", "EKF per robot driven by the control history; constant-velocity ball filter", |config| {
+        Ok(boxed("kalman", Kalman::new(estimator_config(config)?)))
     });
     r.register("estimator", "differences", "raw finite differences of consecutive snapshots", |_| {
         Ok(boxed("differences", Differences::new("differences", 1.0)?))
@@ -88,7 +102,7 @@ pub fn default_implementations() -> BTreeMap<String, String> {
     [
         ("world", "kinematic"),
         ("vision", "pixels"),
-        ("estimator", "differences"),
+        ("estimator", "smith"),
         ("strategy", "fsm"),
         ("motion", "thesis"),
         ("radio", "packet"),

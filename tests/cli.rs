@@ -207,7 +207,7 @@ fn replay_with_the_same_components_reproduces_the_logged_channels_byte_for_byte(
     let o = run(&["replay", path_str(&log), "--from", "estimator", "--dry-run"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let plan = stdout(&o);
-    assert!(plan.contains("world") && plan.contains("recorded") && plan.contains("run differences"), "{plan}");
+    assert!(plan.contains("world") && plan.contains("recorded") && plan.contains("run smith"), "{plan}");
 
     let out1 = in_dir(&dir, "r1.mcap");
     let out2 = in_dir(&dir, "r2.mcap");
@@ -422,4 +422,43 @@ fn calibrate_dead_time_names_the_missing_control_history() {
     let o = run(&["calibrate", "dead-time", path_str(&path)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("/motion/velocities") && stderr(&o).contains("control history"), "{}", stderr(&o));
+}
+
+/// The Smith predictor's pose one dead time ahead against the raw estimate,
+/// both compared with the true pose one dead time later, on moving robots.
+#[test]
+fn the_smith_predictor_and_the_kalman_filter_beat_the_raw_estimate_one_dead_time_ahead() {
+    use mi20::msg::Msg;
+    let dir = tmp();
+    for estimator in ["smith", "kalman"] {
+        let log = record(&dir, &format!("{estimator}.mcap"), &["--duration", "20", "--seed", "3", "--vision", "truth", "--estimator", estimator]);
+        let msgs = messages(&log);
+        let truth: Vec<_> = msgs.iter().filter_map(|m| match &m.msg { Msg::SimTruth(t) => Some(t), _ => None }).collect();
+        let world: Vec<_> = msgs.iter().filter_map(|m| match &m.msg { Msg::WorldData(w) => Some(w), _ => None }).collect();
+        let (mut predicted, mut raw) = (Vec::new(), Vec::new());
+        // 99 ms is 3.3 frames: the truth 3 and 4 frames later, interpolated.
+        for k in 0..truth.len().saturating_sub(5) {
+            for r in world[k].robots.iter().filter(|r| r.status == mi20::msg::v1::TrackStatus::Tracked as i32) {
+                let at = |j: usize| truth[j].robots.iter().find(|t| t.team == 1 && t.robot_id == r.robot_id).and_then(|t| t.pose).unwrap();
+                let (now, a, b) = (at(k), at(k + 3), at(k + 4));
+                let (tx, ty) = (a.x_mm + 0.3 * (b.x_mm - a.x_mm), a.y_mm + 0.3 * (b.y_mm - a.y_mm));
+                let moved = (tx - now.x_mm).hypot(ty - now.y_mm);
+                if !(10.0..200.0).contains(&moved) {
+                    continue; // standing still, or a kick-off reset
+                }
+                let (p, o) = (r.predicted.unwrap(), r.observed.unwrap());
+                predicted.push((p.x_mm - tx).hypot(p.y_mm - ty));
+                raw.push((o.x_mm - tx).hypot(o.y_mm - ty));
+            }
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let n = raw.len();
+        let (p, o) = (median(&mut predicted), median(&mut raw));
+        println!("{estimator}: median error one dead time ahead {p:.1} mm predicted, {o:.1} mm raw, over {n} moving samples");
+        assert!(n > 200, "{estimator}: only {n} samples");
+        assert!(p < o / 3.0, "{estimator}: predicted {p:.1} mm, raw {o:.1} mm");
+    }
 }

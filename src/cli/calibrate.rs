@@ -45,12 +45,13 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
     let e = estimate(&series, args.max_lag_ms).with_context(|| format!("{}", args.log.display()))?;
     if let Some(path) = &args.write_config {
         let text = format!(
-            "# Written by `mi20 calibrate dead-time {}`: {:.1} ms ± {:.1} ms, fit R² {:.3}.\n[estimator]\ndead_time_ms = {:.1}\n",
+            "# Written by `mi20 calibrate dead-time {}`: {:.1} ms ± {:.1} ms, fit R² {:.3}.\n[estimator]\ndead_time_ms = {:.1}\n{}",
             args.log.display(),
             e.dead_time_ms,
             e.uncertainty_ms,
             e.fit_r2,
-            e.dead_time_ms
+            e.dead_time_ms,
+            if e.acceleration_mm_s2.is_finite() { format!("acceleration_mm_s2 = {:.0}\n", e.acceleration_mm_s2) } else { String::new() }
         );
         std::fs::write(path, text).with_context(|| format!("{}: cannot write", path.display()))?;
     }

@@ -130,9 +130,13 @@ pub struct RecordArgs {
     /// Output file [default: logs/match-<date>-<time>-seed<N>.mcap].
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// Estimator implementation.
-    #[arg(long, default_value = "differences")]
+    /// Estimator implementation: smith, kalman, differences or smoothed.
+    #[arg(long, default_value = "smith")]
     pub estimator: String,
+    /// Estimator configuration (TOML with an [estimator] table, as
+    /// `mi20 calibrate dead-time --write-config` writes it).
+    #[arg(long)]
+    pub estimator_config: Option<PathBuf>,
     /// Our strategy: a built-in name or a TOML file.
     #[arg(long, default_value = "ball-chaser")]
     pub home: String,

@@ -28,7 +28,18 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if !(args.dead_time_ms.is_finite() && args.dead_time_ms >= 0.0) {
         anyhow::bail!("--dead-time-ms must be zero or more, got {}", args.dead_time_ms);
     }
+    let estimator: serde_json::Value = match &args.estimator_config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+            let table: toml::Table = toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
+            let section = table.get("estimator").cloned().ok_or_else(|| anyhow::anyhow!("{}: has no [estimator] table", path.display()))?;
+            let cfg: crate::estimator::EstimatorConfig = section.try_into().with_context(|| format!("{}: [estimator]", path.display()))?;
+            serde_json::to_value(cfg)?
+        }
+        None => serde_json::json!({}),
+    };
     let config = serde_json::json!({
+        "estimator": estimator,
         "world": {
             "seed": args.seed,
             "home_driver": "radio",

@@ -1,7 +1,162 @@
-//! The state estimator: Snapshot in, WorldData out. Pure code, no I/O.
+//! The state estimator: Snapshot (and the control history) in, WorldData
+//! out. Pure code, no I/O.
 //!
-//! So far this holds `differences`, a velocity estimate from filtered
-//! differences of consecutive snapshots, without dead-time prediction.
+//! * `smith` (default): smoothed differences and the Smith predictor over
+//!   the control history (thesis 4.3).
+//! * `kalman`: an EKF per robot with the control history as its input, and
+//!   a constant-velocity ball filter with wall bounces.
+//! * `differences`, `smoothed`: plain filtered differences, no prediction.
+//! * [`deadtime`]: calibrating the dead time from a log.
 
 pub mod deadtime;
 pub mod differences;
+pub mod history;
+pub mod kalman;
+pub mod smith;
+
+use crate::field::{BALL_RADIUS_MM, GOAL_WIDTH_MM, HALF_LENGTH_MM, HALF_WIDTH_MM};
+use crate::msg::v1::{Pose2, RobotState, Snapshot, Team, TrackStatus, Velocity2};
+
+/// Estimator settings.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorConfig {
+    /// The dead time the predictor assumes; `mi20 calibrate dead-time` measures it.
+    pub dead_time_ms: f64,
+    /// Weight of the newest difference in the smoothed velocities (0..1].
+    pub smoothing: f64,
+    /// How long an unseen object is predicted before it is reported lost.
+    pub max_missing_ms: f64,
+    /// Opponent detections further than this from a track start a new one.
+    pub opponent_gate_mm: f64,
+    /// Wheel acceleration the predictor assumes, mm/s² (`mi20 calibrate
+    /// dead-time` fits it too).
+    pub acceleration_mm_s2: f64,
+    pub wheel_base_mm: f64,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        EstimatorConfig {
+            dead_time_ms: 99.0,
+            smoothing: 0.5,
+            max_missing_ms: 300.0,
+            opponent_gate_mm: 150.0,
+            acceleration_mm_s2: 20_000.0,
+            wheel_base_mm: 66.0,
+        }
+    }
+}
+
+impl EstimatorConfig {
+    pub fn dead_time_ns(&self) -> u64 {
+        (self.dead_time_ms.max(0.0) * 1e6).round() as u64
+    }
+
+    pub fn drive(&self) -> history::Drive {
+        history::Drive { wheel_base_mm: self.wheel_base_mm, accel_mm_s2: self.acceleration_mm_s2 }
+    }
+
+    pub fn max_missing_ns(&self) -> u64 {
+        (self.max_missing_ms.max(0.0) * 1e6).round() as u64
+    }
+}
+
+/// Reflect a ball that has left the field through a wall (not the goal
+/// mouths) back in.
+pub fn bounce(mut x: f64, mut y: f64, mut vx: f64, mut vy: f64) -> (f64, f64, f64, f64) {
+    let (lx, ly) = (HALF_LENGTH_MM - BALL_RADIUS_MM, HALF_WIDTH_MM - BALL_RADIUS_MM);
+    if y.abs() > ly {
+        y = (2.0 * ly).copysign(y) - y;
+        vy = -vy;
+    }
+    if x.abs() > lx && y.abs() > GOAL_WIDTH_MM / 2.0 {
+        x = (2.0 * lx).copysign(x) - x;
+        vx = -vx;
+    }
+    (x, y, vx, vy)
+}
+
+/// Where a ball at (x, y) moving at (vx, vy) is after `dt` seconds, with
+/// bounces off the walls (1 ms steps).
+pub fn ball_ahead(x: f64, y: f64, vx: f64, vy: f64, dt: f64) -> (f64, f64, f64, f64) {
+    let steps = (dt / 0.001).ceil().max(1.0) as usize;
+    let h = dt / steps as f64;
+    let mut s = (x, y, vx, vy);
+    for _ in 0..steps {
+        s = bounce(s.0 + s.2 * h, s.1 + s.3 * h, s.2, s.3);
+    }
+    s
+}
+
+/// An opponent track.
+#[derive(Clone, Copy, Debug)]
+pub struct OpponentTrack {
+    pub id: u32,
+    pub x: f64,
+    pub y: f64,
+    pub vx: f64,
+    pub vy: f64,
+    pub seen_ns: u64,
+}
+
+/// Nearest-neighbour association of the opponents vision saw to the
+/// existing tracks (greedy by distance, gated), with smoothed velocities.
+pub fn track_opponents(tracks: &mut Vec<OpponentTrack>, snapshot: &Snapshot, now: u64, cfg: &EstimatorConfig) -> Vec<RobotState> {
+    let detections: Vec<(f64, f64)> = snapshot.opponents.iter().filter_map(|o| o.position).map(|p| (p.x_mm, p.y_mm)).collect();
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (ti, t) in tracks.iter().enumerate() {
+        for (di, d) in detections.iter().enumerate() {
+            let dist = (t.x - d.0).hypot(t.y - d.1);
+            if dist < cfg.opponent_gate_mm {
+                pairs.push((dist, ti, di));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let (mut used_t, mut used_d) = (vec![false; tracks.len()], vec![false; detections.len()]);
+    let a = cfg.smoothing;
+    for (_, ti, di) in pairs {
+        if used_t[ti] || used_d[di] {
+            continue;
+        }
+        used_t[ti] = true;
+        used_d[di] = true;
+        let t = &mut tracks[ti];
+        let (x, y) = detections[di];
+        if now > t.seen_ns {
+            let dt = (now - t.seen_ns) as f64 * 1e-9;
+            t.vx = a * (x - t.x) / dt + (1.0 - a) * t.vx;
+            t.vy = a * (y - t.y) / dt + (1.0 - a) * t.vy;
+        }
+        t.x = x;
+        t.y = y;
+        t.seen_ns = now;
+    }
+    let mut next_id = tracks.iter().map(|t| t.id + 1).max().unwrap_or(0);
+    for (di, d) in detections.iter().enumerate() {
+        if !used_d[di] {
+            tracks.push(OpponentTrack { id: next_id, x: d.0, y: d.1, vx: 0.0, vy: 0.0, seen_ns: now });
+            next_id += 1;
+        }
+    }
+    tracks.retain(|t| now.saturating_sub(t.seen_ns) <= cfg.max_missing_ns());
+    tracks.sort_by_key(|t| t.id);
+    tracks
+        .iter()
+        .map(|t| {
+            let stale = t.seen_ns < now;
+            let p = Some(Pose2 { x_mm: t.x, y_mm: t.y, theta_rad: 0.0 });
+            RobotState {
+                robot_id: t.id,
+                team: Team::Away as i32,
+                status: if stale { TrackStatus::Predicted } else { TrackStatus::Tracked } as i32,
+                observed: p,
+                predicted: p,
+                velocity: Some(Velocity2 { vx_mm_s: t.vx, vy_mm_s: t.vy }),
+                frames_missing: u32::from(stale),
+                ..RobotState::default()
+            }
+        })
+        .collect()
+}
