@@ -20,7 +20,8 @@ use crate::sim::kinematic::{KinematicConfig, KinematicWorld};
 use crate::stage::{boxed, Pipeline, Registry, Slot, StageConfig, StageError};
 use crate::sim::camera::CameraConfig;
 use crate::vision::truth::TruthVision;
-use crate::vision::{PixelVision, VisionConfig};
+use crate::vision::calibration::VisionCalibration;
+use crate::vision::PixelVision;
 
 /// Slots in pipeline order.
 pub const SLOTS: [&str; 6] = ["world", "vision", "estimator", "strategy", "motion", "radio"];
@@ -62,7 +63,13 @@ pub fn registry() -> Registry {
     r.register("vision", "pixels", "OpenCV vision on /camera/image: segmentation, blobs, patch identification", |config| {
         let camera: CameraConfig = serde_json::from_value(config.pointer("/world/camera").cloned().unwrap_or_else(|| serde_json::json!({})))
             .map_err(|e| config_error("vision", "pixels", e))?;
-        let vision = PixelVision::new(VisionConfig::default_for(camera.width_px, camera.height_px))
+        let calibration = match config.pointer("/vision/calibration_toml").and_then(|v| v.as_str()) {
+            Some(text) => VisionCalibration::parse("the log's vision calibration", text).map_err(|e| config_error("vision", "pixels", e))?,
+            None => VisionCalibration::default(),
+        };
+        let (w, h) = calibration.field.as_ref().map_or((camera.width_px, camera.height_px), |f| (f.width_px, f.height_px));
+        let cfg = calibration.config_for(w, h).map_err(|e| config_error("vision", "pixels", e))?;
+        let vision = if calibration.field.is_some() { PixelVision::with_field(cfg) } else { PixelVision::new(cfg) }
             .map_err(|e| config_error("vision", "pixels", e))?;
         Ok(boxed("pixels", vision))
     });

@@ -266,3 +266,86 @@ fn mi20_vision_refuses_bad_pictures_and_calibrations_by_name() {
     assert_eq!(o.status.code(), Some(1));
     assert!(err.contains("hall.toml") && err.contains("missing colour classes: yellow, blue, green, pink"), "{err}");
 }
+
+/// Rendered frames of a short scripted scene: robots driving across.
+fn footage(frames: u64) -> Vec<opencv::core::Mat> {
+    let camera = SyntheticCamera::new(CameraConfig::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let base = random_scene(&mut rng);
+    (0..frames)
+        .map(|f| {
+            let mut t = base.clone();
+            for r in &mut t.robots {
+                let p = r.pose.as_mut().unwrap();
+                p.x_mm += 3.0 * f as f64 * p.theta_rad.cos();
+                p.y_mm += 3.0 * f as f64 * p.theta_rad.sin();
+            }
+            camera.render(&t, f).unwrap()
+        })
+        .collect()
+}
+
+fn snapshots_of(log: &std::path::Path, channel: &str) -> Vec<mi20::msg::v1::Snapshot> {
+    let file = mi20::log::LogFile::open(log).unwrap();
+    file.read_complete(&mi20::log::Filter::default())
+        .unwrap()
+        .into_iter()
+        .filter(|m| m.channel == channel)
+        .filter_map(|m| match m.msg {
+            mi20::msg::Msg::Snapshot(s) => Some(s),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn footage_imported_from_pictures_and_video_replays_through_vision() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = footage(12);
+    // A directory of pictures...
+    let pictures = dir.path().join("pictures");
+    std::fs::create_dir(&pictures).unwrap();
+    for (i, f) in frames.iter().enumerate() {
+        let p = pictures.join(format!("frame{i:04}.png"));
+        assert!(opencv::imgcodecs::imwrite(p.to_str().unwrap(), f, &opencv::core::Vector::new()).unwrap());
+    }
+    // ...and an MJPG video of the same frames.
+    let video = dir.path().join("match.avi");
+    {
+        use opencv::prelude::*;
+        let fourcc = opencv::videoio::VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
+        let mut w = opencv::videoio::VideoWriter::new(video.to_str().unwrap(), fourcc, 33.0, opencv::core::Size::new(640, 480), true).unwrap();
+        assert!(w.is_opened().unwrap(), "OpenCV cannot write MJPG video here");
+        for f in &frames {
+            w.write(f).unwrap();
+        }
+        w.release().unwrap();
+    }
+    for source in [pictures.to_str().unwrap(), video.to_str().unwrap()] {
+        let log = dir.path().join("imported.mcap");
+        let o = mi20(&["import", "video", source, "-o", log.to_str().unwrap()]);
+        assert!(o.status.success(), "{source}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("imported 12 frames (640x480)"), "{}", String::from_utf8_lossy(&o.stdout));
+        let out = dir.path().join("replayed.mcap");
+        let o = mi20(&["replay", log.to_str().unwrap(), "--from", "vision", "-o", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{source}: {}", String::from_utf8_lossy(&o.stderr));
+        let snaps = snapshots_of(&out, "/replay/vision/snapshot");
+        assert_eq!(snaps.len(), 12);
+        let seen: usize = snaps.iter().map(|s| s.robots.iter().filter(|r| r.seen).count()).sum();
+        assert!(seen >= 58, "{source}: {seen} of 60 robot sightings");
+    }
+}
+
+#[test]
+fn an_unreadable_video_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("broken.mp4");
+    std::fs::write(&bad, b"this is not a video at all").unwrap();
+    let out = dir.path().join("x.mcap");
+    let o = mi20(&["import", "video", bad.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(err.contains("broken.mp4") && err.contains("cannot open"), "{err}");
+    let o = mi20(&["import", "video", "/nonexistent/match.mp4", "-o", out.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no such file"));
+}

@@ -5,6 +5,7 @@
 mod calibrate;
 mod explain;
 mod fsm;
+mod import;
 mod info;
 mod radio;
 mod vision;
@@ -56,6 +57,33 @@ pub enum Command {
     /// Calibrate the dead time from a log, or the colours from pictures.
     #[command(subcommand)]
     Calibrate(CalibrateCommand),
+    /// Turn footage into a log whose /camera/image channel replays through vision.
+    #[command(subcommand)]
+    Import(ImportCommand),
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ImportCommand {
+    /// A video file, a stream URL, a camera device number or a directory of pictures.
+    #[command(after_help = "Examples:\n  mi20 import video match.mp4 -o logs/match.mcap\n  mi20 import video frames/ --fps 33 --calibration hall.toml -o logs/hall.mcap\n  mi20 replay logs/match.mcap --from vision -o replayed.mcap")]
+    Video(ImportVideoArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ImportVideoArgs {
+    /// The footage.
+    pub source: String,
+    /// Vision calibration to store with the log, for replays through vision.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Frame rate when the source does not declare one (pictures) [default: 33.33].
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Stop after this many frames.
+    #[arg(long)]
+    pub max_frames: Option<u64>,
+    #[arg(short, long)]
+    pub output: PathBuf,
 }
 
 #[derive(Debug, Subcommand)]
@@ -235,5 +263,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Fsm(args) => fsm::run(args),
         Command::Vision(args) => vision::run(args),
         Command::Calibrate(CalibrateCommand::DeadTime(args)) => calibrate::dead_time(args),
+        Command::Import(ImportCommand::Video(args)) => import::video(args),
     }
 }

@@ -1,4 +1,5 @@
 //! The edge: devices the pipeline talks to. Everything in here does I/O and
 //! may read the wall clock; nothing in here decides what the team does.
 
+pub mod camera;
 pub mod serial;

@@ -226,11 +226,34 @@ pub fn raw_to_mat(raw: &RawImage) -> Result<Mat, VisionError> {
 /// The stage: `/camera/image` in, `/vision/blobs` and `/vision/snapshot` out.
 pub struct PixelVision {
     vision: Vision,
+    /// Whether the field calibration was given; if not, images of another
+    /// size get the default calibration for their size.
+    explicit_field: bool,
 }
 
 impl PixelVision {
     pub fn new(cfg: VisionConfig) -> Result<PixelVision, VisionError> {
-        Ok(PixelVision { vision: Vision::new(cfg)? })
+        Ok(PixelVision { vision: Vision::new(cfg)?, explicit_field: false })
+    }
+
+    /// Vision whose field calibration must match every image.
+    pub fn with_field(cfg: VisionConfig) -> Result<PixelVision, VisionError> {
+        Ok(PixelVision { vision: Vision::new(cfg)?, explicit_field: true })
+    }
+
+    fn fit_to(&mut self, image: &Mat) -> Result<(), VisionError> {
+        let (w, h) = (image.cols() as u32, image.rows() as u32);
+        let f = &self.vision.cfg.field;
+        if (f.width_px, f.height_px) == (w, h) {
+            return Ok(());
+        }
+        if self.explicit_field {
+            return Err(VisionError::Geometry(format!("the field calibration is for {}x{} images, this one is {w}x{h}", f.width_px, f.height_px)));
+        }
+        let mut cfg = self.vision.cfg.clone();
+        cfg.field = FieldCalibration::default_for(w, h);
+        self.vision = Vision::new(cfg)?;
+        Ok(())
     }
 }
 
@@ -245,6 +268,7 @@ impl Stage for PixelVision {
             (None, None) => return Err(StageError::failed("no /camera/image in this frame")),
         }
         .map_err(|e| StageError::failed(e.to_string()))?;
+        self.fit_to(&image).map_err(|e| StageError::failed(e.to_string()))?;
         let seen = self.vision.process(&image, ctx).map_err(|e| StageError::failed(e.to_string()))?;
         Ok((Blobs { header: ctx.header(), blobs: seen.blobs }, seen.snapshot))
     }
