@@ -349,3 +349,69 @@ fn an_unreadable_video_is_a_clear_error() {
     let o = mi20(&["import", "video", "/nonexistent/match.mp4", "-o", out.to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("no such file"));
 }
+
+#[test]
+fn colours_calibrated_from_samples_read_a_dim_unevenly_lit_hall() {
+    use mi20::vision::patches::{SLOTS, TEAM_PATCH, LAYOUTS};
+    let dim = CameraConfig { brightness: 0.5, vignetting: 0.6, gradient: 0.4, noise_sigma: 5.0, ..CameraConfig::default() };
+    let camera = SyntheticCamera::new(dim).unwrap();
+    let vision = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
+    let mapping = vision.mapping().clone();
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    // One picture of the hall to sample from, with the pixels of each class taken from where things are.
+    let truth = random_scene(&mut rng);
+    let picture = dir.path().join("hall.png");
+    assert!(opencv::imgcodecs::imwrite(picture.to_str().unwrap(), &camera.render(&truth, 0).unwrap(), &opencv::core::Vector::new()).unwrap());
+    let mut args = vec!["calibrate".to_owned(), "colours".to_owned(), picture.to_str().unwrap().to_owned()];
+    let mut sample = |class: &str, x: f64, y: f64| {
+        let (u, v) = mapping.to_image(x, y);
+        args.push("--sample".to_owned());
+        args.push(format!("{class}={},{},1", u.round(), v.round()));
+    };
+    let ball = truth.ball.unwrap().position.unwrap();
+    sample("ball", ball.x_mm, ball.y_mm);
+    for r in &truth.robots {
+        let p = r.pose.unwrap();
+        let (s, c) = p.theta_rad.sin_cos();
+        let at = |(x, y): (f64, f64)| (p.x_mm + c * x - s * y, p.y_mm + s * x + c * y);
+        let (tx, ty) = at(TEAM_PATCH.centre());
+        if r.team == Team::Home as i32 {
+            sample("yellow", tx, ty);
+            for (slot, colour) in SLOTS.iter().zip(LAYOUTS[r.robot_id as usize]) {
+                if let Some(colour) = colour {
+                    let (x, y) = at(slot.centre());
+                    sample(if colour == mi20::msg::v1::ColourClass::Green { "green" } else { "pink" }, x, y);
+                }
+            }
+        } else {
+            sample("blue", tx, ty);
+        }
+    }
+    let out = dir.path().join("hall.toml");
+    args.push("-o".to_owned());
+    args.push(out.to_str().unwrap().to_owned());
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mi20")).args(&args).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cal = mi20::vision::calibration::VisionCalibration::load(&out).unwrap();
+    let calibrated = Vision::new(cal.config_for(640, 480).unwrap()).unwrap();
+    // New pictures under the same light.
+    let (mut found_default, mut found_calibrated, mut total) = (0, 0, 0);
+    for frame in 1..=10 {
+        let t = random_scene(&mut rng);
+        let img = camera.render(&t, frame).unwrap();
+        total += 5;
+        for (v, found) in [(&vision, &mut found_default), (&calibrated, &mut found_calibrated)] {
+            let seen = v.process(&img, &Ctx::new(frame, 0)).unwrap();
+            for r in t.robots.iter().filter(|r| r.team == Team::Home as i32) {
+                let d = &seen.snapshot.robots[r.robot_id as usize];
+                let p = r.pose.unwrap();
+                if d.seen && d.pose.is_some_and(|q| (q.x_mm - p.x_mm).hypot(q.y_mm - p.y_mm) < 10.0) {
+                    *found += 1;
+                }
+            }
+        }
+    }
+    println!("dim hall: default colours find {found_default} of {total} robots, calibrated colours {found_calibrated}");
+    assert!(found_calibrated * 100 >= total * 95, "calibrated found {found_calibrated} of {total}");
+}

@@ -7,7 +7,7 @@ use anyhow::Context as _;
 use opencv::core::{Mat, Point, Scalar, CV_8UC3};
 use opencv::imgproc::{self, LINE_AA};
 
-use super::DeadTimeArgs;
+use super::{ColoursArgs, DeadTimeArgs};
 use crate::estimator::deadtime::{estimate, DeadTimeEstimate, RobotSeries};
 use crate::log::{Filter, LogFile};
 use crate::msg::{Msg, Topic};
@@ -134,4 +134,88 @@ fn chart(s: &RobotSeries, e: &DeadTimeEstimate, path: &std::path::Path) -> anyho
         anyhow::bail!("{}: OpenCV could not write the chart", path.display());
     }
     Ok(())
+}
+
+/// One `--sample` argument.
+fn parse_sample(text: &str) -> anyhow::Result<(String, i32, i32, i32, usize)> {
+    let bad = || anyhow::anyhow!("--sample {text:?}: expected CLASS=X,Y[,RADIUS][@IMAGE], for example ball=320,240,3");
+    let (class, rest) = text.split_once('=').ok_or_else(bad)?;
+    let (coords, image) = match rest.split_once('@') {
+        Some((c, i)) => (c, i.parse::<usize>().map_err(|_| bad())?),
+        None => (rest, 0),
+    };
+    let nums: Vec<i32> = coords.split(',').map(|n| n.trim().parse::<i32>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    let (x, y, r) = match nums.as_slice() {
+        [x, y] => (*x, *y, 2),
+        [x, y, r] if *r >= 0 => (*x, *y, *r),
+        _ => return Err(bad()),
+    };
+    if !crate::vision::colour::REQUIRED.iter().any(|(n, _)| *n == class) {
+        anyhow::bail!("--sample {text:?}: unknown class {class:?}; classes: ball, yellow, blue, green, pink");
+    }
+    Ok((class.to_owned(), x, y, r, image))
+}
+
+pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
+    use opencv::core::Vec3b;
+    use opencv::prelude::*;
+    let mut hsv_images = Vec::new();
+    for path in &args.images {
+        let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let bgr = crate::vision::decode_image(&bytes).with_context(|| format!("{}: not a picture", path.display()))?;
+        let mut hsv = Mat::default();
+        imgproc::cvt_color(&bgr, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
+        hsv_images.push(hsv);
+    }
+    let mut samples: BTreeMap<String, Vec<[u8; 3]>> = BTreeMap::new();
+    for text in &args.samples {
+        let (class, x, y, r, image) = parse_sample(text)?;
+        let hsv = hsv_images.get(image).ok_or_else(|| anyhow::anyhow!("--sample {text:?}: there is no picture {image} (0 to {})", hsv_images.len() - 1))?;
+        let (w, h) = (hsv.cols(), hsv.rows());
+        if x < 0 || y < 0 || x >= w || y >= h {
+            anyhow::bail!("--sample {text:?}: {x},{y} lies outside the {w}x{h} picture {}", args.images[image].display());
+        }
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let (px, py) = (x + dx, y + dy);
+                if px >= 0 && py >= 0 && px < w && py < h && dx * dx + dy * dy <= r * r {
+                    let v = *hsv.at_2d::<Vec3b>(py, px)?;
+                    samples.entry(class.clone()).or_default().push([v[0], v[1], v[2]]);
+                }
+            }
+        }
+    }
+    if let Some(mask_path) = &args.mask {
+        let mask = opencv::imgcodecs::imread(&mask_path.display().to_string(), opencv::imgcodecs::IMREAD_GRAYSCALE)?;
+        let hsv = &hsv_images[0];
+        if mask.empty() || (mask.cols(), mask.rows()) != (hsv.cols(), hsv.rows()) {
+            anyhow::bail!("{}: the label picture must be a readable picture the size of {}", mask_path.display(), args.images[0].display());
+        }
+        for y in 0..mask.rows() {
+            for x in 0..mask.cols() {
+                let label = *mask.at_2d::<u8>(y, x)?;
+                if let Some((name, _)) = crate::vision::colour::REQUIRED.get(usize::from(label).wrapping_sub(1)) {
+                    let v = *hsv.at_2d::<Vec3b>(y, x)?;
+                    samples.entry((*name).to_owned()).or_default().push([v[0], v[1], v[2]]);
+                }
+            }
+        }
+    }
+    let cal = crate::vision::colour::ColourCalibration::from_samples(&samples)?;
+    let mut text = format!(
+        "# Written by `mi20 calibrate colours` from {} picture(s), {} sampled pixels.\nour_colour = {:?}\n\n",
+        args.images.len(),
+        samples.values().map(Vec::len).sum::<usize>(),
+        args.our_colour
+    );
+    let mut colours = toml::Table::new();
+    colours.insert("colours".to_owned(), toml::Value::try_from(&cal)?);
+    text.push_str(&toml::to_string(&colours)?);
+    std::fs::write(&args.output, &text).with_context(|| format!("{}: cannot write", args.output.display()))?;
+    for (name, ranges) in &cal.classes {
+        let r = ranges[0];
+        println!("{name:<7} h {:>3}..{:<3} s {:>3}..255 v {:>3}..255 ({} pixels)", r.h[0], r.h[1], r.s[0], r.v[0], samples[name].len());
+    }
+    println!("written: {}", args.output.display());
+    Ok(ExitCode::SUCCESS)
 }

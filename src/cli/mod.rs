@@ -91,6 +91,30 @@ pub enum CalibrateCommand {
     /// Estimate the dead time from the control history and the speeds vision observed.
     #[command(after_help = "Examples:\n  mi20 calibrate dead-time logs/match.mcap\n  mi20 calibrate dead-time logs/match.mcap --json --write-config estimator.toml --chart lag.png")]
     DeadTime(DeadTimeArgs),
+    /// Write a vision calibration from pixels sampled on pictures of the hall.
+    #[command(after_help = "Examples:\n  mi20 calibrate colours hall.png --sample ball=312,240 --sample yellow=100,80,3 --sample blue=400,90 \\\n      --sample green=108,74,2 --sample pink=95,70,2 -o hall.toml\n  mi20 calibrate colours a.png b.png --sample ball=10,20@1 ... -o hall.toml\n  mi20 calibrate colours hall.png --mask hall-labels.png -o hall.toml")]
+    Colours(ColoursArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ColoursArgs {
+    /// Pictures of the field under the hall's light.
+    #[arg(required = true)]
+    pub images: Vec<PathBuf>,
+    /// CLASS=X,Y[,RADIUS][@IMAGE]: pixels of a colour class (ball, yellow,
+    /// blue, green, pink) around X,Y within RADIUS (default 2) on picture
+    /// IMAGE (0-based, default 0).
+    #[arg(long = "sample")]
+    pub samples: Vec<String>,
+    /// A label picture the size of the first picture whose grey values mark
+    /// the classes: 1 ball, 2 yellow, 3 blue, 4 green, 5 pink, 0 unlabelled.
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Our team colour, written to the calibration.
+    #[arg(long, value_parser = ["yellow", "blue"], default_value = "yellow")]
+    pub our_colour: String,
+    #[arg(short, long)]
+    pub output: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -263,6 +287,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Fsm(args) => fsm::run(args),
         Command::Vision(args) => vision::run(args),
         Command::Calibrate(CalibrateCommand::DeadTime(args)) => calibrate::dead_time(args),
+        Command::Calibrate(CalibrateCommand::Colours(args)) => calibrate::colours(args),
         Command::Import(ImportCommand::Video(args)) => import::video(args),
     }
 }

@@ -30,6 +30,8 @@ pub struct CameraConfig {
     pub gradient: f64,
     /// Gaussian blur sigma in pixels (0 = sharp).
     pub blur_sigma_px: f64,
+    /// Overall exposure (1 = as painted; a dim hall is 0.5).
+    pub brightness: f64,
     pub seed: u64,
     /// Paint the home team blue instead of yellow.
     pub home_is_blue: bool,
@@ -44,6 +46,7 @@ impl Default for CameraConfig {
             vignetting: 0.25,
             gradient: 0.1,
             blur_sigma_px: 0.6,
+            brightness: 1.0,
             seed: 7,
             home_is_blue: false,
         }
@@ -85,7 +88,7 @@ impl SyntheticCamera {
         cam.gain = (0..w * h)
             .map(|i| {
                 let (x, y) = ((i % w) as f64 / w as f64 - 0.5, (i / w) as f64 / h as f64 - 0.5);
-                let g = (1.0 - cfg.vignetting * (x * x + y * y) * 2.0) * (1.0 - cfg.gradient * (x + 0.5));
+                let g = cfg.brightness * (1.0 - cfg.vignetting * (x * x + y * y) * 2.0) * (1.0 - cfg.gradient * (x + 0.5));
                 (g.clamp(0.05, 1.5) * 256.0) as u16
             })
             .collect();

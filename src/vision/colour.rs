@@ -115,6 +115,56 @@ impl ColourCalibration {
     }
 }
 
+/// Percentile `q` (0..1) of sorted values.
+fn percentile(sorted: &[u8], q: f64) -> u8 {
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+impl ColourCalibration {
+    /// Ranges from sampled HSV pixels per class. Hue takes the shortest arc
+    /// of the hue circle that holds 98 % of the samples, plus a margin;
+    /// saturation and value reach down well below the darkest samples (to
+    /// 70 % and 60 % of their 2nd percentile), so a dimmer corner of the
+    /// hall still classifies.
+    pub fn from_samples(samples: &BTreeMap<String, Vec<[u8; 3]>>) -> Result<ColourCalibration, VisionError> {
+        let missing: Vec<&str> = REQUIRED.iter().map(|(n, _)| *n).filter(|n| samples.get(*n).is_none_or(|v| v.len() < 5)).collect();
+        if !missing.is_empty() {
+            return Err(VisionError::Calibration {
+                file: "samples".to_owned(),
+                reason: format!("too few samples (5 or more pixels each) for: {}", missing.join(", ")),
+            });
+        }
+        let mut classes = BTreeMap::new();
+        for (name, px) in samples {
+            let mut hues: Vec<u8> = px.iter().map(|p| p[0].min(179)).collect();
+            hues.sort_unstable();
+            // Drop 1 % at either end of the arc: find the largest gap on the circle.
+            let n = hues.len();
+            let (mut gap, mut after) = (0i32, 0usize);
+            for i in 0..n {
+                let next = if i + 1 < n { i32::from(hues[i + 1]) } else { i32::from(hues[0]) + 180 };
+                if next - i32::from(hues[i]) > gap {
+                    gap = next - i32::from(hues[i]);
+                    after = (i + 1) % n;
+                }
+            }
+            let trim = n / 100;
+            let lo = hues[(after + trim) % n];
+            let hi = hues[(after + n - 1 - trim) % n];
+            let margin = 5;
+            let h = [((i32::from(lo) - margin).rem_euclid(180)) as u8, ((i32::from(hi) + margin).rem_euclid(180)) as u8];
+            let mut sat: Vec<u8> = px.iter().map(|p| p[1]).collect();
+            let mut val: Vec<u8> = px.iter().map(|p| p[2]).collect();
+            sat.sort_unstable();
+            val.sort_unstable();
+            let s_min = (f64::from(percentile(&sat, 0.02)) * 0.7) as u8;
+            let v_min = (f64::from(percentile(&val, 0.02)) * 0.6) as u8;
+            classes.insert(name.clone(), vec![HsvRange { h, s: [s_min.max(30), 255], v: [v_min.max(25), 255] }]);
+        }
+        Ok(ColourCalibration { classes })
+    }
+}
+
 /// The compiled table: class of every 5-bit BGR cell.
 #[derive(Clone)]
 pub struct Lut {
