@@ -415,3 +415,64 @@ fn colours_calibrated_from_samples_read_a_dim_unevenly_lit_hall() {
     println!("dim hall: default colours find {found_default} of {total} robots, calibrated colours {found_calibrated}");
     assert!(found_calibrated * 100 >= total * 95, "calibrated found {found_calibrated} of {total}");
 }
+
+#[test]
+fn live_plays_footage_through_every_stage_to_the_radio_and_halts_when_it_ends() {
+    use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
+    use std::os::fd::AsFd as _;
+    let dir = tempfile::tempdir().unwrap();
+    let pictures = dir.path().join("camera");
+    std::fs::create_dir(&pictures).unwrap();
+    for (i, f) in footage(15).iter().enumerate() {
+        let p = pictures.join(format!("frame{i:04}.png"));
+        assert!(opencv::imgcodecs::imwrite(p.to_str().unwrap(), f, &opencv::core::Vector::new()).unwrap());
+    }
+    let pty = nix::pty::openpty(None, None).unwrap();
+    let port = nix::unistd::ttyname(&pty.slave).unwrap();
+    let log = dir.path().join("live.mcap");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_mi20"))
+        .args(["live", "--camera", pictures.to_str().unwrap(), "--serial", port.to_str().unwrap(), "-o", log.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut deframer = mi20::radio::packet::Deframer::default();
+    let mut packets = Vec::new();
+    let mut buf = [0u8; 512];
+    while !packets.last().is_some_and(|p: &mi20::radio::packet::Packet| p.halt) {
+        let mut fds = [PollFd::new(pty.master.as_fd(), PollFlags::POLLIN)];
+        assert!(poll(&mut fds, PollTimeout::from(20_000u16)).unwrap() > 0, "no radio bytes within 20 s; {} packets", packets.len());
+        match nix::unistd::read(&pty.master, &mut buf) {
+            Ok(n) => packets.extend(deframer.push(&buf[..n])),
+            Err(nix::errno::Errno::EIO) => std::thread::yield_now(),
+            Err(e) => panic!("{e}"),
+        }
+    }
+    let o = child.wait_with_output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("robots halted") && out.contains("footage ended after 15 frames"), "{out}");
+    // Commands went out before the halt, and some of them moved wheels.
+    assert!(packets.len() >= 10, "{} packets", packets.len());
+    assert!(packets.iter().any(|p| !p.halt && p.wheels.iter().any(|w| w.left_mm_s != 0.0)));
+    let file = mi20::log::LogFile::open(&log).unwrap();
+    let msgs = file.read_complete(&mi20::log::Filter::default()).unwrap();
+    for channel in ["/camera/image", "/vision/snapshot", "/estimator/world", "/strategy/decisions", "/motion/velocities", "/rf/packets"] {
+        assert_eq!(msgs.iter().filter(|m| m.channel == channel).count(), 15, "{channel}");
+    }
+}
+
+#[test]
+fn live_refuses_a_missing_camera_or_port_at_start() {
+    let o = mi20(&["live", "--camera", "/nonexistent/camera.mp4", "--serial", "/dev/null"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(err.contains("/nonexistent/camera.mp4") && err.contains("cannot open"), "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    let frame = dir.path().join("frame.png");
+    assert!(opencv::imgcodecs::imwrite(frame.to_str().unwrap(), &footage(1)[0], &opencv::core::Vector::new()).unwrap());
+    let o = mi20(&["live", "--camera", dir.path().to_str().unwrap(), "--serial", "/dev/mi20-no-port"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(err.contains("/dev/mi20-no-port") && err.contains("cannot open"), "{err}");
+}

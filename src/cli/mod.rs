@@ -7,6 +7,7 @@ mod explain;
 mod fsm;
 mod import;
 mod info;
+mod live;
 mod radio;
 mod vision;
 mod record;
@@ -60,6 +61,36 @@ pub enum Command {
     /// Turn footage into a log whose /camera/image channel replays through vision.
     #[command(subcommand)]
     Import(ImportCommand),
+    /// Play on real hardware: camera in, radio out, everything recorded.
+    #[command(after_help = "Examples:\n  mi20 live --camera 0 --serial /dev/ttyUSB0 --calibration hall.toml\n  mi20 live --camera match.mp4 --serial /dev/ttyUSB0 --strategy two-two-wings -o logs/live.mcap")]
+    Live(LiveArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct LiveArgs {
+    /// Camera device number, stream URL, video file or directory of pictures.
+    #[arg(long)]
+    pub camera: String,
+    /// Serial port of the radio transmitter.
+    #[arg(long)]
+    pub serial: String,
+    #[arg(long, default_value_t = 115_200)]
+    pub baud: u32,
+    /// Our strategy: a built-in name or a TOML file.
+    #[arg(long, default_value = "one-three-rotational")]
+    pub strategy: String,
+    /// Vision calibration (colours, field corners, our colour).
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Estimator configuration, as `mi20 calibrate dead-time --write-config` writes it.
+    #[arg(long)]
+    pub estimator_config: Option<PathBuf>,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Output log [default: logs/live-<date>-<time>.mcap].
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -289,5 +320,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Calibrate(CalibrateCommand::DeadTime(args)) => calibrate::dead_time(args),
         Command::Calibrate(CalibrateCommand::Colours(args)) => calibrate::colours(args),
         Command::Import(ImportCommand::Video(args)) => import::video(args),
+        Command::Live(args) => live::run(args),
     }
 }

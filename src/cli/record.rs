@@ -28,16 +28,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if !(args.dead_time_ms.is_finite() && args.dead_time_ms >= 0.0) {
         anyhow::bail!("--dead-time-ms must be zero or more, got {}", args.dead_time_ms);
     }
-    let estimator: serde_json::Value = match &args.estimator_config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-            let table: toml::Table = toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
-            let section = table.get("estimator").cloned().ok_or_else(|| anyhow::anyhow!("{}: has no [estimator] table", path.display()))?;
-            let cfg: crate::estimator::EstimatorConfig = section.try_into().with_context(|| format!("{}: [estimator]", path.display()))?;
-            serde_json::to_value(cfg)?
-        }
-        None => serde_json::json!({}),
-    };
+    let estimator = estimator_config(args.estimator_config.as_deref())?;
     let config = serde_json::json!({
         "estimator": estimator,
         "world": {
@@ -131,6 +122,16 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The [estimator] table of a configuration file, as JSON for the registry.
+pub fn estimator_config(path: Option<&std::path::Path>) -> anyhow::Result<serde_json::Value> {
+    let Some(path) = path else { return Ok(serde_json::json!({})) };
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let table: toml::Table = toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
+    let section = table.get("estimator").cloned().ok_or_else(|| anyhow::anyhow!("{}: has no [estimator] table", path.display()))?;
+    let cfg: crate::estimator::EstimatorConfig = section.try_into().with_context(|| format!("{}: [estimator]", path.display()))?;
+    Ok(serde_json::to_value(cfg)?)
+}
+
 fn parse_resolution(text: &str) -> anyhow::Result<(u32, u32)> {
     let parsed = text.split_once('x').and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)));
     match parsed {
@@ -145,7 +146,7 @@ fn default_output(seed: u64) -> PathBuf {
 }
 
 /// Now, in UTC, as `YYYY-MM-DDTHH:MM:SSZ`. Only the edge reads the clock.
-fn utc_timestamp() -> String {
+pub fn utc_timestamp() -> String {
     #[allow(clippy::disallowed_methods)]
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)

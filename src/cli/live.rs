@@ -1,0 +1,163 @@
+//! `mi20 live`: the whole pipeline on real hardware. The camera and the
+//! radio are the edges; the stages in between are the ones replays use.
+
+use std::io::IsTerminal as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Context as _;
+
+use super::record::{estimator_config, utc_timestamp};
+use super::sink::LogSink;
+use super::LiveArgs;
+use crate::edge::camera::Camera;
+use crate::edge::serial::{RadioLink, SerialConfig};
+use crate::log::{LogWriter, RecordingMeta, WriterOptions};
+use crate::msg::foxglove::CompressedImage;
+use crate::msg::v1::CameraFrame;
+use crate::msg::{Msg, Topic};
+use crate::pipeline::registry;
+use crate::radio::packet;
+use crate::sim::camera::SyntheticCamera;
+use crate::stage::{Ctx, Pipeline, Runner, Sink, Slot};
+
+/// Writes the log and hands every radio packet to the serial link.
+struct LiveSink<'a> {
+    log: LogSink,
+    link: &'a RadioLink,
+}
+
+impl Sink for LiveSink<'_> {
+    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), String> {
+        if let Msg::RadioPacket(p) = msg
+            && let Ok(decoded) = packet::decode(&p.payload)
+        {
+            self.link.send(decoded);
+        }
+        self.log.emit(prefix, log_time_ns, msg)
+    }
+}
+
+pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
+    // Both devices must be there before anything moves.
+    let mut camera = Camera::open(&args.camera)?;
+    let mut serial = SerialConfig::new(&args.serial);
+    serial.baud = args.baud;
+    let link = RadioLink::open(serial)?;
+    let is_footage = std::path::Path::new(&args.camera).exists();
+    let period = Duration::from_secs_f64(1.0 / camera.fps().unwrap_or(1e9 / crate::field::FRAME_PERIOD_NS as f64));
+
+    let calibration_toml = match &args.calibration {
+        Some(p) => Some(std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?),
+        None => None,
+    };
+    let mut config = serde_json::json!({
+        "strategy": { "home": args.strategy },
+        "estimator": estimator_config(args.estimator_config.as_deref())?,
+    });
+    if let Some(text) = &calibration_toml {
+        config["vision"] = serde_json::json!({ "calibration_toml": text });
+    }
+    let registry = registry();
+    let implementations = [("vision", "pixels"), ("estimator", "smith"), ("strategy", "fsm"), ("motion", "thesis"), ("radio", "packet")];
+    let mut slots = vec![Slot::recorded("world", vec![Topic::CameraImage, Topic::CameraFrame])];
+    for (slot, name) in implementations {
+        slots.push(Slot::run(slot, registry.build(slot, name, &config)?));
+    }
+    let mut runner = Runner::new(Pipeline::new(slots), "");
+
+    let output = args.output.clone().unwrap_or_else(|| {
+        PathBuf::from("logs").join(format!("live-{}.mcap", utc_timestamp().replace([':', '-'], "").replace('T', "-").trim_end_matches('Z')))
+    });
+    let command_line = std::env::args().collect::<Vec<_>>().join(" ");
+    let pipeline: std::collections::BTreeMap<&str, &str> = implementations.into_iter().collect();
+    let meta = RecordingMeta::new(&command_line, 0, &config.to_string())
+        .with("mode", "live")
+        .with("camera", args.camera.clone())
+        .with("serial", args.serial.clone())
+        .with("vision", "pixels")
+        .with("pipeline", serde_json::to_string(&pipeline)?)
+        .with("recorded_at_utc", utc_timestamp());
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, stop.clone()).context("installing the signal handler")?;
+    }
+    let writer = LogWriter::create(&output, &meta, WriterOptions::default())?;
+    let mut sink = LiveSink { log: LogSink::new(writer), link: &link };
+    if std::io::stderr().is_terminal() {
+        eprintln!("live: camera {} -> radio {}; Ctrl-C halts the robots", args.camera, args.serial);
+    }
+
+    #[allow(clippy::disallowed_methods)] // live: log time is the wall clock since the start
+    let started = std::time::Instant::now();
+    let mut frame = 0u64;
+    let outcome: anyhow::Result<String> = loop {
+        if stop.load(Ordering::Relaxed) {
+            break Ok("interrupted".to_owned());
+        }
+        if args.duration.is_some_and(|d| started.elapsed().as_secs_f64() >= d) {
+            break Ok("duration reached".to_owned());
+        }
+        let image = match camera.read() {
+            Ok(Some(image)) => image,
+            Ok(None) if is_footage => {
+                break Ok(format!("the footage ended after {frame} frames"));
+            }
+            Ok(None) => {
+                break Err(anyhow::anyhow!("camera {} lost at frame {frame}", args.camera));
+            }
+            Err(e) => {
+                break Err(anyhow::anyhow!("{e}"));
+            }
+        };
+        let log_time_ns = started.elapsed().as_nanos() as u64;
+        let ctx = Ctx::new(frame, log_time_ns);
+        let step = (|| -> anyhow::Result<()> {
+            let data = SyntheticCamera::encode_jpeg(&image, 90)?;
+            let t = log_time_ns;
+            let (w, h) = (opencv::prelude::MatTraitConst::cols(&image) as u32, opencv::prelude::MatTraitConst::rows(&image) as u32);
+            let recorded = [
+                Msg::CompressedImage(CompressedImage {
+                    timestamp: Some(prost_types::Timestamp { seconds: (t / 1_000_000_000) as i64, nanos: (t % 1_000_000_000) as i32 }),
+                    frame_id: "camera".to_owned(),
+                    data,
+                    format: "jpeg".to_owned(),
+                }),
+                Msg::CameraFrame(CameraFrame { header: ctx.header(), width_px: w, height_px: h, source: args.camera.clone(), dropped_frames: 0, capture_latency_ns: 0 }),
+            ];
+            runner.step(&ctx, &recorded, &mut sink)?;
+            Ok(())
+        })();
+        if let Err(e) = step {
+            break Err(e.context(format!("frame {frame}")));
+        }
+        if let Some(e) = link.take_error() {
+            eprintln!("warning: {e}");
+        }
+        frame += 1;
+        if is_footage && let Some(wait) = (period * frame as u32).checked_sub(started.elapsed()) {
+            // Footage plays at its own rate, as a camera would deliver it.
+            std::thread::sleep(wait);
+        }
+    };
+    // Whatever happened: stop the robots, then keep what was recorded.
+    let (sent, errors) = (link.stats().packets_sent.load(Ordering::Relaxed), link.stats().write_errors.load(Ordering::Relaxed));
+    let LiveSink { log, .. } = sink;
+    link.shutdown();
+    let messages = log.writer.messages_written();
+    log.writer.finish().with_context(|| format!("finishing {}", output.display()))?;
+    println!("robots halted; {frame} frames, {sent} radio packets ({errors} write errors), {messages} messages recorded to {}", output.display());
+    match outcome {
+        Ok(why) => {
+            println!("live ended: {why}");
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}; the robots were halted and the recording is kept in {}", output.display());
+            Ok(ExitCode::FAILURE)
+        }
+    }
+}
