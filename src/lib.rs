@@ -28,4 +28,5 @@ pub mod radio;
 pub mod sim;
 pub mod strategy;
 pub mod stage;
+pub mod stats;
 pub mod vision;

@@ -462,3 +462,58 @@ fn the_smith_predictor_and_the_kalman_filter_beat_the_raw_estimate_one_dead_time
         assert!(p < o / 3.0, "{estimator}: predicted {p:.1} mm, raw {o:.1} mm");
     }
 }
+
+#[test]
+fn stats_reports_the_documented_json_csv_parquet_and_totals() {
+    let dir = tmp();
+    let a = record(&dir, "a.mcap", &["--duration", "8", "--seed", "3", "--vision", "truth"]);
+    let b = record(&dir, "b.mcap", &["--duration", "8", "--seed", "4", "--vision", "truth"]);
+    let o = run(&["stats", path_str(&a), "--format", "json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v["duration_s"].as_f64().unwrap() > 7.9);
+    for team in ["home", "away"] {
+        for key in ["goals", "shots", "shots_per_second", "possession"] {
+            assert!(v["teams"][team][key].is_number(), "teams.{team}.{key}: {v}");
+        }
+    }
+    for key in ["count", "per_minute", "recovered_share"] {
+        assert!(v["stuck_events"][key].is_number(), "stuck_events.{key}");
+    }
+    assert_eq!(v["thresholds"]["shot_speed_mm_s"], 1000.0);
+    let possession = v["teams"]["home"]["possession"].as_f64().unwrap() + v["teams"]["away"]["possession"].as_f64().unwrap();
+    assert!(possession <= 1.0 + 1e-9);
+    // The counts agree with the log's own events.
+    let events = messages(&a).iter().filter(|m| m.channel == "/motion/events").filter(|m| matches!(&m.msg, mi20::msg::Msg::MotionEvent(e) if e.kind == 1)).count();
+    assert_eq!(v["stuck_events"]["count"].as_u64(), Some(events as u64));
+
+    let csv = in_dir(&dir, "season.csv");
+    let o = run(&["stats", path_str(&a), path_str(&b), "--format", "csv", "-o", path_str(&csv)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 4, "header, two logs, total: {text}");
+    assert!(lines[0].starts_with("log,duration_s,home_goals") && lines[3].starts_with("total,"));
+    let parquet = in_dir(&dir, "season.parquet");
+    let o = run(&["stats", path_str(&a), path_str(&b), "--format", "parquet", "-o", path_str(&parquet)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(&std::fs::read(&parquet).unwrap()[..4], b"PAR1");
+    let o = run(&["stats", path_str(&a), path_str(&b), "--format", "json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["logs"].as_array().unwrap().len(), 2);
+    assert!(v["totals"]["duration_s"].as_f64().unwrap() > 15.9);
+    let o = run(&["stats", path_str(&a)]);
+    assert!(stdout(&o).contains("shots") && stdout(&o).contains("possession") && stdout(&o).contains("thresholds"));
+}
+
+#[test]
+fn stats_refuses_a_log_with_no_usable_channels() {
+    let dir = tmp();
+    let path = in_dir(&dir, "images-only.mcap");
+    let mut w = LogWriter::create(&path, &RecordingMeta::new("test", 1, "{}"), WriterOptions::default()).unwrap();
+    w.write(0, &common::one_of_each()[2].1).unwrap(); // a CameraFrame only
+    w.finish().unwrap();
+    let o = run(&["stats", path_str(&path)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("images-only.mcap") && stderr(&o).contains("/sim/truth"), "{}", stderr(&o));
+}

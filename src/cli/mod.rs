@@ -13,6 +13,7 @@ mod vision;
 mod record;
 mod recover;
 mod replay;
+mod stats;
 mod sink;
 
 use std::path::PathBuf;
@@ -64,6 +65,30 @@ pub enum Command {
     /// Play on real hardware: camera in, radio out, everything recorded.
     #[command(after_help = "Examples:\n  mi20 live --camera 0 --serial /dev/ttyUSB0 --calibration hall.toml\n  mi20 live --camera match.mp4 --serial /dev/ttyUSB0 --strategy two-two-wings -o logs/live.mcap")]
     Live(LiveArgs),
+    /// Match statistics: goals, shots per second, possession, stuck events, plans, vision health.
+    #[command(after_help = "Examples:\n  mi20 stats logs/match.mcap\n  mi20 stats logs/*.mcap --format csv -o season.csv\n  mi20 stats logs/match.mcap --format json | jq .teams")]
+    Stats(StatsArgs),
+}
+
+/// Output formats of `mi20 stats`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum StatsFormat {
+    Table,
+    Csv,
+    Json,
+    Parquet,
+}
+
+#[derive(Debug, Args)]
+pub struct StatsArgs {
+    /// One or more logs.
+    #[arg(required = true)]
+    pub logs: Vec<PathBuf>,
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: StatsFormat,
+    /// Write to this file instead of standard output (required for parquet).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -221,7 +246,7 @@ pub struct RecordArgs {
     #[arg(long)]
     pub estimator_config: Option<PathBuf>,
     /// Our strategy: a built-in name or a TOML file.
-    #[arg(long, default_value = "ball-chaser")]
+    #[arg(long, default_value = "one-three-rotational")]
     pub home: String,
     /// Dead time between a radio command and its effect on the robots, ms.
     #[arg(long, default_value_t = 99.0)]
@@ -321,5 +346,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Calibrate(CalibrateCommand::Colours(args)) => calibrate::colours(args),
         Command::Import(ImportCommand::Video(args)) => import::video(args),
         Command::Live(args) => live::run(args),
+        Command::Stats(args) => stats::run(args),
     }
 }

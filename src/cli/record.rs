@@ -111,14 +111,14 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if interrupted {
         println!("interrupted after {seconds:.2} s; the log is finished and valid");
     }
-    println!("match:    {seconds:.2} s, {frames_run} frames, seed {}", args.seed);
+    println!("match:    {seconds:.2} s, {frames_run} frames, seed {}, vision {vision}", args.seed);
     println!("score:    home {} - {} away ({} goals)", sink.score.home, sink.score.away, sink.goals);
     println!("stuck:    {} detections, {} recoveries restored progress", sink.stuck_detections, sink.recoveries_with_progress);
     println!("messages: {messages} on {} channels", sink.counts.len());
-    for (channel, count) in &sink.counts {
-        println!("  {channel:<24} {count}");
-    }
     println!("written:  {}", output.display());
+    println!();
+    let stats = super::stats::of_file(&output)?;
+    super::stats::print_one(&mut std::io::stdout(), "statistics", &stats)?;
     Ok(ExitCode::SUCCESS)
 }
 

@@ -220,6 +220,7 @@ impl KinematicWorld {
         if self.config.home_driver == HomeDriver::Radio {
             self.drive_home(prev_ns, now_ns);
         }
+        self.separate_robots();
         // Kicks: a robot touching the ball sends it along its heading.
         let (mut bx, mut by, mut vx, mut vy) = self.ball;
         for b in &self.robots {
@@ -303,6 +304,32 @@ impl KinematicWorld {
         if let Ok(p) = packet::decode(&radio.payload) {
             self.last_sequence = Some(radio.sequence);
             self.radio_queue.push_back((sent_ns, p));
+        }
+    }
+
+    /// Robots are solid: two bodies closer than a robot's width are pushed
+    /// apart along the line between their centres, half each (a contact
+    /// model, not rigid-body dynamics). Pairs are visited in a fixed order.
+    fn separate_robots(&mut self) {
+        let min = ROBOT_SIZE_MM;
+        for _ in 0..3 {
+            for i in 0..self.robots.len() {
+                for j in i + 1..self.robots.len() {
+                    let (dx, dy) = (self.robots[j].x - self.robots[i].x, self.robots[j].y - self.robots[i].y);
+                    let d = dx.hypot(dy);
+                    if d >= min {
+                        continue;
+                    }
+                    let (ux, uy) = if d > 1e-9 { (dx / d, dy / d) } else { (1.0, 0.0) };
+                    let push = (min - d) / 2.0;
+                    let lx = HALF_LENGTH_MM - 40.0;
+                    let ly = HALF_WIDTH_MM - 40.0;
+                    self.robots[i].x = (self.robots[i].x - ux * push).clamp(-lx, lx);
+                    self.robots[i].y = (self.robots[i].y - uy * push).clamp(-ly, ly);
+                    self.robots[j].x = (self.robots[j].x + ux * push).clamp(-lx, lx);
+                    self.robots[j].y = (self.robots[j].y + uy * push).clamp(-ly, ly);
+                }
+            }
         }
     }
 

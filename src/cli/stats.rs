@@ -1,0 +1,118 @@
+//! `mi20 stats`: match statistics of one or more logs.
+
+use std::io::Write as _;
+use std::path::Path;
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use polars::prelude::*;
+
+use super::{StatsArgs, StatsFormat};
+use crate::log::{Filter, LogFile};
+use crate::msg::Topic;
+use crate::stats::{compute, summary_table, MatchStats, Thresholds};
+
+/// Every channel statistics read: all but the images.
+pub fn stats_filter() -> Filter {
+    Filter::topics(&Topic::ALL.into_iter().filter(|t| *t != Topic::CameraImage).collect::<Vec<_>>())
+}
+
+/// Statistics of one log file.
+pub fn of_file(path: &Path) -> anyhow::Result<MatchStats> {
+    let log = LogFile::open(path)?;
+    let (messages, report) = log.read(&stats_filter())?;
+    log.require_readable(&report)?;
+    let usable = [Topic::SimTruth, Topic::VisionSnapshot, Topic::EstimatorWorld, Topic::GameEvents, Topic::MotionEvents, Topic::StrategyDecisions];
+    if !report.channels.values().any(|c| usable.iter().any(|t| c.topic == t.name())) {
+        anyhow::bail!(
+            "{}: has none of the channels statistics are made from ({})",
+            path.display(),
+            usable.iter().map(|t| t.name()).collect::<Vec<_>>().join(", ")
+        );
+    }
+    Ok(compute(&messages, &Thresholds::default()))
+}
+
+pub fn run(args: StatsArgs) -> anyhow::Result<ExitCode> {
+    let mut all = Vec::new();
+    for path in &args.logs {
+        all.push((path.display().to_string(), of_file(path)?));
+    }
+    let mut out: Box<dyn std::io::Write> = match &args.output {
+        Some(p) => Box::new(std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?),
+        None if args.format == StatsFormat::Parquet => anyhow::bail!("--format parquet needs -o FILE"),
+        None => Box::new(std::io::stdout()),
+    };
+    match args.format {
+        StatsFormat::Json => {
+            let value = if all.len() == 1 {
+                serde_json::to_value(&all[0].1)?
+            } else {
+                let table = summary_table(&all)?;
+                let total = table.height() - 1;
+                serde_json::json!({
+                    "logs": all.iter().map(|(name, s)| serde_json::json!({ "log": name, "stats": s })).collect::<Vec<_>>(),
+                    "totals": {
+                        "duration_s": table.column("duration_s")?.f64()?.get(total),
+                        "home_goals": table.column("home_goals")?.u32()?.get(total),
+                        "away_goals": table.column("away_goals")?.u32()?.get(total),
+                        "home_shots": table.column("home_shots")?.u32()?.get(total),
+                        "away_shots": table.column("away_shots")?.u32()?.get(total),
+                        "stuck_events": table.column("stuck_events")?.u32()?.get(total),
+                    },
+                    "thresholds": Thresholds::default(),
+                })
+            };
+            writeln!(out, "{}", serde_json::to_string_pretty(&value)?)?;
+        }
+        StatsFormat::Table => {
+            for (name, s) in &all {
+                print_one(&mut out, name, s)?;
+            }
+            if all.len() > 1 {
+                let table = summary_table(&all)?;
+                writeln!(out, "{table}")?;
+            }
+        }
+        StatsFormat::Csv => {
+            let mut table = summary_table(&all)?;
+            CsvWriter::new(&mut out).finish(&mut table)?;
+        }
+        StatsFormat::Parquet => {
+            let mut table = summary_table(&all)?;
+            ParquetWriter::new(&mut out).finish(&mut table)?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The human summary of one log (also what `mi20 record` prints).
+pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> anyhow::Result<()> {
+    let (h, a) = (s.teams.get("home").cloned().unwrap_or_default(), s.teams.get("away").cloned().unwrap_or_default());
+    writeln!(out, "{name}: {:.1} s", s.duration_s)?;
+    writeln!(out, "  score       home {} - {} away", h.goals, a.goals)?;
+    writeln!(
+        out,
+        "  shots       home {} ({} on goal, {:.3}/s)   away {} ({} on goal, {:.3}/s)",
+        h.shots, h.shots_on_goal, h.shots_per_second, a.shots, a.shots_on_goal, a.shots_per_second
+    )?;
+    if let (Some(vh), Some(va)) = (s.vision_shots.get("home"), s.vision_shots.get("away")) {
+        writeln!(out, "  from vision home {vh} shots   away {va} shots")?;
+    }
+    writeln!(out, "  possession  home {:.0} %   away {:.0} %", h.possession * 100.0, a.possession * 100.0)?;
+    writeln!(
+        out,
+        "  stuck       {} events ({:.1}/min, mean {:.2} s, {:.0} % recovered)",
+        s.stuck_events.count,
+        s.stuck_events.per_minute,
+        s.stuck_events.mean_duration_s,
+        s.stuck_events.recovered_share * 100.0
+    )?;
+    if let Some(v) = &s.vision {
+        let rates: Vec<String> = v.detection_rate_by_robot.iter().map(|(id, r)| format!("{id}: {:.0} %", r * 100.0)).collect();
+        writeln!(out, "  vision      robots {}; ball {:.0} %", rates.join(", "), v.ball_detection_rate * 100.0)?;
+    }
+    writeln!(out, "  thresholds  shot {:.0} mm/s, contact {:.1} mm, possession {:.0}/{:.0} mm",
+        s.thresholds.shot_speed_mm_s, s.thresholds.contact_mm, s.thresholds.possession_near_mm, s.thresholds.possession_far_mm)?;
+    Ok(())
+}
