@@ -9,7 +9,6 @@ use opencv::prelude::*;
 use super::ImportVideoArgs;
 use crate::edge::camera::Camera;
 use crate::log::{LogWriter, RecordingMeta, WriterOptions};
-use crate::msg::foxglove::CompressedImage;
 use crate::msg::v1::CameraFrame;
 use crate::msg::Msg;
 use crate::sim::camera::SyntheticCamera;
@@ -58,12 +57,7 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
         let ctx = Ctx::new(frames, frames * period_ns);
         let data = SyntheticCamera::encode_jpeg(&image, 92)?;
         let t = ctx.log_time_ns;
-        let image_msg = CompressedImage {
-            timestamp: Some(prost_types::Timestamp { seconds: (t / 1_000_000_000) as i64, nanos: (t % 1_000_000_000) as i32 }),
-            frame_id: "camera".to_owned(),
-            data,
-            format: "jpeg".to_owned(),
-        };
+        let image_msg = crate::msg::jpeg_image(t, data);
         let frame = CameraFrame { header: ctx.header(), width_px: w, height_px: h, source: args.source.clone(), dropped_frames: 0, capture_latency_ns: 0 };
         writer.write(t, &Msg::CompressedImage(image_msg))?;
         writer.write(t, &Msg::CameraFrame(frame))?;

@@ -16,7 +16,6 @@ use super::LiveArgs;
 use crate::edge::camera::Camera;
 use crate::edge::serial::{RadioLink, SerialConfig};
 use crate::log::{LogWriter, RecordingMeta, WriterOptions};
-use crate::msg::foxglove::CompressedImage;
 use crate::msg::v1::CameraFrame;
 use crate::msg::{Msg, Topic};
 use crate::pipeline::registry;
@@ -120,12 +119,7 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
             let t = log_time_ns;
             let (w, h) = (opencv::prelude::MatTraitConst::cols(&image) as u32, opencv::prelude::MatTraitConst::rows(&image) as u32);
             let recorded = [
-                Msg::CompressedImage(CompressedImage {
-                    timestamp: Some(prost_types::Timestamp { seconds: (t / 1_000_000_000) as i64, nanos: (t % 1_000_000_000) as i32 }),
-                    frame_id: "camera".to_owned(),
-                    data,
-                    format: "jpeg".to_owned(),
-                }),
+                Msg::CompressedImage(crate::msg::jpeg_image(t, data)),
                 Msg::CameraFrame(CameraFrame { header: ctx.header(), width_px: w, height_px: h, source: args.camera.clone(), dropped_frames: 0, capture_latency_ns: 0 }),
             ];
             runner.step(&ctx, &recorded, &mut sink)?;

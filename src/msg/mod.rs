@@ -162,3 +162,16 @@ impl Msg {
 pub fn header(frame: u64, log_time_ns: u64) -> Option<v1::Header> {
     Some(v1::Header { frame, log_time_ns })
 }
+
+/// A JPEG camera image at `log_time_ns`, as `/camera/image` carries it.
+pub fn jpeg_image(log_time_ns: u64, data: Vec<u8>) -> foxglove::CompressedImage {
+    foxglove::CompressedImage {
+        timestamp: Some(prost_types::Timestamp {
+            seconds: (log_time_ns / 1_000_000_000) as i64,
+            nanos: (log_time_ns % 1_000_000_000) as i32,
+        }),
+        frame_id: "camera".to_owned(),
+        data,
+        format: "jpeg".to_owned(),
+    }
+}

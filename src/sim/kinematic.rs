@@ -438,14 +438,7 @@ impl Stage for KinematicWorld {
             Some(camera) => {
                 let img = camera.render(&truth, ctx.frame).map_err(|e| StageError::failed(e.to_string()))?;
                 let data = SyntheticCamera::encode_jpeg(&img, self.config.jpeg_quality).map_err(|e| StageError::failed(e.to_string()))?;
-                let t = ctx.log_time_ns;
-                let image = CompressedImage {
-                    timestamp: Some(prost_types::Timestamp { seconds: (t / 1_000_000_000) as i64, nanos: (t % 1_000_000_000) as i32 }),
-                    frame_id: "camera".to_owned(),
-                    data,
-                    format: "jpeg".to_owned(),
-                };
-                (Some(image), camera.config().width_px, camera.config().height_px)
+                (Some(crate::msg::jpeg_image(ctx.log_time_ns, data)), camera.config().width_px, camera.config().height_px)
             }
             None => (None, 0, 0),
         };
