@@ -517,3 +517,41 @@ fn stats_refuses_a_log_with_no_usable_channels() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("images-only.mcap") && stderr(&o).contains("/sim/truth"), "{}", stderr(&o));
 }
+
+#[test]
+fn diff_shows_no_divergence_for_the_same_strategy_and_where_another_one_differs() {
+    let dir = tmp();
+    let log = record(&dir, "m.mcap", &["--duration", "4", "--seed", "3"]);
+    let same = in_dir(&dir, "same.mcap");
+    let o = run(&["replay", path_str(&log), "--from", "strategy", "-o", path_str(&same)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["diff", path_str(&same), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v["diff"]["first_divergence"].is_null(), "{}", v["diff"]);
+    assert_eq!(v["diff"]["channels"]["/strategy/decisions"][0], 133);
+    assert_eq!(v["diff"]["channels"]["/strategy/decisions"][1], 0);
+    assert!(v["diff"]["robots"]["0"]["same_plan_share"].as_f64() == Some(1.0));
+
+    let wings = in_dir(&dir, "wings.mcap");
+    let o = run(&["replay", path_str(&log), "--from", "strategy", "--strategy", "two-two-wings", "-o", path_str(&wings)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["diff", path_str(&wings)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("first divergence: 0.000 s on /strategy/decisions"), "{text}");
+    assert!(text.contains("same plan") && text.contains("shots/s"), "{text}");
+    let o = run(&["diff", path_str(&wings), "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let shares: Vec<f64> = (0..5).map(|i| v["diff"]["robots"][i.to_string()]["same_plan_share"].as_f64().unwrap()).collect();
+    assert!(shares.iter().any(|s| *s < 0.9), "{shares:?}");
+    // Two separate logs compare too, and a log without a replay asks for a second one.
+    let o = run(&["diff", path_str(&log), path_str(&log)]);
+    assert!(stdout(&o).contains("no divergence"), "{}", stdout(&o));
+    let o = run(&["diff", path_str(&log)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/replay"), "{}", stderr(&o));
+    let o = run(&["replay", path_str(&log), "--from", "motion", "--avoidance", "teleport", "--dry-run"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("teleport"), "{}", stderr(&o));
+}

@@ -118,10 +118,6 @@ fn the_black_space_check_makes_fewer_wrong_identities_when_robots_touch() {
                 });
                 if truly.is_none_or(|t| t.robot_id != det.robot_id) {
                     *wrong += 1;
-                    if std::env::var("MI20_DEBUG_DIR").is_ok() {
-                        println!("frame {frame}: saw {} at ({:.0}, {:.0}); truth {:?}", det.robot_id, p.x_mm, p.y_mm,
-                            truth.robots.iter().map(|t| (t.robot_id, t.pose.unwrap().x_mm as i32, t.pose.unwrap().y_mm as i32)).collect::<Vec<_>>());
-                    }
                 }
             }
         }
@@ -134,88 +130,6 @@ fn the_black_space_check_makes_fewer_wrong_identities_when_robots_touch() {
 fn a_corrupt_image_is_a_clear_error() {
     let e = decode_image(b"\xff\xd8 this is not a jpeg").unwrap_err().to_string();
     assert!(e.contains("do not decode as an image"), "{e}");
-}
-
-/// Not a check: writes one rendered frame and its blobs for a person to
-/// look at, when MI20_DEBUG_DIR is set.
-#[test]
-fn debug_dump_when_asked() {
-    let Ok(dir) = std::env::var("MI20_DEBUG_DIR") else { return };
-    let camera = SyntheticCamera::new(CameraConfig::default()).unwrap();
-    let vision = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
-    let truth = random_scene(&mut ChaCha8Rng::seed_from_u64(11));
-    let img = camera.render(&truth, 0).unwrap();
-    opencv::imgcodecs::imwrite(&format!("{dir}/frame.png"), &img, &opencv::core::Vector::new()).unwrap();
-    let img = decode_image(&SyntheticCamera::encode_jpeg(&img, 90).unwrap()).unwrap();
-    let seen = vision.process(&img, &Ctx::new(0, 0)).unwrap();
-    for b in &seen.blobs {
-        println!("blob {:?} area {} at {:.1},{:.1}", b.colour, b.area_px, b.centre_x_px, b.centre_y_px);
-    }
-    for r in &truth.robots {
-        println!("truth {:?} {} {:?}", r.team, r.robot_id, r.pose);
-    }
-    for r in &seen.snapshot.robots {
-        println!("seen {} {} {:?} err {:.2}", r.robot_id, r.seen, r.pose, r.match_error_mm);
-    }
-}
-
-/// Not a check: prints the HSV of JPEG'd patch centres, when MI20_DEBUG_DIR is set.
-#[test]
-fn debug_patch_colours_when_asked() {
-    use opencv::prelude::*;
-    if std::env::var("MI20_DEBUG_DIR").is_err() {
-        return;
-    }
-    let camera = SyntheticCamera::new(CameraConfig::default()).unwrap();
-    let vision = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
-    let truth = random_scene(&mut ChaCha8Rng::seed_from_u64(11));
-    let img = decode_image(&SyntheticCamera::encode_jpeg(&camera.render(&truth, 0).unwrap(), 90).unwrap()).unwrap();
-    let mut hsv = opencv::core::Mat::default();
-    opencv::imgproc::cvt_color(&img, &mut hsv, opencv::imgproc::COLOR_BGR2HSV, 0).unwrap();
-    for r in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
-        let p = r.pose.unwrap();
-        let (s, c) = p.theta_rad.sin_cos();
-        for (name, (px, py)) in [("team", (-20.0, 0.0)), ("left", (20.0, 20.0)), ("right", (20.0, -20.0))] {
-            let (x, y) = (p.x_mm + c * px - s * py, p.y_mm + s * px + c * py);
-            let (u, v) = vision.mapping().to_image(x, y);
-            let at = *hsv.at_2d::<opencv::core::Vec3b>(v as i32, u as i32).unwrap();
-            println!("robot {} {name}: hsv {:?}", r.robot_id, at);
-        }
-    }
-}
-
-/// Not a check: lists the blobs around every robot vision got wrong, when
-/// MI20_DEBUG_DIR is set.
-#[test]
-fn debug_failures_when_asked() {
-    if std::env::var("MI20_DEBUG_DIR").is_err() {
-        return;
-    }
-    let camera = SyntheticCamera::new(CameraConfig::default()).unwrap();
-    let vision = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(11);
-    for frame in 0..60 {
-        let truth = random_scene(&mut rng);
-        let img = decode_image(&SyntheticCamera::encode_jpeg(&camera.render(&truth, frame).unwrap(), 90).unwrap()).unwrap();
-        let seen = vision.process(&img, &Ctx::new(frame, 0)).unwrap();
-        for t in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
-            let p = t.pose.unwrap();
-            let det = &seen.snapshot.robots[t.robot_id as usize];
-            let ok = det.seen && det.pose.is_some_and(|d| (d.x_mm - p.x_mm).hypot(d.y_mm - p.y_mm) < 40.0);
-            if ok {
-                continue;
-            }
-            let (s, c) = p.theta_rad.sin_cos();
-            println!("frame {frame} robot {} missed (seen {} at {:?})", t.robot_id, det.seen, det.pose.map(|d| (d.x_mm as i32, d.y_mm as i32)));
-            for b in &seen.blobs {
-                let f = b.field.unwrap();
-                let (dx, dy) = (f.x_mm - p.x_mm, f.y_mm - p.y_mm);
-                if dx.hypot(dy) < 90.0 {
-                    println!("   blob {:?} area {} at robot frame ({:.1}, {:.1})", b.colour, b.area_px, c * dx + s * dy, -s * dx + c * dy);
-                }
-            }
-        }
-    }
 }
 
 fn mi20(args: &[&str]) -> std::process::Output {

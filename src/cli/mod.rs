@@ -3,6 +3,7 @@
 //! the wall clock where a command needs it, and prints.
 
 mod calibrate;
+mod diff;
 mod explain;
 mod fsm;
 mod import;
@@ -68,6 +69,19 @@ pub enum Command {
     /// Match statistics: goals, shots per second, possession, stuck events, plans, vision health.
     #[command(after_help = "Examples:\n  mi20 stats logs/match.mcap\n  mi20 stats logs/*.mcap --format csv -o season.csv\n  mi20 stats logs/match.mcap --format json | jq .teams")]
     Stats(StatsArgs),
+    /// Compare two logs, or the original and replayed channels of one replay output.
+    #[command(after_help = "Examples:\n  mi20 replay logs/demo.mcap --from strategy --strategy two-two-wings -o wings.mcap\n  mi20 diff wings.mcap\n  mi20 diff logs/a.mcap logs/b.mcap --json")]
+    Diff(DiffArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct DiffArgs {
+    /// The first log, or a replay output holding both runs.
+    pub a: PathBuf,
+    /// The second log.
+    pub b: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Output formats of `mi20 stats`.
@@ -298,6 +312,13 @@ pub struct ReplayArgs {
     /// Estimator implementation to run instead of the recorded one.
     #[arg(long)]
     pub estimator: Option<String>,
+    /// Strategy to run instead of the recorded one: a built-in name or a TOML file.
+    #[arg(long)]
+    pub strategy: Option<String>,
+    /// Collision avoidance for motion: none, local-field, global-field,
+    /// single-obstacle, astar or hybrid.
+    #[arg(long)]
+    pub avoidance: Option<String>,
     /// Output log: the original channels plus the recomputed ones under /replay.
     #[arg(short, long, required_unless_present = "dry_run")]
     pub output: Option<PathBuf>,
@@ -347,5 +368,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Import(ImportCommand::Video(args)) => import::video(args),
         Command::Live(args) => live::run(args),
         Command::Stats(args) => stats::run(args),
+        Command::Diff(args) => diff::run(args),
     }
 }

@@ -30,7 +30,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
             args.log.display()
         ),
     };
-    let config: serde_json::Value = meta
+    let mut config: serde_json::Value = meta
         .get("config")
         .map(|c| serde_json::from_str(c))
         .transpose()
@@ -39,6 +39,24 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let mut overrides = BTreeMap::new();
     if let Some(estimator) = &args.estimator {
         overrides.insert("estimator".to_owned(), estimator.clone());
+    }
+    if !config.is_object() {
+        config = serde_json::json!({});
+    }
+    if let Some(strategy) = &args.strategy {
+        // Refuse a broken strategy before any work.
+        crate::strategy::file::load(strategy)?;
+        config["strategy"] = serde_json::json!({ "home": strategy });
+        overrides.insert("strategy".to_owned(), "fsm".to_owned());
+    }
+    if let Some(avoidance) = &args.avoidance {
+        if crate::motion::avoid::AvoidanceKind::from_name(avoidance).is_none() {
+            anyhow::bail!("--avoidance {avoidance:?}: known methods are none, local-field, global-field, single-obstacle, astar, hybrid");
+        }
+        let mut motion = config.get("motion").cloned().unwrap_or_else(|| serde_json::json!({}));
+        motion["avoidance"] = serde_json::json!(avoidance);
+        config["motion"] = motion;
+        overrides.insert("motion".to_owned(), "thesis".to_owned());
     }
     let present: BTreeSet<Topic> = report.channels.values().filter_map(|c| Topic::from_name(&c.topic)).collect();
     let pipeline = replay_pipeline(&registry(), &args.from, &recorded, &overrides, &present, &config)?;
@@ -69,7 +87,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         .with("replay_of", args.log.display().to_string())
         .with("replay_from", args.from.clone())
         .with("replay_prefix", REPLAY_PREFIX)
-        .with("replay_pipeline", serde_json::to_string(&implementations)?);
+        .with("replay_pipeline", serde_json::to_string(&implementations)?)
+        .with("replay_config", config.to_string());
     out_meta.entries.remove("recorded_at_utc");
     let writer = LogWriter::create(&output, &out_meta, WriterOptions::default())?;
     let mut sink = LogSink::new(writer);

@@ -18,6 +18,8 @@
 //!   the matching RECOVERY_ENDED; recovered share: recoveries ending with
 //!   progress.
 
+pub mod diff;
+
 use std::collections::BTreeMap;
 
 use polars::prelude::*;

@@ -1,0 +1,89 @@
+//! `mi20 diff`: compare two runs of a match.
+
+use std::process::ExitCode;
+
+use super::stats::stats_filter;
+use super::DiffArgs;
+use crate::log::{Filter, LogFile, LoggedMsg};
+use crate::msg::Topic;
+use crate::stats::diff::{diff, split_replay};
+use crate::stats::{compute, Thresholds};
+
+/// Every channel but the images, original and replayed.
+fn filter() -> Filter {
+    let mut f = stats_filter();
+    if let Some(channels) = f.channels.as_mut() {
+        let replayed: Vec<String> = channels.iter().map(|c| format!("/replay{c}")).collect();
+        channels.extend(replayed);
+    }
+    f
+}
+
+fn read(path: &std::path::Path) -> anyhow::Result<Vec<LoggedMsg>> {
+    let log = LogFile::open(path)?;
+    let (messages, report) = log.read(&filter())?;
+    log.require_readable(&report)?;
+    Ok(messages)
+}
+
+pub fn run(args: DiffArgs) -> anyhow::Result<ExitCode> {
+    let (a, b, names) = match &args.b {
+        Some(b) => {
+            let keep = |v: Vec<LoggedMsg>| v.into_iter().filter(|m| Topic::from_name(&m.channel).is_some()).collect::<Vec<_>>();
+            (keep(read(&args.a)?), keep(read(b)?), (args.a.display().to_string(), b.display().to_string()))
+        }
+        None => {
+            let all = read(&args.a)?;
+            if !all.iter().any(|m| m.channel.starts_with("/replay/")) {
+                anyhow::bail!("{}: has no /replay/... channels to compare with; give a second log", args.a.display());
+            }
+            let (orig, replayed) = split_replay(&all);
+            (orig, replayed, ("original".to_owned(), "replayed".to_owned()))
+        }
+    };
+    let (ra, rb): (Vec<&LoggedMsg>, Vec<&LoggedMsg>) = (a.iter().collect(), b.iter().collect());
+    let d = diff(&ra, &rb);
+    let th = Thresholds::default();
+    let (sa, sb) = (compute(&a, &th), compute(&b, &th));
+    if args.json {
+        let v = serde_json::json!({ "a": names.0, "b": names.1, "diff": d, "stats": { "a": sa, "b": sb } });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("a: {}\nb: {}", names.0, names.1);
+    match &d.first_divergence {
+        Some(f) => println!(
+            "first divergence: {:.3} s on {}{}",
+            f.time_s,
+            f.channel,
+            f.robot_id.map(|r| format!(", robot {r}")).unwrap_or_default()
+        ),
+        None => println!("no divergence: every compared channel is identical"),
+    }
+    println!("{:<24} {:>9} {:>9}", "channel", "compared", "differ");
+    for (c, (n, k)) in &d.channels {
+        println!("{c:<24} {n:>9} {k:>9}");
+    }
+    if !d.robots.is_empty() {
+        println!("{:<6} {:>10} {:>16} {:>22}", "robot", "same plan", "target apart", "plan switches/min a b");
+        for (id, r) in &d.robots {
+            println!(
+                "{id:<6} {:>9.1}% {:>13.1} mm {:>14.1} {:>6.1}",
+                r.same_plan_share * 100.0,
+                r.mean_target_distance_mm,
+                r.plan_switches_per_minute[0],
+                r.plan_switches_per_minute[1]
+            );
+        }
+    }
+    println!("state changes: a {}, b {}", d.transitions_fired[0], d.transitions_fired[1]);
+    let team = |s: &crate::stats::MatchStats, t: &str| s.teams.get(t).cloned().unwrap_or_default();
+    println!("{:<24} {:>10} {:>10}", "statistics", "a", "b");
+    for t in ["home", "away"] {
+        println!("{:<24} {:>10} {:>10}", format!("{t} goals"), team(&sa, t).goals, team(&sb, t).goals);
+        println!("{:<24} {:>10.3} {:>10.3}", format!("{t} shots/s"), team(&sa, t).shots_per_second, team(&sb, t).shots_per_second);
+        println!("{:<24} {:>9.0}% {:>9.0}%", format!("{t} possession"), team(&sa, t).possession * 100.0, team(&sb, t).possession * 100.0);
+    }
+    println!("{:<24} {:>10} {:>10}", "stuck events", sa.stuck_events.count, sb.stuck_events.count);
+    Ok(ExitCode::SUCCESS)
+}
