@@ -555,3 +555,43 @@ fn diff_shows_no_divergence_for_the_same_strategy_and_where_another_one_differs(
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("teleport"), "{}", stderr(&o));
 }
+
+#[test]
+fn analyze_runs_the_shipped_sql_and_names_bad_sql_and_missing_tables() {
+    let dir = tmp();
+    let log = record(&dir, "m.mcap", &["--duration", "6", "--seed", "3", "--vision", "truth"]);
+    let analyses = concat!(env!("CARGO_MANIFEST_DIR"), "/analyses");
+    for (file, column) in [
+        ("shots_per_second_by_formation.sql", "shots_per_second"),
+        ("stuck_events_by_zone.sql", "stuck_events"),
+        ("time_from_losing_the_ball_to_the_next_shot.sql", "seconds_to_next_shot"),
+    ] {
+        let o = run(&["analyze", path_str(&log), &format!("{analyses}/{file}"), "--format", "csv"]);
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        assert!(stdout(&o).lines().next().unwrap_or("").contains(column), "{file}: {}", stdout(&o));
+    }
+    // The formation table holds the match: one row, 1-3, with its duration.
+    let o = run(&["analyze", path_str(&log), &format!("{analyses}/shots_per_second_by_formation.sql"), "--format", "csv"]);
+    let lines: Vec<String> = stdout(&o).lines().map(str::to_owned).collect();
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    assert!(lines[1].starts_with("1-3,1,"), "{lines:?}");
+
+    let bad = in_dir(&dir, "bad.sql");
+    std::fs::write(&bad, "SELEKT * FROM shots").unwrap();
+    let o = run(&["analyze", path_str(&log), path_str(&bad)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("bad.sql") && stderr(&o).contains("tables: matches, shots"), "{}", stderr(&o));
+    let missing = in_dir(&dir, "missing.sql");
+    std::fs::write(&missing, "SELECT * FROM passes").unwrap();
+    let o = run(&["analyze", path_str(&log), path_str(&missing)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("missing.sql") && stderr(&o).contains("passes"), "{}", stderr(&o));
+
+    let export = in_dir(&dir, "tables");
+    let o = run(&["stats", path_str(&log), "--export", path_str(&export)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for table in ["matches", "shots", "stuck", "decisions", "possession_changes"] {
+        let bytes = std::fs::read(export.join(format!("{table}.parquet"))).unwrap();
+        assert_eq!(&bytes[..4], b"PAR1", "{table}");
+    }
+}

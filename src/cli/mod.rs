@@ -3,6 +3,7 @@
 //! the wall clock where a command needs it, and prints.
 
 mod calibrate;
+mod analyze;
 mod diff;
 mod explain;
 mod fsm;
@@ -72,6 +73,9 @@ pub enum Command {
     /// Compare two logs, or the original and replayed channels of one replay output.
     #[command(after_help = "Examples:\n  mi20 replay logs/demo.mcap --from strategy --strategy two-two-wings -o wings.mcap\n  mi20 diff wings.mcap\n  mi20 diff logs/a.mcap logs/b.mcap --json")]
     Diff(DiffArgs),
+    /// Run a SQL analysis over the statistics tables of one or more logs.
+    #[command(after_help = "Tables: matches, shots, stuck, decisions, possession_changes (see README).\nExamples:\n  mi20 analyze logs/*.mcap analyses/shots_per_second_by_formation.sql\n  mi20 analyze logs/match.mcap analyses/stuck_events_by_zone.sql --format csv")]
+    Analyze(AnalyzeArgs),
 }
 
 #[derive(Debug, Args)]
@@ -101,6 +105,21 @@ pub struct StatsArgs {
     #[arg(long, value_enum, default_value = "table")]
     pub format: StatsFormat,
     /// Write to this file instead of standard output (required for parquet).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Also write the event tables (matches, shots, stuck, decisions,
+    /// possession_changes) as Parquet files into this directory.
+    #[arg(long)]
+    pub export: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    /// Logs, then the SQL file (the last argument ending in .sql).
+    #[arg(required = true, num_args = 2..)]
+    pub inputs: Vec<PathBuf>,
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: StatsFormat,
     #[arg(short, long)]
     pub output: Option<PathBuf>,
 }
@@ -369,5 +388,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Live(args) => live::run(args),
         Command::Stats(args) => stats::run(args),
         Command::Diff(args) => diff::run(args),
+        Command::Analyze(args) => analyze::run(args),
     }
 }

@@ -19,6 +19,11 @@ pub fn stats_filter() -> Filter {
 
 /// Statistics of one log file.
 pub fn of_file(path: &Path) -> anyhow::Result<MatchStats> {
+    Ok(compute(&read_for_stats(path)?, &Thresholds::default()))
+}
+
+/// The decoded messages statistics use, checked for usable channels.
+pub fn read_for_stats(path: &Path) -> anyhow::Result<Vec<crate::log::LoggedMsg>> {
     let log = LogFile::open(path)?;
     let (messages, report) = log.read(&stats_filter())?;
     log.require_readable(&report)?;
@@ -30,13 +35,27 @@ pub fn of_file(path: &Path) -> anyhow::Result<MatchStats> {
             usable.iter().map(|t| t.name()).collect::<Vec<_>>().join(", ")
         );
     }
-    Ok(compute(&messages, &Thresholds::default()))
+    Ok(messages)
 }
 
 pub fn run(args: StatsArgs) -> anyhow::Result<ExitCode> {
     let mut all = Vec::new();
+    let mut decoded = Vec::new();
     for path in &args.logs {
-        all.push((path.display().to_string(), of_file(path)?));
+        let messages = read_for_stats(path)?;
+        all.push((path.display().to_string(), compute(&messages, &Thresholds::default())));
+        if args.export.is_some() {
+            decoded.push((path.display().to_string(), messages));
+        }
+    }
+    if let Some(dir) = &args.export {
+        std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+        for (name, mut table) in crate::stats::tables::tables(&decoded, &Thresholds::default())? {
+            let path = dir.join(format!("{name}.parquet"));
+            let file = std::fs::File::create(&path).with_context(|| format!("{}: cannot create", path.display()))?;
+            ParquetWriter::new(file).finish(&mut table)?;
+        }
+        eprintln!("exported matches, shots, stuck, decisions, possession_changes to {}", dir.display());
     }
     let mut out: Box<dyn std::io::Write> = match &args.output {
         Some(p) => Box::new(std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?),

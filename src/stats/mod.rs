@@ -19,6 +19,7 @@
 //!   progress.
 
 pub mod diff;
+pub mod tables;
 
 use std::collections::BTreeMap;
 
@@ -102,7 +103,7 @@ pub struct MatchStats {
 
 /// Ball and robots in one frame.
 #[derive(Clone, Debug, Default)]
-struct Scene {
+pub(crate) struct Scene {
     t_ns: u64,
     ball: Option<(f64, f64)>,
     /// (team, robot id if known, x, y)
@@ -119,7 +120,22 @@ fn segment_distance(a: (f64, f64), b: (f64, f64), p: (f64, f64)) -> f64 {
 /// A shot: (team, robot id if known, on goal).
 type Shot = (Team, Option<u32>, bool);
 
+/// A shot with when and where it was taken.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct TimedShot {
+    pub t_ns: u64,
+    pub team: Team,
+    pub robot_id: Option<u32>,
+    pub on_goal: bool,
+    pub x_mm: f64,
+    pub y_mm: f64,
+}
+
 fn shots(scenes: &[Scene], th: &Thresholds) -> Vec<Shot> {
+    shots_at(scenes, th).into_iter().map(|s| (s.team, s.robot_id, s.on_goal)).collect()
+}
+
+pub(crate) fn shots_at(scenes: &[Scene], th: &Thresholds) -> Vec<TimedShot> {
     let mut out = Vec::new();
     let mut prev_speed = 0.0;
     for w in scenes.windows(2) {
@@ -147,7 +163,7 @@ fn shots(scenes: &[Scene], th: &Thresholds) -> Vec<Shot> {
                 if (goal_x - b.0) * vx > 0.0 {
                     let y = b.1 + vy * (goal_x - b.0) / vx;
                     if y.abs() <= HALF_WIDTH_MM {
-                        out.push((team, id, y.abs() <= GOAL_WIDTH_MM / 2.0));
+                        out.push(TimedShot { t_ns: w[1].t_ns, team, robot_id: id, on_goal: y.abs() <= GOAL_WIDTH_MM / 2.0, x_mm: a.0, y_mm: a.1 });
                     }
                 }
             }
@@ -155,6 +171,64 @@ fn shots(scenes: &[Scene], th: &Thresholds) -> Vec<Shot> {
         prev_speed = speed;
     }
     out
+}
+
+/// Ball and robots per frame from ground truth and from vision.
+pub(crate) fn scenes(msgs: &[&LoggedMsg]) -> (Vec<Scene>, Vec<Scene>) {
+    let (mut truth, mut vision) = (Vec::new(), Vec::new());
+    for m in msgs {
+        match &m.msg {
+            Msg::SimTruth(t) => truth.push(Scene {
+                t_ns: m.log_time_ns,
+                ball: t.ball.and_then(|b| b.position).map(|p| (p.x_mm, p.y_mm)),
+                robots: t
+                    .robots
+                    .iter()
+                    .filter_map(|r| r.pose.map(|p| (Team::try_from(r.team).unwrap_or(Team::Unspecified), Some(r.robot_id), p.x_mm, p.y_mm)))
+                    .collect(),
+            }),
+            Msg::Snapshot(s) => {
+                let ball = s.ball.filter(|b| b.seen).and_then(|b| b.position).map(|p| (p.x_mm, p.y_mm));
+                let mut robots: Vec<_> =
+                    s.robots.iter().filter(|r| r.seen).filter_map(|r| r.pose.map(|p| (Team::Home, Some(r.robot_id), p.x_mm, p.y_mm))).collect();
+                robots.extend(s.opponents.iter().filter_map(|o| o.position).map(|p| (Team::Away, None, p.x_mm, p.y_mm)));
+                vision.push(Scene { t_ns: m.log_time_ns, ball, robots });
+            }
+            _ => {}
+        }
+    }
+    (truth, vision)
+}
+
+/// The possession holder per frame (hysteresis), and when it changed:
+/// (time, lost by, gained by).
+pub(crate) fn possession(scenes: &[Scene], th: &Thresholds) -> (Vec<Option<Team>>, Vec<(u64, &'static str, &'static str)>) {
+    let mut holder: Option<Team> = None;
+    let mut per_frame = Vec::with_capacity(scenes.len());
+    let mut changes = Vec::new();
+    for s in scenes {
+        if let Some(b) = s.ball {
+            let nearest = |team: Team| s.robots.iter().filter(|r| r.0 == team).map(|r| (r.2 - b.0).hypot(r.3 - b.1)).fold(f64::INFINITY, f64::min);
+            let (h, a) = (nearest(Team::Home), nearest(Team::Away));
+            let next = if h < th.possession_near_mm && a > th.possession_far_mm {
+                Some(Team::Home)
+            } else if a < th.possession_near_mm && h > th.possession_far_mm {
+                Some(Team::Away)
+            } else {
+                holder
+            };
+            if next != holder {
+                changes.push((s.t_ns, holder.map_or("none", team_name), next.map_or("none", team_name)));
+            }
+            holder = next;
+        }
+        per_frame.push(if s.ball.is_some() { holder } else { None });
+    }
+    (per_frame, changes)
+}
+
+pub(crate) fn possession_changes(scenes: &[Scene], th: &Thresholds) -> Vec<(u64, &'static str, &'static str)> {
+    possession(scenes, th).1
 }
 
 fn team_name(t: Team) -> &'static str {
@@ -166,8 +240,7 @@ pub fn compute(messages: &[LoggedMsg], th: &Thresholds) -> MatchStats {
     let msgs: Vec<&LoggedMsg> = messages.iter().filter(|m| !m.channel.starts_with("/replay")).collect();
     let (first, last) = (msgs.first().map_or(0, |m| m.log_time_ns), msgs.last().map_or(0, |m| m.log_time_ns));
     let duration_s = last.saturating_sub(first) as f64 * 1e-9;
-    let mut truth = Vec::new();
-    let mut vision = Vec::new();
+    let (truth, vision) = scenes(&msgs);
     let mut goals: BTreeMap<&str, u32> = BTreeMap::new();
     let mut goal_events = false;
     let mut stuck_start: BTreeMap<u32, u64> = BTreeMap::new();
@@ -182,15 +255,6 @@ pub fn compute(messages: &[LoggedMsg], th: &Thresholds) -> MatchStats {
     let (mut ball_seen, mut latency_sum, mut frames_with_camera) = (0u64, 0u64, 0u64);
     for m in &msgs {
         match &m.msg {
-            Msg::SimTruth(t) => truth.push(Scene {
-                t_ns: m.log_time_ns,
-                ball: t.ball.and_then(|b| b.position).map(|p| (p.x_mm, p.y_mm)),
-                robots: t
-                    .robots
-                    .iter()
-                    .filter_map(|r| r.pose.map(|p| (Team::try_from(r.team).unwrap_or(Team::Unspecified), Some(r.robot_id), p.x_mm, p.y_mm)))
-                    .collect(),
-            }),
             Msg::Snapshot(s) => {
                 health.frames += 1;
                 for r in &s.robots {
@@ -200,11 +264,7 @@ pub fn compute(messages: &[LoggedMsg], th: &Thresholds) -> MatchStats {
                         seen_by_robot.entry(r.robot_id).or_default();
                     }
                 }
-                let ball = s.ball.filter(|b| b.seen).and_then(|b| b.position).map(|p| (p.x_mm, p.y_mm));
-                ball_seen += u64::from(ball.is_some());
-                let mut robots: Vec<_> = s.robots.iter().filter(|r| r.seen).filter_map(|r| r.pose.map(|p| (Team::Home, Some(r.robot_id), p.x_mm, p.y_mm))).collect();
-                robots.extend(s.opponents.iter().filter_map(|o| o.position).map(|p| (Team::Away, None, p.x_mm, p.y_mm)));
-                vision.push(Scene { t_ns: m.log_time_ns, ball, robots });
+                ball_seen += u64::from(s.ball.is_some_and(|b| b.seen && b.position.is_some()));
             }
             Msg::CameraFrame(f) => {
                 health.frames_dropped += u64::from(f.dropped_frames);
@@ -262,20 +322,9 @@ pub fn compute(messages: &[LoggedMsg], th: &Thresholds) -> MatchStats {
         }
     }
     // Possession with hysteresis.
-    let mut holder: Option<Team> = None;
     let mut held: BTreeMap<&str, u64> = BTreeMap::new();
-    for s in scenes {
-        let Some(b) = s.ball else { continue };
-        let nearest = |team: Team| s.robots.iter().filter(|r| r.0 == team).map(|r| (r.2 - b.0).hypot(r.3 - b.1)).fold(f64::INFINITY, f64::min);
-        let (h, a) = (nearest(Team::Home), nearest(Team::Away));
-        if h < th.possession_near_mm && a > th.possession_far_mm {
-            holder = Some(Team::Home);
-        } else if a < th.possession_near_mm && h > th.possession_far_mm {
-            holder = Some(Team::Away);
-        }
-        if let Some(t) = holder {
-            *held.entry(team_name(t)).or_default() += 1;
-        }
+    for t in possession(scenes, th).0.into_iter().flatten() {
+        *held.entry(team_name(t)).or_default() += 1;
     }
     let frames = scenes.len().max(1) as f64;
     let mut teams = BTreeMap::new();

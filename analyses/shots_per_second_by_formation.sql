@@ -1,0 +1,17 @@
+-- Shots per second of our team by formation, over every log given
+-- (the thesis claims 1-3 rotational shoots more often than 2-2 wings).
+WITH per_log AS (
+    SELECT log, COUNT(*) AS shots
+    FROM shots
+    WHERE source = 'truth' AND team = 'home'
+    GROUP BY log
+)
+SELECT m.formation,
+       COUNT(m.log) AS matches,
+       SUM(COALESCE(p.shots, 0)) AS shots,
+       SUM(m.duration_s) AS seconds,
+       SUM(COALESCE(p.shots, 0)) / SUM(m.duration_s) AS shots_per_second
+FROM matches m
+LEFT JOIN per_log p ON m.log = p.log
+GROUP BY m.formation
+ORDER BY shots_per_second DESC

@@ -1,0 +1,10 @@
+-- For every time our team lost the ball, how long until our next shot.
+SELECT l.log,
+       l.t_s AS lost_at_s,
+       MIN(s.t_s - l.t_s) AS seconds_to_next_shot
+FROM possession_changes l
+CROSS JOIN shots s
+WHERE s.log = l.log AND s.t_s > l.t_s
+  AND l.lost_by = 'home' AND s.team = 'home' AND s.source = 'truth'
+GROUP BY l.log, l.t_s
+ORDER BY l.log, lost_at_s

@@ -1,0 +1,42 @@
+//! `mi20 analyze`: a SQL file over the statistics tables of some logs.
+
+use std::io::Write as _;
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use polars::prelude::*;
+
+use super::stats::read_for_stats;
+use super::{AnalyzeArgs, StatsFormat};
+use crate::stats::tables::{query, tables};
+use crate::stats::Thresholds;
+
+pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
+    let Some((sql_path, logs)) = args.inputs.split_last().filter(|(p, _)| p.extension().is_some_and(|e| e == "sql")) else {
+        anyhow::bail!("the last argument must be the .sql file, after the logs");
+    };
+    let sql = std::fs::read_to_string(sql_path).with_context(|| format!("{}: cannot read", sql_path.display()))?;
+    let mut decoded = Vec::new();
+    for path in logs {
+        decoded.push((path.display().to_string(), read_for_stats(path)?));
+    }
+    let all = tables(&decoded, &Thresholds::default())?;
+    let mut result = query(&all, &sql).map_err(|e| {
+        let names: Vec<&str> = all.iter().map(|(n, _)| *n).collect();
+        anyhow::anyhow!("{}: {e} (tables: {})", sql_path.display(), names.join(", "))
+    })?;
+    let mut out: Box<dyn std::io::Write> = match &args.output {
+        Some(p) => Box::new(std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?),
+        None if args.format == StatsFormat::Parquet => anyhow::bail!("--format parquet needs -o FILE"),
+        None => Box::new(std::io::stdout()),
+    };
+    match args.format {
+        StatsFormat::Table => writeln!(out, "{result}")?,
+        StatsFormat::Csv => CsvWriter::new(&mut out).finish(&mut result)?,
+        StatsFormat::Json => JsonWriter::new(&mut out).with_json_format(JsonFormat::Json).finish(&mut result)?,
+        StatsFormat::Parquet => {
+            ParquetWriter::new(&mut out).finish(&mut result)?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
