@@ -136,10 +136,7 @@ impl Stage for Kalman {
     fn step(&mut self, ctx: &Ctx, (Current(snapshot), Latest(velocities)): Self::Input) -> Result<WorldData, StageError> {
         let now = ctx.log_time_ns;
         let dead = self.cfg.dead_time_ns();
-        if let Some(v) = &velocities {
-            self.history.push(v);
-        }
-        self.history.prune(now, 2 * dead + self.cfg.max_missing_ns());
+        super::update_history(&mut self.history, velocities.as_ref(), now, &self.cfg);
         let mut robots = Vec::new();
         for det in &snapshot.robots {
             let id = det.robot_id;

@@ -62,6 +62,14 @@ impl EstimatorConfig {
     }
 }
 
+/// Record the newest commands and forget those that can no longer act.
+pub fn update_history(history: &mut history::ControlHistory, velocities: Option<&crate::msg::v1::Velocities>, now_ns: u64, cfg: &EstimatorConfig) {
+    if let Some(v) = velocities {
+        history.push(v);
+    }
+    history.prune(now_ns, 2 * cfg.dead_time_ns() + cfg.max_missing_ns());
+}
+
 /// Reflect a ball that has left the field through a wall (not the goal
 /// mouths) back in.
 pub fn bounce(mut x: f64, mut y: f64, mut vx: f64, mut vy: f64) -> (f64, f64, f64, f64) {

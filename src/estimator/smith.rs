@@ -44,10 +44,7 @@ impl Stage for Smith {
     fn step(&mut self, ctx: &Ctx, (Current(snapshot), Latest(velocities)): Self::Input) -> Result<WorldData, StageError> {
         let now = ctx.log_time_ns;
         let dead = self.cfg.dead_time_ns();
-        if let Some(v) = &velocities {
-            self.history.push(v);
-        }
-        self.history.prune(now, 2 * dead + self.cfg.max_missing_ns());
+        super::update_history(&mut self.history, velocities.as_ref(), now, &self.cfg);
         let a = self.cfg.smoothing;
         let mut robots = Vec::new();
         for det in &snapshot.robots {
