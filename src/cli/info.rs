@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::InfoArgs;
 use crate::log::{LogFile, ScanEnd, ScanReport};
-use crate::msg::{Topic, PROTOBUF_ENCODING};
+use crate::msg::Topic;
 
 /// One channel's line of `mi20 info`.
 #[derive(Debug, Serialize, PartialEq)]
@@ -71,9 +71,7 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
     let mut channels = Vec::new();
     for (id, channel) in &report.channels {
         let count = counts.get(id).copied().unwrap_or(0);
-        let known = Topic::from_channel(&channel.topic).is_some_and(|(_, t)| {
-            channel.schema_encoding == PROTOBUF_ENCODING && t.schema_names().contains(&channel.schema_name)
-        });
+        let known = Topic::from_channel(&channel.topic).is_some_and(|(_, t)| channel.decodes_as(t));
         let problem = if known {
             String::new()
         } else {

@@ -45,6 +45,16 @@ pub struct ChannelInfo {
     pub schema_data: std::sync::Arc<Vec<u8>>,
 }
 
+impl ChannelInfo {
+    /// Whether mi20 can decode this channel as `topic`: protobuf messages of
+    /// a schema that topic may carry.
+    pub fn decodes_as(&self, topic: Topic) -> bool {
+        self.schema_encoding == PROTOBUF_ENCODING
+            && self.message_encoding == PROTOBUF_ENCODING
+            && topic.schema_names().contains(&self.schema_name)
+    }
+}
+
 /// How a scan ended.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ScanEnd {
@@ -167,11 +177,7 @@ impl LogFile {
     ) -> Result<ScanReport, LogError> {
         let buf: &[u8] = &self.bytes;
         let file_len = buf.len() as u64;
-        let mut schemas: BTreeMap<u16, Schema> = BTreeMap::new();
-        let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
-        let mut pending_channels: Vec<mcap::records::Channel> = Vec::new();
-        let mut metadata = BTreeMap::new();
-        let mut messages = 0u64;
+        let mut seen = Declared::default();
         let mut pos = mcap::MAGIC.len();
         let mut in_summary = false;
 
@@ -221,15 +227,7 @@ impl LogFile {
                                 break;
                             }
                         };
-                        if let Err(reason) = self.visit(
-                            record,
-                            &mut schemas,
-                            &mut channels,
-                            &mut pending_channels,
-                            &mut metadata,
-                            &mut messages,
-                            &mut on_message,
-                        )? {
+                        if let Err(reason) = seen.visit(record, &mut on_message)? {
                             failure = Some(reason);
                             break;
                         }
@@ -239,15 +237,7 @@ impl LogFile {
                     }
                 }
                 other if !in_summary => {
-                    if let Err(reason) = self.visit(
-                        other,
-                        &mut schemas,
-                        &mut channels,
-                        &mut pending_channels,
-                        &mut metadata,
-                        &mut messages,
-                        &mut on_message,
-                    )? {
+                    if let Err(reason) = seen.visit(other, &mut on_message)? {
                         break ScanEnd::Truncated { offset: pos as u64, reason };
                     }
                 }
@@ -255,56 +245,7 @@ impl LogFile {
             }
             pos = next;
         };
-        Ok(ScanReport { channels, metadata, messages, end, file_len })
-    }
-
-    /// Handle one record. `Ok(Err(reason))` marks the file as damaged here;
-    /// `Err` is an error of the message callback.
-    #[allow(clippy::too_many_arguments)]
-    fn visit(
-        &self,
-        record: Record<'_>,
-        schemas: &mut BTreeMap<u16, Schema>,
-        channels: &mut BTreeMap<u16, ChannelInfo>,
-        pending: &mut Vec<mcap::records::Channel>,
-        metadata: &mut BTreeMap<String, BTreeMap<String, String>>,
-        messages: &mut u64,
-        on_message: &mut impl FnMut(RawMessage<'_>) -> Result<(), LogError>,
-    ) -> Result<Result<(), String>, LogError> {
-        match record {
-            Record::Schema { header, data } => {
-                schemas.insert(
-                    header.id,
-                    Schema { name: header.name, encoding: header.encoding, data: std::sync::Arc::new(data.into_owned()) },
-                );
-                // A channel may arrive before its schema only in broken files;
-                // resolve any that were waiting.
-                let waiting = std::mem::take(pending);
-                for channel in waiting {
-                    add_channel(channel, schemas, channels, pending);
-                }
-            }
-            Record::Channel(channel) => add_channel(channel, schemas, channels, pending),
-            Record::Metadata(m) => {
-                metadata.insert(m.name, m.metadata);
-            }
-            Record::Message { header, data } => {
-                let Some(channel) = channels.get(&header.channel_id) else {
-                    return Ok(Err(format!("message refers to unknown channel id {}", header.channel_id)));
-                };
-                *messages += 1;
-                let data: Cow<'_, [u8]> = data;
-                on_message(RawMessage {
-                    channel,
-                    sequence: header.sequence,
-                    log_time_ns: header.log_time,
-                    publish_time_ns: header.publish_time,
-                    data: &data,
-                })?;
-            }
-            _ => {}
-        }
-        Ok(Ok(()))
+        Ok(ScanReport { channels: seen.channels, metadata: seen.metadata, messages: seen.messages, end, file_len })
     }
 
     /// Decode the messages the filter keeps, in log-time order (file order
@@ -375,10 +316,7 @@ impl LogFile {
             return Err(LogError::UnknownTopic { path: self.path.clone(), topic: channel.topic.clone() });
         };
         if !checked.contains(&channel.id) {
-            if channel.schema_encoding != PROTOBUF_ENCODING
-                || channel.message_encoding != PROTOBUF_ENCODING
-                || !topic.schema_names().contains(&channel.schema_name)
-            {
+            if !channel.decodes_as(topic) {
                 return Err(unknown_schema());
             }
             checked.insert(channel.id);
@@ -387,31 +325,80 @@ impl LogFile {
     }
 }
 
-fn add_channel(
-    channel: mcap::records::Channel,
-    schemas: &BTreeMap<u16, Schema>,
-    channels: &mut BTreeMap<u16, ChannelInfo>,
-    pending: &mut Vec<mcap::records::Channel>,
-) {
-    let (schema_name, schema_encoding, schema_data) = if channel.schema_id == 0 {
-        (String::new(), String::new(), Default::default())
-    } else if let Some(s) = schemas.get(&channel.schema_id) {
-        (s.name.clone(), s.encoding.clone(), s.data.clone())
-    } else {
-        pending.push(channel);
-        return;
-    };
-    channels.insert(
-        channel.id,
-        ChannelInfo {
-            id: channel.id,
-            topic: channel.topic,
-            message_encoding: channel.message_encoding,
-            schema_name,
-            schema_encoding,
-            schema_data,
-        },
-    );
+/// What a scan has learnt so far: schemas, channels (and those still
+/// waiting for their schema), metadata, and the messages handed out.
+#[derive(Default)]
+struct Declared {
+    schemas: BTreeMap<u16, Schema>,
+    channels: BTreeMap<u16, ChannelInfo>,
+    pending: Vec<mcap::records::Channel>,
+    metadata: BTreeMap<String, BTreeMap<String, String>>,
+    messages: u64,
+}
+
+impl Declared {
+    /// Handle one record. `Ok(Err(reason))` marks the file as damaged here;
+    /// `Err` is an error of the message callback.
+    fn visit(
+        &mut self,
+        record: Record<'_>,
+        on_message: &mut impl FnMut(RawMessage<'_>) -> Result<(), LogError>,
+    ) -> Result<Result<(), String>, LogError> {
+        match record {
+            Record::Schema { header, data } => {
+                self.schemas.insert(
+                    header.id,
+                    Schema { name: header.name, encoding: header.encoding, data: std::sync::Arc::new(data.into_owned()) },
+                );
+                // A channel may arrive before its schema only in broken files;
+                // resolve any that were waiting.
+                for channel in std::mem::take(&mut self.pending) {
+                    self.add_channel(channel);
+                }
+            }
+            Record::Channel(channel) => self.add_channel(channel),
+            Record::Metadata(m) => {
+                self.metadata.insert(m.name, m.metadata);
+            }
+            Record::Message { header, data } => {
+                let Some(channel) = self.channels.get(&header.channel_id) else {
+                    return Ok(Err(format!("message refers to unknown channel id {}", header.channel_id)));
+                };
+                self.messages += 1;
+                on_message(RawMessage {
+                    channel,
+                    sequence: header.sequence,
+                    log_time_ns: header.log_time,
+                    publish_time_ns: header.publish_time,
+                    data: &data,
+                })?;
+            }
+            _ => {}
+        }
+        Ok(Ok(()))
+    }
+
+    fn add_channel(&mut self, channel: mcap::records::Channel) {
+        let (schema_name, schema_encoding, schema_data) = if channel.schema_id == 0 {
+            (String::new(), String::new(), Default::default())
+        } else if let Some(s) = self.schemas.get(&channel.schema_id) {
+            (s.name.clone(), s.encoding.clone(), s.data.clone())
+        } else {
+            self.pending.push(channel);
+            return;
+        };
+        self.channels.insert(
+            channel.id,
+            ChannelInfo {
+                id: channel.id,
+                topic: channel.topic,
+                message_encoding: channel.message_encoding,
+                schema_name,
+                schema_encoding,
+                schema_data,
+            },
+        );
+    }
 }
 
 /// Largest uncompressed chunk the reader accepts.

@@ -177,10 +177,10 @@ impl<W: Write + Seek> LogWriter<W> {
             None => 0,
         };
         let header = MessageHeader { channel_id, sequence, log_time: log_time_ns, publish_time: log_time_ns };
-        let path = self.path.clone();
+        // The path is cloned only on failure, not for every message.
         self.writer
             .write_to_known_channel(&header, data)
-            .map_err(|source| LogError::Write { path, source })?;
+            .map_err(|source| LogError::Write { path: self.path.clone(), source })?;
         self.chunk_started_ns.get_or_insert(log_time_ns);
         self.messages_written += 1;
         Ok(())
