@@ -84,6 +84,8 @@ pub struct Vision {
     cfg: VisionConfig,
     lut: Lut,
     mapping: Mapping,
+    /// Expected blob areas: ball, team patch, identification patch.
+    expected_px: [f64; 3],
 }
 
 /// What vision found in one image.
@@ -101,17 +103,20 @@ impl Vision {
     pub fn new(cfg: VisionConfig) -> Result<Vision, VisionError> {
         let lut = cfg.colours.lut()?;
         let mapping = cfg.field.mapping()?;
-        Ok(Vision { cfg, lut, mapping })
+        // Expected areas in pixels of the ball, a team patch and an ID patch,
+        // at the scale of the field centre.
+        let s = mapping.scale_at(0.0, 0.0);
+        let px = |mm2: f64| mm2 * s * s;
+        let expected_px = [
+            px(std::f64::consts::PI * BALL_RADIUS_MM * BALL_RADIUS_MM),
+            px(patches::TEAM_PATCH.area()),
+            px(patches::SLOTS[0].area()),
+        ];
+        Ok(Vision { cfg, lut, mapping, expected_px })
     }
 
     pub fn mapping(&self) -> &Mapping {
         &self.mapping
-    }
-
-    /// Expected area in pixels of a patch of `mm2` square millimetres.
-    fn expected_px(&self, mm2: f64) -> f64 {
-        let s = self.mapping.scale_at(0.0, 0.0);
-        mm2 * s * s
     }
 
     /// Run vision on a BGR image.
@@ -130,9 +135,9 @@ impl Vision {
         let team = team_class(self.cfg.our_colour);
         let opponent = if team == ColourClass::Yellow { ColourClass::Blue } else { ColourClass::Yellow };
         let expected = |c: ColourClass| match c {
-            ColourClass::Ball => self.expected_px(std::f64::consts::PI * BALL_RADIUS_MM * BALL_RADIUS_MM),
-            ColourClass::Yellow | ColourClass::Blue => self.expected_px(patches::TEAM_PATCH.area()),
-            _ => self.expected_px(patches::SLOTS[0].area()),
+            ColourClass::Ball => self.expected_px[0],
+            ColourClass::Yellow | ColourClass::Blue => self.expected_px[1],
+            _ => self.expected_px[2],
         };
         let sized: Vec<&blobs::PixelBlob> = found
             .iter()
