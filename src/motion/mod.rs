@@ -117,7 +117,7 @@ impl Motion {
         {
             goal = Motion::meeting_point(pose.position, p, V2::new(v.vx_mm_s, v.vy_mm_s), g.pursuit_speed_mm_s);
         }
-        let twist = match controller {
+        let (twist, path) = match controller {
             Controller::Halt | Controller::Unspecified => return (Twist::default(), None),
             Controller::Velocities => {
                 return (Twist { speed_mm_s: action.speed_mm_s, angular_velocity_rad_s: action.angular_velocity_rad_s }, None);
@@ -144,7 +144,6 @@ impl Motion {
                 (twist, Some(path))
             }
         };
-        let (twist, path) = twist;
         // A speed cap keeps the curvature.
         let cap = if action.max_speed_mm_s > 0.0 { action.max_speed_mm_s } else { f64::INFINITY };
         let twist = if twist.speed_mm_s.abs() > cap {
