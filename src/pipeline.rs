@@ -119,6 +119,14 @@ pub fn default_implementations() -> BTreeMap<String, String> {
         .collect()
 }
 
+/// The default implementations of the slots after the camera: what footage
+/// (imported or live) runs through.
+pub fn camera_implementations() -> BTreeMap<String, String> {
+    let mut implementations = default_implementations();
+    implementations.remove("world");
+    implementations
+}
+
 /// A pipeline where every slot in `implementations` runs.
 pub fn record_pipeline(
     registry: &Registry,

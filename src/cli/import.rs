@@ -1,6 +1,5 @@
 //! `mi20 import video`: footage into a log.
 
-use std::collections::BTreeMap;
 use std::process::ExitCode;
 
 use anyhow::Context as _;
@@ -32,8 +31,7 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
     }
     let period_ns = (1e9 / fps).round() as u64;
     // What a replay --from vision runs downstream.
-    let pipeline: BTreeMap<&str, &str> =
-        [("vision", "pixels"), ("estimator", "smith"), ("strategy", "fsm"), ("motion", "thesis"), ("radio", "packet")].into_iter().collect();
+    let pipeline = crate::pipeline::camera_implementations();
     let mut config = serde_json::json!({ "strategy": { "home": "one-three-rotational" } });
     if let Some(text) = &calibration_toml {
         config["vision"] = serde_json::json!({ "calibration_toml": text });

@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 
-use super::record::{estimator_config, utc_timestamp};
+use super::record::{estimator_config, file_stamp, utc_timestamp};
 use super::sink::LogSink;
 use super::LiveArgs;
 use crate::edge::camera::Camera;
@@ -18,7 +18,7 @@ use crate::edge::serial::{RadioLink, SerialConfig};
 use crate::log::{LogWriter, RecordingMeta, WriterOptions};
 use crate::msg::v1::CameraFrame;
 use crate::msg::{Msg, Topic};
-use crate::pipeline::registry;
+use crate::pipeline::{camera_implementations, registry, SLOTS};
 use crate::radio::packet;
 use crate::sim::camera::SyntheticCamera;
 use crate::stage::{Ctx, Pipeline, Runner, Sink, Slot};
@@ -61,18 +61,17 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
         config["vision"] = serde_json::json!({ "calibration_toml": text });
     }
     let registry = registry();
-    let implementations = [("vision", "pixels"), ("estimator", "smith"), ("strategy", "fsm"), ("motion", "thesis"), ("radio", "packet")];
+    let pipeline = camera_implementations();
     let mut slots = vec![Slot::recorded("world", vec![Topic::CameraImage, Topic::CameraFrame])];
-    for (slot, name) in implementations {
-        slots.push(Slot::run(slot, registry.build(slot, name, &config)?));
+    for slot in SLOTS {
+        if let Some(name) = pipeline.get(slot) {
+            slots.push(Slot::run(slot, registry.build(slot, name, &config)?));
+        }
     }
     let mut runner = Runner::new(Pipeline::new(slots), "");
 
-    let output = args.output.clone().unwrap_or_else(|| {
-        PathBuf::from("logs").join(format!("live-{}.mcap", utc_timestamp().replace([':', '-'], "").replace('T', "-").trim_end_matches('Z')))
-    });
+    let output = args.output.clone().unwrap_or_else(|| PathBuf::from("logs").join(format!("live-{}.mcap", file_stamp())));
     let command_line = std::env::args().collect::<Vec<_>>().join(" ");
-    let pipeline: std::collections::BTreeMap<&str, &str> = implementations.into_iter().collect();
     let meta = RecordingMeta::new(&command_line, 0, &config.to_string())
         .with("mode", "live")
         .with("camera", args.camera.clone())

@@ -105,6 +105,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         bar.finish_and_clear();
     }
     let messages = sink.writer.messages_written();
+    let channels = sink.channels();
     sink.writer.finish().with_context(|| format!("finishing {}", output.display()))?;
 
     let seconds = frames_run as f64 * FRAME_PERIOD_NS as f64 * 1e-9;
@@ -112,9 +113,8 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         println!("interrupted after {seconds:.2} s; the log is finished and valid");
     }
     println!("match:    {seconds:.2} s, {frames_run} frames, seed {}, vision {vision}", args.seed);
-    println!("score:    home {} - {} away ({} goals)", sink.score.home, sink.score.away, sink.goals);
-    println!("stuck:    {} detections, {} recoveries restored progress", sink.stuck_detections, sink.recoveries_with_progress);
-    println!("messages: {messages} on {} channels", sink.counts.len());
+    println!("score:    home {} - {} away", sink.score.home, sink.score.away);
+    println!("messages: {messages} on {channels} channels");
     println!("written:  {}", output.display());
     println!();
     let stats = super::stats::of_file(&output)?;
@@ -141,8 +141,12 @@ fn parse_resolution(text: &str) -> anyhow::Result<(u32, u32)> {
 }
 
 fn default_output(seed: u64) -> PathBuf {
-    let stamp = utc_timestamp().replace([':', '-'], "").replace('T', "-");
-    PathBuf::from("logs").join(format!("match-{}-seed{seed}.mcap", stamp.trim_end_matches('Z')))
+    PathBuf::from("logs").join(format!("match-{}-seed{seed}.mcap", file_stamp()))
+}
+
+/// Now in UTC as `YYYYMMDD-HHMMSS`, for file names.
+pub fn file_stamp() -> String {
+    utc_timestamp().replace([':', '-'], "").replace('T', "-").trim_end_matches('Z').to_owned()
 }
 
 /// Now, in UTC, as `YYYY-MM-DDTHH:MM:SSZ`. Only the edge reads the clock.

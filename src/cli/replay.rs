@@ -96,8 +96,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let summary = replay(&mut runner, &messages, &mut sink)?;
     sink.writer.finish()?;
     println!("replayed {} frames ({} messages in) from {}", summary.frames, summary.messages_in, args.from);
-    for (channel, count) in sink.counts.iter().filter(|(c, _)| c.starts_with(REPLAY_PREFIX)) {
-        println!("  {channel:<32} {count}");
+    for (topic, count) in sink.counts.get(REPLAY_PREFIX).into_iter().flatten() {
+        println!("  {:<32} {count}", format!("{REPLAY_PREFIX}{}", topic.name()));
     }
     println!("written:  {}", output.display());
     Ok(ExitCode::SUCCESS)
