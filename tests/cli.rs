@@ -326,30 +326,6 @@ fn the_official_python_reader_decodes_every_channel() {
     assert!(channels.contains_key("/strategy/decisions") && channels.contains_key("/rf/packets"));
 }
 
-/// Read packets from the master side of a pty until `done` says so. Each
-/// read waits at most 20 s for data, so a broken sender fails the test
-/// instead of hanging it.
-fn read_packets(
-    master: &std::os::fd::OwnedFd,
-    deframer: &mut mi20::radio::packet::Deframer,
-    out: &mut Vec<mi20::radio::packet::Packet>,
-    done: impl Fn(&[mi20::radio::packet::Packet]) -> bool,
-) {
-    use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
-    use std::os::fd::AsFd as _;
-    let mut buf = [0u8; 256];
-    while !done(out) {
-        let mut fds = [PollFd::new(master.as_fd(), PollFlags::POLLIN)];
-        let ready = poll(&mut fds, PollTimeout::from(20_000u16)).unwrap();
-        assert!(ready > 0, "no bytes from the radio within 20 s; got {} packets", out.len());
-        match nix::unistd::read(master, &mut buf) {
-            Ok(n) => out.extend(deframer.push(&buf[..n])),
-            Err(nix::errno::Errno::EIO) => std::thread::yield_now(), // no slave open yet
-            Err(e) => panic!("reading the pty: {e}"),
-        }
-    }
-}
-
 #[test]
 fn the_radio_sends_wheel_speeds_over_a_pty_and_a_halt_packet_on_sigterm() {
     let pty = nix::pty::openpty(None, None).unwrap();
@@ -363,7 +339,7 @@ fn the_radio_sends_wheel_speeds_over_a_pty_and_a_halt_packet_on_sigterm() {
         .unwrap();
     let mut deframer = mi20::radio::packet::Deframer::default();
     let mut packets = Vec::new();
-    read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 5);
+    common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 5);
     for (i, p) in packets.iter().enumerate() {
         assert!(!p.halt);
         assert_eq!(p.wheels[2].left_mm_s, 250.0);
@@ -373,7 +349,7 @@ fn the_radio_sends_wheel_speeds_over_a_pty_and_a_halt_packet_on_sigterm() {
     }
     assert_eq!(deframer.skipped_bytes, 0);
     nix::sys::signal::kill(nix::unistd::Pid::from_raw(child.id() as i32), nix::sys::signal::Signal::SIGTERM).unwrap();
-    read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
+    common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
     let halt = packets.last().unwrap();
     assert!(halt.wheels.iter().all(|w| w.left_mm_s == 0.0 && w.right_mm_s == 0.0));
     let o = child.wait_with_output().unwrap();

@@ -1,6 +1,9 @@
 //! Vision on rendered frames: the synthetic camera paints random scenes,
 //! the real OpenCV pipeline reads them back, and ground truth grades it.
 
+mod common;
+
+use common::run as mi20;
 use mi20::msg::v1::{Point2, Pose2, SimTruth, Team, TruthBall, TruthRobot};
 use mi20::sim::camera::{CameraConfig, SyntheticCamera};
 use mi20::stage::Ctx;
@@ -130,10 +133,6 @@ fn the_black_space_check_makes_fewer_wrong_identities_when_robots_touch() {
 fn a_corrupt_image_is_a_clear_error() {
     let e = decode_image(b"\xff\xd8 this is not a jpeg").unwrap_err().to_string();
     assert!(e.contains("do not decode as an image"), "{e}");
-}
-
-fn mi20(args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_mi20")).args(args).output().expect("mi20 runs")
 }
 
 #[test]
@@ -332,8 +331,6 @@ fn colours_calibrated_from_samples_read_a_dim_unevenly_lit_hall() {
 
 #[test]
 fn live_plays_footage_through_every_stage_to_the_radio_and_halts_when_it_ends() {
-    use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
-    use std::os::fd::AsFd as _;
     let dir = tempfile::tempdir().unwrap();
     let pictures = dir.path().join("camera");
     std::fs::create_dir(&pictures).unwrap();
@@ -352,16 +349,7 @@ fn live_plays_footage_through_every_stage_to_the_radio_and_halts_when_it_ends() 
         .unwrap();
     let mut deframer = mi20::radio::packet::Deframer::default();
     let mut packets = Vec::new();
-    let mut buf = [0u8; 512];
-    while !packets.last().is_some_and(|p: &mi20::radio::packet::Packet| p.halt) {
-        let mut fds = [PollFd::new(pty.master.as_fd(), PollFlags::POLLIN)];
-        assert!(poll(&mut fds, PollTimeout::from(20_000u16)).unwrap() > 0, "no radio bytes within 20 s; {} packets", packets.len());
-        match nix::unistd::read(&pty.master, &mut buf) {
-            Ok(n) => packets.extend(deframer.push(&buf[..n])),
-            Err(nix::errno::Errno::EIO) => std::thread::yield_now(),
-            Err(e) => panic!("{e}"),
-        }
-    }
+    common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
     let o = child.wait_with_output().unwrap();
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -71,3 +71,27 @@ pub fn one_of_each() -> Vec<(&'static str, Msg)> {
         ("", Msg::GameEvent(GameEvent { header: h(1), kind: GameEventKind::Goal as i32, team: Team::Home as i32, ball: p(1110.0, 10.0), score: Some(Score { home: 1, away: 0 }), half: 1, detail: "goal".into() })),
     ]
 }
+
+/// Read packets from the master side of a pty until `done` says so. Each
+/// read waits at most 20 s for data, so a broken sender fails the test
+/// instead of hanging it.
+pub fn read_packets(
+    master: &std::os::fd::OwnedFd,
+    deframer: &mut mi20::radio::packet::Deframer,
+    out: &mut Vec<mi20::radio::packet::Packet>,
+    done: impl Fn(&[mi20::radio::packet::Packet]) -> bool,
+) {
+    use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
+    use std::os::fd::AsFd as _;
+    let mut buf = [0u8; 256];
+    while !done(out) {
+        let mut fds = [PollFd::new(master.as_fd(), PollFlags::POLLIN)];
+        let ready = poll(&mut fds, PollTimeout::from(20_000u16)).unwrap();
+        assert!(ready > 0, "no bytes from the radio within 20 s; got {} packets", out.len());
+        match nix::unistd::read(master, &mut buf) {
+            Ok(n) => out.extend(deframer.push(&buf[..n])),
+            Err(nix::errno::Errno::EIO) => std::thread::yield_now(), // no slave open yet
+            Err(e) => panic!("reading the pty: {e}"),
+        }
+    }
+}
