@@ -571,3 +571,17 @@ fn analyze_runs_the_shipped_sql_and_names_bad_sql_and_missing_tables() {
         assert_eq!(&bytes[..4], b"PAR1", "{table}");
     }
 }
+
+/// A match stopped before its first frame (here: too short to hold one; in
+/// the field: a signal at start-up) still leaves a finished log and succeeds.
+#[test]
+fn a_match_with_no_frames_leaves_a_valid_empty_log_and_succeeds() {
+    let dir = tmp();
+    let out = in_dir(&dir, "empty.mcap");
+    let o = run(&["record", "--duration", "0.01", "-o", path_str(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("no frames were played"), "{}", stdout(&o));
+    let (msgs, report) = LogFile::open(&out).unwrap().read(&Filter::default()).unwrap();
+    assert_eq!(report.end, ScanEnd::Complete);
+    assert!(msgs.is_empty());
+}

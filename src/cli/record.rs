@@ -117,6 +117,11 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     println!("messages: {messages} on {channels} channels");
     println!("written:  {}", output.display());
     println!();
+    if frames_run == 0 {
+        // Stopped before the first frame: a valid, empty log, and no match to describe.
+        println!("no frames were played, so there are no statistics");
+        return Ok(ExitCode::SUCCESS);
+    }
     let stats = super::stats::of_file(&output)?;
     super::stats::print_one(&mut std::io::stdout(), "statistics", &stats)?;
     Ok(ExitCode::SUCCESS)
