@@ -17,7 +17,10 @@ use crate::radio::RadioEncoder;
 use crate::strategy::file::load as load_strategy;
 use crate::strategy::StrategyStage;
 use crate::sim::kinematic::{KinematicConfig, KinematicWorld};
-use crate::stage::{boxed, Pipeline, Registry, Slot, StageConfig, StageError};
+use crate::sim::physics::{PhysicsConfig, PhysicsWorld};
+use crate::msg::Msg;
+use crate::sim::ahead::{World, WorldThread};
+use crate::stage::{boxed, Ctx, Pipeline, Registry, Runner, Sink, Slot, StageConfig, StageError};
 use crate::sim::camera::CameraConfig;
 use crate::vision::truth::TruthVision;
 use crate::vision::calibration::VisionCalibration;
@@ -60,6 +63,12 @@ pub fn registry() -> Registry {
         let world = KinematicWorld::new(cfg).map_err(|e| config_error("world", "kinematic", e))?;
         Ok(boxed("kinematic", world))
     });
+    r.register("world", "physics", "rapier2d MiroSot field: robots with motors and tyres, the ball, a referee, an opponent strategy", |config| {
+        let cfg: PhysicsConfig =
+            serde_json::from_value(config.get("world").cloned().unwrap_or_else(|| serde_json::json!({}))).map_err(|e| config_error("world", "physics", e))?;
+        let world = PhysicsWorld::new(cfg).map_err(|e| config_error("world", "physics", e))?;
+        Ok(boxed("physics", world))
+    });
     r.register("vision", "pixels", "OpenCV vision on /camera/image: segmentation, blobs, patch identification", |config| {
         let camera: CameraConfig = serde_json::from_value(config.pointer("/world/camera").cloned().unwrap_or_else(|| serde_json::json!({})))
             .map_err(|e| config_error("vision", "pixels", e))?;
@@ -68,8 +77,13 @@ pub fn registry() -> Registry {
             None => VisionCalibration::default(),
         };
         let (w, h) = calibration.field.as_ref().map_or((camera.width_px, camera.height_px), |f| (f.width_px, f.height_px));
-        let cfg = calibration.config_for(w, h).map_err(|e| config_error("vision", "pixels", e))?;
-        let vision = if calibration.field.is_some() { PixelVision::with_field(cfg) } else { PixelVision::new(cfg) }
+        let mut cfg = calibration.config_for(w, h).map_err(|e| config_error("vision", "pixels", e))?;
+        // A simulated lens is known exactly, as a calibrated one would be.
+        let lens = crate::sim::camera::lens_for(&camera).filter(|_| calibration.field.is_none());
+        if lens.is_some() {
+            cfg.field.lens = lens;
+        }
+        let vision = if calibration.field.is_some() || lens.is_some() { PixelVision::with_field(cfg) } else { PixelVision::new(cfg) }
             .map_err(|e| config_error("vision", "pixels", e))?;
         Ok(boxed("pixels", vision))
     });
@@ -107,7 +121,7 @@ pub fn registry() -> Registry {
 /// The implementation of each slot that a recording uses by default.
 pub fn default_implementations() -> BTreeMap<String, String> {
     [
-        ("world", "kinematic"),
+        ("world", "physics"),
         ("vision", "pixels"),
         ("estimator", "smith"),
         ("strategy", "fsm"),
@@ -125,6 +139,68 @@ pub fn camera_implementations() -> BTreeMap<String, String> {
     let mut implementations = default_implementations();
     implementations.remove("world");
     implementations
+}
+
+/// The world named `name`, built from the config's `world` table, for the
+/// run-ahead world thread.
+pub fn build_world(name: &str, config: &StageConfig) -> Result<Box<dyn World>, StageError> {
+    let table = config.get("world").cloned().unwrap_or_else(|| serde_json::json!({}));
+    match name {
+        "physics" => {
+            let cfg: PhysicsConfig = serde_json::from_value(table).map_err(|e| config_error("world", name, e))?;
+            Ok(Box::new(PhysicsWorld::new(cfg).map_err(|e| config_error("world", name, e))?))
+        }
+        "kinematic" => {
+            let cfg: KinematicConfig = serde_json::from_value(table).map_err(|e| config_error("world", name, e))?;
+            Ok(Box::new(KinematicWorld::new(cfg).map_err(|e| config_error("world", name, e))?))
+        }
+        other => Err(StageError::UnknownImplementation { slot: "world".to_owned(), name: other.to_owned(), known: "physics, kinematic".to_owned() }),
+    }
+}
+
+/// A simulated match: the world on its own thread, running ahead by its
+/// dead time (see [`crate::sim::ahead`]), and every other slot in line.
+/// Gives the same log as the world slot stepped in line.
+pub struct SimMatch {
+    world: WorldThread,
+    world_name: String,
+    runner: Runner,
+    period_ns: u64,
+}
+
+impl SimMatch {
+    /// A match of `frames` frames, one every `period_ns`.
+    pub fn new(
+        registry: &Registry,
+        implementations: &BTreeMap<String, String>,
+        config: &StageConfig,
+        frames: u64,
+        period_ns: u64,
+    ) -> Result<SimMatch, StageError> {
+        let world_name = implementations.get("world").map_or("physics", String::as_str);
+        let world = build_world(world_name, config)?;
+        let mut rest = implementations.clone();
+        rest.remove("world");
+        let runner = Runner::new(record_pipeline(registry, &rest, config)?, "");
+        let world = WorldThread::spawn(world, frames, move |k| Ctx::new(k, k * period_ns));
+        Ok(SimMatch { world, world_name: world_name.to_owned(), runner, period_ns })
+    }
+
+    /// Play frame `frame` (frames go in order from 0).
+    pub fn step(&mut self, frame: u64, sink: &mut dyn Sink) -> Result<(), StageError> {
+        let ctx = Ctx::new(frame, frame * self.period_ns);
+        let world = self.world.next_frame().map_err(|e| match e {
+            StageError::Failed { reason, .. } => StageError::Failed { slot: "world".to_owned(), implementation: self.world_name.clone(), frame, reason },
+            other => other,
+        })?;
+        self.runner.step(&ctx, &world, sink)?;
+        let packet = match self.runner.board().current(Topic::RfPackets) {
+            Some(Msg::RadioPacket(p)) => Some(p.clone()),
+            _ => None,
+        };
+        self.world.send_radio(packet);
+        Ok(())
+    }
 }
 
 /// A pipeline where every slot in `implementations` runs.

@@ -281,6 +281,16 @@ pub struct RecordArgs {
     /// Our strategy: a built-in name or a TOML file.
     #[arg(long, default_value = "one-three-rotational")]
     pub home: String,
+    /// The opponent's strategy: a built-in name or a TOML file (physics world).
+    #[arg(long, default_value = "ball-chaser")]
+    pub away: String,
+    /// World: `physics` (rapier2d field, referee, opponent strategy) or
+    /// `kinematic` (the small scripted world, opponents ignore --away).
+    #[arg(long, value_parser = ["physics", "kinematic"], default_value = "physics")]
+    pub world: String,
+    /// Length of a half, s; the match ends after two.
+    #[arg(long, default_value_t = 300.0)]
+    pub half_s: f64,
     /// Dead time between a radio command and its effect on the robots, ms.
     #[arg(long, default_value_t = 99.0)]
     pub dead_time_ms: f64,
@@ -294,6 +304,24 @@ pub struct RecordArgs {
     /// Camera resolution, WIDTHxHEIGHT.
     #[arg(long, default_value = "640x480")]
     pub resolution: String,
+    /// Camera frame rate; every stage runs once per frame.
+    #[arg(long, default_value_t = 1e9 / crate::field::FRAME_PERIOD_NS as f64)]
+    pub camera_fps: f64,
+    /// Camera latency, ms: each image shows the world this long ago.
+    #[arg(long, default_value_t = 0.0)]
+    pub camera_latency_ms: f64,
+    /// Exposure time for motion blur, ms (0 = sharp).
+    #[arg(long, default_value_t = 0.0)]
+    pub motion_blur_ms: f64,
+    /// Radial lens distortion k1 (0 = perfect lens; -0.1 is a typical barrel).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub lens_k1: f64,
+    /// Sensor noise, standard deviation in grey levels.
+    #[arg(long, default_value_t = 4.0)]
+    pub noise: f64,
+    /// JPEG quality of the recorded images, 1-100.
+    #[arg(long, default_value_t = 80)]
+    pub jpeg_quality: i32,
     /// Pace the match to the wall clock instead of running as fast as possible.
     #[arg(long)]
     pub realtime: bool,

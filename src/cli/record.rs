@@ -10,10 +10,8 @@ use anyhow::Context as _;
 
 use super::sink::LogSink;
 use super::RecordArgs;
-use crate::field::FRAME_PERIOD_NS;
 use crate::log::{LogWriter, RecordingMeta, WriterOptions};
-use crate::pipeline::{default_implementations, record_pipeline, registry};
-use crate::stage::{Ctx, Runner};
+use crate::pipeline::{default_implementations, registry, SimMatch};
 
 pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if !(args.duration.is_finite() && args.duration > 0.0) {
@@ -21,6 +19,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     }
     let output = args.output.clone().unwrap_or_else(|| default_output(args.seed));
     let mut implementations = default_implementations();
+    implementations.insert("world".to_owned(), args.world.clone());
     implementations.insert("estimator".to_owned(), args.estimator.clone());
     let vision = if args.no_images { "truth" } else { args.vision.as_str() };
     implementations.insert("vision".to_owned(), vision.to_owned());
@@ -28,19 +27,58 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if !(args.dead_time_ms.is_finite() && args.dead_time_ms >= 0.0) {
         anyhow::bail!("--dead-time-ms must be zero or more, got {}", args.dead_time_ms);
     }
+    if !(args.camera_fps.is_finite() && (5.0..=240.0).contains(&args.camera_fps)) {
+        anyhow::bail!("--camera-fps must be between 5 and 240, got {}", args.camera_fps);
+    }
+    if !(1..=100).contains(&args.jpeg_quality) {
+        anyhow::bail!("--jpeg-quality must be between 1 and 100, got {}", args.jpeg_quality);
+    }
+    if !(args.half_s.is_finite() && args.half_s > 0.0) {
+        anyhow::bail!("--half-s must be a positive number of seconds, got {}", args.half_s);
+    }
+    if !(args.noise.is_finite() && (0.0..=64.0).contains(&args.noise)) {
+        anyhow::bail!("--noise must be between 0 and 64 grey levels, got {}", args.noise);
+    }
+    let period_ns = (1e9 / args.camera_fps).round() as u64;
     let estimator = estimator_config(args.estimator_config.as_deref())?;
-    let config = serde_json::json!({
-        "estimator": estimator,
-        "world": {
+    let camera = if args.no_images {
+        serde_json::Value::Null
+    } else {
+        serde_json::json!({
+            "width_px": width,
+            "height_px": height,
+            "noise_sigma": args.noise,
+            "lens_k1": args.lens_k1,
+            "motion_blur_ms": args.motion_blur_ms,
+            "latency_ms": args.camera_latency_ms,
+        })
+    };
+    let world = match args.world.as_str() {
+        "kinematic" => serde_json::json!({
             "seed": args.seed,
             "home_driver": "radio",
             "dead_time_ms": args.dead_time_ms,
-            "camera": if args.no_images { serde_json::Value::Null } else { serde_json::json!({ "width_px": width, "height_px": height }) },
-        },
+            "camera": camera,
+            "jpeg_quality": args.jpeg_quality,
+        }),
+        _ => serde_json::json!({
+            "seed": args.seed,
+            "away": args.away,
+            "dead_time_ms": args.dead_time_ms,
+            "half_s": args.half_s,
+            "camera": camera,
+            "jpeg_quality": args.jpeg_quality,
+        }),
+    };
+    let config = serde_json::json!({
+        "estimator": estimator,
+        "world": world,
         "strategy": { "home": args.home },
+        "camera_fps": args.camera_fps,
     });
     let registry = registry();
-    let pipeline = record_pipeline(&registry, &implementations, &config)?;
+    let frames = (args.duration * 1e9 / period_ns as f64).round() as u64;
+    let mut game = SimMatch::new(&registry, &implementations, &config, frames, period_ns)?;
 
     let command_line = std::env::args().collect::<Vec<_>>().join(" ");
     let meta = RecordingMeta::new(&command_line, args.seed, &config.to_string())
@@ -48,6 +86,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         .with("pipeline", serde_json::to_string(&implementations)?)
         .with("vision", implementations.get("vision").cloned().unwrap_or_default())
         .with("duration_s", args.duration.to_string())
+        .with("frame_period_ns", period_ns.to_string())
         .with("recorded_at_utc", utc_timestamp());
     // SIGINT and SIGTERM end the match after the current frame; the file is
     // then finished as usual. A second signal exits at once. Installed before
@@ -60,10 +99,6 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     }
     let writer = LogWriter::create(&output, &meta, WriterOptions::default())?;
     let mut sink = LogSink::new(writer);
-    let mut runner = Runner::new(pipeline, "");
-
-
-    let frames = (args.duration * 1e9 / FRAME_PERIOD_NS as f64).round() as u64;
     let progress = if std::io::stderr().is_terminal() {
         let bar = indicatif::ProgressBar::new(frames);
         bar.set_style(
@@ -83,19 +118,21 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
             interrupted = true;
             break;
         }
-        let ctx = Ctx::new(frame, frame * FRAME_PERIOD_NS);
-        runner.step(&ctx, &[], &mut sink).with_context(|| format!("recording {}", output.display()))?;
+        game.step(frame, &mut sink).with_context(|| format!("recording {}", output.display()))?;
         frames_run += 1;
+        if sink.match_ended {
+            break;
+        }
         if let Some(bar) = &progress {
             bar.set_position(frame + 1);
             bar.set_message(format!("{}:{}", sink.score.home, sink.score.away));
         }
-        if args.crash_at_s.is_some_and(|t| ctx.time_s() >= t) {
+        if args.crash_at_s.is_some_and(|t| (frame * period_ns) as f64 * 1e-9 >= t) {
             // Fault injection: die as a crash would, with no chance to finish.
             let _ = nix::sys::signal::raise(nix::sys::signal::Signal::SIGKILL);
         }
         if args.realtime {
-            let due = std::time::Duration::from_nanos((frame + 1) * FRAME_PERIOD_NS);
+            let due = std::time::Duration::from_nanos((frame + 1) * period_ns);
             if let Some(wait) = due.checked_sub(started.elapsed()) {
                 std::thread::sleep(wait);
             }
@@ -108,7 +145,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let channels = sink.channels();
     sink.writer.finish().with_context(|| format!("finishing {}", output.display()))?;
 
-    let seconds = frames_run as f64 * FRAME_PERIOD_NS as f64 * 1e-9;
+    let seconds = frames_run as f64 * period_ns as f64 * 1e-9;
     if interrupted {
         println!("interrupted after {seconds:.2} s; the log is finished and valid");
     }

@@ -16,11 +16,13 @@ pub struct LogSink {
     pub counts: BTreeMap<String, BTreeMap<Topic, u64>>,
     /// The score so far, for the progress bar.
     pub score: Score,
+    /// The referee ended the match.
+    pub match_ended: bool,
 }
 
 impl LogSink {
     pub fn new(writer: LogWriter<BufWriter<File>>) -> LogSink {
-        LogSink { writer, counts: BTreeMap::new(), score: Score::default() }
+        LogSink { writer, counts: BTreeMap::new(), score: Score::default(), match_ended: false }
     }
 
     /// Channels that received messages.
@@ -42,6 +44,7 @@ impl Sink for LogSink {
             && let Some(score) = event.score
         {
             self.score = score;
+            self.match_ended |= event.kind == crate::msg::v1::GameEventKind::MatchEnd as i32;
         }
         Ok(())
     }

@@ -16,6 +16,9 @@ pub type V2 = Vector2<f64>;
 pub struct Pose {
     pub position: V2,
     pub theta_rad: f64,
+    /// Signed speed along the heading, mm/s (positive forwards): which end
+    /// leads now.
+    pub speed_mm_s: f64,
 }
 
 /// A linear and angular velocity.
@@ -48,6 +51,12 @@ pub struct ControlGains {
     pub arrival_mm: f64,
     /// Largest centripetal acceleration ω·v before the wheels slip, mm/s².
     pub a_max_mm_s2: f64,
+    /// A moving robot keeps its leading end until the goal is this far
+    /// (rad) past the side, so it does not chatter between driving forwards
+    /// and backwards when the goal is beside it.
+    pub end_hysteresis_rad: f64,
+    /// Speed above which a robot counts as moving for the hysteresis, mm/s.
+    pub moving_mm_s: f64,
 }
 
 impl Default for ControlGains {
@@ -59,6 +68,8 @@ impl Default for ControlGains {
             pursuit_speed_mm_s: 1500.0,
             arrival_mm: 15.0,
             a_max_mm_s2: 6000.0,
+            end_hysteresis_rad: 0.5,
+            moving_mm_s: 100.0,
         }
     }
 }
@@ -68,6 +79,25 @@ impl Default for ControlGains {
 fn error_to_nearer_end(theta: f64, direction: f64) -> (f64, f64) {
     let e = wrap(direction - theta);
     if e.abs() > FRAC_PI_2 { (wrap(e - PI), -1.0) } else { (e, 1.0) }
+}
+
+/// The end to drive with towards `direction`: the nearer one, except that a
+/// moving robot keeps its leading end within the hysteresis band.
+fn end_towards(pose: &Pose, direction: f64, gains: &ControlGains) -> (f64, f64) {
+    let e = wrap(direction - pose.theta_rad);
+    let leading = if pose.speed_mm_s > gains.moving_mm_s {
+        1.0
+    } else if pose.speed_mm_s < -gains.moving_mm_s {
+        -1.0
+    } else {
+        0.0
+    };
+    let forwards = match leading {
+        l if l > 0.0 => e.abs() <= FRAC_PI_2 + gains.end_hysteresis_rad,
+        l if l < 0.0 => e.abs() < FRAC_PI_2 - gains.end_hysteresis_rad,
+        _ => e.abs() <= FRAC_PI_2,
+    };
+    if forwards { (e, 1.0) } else { (wrap(e - PI), -1.0) }
 }
 
 /// Turn on the spot to `heading` (either end may face it when
@@ -89,7 +119,7 @@ pub fn cosine(pose: &Pose, target: V2, pass_speed_mm_s: f64, gains: &ControlGain
     }
     let direction = to.y.atan2(to.x);
     let full_error = wrap(direction - pose.theta_rad);
-    let (e, sign) = error_to_nearer_end(pose.theta_rad, direction);
+    let (e, sign) = end_towards(pose, direction, gains);
     Twist {
         speed_mm_s: gains.k_p * d * full_error.cos() + sign * pass_speed_mm_s,
         angular_velocity_rad_s: gains.k_theta * e,
@@ -109,8 +139,10 @@ pub fn pursuit(pose: &Pose, goal: V2, gains: &ControlGains) -> Twist {
     let (s, c) = pose.theta_rad.sin_cos();
     let x = c * to.x + s * to.y;
     let y = -s * to.x + c * to.y;
-    // Drive with whichever end faces the goal: backwards mirrors the frame.
-    let (sign, lateral) = if x >= 0.0 { (1.0, y) } else { (-1.0, -y) };
+    // Drive with whichever end faces the goal (keeping the leading end
+    // within the hysteresis band): backwards mirrors the frame.
+    let (_, sign) = end_towards(pose, y.atan2(x) + pose.theta_rad, gains);
+    let lateral = sign * y;
     let curvature = 2.0 * lateral / d2;
     let stop = d2 / (gains.c_a_mm * gains.c_a_mm + d2);
     let forward = gains.pursuit_speed_mm_s * stop;
@@ -195,7 +227,24 @@ mod tests {
     use super::*;
 
     fn at(x: f64, y: f64, theta: f64) -> Pose {
-        Pose { position: V2::new(x, y), theta_rad: theta }
+        Pose { position: V2::new(x, y), theta_rad: theta, speed_mm_s: 0.0 }
+    }
+
+    #[test]
+    fn a_moving_robot_keeps_its_leading_end_for_a_goal_just_behind_its_side() {
+        let g = ControlGains::default();
+        // The goal is 100° off the heading: a robot at rest reverses, one
+        // already driving forwards keeps going forwards and turns.
+        let goal = V2::new(500.0 * 100f64.to_radians().cos(), 500.0 * 100f64.to_radians().sin());
+        let still = at(0.0, 0.0, 0.0);
+        let moving = Pose { speed_mm_s: 400.0, ..still };
+        assert!(pursuit(&still, goal, &g).speed_mm_s < 0.0);
+        assert!(pursuit(&moving, goal, &g).speed_mm_s > 0.0);
+        assert!(cosine(&still, goal, 0.0, &g).angular_velocity_rad_s < 0.0);
+        assert!(cosine(&moving, goal, 0.0, &g).angular_velocity_rad_s > 0.0);
+        // Far past the band, even a moving robot reverses.
+        let behind = V2::new(-500.0, 50.0);
+        assert!(pursuit(&moving, behind, &g).speed_mm_s < 0.0);
     }
 
     #[test]

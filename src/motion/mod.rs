@@ -60,7 +60,7 @@ fn v2(p: Option<Point2>) -> Option<V2> {
 
 fn pose_of(r: &RobotState) -> Option<Pose> {
     let p = r.predicted.or(r.observed)?;
-    Some(Pose { position: V2::new(p.x_mm, p.y_mm), theta_rad: p.theta_rad })
+    Some(Pose { position: V2::new(p.x_mm, p.y_mm), theta_rad: p.theta_rad, speed_mm_s: r.speed_mm_s })
 }
 
 impl Motion {

@@ -13,6 +13,12 @@
 //! controller just reversed it needs a few frames to swing its wheels
 //! through zero; that is not a stall (without this, bidirectional pursuit
 //! raised a false stuck event at almost every reversal in simulation).
+//!
+//! A second one: a robot whose observed speed rose across the window by
+//! more than `accelerating_ratio` of the command is answering it, only
+//! slower than the thesis's robots did (motors with an acceleration limit
+//! need more than a frame to swing through a large change). A stalled robot
+//! does not speed up.
 
 use std::collections::VecDeque;
 
@@ -28,6 +34,9 @@ pub struct StuckConfig {
     pub ratio: f64,
     /// Commands slower than this never count (a robot told to stand still is not stuck), mm/s.
     pub min_command_mm_s: f64,
+    /// A robot whose speed rose by this share of the command across the
+    /// window is accelerating, not stuck.
+    pub accelerating_ratio: f64,
     pub recovery_frames: u32,
     pub recovery_speed_mm_s: f64,
     pub recovery_turn_rad_s: f64,
@@ -40,6 +49,7 @@ impl Default for StuckConfig {
             window: 3,
             ratio: 0.7,
             min_command_mm_s: 100.0,
+            accelerating_ratio: 0.3,
             recovery_frames: 13,
             recovery_speed_mm_s: 800.0,
             recovery_turn_rad_s: 5.5,
@@ -97,6 +107,10 @@ impl StuckDetector {
         let before = self.sent[self.sent.len() - w - d];
         let direction = self.sent[self.sent.len() - d].signum();
         if before.signum() != direction {
+            return None;
+        }
+        let gained = (self.observed[n - 1] - self.observed[n - w]) * direction;
+        if gained > self.cfg.accelerating_ratio * self.sent[self.sent.len() - d].abs() {
             return None;
         }
         let mut last = (0.0, 0.0);
@@ -216,6 +230,20 @@ mod tests {
             let cmd = if f < 10 { 700.0 } else { -700.0 };
             assert!(d.step(*o, cmd).1.is_empty(), "frame {f}");
         }
+    }
+
+    #[test]
+    fn a_robot_ramping_up_behind_its_command_is_not_stuck_but_a_slow_stall_is() {
+        // From rest to 1000 mm/s at 12 m/s²: 360 mm/s more each frame.
+        let mut d = StuckDetector::new(StuckConfig::default());
+        for f in 0..12 {
+            let observed = if f < 4 { 0.0 } else { (360.0 * (f - 3) as f64).min(1000.0) };
+            assert!(d.step(observed, 1000.0).1.is_empty(), "frame {f}");
+        }
+        // Pushing against a robot: creeping at 100 mm/s, gaining nothing.
+        let mut d = StuckDetector::new(StuckConfig::default());
+        let detected = (0..12).any(|_| d.step(100.0, 1000.0).1.iter().any(|e| matches!(e, StuckEvent::Detected { .. })));
+        assert!(detected);
     }
 
     #[test]

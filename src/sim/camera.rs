@@ -1,18 +1,22 @@
 //! The synthetic camera: renders ground truth as an overhead camera sees a
 //! real MiroSot field (black matte surface, white walls and lines), with our
 //! robots' five patch layouts, the opponents' tops and the orange ball, then
-//! adds seeded sensor noise, uneven lighting and blur. Drawing goes through
-//! OpenCV; the result is what vision reads, like real footage.
+//! adds the realism knobs, all seeded: sensor noise, uneven lighting, focus
+//! blur, optional lens distortion, optional motion blur and camera latency.
+//! Drawing goes through OpenCV; the result is what vision reads, like real
+//! footage.
 
 use opencv::core::{Mat, Point, Scalar, Size, Vector, CV_8UC3};
 use opencv::imgproc::{self, LINE_AA};
 use opencv::prelude::*;
+use std::collections::VecDeque;
+
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::field::*;
 use crate::msg::v1::{ColourClass, SimTruth, Team};
-use crate::vision::geometry::{FieldCalibration, Mapping};
+use crate::vision::geometry::{FieldCalibration, Lens, Mapping};
 use crate::vision::patches::{Rect, LAYOUTS, OPPONENT_LAYOUT, SLOTS, TEAM_PATCH};
 use crate::vision::VisionError;
 
@@ -35,6 +39,15 @@ pub struct CameraConfig {
     pub seed: u64,
     /// Paint the home team blue instead of yellow.
     pub home_is_blue: bool,
+    /// Radial lens distortion k1 (OpenCV's model, focal length = image
+    /// width); 0 is a perfect lens, -0.1 a typical wide-angle barrel.
+    pub lens_k1: f64,
+    /// Exposure time for motion blur, ms (0 = none): moving robots and the
+    /// ball smear along their path over the exposure.
+    pub motion_blur_ms: f64,
+    /// Time from exposure to the frame reaching the pipeline, ms: each frame
+    /// shows the world as it was this long ago.
+    pub latency_ms: f64,
 }
 
 impl Default for CameraConfig {
@@ -49,6 +62,9 @@ impl Default for CameraConfig {
             brightness: 1.0,
             seed: 7,
             home_is_blue: false,
+            lens_k1: 0.0,
+            motion_blur_ms: 0.0,
+            latency_ms: 0.0,
         }
     }
 }
@@ -75,24 +91,107 @@ pub struct SyntheticCamera {
     cfg: CameraConfig,
     mapping: Mapping,
     background: Mat,
-    /// Per-pixel light gain in 1/256, from vignetting and gradient.
+    /// Per-byte light gain in 1/256, from vignetting and gradient.
     gain: Vec<u16>,
+    /// Sensor noise for two frames, drawn once; each frame reads one
+    /// frame's worth from a seeded offset.
+    noise: Vec<i8>,
+    /// Remap tables from the distorted image to the drawn one.
+    distortion: Option<(Mat, Mat)>,
+    /// Recent truths, oldest first, for latency and motion blur.
+    history: VecDeque<SimTruth>,
 }
 
 impl SyntheticCamera {
     pub fn new(cfg: CameraConfig) -> Result<SyntheticCamera, VisionError> {
         let mapping = FieldCalibration::default_for(cfg.width_px, cfg.height_px).mapping()?;
-        let mut cam = SyntheticCamera { cfg, mapping, background: Mat::default(), gain: Vec::new() };
+        for (name, v) in [("motion_blur_ms", cfg.motion_blur_ms), ("latency_ms", cfg.latency_ms)] {
+            if !(v.is_finite() && (0.0..=1000.0).contains(&v)) {
+                return Err(VisionError::Geometry(format!("camera {name} must be between 0 and 1000, got {v}")));
+            }
+        }
+        if !(cfg.lens_k1.is_finite() && (-0.5..=0.5).contains(&cfg.lens_k1)) {
+            return Err(VisionError::Geometry(format!("camera lens_k1 must be between -0.5 and 0.5, got {}", cfg.lens_k1)));
+        }
+        let mut cam = SyntheticCamera { cfg, mapping, background: Mat::default(), gain: Vec::new(), noise: Vec::new(), distortion: None, history: VecDeque::new() };
         cam.background = cam.draw_field()?;
         let (w, h) = (cfg.width_px as usize, cfg.height_px as usize);
         cam.gain = (0..w * h)
-            .map(|i| {
+            .flat_map(|i| {
                 let (x, y) = ((i % w) as f64 / w as f64 - 0.5, (i / w) as f64 / h as f64 - 0.5);
                 let g = cfg.brightness * (1.0 - cfg.vignetting * (x * x + y * y) * 2.0) * (1.0 - cfg.gradient * (x + 0.5));
-                (g.clamp(0.05, 1.5) * 256.0) as u16
+                [(g.clamp(0.05, 1.5) * 256.0) as u16; 3]
             })
             .collect();
+        cam.noise = noise_table(cfg.noise_sigma, cfg.seed, 2 * w * h * 3);
+        if let Some(lens) = cam.lens() {
+            cam.distortion = Some(distortion_maps(&lens, cfg.width_px, cfg.height_px)?);
+        }
         Ok(cam)
+    }
+
+    /// The lens this camera has, as a team would calibrate it; `None` for a
+    /// perfect lens.
+    pub fn lens(&self) -> Option<Lens> {
+        lens_for(&self.cfg)
+    }
+
+    /// The camera latency in nanoseconds.
+    pub fn latency_ns(&self) -> u64 {
+        (self.cfg.latency_ms * 1e6).round() as u64
+    }
+
+    /// Forget the frames seen so far.
+    pub fn clear(&mut self) {
+        self.history.clear();
+    }
+
+    /// Take the frame of the world at `truth`: the image shows the world one
+    /// latency ago, smeared over the exposure when motion blur is on.
+    pub fn capture(&mut self, truth: &SimTruth, frame: u64) -> Result<Mat, VisionError> {
+        let now = truth.header.map_or(0, |h| h.log_time_ns);
+        self.history.push_back(truth.clone());
+        let keep_ns = self.latency_ns() + (self.cfg.motion_blur_ms * 1e6) as u64;
+        while self.history.len() > 2 && self.history.get(1).is_some_and(|t| t.header.map_or(0, |h| h.log_time_ns) + keep_ns <= now) {
+            self.history.pop_front();
+        }
+        let shown_at = now.saturating_sub(self.latency_ns());
+        let mut img = if self.cfg.motion_blur_ms > 0.0 {
+            let start = shown_at.saturating_sub((self.cfg.motion_blur_ms * 1e6) as u64);
+            let times = [start, (start + shown_at) / 2, shown_at];
+            let mut sum = Mat::default();
+            for (k, t) in times.iter().enumerate() {
+                let sub = self.draw(&self.truth_at(*t))?;
+                if k == 0 {
+                    sum = sub;
+                } else {
+                    let mut out = Mat::default();
+                    let w = 1.0 / (k + 1) as f64;
+                    opencv::core::add_weighted(&sum, 1.0 - w, &sub, w, 0.0, &mut out, -1)?;
+                    sum = out;
+                }
+            }
+            sum
+        } else {
+            self.draw(&self.truth_at(shown_at))?
+        };
+        self.finish(&mut img, frame)?;
+        Ok(img)
+    }
+
+    /// The world at `t`, interpolated between the truths around it.
+    fn truth_at(&self, t: u64) -> SimTruth {
+        let time = |s: &SimTruth| s.header.map_or(0, |h| h.log_time_ns);
+        let after = self.history.iter().position(|s| time(s) >= t);
+        match after {
+            None => self.history.back().cloned().unwrap_or_default(),
+            Some(0) => self.history[0].clone(),
+            Some(i) => {
+                let (a, b) = (&self.history[i - 1], &self.history[i]);
+                let f = (t - time(a)) as f64 / (time(b) - time(a)).max(1) as f64;
+                interpolate(a, b, f)
+            }
+        }
     }
 
     pub fn config(&self) -> &CameraConfig {
@@ -155,8 +254,16 @@ impl SyntheticCamera {
         [(r.x0, r.y0), (r.x1, r.y0), (r.x1, r.y1), (r.x0, r.y1)].map(|(px, py)| (x + c * px - s * py, y + s * px + c * py))
     }
 
-    /// Render one frame of `truth`; `frame` seeds its noise.
+    /// Render one frame of `truth` with no latency or motion blur; `frame`
+    /// seeds its noise.
     pub fn render(&self, truth: &SimTruth, frame: u64) -> Result<Mat, VisionError> {
+        let mut img = self.draw(truth)?;
+        self.finish(&mut img, frame)?;
+        Ok(img)
+    }
+
+    /// The scene as drawn: field, robots, ball; no optics or sensor yet.
+    fn draw(&self, truth: &SimTruth) -> Result<Mat, VisionError> {
         let mut img = self.background.try_clone()?;
         let half = ROBOT_SIZE_MM / 2.0;
         let body = Rect { x0: -half, y0: -half, x1: half, y1: half };
@@ -181,30 +288,41 @@ impl SyntheticCamera {
             let r = (BALL_RADIUS_MM * self.mapping.scale_at(b.x_mm, b.y_mm) * f64::from(1 << SHIFT)) as i32;
             imgproc::circle(&mut img, self.px(b.x_mm, b.y_mm), r, paint(ColourClass::Ball), -1, LINE_AA, SHIFT)?;
         }
+        Ok(img)
+    }
+
+    /// Optics and sensor: focus blur, lens distortion, light and noise.
+    fn finish(&self, img: &mut Mat, frame: u64) -> Result<(), VisionError> {
         if self.cfg.blur_sigma_px > 0.0 {
             let mut blurred = Mat::default();
-            imgproc::gaussian_blur(&img, &mut blurred, Size::new(0, 0), self.cfg.blur_sigma_px, 0.0, opencv::core::BORDER_REPLICATE)?;
-            img = blurred;
+            // A kernel of about three sigmas each side, at least 3x3.
+            let k = ((self.cfg.blur_sigma_px * 3.0).ceil() as i32 * 2 + 1).max(3);
+            imgproc::gaussian_blur(&*img, &mut blurred, Size::new(k, k), self.cfg.blur_sigma_px, 0.0, opencv::core::BORDER_REPLICATE)?;
+            *img = blurred;
         }
-        self.expose(&mut img, frame)?;
-        Ok(img)
+        if let Some((map_x, map_y)) = &self.distortion {
+            let mut distorted = Mat::default();
+            imgproc::remap(&*img, &mut distorted, map_x, map_y, imgproc::INTER_LINEAR, opencv::core::BORDER_CONSTANT, paint(ColourClass::Field))?;
+            *img = distorted;
+        }
+        self.expose(img, frame)
     }
 
     /// Uneven light and sensor noise, seeded by the camera seed and frame.
     fn expose(&self, img: &mut Mat, frame: u64) -> Result<(), VisionError> {
-        let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ frame.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let data = img.data_bytes_mut()?;
-        let mut noise = vec![0u8; data.len() * 2];
-        if self.cfg.noise_sigma > 0.0 {
-            rng.fill_bytes(&mut noise);
-        }
-        // Triangular noise (sum of two uniforms) with the requested sigma.
-        let amplitude = self.cfg.noise_sigma * 6f64.sqrt();
-        let scale = (amplitude / 255.0 * 256.0) as i32;
-        for (i, px) in data.iter_mut().enumerate() {
-            let g = i32::from(self.gain[i / 3]);
-            let n = if self.cfg.noise_sigma > 0.0 { (i32::from(noise[2 * i]) + i32::from(noise[2 * i + 1]) - 255) * scale / 256 } else { 0 };
-            *px = ((i32::from(*px) * g >> 8) + n).clamp(0, 255) as u8;
+        let n = data.len();
+        let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ frame.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let offset = if self.noise.len() > n { (rng.next_u64() % (self.noise.len() - n) as u64) as usize } else { 0 };
+        let noise = self.noise.get(offset..offset + n).unwrap_or(&[]);
+        if noise.len() == n {
+            for ((p, g), z) in data.iter_mut().zip(&self.gain[..n]).zip(noise) {
+                *p = ((((u32::from(*p) * u32::from(*g)) >> 8) as i32) + i32::from(*z)).clamp(0, 255) as u8;
+            }
+        } else {
+            for (p, g) in data.iter_mut().zip(&self.gain[..n]) {
+                *p = ((u32::from(*p) * u32::from(*g)) >> 8).min(255) as u8;
+            }
         }
         Ok(())
     }
@@ -216,4 +334,79 @@ impl SyntheticCamera {
         opencv::imgcodecs::imencode(".jpg", img, &mut buf, &params)?;
         Ok(buf.to_vec())
     }
+}
+
+/// `len` samples of triangular noise (the sum of two uniforms) with
+/// standard deviation `sigma`, from a seeded generator; empty for no noise.
+fn noise_table(sigma: f64, seed: u64, len: usize) -> Vec<i8> {
+    if sigma <= 0.0 {
+        return Vec::new();
+    }
+    let amplitude = (sigma * 6f64.sqrt()).min(127.0);
+    let mut state = ChaCha8Rng::seed_from_u64(seed).next_u64();
+    let mut out = Vec::with_capacity(len);
+    while out.len() < len {
+        let bits = splitmix64(&mut state);
+        for k in 0..4 {
+            let pair = (bits >> (16 * k)) as u32;
+            let u = f64::from(pair & 0xFF) + f64::from((pair >> 8) & 0xFF) - 255.0;
+            out.push((u / 255.0 * amplitude).round() as i8);
+        }
+    }
+    out.truncate(len);
+    out
+}
+
+fn splitmix64(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The lens of a camera configuration: focal length = image width, centred.
+pub fn lens_for(cfg: &CameraConfig) -> Option<Lens> {
+    (cfg.lens_k1 != 0.0).then(|| {
+        let f = f64::from(cfg.width_px);
+        Lens { fx: f, fy: f, cx: f64::from(cfg.width_px) / 2.0, cy: f64::from(cfg.height_px) / 2.0, k1: cfg.lens_k1, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 }
+    })
+}
+
+/// Remap tables that turn the drawn (ideal) image into what the lens makes
+/// of it: each distorted pixel looks up where the ideal lens would have put
+/// it, which is exactly what `undistortPoints` computes.
+fn distortion_maps(lens: &Lens, width_px: u32, height_px: u32) -> Result<(Mat, Mat), VisionError> {
+    use opencv::core::{Point2f, CV_32F};
+    let (w, h) = (width_px as i32, height_px as i32);
+    let grid: Vector<Point2f> = (0..h).flat_map(|v| (0..w).map(move |u| Point2f::new(u as f32, v as f32))).collect();
+    let k = Mat::from_slice_2d(&[[lens.fx, 0.0, lens.cx], [0.0, lens.fy, lens.cy], [0.0, 0.0, 1.0]])?;
+    let coefficients = [lens.k1, lens.k2, lens.p1, lens.p2, lens.k3];
+    let d = Mat::from_slice(&coefficients)?;
+    let mut ideal = Vector::<Point2f>::new();
+    opencv::calib3d::undistort_points(&grid, &mut ideal, &k, &d, &Mat::default(), &k)?;
+    let mut map_x = Mat::new_rows_cols_with_default(h, w, CV_32F, Scalar::all(0.0))?;
+    let mut map_y = Mat::new_rows_cols_with_default(h, w, CV_32F, Scalar::all(0.0))?;
+    for (i, p) in ideal.iter().enumerate() {
+        let (v, u) = ((i as i32) / w, (i as i32) % w);
+        *map_x.at_2d_mut::<f32>(v, u)? = p.x;
+        *map_y.at_2d_mut::<f32>(v, u)? = p.y;
+    }
+    Ok((map_x, map_y))
+}
+
+/// The world a fraction `f` of the way from `a` to `b`.
+fn interpolate(a: &SimTruth, b: &SimTruth, f: f64) -> SimTruth {
+    let mix = |x: f64, y: f64| x + (y - x) * f;
+    let mut out = b.clone();
+    for (r, ra) in out.robots.iter_mut().zip(&a.robots) {
+        if let (Some(p), Some(pa)) = (&mut r.pose, ra.pose) {
+            let dtheta = (p.theta_rad - pa.theta_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+            *p = crate::msg::v1::Pose2 { x_mm: mix(pa.x_mm, p.x_mm), y_mm: mix(pa.y_mm, p.y_mm), theta_rad: p.theta_rad - dtheta * (1.0 - f) };
+        }
+    }
+    if let (Some(bb), Some(ba)) = (out.ball.as_mut().and_then(|x| x.position.as_mut()), a.ball.and_then(|x| x.position)) {
+        *bb = crate::msg::v1::Point2 { x_mm: mix(ba.x_mm, bb.x_mm), y_mm: mix(ba.y_mm, bb.y_mm) };
+    }
+    out
 }

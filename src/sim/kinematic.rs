@@ -9,15 +9,14 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::field::*;
-use std::collections::VecDeque;
 
 use super::camera::{CameraConfig, SyntheticCamera};
+use super::receiver::Receiver;
 use crate::msg::foxglove::CompressedImage;
 use crate::msg::v1::{
     CameraFrame, GameEvent, GameEventKind, Point2, Pose2, RadioPacket, Score, SimTruth, Team, TruthBall, TruthRobot,
     Velocity2,
 };
-use crate::radio::packet;
 use crate::stage::{Ctx, Latest, Stage, StageError};
 
 /// Who drives our (home) robots.
@@ -97,11 +96,8 @@ pub struct KinematicWorld {
     score: Score,
     started: bool,
     last_time_ns: Option<u64>,
-    /// Radio packets received, with their arrival time, not yet in effect.
-    radio_queue: VecDeque<(u64, packet::Packet)>,
-    /// Wheel speeds (left, right) in effect for each home robot.
-    wheel_commands: [(f64, f64); TEAM_SIZE],
-    last_sequence: Option<u32>,
+    /// Our robots' radio receiver.
+    rx: Receiver,
 }
 
 impl KinematicWorld {
@@ -121,6 +117,7 @@ impl KinematicWorld {
         let rng = ChaCha8Rng::seed_from_u64(config.seed);
         let mut world = KinematicWorld {
             camera,
+            rx: Receiver::new(config.dead_time_ms),
             config,
             rng,
             robots: Vec::new(),
@@ -128,9 +125,6 @@ impl KinematicWorld {
             score: Score::default(),
             started: false,
             last_time_ns: None,
-            radio_queue: VecDeque::new(),
-            wheel_commands: [(0.0, 0.0); TEAM_SIZE],
-            last_sequence: None,
         };
         world.kick_off_positions();
         world
@@ -277,7 +271,7 @@ impl KinematicWorld {
 
     fn drive_by_wheels_step(&mut self, i: usize, dt: f64) {
         let id = self.robots[i].robot_id as usize;
-        let (l_cmd, r_cmd) = self.wheel_commands.get(id).copied().unwrap_or((0.0, 0.0));
+        let (l_cmd, r_cmd) = self.rx.command(id);
         let step = self.config.wheel_accel_mm_s2 * dt;
         let b = &mut self.robots[i];
         b.left += (l_cmd - b.left).clamp(-step, step);
@@ -291,20 +285,6 @@ impl KinematicWorld {
         // Pressed against a wall the wheels spin but the robot does not move.
         b.v = if dt > 0.0 { ((b.x - x0) * b.theta.cos() + (b.y - y0) * b.theta.sin()) / dt } else { 0.0 };
         b.omega = omega;
-    }
-
-    /// Queue a radio packet as a robot's receiver would: corrupt packets and
-    /// repeats are dropped. The dead time counts from when the pipeline sent
-    /// it (its header time), so it is the whole delay from command to motion.
-    fn receive(&mut self, now_ns: u64, radio: &RadioPacket) {
-        let sent_ns = radio.header.map_or(now_ns, |h| h.log_time_ns);
-        if self.last_sequence == Some(radio.sequence) {
-            return;
-        }
-        if let Ok(p) = packet::decode(&radio.payload) {
-            self.last_sequence = Some(radio.sequence);
-            self.radio_queue.push_back((sent_ns, p));
-        }
     }
 
     /// Robots are solid: two bodies closer than a robot's width are pushed
@@ -337,11 +317,10 @@ impl KinematicWorld {
     /// wheel speeds in exactly one dead time after it was sent, even in the
     /// middle of a frame: the dead time is continuous, not whole frames.
     fn drive_home(&mut self, prev_ns: u64, now_ns: u64) {
-        let dead_ns = (self.config.dead_time_ms * 1e6).round() as u64;
         let home: Vec<usize> = (0..self.robots.len()).filter(|i| self.robots[*i].team == Team::Home).collect();
         let mut t = prev_ns;
         loop {
-            let due = self.radio_queue.front().map(|(sent, _)| sent + dead_ns).filter(|e| *e <= now_ns);
+            let due = self.rx.next_due(now_ns);
             let until = due.unwrap_or(now_ns).max(t);
             if until > t {
                 for &i in &home {
@@ -349,12 +328,8 @@ impl KinematicWorld {
                 }
                 t = until;
             }
-            let Some(_) = due else { break };
-            if let Some((_, p)) = self.radio_queue.pop_front() {
-                for (id, w) in p.wheels.iter().enumerate() {
-                    self.wheel_commands[id] = if p.halt { (0.0, 0.0) } else { (w.left_mm_s, w.right_mm_s) };
-                }
-            }
+            let Some(due) = due else { break };
+            self.rx.apply_due(due);
         }
     }
 
@@ -405,8 +380,33 @@ impl Stage for KinematicWorld {
 
     fn step(&mut self, ctx: &Ctx, Latest(radio): Latest<RadioPacket>) -> Result<Self::Output, StageError> {
         if let Some(radio) = &radio {
-            self.receive(ctx.log_time_ns, radio);
+            super::ahead::World::receive(self, radio);
         }
+        self.frame_parts(ctx)
+    }
+
+    fn reset(&mut self) {
+        self.reset_world();
+    }
+}
+
+impl super::ahead::World for KinematicWorld {
+    fn dead_time_ns(&self) -> u64 {
+        (self.config.dead_time_ms * 1e6).round() as u64
+    }
+
+    fn receive(&mut self, radio: &RadioPacket) {
+        let now = self.last_time_ns.unwrap_or(0);
+        self.rx.receive(now, radio);
+    }
+
+    fn frame(&mut self, ctx: &Ctx) -> Result<Vec<crate::msg::Msg>, StageError> {
+        Ok(super::ahead::msgs(self.frame_parts(ctx)?))
+    }
+}
+
+impl KinematicWorld {
+    fn frame_parts(&mut self, ctx: &Ctx) -> Result<<Self as Stage>::Output, StageError> {
         let prev_ns = self.last_time_ns.unwrap_or(ctx.log_time_ns);
         let dt = match self.last_time_ns {
             Some(last) if ctx.log_time_ns > last => (ctx.log_time_ns - last) as f64 * 1e-9,
@@ -453,7 +453,7 @@ impl Stage for KinematicWorld {
         Ok((image, frame, truth, events))
     }
 
-    fn reset(&mut self) {
+    fn reset_world(&mut self) {
         let camera = self.camera.take();
         *self = KinematicWorld::with_camera(self.config.clone(), camera);
     }

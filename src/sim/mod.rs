@@ -1,5 +1,8 @@
 //! World sources: what stands in for the camera and the robots when none are
 //! attached. No file or device I/O.
 
+pub mod ahead;
 pub mod camera;
 pub mod kinematic;
+pub mod physics;
+pub mod receiver;

@@ -204,10 +204,15 @@ impl Vision {
     }
 }
 
+/// Colour, and no EXIF orientation: OpenCV would otherwise scan every JPEG
+/// byte by byte for EXIF markers, which took longer than the decoding.
+/// Camera frames are never rotated.
+pub const IMREAD_FLAGS: i32 = opencv::imgcodecs::IMREAD_COLOR | opencv::imgcodecs::IMREAD_IGNORE_ORIENTATION;
+
 /// Decode an encoded image (JPEG, PNG, ...) to BGR.
 pub fn decode_image(data: &[u8]) -> Result<Mat, VisionError> {
     let buf = Vector::<u8>::from_slice(data);
-    let mat = opencv::imgcodecs::imdecode(&buf, opencv::imgcodecs::IMREAD_COLOR)?;
+    let mat = opencv::imgcodecs::imdecode(&buf, IMREAD_FLAGS)?;
     if mat.empty() {
         return Err(VisionError::Image(format!("{} bytes do not decode as an image", data.len())));
     }

@@ -1,0 +1,97 @@
+//! Simulator speed. Issue targets: a headless 10-minute match runs at least
+//! 100 times faster than real time; with images and pixel vision on, at
+//! least 10 times. Each match runs the whole recording pipeline (world,
+//! vision, estimator, strategy, motion, radio) and writes every message to
+//! an in-memory MCAP log, as `mi20 record` does. Baselines in the same run:
+//! the kinematic world for the headless match, and the parts of a frame
+//! (render, JPEG encode, decode + vision) for the pixel match.
+//!
+//! The figures print as time per match; real-time factor = match length /
+//! time.
+
+use std::hint::black_box;
+use std::io::Cursor;
+use std::path::Path;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use mi20::field::FRAME_PERIOD_NS;
+use mi20::log::{LogWriter, RecordingMeta, WriterOptions};
+use mi20::msg::Msg;
+use mi20::sim::camera::{CameraConfig, SyntheticCamera};
+use mi20::stage::{Ctx, Sink};
+use mi20::vision::{Vision, VisionConfig};
+
+struct MemorySink(LogWriter<Cursor<Vec<u8>>>);
+
+impl Sink for MemorySink {
+    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), String> {
+        self.0.write_on(prefix, log_time_ns, msg).map_err(|e| e.to_string())
+    }
+}
+
+/// Play `seconds` of a match and return the log's size.
+fn play(world: &str, images: bool, seconds: f64) -> usize {
+    let registry = mi20::pipeline::registry();
+    let mut implementations = mi20::pipeline::default_implementations();
+    implementations.insert("world".to_owned(), world.to_owned());
+    implementations.insert("vision".to_owned(), if images { "pixels" } else { "truth" }.to_owned());
+    let camera = if images { serde_json::json!({}) } else { serde_json::Value::Null };
+    let world_cfg = match world {
+        "kinematic" => serde_json::json!({ "home_driver": "radio", "camera": camera }),
+        _ => serde_json::json!({ "camera": camera }),
+    };
+    let config = serde_json::json!({ "world": world_cfg, "strategy": { "home": "one-three-rotational" } });
+    let frames = (seconds * 1e9 / FRAME_PERIOD_NS as f64) as u64;
+    let mut game = mi20::pipeline::SimMatch::new(&registry, &implementations, &config, frames, FRAME_PERIOD_NS).expect("match");
+    let meta = RecordingMeta::new("bench", 7, &config.to_string());
+    let writer = LogWriter::new(Path::new("bench.mcap"), Cursor::new(Vec::new()), &meta, WriterOptions::default()).expect("writer");
+    let mut sink = MemorySink(writer);
+    for f in 0..frames {
+        game.step(f, &mut sink).expect("step");
+    }
+    sink.0.finish().expect("finish").into_inner().len()
+}
+
+fn bench(c: &mut Criterion) {
+    let mut group = c.benchmark_group("headless 10-minute match (600 s)");
+    group.sample_size(10);
+    group.bench_function("physics world, full pipeline, log in memory", |b| b.iter(|| black_box(play("physics", false, 600.0))));
+    group.bench_function("baseline: kinematic world, full pipeline, log in memory", |b| {
+        b.iter(|| black_box(play("kinematic", false, 600.0)))
+    });
+    group.finish();
+
+    let mut group = c.benchmark_group("10 s match with images and pixel vision");
+    group.sample_size(10);
+    group.bench_function("physics world, 640x480 JPEG, full pipeline, log in memory", |b| {
+        b.iter(|| black_box(play("physics", true, 10.0)))
+    });
+    group.finish();
+
+    // The parts of one pixel frame.
+    let mut world = mi20::sim::physics::PhysicsWorld::new(mi20::sim::physics::PhysicsConfig::default()).expect("world");
+    let (_, _, truth, _) = mi20::stage::Stage::step(&mut world, &Ctx::default(), mi20::stage::Latest(None)).expect("frame");
+    let mut camera = SyntheticCamera::new(CameraConfig::default()).expect("camera");
+    let img = camera.render(&truth, 1).expect("render");
+    let jpeg = SyntheticCamera::encode_jpeg(&img, 80).expect("jpeg");
+    let vision = Vision::new(VisionConfig::default_for(640, 480)).expect("vision");
+    let mut group = c.benchmark_group("one 640x480 frame, by part");
+    group.bench_function("render (draw, blur, light, noise)", |b| b.iter(|| black_box(camera.capture(&truth, 1).expect("capture"))));
+    group.bench_function("JPEG encode, quality 80", |b| b.iter(|| black_box(SyntheticCamera::encode_jpeg(&img, 80).expect("jpeg"))));
+    group.bench_function("JPEG decode, OpenCV imdecode", |b| {
+        b.iter(|| {
+            let buf = opencv::core::Vector::<u8>::from_slice(&jpeg);
+            black_box(opencv::imgcodecs::imdecode(&buf, mi20::vision::IMREAD_FLAGS).expect("decode"))
+        })
+    });
+    group.bench_function("JPEG decode + vision", |b| {
+        b.iter(|| {
+            let decoded = mi20::vision::decode_image(&jpeg).expect("decode");
+            black_box(vision.process(&decoded, &Ctx::default()).expect("vision"))
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,119 @@
+//! The simulated world on its own thread, running ahead of the pipeline.
+//!
+//! A radio packet sent at frame j moves the wheels one dead time later, so
+//! the world's step to frame k needs only the packets of frames up to
+//! k − 1 − a, where a = ⌊(dead time − 1 ns) / frame period⌋. With the
+//! default 99 ms and 30 ms frames the world may run three frames ahead:
+//! while the pipeline reads frame k's image, the world already simulates,
+//! renders and encodes frame k + 1. That is how a real camera works too, and
+//! on two cores it nearly halves the time of a match with images.
+//!
+//! The result is the same match, bit for bit, as stepping the world in
+//! line: the world waits for every packet it needs, receives packets in the
+//! order they were sent, and a packet that arrives early only waits in the
+//! receiver's queue until it falls due.
+
+use std::sync::mpsc;
+
+use crate::msg::v1::RadioPacket;
+use crate::msg::Msg;
+use crate::stage::{Ctx, StageError};
+
+/// A world that can run ahead of the pipeline by its dead time.
+pub trait World: Send {
+    /// The delay from a radio packet's send time to its effect, ns.
+    fn dead_time_ns(&self) -> u64;
+    /// Take a packet off the air (it takes effect one dead time after it
+    /// was sent).
+    fn receive(&mut self, radio: &RadioPacket);
+    /// Advance to `ctx` and produce the frame's messages.
+    fn frame(&mut self, ctx: &Ctx) -> Result<Vec<Msg>, StageError>;
+}
+
+/// How many frames a world with this dead time may run ahead.
+pub fn frames_ahead(dead_time_ns: u64, period_ns: u64) -> u64 {
+    dead_time_ns.saturating_sub(1) / period_ns.max(1)
+}
+
+/// The world thread's handle: send each frame's radio packet, receive each
+/// frame's world messages.
+pub struct WorldThread {
+    /// One entry per frame the pipeline finished: that frame's packet, if any.
+    radio: Option<mpsc::Sender<Option<RadioPacket>>>,
+    frames: mpsc::Receiver<Result<Vec<Msg>, StageError>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl WorldThread {
+    /// Run `world` for the frames `ctx_of(0..frames)` on a new thread.
+    pub fn spawn(mut world: Box<dyn World>, frames: u64, ctx_of: impl Fn(u64) -> Ctx + Send + 'static) -> WorldThread {
+        let (radio_tx, radio_rx) = mpsc::channel::<Option<RadioPacket>>();
+        let period = if frames > 1 { ctx_of(1).log_time_ns - ctx_of(0).log_time_ns } else { 1 };
+        let ahead = frames_ahead(world.dead_time_ns(), period);
+        let (frame_tx, frame_rx) = mpsc::sync_channel(ahead as usize + 1);
+        let thread = std::thread::Builder::new()
+            .name("mi20 world".to_owned())
+            .spawn(move || {
+                let mut received: u64 = 0;
+                let take = |p: Option<RadioPacket>, world: &mut Box<dyn World>, received: &mut u64| {
+                    if let Some(p) = p {
+                        world.receive(&p);
+                    }
+                    *received += 1;
+                };
+                for k in 0..frames {
+                    // Step k needs the packets of frames 0 ..= k - 1 - ahead.
+                    let needed = k.saturating_sub(ahead);
+                    while received < needed {
+                        match radio_rx.recv() {
+                            Ok(p) => take(p, &mut world, &mut received),
+                            Err(_) => return,
+                        }
+                    }
+                    // Take whatever else has arrived, in order: it only waits in the queue.
+                    while let Ok(p) = radio_rx.try_recv() {
+                        take(p, &mut world, &mut received);
+                    }
+                    let out = world.frame(&ctx_of(k));
+                    let failed = out.is_err();
+                    if frame_tx.send(out).is_err() || failed {
+                        return;
+                    }
+                }
+            })
+            .ok();
+        WorldThread { radio: Some(radio_tx), frames: frame_rx, thread }
+    }
+
+    /// The next frame's world messages.
+    pub fn next_frame(&self) -> Result<Vec<Msg>, StageError> {
+        self.frames.recv().map_err(|_| StageError::failed("the world thread stopped".to_owned()))?
+    }
+
+    /// The radio packet of the frame the pipeline just finished (`None`
+    /// when it sent none), for the world's robots. Call once per frame.
+    pub fn send_radio(&self, packet: Option<RadioPacket>) {
+        if let Some(tx) = &self.radio {
+            let _ = tx.send(packet);
+        }
+    }
+}
+
+impl Drop for WorldThread {
+    fn drop(&mut self) {
+        // Closing both channels ends the thread wherever it waits.
+        self.radio = None;
+        while self.frames.try_recv().is_ok() {}
+        if let Some(t) = self.thread.take() {
+            drop(std::mem::replace(&mut self.frames, mpsc::sync_channel(0).1));
+            let _ = t.join();
+        }
+    }
+}
+
+/// The messages of a world's Stage output, for [`World::frame`].
+pub fn msgs(output: impl crate::stage::IntoMsgs) -> Vec<Msg> {
+    let mut out = Vec::new();
+    output.into_msgs(&mut out);
+    out
+}
