@@ -113,6 +113,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
     let mut interrupted = false;
     let mut frames_run = 0;
+    let mut late_frames = 0u64;
     for frame in 0..frames {
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
@@ -133,8 +134,11 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         }
         if args.realtime {
             let due = std::time::Duration::from_nanos((frame + 1) * period_ns);
-            if let Some(wait) = due.checked_sub(started.elapsed()) {
-                std::thread::sleep(wait);
+            match due.checked_sub(started.elapsed()) {
+                Some(wait) => std::thread::sleep(wait),
+                // The frame took longer than its slot: a real camera would
+                // have dropped the next one.
+                None => late_frames += 1,
             }
         }
     }
@@ -152,6 +156,9 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     println!("match:    {seconds:.2} s, {frames_run} frames, seed {}, vision {vision}", args.seed);
     println!("score:    home {} - {} away", sink.score.home, sink.score.away);
     println!("messages: {messages} on {channels} channels");
+    if args.realtime {
+        println!("paced:    {late_frames} of {frames_run} frames finished after their {:.1} ms slot", period_ns as f64 * 1e-6);
+    }
     println!("written:  {}", output.display());
     println!();
     if frames_run == 0 {

@@ -130,6 +130,18 @@ pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> an
     if let Some(v) = &s.vision {
         let rates: Vec<String> = v.detection_rate_by_robot.iter().map(|(id, r)| format!("{id}: {:.0} %", r * 100.0)).collect();
         writeln!(out, "  vision      robots {}; ball {:.0} %", rates.join(", "), v.ball_detection_rate * 100.0)?;
+        if let Some(a) = &v.against_truth {
+            writeln!(
+                out,
+                "  vs truth    right id {:.1} % of {} robot frames ({} misplaced); ball {:.1} % of {} frames (within {} mm)",
+                a.identified_share * 100.0,
+                a.robot_frames,
+                a.misplaced,
+                a.ball_found_share * 100.0,
+                a.ball_frames,
+                crate::stats::TRUTH_MATCH_MM
+            )?;
+        }
     }
     writeln!(out, "  thresholds  shot {:.0} mm/s, contact {:.1} mm, possession {:.0}/{:.0} mm",
         s.thresholds.shot_speed_mm_s, s.thresholds.contact_mm, s.thresholds.possession_near_mm, s.thresholds.possession_far_mm)?;

@@ -12,6 +12,12 @@
 //! its neighbours refines the lag below the 1 ms grid. Without the
 //! acceleration in the model, a controller that swings its commands by
 //! 3 m/s in one frame reads as 20 ms or more of extra dead time.
+//!
+//! The error is Huber's: squared up to [`HUBER_MM_S`], linear beyond. In a
+//! match robots push each other and the walls; those frames follow no motor
+//! model, and with plain squares they pulled a 99 ms estimate to 64 ms on
+//! the physics simulator. (Trimming the worst frames instead threw away the
+//! informative frames at command changes and left the lag unidentified.)
 
 /// One robot's series.
 #[derive(Clone, Debug, Default)]
@@ -27,7 +33,8 @@ pub struct RobotSeries {
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct LagFit {
     pub dead_time_ms: f64,
-    /// Share of the observed speed's variance the model explains at the best lag.
+    /// Share of the observed speed's spread (in Huber's loss) the model
+    /// explains at the best lag.
     pub fit_r2: f64,
     pub frames: usize,
 }
@@ -42,6 +49,15 @@ pub struct DeadTimeEstimate {
     pub per_robot: Vec<(u32, LagFit)>,
     /// The motor acceleration that fitted best, mm/s² (infinite: none).
     pub acceleration_mm_s2: f64,
+}
+
+/// Residual speed beyond which the error grows linearly, mm/s.
+pub const HUBER_MM_S: f64 = 150.0;
+
+/// Huber's loss of a residual.
+fn huber(r: f64) -> f64 {
+    let a = r.abs();
+    if a <= HUBER_MM_S { a * a } else { HUBER_MM_S * (2.0 * a - HUBER_MM_S) }
 }
 
 /// Motor accelerations the fit tries, mm/s².
@@ -126,12 +142,12 @@ fn errors(series: &RobotSeries, lags_ms: &[f64], a_max: f64) -> (Vec<f64>, f64, 
     let obs: Vec<(f64, f64, f64)> =
         observed(&series.poses).into_iter().filter(|(a, b, _)| a - max_lag_ns >= first && *b <= last).collect();
     let mean = obs.iter().map(|o| o.2).sum::<f64>() / obs.len().max(1) as f64;
-    let sst = obs.iter().map(|o| (o.2 - mean).powi(2)).sum::<f64>();
+    let sst = obs.iter().map(|o| huber(o.2 - mean)).sum::<f64>();
     let sse = lags_ms
         .iter()
         .map(|lag| {
             let l = lag * 1e6;
-            obs.iter().map(|(a, b, v)| (v - held.average(a - l, b - l)).powi(2)).sum()
+            obs.iter().map(|(a, b, v)| huber(v - held.average(a - l, b - l))).sum()
         })
         .collect();
     (sse, sst, obs.len())

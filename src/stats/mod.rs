@@ -80,6 +80,74 @@ pub struct VisionHealth {
     pub ball_detection_rate: f64,
     pub frames_dropped: u64,
     pub mean_latency_ms: f64,
+    /// Against `/sim/truth`, when the log has it.
+    pub against_truth: Option<VisionAccuracy>,
+}
+
+/// Vision measured against ground truth, frame by frame: the truth of the
+/// moment the image was exposed (log time minus the camera latency).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct VisionAccuracy {
+    /// Our robots' truth poses compared.
+    pub robot_frames: u64,
+    /// Share of them that vision reported with the right id within
+    /// `TRUTH_MATCH_MM` of the truth.
+    pub identified_share: f64,
+    /// Reports of an id more than `TRUTH_MATCH_MM` away from that robot's
+    /// truth (a wrong identity or a bad fit).
+    pub misplaced: u64,
+    pub ball_frames: u64,
+    /// Share of frames in which vision found the ball within `TRUTH_MATCH_MM`.
+    pub ball_found_share: f64,
+}
+
+/// How close a detection must be to the truth to count as right, mm.
+pub const TRUTH_MATCH_MM: f64 = 40.0;
+
+fn accuracy(msgs: &[&LoggedMsg]) -> Option<VisionAccuracy> {
+    let mut truth_at: BTreeMap<u64, &crate::msg::v1::SimTruth> = BTreeMap::new();
+    let mut latency_at: BTreeMap<u64, u64> = BTreeMap::new();
+    for m in msgs {
+        match &m.msg {
+            Msg::SimTruth(t) => {
+                truth_at.insert(m.log_time_ns, t);
+            }
+            Msg::CameraFrame(f) => {
+                latency_at.insert(m.log_time_ns, f.capture_latency_ns);
+            }
+            _ => {}
+        }
+    }
+    if truth_at.is_empty() {
+        return None;
+    }
+    let mut a = VisionAccuracy::default();
+    let (mut identified, mut ball_found) = (0u64, 0u64);
+    for m in msgs {
+        let Msg::Snapshot(s) = &m.msg else { continue };
+        let exposed = m.log_time_ns.saturating_sub(latency_at.get(&m.log_time_ns).copied().unwrap_or(0));
+        let Some(truth) = truth_at.get(&exposed) else { continue };
+        let near = |x: f64, y: f64, p: Option<crate::msg::v1::Point2>| p.is_some_and(|p| (p.x_mm - x).hypot(p.y_mm - y) <= TRUTH_MATCH_MM);
+        for r in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
+            let Some(p) = r.pose else { continue };
+            a.robot_frames += 1;
+            let seen = s.robots.iter().find(|d| d.robot_id == r.robot_id && d.seen);
+            let at = seen.and_then(|d| d.pose).map(|q| crate::msg::v1::Point2 { x_mm: q.x_mm, y_mm: q.y_mm });
+            if near(p.x_mm, p.y_mm, at) {
+                identified += 1;
+            } else if at.is_some() {
+                a.misplaced += 1;
+            }
+        }
+        if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
+            a.ball_frames += 1;
+            let found = s.ball.as_ref().filter(|d| d.seen).and_then(|d| d.position);
+            ball_found += u64::from(near(b.x_mm, b.y_mm, found));
+        }
+    }
+    a.identified_share = identified as f64 / a.robot_frames.max(1) as f64;
+    a.ball_found_share = ball_found as f64 / a.ball_frames.max(1) as f64;
+    (a.robot_frames > 0).then_some(a)
 }
 
 /// Everything `mi20 stats` reports for one log.
@@ -369,6 +437,7 @@ pub fn compute(messages: &[LoggedMsg], th: &Thresholds) -> MatchStats {
         detection_rate_by_robot: seen_by_robot.into_iter().map(|(id, n)| (id, n as f64 / health.frames as f64)).collect(),
         ball_detection_rate: ball_seen as f64 / health.frames as f64,
         mean_latency_ms: if frames_with_camera > 0 { latency_sum as f64 / frames_with_camera as f64 * 1e-6 } else { 0.0 },
+        against_truth: accuracy(&msgs),
         ..health
     });
     MatchStats {

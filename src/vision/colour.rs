@@ -50,14 +50,20 @@ pub struct ColourCalibration {
 impl ColourCalibration {
     /// The ranges that suit mi20's synthetic camera, and a starting point for
     /// `mi20 calibrate colours` on real footage.
+    ///
+    /// The value floors of the patch colours sit well above the black top:
+    /// JPEG's chroma subsampling gives the dark gap between two touching
+    /// robots' patches their colour at low brightness, and with lower floors
+    /// those bridges merged the patches into one blob (vision then lost both
+    /// robots: 88 % right identities over a crowded minute, 99 % with these).
     pub fn default_for_sim() -> ColourCalibration {
         let r = |h: [u8; 2], s: [u8; 2], v: [u8; 2]| vec![HsvRange { h, s, v }];
         let mut classes = BTreeMap::new();
         classes.insert("ball".into(), r([4, 19], [110, 255], [70, 255]));
-        classes.insert("yellow".into(), r([20, 38], [90, 255], [70, 255]));
-        classes.insert("blue".into(), r([95, 130], [120, 255], [70, 255]));
-        classes.insert("green".into(), r([45, 88], [90, 255], [70, 255]));
-        classes.insert("pink".into(), r([145, 178], [60, 255], [90, 255]));
+        classes.insert("yellow".into(), r([20, 38], [90, 255], [130, 255]));
+        classes.insert("blue".into(), r([95, 130], [120, 255], [110, 255]));
+        classes.insert("green".into(), r([45, 88], [90, 255], [110, 255]));
+        classes.insert("pink".into(), r([145, 178], [60, 255], [130, 255]));
         ColourCalibration { classes }
     }
 

@@ -47,13 +47,15 @@ pub struct SizeLimits {
     /// Blobs smaller than this share of the expected area are noise.
     pub min_share: f64,
     /// Blobs larger than this multiple of the expected area are not patches
-    /// (two patches grown together are refused rather than misplaced).
+    /// (two patches grown together are refused rather than misplaced). At 3,
+    /// a patch touching a white line still counts: the line's blurred,
+    /// chroma-bled edge takes its colour (at 2.2 such patches were lost).
     pub max_share: f64,
 }
 
 impl Default for SizeLimits {
     fn default() -> Self {
-        SizeLimits { min_share: 0.3, max_share: 2.2 }
+        SizeLimits { min_share: 0.3, max_share: 3.0 }
     }
 }
 
