@@ -410,3 +410,65 @@ fn interpolate(a: &SimTruth, b: &SimTruth, f: f64) -> SimTruth {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::v1::{Point2, Pose2, TruthBall, TruthRobot};
+
+    fn at(frame: u64) -> SimTruth {
+        let x = -500.0 + 20.0 * frame as f64;
+        SimTruth {
+            header: crate::msg::header(frame, frame * 30_000_000),
+            robots: vec![TruthRobot { team: Team::Home as i32, robot_id: 1, pose: Some(Pose2 { x_mm: x, y_mm: 100.0, theta_rad: 0.3 }), ..Default::default() }],
+            ball: Some(TruthBall { position: Some(Point2 { x_mm: -x, y_mm: -50.0 }), velocity: None }),
+            dead_time_s: 0.0,
+        }
+    }
+
+    fn bytes(m: &Mat) -> Vec<u8> {
+        m.data_bytes().expect("bytes").to_vec()
+    }
+
+    #[test]
+    fn a_late_camera_shows_the_world_one_latency_ago_with_this_frames_noise() {
+        let mut late = SyntheticCamera::new(CameraConfig { latency_ms: 60.0, ..CameraConfig::default() }).expect("camera");
+        let still = SyntheticCamera::new(CameraConfig::default()).expect("camera");
+        let mut shown = Vec::new();
+        for f in 0..6 {
+            shown = bytes(&late.capture(&at(f), f).expect("capture"));
+        }
+        assert!(shown == bytes(&still.render(&at(3), 5).expect("render")));
+        assert!(shown != bytes(&still.render(&at(5), 5).expect("render")));
+        assert_eq!(late.latency_ns(), 60_000_000);
+    }
+
+    #[test]
+    fn motion_blur_smears_a_moving_robot_and_leaves_a_still_scene_alone() {
+        let cfg = CameraConfig { motion_blur_ms: 20.0, noise_sigma: 0.0, ..CameraConfig::default() };
+        let mut blurred = SyntheticCamera::new(cfg).expect("camera");
+        let sharp = SyntheticCamera::new(CameraConfig { noise_sigma: 0.0, ..CameraConfig::default() }).expect("camera");
+        blurred.capture(&at(0), 0).expect("capture");
+        let moving = bytes(&blurred.capture(&at(1), 1).expect("capture"));
+        assert!(moving != bytes(&sharp.render(&at(1), 1).expect("render")));
+        let mut still = SyntheticCamera::new(cfg).expect("camera");
+        still.capture(&at(1), 0).expect("capture");
+        let mut again = at(1);
+        again.header = crate::msg::header(1, 30_000_000);
+        let same = bytes(&still.capture(&again, 1).expect("capture"));
+        let reference = bytes(&sharp.render(&at(1), 1).expect("render"));
+        let worst = same.iter().zip(&reference).map(|(a, b)| a.abs_diff(*b)).max().unwrap_or(0);
+        assert!(worst <= 1, "a still scene changed by up to {worst} grey levels");
+    }
+
+    #[test]
+    fn lens_distortion_pulls_the_corners_in_and_is_refused_when_absurd() {
+        let plain = SyntheticCamera::new(CameraConfig::default()).expect("camera");
+        let barrel = SyntheticCamera::new(CameraConfig { lens_k1: -0.15, ..CameraConfig::default() }).expect("camera");
+        assert!(plain.lens().is_none());
+        assert_eq!(barrel.lens().map(|l| l.k1), Some(-0.15));
+        assert!(bytes(&plain.render(&at(2), 2).expect("render")) != bytes(&barrel.render(&at(2), 2).expect("render")));
+        assert!(SyntheticCamera::new(CameraConfig { lens_k1: 2.0, ..CameraConfig::default() }).is_err());
+        assert!(SyntheticCamera::new(CameraConfig { latency_ms: -1.0, ..CameraConfig::default() }).is_err());
+    }
+}

@@ -1,0 +1,180 @@
+//! The simulator and `mi20 record`, the main job: the full pipeline on
+//! rendered pixels, determinism, the run-ahead world thread, the camera's
+//! realism knobs, the referee and the options.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{in_dir, path_str, run, stderr, stdout, tmp};
+use mi20::field::FRAME_PERIOD_NS;
+use mi20::log::{Filter, LogFile, LoggedMsg};
+use mi20::msg::v1::GameEventKind;
+use mi20::msg::Msg;
+use mi20::stage::{Ctx, Runner, VecSink};
+
+fn record(dir: &tempfile::TempDir, name: &str, extra: &[&str]) -> PathBuf {
+    let out = in_dir(dir, name);
+    let mut args = vec!["record", "-o", path_str(&out)];
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    assert!(o.status.success(), "record failed: {}", stderr(&o));
+    out
+}
+
+fn messages(path: &Path) -> Vec<LoggedMsg> {
+    LogFile::open(path).unwrap().read_complete(&Filter::default()).unwrap()
+}
+
+fn stats(path: &Path) -> serde_json::Value {
+    let o = run(&["stats", path_str(path), "--format", "json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_str(&stdout(&o)).unwrap()
+}
+
+#[test]
+fn the_main_job_on_rendered_pixels_sees_our_robots_and_the_ball_scores_and_repeats_itself() {
+    let dir = tmp();
+    let a = record(&dir, "a.mcap", &["--duration", "20", "--seed", "7"]);
+    let s = stats(&a);
+    let truth = &s["vision"]["against_truth"];
+    println!("vision against truth: {truth}; score {}", s["teams"]);
+    assert!(truth["identified_share"].as_f64().unwrap() >= 0.98, "{truth}");
+    assert!(truth["ball_found_share"].as_f64().unwrap() >= 0.98, "{truth}");
+    assert_eq!(truth["robot_frames"], 5 * 667);
+    assert!(s["teams"]["home"]["goals"].as_u64().unwrap() >= 1, "no home goal against the ball-chaser: {}", s["teams"]);
+
+    let b = record(&dir, "b.mcap", &["--duration", "20", "--seed", "7"]);
+    let (ma, mb) = (messages(&a), messages(&b));
+    assert_eq!(ma.len(), mb.len());
+    assert!(ma == mb, "two runs of seed 7 differ");
+    let o = run(&["info", path_str(&a), "--json"]);
+    let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(info["metadata"]["mi20"]["vision"], "pixels");
+    assert!(info["metadata"]["mi20"]["pipeline"].as_str().unwrap().contains("\"world\":\"physics\""));
+}
+
+/// Play `frames` frames with the world slot stepped in line, and with the
+/// world on its own thread running ahead.
+fn both_ways(world: &str, world_cfg: serde_json::Value, frames: u64) -> (Vec<(String, u64, Msg)>, Vec<(String, u64, Msg)>) {
+    let registry = mi20::pipeline::registry();
+    let mut implementations = mi20::pipeline::default_implementations();
+    implementations.insert("world".to_owned(), world.to_owned());
+    implementations.insert("vision".to_owned(), "truth".to_owned());
+    let config = serde_json::json!({ "world": world_cfg, "strategy": { "home": "one-three-rotational" } });
+
+    let mut in_line = Runner::new(mi20::pipeline::record_pipeline(&registry, &implementations, &config).unwrap(), "");
+    let mut a = VecSink::default();
+    for f in 0..frames {
+        in_line.step(&Ctx::new(f, f * FRAME_PERIOD_NS), &[], &mut a).unwrap();
+    }
+    let mut ahead = mi20::pipeline::SimMatch::new(&registry, &implementations, &config, frames, FRAME_PERIOD_NS).unwrap();
+    let mut b = VecSink::default();
+    for f in 0..frames {
+        ahead.step(f, &mut b).unwrap();
+    }
+    (a.messages, b.messages)
+}
+
+#[test]
+fn the_world_thread_running_ahead_gives_the_same_match_as_the_world_in_line() {
+    for (world, cfg) in [
+        ("physics", serde_json::json!({ "seed": 3 })),
+        ("physics", serde_json::json!({ "seed": 3, "dead_time_ms": 0.0 })),
+        ("physics", serde_json::json!({ "seed": 3, "dead_time_ms": 150.0 })),
+        ("kinematic", serde_json::json!({ "seed": 3, "home_driver": "radio" })),
+    ] {
+        let (a, b) = both_ways(world, cfg.clone(), 400);
+        assert_eq!(a.len(), b.len(), "{world} {cfg}");
+        assert!(a == b, "{world} {cfg}: the run-ahead world differs from the world in line");
+    }
+    assert_eq!(mi20::sim::ahead::frames_ahead(99_000_000, FRAME_PERIOD_NS), 3);
+    assert_eq!(mi20::sim::ahead::frames_ahead(90_000_000, FRAME_PERIOD_NS), 2);
+    assert_eq!(mi20::sim::ahead::frames_ahead(0, FRAME_PERIOD_NS), 0);
+}
+
+fn accuracy(path: &Path) -> f64 {
+    stats(path)["vision"]["against_truth"]["identified_share"].as_f64().unwrap()
+}
+
+#[test]
+fn vision_reads_a_distorted_lens_a_late_camera_and_motion_blur() {
+    let dir = tmp();
+    let sharp = record(&dir, "sharp.mcap", &["--duration", "3", "--seed", "5"]);
+    let lens = record(&dir, "lens.mcap", &["--duration", "3", "--seed", "5", "--lens-k1", "-0.15"]);
+    let late = record(&dir, "late.mcap", &["--duration", "3", "--seed", "5", "--camera-latency-ms", "60"]);
+    let blur = record(&dir, "blur.mcap", &["--duration", "3", "--seed", "5", "--motion-blur-ms", "15"]);
+    for (name, log) in [("sharp", &sharp), ("lens", &lens), ("late", &late), ("blur", &blur)] {
+        let share = accuracy(log);
+        println!("{name}: right id {:.1} %", share * 100.0);
+        assert!(share >= 0.95, "{name}: {share}");
+    }
+    let image = |log: &Path, frame: usize| {
+        messages(log)
+            .into_iter()
+            .filter_map(|m| match m.msg {
+                Msg::CompressedImage(i) => Some(i.data),
+                _ => None,
+            })
+            .nth(frame)
+            .unwrap()
+    };
+    assert_ne!(image(&sharp, 50), image(&lens, 50), "the lens changed nothing");
+    assert_ne!(image(&sharp, 50), image(&blur, 50), "motion blur changed nothing");
+    let latencies: Vec<u64> = messages(&late)
+        .into_iter()
+        .filter_map(|m| match m.msg {
+            Msg::CameraFrame(f) => Some(f.capture_latency_ns),
+            _ => None,
+        })
+        .collect();
+    assert!(!latencies.is_empty() && latencies.iter().all(|l| *l == 60_000_000));
+}
+
+#[test]
+fn the_referee_plays_halves_and_ends_the_match() {
+    let dir = tmp();
+    let log = record(&dir, "halves.mcap", &["--duration", "10", "--half-s", "1.5", "--no-images"]);
+    let events: Vec<(u64, i32, u32)> = messages(&log)
+        .into_iter()
+        .filter_map(|m| match m.msg {
+            Msg::GameEvent(e) => Some((m.log_time_ns, e.kind, e.half)),
+            _ => None,
+        })
+        .collect();
+    let kinds: Vec<i32> = events.iter().map(|e| e.1).collect();
+    for kind in [GameEventKind::MatchStart, GameEventKind::HalfStart, GameEventKind::HalfEnd, GameEventKind::KickOff, GameEventKind::MatchEnd] {
+        assert!(kinds.contains(&(kind as i32)), "{kind:?} missing from {kinds:?}");
+    }
+    let end = events.iter().find(|e| e.1 == GameEventKind::MatchEnd as i32).unwrap();
+    assert_eq!(end.2, 2);
+    assert!((end.0 as f64 * 1e-9 - 3.0).abs() < 0.05, "match end at {} ns", end.0);
+    // Recording stopped at the end of the match, not at --duration.
+    let last = messages(&log).last().unwrap().log_time_ns;
+    assert!(last as f64 * 1e-9 < 3.1, "recorded until {last} ns");
+}
+
+#[test]
+fn record_options_camera_rate_opponent_and_bad_values() {
+    let dir = tmp();
+    let fast = record(&dir, "fast.mcap", &["--duration", "2", "--camera-fps", "50", "--away", "two-two-wings", "--no-images"]);
+    let frames = messages(&fast).iter().filter(|m| m.channel == "/sim/truth").count();
+    assert_eq!(frames, 100);
+    let kinematic = record(&dir, "kin.mcap", &["--duration", "1", "--world", "kinematic", "--no-images"]);
+    assert!(messages(&kinematic).iter().any(|m| m.channel == "/sim/truth"));
+    for (args, needle) in [
+        (vec!["--away", "no-such-strategy"], "no-such-strategy"),
+        (vec!["--camera-fps", "1000"], "--camera-fps"),
+        (vec!["--lens-k1", "3"], "lens_k1"),
+        (vec!["--jpeg-quality", "0"], "--jpeg-quality"),
+        (vec!["--half-s=-1"], "--half-s"),
+    ] {
+        let out = in_dir(&dir, "bad.mcap");
+        let mut all = vec!["record", "--duration", "1", "-o", path_str(&out)];
+        all.extend(args.iter().copied());
+        let o = run(&all);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"));
+    }
+}
