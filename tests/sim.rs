@@ -178,3 +178,59 @@ fn record_options_camera_rate_opponent_and_bad_values() {
         assert!(!stderr(&o).contains("panicked"));
     }
 }
+
+fn demo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/demo-seed7.mcap")
+}
+
+/// Share of our robots' truth poses that `channel`'s snapshots report with
+/// the right id within 40 mm.
+fn right_ids(msgs: &[LoggedMsg], channel: &str) -> f64 {
+    let truth: std::collections::BTreeMap<u64, &mi20::msg::v1::SimTruth> = msgs
+        .iter()
+        .filter_map(|m| match &m.msg {
+            Msg::SimTruth(t) => Some((m.log_time_ns, t)),
+            _ => None,
+        })
+        .collect();
+    let (mut right, mut total) = (0, 0);
+    for m in msgs.iter().filter(|m| m.channel == channel) {
+        let Msg::Snapshot(s) = &m.msg else { continue };
+        for r in truth[&m.log_time_ns].robots.iter().filter(|r| r.team == mi20::msg::v1::Team::Home as i32) {
+            let p = r.pose.unwrap();
+            total += 1;
+            right += usize::from(s.robots.iter().any(|d| {
+                d.robot_id == r.robot_id && d.seen && d.pose.is_some_and(|q| (q.x_mm - p.x_mm).hypot(q.y_mm - p.y_mm) <= 40.0)
+            }));
+        }
+    }
+    right as f64 / total.max(1) as f64
+}
+
+#[test]
+fn the_committed_demo_match_is_old_footage_that_replays_through_other_components() {
+    let o = run(&["info", path_str(&demo()), "--json"]);
+    assert!(o.status.success(), "logs/demo-seed7.mcap: {}", stderr(&o));
+    let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(info["metadata"]["mi20"]["seed"], "7");
+    let images = info["channels"].as_array().unwrap().iter().find(|c| c["topic"] == "/camera/image").cloned();
+    assert_eq!(images.map(|c| c["message_count"].clone()), Some(serde_json::json!(667)), "{}", info["channels"]);
+
+    let dir = tmp();
+    let vision = in_dir(&dir, "vision.mcap");
+    let o = run(&["replay", path_str(&demo()), "--from", "vision", "-o", path_str(&vision)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let replayed = messages(&vision);
+    let share = right_ids(&replayed, "/replay/vision/snapshot");
+    println!("vision re-run on the demo footage: {:.1} % right ids", share * 100.0);
+    assert!(share >= 0.98, "{share}: if vision changed on purpose, regenerate the demo (logs/README.md)");
+
+    let wings = in_dir(&dir, "wings.mcap");
+    let o = run(&["replay", path_str(&demo()), "--from", "strategy", "--strategy", "two-two-wings", "-o", path_str(&wings)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let msgs = messages(&wings);
+    let decisions = |channel: &str| msgs.iter().filter(|m| m.channel == channel).map(|m| &m.msg).collect::<Vec<_>>();
+    let (recorded, swapped) = (decisions("/strategy/decisions"), decisions("/replay/strategy/decisions"));
+    assert_eq!(recorded.len(), swapped.len());
+    assert!(recorded != swapped, "another strategy made the same decisions");
+}
