@@ -77,8 +77,19 @@ fn bench(c: &mut Criterion) {
     let vision = Vision::new(VisionConfig::default_for(640, 480)).expect("vision");
     let mut group = c.benchmark_group("one 640x480 frame, by part");
     group.bench_function("render (draw, blur, light, noise)", |b| b.iter(|| black_box(camera.capture(&truth, 1).expect("capture"))));
-    group.bench_function("JPEG encode, quality 80", |b| b.iter(|| black_box(SyntheticCamera::encode_jpeg(&img, 80).expect("jpeg"))));
-    group.bench_function("JPEG decode, OpenCV imdecode", |b| {
+    group.bench_function("JPEG encode, quality 80, TurboJPEG (what the camera uses)", |b| {
+        b.iter(|| black_box(SyntheticCamera::encode_jpeg(&img, 80).expect("jpeg")))
+    });
+    group.bench_function("baseline: JPEG encode, quality 80, OpenCV imencode", |b| {
+        b.iter(|| {
+            let mut buf = opencv::core::Vector::<u8>::new();
+            let params = opencv::core::Vector::<i32>::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, 80]);
+            opencv::imgcodecs::imencode(".jpg", &img, &mut buf, &params).expect("imencode");
+            black_box(buf)
+        })
+    });
+    group.bench_function("JPEG decode, TurboJPEG (what vision uses)", |b| b.iter(|| black_box(mi20::vision::decode_image(&jpeg).expect("decode"))));
+    group.bench_function("baseline: JPEG decode, OpenCV imdecode", |b| {
         b.iter(|| {
             let buf = opencv::core::Vector::<u8>::from_slice(&jpeg);
             black_box(opencv::imgcodecs::imdecode(&buf, mi20::vision::IMREAD_FLAGS).expect("decode"))

@@ -329,10 +329,7 @@ impl SyntheticCamera {
 
     /// Encode a frame as JPEG for `/camera/image`.
     pub fn encode_jpeg(img: &Mat, quality: i32) -> Result<Vec<u8>, VisionError> {
-        let mut buf = Vector::<u8>::new();
-        let params = Vector::<i32>::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, quality]);
-        opencv::imgcodecs::imencode(".jpg", img, &mut buf, &params)?;
-        Ok(buf.to_vec())
+        crate::vision::jpeg::encode(img, quality)
     }
 }
 

@@ -13,6 +13,7 @@ pub mod colour;
 pub mod debug;
 pub mod geometry;
 pub mod identify;
+pub mod jpeg;
 pub mod patches;
 pub mod truth;
 
@@ -206,13 +207,15 @@ impl Vision {
     }
 }
 
-/// Colour, and no EXIF orientation: OpenCV would otherwise scan every JPEG
-/// byte by byte for EXIF markers, which took longer than the decoding.
-/// Camera frames are never rotated.
+/// Colour, and no EXIF orientation: camera frames are never rotated.
 pub const IMREAD_FLAGS: i32 = opencv::imgcodecs::IMREAD_COLOR | opencv::imgcodecs::IMREAD_IGNORE_ORIENTATION;
 
-/// Decode an encoded image (JPEG, PNG, ...) to BGR.
+/// Decode an encoded image to BGR: JPEG through TurboJPEG, anything else
+/// (PNG, ...) through OpenCV.
 pub fn decode_image(data: &[u8]) -> Result<Mat, VisionError> {
+    if data.starts_with(&[0xFF, 0xD8]) {
+        return jpeg::decode(data).map_err(|e| VisionError::Image(format!("{} bytes do not decode as an image: {e}", data.len())));
+    }
     let buf = Vector::<u8>::from_slice(data);
     let mat = opencv::imgcodecs::imdecode(&buf, IMREAD_FLAGS)?;
     if mat.empty() {
