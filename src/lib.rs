@@ -30,3 +30,4 @@ pub mod strategy;
 pub mod stage;
 pub mod stats;
 pub mod vision;
+pub mod viz;

@@ -84,7 +84,12 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
         signal_hook::flag::register(signal, stop.clone()).context("installing the signal handler")?;
     }
     let writer = LogWriter::create(&output, &meta, WriterOptions::default())?;
-    let mut sink = LiveSink { log: LogSink::new(writer), link: &link };
+    let mut log = LogSink::new(writer);
+    if args.rerun || args.rerun_target.is_set() {
+        let id = format!("mi20-live-{}", file_stamp());
+        log.rerun = Some(super::view::LiveRerun::start(&args.rerun_target, &id, &output.with_extension("rrd"))?);
+    }
+    let mut sink = LiveSink { log, link: &link };
     if std::io::stderr().is_terminal() {
         eprintln!("live: camera {} -> radio {}; Ctrl-C halts the robots", args.camera, args.serial);
     }
@@ -138,10 +143,14 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     };
     // Whatever happened: stop the robots, then keep what was recorded.
     let (sent, errors) = (link.stats().packets_sent.load(Ordering::Relaxed), link.stats().write_errors.load(Ordering::Relaxed));
-    let LiveSink { log, .. } = sink;
+    let LiveSink { mut log, .. } = sink;
     link.shutdown();
     let messages = log.writer.messages_written();
+    let rerun = log.rerun.take();
     log.writer.finish().with_context(|| format!("finishing {}", output.display()))?;
+    if let Some(rerun) = rerun {
+        rerun.finish()?;
+    }
     println!("robots halted; {frame} frames, {sent} radio packets ({errors} write errors), {messages} messages recorded to {}", output.display());
     match outcome {
         Ok(why) => {

@@ -17,6 +17,7 @@ mod recover;
 mod replay;
 mod stats;
 mod sink;
+mod view;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -36,6 +37,9 @@ pub enum Command {
     /// Play a match and record every channel to an MCAP log under logs/.
     #[command(after_help = "Examples:\n  mi20 record\n  mi20 record --duration 60 --seed 3 -o logs/long.mcap")]
     Record(RecordArgs),
+    /// Show a recorded match in the Rerun viewer, or write it as an .rrd file.
+    #[command(after_help = "Examples:\n  mi20 view logs/demo-seed7.mcap\n  mi20 view logs/demo-seed7.mcap --save demo.rrd --from 5 --to 15\n  mi20 view logs/demo-seed7.mcap --connect rerun+http://127.0.0.1:9876/proxy --robot 2")]
+    View(ViewArgs),
     /// Describe a log: channels, schemas, counts, rates, time span, metadata.
     #[command(after_help = "Examples:\n  mi20 info logs/demo.mcap\n  mi20 info logs/demo.mcap --json | jq .channels")]
     Info(InfoArgs),
@@ -149,6 +153,11 @@ pub struct LiveArgs {
     /// Output log [default: logs/live-<date>-<time>.mcap].
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// Stream the match to Rerun as it runs (see `mi20 record --rerun`).
+    #[arg(long)]
+    pub rerun: bool,
+    #[command(flatten)]
+    pub rerun_target: RerunTarget,
 }
 
 #[derive(Debug, Subcommand)]
@@ -325,10 +334,51 @@ pub struct RecordArgs {
     /// Pace the match to the wall clock instead of running as fast as possible.
     #[arg(long)]
     pub realtime: bool,
+    /// Stream the match to Rerun as it runs (to --save, --connect, --spawn or
+    /// --serve; without one, a viewer on PATH or an .rrd next to the log).
+    #[arg(long)]
+    pub rerun: bool,
+    #[command(flatten)]
+    pub rerun_target: RerunTarget,
     /// Fault injection for crash tests: kill this process with SIGKILL right
     /// after the frame at this log time (seconds) is written.
     #[arg(long, hide = true)]
     pub crash_at_s: Option<f64>,
+}
+
+/// Where Rerun data goes. At most one; with none, `--spawn` when a `rerun`
+/// viewer is on PATH, else `--save` next to the log.
+#[derive(Debug, Args, Clone, Default)]
+pub struct RerunTarget {
+    /// Write an .rrd file.
+    #[arg(long, value_name = "OUT.rrd", conflicts_with_all = ["connect", "spawn", "serve"])]
+    pub save: Option<PathBuf>,
+    /// Stream to a running viewer over gRPC, e.g. rerun+http://127.0.0.1:9876/proxy.
+    #[arg(long, value_name = "URL", conflicts_with_all = ["spawn", "serve"])]
+    pub connect: Option<String>,
+    /// Start the `rerun` viewer (it must be on PATH) and stream to it.
+    #[arg(long, conflicts_with = "serve")]
+    pub spawn: bool,
+    /// Host a gRPC stream on 127.0.0.1 for a browser viewer, until Ctrl-C.
+    #[arg(long)]
+    pub serve: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// The recorded log.
+    pub log: PathBuf,
+    #[command(flatten)]
+    pub target: RerunTarget,
+    /// First second of log time to show.
+    #[arg(long, value_name = "T")]
+    pub from: Option<f64>,
+    /// Last second of log time to show.
+    #[arg(long, value_name = "T")]
+    pub to: Option<f64>,
+    /// Show only this robot's plots, targets and decisions.
+    #[arg(long, value_name = "N")]
+    pub robot: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -404,6 +454,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Record(args) => record::run(args),
         Command::Info(args) => info::run(args),
+        Command::View(args) => view::run(args),
         Command::Recover(args) => recover::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Radio(args) => radio::run(args),

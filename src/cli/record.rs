@@ -99,6 +99,10 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     }
     let writer = LogWriter::create(&output, &meta, WriterOptions::default())?;
     let mut sink = LogSink::new(writer);
+    if args.rerun || args.rerun_target.is_set() {
+        let id = format!("mi20-record-seed{}-{}", args.seed, file_stamp());
+        sink.rerun = Some(super::view::LiveRerun::start(&args.rerun_target, &id, &output.with_extension("rrd"))?);
+    }
     let progress = if std::io::stderr().is_terminal() {
         let bar = indicatif::ProgressBar::new(frames);
         bar.set_style(
@@ -147,6 +151,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     }
     let messages = sink.writer.messages_written();
     let channels = sink.channels();
+    let rerun = sink.rerun.take();
     sink.writer.finish().with_context(|| format!("finishing {}", output.display()))?;
 
     let seconds = frames_run as f64 * period_ns as f64 * 1e-9;
@@ -160,6 +165,9 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         println!("paced:    {late_frames} of {frames_run} frames finished after their {:.1} ms slot", period_ns as f64 * 1e-6);
     }
     println!("written:  {}", output.display());
+    if let Some(rerun) = rerun {
+        rerun.finish()?;
+    }
     println!();
     if frames_run == 0 {
         // Stopped before the first frame: a valid, empty log, and no match to describe.

@@ -18,11 +18,13 @@ pub struct LogSink {
     pub score: Score,
     /// The referee ended the match.
     pub match_ended: bool,
+    /// The same messages, streamed to Rerun off this thread.
+    pub rerun: Option<super::view::LiveRerun>,
 }
 
 impl LogSink {
     pub fn new(writer: LogWriter<BufWriter<File>>) -> LogSink {
-        LogSink { writer, counts: BTreeMap::new(), score: Score::default(), match_ended: false }
+        LogSink { writer, counts: BTreeMap::new(), score: Score::default(), match_ended: false, rerun: None }
     }
 
     /// Channels that received messages.
@@ -34,6 +36,9 @@ impl LogSink {
 impl Sink for LogSink {
     fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), String> {
         self.writer.write_on(prefix, log_time_ns, msg).map_err(|e| e.to_string())?;
+        if let Some(rerun) = &mut self.rerun {
+            rerun.offer(prefix, log_time_ns, msg);
+        }
         let per_topic = match self.counts.get_mut(prefix) {
             Some(m) => m,
             None => self.counts.entry(prefix.to_owned()).or_default(),

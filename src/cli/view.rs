@@ -1,0 +1,226 @@
+//! `mi20 view`: a recorded match in the Rerun viewer, and the choice of
+//! where Rerun data goes (file, running viewer, spawned viewer, server),
+//! shared with `record --rerun` and `live --rerun`.
+
+use std::net::{TcpStream, ToSocketAddrs};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::Context as _;
+
+use super::{RerunTarget, ViewArgs};
+use crate::log::{Filter, LogFile};
+use crate::viz;
+
+/// The application id every mi20 recording uses in Rerun.
+pub const APP_ID: &str = "mi20";
+
+/// Where the data went, for the closing message.
+pub enum Opened {
+    Saved(PathBuf),
+    Viewer(String),
+    Served(String),
+}
+
+impl RerunTarget {
+    /// Whether any target was named.
+    pub fn is_set(&self) -> bool {
+        self.save.is_some() || self.connect.is_some() || self.spawn || self.serve
+    }
+}
+
+/// Whether a `rerun` executable is on PATH.
+pub fn viewer_installed() -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|paths| std::env::split_paths(&paths).any(|d| d.join("rerun").is_file()))
+}
+
+/// Fail fast, with a clear message, when nothing listens at `url`: the SDK
+/// would otherwise buffer and retry quietly.
+fn check_listening(url: &str) -> anyhow::Result<()> {
+    let rest = url.split("://").nth(1).unwrap_or(url);
+    let host_port = rest.split('/').next().unwrap_or(rest);
+    let addrs: Vec<_> = host_port
+        .to_socket_addrs()
+        .with_context(|| format!("--connect {url}: not a host:port the viewer could listen on"))?
+        .collect();
+    let reachable = addrs.iter().any(|a| TcpStream::connect_timeout(a, Duration::from_secs(2)).is_ok());
+    if !reachable {
+        anyhow::bail!(
+            "--connect {url}: no Rerun viewer is listening there (connection refused). Start one with `rerun`, or use --save FILE.rrd"
+        );
+    }
+    Ok(())
+}
+
+/// Open the Rerun stream for `target`; `default_save` is where `--save`
+/// goes when no target is given and no viewer is installed.
+pub fn open(
+    target: &RerunTarget,
+    recording_id: &str,
+    default_save: &Path,
+) -> anyhow::Result<(rerun::RecordingStream, Opened)> {
+    let builder = rerun::RecordingStreamBuilder::new(APP_ID)
+        .recording_id(recording_id)
+        .with_default_blueprint(viz::blueprint())
+        .default_enabled(true);
+    if let Some(path) = &target.save {
+        let rec = builder.save(path).with_context(|| format!("{}: cannot write the .rrd file", path.display()))?;
+        return Ok((rec, Opened::Saved(path.clone())));
+    }
+    if let Some(url) = &target.connect {
+        check_listening(url)?;
+        let rec = builder.connect_grpc_opts(url.clone()).with_context(|| format!("--connect {url}"))?;
+        return Ok((rec, Opened::Viewer(url.clone())));
+    }
+    if target.serve {
+        let rec = builder
+            .serve_grpc_opts("127.0.0.1", 9876, rerun::ServerOptions::default())
+            .context("--serve: cannot host the gRPC stream on 127.0.0.1:9876")?;
+        return Ok((rec, Opened::Served("rerun+http://127.0.0.1:9876/proxy".to_owned())));
+    }
+    if target.spawn || viewer_installed() {
+        if !viewer_installed() {
+            anyhow::bail!("--spawn: no `rerun` viewer on PATH; install it with `pip install rerun-sdk==0.36.3`, or use --save FILE.rrd");
+        }
+        let rec = builder.spawn().context("--spawn: cannot start the rerun viewer")?;
+        return Ok((rec, Opened::Viewer("the spawned viewer".to_owned())));
+    }
+    let rec = builder.save(default_save).with_context(|| format!("{}: cannot write the .rrd file", default_save.display()))?;
+    Ok((rec, Opened::Saved(default_save.to_path_buf())))
+}
+
+/// Flush and say where the data went; exit 1 when it never arrived.
+pub fn close(rec: rerun::RecordingStream, opened: &Opened) -> anyhow::Result<()> {
+    match opened {
+        Opened::Saved(_) => rec.flush_blocking().context("writing the .rrd file")?,
+        _ => rec.flush_with_timeout(Duration::from_secs(10)).context("sending to the Rerun viewer")?,
+    }
+    match opened {
+        Opened::Saved(path) => println!("written:  {} (open it with `rerun {}`)", path.display(), path.display()),
+        Opened::Viewer(to) => println!("sent to:  {to}"),
+        Opened::Served(url) => println!("serving:  {url}"),
+    }
+    Ok(())
+}
+
+pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
+    for (name, v) in [("--from", args.from), ("--to", args.to)] {
+        if v.is_some_and(|t| !(t.is_finite() && t >= 0.0)) {
+            anyhow::bail!("{name} must be a time in seconds, zero or more");
+        }
+    }
+    if let (Some(a), Some(b)) = (args.from, args.to)
+        && b < a
+    {
+        anyhow::bail!("--to {b} is before --from {a}");
+    }
+    let log = LogFile::open(&args.log)?;
+    let msgs = log.read_complete(&Filter::default())?;
+    if msgs.is_empty() {
+        anyhow::bail!("{}: holds no messages to show", args.log.display());
+    }
+    let first = msgs.first().map_or(0, |m| m.log_time_ns);
+    let sel = viz::Selection {
+        from_ns: args.from.map(|t| first + (t * 1e9) as u64),
+        to_ns: args.to.map(|t| first + (t * 1e9) as u64),
+        robot: args.robot,
+    };
+    let id = viz::recording_id(&msgs);
+    let (rec, opened) = open(&args.target, &id, &args.log.with_extension("rrd"))?;
+    let frames = viz::stream_log(&rec, &msgs, sel).with_context(|| format!("{}", args.log.display()))?;
+    println!("drawn:    {frames} frames of {} as recording {id}", args.log.display());
+    if matches!(opened, Opened::Served(_)) {
+        println!("serving on 127.0.0.1 only until Ctrl-C; open a browser viewer on the URL below");
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(signal, stop.clone()).context("installing the signal handler")?;
+        }
+        close_served(&rec, &opened, &stop)?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    close(rec, &opened)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Keep the server up until a signal (the edge may wait on the clock).
+fn close_served(rec: &rerun::RecordingStream, opened: &Opened, stop: &std::sync::atomic::AtomicBool) -> anyhow::Result<()> {
+    if let Opened::Served(url) = opened {
+        println!("serving:  {url}");
+    }
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    rec.flush_blocking().context("flushing the served stream")?;
+    Ok(())
+}
+
+/// A match streamed to Rerun while it runs, off the pipeline thread: the
+/// pipeline hands each message over a bounded queue and never waits. When
+/// the viewer falls behind, the queue fills and messages are dropped for the
+/// viewer only (the log keeps everything), and counted.
+pub struct LiveRerun {
+    tx: Option<std::sync::mpsc::SyncSender<(String, u64, crate::msg::Msg)>>,
+    dropped: u64,
+    thread: Option<std::thread::JoinHandle<anyhow::Result<u64>>>,
+    opened: Opened,
+}
+
+/// Messages the queue holds: about ten frames.
+const LIVE_QUEUE: usize = 160;
+
+impl LiveRerun {
+    pub fn start(target: &RerunTarget, recording_id: &str, default_save: &Path) -> anyhow::Result<LiveRerun> {
+        let (rec, opened) = open(target, recording_id, default_save)?;
+        let (tx, rx) = std::sync::mpsc::sync_channel::<(String, u64, crate::msg::Msg)>(LIVE_QUEUE);
+        let thread = std::thread::Builder::new()
+            .name("mi20 rerun".to_owned())
+            .spawn(move || -> anyhow::Result<u64> {
+                let mut frame = viz::Frame::new(&rec)?;
+                let mut current: Option<u64> = None;
+                let mut frames = 0;
+                for (channel, log_time_ns, msg) in rx {
+                    let f = msg.header().map_or(current.unwrap_or(0), |h| h.frame);
+                    if current.is_some_and(|c| c != f) {
+                        frame.end(&rec)?;
+                        frames += 1;
+                    }
+                    current = Some(f);
+                    frame.add(f, &crate::log::LoggedMsg { channel, log_time_ns, msg });
+                }
+                if current.is_some() {
+                    frame.end(&rec)?;
+                    frames += 1;
+                }
+                rec.flush_with_timeout(Duration::from_secs(10)).context("sending to Rerun")?;
+                Ok(frames)
+            })
+            .context("starting the Rerun thread")?;
+        Ok(LiveRerun { tx: Some(tx), dropped: 0, thread: Some(thread), opened })
+    }
+
+    /// Hand a message over; never blocks.
+    pub fn offer(&mut self, prefix: &str, log_time_ns: u64, msg: &crate::msg::Msg) {
+        let Some(tx) = &self.tx else { return };
+        let channel = format!("{prefix}{}", msg.topic().name());
+        if tx.try_send((channel, log_time_ns, msg.clone())).is_err() {
+            self.dropped += 1;
+        }
+    }
+
+    /// Close the stream and say what reached Rerun.
+    pub fn finish(mut self) -> anyhow::Result<()> {
+        self.tx = None;
+        let frames = match self.thread.take().map(std::thread::JoinHandle::join) {
+            Some(Ok(result)) => result?,
+            _ => anyhow::bail!("the Rerun thread failed"),
+        };
+        let to = match &self.opened {
+            Opened::Saved(p) => p.display().to_string(),
+            Opened::Viewer(v) | Opened::Served(v) => v.clone(),
+        };
+        println!("rerun:    {frames} frames to {to}; {} messages dropped for the viewer (none from the log)", self.dropped);
+        Ok(())
+    }
+}

@@ -1,0 +1,593 @@
+//! What a match looks like in Rerun: log messages in, Rerun entities out.
+//!
+//! Pure conversion: the caller owns the [`rerun::RecordingStream`] (file,
+//! viewer or server, chosen at the edge) and this module only logs to it.
+//! Recorded logs go in bulk through `send_columns`, a few hundred frames per
+//! call; a live match goes frame by frame through [`Frame`].
+//!
+//! Entities, in field millimetres with +x towards the opponent's goal and +y
+//! up on screen (Rerun's 2D views put +y down, so y is negated):
+//!
+//! | entity | what |
+//! |---|---|
+//! | `field/lines` | walls, corner triangles, goals, areas, centre line and circle (static) |
+//! | `field/robots/home/{id}`, `field/robots/away/{id}` | each robot's outline, labelled with id, role, state and plan |
+//! | `field/ball`, `field/ball/trail` | the ball and its last second |
+//! | `field/targets/{id}` | target and sub-goal; `field/paths/{id}` the planned path through the A* nodes |
+//! | `camera/image` | the camera frame; `camera/blobs` and `camera/robots` overlaid in pixels |
+//! | `plots/speed/{id}/commanded`, `.../observed` | commanded against observed speed (the dead-time view) |
+//! | `plots/ball_speed` | the ball's speed |
+//! | `plots/observations/{id}/{NAME}` | the observations the fired transition tested |
+//! | `fsm/{id}` | the FSM state, as a state timeline |
+//! | `decisions` | the decision trace: transitions that changed state or plan |
+//! | `events` | goals, kick-offs, free balls, halves, shots, stuck and recovery |
+//!
+//! Timelines: `log_time` (from the log) and `frame` (the camera frame).
+
+use std::collections::{BTreeMap, VecDeque};
+
+use rerun::{
+    Boxes2D, Color, EncodedImage, LineStrips2D, Points2D, RecordingStream, Scalars, StateChange, TextLog, TimeColumn,
+};
+
+use crate::field::*;
+use crate::log::LoggedMsg;
+use crate::msg::v1::{
+    GameEventKind, MotionEventKind, Snapshot, StrategyDecisions, Team, TeamColour, WorldData,
+};
+use crate::msg::Msg;
+use crate::stats::Thresholds;
+
+/// Frames per `send_columns` call.
+const BATCH_FRAMES: usize = 300;
+/// Ball trail length, frames (about a second).
+const TRAIL_FRAMES: usize = 33;
+
+#[derive(Debug, thiserror::Error)]
+pub enum VizError {
+    #[error("Rerun: {0}")]
+    Rerun(String),
+}
+
+fn rr<E: std::fmt::Display>(e: E) -> VizError {
+    VizError::Rerun(e.to_string())
+}
+
+/// Which part of the log to draw.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Selection {
+    pub from_ns: Option<u64>,
+    pub to_ns: Option<u64>,
+    /// Only this robot of ours (the field still shows all).
+    pub robot: Option<u32>,
+}
+
+impl Selection {
+    fn keeps_time(&self, t: u64) -> bool {
+        self.from_ns.is_none_or(|f| t >= f) && self.to_ns.is_none_or(|e| t <= e)
+    }
+    fn keeps_robot(&self, id: u32) -> bool {
+        self.robot.is_none_or(|r| r == id)
+    }
+}
+
+/// Screen position of a field point.
+fn screen(x_mm: f64, y_mm: f64) -> [f32; 2] {
+    [x_mm as f32, -y_mm as f32]
+}
+
+const YELLOW: u32 = 0xfad214ff;
+const BLUE: u32 = 0x286efaff;
+const ORANGE: u32 = 0xff8200ff;
+const WHITE: u32 = 0xe6e6e6ff;
+const TARGET: u32 = 0x78e678ff;
+
+fn team_colour(team: Team, home_colour: TeamColour) -> Color {
+    let home_yellow = home_colour != TeamColour::Blue;
+    if (team == Team::Home) == home_yellow { Color::from_u32(YELLOW) } else { Color::from_u32(BLUE) }
+}
+
+/// The field's lines, as strips in screen coordinates.
+pub fn field_lines() -> Vec<Vec<[f32; 2]>> {
+    let mut strips = Vec::new();
+    let mut outline: Vec<[f32; 2]> = crate::sim::physics::wall_outline().iter().map(|&(x, y)| screen(x, y)).collect();
+    outline.push(outline[0]);
+    strips.push(outline);
+    strips.push(vec![screen(0.0, HALF_WIDTH_MM), screen(0.0, -HALF_WIDTH_MM)]);
+    let circle: Vec<[f32; 2]> = (0..=64)
+        .map(|k| {
+            let a = f64::from(k) / 64.0 * std::f64::consts::TAU;
+            screen(CENTRE_CIRCLE_RADIUS_MM * a.cos(), CENTRE_CIRCLE_RADIUS_MM * a.sin())
+        })
+        .collect();
+    strips.push(circle);
+    for side in [-1.0, 1.0] {
+        let gx = side * HALF_LENGTH_MM;
+        for (depth, width) in [(GOAL_AREA_DEPTH_MM, GOAL_AREA_WIDTH_MM), (PENALTY_AREA_DEPTH_MM, PENALTY_AREA_WIDTH_MM)] {
+            let (ix, hw) = (gx - side * depth, width / 2.0);
+            strips.push(vec![screen(gx, hw), screen(ix, hw), screen(ix, -hw), screen(gx, -hw)]);
+        }
+        // The goal line across the mouth.
+        strips.push(vec![screen(gx, GOAL_WIDTH_MM / 2.0), screen(gx, -GOAL_WIDTH_MM / 2.0)]);
+    }
+    strips
+}
+
+fn robot_outline(x: f64, y: f64, theta: f64) -> Vec<[f32; 2]> {
+    let h = ROBOT_SIZE_MM / 2.0;
+    let (s, c) = theta.sin_cos();
+    let corner = |px: f64, py: f64| screen(x + c * px - s * py, y + s * px + c * py);
+    // The outline, then a tick from the centre to the front.
+    vec![corner(h, h), corner(-h, h), corner(-h, -h), corner(h, -h), corner(h, h), corner(h, 0.0), corner(0.0, 0.0)]
+}
+
+/// Everything static: the field, and the layout of the views.
+pub fn blueprint() -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, StateTimelineView, Tabs, TextLogView, TimeSeriesView, Vertical};
+    Blueprint::new(Horizontal::new([
+        Vertical::new([
+            Spatial2DView::new("field").with_origin("/field").into(),
+            Tabs::new([
+                TextLogView::new("decisions").with_origin("/decisions").into(),
+                TextLogView::new("events").with_origin("/events").into(),
+                StateTimelineView::new("FSM states").with_origin("/fsm").into(),
+            ])
+            .into(),
+        ])
+        .with_row_shares([3.0, 1.0])
+        .into(),
+        Vertical::new([
+            Spatial2DView::new("camera").with_origin("/camera").into(),
+            TimeSeriesView::new("commanded vs observed speed").with_origin("/plots/speed").into(),
+            TimeSeriesView::new("ball speed").with_origin("/plots/ball_speed").into(),
+            TimeSeriesView::new("observations").with_origin("/plots/observations").into(),
+        ])
+        .into(),
+    ]))
+}
+
+/// Log the static field.
+pub fn log_static(rec: &RecordingStream) -> Result<(), VizError> {
+    rec.log_static("field/lines", &LineStrips2D::new(field_lines()).with_colors([Color::from_u32(WHITE)]).with_radii([4.0])).map_err(rr)
+}
+
+/// One frame's rows for every entity, before they are batched.
+#[derive(Default)]
+struct Rows {
+    /// Per entity: (frame, log time ns) and the row's parts.
+    strips: BTreeMap<String, Vec<((i64, i64), Vec<[f32; 2]>, Color, String)>>,
+    points: BTreeMap<String, Vec<((i64, i64), Vec<[f32; 2]>, Vec<Color>, Vec<String>, f32)>>,
+    boxes: BTreeMap<String, Vec<((i64, i64), Vec<[f32; 2]>, Vec<[f32; 2]>, Vec<Color>)>>,
+    images: Vec<((i64, i64), Vec<u8>)>,
+    scalars: BTreeMap<String, Vec<((i64, i64), f64)>>,
+    states: BTreeMap<String, Vec<((i64, i64), String)>>,
+    texts: BTreeMap<String, Vec<((i64, i64), String, &'static str)>>,
+    frames: usize,
+}
+
+impl Rows {
+    fn is_empty(&self) -> bool {
+        self.frames == 0
+    }
+
+    fn send(&mut self, rec: &RecordingStream) -> Result<(), VizError> {
+        fn index(keys: &[(i64, i64)]) -> [TimeColumn; 2] {
+            [
+                TimeColumn::new_sequence("frame", keys.iter().map(|k| k.0)),
+                TimeColumn::new_duration_nanos("log_time", keys.iter().map(|k| k.1)),
+            ]
+        }
+        for (entity, rows) in std::mem::take(&mut self.strips) {
+            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
+            let (strips, colors, labels): (Vec<_>, Vec<_>, Vec<_>) = rows.into_iter().map(|r| (r.1, r.2, r.3)).fold(
+                (Vec::new(), Vec::new(), Vec::new()),
+                |mut acc, (s, c, l)| {
+                    acc.0.push(s);
+                    acc.1.push(c);
+                    acc.2.push(l);
+                    acc
+                },
+            );
+            let columns = LineStrips2D::new(strips).with_colors(colors).with_labels(labels).columns_of_unit_batches().map_err(rr)?;
+            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
+        }
+        for (entity, rows) in std::mem::take(&mut self.points) {
+            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
+            let lengths: Vec<usize> = rows.iter().map(|r| r.1.len()).collect();
+            let radius = rows.first().map_or(5.0, |r| r.4);
+            let mut positions = Vec::new();
+            let mut colors = Vec::new();
+            let mut labels = Vec::new();
+            let mut radii = Vec::new();
+            for r in rows {
+                radii.extend(std::iter::repeat_n(radius, r.1.len()));
+                positions.extend(r.1);
+                colors.extend(r.2);
+                labels.extend(r.3);
+            }
+            let mut points = Points2D::new(positions).with_colors(colors).with_radii(radii);
+            if labels.len() == lengths.iter().sum::<usize>() {
+                points = points.with_labels(labels);
+            }
+            let columns = points.columns(lengths).map_err(rr)?;
+            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
+        }
+        for (entity, rows) in std::mem::take(&mut self.boxes) {
+            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
+            let lengths: Vec<usize> = rows.iter().map(|r| r.1.len()).collect();
+            let (mut mins, mut sizes, mut colors) = (Vec::new(), Vec::new(), Vec::new());
+            for r in rows {
+                mins.extend(r.1);
+                sizes.extend(r.2);
+                colors.extend(r.3);
+            }
+            let columns = Boxes2D::from_mins_and_sizes(mins, sizes).with_colors(colors).columns(lengths).map_err(rr)?;
+            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
+        }
+        if !self.images.is_empty() {
+            let rows = std::mem::take(&mut self.images);
+            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
+            let blobs: Vec<rerun::components::Blob> = rows.into_iter().map(|r| r.1.into()).collect();
+            let n = blobs.len();
+            let columns = EncodedImage::update_fields()
+                .with_many_blob(blobs)
+                .with_many_media_type(std::iter::repeat_n(rerun::components::MediaType::jpeg(), n))
+                .columns_of_unit_batches()
+                .map_err(rr)?;
+            rec.send_columns("camera/image", index(&keys), columns).map_err(rr)?;
+        }
+        for (entity, rows) in std::mem::take(&mut self.scalars) {
+            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
+            let columns = Scalars::new(rows.iter().map(|r| r.1)).columns_of_unit_batches().map_err(rr)?;
+            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
+        }
+        for (entity, rows) in std::mem::take(&mut self.states) {
+            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
+            let columns = StateChange::new().with_state(rows.into_iter().map(|r| r.1)).columns_of_unit_batches().map_err(rr)?;
+            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
+        }
+        for (entity, rows) in std::mem::take(&mut self.texts) {
+            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
+            let levels: Vec<&'static str> = rows.iter().map(|r| r.2).collect();
+            let columns = TextLog::update_fields()
+                .with_many_text(rows.into_iter().map(|r| r.1))
+                .with_many_level(levels)
+                .columns_of_unit_batches()
+                .map_err(rr)?;
+            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
+        }
+        self.frames = 0;
+        Ok(())
+    }
+}
+
+/// The running state of the conversion: what the last frames showed.
+pub struct Converter {
+    sel: Selection,
+    th: Thresholds,
+    rows: Rows,
+    trail: VecDeque<[f32; 2]>,
+    /// Last FSM state and plan per robot, to log changes only.
+    last_state: BTreeMap<u32, String>,
+    last_plan: BTreeMap<u32, (String, String)>,
+    /// Role, state and plan per robot, for the labels.
+    labels: BTreeMap<u32, String>,
+    home_colour: TeamColour,
+    /// Image size, for the overlays.
+    mapping: Option<crate::vision::geometry::Mapping>,
+    /// Ball positions for shot detection (the `stats` rule).
+    ball: VecDeque<(u64, (f64, f64))>,
+    prev_ball_speed: f64,
+    pub frames: u64,
+}
+
+impl Converter {
+    pub fn new(sel: Selection) -> Converter {
+        Converter {
+            sel,
+            th: Thresholds::default(),
+            rows: Rows::default(),
+            trail: VecDeque::new(),
+            last_state: BTreeMap::new(),
+            last_plan: BTreeMap::new(),
+            labels: BTreeMap::new(),
+            home_colour: TeamColour::Yellow,
+            mapping: None,
+            ball: VecDeque::new(),
+            prev_ball_speed: 0.0,
+            frames: 0,
+        }
+    }
+
+    /// Add one message; `frame` is the camera frame it belongs to.
+    pub fn add(&mut self, frame: u64, msg: &LoggedMsg) {
+        let t = msg.log_time_ns;
+        if !self.sel.keeps_time(t) {
+            return;
+        }
+        // Replayed channels are drawn under `replay/`, over the original.
+        let prefix = if msg.channel.starts_with("/replay/") { "replay/" } else { "" };
+        let key = (frame as i64, t as i64);
+        match &msg.msg {
+            Msg::CompressedImage(img) if prefix.is_empty() => self.rows.images.push((key, img.data.clone())),
+            Msg::CameraFrame(f) if self.mapping.as_ref().is_none() && f.width_px > 0 => {
+                self.mapping = crate::vision::geometry::FieldCalibration::default_for(f.width_px, f.height_px).mapping().ok();
+            }
+            Msg::SimTruth(truth) if prefix.is_empty() => {
+                for r in &truth.robots {
+                    let Some(p) = r.pose else { continue };
+                    let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
+                    let side = if team == Team::Home { "home" } else { "away" };
+                    let label = if team == Team::Home {
+                        self.labels.get(&r.robot_id).cloned().unwrap_or_else(|| r.robot_id.to_string())
+                    } else {
+                        format!("away {}", r.robot_id)
+                    };
+                    self.rows.strips.entry(format!("field/robots/{side}/{}", r.robot_id)).or_default().push((
+                        key,
+                        robot_outline(p.x_mm, p.y_mm, p.theta_rad),
+                        team_colour(team, self.home_colour),
+                        label,
+                    ));
+                }
+                if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
+                    self.ball_at(key, t, b.x_mm, b.y_mm);
+                }
+            }
+            Msg::Snapshot(s) => self.snapshot(key, prefix, s),
+            Msg::WorldData(w) => self.world(key, prefix, w),
+            Msg::Velocities(v) => {
+                for c in v.commands.iter().filter(|c| self.sel.keeps_robot(c.robot_id)) {
+                    self.rows.scalars.entry(format!("{prefix}plots/speed/{}/commanded", c.robot_id)).or_default().push((key, c.speed_mm_s));
+                }
+            }
+            Msg::MotionPaths(paths) => {
+                for p in paths.paths.iter().filter(|p| self.sel.keeps_robot(p.robot_id)) {
+                    let Some(target) = p.target else { continue };
+                    let mut pts = vec![screen(target.x_mm, target.y_mm)];
+                    let mut colours = vec![Color::from_u32(TARGET)];
+                    if let Some(s) = p.sub_goal {
+                        pts.push(screen(s.x_mm, s.y_mm));
+                        colours.push(Color::from_rgb(230, 230, 120));
+                    }
+                    self.rows.points.entry(format!("{prefix}field/targets/{}", p.robot_id)).or_default().push((key, pts, colours, Vec::new(), 12.0));
+                    let mut path: Vec<[f32; 2]> = p.waypoints.iter().map(|w| screen(w.x_mm, w.y_mm)).collect();
+                    path.push(screen(target.x_mm, target.y_mm));
+                    if path.len() >= 2 {
+                        self.rows.strips.entry(format!("{prefix}field/paths/{}", p.robot_id)).or_default().push((key, path, Color::from_u32(TARGET), p.avoidance.clone()));
+                    }
+                }
+            }
+            Msg::StrategyDecisions(d) => self.decisions(key, prefix, d),
+            Msg::GameEvent(e) if prefix.is_empty() => {
+                let kind = GameEventKind::try_from(e.kind).unwrap_or(GameEventKind::Unspecified);
+                let score = e.score.map_or(String::new(), |s| format!(" ({}:{})", s.home, s.away));
+                let level = if kind == GameEventKind::Goal { "WARN" } else { "INFO" };
+                let name = kind.as_str_name().trim_start_matches("GAME_EVENT_KIND_");
+                self.rows.texts.entry("events".to_owned()).or_default().push((key, format!("{name}: {}{score}", e.detail), level));
+            }
+            Msg::MotionEvent(e) if self.sel.keeps_robot(e.robot_id) => {
+                let kind = MotionEventKind::try_from(e.kind).unwrap_or(MotionEventKind::Unspecified);
+                let level = if kind == MotionEventKind::StuckDetected { "WARN" } else { "DEBUG" };
+                let name = kind.as_str_name().trim_start_matches("MOTION_EVENT_KIND_");
+                self.rows.texts.entry(format!("{prefix}events")).or_default().push((key, format!("robot {} {name}: {}", e.robot_id, e.cause), level));
+            }
+            _ => {}
+        }
+    }
+
+    fn ball_at(&mut self, key: (i64, i64), t: u64, x: f64, y: f64) {
+        self.rows.points.entry("field/ball".to_owned()).or_default().push((key, vec![screen(x, y)], vec![Color::from_u32(ORANGE)], Vec::new(), BALL_RADIUS_MM as f32));
+        self.trail.push_back(screen(x, y));
+        while self.trail.len() > TRAIL_FRAMES {
+            self.trail.pop_front();
+        }
+        if self.trail.len() >= 2 {
+            self.rows.strips.entry("field/ball/trail".to_owned()).or_default().push((key, self.trail.iter().copied().collect(), Color::from_u32(ORANGE), String::new()));
+        }
+        // Ball speed, and shots by the statistics' rule (speed rising past
+        // the threshold), as events.
+        if let Some(&(t0, (x0, y0))) = self.ball.back() {
+            let dt = t.saturating_sub(t0) as f64 * 1e-9;
+            if dt > 0.0 && dt < 0.1 {
+                let speed = (x - x0).hypot(y - y0) / dt;
+                self.rows.scalars.entry("plots/ball_speed".to_owned()).or_default().push((key, speed));
+                if speed >= self.th.shot_speed_mm_s && self.prev_ball_speed < self.th.shot_speed_mm_s {
+                    self.rows.texts.entry("events".to_owned()).or_default().push((key, format!("SHOT: ball at {speed:.0} mm/s from ({x0:.0}, {y0:.0})"), "WARN"));
+                }
+                self.prev_ball_speed = speed;
+            }
+        }
+        self.ball.push_back((t, (x, y)));
+        while self.ball.len() > 2 {
+            self.ball.pop_front();
+        }
+    }
+
+    fn snapshot(&mut self, key: (i64, i64), prefix: &str, s: &Snapshot) {
+        self.home_colour = TeamColour::try_from(s.our_colour).unwrap_or(TeamColour::Yellow);
+        let Some(mapping) = &self.mapping else { return };
+        // Identified robots, projected back into the image.
+        let (mut pts, mut colours, mut labels) = (Vec::new(), Vec::new(), Vec::new());
+        for r in s.robots.iter().filter(|r| r.seen && self.sel.keeps_robot(r.robot_id)) {
+            let Some(p) = r.pose else { continue };
+            let (u, v) = mapping.to_image(p.x_mm, p.y_mm);
+            pts.push([u as f32, v as f32]);
+            colours.push(team_colour(Team::Home, self.home_colour));
+            labels.push(r.robot_id.to_string());
+        }
+        if !pts.is_empty() {
+            self.rows.points.entry(format!("{prefix}camera/robots")).or_default().push((key, pts, colours, labels, 4.0));
+        }
+        if prefix.is_empty()
+            && let Some(b) = s.ball.as_ref().filter(|b| b.seen).and_then(|b| b.position)
+        {
+            let (u, v) = mapping.to_image(b.x_mm, b.y_mm);
+            self.rows.points.entry("camera/ball".to_owned()).or_default().push((key, vec![[u as f32, v as f32]], vec![Color::from_u32(ORANGE)], Vec::new(), 6.0));
+        }
+    }
+
+    fn blobs(&mut self, key: (i64, i64), prefix: &str, blobs: &crate::msg::v1::Blobs) {
+        use crate::msg::v1::ColourClass;
+        let (mut mins, mut sizes, mut colours) = (Vec::new(), Vec::new(), Vec::new());
+        for b in &blobs.blobs {
+            mins.push([b.min_x_px as f32, b.min_y_px as f32]);
+            sizes.push([(b.max_x_px - b.min_x_px + 1) as f32, (b.max_y_px - b.min_y_px + 1) as f32]);
+            colours.push(match ColourClass::try_from(b.colour).unwrap_or(ColourClass::Unspecified) {
+                ColourClass::Ball => Color::from_u32(ORANGE),
+                ColourClass::Yellow => Color::from_u32(YELLOW),
+                ColourClass::Blue => Color::from_u32(BLUE),
+                ColourClass::Green => Color::from_rgb(60, 220, 60),
+                ColourClass::Pink => Color::from_rgb(255, 80, 220),
+                _ => Color::from_u32(WHITE),
+            });
+        }
+        if !mins.is_empty() {
+            self.rows.boxes.entry(format!("{prefix}camera/blobs")).or_default().push((key, mins, sizes, colours));
+        }
+    }
+
+    fn world(&mut self, key: (i64, i64), prefix: &str, w: &WorldData) {
+        for r in w.robots.iter().filter(|r| r.team == Team::Home as i32 && self.sel.keeps_robot(r.robot_id)) {
+            self.rows.scalars.entry(format!("{prefix}plots/speed/{}/observed", r.robot_id)).or_default().push((key, r.speed_mm_s));
+        }
+    }
+
+    fn decisions(&mut self, key: (i64, i64), prefix: &str, d: &StrategyDecisions) {
+        for p in d.players.iter().filter(|p| self.sel.keeps_robot(p.robot_id)) {
+            let plan = p
+                .plan
+                .as_ref()
+                .and_then(|pl| crate::msg::v1::PlanType::try_from(pl.r#type).ok())
+                .map_or("?", crate::strategy::plan::name)
+                .to_owned();
+            if prefix.is_empty() {
+                self.labels.insert(p.robot_id, format!("{} {} · {} · {plan}", p.robot_id, p.role, p.next_state));
+            }
+            if self.last_state.get(&p.robot_id) != Some(&p.next_state) || !prefix.is_empty() && self.frames == 0 {
+                self.rows.states.entry(format!("{prefix}fsm/{}", p.robot_id)).or_default().push((key, p.next_state.clone()));
+                self.last_state.insert(p.robot_id, p.next_state.clone());
+            }
+            let Some(fired) = p.transitions.iter().find(|t| t.fired) else { continue };
+            for c in &fired.conditions {
+                let name = crate::msg::v1::Observation::try_from(c.observation)
+                    .map_or("?", crate::strategy::observation::name);
+                self.rows.scalars.entry(format!("{prefix}plots/observations/{}/{name}", p.robot_id)).or_default().push((key, c.value));
+            }
+            let now = (p.next_state.clone(), plan.clone());
+            if self.last_plan.get(&p.robot_id) != Some(&now) {
+                let conditions: Vec<String> = fired
+                    .conditions
+                    .iter()
+                    .map(|c| {
+                        let name = crate::msg::v1::Observation::try_from(c.observation).map_or("?", crate::strategy::observation::name);
+                        let cmp = crate::msg::v1::Comparison::try_from(c.comparison).map_or("?", |k| match k {
+                            crate::msg::v1::Comparison::Less => "<",
+                            crate::msg::v1::Comparison::LessEqual => "<=",
+                            crate::msg::v1::Comparison::Greater => ">",
+                            crate::msg::v1::Comparison::GreaterEqual => ">=",
+                            _ => "?",
+                        });
+                        format!("{name} = {:.2} {cmp} {}", c.value, c.threshold)
+                    })
+                    .collect();
+                self.rows.texts.entry(format!("{prefix}decisions")).or_default().push((
+                    key,
+                    format!("robot {} {}: {} -> {} by {} [{}] plan {plan}", p.robot_id, p.role, p.state, p.next_state, fired.name, conditions.join(", ")),
+                    "INFO",
+                ));
+                self.last_plan.insert(p.robot_id, now);
+            }
+        }
+    }
+
+    /// Close a frame; sends a batch every [`BATCH_FRAMES`] frames.
+    pub fn end_frame(&mut self, rec: &RecordingStream) -> Result<(), VizError> {
+        self.rows.frames += 1;
+        self.frames += 1;
+        if self.rows.frames >= BATCH_FRAMES { self.rows.send(rec) } else { Ok(()) }
+    }
+
+    /// Send whatever is left.
+    pub fn finish(&mut self, rec: &RecordingStream) -> Result<(), VizError> {
+        if !self.rows.is_empty() {
+            self.rows.send(rec)?;
+        }
+        Ok(())
+    }
+
+    /// Add a message that is not tied to a frame boundary (blobs).
+    fn add_blobs(&mut self, frame: u64, msg: &LoggedMsg) {
+        if let Msg::Blobs(b) = &msg.msg
+            && self.sel.keeps_time(msg.log_time_ns)
+        {
+            let prefix = if msg.channel.starts_with("/replay/") { "replay/" } else { "" };
+            self.blobs((frame as i64, msg.log_time_ns as i64), prefix, b);
+        }
+    }
+}
+
+/// A stable recording id for a log: a hash of its first original (not
+/// replayed) messages, which a replay output copies unchanged. So a replay
+/// of a match opens in the viewer as a layer over the match itself.
+pub fn recording_id(msgs: &[LoggedMsg]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for m in msgs.iter().filter(|m| !m.channel.starts_with("/replay")).filter(|m| !matches!(m.msg, Msg::CompressedImage(_))).take(200) {
+        eat(m.channel.as_bytes());
+        eat(&m.log_time_ns.to_le_bytes());
+        eat(&m.msg.encode());
+    }
+    format!("mi20-{h:016x}")
+}
+
+/// Stream a recorded match to `rec`, in time order, in column batches.
+/// Returns the number of frames drawn.
+pub fn stream_log(rec: &RecordingStream, msgs: &[LoggedMsg], sel: Selection) -> Result<u64, VizError> {
+    log_static(rec)?;
+    let mut conv = Converter::new(sel);
+    let mut frame: Option<u64> = None;
+    for m in msgs {
+        let f = m.msg.header().map_or(frame.unwrap_or(0), |h| h.frame);
+        if frame.is_some_and(|cur| f != cur) {
+            conv.end_frame(rec)?;
+        }
+        frame = Some(f);
+        conv.add(f, m);
+        conv.add_blobs(f, m);
+    }
+    if frame.is_some() {
+        conv.end_frame(rec)?;
+    }
+    conv.finish(rec)?;
+    Ok(conv.frames)
+}
+
+/// A live match, frame by frame: add the frame's messages, then `end`.
+pub struct Frame {
+    conv: Converter,
+}
+
+impl Frame {
+    pub fn new(rec: &RecordingStream) -> Result<Frame, VizError> {
+        log_static(rec)?;
+        Ok(Frame { conv: Converter::new(Selection::default()) })
+    }
+
+    pub fn add(&mut self, frame: u64, msg: &LoggedMsg) {
+        self.conv.add(frame, msg);
+        self.conv.add_blobs(frame, msg);
+    }
+
+    /// Send this frame now (a live viewer wants every frame at once).
+    pub fn end(&mut self, rec: &RecordingStream) -> Result<(), VizError> {
+        self.conv.rows.frames += 1;
+        self.conv.frames += 1;
+        self.conv.rows.send(rec)
+    }
+}

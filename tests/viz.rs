@@ -1,0 +1,117 @@
+//! Rerun: `mi20 view` and `record --rerun`, checked with the official
+//! `rerun` CLI (pip rerun-sdk of the pinned version, installed by
+//! `.ci/install`).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::{in_dir, path_str, run, stderr, stdout, tmp};
+
+fn demo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/demo-seed7.mcap")
+}
+
+/// The official CLI, as `.ci/install` puts it on PATH (or MI20_RERUN).
+fn rerun_cli(args: &[&str]) -> std::process::Output {
+    let exe = std::env::var("MI20_RERUN").unwrap_or_else(|_| "rerun".to_owned());
+    Command::new(&exe).args(args).env("RERUN_ANALYTICS", "0").output().unwrap_or_else(|e| panic!("{exe}: {e}; run .ci/install"))
+}
+
+fn printed(rrd: &Path) -> String {
+    let o = rerun_cli(&["rrd", "print", path_str(rrd)]);
+    assert!(o.status.success(), "rerun rrd print: {}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn recording_id(print: &str) -> String {
+    // StoreId(Recording, "mi20", "<id>")
+    let at = print.find("Recording,").expect("a recording store");
+    print[at..].split('"').nth(3).expect("recording id").to_owned()
+}
+
+#[test]
+fn view_writes_an_rrd_of_the_demo_match_that_the_official_rerun_cli_verifies() {
+    let dir = tmp();
+    let rrd = in_dir(&dir, "demo.rrd");
+    let o = run(&["view", path_str(&demo()), "--save", path_str(&rrd)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("667 frames"), "{}", stdout(&o));
+    let v = rerun_cli(&["rrd", "verify", path_str(&rrd)]);
+    assert!(v.status.success(), "rerun rrd verify: {}{}", String::from_utf8_lossy(&v.stdout), String::from_utf8_lossy(&v.stderr));
+    let print = printed(&rrd);
+    for entity in [
+        "/field/lines",
+        "/field/robots/home/0",
+        "/field/robots/away/4",
+        "/field/ball",
+        "/field/ball/trail",
+        "/field/targets/2",
+        "/camera/image",
+        "/camera/blobs",
+        "/camera/robots",
+        "/plots/speed/2/commanded",
+        "/plots/speed/2/observed",
+        "/plots/ball_speed",
+        "/fsm/2",
+        "/decisions",
+        "/events",
+    ] {
+        assert!(print.contains(entity), "{entity} missing from the .rrd");
+    }
+    assert!(print.contains("Blueprint"), "no blueprint in the .rrd");
+
+    // A replay's output shares the recording id, so it opens as a layer
+    // over the original; a window and one robot are accepted too.
+    let replay = in_dir(&dir, "wings.mcap");
+    let o = run(&["replay", path_str(&demo()), "--from", "strategy", "--strategy", "two-two-wings", "-o", path_str(&replay)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let layer = in_dir(&dir, "wings.rrd");
+    let o = run(&["view", path_str(&replay), "--save", path_str(&layer), "--from", "5", "--to", "10", "--robot", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let layer_print = printed(&layer);
+    assert_eq!(recording_id(&print), recording_id(&layer_print));
+    assert!(layer_print.contains("/replay/decisions"));
+    assert!(!layer_print.contains("/plots/speed/3/commanded"), "--robot 2 still drew robot 3");
+}
+
+#[test]
+fn connecting_to_a_viewer_that_is_not_running_is_a_clear_error_not_a_hang() {
+    // A port nothing listens on: bind one, then close it.
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let o = run(&["view", path_str(&demo()), "--connect", &url]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains("no Rerun viewer is listening") && err.contains(&url), "{err}");
+    assert!(!err.contains("panicked"));
+}
+
+#[test]
+fn record_streams_to_rerun_while_the_match_runs_and_bad_input_is_named() {
+    let dir = tmp();
+    let (log, rrd) = (in_dir(&dir, "m.mcap"), in_dir(&dir, "m.rrd"));
+    let o = run(&["record", "--duration", "2", "-o", path_str(&log), "--rerun", "--save", path_str(&rrd)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("rerun:"), "{}", stdout(&o));
+    let v = rerun_cli(&["rrd", "verify", path_str(&rrd)]);
+    assert!(v.status.success());
+    let print = printed(&rrd);
+    assert!(print.contains("/field/robots/home/1") && print.contains("/camera/image"));
+    let o = rerun_cli(&["rrd", "print", "-vv", path_str(&rrd)]);
+    let tables = String::from_utf8_lossy(&o.stdout);
+    assert!(tables.contains("index_name: frame") && tables.contains("index_name: log_time"), "the frame and log_time timelines are missing");
+    // The log is whole whatever the viewer did.
+    let o = run(&["info", path_str(&log)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let junk = in_dir(&dir, "junk.mcap");
+    std::fs::write(&junk, b"not a log").unwrap();
+    let o = run(&["view", path_str(&junk), "--save", path_str(&in_dir(&dir, "j.rrd"))]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("junk.mcap"), "{}", stderr(&o));
+    let o = run(&["view", path_str(&demo()), "--save", path_str(&in_dir(&dir, "x.rrd")), "--from", "9", "--to", "3"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--to"), "{}", stderr(&o));
+}
