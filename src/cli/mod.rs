@@ -17,6 +17,7 @@ mod recover;
 mod replay;
 mod stats;
 mod sink;
+mod tournament;
 mod view;
 
 use std::path::PathBuf;
@@ -40,6 +41,10 @@ pub enum Command {
     /// Show a recorded match in the Rerun viewer, or write it as an .rrd file.
     #[command(after_help = "Examples:\n  mi20 view logs/demo-seed7.mcap\n  mi20 view logs/demo-seed7.mcap --save demo.rrd --from 5 --to 15\n  mi20 view logs/demo-seed7.mcap --connect rerun+http://127.0.0.1:9876/proxy --robot 2")]
     View(ViewArgs),
+    /// Play simulated matches of two strategies with different seeds and
+    /// compare them with 95 % confidence intervals.
+    #[command(after_help = "Examples:\n  mi20 tournament --home one-three-rotational --away two-two-wings --matches 20\n  mi20 tournament --home my.toml --away ball-chaser --matches 10 --duration 120 --jobs 2 --json")]
+    Tournament(TournamentArgs),
     /// Describe a log: channels, schemas, counts, rates, time span, metadata.
     #[command(after_help = "Examples:\n  mi20 info logs/demo.mcap\n  mi20 info logs/demo.mcap --json | jq .channels")]
     Info(InfoArgs),
@@ -382,6 +387,30 @@ pub struct ViewArgs {
 }
 
 #[derive(Debug, Args)]
+pub struct TournamentArgs {
+    /// Our strategy (built-in name or TOML file).
+    #[arg(long)]
+    pub home: String,
+    /// The opponent's strategy.
+    #[arg(long)]
+    pub away: String,
+    /// Matches to play, with seeds first-seed, first-seed + 1, ...
+    #[arg(long, default_value_t = 10)]
+    pub matches: u64,
+    /// Length of each match, s.
+    #[arg(long, default_value_t = 60.0)]
+    pub duration: f64,
+    /// Matches played at once.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// Print one JSON object instead of the table and verdicts.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
 pub struct InfoArgs {
     /// The MCAP log.
     pub file: PathBuf,
@@ -455,6 +484,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Record(args) => record::run(args),
         Command::Info(args) => info::run(args),
         Command::View(args) => view::run(args),
+        Command::Tournament(args) => tournament::run(args),
         Command::Recover(args) => recover::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Radio(args) => radio::run(args),

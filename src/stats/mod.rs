@@ -20,6 +20,7 @@
 
 pub mod diff;
 pub mod tables;
+pub mod tournament;
 
 use std::collections::BTreeMap;
 

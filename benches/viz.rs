@@ -1,0 +1,63 @@
+//! Rerun conversion speed. Issue target: a 10-minute log without images
+//! converts to an .rrd file in under 10 s. Baseline in the same run: the
+//! same conversion sending each frame on its own (the live path), instead
+//! of column batches.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use mi20::field::FRAME_PERIOD_NS;
+use mi20::log::LoggedMsg;
+use mi20::stage::VecSink;
+
+/// A 10-minute headless match, as its log's messages.
+fn ten_minutes() -> Vec<LoggedMsg> {
+    let registry = mi20::pipeline::registry();
+    let mut implementations = mi20::pipeline::default_implementations();
+    implementations.insert("vision".to_owned(), "truth".to_owned());
+    let config = serde_json::json!({ "world": { "seed": 7 }, "strategy": { "home": "one-three-rotational" } });
+    let frames = 600 * 1_000_000_000 / FRAME_PERIOD_NS;
+    let mut game = mi20::pipeline::SimMatch::new(&registry, &implementations, &config, frames, FRAME_PERIOD_NS).expect("match");
+    let mut sink = VecSink::default();
+    for f in 0..frames {
+        game.step(f, &mut sink).expect("step");
+    }
+    sink.messages
+        .into_iter()
+        .map(|(prefix, t, msg)| LoggedMsg { channel: format!("{prefix}{}", msg.topic().name()), log_time_ns: t, msg })
+        .collect()
+}
+
+fn to_rrd(msgs: &[LoggedMsg], path: &std::path::Path, batched: bool) {
+    let rec = rerun::RecordingStreamBuilder::new("mi20-bench").save(path).expect("rrd");
+    if batched {
+        mi20::viz::stream_log(&rec, msgs, mi20::viz::Selection::default()).expect("stream");
+    } else {
+        let mut frame = mi20::viz::Frame::new(&rec).expect("frame");
+        let mut current = None;
+        for m in msgs {
+            let f = m.msg.header().map_or(0, |h| h.frame);
+            if current.is_some_and(|c| c != f) {
+                frame.end(&rec).expect("end");
+            }
+            current = Some(f);
+            frame.add(f, m);
+        }
+        frame.end(&rec).expect("end");
+    }
+    rec.flush_blocking().expect("flush");
+}
+
+fn bench(c: &mut Criterion) {
+    let msgs = ten_minutes();
+    let dir = tempfile::tempdir().expect("dir");
+    let path = dir.path().join("bench.rrd");
+    let mut group = c.benchmark_group(format!("10-minute log without images ({} messages) to .rrd", msgs.len()));
+    group.sample_size(10);
+    group.bench_function("mi20 view: column batches (send_columns)", |b| b.iter(|| to_rrd(black_box(&msgs), &path, true)));
+    group.bench_function("baseline: one send per frame (the live path)", |b| b.iter(|| to_rrd(black_box(&msgs), &path, false)));
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,105 @@
+//! `mi20 tournament`: closed-loop simulated matches of two strategies, one
+//! seed each, played `--jobs` at a time; statistics per strategy with 95 %
+//! confidence intervals, and verdicts with their intervals.
+//!
+//! Matches are headless (ground-truth vision, no images) so a tournament of
+//! minutes of play runs in seconds; both teams run the same estimator,
+//! motion and dead time, and only the strategies differ.
+
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+
+use anyhow::Context as _;
+
+use super::TournamentArgs;
+use crate::field::FRAME_PERIOD_NS;
+use crate::log::LoggedMsg;
+use crate::pipeline::{default_implementations, registry, SimMatch};
+use crate::stage::VecSink;
+use crate::stats::tournament::{summarise, verdict, Estimate};
+use crate::stats::{compute, MatchStats, Thresholds};
+
+/// One headless match of `home` against `away` with `seed`.
+pub fn play(home: &str, away: &str, seed: u64, duration_s: f64) -> anyhow::Result<MatchStats> {
+    let registry = registry();
+    let mut implementations = default_implementations();
+    implementations.insert("vision".to_owned(), "truth".to_owned());
+    let config = serde_json::json!({
+        "world": { "seed": seed, "away": away },
+        "strategy": { "home": home },
+    });
+    let frames = (duration_s * 1e9 / FRAME_PERIOD_NS as f64).round() as u64;
+    let mut game = SimMatch::new(&registry, &implementations, &config, frames, FRAME_PERIOD_NS)?;
+    let mut sink = VecSink::default();
+    for f in 0..frames {
+        game.step(f, &mut sink).with_context(|| format!("match with seed {seed}"))?;
+    }
+    let msgs: Vec<LoggedMsg> = sink
+        .messages
+        .into_iter()
+        .map(|(prefix, t, msg)| LoggedMsg { channel: format!("{prefix}{}", msg.topic().name()), log_time_ns: t, msg })
+        .collect();
+    Ok(compute(&msgs, &Thresholds::default()))
+}
+
+fn show(e: &Estimate) -> String {
+    format!("{:.3} [{:.3}, {:.3}]", e.mean, e.low, e.high)
+}
+
+pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
+    if args.matches < 2 {
+        anyhow::bail!("--matches must be at least 2 for a confidence interval, got {}", args.matches);
+    }
+    if !(args.duration.is_finite() && args.duration >= 1.0) {
+        anyhow::bail!("--duration must be at least 1 s, got {}", args.duration);
+    }
+    // Refuse a bad strategy before any match starts.
+    for s in [&args.home, &args.away] {
+        crate::strategy::file::load(s).with_context(|| format!("strategy {s:?}"))?;
+    }
+    let next = AtomicU64::new(0);
+    let results: Mutex<Vec<(u64, anyhow::Result<MatchStats>)>> = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..args.jobs.clamp(1, 64) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= args.matches {
+                        break;
+                    }
+                    let seed = args.first_seed + i;
+                    let r = play(&args.home, &args.away, seed, args.duration);
+                    if let Ok(mut all) = results.lock() {
+                        all.push((seed, r));
+                    }
+                }
+            });
+        }
+    });
+    let mut results = results.into_inner().map_err(|_| anyhow::anyhow!("a match thread panicked"))?;
+    results.sort_by_key(|(seed, _)| *seed);
+    let mut stats = Vec::new();
+    for (seed, r) in results {
+        stats.push(r.with_context(|| format!("seed {seed}"))?);
+    }
+    let t = summarise(&args.home, &args.away, &stats);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&t)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{} matches of {:.0} s, seeds {}..{}, ground-truth vision; means with 95 % confidence intervals", t.matches, t.duration_s, args.first_seed, args.first_seed + args.matches - 1);
+    println!("{:<24} {:>26} {:>26}", "", t.home.strategy, t.away.strategy);
+    println!("{:<24} {:>26} {:>26}", "goals for", show(&t.home.goals_for), show(&t.away.goals_for));
+    println!("{:<24} {:>26} {:>26}", "goals against", show(&t.home.goals_against), show(&t.away.goals_against));
+    let wdl = |s: &crate::stats::tournament::Side| format!("{}-{}-{}", s.wins, s.draws, s.losses);
+    println!("{:<24} {:>26} {:>26}", "won-drawn-lost", wdl(&t.home), wdl(&t.away));
+    println!("{:<24} {:>26} {:>26}", "shots per second", show(&t.home.shots_per_second), show(&t.away.shots_per_second));
+    println!("{:<24} {:>26} {:>26}", "possession", show(&t.home.possession), show(&t.away.possession));
+    let stuck = t.home.stuck_per_minute.as_ref().map_or("-".to_owned(), show);
+    println!("{:<24} {:>26} {:>26}", "stuck events per minute", stuck, "(not reported)");
+    println!();
+    println!("verdict: {}", verdict(&t, "goals per match", &t.goal_difference, ""));
+    println!("verdict: {}", verdict(&t, "shots per second", &t.shots_per_second_difference, "/s"));
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,143 @@
+//! Tournament summaries: per-strategy means over matches with 95 %
+//! confidence intervals (Student's t), and paired differences between the
+//! two strategies of the same matches. Pure functions over match
+//! statistics.
+
+use serde::Serialize;
+
+use super::MatchStats;
+
+/// A mean with its 95 % confidence interval.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Estimate {
+    pub mean: f64,
+    pub low: f64,
+    pub high: f64,
+    pub n: usize,
+}
+
+/// The 97.5 % quantile of Student's t with `df` degrees of freedom.
+pub fn t975(df: usize) -> f64 {
+    const TABLE: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110,
+        2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+    ];
+    match df {
+        0 => f64::INFINITY,
+        d if d <= 30 => TABLE[d - 1],
+        d if d <= 60 => 2.042 - (d - 30) as f64 * (2.042 - 2.000) / 30.0,
+        d if d <= 120 => 2.000 - (d - 60) as f64 * (2.000 - 1.980) / 60.0,
+        _ => 1.960,
+    }
+}
+
+/// Mean and 95 % interval of `xs`.
+pub fn estimate(xs: &[f64]) -> Estimate {
+    let n = xs.len();
+    let mean = xs.iter().sum::<f64>() / n.max(1) as f64;
+    if n < 2 {
+        return Estimate { mean, low: f64::NEG_INFINITY, high: f64::INFINITY, n };
+    }
+    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let half = t975(n - 1) * (var / n as f64).sqrt();
+    Estimate { mean, low: mean - half, high: mean + half, n }
+}
+
+/// One side's record over the tournament.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Side {
+    pub strategy: String,
+    pub goals_for: Estimate,
+    pub goals_against: Estimate,
+    pub wins: usize,
+    pub draws: usize,
+    pub losses: usize,
+    pub shots_per_second: Estimate,
+    pub possession: Estimate,
+    /// Only for our (home) pipeline, whose motion stage reports stuck events.
+    pub stuck_per_minute: Option<Estimate>,
+}
+
+/// The whole tournament.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Tournament {
+    pub matches: usize,
+    pub duration_s: f64,
+    pub home: Side,
+    pub away: Side,
+    /// Home minus away, match by match.
+    pub goal_difference: Estimate,
+    pub shots_per_second_difference: Estimate,
+}
+
+fn side(strategy: &str, stats: &[MatchStats], us: &str, them: &str, stuck: bool) -> Side {
+    let team = |s: &MatchStats, t: &str| s.teams.get(t).cloned().unwrap_or_default();
+    let gf: Vec<f64> = stats.iter().map(|s| f64::from(team(s, us).goals)).collect();
+    let ga: Vec<f64> = stats.iter().map(|s| f64::from(team(s, them).goals)).collect();
+    Side {
+        strategy: strategy.to_owned(),
+        wins: gf.iter().zip(&ga).filter(|(f, a)| f > a).count(),
+        draws: gf.iter().zip(&ga).filter(|(f, a)| f == a).count(),
+        losses: gf.iter().zip(&ga).filter(|(f, a)| f < a).count(),
+        goals_for: estimate(&gf),
+        goals_against: estimate(&ga),
+        shots_per_second: estimate(&stats.iter().map(|s| team(s, us).shots_per_second).collect::<Vec<_>>()),
+        possession: estimate(&stats.iter().map(|s| team(s, us).possession).collect::<Vec<_>>()),
+        stuck_per_minute: stuck.then(|| estimate(&stats.iter().map(|s| s.stuck_events.per_minute).collect::<Vec<_>>())),
+    }
+}
+
+/// Summarise matches of `home` against `away`.
+pub fn summarise(home: &str, away: &str, stats: &[MatchStats]) -> Tournament {
+    let team = |s: &MatchStats, t: &str| s.teams.get(t).cloned().unwrap_or_default();
+    Tournament {
+        matches: stats.len(),
+        duration_s: stats.iter().map(|s| s.duration_s).sum::<f64>() / stats.len().max(1) as f64,
+        home: side(home, stats, "home", "away", true),
+        away: side(away, stats, "away", "home", false),
+        goal_difference: estimate(&stats.iter().map(|s| f64::from(team(s, "home").goals) - f64::from(team(s, "away").goals)).collect::<Vec<_>>()),
+        shots_per_second_difference: estimate(
+            &stats.iter().map(|s| team(s, "home").shots_per_second - team(s, "away").shots_per_second).collect::<Vec<_>>(),
+        ),
+    }
+}
+
+/// A verdict in words, with its interval: which side is ahead on `what`,
+/// or that the interval cannot tell them apart.
+pub fn verdict(t: &Tournament, what: &str, diff: &Estimate, unit: &str) -> String {
+    let interval = format!("{:+.3}{unit} (95 % CI {:+.3} to {:+.3}, {} matches)", diff.mean, diff.low, diff.high, diff.n);
+    if diff.low > 0.0 {
+        format!("{} has more {what} than {}: {interval}", t.home.strategy, t.away.strategy)
+    } else if diff.high < 0.0 {
+        format!("{} has more {what} than {}: {interval}", t.away.strategy, t.home.strategy)
+    } else {
+        format!("no clear difference in {what} between {} and {}: {interval}", t.home.strategy, t.away.strategy)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_interval_matches_a_worked_example() {
+        // Mean 5, sample sd 1.5811, n 5: half-width 2.776 * 1.5811 / sqrt(5) = 1.963.
+        let e = estimate(&[3.0, 4.0, 5.0, 6.0, 7.0]);
+        assert!((e.mean - 5.0).abs() < 1e-12);
+        assert!((e.high - e.mean - 1.963).abs() < 1e-3, "{e:?}");
+        assert_eq!(estimate(&[2.0]).n, 1);
+        assert!(estimate(&[2.0]).high.is_infinite());
+        assert!((t975(1000) - 1.96).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_verdict_names_the_side_ahead_only_when_the_interval_excludes_zero() {
+        let t = summarise("a", "b", &[]);
+        let ahead = Estimate { mean: 0.5, low: 0.1, high: 0.9, n: 8 };
+        let unclear = Estimate { mean: 0.5, low: -0.1, high: 1.1, n: 8 };
+        let behind = Estimate { mean: -0.5, low: -0.9, high: -0.1, n: 8 };
+        assert!(verdict(&t, "goals", &ahead, "").starts_with("a has more goals than b"));
+        assert!(verdict(&t, "goals", &behind, "").starts_with("b has more goals than a"));
+        assert!(verdict(&t, "goals", &unclear, "").starts_with("no clear difference"));
+    }
+}

@@ -1,0 +1,85 @@
+//! Analysis on old footage and on many matches: replaying the committed demo
+//! log, statistics of a log written by another program, and tournaments.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::{in_dir, path_str, run, stderr, stdout, tmp};
+
+fn demo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/demo-seed7.mcap")
+}
+
+fn json(o: &std::process::Output) -> serde_json::Value {
+    assert!(o.status.success(), "{}", stderr(o));
+    serde_json::from_str(&stdout(o)).unwrap()
+}
+
+#[test]
+fn replaying_the_demo_with_its_own_strategy_diverges_nowhere_and_another_one_is_located() {
+    let dir = tmp();
+    let same = in_dir(&dir, "same.mcap");
+    let o = run(&["replay", path_str(&demo()), "--from", "strategy", "-o", path_str(&same)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let d = json(&run(&["diff", path_str(&same), "--json"]));
+    assert!(d["diff"].is_object(), "{d}");
+    assert!(d["diff"]["first_divergence"].is_null(), "{}", d["diff"]["first_divergence"]);
+
+    let wings = in_dir(&dir, "wings.mcap");
+    let o = run(&["replay", path_str(&demo()), "--from", "strategy", "--strategy", "two-two-wings", "-o", path_str(&wings)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let d = json(&run(&["diff", path_str(&wings), "--json"]));
+    let first = &d["diff"]["first_divergence"];
+    assert_eq!(first["channel"], "/strategy/decisions", "{first}");
+    assert!(first["time_s"].as_f64().is_some() && !first["robot_id"].is_null(), "{first}");
+    let text = stdout(&run(&["diff", path_str(&wings)]));
+    assert!(text.contains("first divergence") && text.contains("same plan"), "{text}");
+}
+
+#[test]
+fn a_log_written_by_the_python_mcap_writer_gives_the_same_statistics() {
+    let dir = tmp();
+    let foreign = in_dir(&dir, "foreign.mcap");
+    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/rewrite_log.py");
+    let o = Command::new(&python).arg(&script).arg(demo()).arg(&foreign).output().expect("python runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ours = json(&run(&["stats", path_str(&demo()), "--format", "json"]));
+    let theirs = json(&run(&["stats", path_str(&foreign), "--format", "json"]));
+    assert_eq!(ours, theirs);
+    assert!(ours["teams"]["home"]["possession"].as_f64().unwrap() > 0.0);
+    // The foreign file's schemas are Python's own, not ours.
+    let info = json(&run(&["info", path_str(&foreign), "--json"]));
+    assert!(info["metadata"].get("mi20").is_none(), "{}", info["metadata"]);
+}
+
+#[test]
+fn a_tournament_reports_both_strategies_with_intervals_and_a_verdict() {
+    let o = run(&["tournament", "--home", "one-three-rotational", "--away", "ball-chaser", "--matches", "4", "--duration", "10", "--json"]);
+    let t = json(&o);
+    assert_eq!(t["matches"], 4);
+    for side in ["home", "away"] {
+        let s = &t[side];
+        let (w, d, l) = (s["wins"].as_u64().unwrap(), s["draws"].as_u64().unwrap(), s["losses"].as_u64().unwrap());
+        assert_eq!(w + d + l, 4);
+        for key in ["goals_for", "goals_against", "shots_per_second", "possession"] {
+            let e = &s[key];
+            let (low, mean, high) = (e["low"].as_f64().unwrap(), e["mean"].as_f64().unwrap(), e["high"].as_f64().unwrap());
+            assert!(low <= mean && mean <= high, "{side} {key}: {e}");
+        }
+    }
+    assert_eq!(t["home"]["goals_for"]["mean"], t["away"]["goals_against"]["mean"]);
+    assert!(t["home"]["stuck_per_minute"]["mean"].as_f64().unwrap() > 0.0);
+
+    let text = stdout(&run(&["tournament", "--home", "ball-chaser", "--away", "ball-chaser", "--matches", "2", "--duration", "5"]));
+    assert!(text.contains("verdict:") && text.contains("95 % CI"), "{text}");
+    for (args, needle) in [(vec!["--away", "ball-chaser", "--matches", "1"], "--matches"), (vec!["--away", "nope"], "nope")] {
+        let mut all = vec!["tournament", "--home", "ball-chaser", "--duration", "2"];
+        all.extend(args);
+        let o = run(&all);
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{}", stderr(&o));
+    }
+}
