@@ -83,3 +83,26 @@ fn a_tournament_reports_both_strategies_with_intervals_and_a_verdict() {
         assert!(stderr(&o).contains(needle), "{}", stderr(&o));
     }
 }
+
+#[test]
+fn replay_swaps_the_motion_and_the_vision_calibration_and_names_bad_ones() {
+    let dir = tmp();
+    let cal = in_dir(&dir, "hall.toml");
+    // Colours as mi20's defaults but a stricter ball: vision re-run with it.
+    std::fs::write(&cal, "our_colour = \"yellow\"\n").unwrap();
+    let out = in_dir(&dir, "recal.mcap");
+    let o = run(&["replay", path_str(&demo()), "--from", "vision", "--vision-calibration", path_str(&cal), "--motion", "thesis", "-o", path_str(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let info = json(&run(&["info", path_str(&out), "--json"]));
+    let channels = info["channels"].as_array().unwrap();
+    assert!(channels.iter().any(|c| c["topic"] == "/replay/vision/snapshot"), "{channels:?}");
+    assert!(info["metadata"]["mi20"]["replay_config"].as_str().unwrap().contains("our_colour"), "{}", info["metadata"]);
+
+    std::fs::write(&cal, "our_colour = \"red\"\n").unwrap();
+    let o = run(&["replay", path_str(&demo()), "--from", "vision", "--vision-calibration", path_str(&cal), "-o", path_str(&out)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("hall.toml") && stderr(&o).contains("red"), "{}", stderr(&o));
+    let o = run(&["replay", path_str(&demo()), "--from", "strategy", "--motion", "warp-drive", "--dry-run"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("warp-drive"), "{}", stderr(&o));
+}

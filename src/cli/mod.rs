@@ -445,6 +445,13 @@ pub struct ReplayArgs {
     /// single-obstacle, astar or hybrid.
     #[arg(long)]
     pub avoidance: Option<String>,
+    /// Motion implementation to run instead of the recorded one.
+    #[arg(long)]
+    pub motion: Option<String>,
+    /// Vision calibration (TOML, as `mi20 calibrate colours` writes it) to
+    /// run vision with; needs --from vision.
+    #[arg(long)]
+    pub vision_calibration: Option<PathBuf>,
     /// Output log: the original channels plus the recomputed ones under /replay.
     #[arg(short, long, required_unless_present = "dry_run")]
     pub output: Option<PathBuf>,

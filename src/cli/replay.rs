@@ -58,6 +58,21 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         config["motion"] = motion;
         overrides.insert("motion".to_owned(), "thesis".to_owned());
     }
+    if let Some(motion) = &args.motion {
+        overrides.insert("motion".to_owned(), motion.clone());
+    }
+    if let Some(path) = &args.vision_calibration {
+        if args.from != "vision" {
+            anyhow::bail!("--vision-calibration changes vision, so it needs --from vision (got --from {})", args.from);
+        }
+        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        // Refuse a broken calibration before any work, naming the file.
+        crate::vision::calibration::VisionCalibration::parse(&path.display().to_string(), &text)?;
+        let mut vision = config.get("vision").cloned().unwrap_or_else(|| serde_json::json!({}));
+        vision["calibration_toml"] = serde_json::json!(text);
+        config["vision"] = vision;
+        overrides.insert("vision".to_owned(), "pixels".to_owned());
+    }
     let present: BTreeSet<Topic> = report.channels.values().filter_map(|c| Topic::from_name(&c.topic)).collect();
     let pipeline = replay_pipeline(&registry(), &args.from, &recorded, &overrides, &present, &config)?;
     for topic in pipeline.required_recorded_topics() {
