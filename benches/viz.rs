@@ -55,7 +55,14 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group(format!("10-minute log without images ({} messages) to .rrd", msgs.len()));
     group.sample_size(10);
     group.bench_function("mi20 view: column batches (send_columns)", |b| b.iter(|| to_rrd(black_box(&msgs), &path, true)));
-    group.bench_function("baseline: one send per frame (the live path)", |b| b.iter(|| to_rrd(black_box(&msgs), &path, false)));
+    group.finish();
+    // Frame by frame is about a hundred times slower: the baseline converts
+    // the first minute only.
+    let minute: Vec<LoggedMsg> = msgs.iter().filter(|m| m.log_time_ns < 60_000_000_000).cloned().collect();
+    let mut group = c.benchmark_group(format!("first minute of that log ({} messages) to .rrd", minute.len()));
+    group.sample_size(10);
+    group.bench_function("mi20 view: column batches (send_columns)", |b| b.iter(|| to_rrd(black_box(&minute), &path, true)));
+    group.bench_function("baseline: one send per frame (the live path)", |b| b.iter(|| to_rrd(black_box(&minute), &path, false)));
     group.finish();
 }
 

@@ -1,0 +1,92 @@
+//! Analysis speed. Issue targets: `stats` over 20 ten-minute logs without
+//! images in under 5 s, and `replay --from strategy` of a 10-minute log at
+//! least 1000 times faster than real time. Baselines in the same run: only
+//! reading the 20 logs, and replaying --from motion (the cheapest slot).
+
+use std::hint::black_box;
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use mi20::field::FRAME_PERIOD_NS;
+use mi20::log::{Filter, LogFile, LogWriter, LoggedMsg, RecordingMeta, WriterOptions};
+use mi20::stage::{Runner, Sink, VecSink};
+
+/// A 10-minute headless match written as an mi20 log.
+fn ten_minute_log() -> Vec<u8> {
+    let registry = mi20::pipeline::registry();
+    let mut implementations = mi20::pipeline::default_implementations();
+    implementations.insert("vision".to_owned(), "truth".to_owned());
+    let config = serde_json::json!({ "world": { "seed": 7 }, "strategy": { "home": "one-three-rotational" } });
+    let frames = 600 * 1_000_000_000 / FRAME_PERIOD_NS;
+    let mut game = mi20::pipeline::SimMatch::new(&registry, &implementations, &config, frames, FRAME_PERIOD_NS).expect("match");
+    let meta = RecordingMeta::new("bench", 7, &config.to_string())
+        .with("pipeline", serde_json::to_string(&implementations).expect("json"))
+        .with("mode", "record");
+    let mut writer = LogWriter::new(Path::new("bench.mcap"), Cursor::new(Vec::new()), &meta, WriterOptions::default()).expect("writer");
+    struct W<'a>(&'a mut LogWriter<Cursor<Vec<u8>>>);
+    impl Sink for W<'_> {
+        fn emit(&mut self, prefix: &str, t: u64, msg: &mi20::msg::Msg) -> Result<(), String> {
+            self.0.write_on(prefix, t, msg).map_err(|e| e.to_string())
+        }
+    }
+    for f in 0..frames {
+        game.step(f, &mut W(&mut writer)).expect("step");
+    }
+    writer.finish().expect("finish").into_inner()
+}
+
+fn stats_of(paths: &[PathBuf]) -> usize {
+    let mut rows = Vec::new();
+    for p in paths {
+        let msgs = LogFile::open(p).expect("open").read_complete(&Filter::default()).expect("read");
+        rows.push((p.display().to_string(), mi20::stats::compute(&msgs, &mi20::stats::Thresholds::default())));
+    }
+    mi20::stats::summary_table(&rows).expect("table").height()
+}
+
+fn read_only(paths: &[PathBuf]) -> usize {
+    paths.iter().map(|p| LogFile::open(p).expect("open").read_complete(&Filter::default()).expect("read").len()).sum()
+}
+
+fn replay_from(msgs: &[LoggedMsg], from: &str) -> usize {
+    let registry = mi20::pipeline::registry();
+    let recorded = mi20::pipeline::default_implementations()
+        .into_iter()
+        .map(|(k, v)| if k == "vision" { (k, "truth".to_owned()) } else { (k, v) })
+        .collect();
+    let present = msgs.iter().filter_map(|m| mi20::msg::Topic::from_name(&m.channel)).collect();
+    let config = serde_json::json!({ "strategy": { "home": "one-three-rotational" } });
+    let pipeline = mi20::pipeline::replay_pipeline(&registry, from, &recorded, &Default::default(), &present, &config).expect("pipeline");
+    let mut runner = Runner::new(pipeline, "/replay");
+    let mut sink = VecSink::default();
+    mi20::stage::replay::replay(&mut runner, msgs, &mut sink).expect("replay");
+    sink.messages.len()
+}
+
+fn bench(c: &mut Criterion) {
+    let log = ten_minute_log();
+    let dir = tempfile::tempdir().expect("dir");
+    let paths: Vec<PathBuf> = (0..20)
+        .map(|i| {
+            let p = dir.path().join(format!("match-{i:02}.mcap"));
+            std::fs::write(&p, &log).expect("write");
+            p
+        })
+        .collect();
+    let mut group = c.benchmark_group(format!("20 ten-minute logs without images ({} MB each)", log.len() / 1_000_000));
+    group.sample_size(10);
+    group.bench_function("mi20 stats: read, compute, summary table", |b| b.iter(|| black_box(stats_of(&paths))));
+    group.bench_function("baseline: only read the logs", |b| b.iter(|| black_box(read_only(&paths))));
+    group.finish();
+
+    let msgs = LogFile::open(&paths[0]).expect("open").read_complete(&Filter::default()).expect("read");
+    let mut group = c.benchmark_group("replay of a 10-minute log (600 s of play)");
+    group.sample_size(10);
+    group.bench_function("--from strategy: strategy, motion, radio", |b| b.iter(|| black_box(replay_from(&msgs, "strategy"))));
+    group.bench_function("baseline: --from motion", |b| b.iter(|| black_box(replay_from(&msgs, "motion"))));
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
