@@ -1,7 +1,8 @@
 //! Analysis speed. Issue targets: `stats` over 20 ten-minute logs without
 //! images in under 5 s, and `replay --from strategy` of a 10-minute log at
 //! least 1000 times faster than real time. Baselines in the same run: only
-//! reading the 20 logs, and replaying --from motion (the cheapest slot).
+//! reading every channel of the 20 logs one by one (what `stats` did
+//! before), and replaying --from motion (the cheapest slot).
 
 use std::hint::black_box;
 use std::io::Cursor;
@@ -36,12 +37,9 @@ fn ten_minute_log() -> Vec<u8> {
     writer.finish().expect("finish").into_inner()
 }
 
+/// What `mi20 stats` does: the statistics' channels only, every core.
 fn stats_of(paths: &[PathBuf]) -> usize {
-    let mut rows = Vec::new();
-    for p in paths {
-        let msgs = LogFile::open(p).expect("open").read_complete(&Filter::default()).expect("read");
-        rows.push((p.display().to_string(), mi20::stats::compute(&msgs, &mi20::stats::Thresholds::default())));
-    }
+    let rows: Vec<_> = mi20::stats::files::of_files(paths, false).expect("stats").into_iter().map(|(n, s, _)| (n, s)).collect();
     mi20::stats::summary_table(&rows).expect("table").height()
 }
 
@@ -77,7 +75,7 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group(format!("20 ten-minute logs without images ({} MB each)", log.len() / 1_000_000));
     group.sample_size(10);
     group.bench_function("mi20 stats: read, compute, summary table", |b| b.iter(|| black_box(stats_of(&paths))));
-    group.bench_function("baseline: only read the logs", |b| b.iter(|| black_box(read_only(&paths))));
+    group.bench_function("baseline: read every channel of the logs, one after the other", |b| b.iter(|| black_box(read_only(&paths))));
     group.finish();
 
     let msgs = LogFile::open(&paths[0]).expect("open").read_complete(&Filter::default()).expect("read");

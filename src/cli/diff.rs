@@ -2,7 +2,6 @@
 
 use std::process::ExitCode;
 
-use super::stats::stats_filter;
 use super::DiffArgs;
 use crate::log::{Filter, LogFile, LoggedMsg};
 use crate::msg::Topic;
@@ -11,7 +10,7 @@ use crate::stats::{compute, Thresholds};
 
 /// Every channel but the images, original and replayed.
 fn filter() -> Filter {
-    let mut f = stats_filter();
+    let mut f = Filter::topics(&crate::msg::Topic::ALL.into_iter().filter(|t| *t != crate::msg::Topic::CameraImage).collect::<Vec<_>>());
     if let Some(channels) = f.channels.as_mut() {
         let replayed: Vec<String> = channels.iter().map(|c| format!("/replay{c}")).collect();
         channels.extend(replayed);

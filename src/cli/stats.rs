@@ -1,51 +1,23 @@
 //! `mi20 stats`: match statistics of one or more logs.
 
 use std::io::Write as _;
-use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context as _;
 use polars::prelude::*;
 
 use super::{StatsArgs, StatsFormat};
-use crate::log::{Filter, LogFile};
-use crate::msg::Topic;
-use crate::stats::{compute, summary_table, MatchStats, Thresholds};
+use crate::stats::{summary_table, MatchStats, Thresholds};
 
-/// Every channel statistics read: all but the images.
-pub fn stats_filter() -> Filter {
-    Filter::topics(&Topic::ALL.into_iter().filter(|t| *t != Topic::CameraImage).collect::<Vec<_>>())
-}
-
-/// Statistics of one log file.
-pub fn of_file(path: &Path) -> anyhow::Result<MatchStats> {
-    Ok(compute(&read_for_stats(path)?, &Thresholds::default()))
-}
-
-/// The decoded messages statistics use, checked for usable channels.
-pub fn read_for_stats(path: &Path) -> anyhow::Result<Vec<crate::log::LoggedMsg>> {
-    let log = LogFile::open(path)?;
-    let (messages, report) = log.read(&stats_filter())?;
-    log.require_readable(&report)?;
-    let usable = [Topic::SimTruth, Topic::VisionSnapshot, Topic::EstimatorWorld, Topic::GameEvents, Topic::MotionEvents, Topic::StrategyDecisions];
-    if !report.channels.values().any(|c| usable.iter().any(|t| c.topic == t.name())) {
-        anyhow::bail!(
-            "{}: has none of the channels statistics are made from ({})",
-            path.display(),
-            usable.iter().map(|t| t.name()).collect::<Vec<_>>().join(", ")
-        );
-    }
-    Ok(messages)
-}
+pub use crate::stats::files::{of_file, of_files, read_for_stats};
 
 pub fn run(args: StatsArgs) -> anyhow::Result<ExitCode> {
     let mut all = Vec::new();
     let mut decoded = Vec::new();
-    for path in &args.logs {
-        let messages = read_for_stats(path)?;
-        all.push((path.display().to_string(), compute(&messages, &Thresholds::default())));
+    for (name, stats, messages) in of_files(&args.logs, args.export.is_some())? {
+        all.push((name.clone(), stats));
         if args.export.is_some() {
-            decoded.push((path.display().to_string(), messages));
+            decoded.push((name, messages));
         }
     }
     if let Some(dir) = &args.export {

@@ -19,6 +19,7 @@
 //!   progress.
 
 pub mod diff;
+pub mod files;
 pub mod tables;
 pub mod tournament;
 
