@@ -40,6 +40,8 @@ use crate::stats::Thresholds;
 
 /// Frames per `send_columns` call.
 const BATCH_FRAMES: usize = 300;
+/// No kick moves a golf ball this fast; a faster jump is the referee placing it.
+const MAX_BALL_SPEED_MM_S: f64 = 8000.0;
 /// Ball trail length, frames (about a second).
 const TRAIL_FRAMES: usize = 33;
 
@@ -389,8 +391,9 @@ impl Converter {
         // the threshold), as events.
         if let Some(&(t0, (x0, y0))) = self.ball.back() {
             let dt = t.saturating_sub(t0) as f64 * 1e-9;
-            if dt > 0.0 && dt < 0.1 {
-                let speed = (x - x0).hypot(y - y0) / dt;
+            let speed = if dt > 0.0 && dt < 0.1 { (x - x0).hypot(y - y0) / dt } else { f64::INFINITY };
+            // Faster than any kick: the referee put the ball back on a spot.
+            if speed < MAX_BALL_SPEED_MM_S {
                 self.rows.scalars.entry("plots/ball_speed".to_owned()).or_default().push((key, speed));
                 if speed >= self.th.shot_speed_mm_s && self.prev_ball_speed < self.th.shot_speed_mm_s {
                     self.rows.texts.entry("events".to_owned()).or_default().push((key, format!("SHOT: ball at {speed:.0} mm/s from ({x0:.0}, {y0:.0})"), "WARN"));
