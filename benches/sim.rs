@@ -104,5 +104,9 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
+/// The binary's allocator, so the figures are the command's.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 criterion_group!(benches, bench);
 criterion_main!(benches);
