@@ -181,15 +181,12 @@ impl Rows {
         }
         for (entity, rows) in std::mem::take(&mut self.strips) {
             let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
-            let (strips, colors, labels): (Vec<_>, Vec<_>, Vec<_>) = rows.into_iter().map(|r| (r.1, r.2, r.3)).fold(
-                (Vec::new(), Vec::new(), Vec::new()),
-                |mut acc, (s, c, l)| {
-                    acc.0.push(s);
-                    acc.1.push(c);
-                    acc.2.push(l);
-                    acc
-                },
-            );
+            let (mut strips, mut colors, mut labels) = (Vec::new(), Vec::new(), Vec::new());
+            for (_, strip, colour, label) in rows {
+                strips.push(strip);
+                colors.push(colour);
+                labels.push(label);
+            }
             let columns = LineStrips2D::new(strips).with_colors(colors).with_labels(labels).columns_of_unit_batches().map_err(rr)?;
             rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
         }
@@ -269,9 +266,10 @@ pub struct Converter {
     th: Thresholds,
     rows: Rows,
     trail: VecDeque<[f32; 2]>,
-    /// Last FSM state and plan per robot, to log changes only.
-    last_state: BTreeMap<u32, String>,
-    last_plan: BTreeMap<u32, (String, String)>,
+    /// Last FSM state and plan per channel prefix and robot, to log
+    /// changes only (a replay output holds two runs of every robot).
+    last_state: BTreeMap<(String, u32), String>,
+    last_plan: BTreeMap<(String, u32), (String, String)>,
     /// Role, state and plan per robot, for the labels.
     labels: BTreeMap<u32, String>,
     home_colour: TeamColour,
@@ -467,9 +465,10 @@ impl Converter {
             if prefix.is_empty() {
                 self.labels.insert(p.robot_id, format!("{} {} · {} · {plan}", p.robot_id, p.role, p.next_state));
             }
-            if self.last_state.get(&p.robot_id) != Some(&p.next_state) || !prefix.is_empty() && self.frames == 0 {
+            let who = (prefix.to_owned(), p.robot_id);
+            if self.last_state.get(&who) != Some(&p.next_state) {
                 self.rows.states.entry(format!("{prefix}fsm/{}", p.robot_id)).or_default().push((key, p.next_state.clone()));
-                self.last_state.insert(p.robot_id, p.next_state.clone());
+                self.last_state.insert(who.clone(), p.next_state.clone());
             }
             let Some(fired) = p.transitions.iter().find(|t| t.fired) else { continue };
             for c in &fired.conditions {
@@ -478,7 +477,7 @@ impl Converter {
                 self.rows.scalars.entry(format!("{prefix}plots/observations/{}/{name}", p.robot_id)).or_default().push((key, c.value));
             }
             let now = (p.next_state.clone(), plan.clone());
-            if self.last_plan.get(&p.robot_id) != Some(&now) {
+            if self.last_plan.get(&who) != Some(&now) {
                 let conditions: Vec<String> = fired
                     .conditions
                     .iter()
@@ -499,7 +498,7 @@ impl Converter {
                     format!("robot {} {}: {} -> {} by {} [{}] plan {plan}", p.robot_id, p.role, p.state, p.next_state, fired.name, conditions.join(", ")),
                     "INFO",
                 ));
-                self.last_plan.insert(p.robot_id, now);
+                self.last_plan.insert(who, now);
             }
         }
     }
