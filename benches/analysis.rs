@@ -9,18 +9,15 @@ use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use mi20::field::FRAME_PERIOD_NS;
 use mi20::log::{Filter, LogFile, LogWriter, LoggedMsg, RecordingMeta, WriterOptions};
 use mi20::stage::{Runner, Sink, VecSink};
 
+#[path = "common.rs"]
+mod common;
+
 /// A 10-minute headless match written as an mi20 log.
 fn ten_minute_log() -> Vec<u8> {
-    let registry = mi20::pipeline::registry();
-    let mut implementations = mi20::pipeline::default_implementations();
-    implementations.insert("vision".to_owned(), "truth".to_owned());
-    let config = serde_json::json!({ "world": { "seed": 7 }, "strategy": { "home": "one-three-rotational" } });
-    let frames = 600 * 1_000_000_000 / FRAME_PERIOD_NS;
-    let mut game = mi20::pipeline::SimMatch::new(&registry, &implementations, &config, frames, FRAME_PERIOD_NS).expect("match");
+    let (implementations, config) = common::headless_setup();
     let meta = RecordingMeta::new("bench", 7, &config.to_string())
         .with("pipeline", serde_json::to_string(&implementations).expect("json"))
         .with("mode", "record");
@@ -31,9 +28,7 @@ fn ten_minute_log() -> Vec<u8> {
             self.0.write_on(prefix, t, msg).map_err(|e| e.to_string())
         }
     }
-    for f in 0..frames {
-        game.step(f, &mut W(&mut writer)).expect("step");
-    }
+    common::headless_match(600, &mut W(&mut writer));
     writer.finish().expect("finish").into_inner()
 }
 

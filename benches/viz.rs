@@ -6,26 +6,17 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use mi20::field::FRAME_PERIOD_NS;
 use mi20::log::LoggedMsg;
 use mi20::stage::VecSink;
 
+#[path = "common.rs"]
+mod common;
+
 /// A 10-minute headless match, as its log's messages.
 fn ten_minutes() -> Vec<LoggedMsg> {
-    let registry = mi20::pipeline::registry();
-    let mut implementations = mi20::pipeline::default_implementations();
-    implementations.insert("vision".to_owned(), "truth".to_owned());
-    let config = serde_json::json!({ "world": { "seed": 7 }, "strategy": { "home": "one-three-rotational" } });
-    let frames = 600 * 1_000_000_000 / FRAME_PERIOD_NS;
-    let mut game = mi20::pipeline::SimMatch::new(&registry, &implementations, &config, frames, FRAME_PERIOD_NS).expect("match");
     let mut sink = VecSink::default();
-    for f in 0..frames {
-        game.step(f, &mut sink).expect("step");
-    }
-    sink.messages
-        .into_iter()
-        .map(|(prefix, t, msg)| LoggedMsg { channel: format!("{prefix}{}", msg.topic().name()), log_time_ns: t, msg })
-        .collect()
+    common::headless_match(600, &mut sink);
+    common::logged(sink.messages)
 }
 
 fn to_rrd(msgs: &[LoggedMsg], path: &std::path::Path, batched: bool) {

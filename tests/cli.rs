@@ -8,17 +8,8 @@ use std::io::Cursor;
 use std::os::unix::process::ExitStatusExt as _;
 use std::path::Path;
 
-use common::{in_dir, path_str, run, stderr, stdout, tmp};
+use common::{in_dir, path_str, record, run, stderr, stdout, tmp};
 use mi20::log::{Filter, LogFile, LogWriter, LoggedMsg, RecordingMeta, ScanEnd, WriterOptions};
-
-fn record(dir: &tempfile::TempDir, name: &str, extra: &[&str]) -> std::path::PathBuf {
-    let out = in_dir(dir, name);
-    let mut args = vec!["record", "-o", path_str(&out)];
-    args.extend_from_slice(extra);
-    let o = run(&args);
-    assert!(o.status.success(), "record failed: {}", stderr(&o));
-    out
-}
 
 fn messages(path: &Path) -> Vec<LoggedMsg> {
     LogFile::open(path).unwrap().read_complete(&Filter::default()).unwrap()

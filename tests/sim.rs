@@ -6,21 +6,12 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{in_dir, path_str, run, stderr, stdout, tmp};
+use common::{in_dir, path_str, record, run, stderr, stdout, tmp};
 use mi20::field::FRAME_PERIOD_NS;
 use mi20::log::{Filter, LogFile, LoggedMsg};
 use mi20::msg::v1::GameEventKind;
 use mi20::msg::Msg;
 use mi20::stage::{Ctx, Runner, VecSink};
-
-fn record(dir: &tempfile::TempDir, name: &str, extra: &[&str]) -> PathBuf {
-    let out = in_dir(dir, name);
-    let mut args = vec!["record", "-o", path_str(&out)];
-    args.extend_from_slice(extra);
-    let o = run(&args);
-    assert!(o.status.success(), "record failed: {}", stderr(&o));
-    out
-}
 
 fn messages(path: &Path) -> Vec<LoggedMsg> {
     LogFile::open(path).unwrap().read_complete(&Filter::default()).unwrap()

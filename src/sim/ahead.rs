@@ -117,3 +117,54 @@ pub fn msgs(output: impl crate::stage::IntoMsgs) -> Vec<Msg> {
     output.into_msgs(&mut out);
     out
 }
+
+/// The `Stage` and [`World`] impls every simulated world shares: in line,
+/// the world slot takes last frame's radio packet and steps; on the world
+/// thread, packets and frames come separately. The world needs
+/// `config.dead_time_ms`, `last_time_ns`, a receiver field, `frame_parts`
+/// and `reset_world`.
+macro_rules! world_stage {
+    ($world:ty, $receiver:ident) => {
+        impl $crate::stage::Stage for $world {
+            /// The newest radio packet: last frame's, since radio runs after the world.
+            type Input = $crate::stage::Latest<$crate::msg::v1::RadioPacket>;
+            type Output = (
+                Option<$crate::msg::foxglove::CompressedImage>,
+                $crate::msg::v1::CameraFrame,
+                $crate::msg::v1::SimTruth,
+                Vec<$crate::msg::v1::GameEvent>,
+            );
+
+            fn step(
+                &mut self,
+                ctx: &$crate::stage::Ctx,
+                $crate::stage::Latest(radio): Self::Input,
+            ) -> Result<Self::Output, $crate::stage::StageError> {
+                if let Some(radio) = &radio {
+                    $crate::sim::ahead::World::receive(self, radio);
+                }
+                self.frame_parts(ctx)
+            }
+
+            fn reset(&mut self) {
+                self.reset_world();
+            }
+        }
+
+        impl $crate::sim::ahead::World for $world {
+            fn dead_time_ns(&self) -> u64 {
+                (self.config.dead_time_ms * 1e6).round() as u64
+            }
+
+            fn receive(&mut self, radio: &$crate::msg::v1::RadioPacket) {
+                let now = self.last_time_ns.unwrap_or(0);
+                self.$receiver.receive(now, radio);
+            }
+
+            fn frame(&mut self, ctx: &$crate::stage::Ctx) -> Result<Vec<$crate::msg::Msg>, $crate::stage::StageError> {
+                Ok($crate::sim::ahead::msgs(self.frame_parts(ctx)?))
+            }
+        }
+    };
+}
+pub(crate) use world_stage;

@@ -12,12 +12,11 @@ use crate::field::*;
 
 use super::camera::{CameraConfig, SyntheticCamera};
 use super::receiver::Receiver;
-use crate::msg::foxglove::CompressedImage;
 use crate::msg::v1::{
-    CameraFrame, GameEvent, GameEventKind, Point2, Pose2, RadioPacket, Score, SimTruth, Team, TruthBall, TruthRobot,
+    CameraFrame, GameEvent, GameEventKind, Point2, Pose2, Score, SimTruth, Team, TruthBall, TruthRobot,
     Velocity2,
 };
-use crate::stage::{Ctx, Latest, Stage, StageError};
+use crate::stage::{Ctx, Stage, StageError};
 
 /// Who drives our (home) robots.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
@@ -373,37 +372,7 @@ fn wrap(a: f64) -> f64 {
     a
 }
 
-impl Stage for KinematicWorld {
-    /// The newest radio packet: last frame's, since radio runs after the world.
-    type Input = Latest<RadioPacket>;
-    type Output = (Option<CompressedImage>, CameraFrame, SimTruth, Vec<GameEvent>);
-
-    fn step(&mut self, ctx: &Ctx, Latest(radio): Latest<RadioPacket>) -> Result<Self::Output, StageError> {
-        if let Some(radio) = &radio {
-            super::ahead::World::receive(self, radio);
-        }
-        self.frame_parts(ctx)
-    }
-
-    fn reset(&mut self) {
-        self.reset_world();
-    }
-}
-
-impl super::ahead::World for KinematicWorld {
-    fn dead_time_ns(&self) -> u64 {
-        (self.config.dead_time_ms * 1e6).round() as u64
-    }
-
-    fn receive(&mut self, radio: &RadioPacket) {
-        let now = self.last_time_ns.unwrap_or(0);
-        self.rx.receive(now, radio);
-    }
-
-    fn frame(&mut self, ctx: &Ctx) -> Result<Vec<crate::msg::Msg>, StageError> {
-        Ok(super::ahead::msgs(self.frame_parts(ctx)?))
-    }
-}
+super::ahead::world_stage!(KinematicWorld, rx);
 
 impl KinematicWorld {
     fn frame_parts(&mut self, ctx: &Ctx) -> Result<<Self as Stage>::Output, StageError> {

@@ -33,7 +33,6 @@ use crate::estimator::smith::Smith;
 use crate::estimator::EstimatorConfig;
 use crate::field::*;
 use crate::motion::{Motion, MotionConfig};
-use crate::msg::foxglove::CompressedImage;
 use crate::msg::v1::{
     CameraFrame, GameEvent, GameEventKind, Point2, Pose2, RadioPacket, Score, SimTruth, Team, TeamColour, TruthBall,
     TruthRobot, Velocities, Velocity2,
@@ -554,37 +553,7 @@ fn wrap(a: f64) -> f64 {
     if a > std::f64::consts::PI { a - std::f64::consts::TAU } else { a }
 }
 
-impl Stage for PhysicsWorld {
-    /// The newest radio packet: last frame's, since radio runs after the world.
-    type Input = Latest<RadioPacket>;
-    type Output = (Option<CompressedImage>, CameraFrame, SimTruth, Vec<GameEvent>);
-
-    fn step(&mut self, ctx: &Ctx, Latest(radio): Latest<RadioPacket>) -> Result<Self::Output, StageError> {
-        if let Some(radio) = &radio {
-            super::ahead::World::receive(self, radio);
-        }
-        self.frame_parts(ctx)
-    }
-
-    fn reset(&mut self) {
-        self.reset_world();
-    }
-}
-
-impl super::ahead::World for PhysicsWorld {
-    fn dead_time_ns(&self) -> u64 {
-        (self.config.dead_time_ms * 1e6).round() as u64
-    }
-
-    fn receive(&mut self, radio: &RadioPacket) {
-        let now = self.last_time_ns.unwrap_or(0);
-        self.home_rx.receive(now, radio);
-    }
-
-    fn frame(&mut self, ctx: &Ctx) -> Result<Vec<crate::msg::Msg>, StageError> {
-        Ok(super::ahead::msgs(self.frame_parts(ctx)?))
-    }
-}
+super::ahead::world_stage!(PhysicsWorld, home_rx);
 
 impl PhysicsWorld {
     fn frame_parts(&mut self, ctx: &Ctx) -> Result<<Self as Stage>::Output, StageError> {

@@ -32,6 +32,16 @@ pub fn path_str(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
 
+/// `mi20 record -o DIR/NAME EXTRA...`, which must succeed.
+pub fn record(dir: &tempfile::TempDir, name: &str, extra: &[&str]) -> PathBuf {
+    let out = in_dir(dir, name);
+    let mut args = vec!["record", "-o", path_str(&out)];
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    assert!(o.status.success(), "record failed: {}", stderr(&o));
+    out
+}
+
 pub fn in_dir(dir: &tempfile::TempDir, name: &str) -> PathBuf {
     dir.path().join(name)
 }
