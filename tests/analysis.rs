@@ -106,3 +106,18 @@ fn replay_swaps_the_motion_and_the_vision_calibration_and_names_bad_ones() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("warp-drive"), "{}", stderr(&o));
 }
+
+/// Shots counted from vision agree with shots counted from the truth on a
+/// simulated 10-minute match (a short match has too few shots to tell).
+#[test]
+fn shots_seen_by_vision_agree_with_the_truth_over_ten_minutes() {
+    let dir = tmp();
+    let log = common::record(&dir, "ten.mcap", &["--duration", "600", "--seed", "7"]);
+    let s = json(&run(&["stats", path_str(&log), "--format", "json"]));
+    let truth: u64 = ["home", "away"].iter().map(|t| s["teams"][t]["shots"].as_u64().unwrap()).sum();
+    let vision: u64 = ["home", "away"].iter().map(|t| s["vision_shots"][t].as_u64().unwrap()).sum();
+    println!("shots over ten minutes: truth {truth}, vision {vision}");
+    assert!(truth >= 10, "too few shots to compare: {truth}");
+    assert!(vision.abs_diff(truth) as f64 <= 0.1 * truth as f64, "vision {vision} vs truth {truth}");
+    assert!(s["vision"]["against_truth"]["identified_share"].as_f64().unwrap() >= 0.98);
+}
