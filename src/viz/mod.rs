@@ -335,6 +335,7 @@ impl Converter {
                 }
             }
             Msg::Snapshot(s) => self.snapshot(key, prefix, s),
+            Msg::Blobs(b) => self.blobs(key, prefix, b),
             Msg::WorldData(w) => self.world(key, prefix, w),
             Msg::Velocities(v) => {
                 for c in v.commands.iter().filter(|c| self.sel.keeps_robot(c.robot_id)) {
@@ -517,16 +518,6 @@ impl Converter {
         }
         Ok(())
     }
-
-    /// Add a message that is not tied to a frame boundary (blobs).
-    fn add_blobs(&mut self, frame: u64, msg: &LoggedMsg) {
-        if let Msg::Blobs(b) = &msg.msg
-            && self.sel.keeps_time(msg.log_time_ns)
-        {
-            let prefix = if msg.channel.starts_with("/replay/") { "replay/" } else { "" };
-            self.blobs((frame as i64, msg.log_time_ns as i64), prefix, b);
-        }
-    }
 }
 
 /// A stable recording id for a log: a hash of its first original (not
@@ -561,7 +552,6 @@ pub fn stream_log(rec: &RecordingStream, msgs: &[LoggedMsg], sel: Selection) -> 
         }
         frame = Some(f);
         conv.add(f, m);
-        conv.add_blobs(f, m);
     }
     if frame.is_some() {
         conv.end_frame(rec)?;
@@ -583,13 +573,11 @@ impl Frame {
 
     pub fn add(&mut self, frame: u64, msg: &LoggedMsg) {
         self.conv.add(frame, msg);
-        self.conv.add_blobs(frame, msg);
     }
 
     /// Send this frame now (a live viewer wants every frame at once).
     pub fn end(&mut self, rec: &RecordingStream) -> Result<(), VizError> {
-        self.conv.rows.frames += 1;
-        self.conv.frames += 1;
-        self.conv.rows.send(rec)
+        self.conv.end_frame(rec)?;
+        self.conv.finish(rec)
     }
 }
