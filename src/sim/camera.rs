@@ -327,6 +327,33 @@ impl SyntheticCamera {
         Ok(())
     }
 
+    /// This frame's `/camera/image` and `/camera/frame`: `shot` is the
+    /// camera and the frame it took, `None` for a world without a camera.
+    pub fn frame_messages(
+        shot: Option<(&SyntheticCamera, Mat)>,
+        ctx: &crate::stage::Ctx,
+        jpeg_quality: i32,
+        source_without_camera: &str,
+    ) -> Result<(Option<crate::msg::foxglove::CompressedImage>, crate::msg::v1::CameraFrame), VisionError> {
+        let (image, width_px, height_px, latency_ns, source) = match shot {
+            Some((camera, img)) => {
+                let data = Self::encode_jpeg(&img, jpeg_quality)?;
+                let image = crate::msg::jpeg_image(ctx.log_time_ns, data);
+                (Some(image), camera.cfg.width_px, camera.cfg.height_px, camera.latency_ns(), "sim camera")
+            }
+            None => (None, 0, 0, 0, source_without_camera),
+        };
+        let frame = crate::msg::v1::CameraFrame {
+            header: ctx.header(),
+            width_px,
+            height_px,
+            source: source.to_owned(),
+            dropped_frames: 0,
+            capture_latency_ns: latency_ns,
+        };
+        Ok((image, frame))
+    }
+
     /// Encode a frame as JPEG for `/camera/image`.
     pub fn encode_jpeg(img: &Mat, quality: i32) -> Result<Vec<u8>, VisionError> {
         crate::vision::jpeg::encode(img, quality)

@@ -13,7 +13,7 @@ use crate::field::*;
 use super::camera::{CameraConfig, SyntheticCamera};
 use super::receiver::Receiver;
 use crate::msg::v1::{
-    CameraFrame, GameEvent, GameEventKind, Point2, Pose2, Score, SimTruth, Team, TruthBall, TruthRobot,
+    GameEvent, GameEventKind, Point2, Pose2, Score, SimTruth, Team, TruthBall, TruthRobot,
     Velocity2,
 };
 use crate::stage::{Ctx, Stage, StageError};
@@ -403,22 +403,13 @@ impl KinematicWorld {
             }
         }
         let truth = self.truth(ctx);
-        let (image, width_px, height_px) = match &self.camera {
-            Some(camera) => {
-                let img = camera.render(&truth, ctx.frame).map_err(|e| StageError::failed(e.to_string()))?;
-                let data = SyntheticCamera::encode_jpeg(&img, self.config.jpeg_quality).map_err(|e| StageError::failed(e.to_string()))?;
-                (Some(crate::msg::jpeg_image(ctx.log_time_ns, data)), camera.config().width_px, camera.config().height_px)
-            }
-            None => (None, 0, 0),
+        let failed = |e: crate::vision::VisionError| StageError::failed(e.to_string());
+        let shot = match self.camera.as_ref() {
+            Some(camera) => Some(camera.render(&truth, ctx.frame).map_err(failed)?),
+            None => None,
         };
-        let frame = CameraFrame {
-            header: ctx.header(),
-            width_px,
-            height_px,
-            source: if self.camera.is_some() { "sim camera" } else { "kinematic" }.to_owned(),
-            dropped_frames: 0,
-            capture_latency_ns: 0,
-        };
+        let (image, frame) =
+            SyntheticCamera::frame_messages(self.camera.as_ref().zip(shot), ctx, self.config.jpeg_quality, "kinematic").map_err(failed)?;
         Ok((image, frame, truth, events))
     }
 

@@ -34,7 +34,7 @@ use crate::estimator::EstimatorConfig;
 use crate::field::*;
 use crate::motion::{Motion, MotionConfig};
 use crate::msg::v1::{
-    CameraFrame, GameEvent, GameEventKind, Point2, Pose2, RadioPacket, Score, SimTruth, Team, TeamColour, TruthBall,
+    GameEvent, GameEventKind, Point2, Pose2, RadioPacket, Score, SimTruth, Team, TeamColour, TruthBall,
     TruthRobot, Velocities, Velocity2,
 };
 use crate::radio::RadioEncoder;
@@ -592,22 +592,13 @@ impl PhysicsWorld {
                 detail,
             })
             .collect();
-        let (image, width_px, height_px) = match &mut self.camera {
-            Some(camera) => {
-                let img = camera.capture(&truth, ctx.frame).map_err(|e| StageError::failed(e.to_string()))?;
-                let data = SyntheticCamera::encode_jpeg(&img, self.config.jpeg_quality).map_err(|e| StageError::failed(e.to_string()))?;
-                (Some(crate::msg::jpeg_image(ctx.log_time_ns, data)), camera.config().width_px, camera.config().height_px)
-            }
-            None => (None, 0, 0),
+        let failed = |e: crate::vision::VisionError| StageError::failed(e.to_string());
+        let shot = match self.camera.as_mut() {
+            Some(camera) => Some(camera.capture(&truth, ctx.frame).map_err(failed)?),
+            None => None,
         };
-        let frame = CameraFrame {
-            header: ctx.header(),
-            width_px,
-            height_px,
-            source: if self.camera.is_some() { "sim camera" } else { "physics" }.to_owned(),
-            dropped_frames: 0,
-            capture_latency_ns: self.camera.as_ref().map_or(0, |c| c.latency_ns()),
-        };
+        let (image, frame) =
+            SyntheticCamera::frame_messages(self.camera.as_ref().zip(shot), ctx, self.config.jpeg_quality, "physics").map_err(failed)?;
         Ok((image, frame, truth, events))
     }
 
