@@ -7,8 +7,6 @@
 //! motion and dead time, and only the strategies differ.
 
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Mutex;
 
 use anyhow::Context as _;
 
@@ -58,31 +56,11 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
     for s in [&args.home, &args.away] {
         crate::strategy::file::load(s).with_context(|| format!("strategy {s:?}"))?;
     }
-    let next = AtomicU64::new(0);
-    let results: Mutex<Vec<(u64, anyhow::Result<MatchStats>)>> = Mutex::new(Vec::new());
-    std::thread::scope(|scope| {
-        for _ in 0..args.jobs.clamp(1, 64) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= args.matches {
-                        break;
-                    }
-                    let seed = args.first_seed + i;
-                    let r = play(&args.home, &args.away, seed, args.duration);
-                    if let Ok(mut all) = results.lock() {
-                        all.push((seed, r));
-                    }
-                }
-            });
-        }
+    let seeds: Vec<u64> = (0..args.matches).map(|i| args.first_seed + i).collect();
+    let results = crate::stats::files::in_parallel(&seeds, args.jobs.clamp(1, 64), |&seed| {
+        play(&args.home, &args.away, seed, args.duration).with_context(|| format!("seed {seed}"))
     });
-    let mut results = results.into_inner().map_err(|_| anyhow::anyhow!("a match thread panicked"))?;
-    results.sort_by_key(|(seed, _)| *seed);
-    let mut stats = Vec::new();
-    for (seed, r) in results {
-        stats.push(r.with_context(|| format!("seed {seed}"))?);
-    }
+    let stats = results.into_iter().collect::<anyhow::Result<Vec<MatchStats>>>()?;
     let t = summarise(&args.home, &args.away, &stats);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&t)?);

@@ -23,19 +23,28 @@ pub type LogStats = (String, MatchStats, Vec<LoggedMsg>);
 /// Statistics of many logs, as many at a time as there are cores, in the
 /// order given; the first error (in that order) is returned.
 pub fn of_files(paths: &[PathBuf], keep: bool) -> anyhow::Result<Vec<LogStats>> {
-    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get()).min(paths.len()).max(1);
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    in_parallel(paths, jobs, |path| {
+        read_for_stats(path).map(|messages| {
+            let stats = compute(&messages, &Thresholds::default());
+            (path.display().to_string(), stats, if keep { messages } else { Vec::new() })
+        })
+    })
+    .into_iter()
+    .collect()
+}
+
+/// `f` of every item, `jobs` at a time, results in the items' order.
+pub fn in_parallel<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let slots: Vec<std::sync::Mutex<Option<anyhow::Result<LogStats>>>> = paths.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    let slots: Vec<std::sync::Mutex<Option<R>>> = items.iter().map(|_| std::sync::Mutex::new(None)).collect();
     std::thread::scope(|scope| {
-        for _ in 0..jobs {
+        for _ in 0..jobs.clamp(1, items.len().max(1)) {
             scope.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(path) = paths.get(i) else { break };
-                    let r = read_for_stats(path).map(|messages| {
-                        let stats = compute(&messages, &Thresholds::default());
-                        (path.display().to_string(), stats, if keep { messages } else { Vec::new() })
-                    });
+                    let Some(item) = items.get(i) else { break };
+                    let r = f(item);
                     if let Ok(mut slot) = slots[i].lock() {
                         *slot = Some(r);
                     }
@@ -43,10 +52,8 @@ pub fn of_files(paths: &[PathBuf], keep: bool) -> anyhow::Result<Vec<LogStats>> 
             });
         }
     });
-    slots
-        .into_iter()
-        .map(|m| m.into_inner().ok().flatten().unwrap_or_else(|| Err(anyhow::anyhow!("a statistics thread failed"))))
-        .collect()
+    // A slot is empty only if its thread panicked, and the scope re-raises that.
+    slots.into_iter().filter_map(|m| m.into_inner().ok().flatten()).collect()
 }
 
 /// Statistics of one log file.
