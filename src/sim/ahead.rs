@@ -103,7 +103,6 @@ impl Drop for WorldThread {
     fn drop(&mut self) {
         // Closing both channels ends the thread wherever it waits.
         self.radio = None;
-        while self.frames.try_recv().is_ok() {}
         if let Some(t) = self.thread.take() {
             drop(std::mem::replace(&mut self.frames, mpsc::sync_channel(0).1));
             let _ = t.join();
