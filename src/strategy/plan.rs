@@ -161,6 +161,22 @@ pub fn backup_attacker_spot(ball: V2, distance: f64) -> V2 {
     clamp_to_field(ball + unit(OWN_GOAL - ball) * distance)
 }
 
+/// Whether a robot at `rel` from the ball can shoot along `line`: behind the
+/// ball (up to 250 mm), or already touching it, and off the line by at most
+/// 40 mm plus 0.4 mm per mm behind, so the face of the robot meets the ball.
+///
+/// The test allows the robot to overlap the ball by 40 mm because both
+/// positions are predicted one dead time ahead, and the prediction of a robot
+/// driving into the ball does not know the ball will give way. A test on the
+/// angle from the robot to the ball flips at that distance with every
+/// millimetre of noise: the robot then backed off to line up again at every
+/// other frame, and never shot (a kick-off showed it).
+fn lined_up(rel: V2, line: V2) -> bool {
+    let behind = -rel.dot(&line);
+    let off_line = rel.perp(&line).abs();
+    behind > -40.0 && behind < 250.0 && off_line < 40.0 + behind.max(0.0) * 0.4
+}
+
 /// The Action Creator: what `spec` asks of robot `robot_id` in `scene`.
 pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
     let ball = scene.ball;
@@ -190,7 +206,7 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
             let lead = if spec.plan == PlanType::RayShoot { 0.4 } else { 0.1 };
             let aim_ball = ball + scene.ball_velocity * lead;
             let line = unit(THEIR_GOAL - aim_ball);
-            let aligned = (aim_ball - me).norm() < 250.0 && (aim_ball - me).angle(&line) < 25f64.to_radians();
+            let aligned = lined_up(me - aim_ball, line);
             let t = if aligned {
                 Target::pursuit(aim_ball + line * 150.0).through(spec.attr("speed_mm_s", 1200.0))
             } else {
@@ -434,6 +450,30 @@ mod tests {
         assert!(close(target(&action(&spec, 1, &s)), V2::new(-550.0, 270.0)));
         assert_eq!(action(&PlanSpec::new(PlanType::Halt), 1, &s).controller, Controller::Halt as i32);
         assert_eq!(action(&PlanSpec::new(PlanType::ReactiveMove), 1, &s).controller, Controller::Pursuit as i32);
+    }
+
+    /// A striker whose predicted pose overlaps the ball (it is driving into
+    /// it) still shoots; one beside the ball or in front of it lines up
+    /// first.
+    #[test]
+    fn score_direct_keeps_shooting_while_it_pushes_the_ball() {
+        let ball = V2::new(0.0, -18.0);
+        let to_goal = (THEIR_GOAL - ball).normalize();
+        let shoots = |me: V2| {
+            let s = Scene { ours: vec![(1, me, 0.0)], ..scene((ball.x, ball.y)) };
+            action(&PlanSpec::new(PlanType::ScoreDirect), 1, &s).pass_speed_mm_s > 0.0
+        };
+        // The kick-off that showed the flip: 100 mm behind, 26 mm off the line...
+        assert!(shoots(V2::new(-100.0, 8.0)));
+        // ...and its prediction one dead time on, 20 mm from the ball centre,
+        // where the angle to the ball is 52 degrees.
+        assert!(shoots(V2::new(-20.0, 8.0)));
+        // Beside the ball, in front of it, or too far behind: line up first.
+        assert!(!shoots(ball + V2::new(0.0, 80.0)));
+        assert!(!shoots(ball + to_goal * 100.0));
+        assert!(!shoots(ball - to_goal * 300.0));
+        // Off the line by more than the face allows at that distance.
+        assert!(!shoots(ball - to_goal * 100.0 + V2::new(-to_goal.y, to_goal.x) * 90.0));
     }
 
     #[test]
