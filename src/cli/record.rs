@@ -63,6 +63,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         }),
         _ => serde_json::json!({
             "seed": args.seed,
+            "home": args.home,
             "away": args.away,
             "dead_time_ms": args.dead_time_ms,
             "half_s": args.half_s,

@@ -24,7 +24,7 @@ pub fn play(home: &str, away: &str, seed: u64, duration_s: f64) -> anyhow::Resul
     let mut implementations = default_implementations();
     implementations.insert("vision".to_owned(), "truth".to_owned());
     let config = serde_json::json!({
-        "world": { "seed": seed, "away": away },
+        "world": { "seed": seed, "home": home, "away": away },
         "strategy": { "home": home },
     });
     let frames = (duration_s * 1e9 / FRAME_PERIOD_NS as f64).round() as u64;

@@ -39,6 +39,7 @@ use crate::msg::v1::{
 };
 use crate::radio::RadioEncoder;
 use crate::stage::{Ctx, Current, Latest, Stage, StageError};
+use crate::strategy::file::KickOff;
 use crate::strategy::StrategyStage;
 use crate::vision::truth::TruthVision;
 
@@ -50,6 +51,9 @@ const G: f64 = 9.81;
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsConfig {
     pub seed: u64,
+    /// Our strategy (a built-in name or a TOML file); the referee reads its
+    /// kick-off formation.
+    pub home: String,
     /// The opponent's strategy (a built-in name or a TOML file).
     pub away: String,
     /// Delay between a radio packet and its effect on the wheels, ms, for
@@ -86,6 +90,7 @@ impl Default for PhysicsConfig {
     fn default() -> Self {
         PhysicsConfig {
             seed: 7,
+            home: "one-three-rotational".to_owned(),
             away: "ball-chaser".to_owned(),
             dead_time_ms: 99.0,
             step_ms: 5.0,
@@ -107,9 +112,6 @@ impl Default for PhysicsConfig {
     }
 }
 
-/// Kick-off spots of one team (keeper, two defenders, two attackers), for
-/// the team attacking +x; the other team's are mirrored.
-const KICK_OFF: [(f64, f64); TEAM_SIZE] = [(-1000.0, 0.0), (-650.0, 300.0), (-650.0, -300.0), (-300.0, 200.0), (-150.0, -150.0)];
 
 /// The free-ball spots: one per quarter of the field.
 pub const FREE_BALL_SPOTS: [(f64, f64); 4] = [(550.0, 400.0), (550.0, -400.0), (-550.0, 400.0), (-550.0, -400.0)];
@@ -126,6 +128,7 @@ struct Robot {
 /// The opponent's pipeline: truth seen from the away side, then our own
 /// estimator, strategy, motion and radio stages.
 struct AwayTeam {
+    kick_off: KickOff,
     vision: TruthVision,
     estimator: Smith,
     strategy: StrategyStage,
@@ -138,6 +141,7 @@ impl AwayTeam {
     fn new(strategy: &str) -> Result<AwayTeam, String> {
         let loaded = crate::strategy::file::load(strategy).map_err(|e| format!("away strategy: {e}"))?;
         Ok(AwayTeam {
+            kick_off: loaded.strategy.kick_off,
             vision: TruthVision { team: Team::Home, colour: TeamColour::Blue },
             estimator: Smith::new(EstimatorConfig::default()),
             strategy: StrategyStage::new(loaded.strategy),
@@ -259,6 +263,8 @@ pub struct PhysicsWorld {
     last_time_ns: Option<u64>,
     /// Where and since when the ball has lain still.
     still_since: (f64, f64, u64),
+    /// Each team's kick-off formation, home first.
+    kick_off: [KickOff; 2],
 }
 
 impl PhysicsWorld {
@@ -339,7 +345,10 @@ impl PhysicsWorld {
             &mut engine.bodies,
         );
         let away = AwayTeam::new(&config.away)?;
+        let home_kick_off = crate::strategy::file::load(&config.home).map_err(|e| format!("home strategy: {e}"))?.strategy.kick_off;
+        let kick_off = [home_kick_off, away.kick_off];
         let mut world = PhysicsWorld {
+            kick_off,
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             home_rx: Receiver::new(config.dead_time_ms),
             away_rx: Receiver::new(config.dead_time_ms),
@@ -356,7 +365,7 @@ impl PhysicsWorld {
             last_time_ns: None,
             still_since: (0.0, 0.0, 0),
         };
-        world.kick_off_positions();
+        world.kick_off_positions(Team::Home);
         Ok(world)
     }
 
@@ -368,11 +377,14 @@ impl PhysicsWorld {
         }
     }
 
-    fn kick_off_positions(&mut self) {
+    /// Every robot to its team's kick-off formation: the attacking one for
+    /// `kicker`, the defending one for the other team.
+    fn kick_off_positions(&mut self, kicker: Team) {
         for i in 0..self.robots.len() {
             let (team, id) = (self.robots[i].team, self.robots[i].id as usize);
             let side = if team == Team::Home { 1.0 } else { -1.0 };
-            let (x, y) = KICK_OFF[id];
+            let formation = &self.kick_off[usize::from(team != Team::Home)];
+            let (x, y) = if team == kicker { formation.attack[id] } else { formation.defend[id] };
             let jitter: f64 = self.rng.random_range(-20.0..20.0);
             let theta = if side > 0.0 { 0.0 } else { std::f64::consts::PI };
             self.place(self.robots[i].body, x * side, (y + jitter) * side, theta);
@@ -462,8 +474,8 @@ impl PhysicsWorld {
                 _ => self.score.away += 1,
             }
             events.push((GameEventKind::Goal, scorer, format!("goal at y = {by:.0} mm")));
-            self.kick_off_positions();
             let receiver = if scorer == Team::Home { Team::Away } else { Team::Home };
+            self.kick_off_positions(receiver);
             events.push((GameEventKind::KickOff, receiver, "kick-off after goal".to_owned()));
             return events;
         }
@@ -484,7 +496,7 @@ impl PhysicsWorld {
         if self.half == 1 && now_ns >= half_ns {
             self.half = 2;
             events.push((GameEventKind::HalfEnd, Team::Unspecified, "end of the first half".to_owned()));
-            self.kick_off_positions();
+            self.kick_off_positions(Team::Away);
             events.push((GameEventKind::HalfStart, Team::Unspecified, "second half".to_owned()));
             events.push((GameEventKind::KickOff, Team::Away, "second-half kick-off".to_owned()));
         } else if self.half == 2 && !self.ended && now_ns >= 2 * half_ns {
@@ -736,6 +748,25 @@ mod tests {
         assert_eq!(events[0].1, Team::Home);
         assert_eq!(w.score().home, 1);
         assert!(w.ball_position().0.abs() < 1.0);
+        // The away team kicks off: its robots stand in its attacking
+        // formation, ours in our defending one (each within the placement
+        // jitter), all outside the centre circle but one of theirs.
+        assert_eq!((events[1].0, events[1].1), (GameEventKind::KickOff, Team::Away));
+        let truth = w.truth(&Ctx::new(1, FRAME_PERIOD_NS));
+        let home = crate::strategy::file::load("one-three-rotational").expect("home").strategy.kick_off;
+        let away = crate::strategy::file::load("ball-chaser").expect("away").strategy.kick_off;
+        let mut inside = 0;
+        for r in &truth.robots {
+            let p = r.pose.expect("pose");
+            let (x, y) = if r.team == Team::Home as i32 { home.defend[r.robot_id as usize] } else { away.attack[r.robot_id as usize] };
+            let side = if r.team == Team::Home as i32 { 1.0 } else { -1.0 };
+            assert!((p.x_mm - x * side).abs() < 1e-3 && (p.y_mm - y * side).abs() <= 20.0, "{r:?}");
+            if p.x_mm.hypot(p.y_mm) < CENTRE_CIRCLE_RADIUS_MM + ROBOT_SIZE_MM {
+                inside += 1;
+                assert_eq!(r.team, Team::Away as i32);
+            }
+        }
+        assert_eq!(inside, 1);
     }
 
     #[test]

@@ -15,6 +15,10 @@
 //! restart_on = ["BALL_ON_OUR_SIDE"]   # restart when these observations change value
 //! period_s = 3.0                      # and every 3 s
 //!
+//! [kick_off]                      # optional: where each robot id stands at a kick-off,
+//! attack = [[-1000, 0], [-650, 300], [-100, 0], [-300, 200], [-400, -250]]   # when we kick off
+//! defend = [[-1000, 0], [-650, 300], [-650, -300], [-350, 150], [-350, -150]] # when they do
+//!
 //! [[roles]]
 //! name = "keeper"
 //! robot = 0                        # robot id the role starts on
@@ -42,7 +46,7 @@ use toml::Spanned;
 use super::fsm::{can_both_hold, satisfiable, Condition, StateMachine, Transition};
 use super::plan::{self, PlanSpec};
 use super::observation;
-use crate::field::TEAM_SIZE;
+use crate::field::{BALL_RADIUS_MM, CENTRE_CIRCLE_RADIUS_MM, HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM, TEAM_SIZE};
 use crate::msg::v1::{Comparison, Observation, PlanType};
 
 #[derive(Debug, Deserialize)]
@@ -59,7 +63,16 @@ struct StrategyFile {
     conditions: BTreeMap<String, Vec<Spanned<String>>>,
     #[serde(default)]
     timer: TimerFile,
+    #[serde(default)]
+    kick_off: KickOffFile,
     roles: Vec<RoleFile>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct KickOffFile {
+    attack: Option<Spanned<Vec<[f64; 2]>>>,
+    defend: Option<Spanned<Vec<[f64; 2]>>>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -117,6 +130,73 @@ pub struct TimerSpec {
     pub period_s: Option<f64>,
 }
 
+/// Where a team's robots stand at a kick-off, by robot id, in the team's own
+/// frame (attacking +x, the ball on the centre spot): `attack` when the team
+/// kicks off, `defend` when the other team does. In MiroSot the teams place
+/// their own robots; the referee checks the rules, which [`KickOff::check`]
+/// states.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KickOff {
+    pub attack: [(f64, f64); TEAM_SIZE],
+    pub defend: [(f64, f64); TEAM_SIZE],
+}
+
+/// The formation of a strategy file without a `[kick_off]` table: keeper,
+/// two defenders, two attackers. Kicking off, one attacker stands inside the
+/// centre circle; defending, it stands outside.
+pub const DEFAULT_KICK_OFF: KickOff = KickOff {
+    attack: [(-1000.0, 0.0), (-650.0, 300.0), (-650.0, -300.0), (-300.0, 200.0), (-150.0, -150.0)],
+    defend: [(-1000.0, 0.0), (-650.0, 300.0), (-650.0, -300.0), (-300.0, 200.0), (-350.0, -150.0)],
+};
+
+impl Default for KickOff {
+    fn default() -> Self {
+        DEFAULT_KICK_OFF
+    }
+}
+
+impl KickOff {
+    /// The kick-off rules (FIRA MiroSot): every robot wholly in its own half
+    /// and on the field, clear of the ball and of each other; the defending
+    /// team wholly outside the centre circle, and the kicking team with at
+    /// most one robot inside it. Says what breaks them, naming the robot.
+    pub fn check(spots: &[(f64, f64)], attacking: bool) -> Result<(), String> {
+        let half = ROBOT_SIZE_MM / 2.0;
+        // A robot clears a circle when its farthest corner does.
+        let outside_circle = CENTRE_CIRCLE_RADIUS_MM + half * std::f64::consts::SQRT_2;
+        if spots.len() != TEAM_SIZE {
+            return Err(format!("needs {TEAM_SIZE} spots, one per robot id, got {}", spots.len()));
+        }
+        let mut inside = Vec::new();
+        for (id, &(x, y)) in spots.iter().enumerate() {
+            if !(x.is_finite() && y.is_finite()) || x.abs() > HALF_LENGTH_MM - half || y.abs() > HALF_WIDTH_MM - half {
+                return Err(format!("robot {id} at ({x}, {y}) is not on the field"));
+            }
+            if x > -half {
+                return Err(format!("robot {id} at ({x}, {y}) is not wholly in its own half (x must be at most -{half} mm)"));
+            }
+            if x.hypot(y) < half * std::f64::consts::SQRT_2 + BALL_RADIUS_MM {
+                return Err(format!("robot {id} at ({x}, {y}) touches the ball on the centre spot"));
+            }
+            if x.hypot(y) < outside_circle {
+                inside.push(id);
+            }
+            for (other, &(ox, oy)) in spots.iter().enumerate().take(id) {
+                if (x - ox).hypot(y - oy) < ROBOT_SIZE_MM * std::f64::consts::SQRT_2 {
+                    return Err(format!("robots {other} and {id} overlap"));
+                }
+            }
+        }
+        match (attacking, inside.as_slice()) {
+            (false, [id, ..]) => Err(format!(
+                "robot {id} is inside the centre circle; the defending team stands at least {outside_circle:.0} mm from the centre"
+            )),
+            (true, [_, second, ..]) => Err(format!("robots {} and {second} are both inside the centre circle; the kicking team may have one there", inside[0])),
+            _ => Ok(()),
+        }
+    }
+}
+
 /// A validated strategy.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Strategy {
@@ -126,6 +206,7 @@ pub struct Strategy {
     pub description: String,
     pub role_switching: bool,
     pub timer: TimerSpec,
+    pub kick_off: KickOff,
     pub roles: Vec<Role>,
     /// Where it came from: a path, or `builtin:NAME`.
     pub source: String,
@@ -248,6 +329,17 @@ pub fn parse(file: &str, text: &str) -> Result<Loaded, StrategyError> {
         return Err(StrategyError::Invalid { file: file.to_owned(), line: 1, message: format!("[timer] period_s must be positive, got {p}") });
     }
 
+    let mut kick_off = KickOff::default();
+    for (item, attacking) in [(&raw.kick_off.attack, true), (&raw.kick_off.defend, false)] {
+        if let Some(item) = item {
+            let spots: Vec<(f64, f64)> = item.get_ref().iter().map(|p| (p[0], p[1])).collect();
+            let key = if attacking { "attack" } else { "defend" };
+            KickOff::check(&spots, attacking).map_err(|why| ctx.err(item, format!("[kick_off] {key}: {why}")))?;
+            let slot = if attacking { &mut kick_off.attack } else { &mut kick_off.defend };
+            slot.copy_from_slice(&spots);
+        }
+    }
+
     if raw.roles.is_empty() || raw.roles.len() > TEAM_SIZE {
         return Err(StrategyError::Invalid { file: file.to_owned(), line: 1, message: format!("a strategy needs 1 to {TEAM_SIZE} roles, this one has {}", raw.roles.len()) });
     }
@@ -356,6 +448,7 @@ pub fn parse(file: &str, text: &str) -> Result<Loaded, StrategyError> {
             description: raw.description,
             role_switching: raw.role_switching,
             timer,
+            kick_off,
             roles,
             source: file.to_owned(),
         },
@@ -467,6 +560,33 @@ plan = "HALT"
         assert!(e.contains("bad.toml") && e.contains("preference"), "{e}");
         let e = broken("index = 2", "index = 7");
         assert!(e.contains("takes an index of 1 to 3"), "{e}");
+    }
+
+    #[test]
+    fn kick_off_formations_follow_the_rules_and_errors_name_the_robot() {
+        // Without a table: the default formation, which is legal.
+        let s = parse("good.toml", GOOD).unwrap().strategy;
+        assert_eq!(s.kick_off, DEFAULT_KICK_OFF);
+        KickOff::check(&DEFAULT_KICK_OFF.attack, true).unwrap();
+        KickOff::check(&DEFAULT_KICK_OFF.defend, false).unwrap();
+        let with = |table: &str| parse("ko.toml", &GOOD.replacen("[[roles]]", &format!("{table}\n\n[[roles]]"), 1));
+        let s = with("[kick_off]\nattack = [[-1000, 0], [-650, 300], [-100, 0], [-300, 200], [-400, -250]]").unwrap().strategy;
+        assert_eq!(s.kick_off.attack[2], (-100.0, 0.0));
+        assert_eq!(s.kick_off.defend, DEFAULT_KICK_OFF.defend);
+        let refused = |table: &str| with(table).err().expect("refused").to_string();
+        // Defending inside the centre circle: the file, line, key and robot.
+        let e = refused("[kick_off]\ndefend = [[-1000, 0], [-650, 300], [-100, 0], [-300, 200], [-400, -250]]");
+        assert!(e.starts_with("ko.toml:13:") && e.contains("[kick_off] defend") && e.contains("robot 2 is inside the centre circle"), "{e}");
+        let e = refused("[kick_off]\nattack = [[-1000, 0], [-650, 300], [-100, 0], [-150, 150], [-400, -250]]");
+        assert!(e.contains("robots 2 and 3 are both inside the centre circle"), "{e}");
+        let e = refused("[kick_off]\nattack = [[-1000, 0], [-650, 300], [100, 0], [-300, 200], [-400, -250]]");
+        assert!(e.contains("robot 2") && e.contains("own half"), "{e}");
+        let e = refused("[kick_off]\nattack = [[-1000, 0], [-650, 300]]");
+        assert!(e.contains("needs 5 spots"), "{e}");
+        let e = refused("[kick_off]\nattack = [[-1000, 0], [-650, 300], [-650, 330], [-300, 200], [-400, -250]]");
+        assert!(e.contains("robots 1 and 2 overlap"), "{e}");
+        let e = refused("[kick_off]\nattack = [[-1000, 0], [-650, 300], [-40, 0], [-300, 200], [-400, -250]]");
+        assert!(e.contains("robot 2") && e.contains("touches the ball"), "{e}");
     }
 
     #[test]
