@@ -44,18 +44,19 @@ fn the_main_job_on_rendered_pixels_sees_our_robots_and_the_ball_and_repeats_itse
     assert!(info["metadata"]["mi20"]["pipeline"].as_str().unwrap().contains("\"world\":\"physics\""));
 }
 
-/// Goals are rare in MiroSot (about 0.4 a minute for each side here), so
-/// the same seed-7 match runs for two minutes: its first 20 s are the main
-/// job's match, message for message.
+/// The main job's match, on rendered pixels: our robots score against the
+/// ball-chaser (acceptance of issue 6), and vision keeps up. The same seed
+/// played for a minute starts with exactly that match, message for message.
 #[test]
 fn our_robots_score_against_the_ball_chaser_on_rendered_pixels() {
     let dir = tmp();
-    let long = record(&dir, "long.mcap", &["--duration", "120", "--seed", "7"]);
-    let s = stats(&long);
-    println!("two minutes, seed 7: {}", s["teams"]);
+    let short = record(&dir, "short.mcap", &["--duration", "20", "--seed", "7"]);
+    let s = stats(&short);
+    println!("20 s, seed 7: {}", s["teams"]);
     assert!(s["teams"]["home"]["goals"].as_u64().unwrap() >= 1, "no home goal against the ball-chaser: {}", s["teams"]);
     assert!(s["vision"]["against_truth"]["identified_share"].as_f64().unwrap() >= 0.98);
-    let short = record(&dir, "short.mcap", &["--duration", "20", "--seed", "7"]);
+    assert!(s["vision"]["against_truth"]["ball_found_share"].as_f64().unwrap() >= 0.98);
+    let long = record(&dir, "long.mcap", &["--duration", "60", "--seed", "7"]);
     let prefix: Vec<LoggedMsg> = messages(&long).into_iter().filter(|m| m.log_time_ns <= 666 * FRAME_PERIOD_NS).collect();
     assert!(prefix == messages(&short), "the first 20 s of the long match differ from the 20 s match");
 }

@@ -301,11 +301,20 @@ mod tests {
         // After 3 s the cycle starts again.
         assert_eq!(at(3.3), [sd, ba, op]);
         // The ball enters the defense at 3.51 s: the timer restarts there.
-        let (ic, bo, ca) = (PlanType::Intercept as i32, PlanType::BlockOpponent as i32, PlanType::CentralAttacker as i32);
-        assert_eq!(at(3.6), [ic, bo, ca]);
-        assert_eq!(at(4.71), [bo, ca, ic]);
-        assert_eq!(at(5.7), [ca, ic, bo]);
-        assert_eq!(at(6.6), [ic, bo, ca]);
+        // Every attacker stands on the far side of the ball (x > -400), so
+        // the intercepting step gets goal-side first with FIRST_DEFENDER.
+        let (fd, bo, ca) = (PlanType::FirstDefender as i32, PlanType::BlockOpponent as i32, PlanType::CentralAttacker as i32);
+        assert_eq!(at(3.6), [fd, bo, ca]);
+        assert_eq!(at(4.71), [bo, ca, fd]);
+        assert_eq!(at(5.7), [ca, fd, bo]);
+        assert_eq!(at(6.6), [fd, bo, ca]);
+        // From our side of the ball the same step intercepts.
+        let mut s = StrategyStage::new(file::load("one-three-rotational").unwrap().strategy);
+        let goal_side = [(0, -1000.0, 0.0), (1, -800.0, 0.0), (2, -600.0, 0.0), (3, -200.0, -300.0), (4, 200.0, 0.0)];
+        for frame in 0..3u64 {
+            let (_, _, actions) = s.step(&Ctx::new(frame, frame * 30_000_000), Current(world((-400.0, -100.0), &goal_side))).unwrap();
+            assert_eq!(actions.actions[2].plan, PlanType::Intercept as i32, "frame {frame}");
+        }
     }
 
     #[test]
