@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use nalgebra::{Matrix2x4, Matrix3x5, Matrix4, SMatrix, SVector, Vector2, Vector3, Vector4};
 
 use super::history::{wrap, ControlHistory, Pose};
-use super::{bounce, track_opponents, EstimatorConfig, OpponentTrack};
+use super::{bounce, jumped, track_opponents, EstimatorConfig, OpponentTrack};
 use crate::msg::v1::{BallState, Point2, Pose2, RobotState, Snapshot, Team, TrackStatus, Velocities, Velocity2, WorldData};
 use crate::stage::{Ctx, Current, Latest, Stage, StageError};
 
@@ -141,7 +141,16 @@ impl Stage for Kalman {
         for det in &snapshot.robots {
             let id = det.robot_id;
             let control = self.history.acting(id, now, dead);
+            let fresh = |p: Pose2| RobotFilter {
+                s: V5::new(p.x_mm, p.y_mm, p.theta_rad, 0.0, 0.0),
+                p: M5::from_diagonal(&V5::new(4.0, 4.0, 0.001, 1e6, 100.0)),
+                t_ns: now,
+                seen_ns: now,
+                frames_missing: 0,
+            };
+            let since = |f: &RobotFilter| now.saturating_sub(f.seen_ns) as f64 * 1e-9;
             let filter = match (det.seen, det.pose, self.robots.get(&id).copied()) {
+                (true, Some(p), Some(f)) if jumped((f.s[0], f.s[1]), (p.x_mm, p.y_mm), since(&f), self.cfg.max_robot_speed_mm_s) => fresh(p),
                 (seen, pose, Some(mut f)) => {
                     f.predict(now, control, self.cfg.acceleration_mm_s2);
                     match (seen, pose) {
@@ -154,13 +163,7 @@ impl Stage for Kalman {
                     }
                     f
                 }
-                (true, Some(p), None) => RobotFilter {
-                    s: V5::new(p.x_mm, p.y_mm, p.theta_rad, 0.0, 0.0),
-                    p: M5::from_diagonal(&V5::new(4.0, 4.0, 0.001, 1e6, 100.0)),
-                    t_ns: now,
-                    seen_ns: now,
-                    frames_missing: 0,
-                },
+                (true, Some(p), None) => fresh(p),
                 _ => continue,
             };
             self.robots.insert(id, filter);
@@ -189,7 +192,17 @@ impl Stage for Kalman {
             });
         }
         let seen_ball = snapshot.ball.filter(|b| b.seen).and_then(|b| b.position);
+        let fresh_ball = |p: Point2| BallFilter {
+            s: Vector4::new(p.x_mm, p.y_mm, 0.0, 0.0),
+            p: Matrix4::from_diagonal(&Vector4::new(4.0, 4.0, 1e6, 1e6)),
+            t_ns: now,
+            seen_ns: now,
+            frames_missing: 0,
+        };
         self.ball = match (seen_ball, self.ball) {
+            (Some(p), Some(f)) if jumped((f.s[0], f.s[1]), (p.x_mm, p.y_mm), now.saturating_sub(f.seen_ns) as f64 * 1e-9, self.cfg.max_ball_speed_mm_s) => {
+                Some(fresh_ball(p))
+            }
             (seen, Some(mut f)) => {
                 f.predict(now);
                 match seen {
@@ -202,13 +215,7 @@ impl Stage for Kalman {
                 }
                 Some(f)
             }
-            (Some(p), None) => Some(BallFilter {
-                s: Vector4::new(p.x_mm, p.y_mm, 0.0, 0.0),
-                p: Matrix4::from_diagonal(&Vector4::new(4.0, 4.0, 1e6, 1e6)),
-                t_ns: now,
-                seen_ns: now,
-                frames_missing: 0,
-            }),
+            (Some(p), None) => Some(fresh_ball(p)),
             (None, None) => None,
         };
         let ball = self.ball.map(|f| {

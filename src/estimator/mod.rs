@@ -33,6 +33,13 @@ pub struct EstimatorConfig {
     /// dead-time` fits it too).
     pub acceleration_mm_s2: f64,
     pub wheel_base_mm: f64,
+    /// A robot seen to move faster than this between two sightings has
+    /// jumped, mm/s: the referee placed it, or vision swapped two ids. Its
+    /// track starts afresh instead of reading the jump as speed.
+    pub max_robot_speed_mm_s: f64,
+    /// The same for the ball, which a kick-off or a free ball puts down
+    /// elsewhere, mm/s.
+    pub max_ball_speed_mm_s: f64,
 }
 
 impl Default for EstimatorConfig {
@@ -44,6 +51,8 @@ impl Default for EstimatorConfig {
             opponent_gate_mm: 150.0,
             acceleration_mm_s2: 20_000.0,
             wheel_base_mm: 66.0,
+            max_robot_speed_mm_s: 4000.0,
+            max_ball_speed_mm_s: 6000.0,
         }
     }
 }
@@ -60,6 +69,12 @@ impl EstimatorConfig {
     pub fn max_missing_ns(&self) -> u64 {
         (self.max_missing_ms.max(0.0) * 1e6).round() as u64
     }
+}
+
+/// Whether going from `from` to `to` in `dt_s` seconds is faster than
+/// `max_mm_s`: a jump, not a motion.
+pub fn jumped(from: (f64, f64), to: (f64, f64), dt_s: f64, max_mm_s: f64) -> bool {
+    (to.0 - from.0).hypot(to.1 - from.1) > max_mm_s * dt_s
 }
 
 /// Record the newest commands and forget those that can no longer act.
@@ -167,4 +182,47 @@ pub fn track_opponents(tracks: &mut Vec<OpponentTrack>, snapshot: &Snapshot, now
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::v1::{BallDetection, Header, Point2, RobotDetection, Velocities, WorldData};
+    use crate::stage::{Ctx, Current, Latest, Stage};
+
+    fn snapshot(frame: u64, robot_x: f64, ball_x: f64) -> Snapshot {
+        Snapshot {
+            header: Some(Header { frame, log_time_ns: frame * 30_000_000 }),
+            robots: vec![RobotDetection { robot_id: 0, seen: true, pose: Some(Pose2 { x_mm: robot_x, y_mm: 0.0, theta_rad: 0.0 }), confidence: 1.0, match_error_mm: 0.0 }],
+            ball: Some(BallDetection { seen: true, position: Some(Point2 { x_mm: ball_x, y_mm: 300.0 }) }),
+            ..Default::default()
+        }
+    }
+
+    /// A robot and a ball moving at 1500 mm/s, then put down 1000 mm away
+    /// (a kick-off): the speeds before are kept, and after the jump the
+    /// tracks start afresh instead of reporting 33 m/s.
+    fn jumps_restart_the_tracks<S>(mut stage: S)
+    where
+        S: Stage<Input = (Current<Snapshot>, Latest<Velocities>), Output = WorldData>,
+    {
+        let mut step = |f: u64, x: f64| stage.step(&Ctx::new(f, f * 30_000_000), (Current(snapshot(f, x, x)), Latest(None))).unwrap();
+        let mut w = WorldData::default();
+        for f in 0..10u64 {
+            w = step(f, -500.0 + 45.0 * f as f64);
+        }
+        let ball_vx = |w: &WorldData| w.ball.as_ref().unwrap().velocity.unwrap().vx_mm_s;
+        assert!((w.robots[0].speed_mm_s - 1500.0).abs() < 150.0, "robot {}", w.robots[0].speed_mm_s);
+        assert!((ball_vx(&w) - 1500.0).abs() < 150.0, "ball {}", ball_vx(&w));
+        let w = step(10, -1000.0);
+        assert!(w.robots[0].speed_mm_s.abs() < 1.0, "robot after the jump {}", w.robots[0].speed_mm_s);
+        assert!(ball_vx(&w).abs() < 1.0, "ball after the jump {}", ball_vx(&w));
+        assert_eq!(w.robots[0].observed.unwrap().x_mm, -1000.0);
+    }
+
+    #[test]
+    fn a_robot_or_ball_put_down_elsewhere_starts_a_new_track_in_both_estimators() {
+        jumps_restart_the_tracks(smith::Smith::new(EstimatorConfig::default()));
+        jumps_restart_the_tracks(kalman::Kalman::new(EstimatorConfig::default()));
+    }
 }

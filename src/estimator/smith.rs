@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 
 use super::history::{integrate, wrap, ControlHistory, Pose};
-use super::{ball_ahead, track_opponents, EstimatorConfig, OpponentTrack};
+use super::{ball_ahead, jumped, track_opponents, EstimatorConfig, OpponentTrack};
 use crate::msg::v1::{BallState, Point2, Pose2, RobotState, Snapshot, Team, TrackStatus, Velocities, Velocity2, WorldData};
 use crate::stage::{Ctx, Current, Latest, Stage, StageError};
 
@@ -50,7 +50,10 @@ impl Stage for Smith {
         for det in &snapshot.robots {
             let old = self.robots.get(&det.robot_id).copied();
             let track = match (det.seen, det.pose, old) {
-                (true, Some(p), Some(o)) if now > o.seen_ns => {
+                (true, Some(p), Some(o))
+                    if now > o.seen_ns
+                        && !jumped((o.pose.x, o.pose.y), (p.x_mm, p.y_mm), (now - o.seen_ns) as f64 * 1e-9, self.cfg.max_robot_speed_mm_s) =>
+                {
                     let dt = (now - o.seen_ns) as f64 * 1e-9;
                     let pose = Pose { x: p.x_mm, y: p.y_mm, theta: p.theta_rad };
                     Track {
@@ -112,7 +115,9 @@ impl Stage for Smith {
         // The ball: smoothed velocity, constant-velocity prediction with bounces.
         let seen_ball = snapshot.ball.filter(|b| b.seen).and_then(|b| b.position);
         self.ball = match (seen_ball, self.ball) {
-            (Some(p), Some((x, y, vx, vy, t, _))) if now > t => {
+            (Some(p), Some((x, y, vx, vy, t, _)))
+                if now > t && !jumped((x, y), (p.x_mm, p.y_mm), (now - t) as f64 * 1e-9, self.cfg.max_ball_speed_mm_s) =>
+            {
                 let dt = (now - t) as f64 * 1e-9;
                 Some((p.x_mm, p.y_mm, a * (p.x_mm - x) / dt + (1.0 - a) * vx, a * (p.y_mm - y) / dt + (1.0 - a) * vy, now, 0))
             }
