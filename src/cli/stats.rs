@@ -115,7 +115,7 @@ pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> an
             )?;
         }
     }
-    writeln!(out, "  thresholds  shot {:.0} mm/s, contact {:.1} mm, possession {:.0}/{:.0} mm",
-        s.thresholds.shot_speed_mm_s, s.thresholds.contact_mm, s.thresholds.possession_near_mm, s.thresholds.possession_far_mm)?;
+    writeln!(out, "  thresholds  shot {:.0} mm/s (placed above {:.0}), contact {:.1} mm, possession {:.0}/{:.0} mm",
+        s.thresholds.shot_speed_mm_s, s.thresholds.placed_speed_mm_s, s.thresholds.contact_mm, s.thresholds.possession_near_mm, s.thresholds.possession_far_mm)?;
     Ok(())
 }

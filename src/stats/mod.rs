@@ -7,6 +7,8 @@
 //!   ball's radius + 10 mm) of the ball's path over that frame, and the
 //!   ball's velocity ray meets the goal line that robot's team attacks
 //!   inside the field. **On goal** when it meets it inside the goal mouth.
+//!   A ball faster than `placed_speed_mm_s` over a frame was put down by
+//!   the referee (a kick-off or a free ball), not shot.
 //!   Counted from `/sim/truth` and, separately, from `/vision/snapshot`.
 //! * **Goals**: GOAL events on `/game/events`, else the ball crossing a
 //!   goal line inside the mouth.
@@ -37,6 +39,7 @@ use crate::msg::Msg;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Thresholds {
     pub shot_speed_mm_s: f64,
+    pub placed_speed_mm_s: f64,
     pub contact_mm: f64,
     pub possession_near_mm: f64,
     pub possession_far_mm: f64,
@@ -46,6 +49,7 @@ impl Default for Thresholds {
     fn default() -> Self {
         Thresholds {
             shot_speed_mm_s: 1000.0,
+            placed_speed_mm_s: 6000.0,
             contact_mm: ROBOT_SIZE_MM / 2.0 + BALL_RADIUS_MM + 10.0,
             possession_near_mm: 100.0,
             possession_far_mm: 200.0,
@@ -220,6 +224,10 @@ pub(crate) fn shots_at(scenes: &[Scene], th: &Thresholds) -> Vec<TimedShot> {
         }
         let (vx, vy) = ((b.0 - a.0) / dt, (b.1 - a.1) / dt);
         let speed = vx.hypot(vy);
+        if speed > th.placed_speed_mm_s {
+            prev_speed = 0.0;
+            continue;
+        }
         if speed >= th.shot_speed_mm_s && prev_speed < th.shot_speed_mm_s {
             let kicker = w[0]
                 .robots
@@ -518,8 +526,21 @@ mod tests {
         let s = vec![scene(0, (0.0, 0.0), vec![]), scene(1, (0.0, 0.0), vec![]), scene(2, (45.0, 0.0), vec![])];
         assert!(shots(&s, &th).is_empty());
         // Wide of the posts: a shot, not on goal.
-        let s = vec![scene(0, (520.0, 0.0), kicker.clone()), scene(1, (520.0, 0.0), kicker.clone()), scene(2, (560.0, 25.0), kicker)];
+        let s = vec![scene(0, (520.0, 0.0), kicker.clone()), scene(1, (520.0, 0.0), kicker.clone()), scene(2, (560.0, 25.0), kicker.clone())];
         assert_eq!(shots(&s, &th), vec![(Team::Home, Some(3), false)]);
+        // The referee puts the ball on the centre spot after a goal, past
+        // robots on the way: a placement, not a shot. A real kick in the
+        // next frame still counts.
+        let near_path = vec![(Team::Home, Some(2), 500.0, 40.0)];
+        let s = vec![
+            scene(0, (1120.0, 0.0), near_path.clone()),
+            scene(1, (0.0, 0.0), near_path.clone()),
+            scene(2, (0.0, 0.0), kicker.clone()),
+            scene(3, (520.0, 0.0), kicker.clone()),
+            scene(4, (520.0, 0.0), kicker.clone()),
+            scene(5, (565.0, 2.0), kicker),
+        ];
+        assert_eq!(shots(&s, &th), vec![(Team::Home, Some(3), true)]);
     }
 
     #[test]
