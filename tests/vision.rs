@@ -49,6 +49,7 @@ fn rendered_patches_are_identified_with_the_right_id_position_and_heading() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let (mut visible, mut right, mut wrong) = (0, 0, 0);
     let (mut worst_mm, mut worst_deg, mut balls) = (0.0f64, 0.0f64, 0);
+    let (mut worst_opponent_mm, mut opponent_sum_mm) = (0.0f64, 0.0f64);
     let frames = 60;
     for frame in 0..frames {
         let truth = random_scene(&mut rng);
@@ -78,7 +79,17 @@ fn rendered_patches_are_identified_with_the_right_id_position_and_heading() {
             balls += 1;
         }
         assert_eq!(seen.snapshot.opponents.len(), 5, "frame {frame}: the five opponents by their team colour");
+        for t in truth.robots.iter().filter(|r| r.team == Team::Away as i32) {
+            let p = t.pose.unwrap();
+            let err = seen.snapshot.opponents.iter().filter_map(|o| o.position).map(|o| (o.x_mm - p.x_mm).hypot(o.y_mm - p.y_mm)).fold(f64::INFINITY, f64::min);
+            worst_opponent_mm = worst_opponent_mm.max(err);
+            opponent_sum_mm += err;
+        }
     }
+    let mean_opponent_mm = opponent_sum_mm / f64::from(5 * frames as u32);
+    println!("opponents: centre error mean {mean_opponent_mm:.1} mm, worst {worst_opponent_mm:.1} mm");
+    // Their team patch alone sits 19 mm behind their centre.
+    assert!(mean_opponent_mm <= 6.0 && worst_opponent_mm <= 10.0, "opponent centre error: mean {mean_opponent_mm} mm, worst {worst_opponent_mm} mm");
     let rate = f64::from(right) / f64::from(visible);
     println!("identified {right} of {visible} ({:.1} %), {wrong} wrong, worst {worst_mm:.2} mm, {worst_deg:.2} deg, ball {balls}/{frames}", rate * 100.0);
     assert!(rate >= 0.99, "identified {right} of {visible}");

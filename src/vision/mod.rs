@@ -168,11 +168,9 @@ impl Vision {
                 None => RobotDetection { robot_id: id, seen: false, ..Default::default() },
             })
             .collect();
-        // Opponents by their team colour alone: the patch barycentre.
-        let opponents = field_blobs
-            .iter()
-            .filter(|b| b.class == opponent)
-            .map(|b| OpponentDetection { position: Some(Point2 { x_mm: b.x_mm, y_mm: b.y_mm }), area_px: f64::from(b.area_px) })
+        let opponents = opponent_tops(&field_blobs, opponent, &identified)
+            .into_iter()
+            .map(|(x, y, area)| OpponentDetection { position: Some(Point2 { x_mm: x, y_mm: y }), area_px: area })
             .collect();
         let ball = field_blobs
             .iter()
@@ -205,6 +203,43 @@ impl Vision {
             },
         })
     }
+}
+
+/// Opponents, found by their team colour. We do not know where their team
+/// patch sits on their top (ours sits 19 mm behind the centre), so each one
+/// is placed at the area-weighted centroid of its whole coloured top: its
+/// team patch and every other patch within `OPPONENT_TOP_MM` of it, nearer
+/// to it than to another opponent's, and not within `OWN_TOP_MM` of one of
+/// our identified robots. Returns (x, y, area in pixels) per opponent.
+pub fn opponent_tops(blobs: &[FieldBlob], opponent: ColourClass, ours: &[identify::Identified]) -> Vec<(f64, f64, f64)> {
+    /// Farthest a patch centre lies from the team patch's on one top: the
+    /// 75 mm square's diagonal less a little.
+    const OPPONENT_TOP_MM: f64 = 60.0;
+    /// Our patches all lie within 30 mm of the robot's centre.
+    const OWN_TOP_MM: f64 = 40.0;
+    let teams: Vec<&FieldBlob> = blobs.iter().filter(|b| b.class == opponent).collect();
+    let mut sums: Vec<(f64, f64, f64)> =
+        teams.iter().map(|b| (b.x_mm * f64::from(b.area_px), b.y_mm * f64::from(b.area_px), f64::from(b.area_px))).collect();
+    let dist = |a: &FieldBlob, b: &FieldBlob| (a.x_mm - b.x_mm).hypot(a.y_mm - b.y_mm);
+    for b in blobs.iter().filter(|b| b.class != opponent && b.class != ColourClass::Ball && !is_team(b.class)) {
+        if ours.iter().any(|r| (r.x_mm - b.x_mm).hypot(r.y_mm - b.y_mm) < OWN_TOP_MM) {
+            continue;
+        }
+        let nearest = teams.iter().enumerate().map(|(i, t)| (dist(t, b), i)).min_by(|x, y| x.0.total_cmp(&y.0));
+        if let Some((d, i)) = nearest
+            && d < OPPONENT_TOP_MM
+        {
+            let w = f64::from(b.area_px);
+            sums[i].0 += b.x_mm * w;
+            sums[i].1 += b.y_mm * w;
+            sums[i].2 += w;
+        }
+    }
+    teams.iter().zip(sums).map(|(t, (x, y, w))| (x / w, y / w, f64::from(t.area_px))).collect()
+}
+
+fn is_team(c: ColourClass) -> bool {
+    matches!(c, ColourClass::Yellow | ColourClass::Blue)
 }
 
 /// Colour, and no EXIF orientation: camera frames are never rotated.
