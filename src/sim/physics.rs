@@ -39,7 +39,7 @@ use crate::msg::v1::{
 };
 use crate::radio::RadioEncoder;
 use crate::stage::{Ctx, Current, Latest, Stage, StageError};
-use crate::strategy::file::KickOff;
+use crate::strategy::file::{KickOff, BALL_JITTER_MM, KICK_OFF_JITTER_MM};
 use crate::strategy::StrategyStage;
 use crate::vision::truth::TruthVision;
 
@@ -111,7 +111,6 @@ impl Default for PhysicsConfig {
         }
     }
 }
-
 
 /// The free-ball spots: one per quarter of the field.
 pub const FREE_BALL_SPOTS: [(f64, f64); 4] = [(550.0, 400.0), (550.0, -400.0), (-550.0, 400.0), (-550.0, -400.0)];
@@ -385,11 +384,11 @@ impl PhysicsWorld {
             let side = if team == Team::Home { 1.0 } else { -1.0 };
             let formation = &self.kick_off[usize::from(team != Team::Home)];
             let (x, y) = if team == kicker { formation.attack[id] } else { formation.defend[id] };
-            let jitter: f64 = self.rng.random_range(-20.0..20.0);
+            let jitter: f64 = self.rng.random_range(-KICK_OFF_JITTER_MM..KICK_OFF_JITTER_MM);
             let theta = if side > 0.0 { 0.0 } else { std::f64::consts::PI };
             self.place(self.robots[i].body, x * side, (y + jitter) * side, theta);
         }
-        let y = self.rng.random_range(-30.0..30.0);
+        let y = self.rng.random_range(-BALL_JITTER_MM..BALL_JITTER_MM);
         self.place(self.ball, 0.0, y, 0.0);
         self.still_since = (0.0, y, self.last_time_ns.unwrap_or(0));
     }

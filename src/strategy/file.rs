@@ -149,6 +149,12 @@ pub const DEFAULT_KICK_OFF: KickOff = KickOff {
     defend: [(-1000.0, 0.0), (-650.0, 300.0), (-650.0, -300.0), (-300.0, 200.0), (-350.0, -150.0)],
 };
 
+/// The referee puts each robot down up to this far along y from its spot,
+/// and the ball up to `BALL_JITTER_MM` from the centre spot, so no two
+/// kick-offs are alike; the rules must hold for every such placement.
+pub const KICK_OFF_JITTER_MM: f64 = 20.0;
+pub const BALL_JITTER_MM: f64 = 30.0;
+
 impl Default for KickOff {
     fn default() -> Self {
         DEFAULT_KICK_OFF
@@ -159,7 +165,9 @@ impl KickOff {
     /// The kick-off rules (FIRA MiroSot): every robot wholly in its own half
     /// and on the field, clear of the ball and of each other; the defending
     /// team wholly outside the centre circle, and the kicking team with at
-    /// most one robot inside it. Says what breaks them, naming the robot.
+    /// most one robot inside it. Spots must stay clear of the ball and of
+    /// each other wherever the placement jitter puts them. Says what breaks
+    /// the rules, naming the robot.
     pub fn check(spots: &[(f64, f64)], attacking: bool) -> Result<(), String> {
         let half = ROBOT_SIZE_MM / 2.0;
         // A robot clears a circle when its farthest corner does.
@@ -175,14 +183,14 @@ impl KickOff {
             if x > -half {
                 return Err(format!("robot {id} at ({x}, {y}) is not wholly in its own half (x must be at most -{half} mm)"));
             }
-            if x.hypot(y) < half * std::f64::consts::SQRT_2 + BALL_RADIUS_MM {
+            if x.hypot((y.abs() - KICK_OFF_JITTER_MM - BALL_JITTER_MM).max(0.0)) < half * std::f64::consts::SQRT_2 + BALL_RADIUS_MM {
                 return Err(format!("robot {id} at ({x}, {y}) touches the ball on the centre spot"));
             }
             if x.hypot(y) < outside_circle {
                 inside.push(id);
             }
             for (other, &(ox, oy)) in spots.iter().enumerate().take(id) {
-                if (x - ox).hypot(y - oy) < ROBOT_SIZE_MM * std::f64::consts::SQRT_2 {
+                if (x - ox).hypot(((y - oy).abs() - 2.0 * KICK_OFF_JITTER_MM).max(0.0)) < ROBOT_SIZE_MM * std::f64::consts::SQRT_2 {
                     return Err(format!("robots {other} and {id} overlap"));
                 }
             }
@@ -584,6 +592,10 @@ plan = "HALT"
         let e = refused("[kick_off]\nattack = [[-1000, 0], [-650, 300]]");
         assert!(e.contains("needs 5 spots"), "{e}");
         let e = refused("[kick_off]\nattack = [[-1000, 0], [-650, 300], [-650, 330], [-300, 200], [-400, -250]]");
+        assert!(e.contains("robots 1 and 2 overlap"), "{e}");
+        // 110 mm apart clears the diagonal, but not once each is put down
+        // 20 mm off its spot towards the other.
+        let e = refused("[kick_off]\nattack = [[-1000, 0], [-650, 300], [-650, 190], [-300, 200], [-400, -250]]");
         assert!(e.contains("robots 1 and 2 overlap"), "{e}");
         let e = refused("[kick_off]\nattack = [[-1000, 0], [-650, 300], [-40, 0], [-300, 200], [-400, -250]]");
         assert!(e.contains("robot 2") && e.contains("touches the ball"), "{e}");

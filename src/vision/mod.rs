@@ -212,8 +212,9 @@ impl Vision {
 /// to it than to another opponent's, and not within `OWN_TOP_MM` of one of
 /// our identified robots. Returns (x, y, area in pixels) per opponent.
 pub fn opponent_tops(blobs: &[FieldBlob], opponent: ColourClass, ours: &[identify::Identified]) -> Vec<(f64, f64, f64)> {
-    /// Farthest a patch centre lies from the team patch's on one top: the
-    /// 75 mm square's diagonal less a little.
+    /// Farthest a patch centre lies from the team patch's on one 75 mm top:
+    /// a team patch at one end and a patch in a far corner are about 57 mm
+    /// apart (ours are 44 mm apart).
     const OPPONENT_TOP_MM: f64 = 60.0;
     /// Our patches all lie within 30 mm of the robot's centre.
     const OWN_TOP_MM: f64 = 40.0;
