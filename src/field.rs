@@ -1,6 +1,6 @@
 //! MiroSot 5v5 geometry and timing, in the field frame of `schemas/`
 //! (origin at the centre, +x towards the opponent's goal, millimetres).
-//! Constants only.
+//! Constants, and the wall outline they make.
 
 /// Field length along x.
 pub const FIELD_LENGTH_MM: f64 = 2200.0;
@@ -33,3 +33,29 @@ pub const TEAM_SIZE: usize = 5;
 pub const FRAME_PERIOD_NS: u64 = 30_000_000;
 /// Typical dead time between a command and its effect on the camera image.
 pub const DEAD_TIME_FRAMES: u32 = 3;
+
+/// The field's walls as one closed outline, counter-clockwise, in mm: the
+/// corner triangles cut the corners and each goal is a pocket with a back
+/// wall.
+pub fn wall_outline() -> Vec<(f64, f64)> {
+    let (l, w, c) = (HALF_LENGTH_MM, HALF_WIDTH_MM, CORNER_TRIANGLE_MM);
+    let (gw, gd) = (GOAL_WIDTH_MM / 2.0, GOAL_DEPTH_MM);
+    vec![
+        (-l + c, -w),
+        (l - c, -w),
+        (l, -w + c),
+        (l, -gw),
+        (l + gd, -gw),
+        (l + gd, gw),
+        (l, gw),
+        (l, w - c),
+        (l - c, w),
+        (-l + c, w),
+        (-l, w - c),
+        (-l, gw),
+        (-l - gd, gw),
+        (-l - gd, -gw),
+        (-l, -gw),
+        (-l, -w + c),
+    ]
+}

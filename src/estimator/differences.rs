@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use crate::msg::v1::{
     BallState, Point2, Pose2, RobotState, Snapshot, Team, TrackStatus, Velocity2, WorldData,
 };
-use crate::stage::{Ctx, Current, Stage, StageError};
+use crate::runtime::{Ctx, Current, Stage, StageError};
 
 /// Frames an object may stay unseen before it is reported lost.
 const MAX_FRAMES_PREDICTED: u32 = 10;
@@ -51,7 +51,7 @@ impl Differences {
         };
         let dt = (time_ns - old.time_ns) as f64 * 1e-9;
         let a = self.alpha;
-        let dtheta = (theta - old.theta + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        let dtheta = crate::geom::wrap_angle(theta - old.theta);
         Track {
             x,
             y,

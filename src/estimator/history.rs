@@ -64,9 +64,7 @@ pub fn integrate(p: Pose, v: f64, omega: f64, dt: f64) -> Pose {
     Pose { x: p.x + r * (theta.sin() - p.theta.sin()), y: p.y - r * (theta.cos() - p.theta.cos()), theta: wrap(theta) }
 }
 
-pub fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
-}
+pub use crate::geom::wrap_angle as wrap;
 
 impl ControlHistory {
     /// Record the commands of a Velocities message (once per frame).

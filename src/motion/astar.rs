@@ -6,7 +6,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use super::control::V2;
+use crate::geom::V2;
 use crate::field::{HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM};
 
 /// A region the path must not enter.

@@ -16,7 +16,7 @@
 use std::f64::consts::PI;
 
 use super::astar::{self, Circle};
-use super::control::V2;
+use crate::geom::{segment_distance, V2};
 use crate::field::{HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM};
 
 /// Another robot, as avoidance sees it.
@@ -196,14 +196,6 @@ pub fn global_field(cfg: &AvoidConfig, from: V2, goal: V2, obstacles: &[Obstacle
     }
     let sub_goal = step_towards(from, goal, force, cfg.field_step_mm);
     AvoidPlan { sub_goal, waypoints: Vec::new(), method: "global-field" }
-}
-
-/// Distance from `p` to the segment a→b, and the parameter of the closest point.
-fn segment_distance(a: V2, b: V2, p: V2) -> (f64, f64) {
-    let ab = b - a;
-    let len2 = ab.norm_squared();
-    let t = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
-    ((a + ab * t - p).norm(), t)
 }
 
 /// The obstacle nearest along the straight line from→goal that blocks it,

@@ -7,9 +7,8 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use nalgebra::Vector2;
-
-pub type V2 = Vector2<f64>;
+pub use crate::geom::V2;
+use crate::geom::wrap_angle;
 
 /// A robot's pose on the field.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,12 +25,6 @@ pub struct Pose {
 pub struct Twist {
     pub speed_mm_s: f64,
     pub angular_velocity_rad_s: f64,
-}
-
-/// Wrap an angle to (-pi, pi].
-pub fn wrap(a: f64) -> f64 {
-    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
-    if w <= -PI { w + 2.0 * PI } else { w }
 }
 
 /// The gains of both controllers (thesis defaults).
@@ -77,14 +70,14 @@ impl Default for ControlGains {
 /// Heading error to `direction`, taken to the nearer robot end. Returns the
 /// error and +1 to drive forwards or -1 to drive backwards.
 fn error_to_nearer_end(theta: f64, direction: f64) -> (f64, f64) {
-    let e = wrap(direction - theta);
-    if e.abs() > FRAC_PI_2 { (wrap(e - PI), -1.0) } else { (e, 1.0) }
+    let e = wrap_angle(direction - theta);
+    if e.abs() > FRAC_PI_2 { (wrap_angle(e - PI), -1.0) } else { (e, 1.0) }
 }
 
 /// The end to drive with towards `direction`: the nearer one, except that a
 /// moving robot keeps its leading end within the hysteresis band.
 fn end_towards(pose: &Pose, direction: f64, gains: &ControlGains) -> (f64, f64) {
-    let e = wrap(direction - pose.theta_rad);
+    let e = wrap_angle(direction - pose.theta_rad);
     let leading = if pose.speed_mm_s > gains.moving_mm_s {
         1.0
     } else if pose.speed_mm_s < -gains.moving_mm_s {
@@ -97,13 +90,13 @@ fn end_towards(pose: &Pose, direction: f64, gains: &ControlGains) -> (f64, f64) 
         l if l < 0.0 => e.abs() < FRAC_PI_2 - gains.end_hysteresis_rad,
         _ => e.abs() <= FRAC_PI_2,
     };
-    if forwards { (e, 1.0) } else { (wrap(e - PI), -1.0) }
+    if forwards { (e, 1.0) } else { (wrap_angle(e - PI), -1.0) }
 }
 
 /// Turn on the spot to `heading` (either end may face it when
 /// `either_end`).
 pub fn turn_to(pose: &Pose, heading: f64, gains: &ControlGains, either_end: bool) -> Twist {
-    let e = if either_end { error_to_nearer_end(pose.theta_rad, heading).0 } else { wrap(heading - pose.theta_rad) };
+    let e = if either_end { error_to_nearer_end(pose.theta_rad, heading).0 } else { wrap_angle(heading - pose.theta_rad) };
     Twist { speed_mm_s: 0.0, angular_velocity_rad_s: gains.k_theta * e }
 }
 
@@ -118,7 +111,7 @@ pub fn cosine(pose: &Pose, target: V2, pass_speed_mm_s: f64, gains: &ControlGain
         return Twist::default();
     }
     let direction = to.y.atan2(to.x);
-    let full_error = wrap(direction - pose.theta_rad);
+    let full_error = wrap_angle(direction - pose.theta_rad);
     let (e, sign) = end_towards(pose, direction, gains);
     Twist {
         speed_mm_s: gains.k_p * d * full_error.cos() + sign * pass_speed_mm_s,
@@ -316,14 +309,5 @@ mod tests {
         assert!((w.right_mm_s - 1000.0).abs() < 1e-9);
         let (w, _) = drive.wheels(Twist { speed_mm_s: f64::NAN, angular_velocity_rad_s: 0.0 });
         assert_eq!(w, Wheels::default());
-    }
-
-    #[test]
-    fn wrap_stays_in_the_half_open_interval() {
-        for a in [-7.0, -PI, -1.0, 0.0, 1.0, PI, 4.0, 100.0] {
-            let w = wrap(a);
-            assert!(w > -PI && w <= PI, "{a} -> {w}");
-            assert!(((w - a) / (2.0 * PI)).fract().abs() < 1e-9 || ((w - a) / (2.0 * PI)).fract().abs() > 1.0 - 1e-9);
-        }
     }
 }

@@ -23,7 +23,7 @@ use crate::msg::v1::{
     Action, ActionSet, Controller, MotionEvent, MotionEventKind, MotionPaths, PlanType, PlannedPath, Point2,
     RecoveryOutcome, RobotState, TrackStatus, Velocities, WheelCommand, WorldData,
 };
-use crate::stage::{Ctx, Current, Stage, StageError};
+use crate::runtime::{Ctx, Current, Stage, StageError};
 
 /// Everything motion can be tuned with.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -83,28 +83,6 @@ impl Motion {
         out
     }
 
-    /// Where to meet a moving ball: the earliest point on its path the robot
-    /// can reach at its cruising speed; the ball itself when it is still or
-    /// out of reach.
-    pub fn meeting_point(from: V2, ball: V2, ball_velocity: V2, speed_mm_s: f64) -> V2 {
-        let rel = ball - from;
-        let a = ball_velocity.norm_squared() - speed_mm_s * speed_mm_s;
-        let b = 2.0 * rel.dot(&ball_velocity);
-        let c = rel.norm_squared();
-        let t = if a.abs() < 1e-9 {
-            if b < 0.0 { -c / b } else { f64::NAN }
-        } else {
-            let disc = b * b - 4.0 * a * c;
-            if disc < 0.0 {
-                f64::NAN
-            } else {
-                let (r1, r2) = ((-b - disc.sqrt()) / (2.0 * a), (-b + disc.sqrt()) / (2.0 * a));
-                [r1, r2].into_iter().filter(|t| *t > 0.0).fold(f64::NAN, f64::min)
-            }
-        };
-        if t.is_finite() && t < 3.0 { ball + ball_velocity * t } else { ball }
-    }
-
     fn drive_one(&self, action: &Action, robot: &RobotState, world: &WorldData) -> (Twist, Option<PlannedPath>) {
         let Some(pose) = pose_of(robot) else { return (Twist::default(), None) };
         let g = &self.cfg.gains;
@@ -115,7 +93,7 @@ impl Motion {
             && let Some(ball) = world.ball.as_ref()
             && let (Some(p), Some(v)) = (v2(ball.predicted.or(ball.observed)), ball.velocity)
         {
-            goal = Motion::meeting_point(pose.position, p, V2::new(v.vx_mm_s, v.vy_mm_s), g.pursuit_speed_mm_s);
+            goal = crate::geom::meeting_point(pose.position, p, V2::new(v.vx_mm_s, v.vy_mm_s), g.pursuit_speed_mm_s);
         }
         let (twist, path) = match controller {
             Controller::Halt | Controller::Unspecified => return (Twist::default(), None),
@@ -328,18 +306,5 @@ mod tests {
         // Driving back at 800 mm/s (the slip limit may trim it while turning at 5.5 rad/s).
         assert!(recovery_speeds.iter().all(|v| *v < -500.0), "{recovery_speeds:?}");
         assert!(kinds.iter().any(|(_, k)| *k == MotionEventKind::RecoveryEnded as i32));
-    }
-
-    #[test]
-    fn interception_aims_at_the_meeting_point() {
-        let from = V2::new(0.0, -500.0);
-        let ball = V2::new(-500.0, 0.0);
-        let v = V2::new(500.0, 0.0);
-        let meet = Motion::meeting_point(from, ball, v, 1000.0);
-        let t = (meet - ball).norm() / 500.0;
-        assert!(((meet - from).norm() / 1000.0 - t).abs() < 1e-6);
-        assert!(meet.x > -500.0 && meet.y.abs() < 1e-9);
-        // A still ball is met where it lies.
-        assert_eq!(Motion::meeting_point(from, ball, V2::zeros(), 1000.0), ball);
     }
 }

@@ -158,6 +158,18 @@ impl Msg {
     }
 }
 
+/// The name strategy files and the viewer use for a plan: its proto name
+/// without the `PLAN_TYPE_` prefix, such as `PEN_DEFENDER`.
+pub fn plan_name(p: v1::PlanType) -> &'static str {
+    p.as_str_name().trim_start_matches("PLAN_TYPE_")
+}
+
+/// The name strategy files and the viewer use for an observation, such as
+/// `BALL_X`.
+pub fn observation_name(o: v1::Observation) -> &'static str {
+    o.as_str_name().trim_start_matches("OBSERVATION_")
+}
+
 /// Build a header for frame `frame` at `log_time_ns`.
 pub fn header(frame: u64, log_time_ns: u64) -> Option<v1::Header> {
     Some(v1::Header { frame, log_time_ns })

@@ -327,16 +327,20 @@ impl SyntheticCamera {
         Ok(())
     }
 
-    /// This frame's `/camera/image` and `/camera/frame`: `shot` is the
-    /// camera and the frame it took, `None` for a world without a camera.
+    /// This frame's `/camera/image` and `/camera/frame` of a world at
+    /// `truth`: the camera [`capture`](SyntheticCamera::capture)s it (with
+    /// its latency and motion blur), or, for a world without a camera, a
+    /// frame record alone. Every simulated world takes its pictures here.
     pub fn frame_messages(
-        shot: Option<(&SyntheticCamera, Mat)>,
-        ctx: &crate::stage::Ctx,
+        camera: Option<&mut SyntheticCamera>,
+        truth: &SimTruth,
+        ctx: &crate::runtime::Ctx,
         jpeg_quality: i32,
         source_without_camera: &str,
     ) -> Result<(Option<crate::msg::foxglove::CompressedImage>, crate::msg::v1::CameraFrame), VisionError> {
-        let (image, width_px, height_px, latency_ns, source) = match shot {
-            Some((camera, img)) => {
+        let (image, width_px, height_px, latency_ns, source) = match camera {
+            Some(camera) => {
+                let img = camera.capture(truth, ctx.frame)?;
                 let data = Self::encode_jpeg(&img, jpeg_quality)?;
                 let image = crate::msg::jpeg_image(ctx.log_time_ns, data);
                 (Some(image), camera.cfg.width_px, camera.cfg.height_px, camera.latency_ns(), "sim camera")
@@ -401,20 +405,16 @@ pub fn lens_for(cfg: &CameraConfig) -> Option<Lens> {
 /// of it: each distorted pixel looks up where the ideal lens would have put
 /// it, which is exactly what `undistortPoints` computes.
 fn distortion_maps(lens: &Lens, width_px: u32, height_px: u32) -> Result<(Mat, Mat), VisionError> {
-    use opencv::core::{Point2f, CV_32F};
+    use opencv::core::CV_32F;
     let (w, h) = (width_px as i32, height_px as i32);
-    let grid: Vector<Point2f> = (0..h).flat_map(|v| (0..w).map(move |u| Point2f::new(u as f32, v as f32))).collect();
-    let k = Mat::from_slice_2d(&[[lens.fx, 0.0, lens.cx], [0.0, lens.fy, lens.cy], [0.0, 0.0, 1.0]])?;
-    let coefficients = [lens.k1, lens.k2, lens.p1, lens.p2, lens.k3];
-    let d = Mat::from_slice(&coefficients)?;
-    let mut ideal = Vector::<Point2f>::new();
-    opencv::calib3d::undistort_points(&grid, &mut ideal, &k, &d, &Mat::default(), &k)?;
     let mut map_x = Mat::new_rows_cols_with_default(h, w, CV_32F, Scalar::all(0.0))?;
     let mut map_y = Mat::new_rows_cols_with_default(h, w, CV_32F, Scalar::all(0.0))?;
-    for (i, p) in ideal.iter().enumerate() {
-        let (v, u) = ((i as i32) / w, (i as i32) % w);
-        *map_x.at_2d_mut::<f32>(v, u)? = p.x;
-        *map_y.at_2d_mut::<f32>(v, u)? = p.y;
+    for v in 0..h {
+        for u in 0..w {
+            let (x, y) = lens.undistort_point(f64::from(u), f64::from(v));
+            *map_x.at_2d_mut::<f32>(v, u)? = x as f32;
+            *map_y.at_2d_mut::<f32>(v, u)? = y as f32;
+        }
     }
     Ok((map_x, map_y))
 }
@@ -425,7 +425,7 @@ fn interpolate(a: &SimTruth, b: &SimTruth, f: f64) -> SimTruth {
     let mut out = b.clone();
     for (r, ra) in out.robots.iter_mut().zip(&a.robots) {
         if let (Some(p), Some(pa)) = (&mut r.pose, ra.pose) {
-            let dtheta = (p.theta_rad - pa.theta_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+            let dtheta = crate::geom::wrap_angle(p.theta_rad - pa.theta_rad);
             *p = crate::msg::v1::Pose2 { x_mm: mix(pa.x_mm, p.x_mm), y_mm: mix(pa.y_mm, p.y_mm), theta_rad: p.theta_rad - dtheta * (1.0 - f) };
         }
     }

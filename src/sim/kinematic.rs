@@ -12,11 +12,12 @@ use crate::field::*;
 
 use super::camera::{CameraConfig, SyntheticCamera};
 use super::receiver::Receiver;
+use crate::geom::wrap_angle as wrap;
 use crate::msg::v1::{
     GameEvent, GameEventKind, Point2, Pose2, Score, SimTruth, Team, TruthBall, TruthRobot,
     Velocity2,
 };
-use crate::stage::{Ctx, Stage, StageError};
+use crate::runtime::{Ctx, Stage, StageError};
 
 /// Who drives our (home) robots.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
@@ -30,7 +31,7 @@ pub enum HomeDriver {
 }
 
 /// Tuning of the kinematic world.
-#[derive(Clone, Debug, serde::Deserialize, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct KinematicConfig {
     pub seed: u64,
@@ -362,15 +363,6 @@ impl KinematicWorld {
     }
 }
 
-fn wrap(a: f64) -> f64 {
-    let mut a = a % std::f64::consts::TAU;
-    if a > std::f64::consts::PI {
-        a -= std::f64::consts::TAU;
-    } else if a <= -std::f64::consts::PI {
-        a += std::f64::consts::TAU;
-    }
-    a
-}
 
 super::ahead::world_stage!(KinematicWorld, rx);
 
@@ -403,18 +395,16 @@ impl KinematicWorld {
             }
         }
         let truth = self.truth(ctx);
-        let failed = |e: crate::vision::VisionError| StageError::failed(e.to_string());
-        let shot = match self.camera.as_ref() {
-            Some(camera) => Some(camera.render(&truth, ctx.frame).map_err(failed)?),
-            None => None,
-        };
-        let (image, frame) =
-            SyntheticCamera::frame_messages(self.camera.as_ref().zip(shot), ctx, self.config.jpeg_quality, "kinematic").map_err(failed)?;
+        let (image, frame) = SyntheticCamera::frame_messages(self.camera.as_mut(), &truth, ctx, self.config.jpeg_quality, "kinematic")
+            .map_err(|e| StageError::failed(e.to_string()))?;
         Ok((image, frame, truth, events))
     }
 
     fn reset_world(&mut self) {
-        let camera = self.camera.take();
+        let camera = self.camera.take().map(|mut c| {
+            c.clear();
+            c
+        });
         *self = KinematicWorld::with_camera(self.config.clone(), camera);
     }
 }

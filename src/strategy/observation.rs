@@ -37,8 +37,7 @@
 use std::f64::consts::PI;
 
 use crate::field::*;
-use crate::motion::control::V2;
-use crate::motion::Motion;
+use crate::geom::V2;
 use crate::msg::v1::{Observation, RobotState, TrackStatus, WorldData};
 
 /// All 29 observations, in Table 5 order.
@@ -76,7 +75,7 @@ pub const ALL: [Observation; 29] = [
 
 /// The name a strategy file uses: the enum name without its prefix.
 pub fn name(o: Observation) -> &'static str {
-    o.as_str_name().trim_start_matches("OBSERVATION_")
+    crate::msg::observation_name(o)
 }
 
 /// The observation a strategy file names.
@@ -135,11 +134,8 @@ fn b(v: bool) -> f64 {
     if v { 1.0 } else { 0.0 }
 }
 
-fn segment_distance(a: V2, c: V2, p: V2) -> f64 {
-    let ab = c - a;
-    let len2 = ab.norm_squared();
-    let t = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
-    (a + ab * t - p).norm()
+fn segment_distance(a: V2, b: V2, p: V2) -> f64 {
+    crate::geom::segment_distance(a, b, p).0
 }
 
 fn in_triangle(p: V2, a: V2, b: V2, c: V2) -> bool {
@@ -192,7 +188,7 @@ pub fn observe(scene: &Scene, robot_id: u32, elapsed_s: f64) -> [f64; 29] {
     let nearest_ours = scene.ours.iter().map(|(_, q, _)| (ball - q).norm()).fold(f64::INFINITY, f64::min);
     let nearest_theirs = scene.opponents.iter().map(|q| (ball - q).norm()).fold(f64::INFINITY, f64::min);
     let near_wall = |q: V2| q.x.abs() > HALF_LENGTH_MM - 120.0 || q.y.abs() > HALF_WIDTH_MM - 120.0;
-    let intercept = Motion::meeting_point(p, ball, v, 1500.0);
+    let intercept = crate::geom::meeting_point(p, ball, v, 1500.0);
     let in_penalty = ball.x < -HALF_LENGTH_MM + PENALTY_AREA_DEPTH_MM && ball.y.abs() < PENALTY_AREA_WIDTH_MM / 2.0;
     let in_goal_area = ball.x < -HALF_LENGTH_MM + GOAL_AREA_DEPTH_MM && ball.y.abs() < GOAL_AREA_WIDTH_MM / 2.0;
 

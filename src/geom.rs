@@ -1,0 +1,80 @@
+//! Plane geometry every stage shares, in the field frame (millimetres,
+//! radians): the vector type, the one angle wrap, distances to segments and
+//! the meeting point with a moving ball. Pure functions; no stage state.
+
+use std::f64::consts::PI;
+
+use nalgebra::Vector2;
+
+/// A point or a vector on the field, mm.
+pub type V2 = Vector2<f64>;
+
+/// Wrap an angle to (-pi, pi].
+pub fn wrap_angle(a: f64) -> f64 {
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w <= -PI { w + 2.0 * PI } else { w }
+}
+
+/// Distance from `p` to the segment a→b, and the parameter (0 at `a`, 1 at
+/// `b`) of the closest point.
+pub fn segment_distance(a: V2, b: V2, p: V2) -> (f64, f64) {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let t = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    ((a + ab * t - p).norm(), t)
+}
+
+/// Where to meet a moving ball: the earliest point on its path a robot at
+/// `from` can reach at `speed_mm_s`, within 3 s; the ball itself when it is
+/// still or out of reach.
+pub fn meeting_point(from: V2, ball: V2, ball_velocity: V2, speed_mm_s: f64) -> V2 {
+    let rel = ball - from;
+    let a = ball_velocity.norm_squared() - speed_mm_s * speed_mm_s;
+    let b = 2.0 * rel.dot(&ball_velocity);
+    let c = rel.norm_squared();
+    let t = if a.abs() < 1e-9 {
+        if b < 0.0 { -c / b } else { f64::NAN }
+    } else {
+        let disc = b * b - 4.0 * a * c;
+        if disc < 0.0 {
+            f64::NAN
+        } else {
+            let (r1, r2) = ((-b - disc.sqrt()) / (2.0 * a), (-b + disc.sqrt()) / (2.0 * a));
+            [r1, r2].into_iter().filter(|t| *t > 0.0).fold(f64::NAN, f64::min)
+        }
+    };
+    if t.is_finite() && t < 3.0 { ball + ball_velocity * t } else { ball }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_stays_in_the_half_open_interval() {
+        for a in [-7.0, -PI, -1.0, 0.0, 1.0, PI, 4.0, 100.0] {
+            let w = wrap_angle(a);
+            assert!(w > -PI && w <= PI, "{a} -> {w}");
+            let turns = (w - a) / (2.0 * PI);
+            assert!((turns - turns.round()).abs() < 1e-9, "{a} -> {w}");
+        }
+        assert_eq!(wrap_angle(-PI), PI);
+    }
+
+    #[test]
+    fn segment_distance_clamps_to_the_ends() {
+        let (a, b) = (V2::new(0.0, 0.0), V2::new(100.0, 0.0));
+        assert_eq!(segment_distance(a, b, V2::new(50.0, 30.0)), (30.0, 0.5));
+        assert_eq!(segment_distance(a, b, V2::new(-40.0, 30.0)), (50.0, 0.0));
+        assert_eq!(segment_distance(a, a, V2::new(3.0, 4.0)), (5.0, 0.0));
+    }
+
+    #[test]
+    fn interception_aims_at_the_meeting_point() {
+        let (from, ball, v) = (V2::new(0.0, 0.0), V2::new(1000.0, 0.0), V2::new(0.0, 500.0));
+        let meet = meeting_point(from, ball, v, 1000.0);
+        let t = (meet - ball).norm() / 500.0;
+        assert!(((meet - from).norm() / 1000.0 - t).abs() < 1e-6, "{meet:?}");
+        assert_eq!(meeting_point(from, ball, V2::zeros(), 1000.0), ball);
+    }
+}

@@ -1,0 +1,82 @@
+//! The FIRA MiroSot rules that both a strategy and the referee must keep:
+//! where the robots may stand at a kick-off. One copy, which the strategy
+//! loader checks formations against and the simulated referee places
+//! robots by. Pure functions of positions.
+
+use crate::field::{BALL_RADIUS_MM, CENTRE_CIRCLE_RADIUS_MM, HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM, TEAM_SIZE};
+
+/// Where a team's robots stand at a kick-off, by robot id, in the team's own
+/// frame (attacking +x, the ball on the centre spot): `attack` when the team
+/// kicks off, `defend` when the other team does. In MiroSot the teams place
+/// their own robots; the referee checks the rules, which [`KickOff::check`]
+/// states.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KickOff {
+    pub attack: [(f64, f64); TEAM_SIZE],
+    pub defend: [(f64, f64); TEAM_SIZE],
+}
+
+/// The formation of a strategy file without a `[kick_off]` table: keeper,
+/// two defenders, two attackers. Kicking off, one attacker stands inside the
+/// centre circle; defending, it stands outside.
+pub const DEFAULT_KICK_OFF: KickOff = KickOff {
+    attack: [(-1000.0, 0.0), (-650.0, 300.0), (-650.0, -300.0), (-300.0, 200.0), (-150.0, -150.0)],
+    defend: [(-1000.0, 0.0), (-650.0, 300.0), (-650.0, -300.0), (-300.0, 200.0), (-350.0, -150.0)],
+};
+
+/// The referee puts each robot down up to this far along y from its spot,
+/// and the ball up to `BALL_JITTER_MM` from the centre spot, so no two
+/// kick-offs are alike; the rules must hold for every such placement.
+pub const KICK_OFF_JITTER_MM: f64 = 20.0;
+pub const BALL_JITTER_MM: f64 = 30.0;
+
+impl Default for KickOff {
+    fn default() -> Self {
+        DEFAULT_KICK_OFF
+    }
+}
+
+impl KickOff {
+    /// The kick-off rules (FIRA MiroSot): every robot wholly in its own half
+    /// and on the field, clear of the ball and of each other; the defending
+    /// team wholly outside the centre circle, and the kicking team with at
+    /// most one robot inside it. Spots must stay clear of the ball and of
+    /// each other wherever the placement jitter puts them. Says what breaks
+    /// the rules, naming the robot.
+    pub fn check(spots: &[(f64, f64)], attacking: bool) -> Result<(), String> {
+        let half = ROBOT_SIZE_MM / 2.0;
+        // A robot clears a circle when its farthest corner does.
+        let outside_circle = CENTRE_CIRCLE_RADIUS_MM + half * std::f64::consts::SQRT_2;
+        if spots.len() != TEAM_SIZE {
+            return Err(format!("needs {TEAM_SIZE} spots, one per robot id, got {}", spots.len()));
+        }
+        let mut inside = Vec::new();
+        for (id, &(x, y)) in spots.iter().enumerate() {
+            if !(x.is_finite() && y.is_finite()) || x.abs() > HALF_LENGTH_MM - half || y.abs() > HALF_WIDTH_MM - half {
+                return Err(format!("robot {id} at ({x}, {y}) is not on the field"));
+            }
+            if x > -half {
+                return Err(format!("robot {id} at ({x}, {y}) is not wholly in its own half (x must be at most -{half} mm)"));
+            }
+            if x.hypot((y.abs() - KICK_OFF_JITTER_MM - BALL_JITTER_MM).max(0.0)) < half * std::f64::consts::SQRT_2 + BALL_RADIUS_MM {
+                return Err(format!("robot {id} at ({x}, {y}) touches the ball on the centre spot"));
+            }
+            if x.hypot(y) < outside_circle {
+                inside.push(id);
+            }
+            for (other, &(ox, oy)) in spots.iter().enumerate().take(id) {
+                if (x - ox).hypot(((y - oy).abs() - 2.0 * KICK_OFF_JITTER_MM).max(0.0)) < ROBOT_SIZE_MM * std::f64::consts::SQRT_2 {
+                    return Err(format!("robots {other} and {id} overlap"));
+                }
+            }
+        }
+        match (attacking, inside.as_slice()) {
+            (false, [id, ..]) => Err(format!(
+                "robot {id} is inside the centre circle; the defending team stands at least {outside_circle:.0} mm from the centre"
+            )),
+            (true, [_, second, ..]) => Err(format!("robots {} and {second} are both inside the centre circle; the kicking team may have one there", inside[0])),
+            _ => Ok(()),
+        }
+    }
+}
+
