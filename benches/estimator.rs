@@ -9,7 +9,7 @@ use mi20::estimator::kalman::Kalman;
 use mi20::estimator::smith::Smith;
 use mi20::estimator::EstimatorConfig;
 use mi20::msg::v1::{BallDetection, Header, OpponentDetection, Point2, Pose2, RobotDetection, Snapshot, Velocities, WheelCommand};
-use mi20::stage::{Ctx, Current, Latest, Stage};
+use mi20::runtime::{Ctx, Current, Latest, Stage};
 
 fn snapshot(frame: u64) -> Snapshot {
     let t = frame as f64 * 0.03;

@@ -10,7 +10,7 @@ use mi20::motion::avoid::{self, AvoidConfig, AvoidanceKind, Obstacle};
 use mi20::motion::control::V2;
 use mi20::motion::{Motion, MotionConfig};
 use mi20::msg::v1::{Action, ActionSet, Controller, PlanType, Pose2, RobotState, Team, TrackStatus, Velocity2, WorldData};
-use mi20::stage::{Ctx, Current, Stage};
+use mi20::runtime::{Ctx, Current, Stage};
 use rand::{Rng, SeedableRng};
 
 fn robot(id: u32, team: Team, x: f64, y: f64) -> RobotState {

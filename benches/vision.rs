@@ -8,7 +8,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion};
 use mi20::msg::v1::{Point2, Pose2, SimTruth, Team, TruthBall, TruthRobot};
 use mi20::sim::camera::{CameraConfig, SyntheticCamera};
-use mi20::stage::Ctx;
+use mi20::runtime::Ctx;
 use mi20::vision::{Vision, VisionConfig};
 use opencv::core::{Mat, Scalar};
 use opencv::imgproc;

@@ -8,7 +8,7 @@ use std::io::BufWriter;
 use crate::log::LogWriter;
 use crate::msg::v1::Score;
 use crate::msg::{Msg, Topic};
-use crate::stage::Sink;
+use crate::runtime::Sink;
 
 pub struct LogSink {
     pub writer: LogWriter<BufWriter<File>>,

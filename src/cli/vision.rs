@@ -8,7 +8,7 @@ use serde_json::json;
 
 use super::VisionArgs;
 use crate::msg::v1::ColourClass;
-use crate::stage::Ctx;
+use crate::runtime::Ctx;
 use crate::vision::calibration::VisionCalibration;
 use crate::vision::{debug, decode_image, Vision};
 

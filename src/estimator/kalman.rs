@@ -12,7 +12,7 @@ use nalgebra::{Matrix2x4, Matrix3x5, Matrix4, SMatrix, SVector, Vector2, Vector3
 use super::history::{wrap, ControlHistory, Pose};
 use super::{bounce, jumped, track_opponents, EstimatorConfig, OpponentTrack};
 use crate::msg::v1::{BallState, Point2, Pose2, RobotState, Snapshot, Team, TrackStatus, Velocities, Velocity2, WorldData};
-use crate::stage::{Ctx, Current, Latest, Stage, StageError};
+use crate::runtime::{Ctx, Current, Latest, Stage, StageError};
 
 type M5 = SMatrix<f64, 5, 5>;
 type V5 = SVector<f64, 5>;

@@ -188,7 +188,7 @@ pub fn track_opponents(tracks: &mut Vec<OpponentTrack>, snapshot: &Snapshot, now
 mod tests {
     use super::*;
     use crate::msg::v1::{BallDetection, Header, Point2, RobotDetection, Velocities, WorldData};
-    use crate::stage::{Ctx, Current, Latest, Stage};
+    use crate::runtime::{Ctx, Current, Latest, Stage};
 
     fn snapshot(frame: u64, robot_x: f64, ball_x: f64) -> Snapshot {
         Snapshot {

@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use super::history::{integrate, wrap, ControlHistory, Pose};
 use super::{ball_ahead, jumped, track_opponents, EstimatorConfig, OpponentTrack};
 use crate::msg::v1::{BallState, Point2, Pose2, RobotState, Snapshot, Team, TrackStatus, Velocities, Velocity2, WorldData};
-use crate::stage::{Ctx, Current, Latest, Stage, StageError};
+use crate::runtime::{Ctx, Current, Latest, Stage, StageError};
 
 #[derive(Clone, Copy, Debug)]
 struct Track {

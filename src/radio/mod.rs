@@ -7,7 +7,7 @@ use packet::{Packet, WheelSpeeds};
 
 use crate::field::TEAM_SIZE;
 use crate::msg::v1::{RadioPacket, Velocities};
-use crate::stage::{Ctx, Current, Stage, StageError};
+use crate::runtime::{Ctx, Current, Stage, StageError};
 
 /// The radio stage: one packet per frame with every robot's wheel speeds.
 /// Robots without a command in the frame get zero speed.

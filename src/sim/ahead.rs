@@ -17,7 +17,7 @@ use std::sync::mpsc;
 
 use crate::msg::v1::RadioPacket;
 use crate::msg::Msg;
-use crate::stage::{Ctx, StageError};
+use crate::runtime::{Ctx, StageError};
 
 /// A world that can run ahead of the pipeline by its dead time.
 pub trait World: Send {
@@ -111,7 +111,7 @@ impl Drop for WorldThread {
 }
 
 /// The messages of a world's Stage output, for [`World::frame`].
-pub fn msgs(output: impl crate::stage::IntoMsgs) -> Vec<Msg> {
+pub fn msgs(output: impl crate::runtime::IntoMsgs) -> Vec<Msg> {
     let mut out = Vec::new();
     output.into_msgs(&mut out);
     out
@@ -124,9 +124,9 @@ pub fn msgs(output: impl crate::stage::IntoMsgs) -> Vec<Msg> {
 /// and `reset_world`.
 macro_rules! world_stage {
     ($world:ty, $receiver:ident) => {
-        impl $crate::stage::Stage for $world {
+        impl $crate::runtime::Stage for $world {
             /// The newest radio packet: last frame's, since radio runs after the world.
-            type Input = $crate::stage::Latest<$crate::msg::v1::RadioPacket>;
+            type Input = $crate::runtime::Latest<$crate::msg::v1::RadioPacket>;
             type Output = (
                 Option<$crate::msg::foxglove::CompressedImage>,
                 $crate::msg::v1::CameraFrame,
@@ -136,9 +136,9 @@ macro_rules! world_stage {
 
             fn step(
                 &mut self,
-                ctx: &$crate::stage::Ctx,
-                $crate::stage::Latest(radio): Self::Input,
-            ) -> Result<Self::Output, $crate::stage::StageError> {
+                ctx: &$crate::runtime::Ctx,
+                $crate::runtime::Latest(radio): Self::Input,
+            ) -> Result<Self::Output, $crate::runtime::StageError> {
                 if let Some(radio) = &radio {
                     $crate::sim::ahead::World::receive(self, radio);
                 }
@@ -160,7 +160,7 @@ macro_rules! world_stage {
                 self.$receiver.receive(now, radio);
             }
 
-            fn frame(&mut self, ctx: &$crate::stage::Ctx) -> Result<Vec<$crate::msg::Msg>, $crate::stage::StageError> {
+            fn frame(&mut self, ctx: &$crate::runtime::Ctx) -> Result<Vec<$crate::msg::Msg>, $crate::runtime::StageError> {
                 Ok($crate::sim::ahead::msgs(self.frame_parts(ctx)?))
             }
         }

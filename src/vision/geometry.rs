@@ -2,7 +2,6 @@
 //! fitted to the field corners, after optional lens undistortion.
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
-use opencv::core::{Mat, Point2f, Vector};
 
 use super::VisionError;
 use crate::field::{HALF_LENGTH_MM, HALF_WIDTH_MM};
@@ -117,22 +116,66 @@ impl Mapping {
 }
 
 fn undistort(lens: &Lens, points: &[(f64, f64)]) -> Result<Vec<(f64, f64)>, VisionError> {
-    if points.is_empty() {
-        return Ok(Vec::new());
+    Ok(points.iter().map(|&(u, v)| lens.undistort_point(u, v)).collect())
+}
+
+impl Lens {
+    /// Where an ideal lens would have put the image point (u, v), in pixels:
+    /// OpenCV's `undistortPoints` with P = K, as OpenCV 4 computes it (five
+    /// fixed-point iterations on the radial and tangential model, in double
+    /// precision on single-precision points). Written out here so vision
+    /// does not need OpenCV's calib3d module for one function.
+    pub fn undistort_point(&self, u: f64, v: f64) -> (f64, f64) {
+        const ITERATIONS: usize = 5;
+        let (u, v) = (f64::from(u as f32), f64::from(v as f32));
+        let (ifx, ify) = (1.0 / self.fx, 1.0 / self.fy);
+        let (x0, y0) = ((u - self.cx) * ifx, (v - self.cy) * ify);
+        let (mut x, mut y) = (x0, y0);
+        let (k1, k2, p1, p2, k3) = (self.k1, self.k2, self.p1, self.p2, self.k3);
+        for _ in 0..ITERATIONS {
+            let r2 = x * x + y * y;
+            let icdist = 1.0 / (1.0 + ((k3 * r2 + k2) * r2 + k1) * r2);
+            if icdist < 0.0 {
+                // Beyond where the model folds back: OpenCV keeps the point.
+                (x, y) = (x0, y0);
+                break;
+            }
+            let delta_x = 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+            let delta_y = p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+            x = (x0 - delta_x) * icdist;
+            y = (y0 - delta_y) * icdist;
+        }
+        (f64::from((x * self.fx + self.cx) as f32), f64::from((y * self.fy + self.cy) as f32))
     }
-    let src: Vector<Point2f> = points.iter().map(|&(x, y)| Point2f::new(x as f32, y as f32)).collect();
-    let k = Mat::from_slice_2d(&[[lens.fx, 0.0, lens.cx], [0.0, lens.fy, lens.cy], [0.0, 0.0, 1.0]])?;
-    let coefficients = [lens.k1, lens.k2, lens.p1, lens.p2, lens.k3];
-    let d = Mat::from_slice(&coefficients)?;
-    let mut dst: Vector<Point2f> = Vector::new();
-    // P = K keeps the result in pixels.
-    opencv::calib3d::undistort_points(&src, &mut dst, &k, &d, &Mat::default(), &k)?;
-    Ok(dst.iter().map(|p| (f64::from(p.x), f64::from(p.y))).collect())
+
+    /// Where this lens puts the ideal image point (u, v): the forward model
+    /// that [`Lens::undistort_point`] inverts.
+    pub fn distort_point(&self, u: f64, v: f64) -> (f64, f64) {
+        let (x, y) = ((u - self.cx) / self.fx, (v - self.cy) / self.fy);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + ((self.k3 * r2 + self.k2) * r2 + self.k1) * r2;
+        let xd = x * radial + 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x);
+        let yd = y * radial + self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y;
+        (xd * self.fx + self.cx, yd * self.fy + self.cy)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn undistorting_inverts_the_lens_within_a_tenth_of_a_pixel() {
+        let lens = Lens { fx: 640.0, fy: 640.0, cx: 320.0, cy: 240.0, k1: -0.2, k2: 0.02, p1: 0.001, p2: -0.0005, k3: 0.0 };
+        for (u, v) in [(320.0, 240.0), (10.0, 15.0), (600.0, 470.0), (100.0, 400.0)] {
+            let (du, dv) = lens.distort_point(u, v);
+            let (iu, iv) = lens.undistort_point(du, dv);
+            assert!((iu - u).abs() < 0.1 && (iv - v).abs() < 0.1, "({u}, {v}) -> ({du}, {dv}) -> ({iu}, {iv})");
+        }
+        // No distortion: the point itself, at single precision.
+        let ideal = Lens { k1: 0.0, k2: 0.0, p1: 0.0, p2: 0.0, ..lens };
+        assert_eq!(ideal.undistort_point(123.25, 77.5), (123.25, 77.5));
+    }
 
     #[test]
     fn corners_map_to_corners_and_back() {

@@ -26,14 +26,26 @@ pub fn encode(img: &Mat, quality: i32) -> Result<Vec<u8>, VisionError> {
     compressor.compress_to_vec(image).map_err(tj)
 }
 
+/// The largest frame mi20 decodes, a side in pixels: 4096 covers 4K UHD
+/// and every `--resolution` a recording may have. A larger header is
+/// refused before its pixels are allocated (16384x16384 would ask for
+/// 805 MB).
+pub const MAX_SIDE_PX: usize = 4096;
+
+/// Whether a decoder may allocate a `w` x `h` frame.
+pub fn check_size(w: usize, h: usize) -> Result<(), VisionError> {
+    if w == 0 || h == 0 || w > MAX_SIDE_PX || h > MAX_SIDE_PX {
+        return Err(VisionError::Image(format!("the image header says {w}x{h}; mi20 decodes frames of 1 to {MAX_SIDE_PX} pixels a side")));
+    }
+    Ok(())
+}
+
 /// Decode a JPEG into an 8-bit BGR frame.
 pub fn decode(data: &[u8]) -> Result<Mat, VisionError> {
     let mut decompressor = turbojpeg::Decompressor::new().map_err(tj)?;
     let header = decompressor.read_header(data).map_err(tj)?;
     let (w, h) = (header.width, header.height);
-    if w == 0 || h == 0 || w > 16_384 || h > 16_384 {
-        return Err(VisionError::Image(format!("JPEG: implausible size {w}x{h}")));
-    }
+    check_size(w, h)?;
     let mut mat = Mat::new_rows_cols_with_default(h as i32, w as i32, CV_8UC3, Scalar::all(0.0))?;
     let image = Image { pixels: mat.data_bytes_mut()?, width: w, pitch: 3 * w, height: h, format: PixelFormat::BGR };
     decompressor.decompress(data, image).map_err(tj)?;
@@ -56,5 +68,17 @@ mod tests {
         // BGR order kept: blue low, red high.
         assert!((i32::from(px[0]) - 20).abs() < 8 && (i32::from(px[2]) - 240).abs() < 8, "{px:?}");
         assert!(decode(&[0xFF, 0xD8, 0, 1, 2]).is_err());
+    }
+
+    #[test]
+    fn a_header_claiming_16384_by_16384_is_refused_before_any_pixels_are_allocated() {
+        let img = Mat::new_rows_cols_with_default(16, 16, CV_8UC3, Scalar::all(90.0)).expect("mat");
+        let mut data = encode(&img, 90).expect("encode");
+        // The SOF0 marker holds the height and width, big-endian, after its
+        // length and precision.
+        let sof = data.windows(2).position(|w| w == [0xFF, 0xC0]).expect("baseline SOF0");
+        data[sof + 5..sof + 9].copy_from_slice(&[0x40, 0x00, 0x40, 0x00]);
+        let e = decode(&data).unwrap_err().to_string();
+        assert!(e.contains("16384x16384") && e.contains("4096"), "{e}");
     }
 }

@@ -23,7 +23,7 @@ use opencv::prelude::*;
 use crate::field::{BALL_RADIUS_MM, TEAM_SIZE};
 use crate::msg::foxglove::{CompressedImage, RawImage};
 use crate::msg::v1::{Blob, Blobs, BallDetection, ColourClass, OpponentDetection, Point2, Pose2, RobotDetection, Snapshot, TeamColour};
-use crate::stage::{Ctx, Current, Stage, StageError};
+use crate::runtime::{Ctx, Current, Stage, StageError};
 use colour::{ColourCalibration, Lut};
 use geometry::{FieldCalibration, Mapping};
 use identify::{identify, FieldBlob, MatchConfig};
@@ -251,6 +251,14 @@ pub const IMREAD_FLAGS: i32 = opencv::imgcodecs::IMREAD_COLOR | opencv::imgcodec
 pub fn decode_image(data: &[u8]) -> Result<Mat, VisionError> {
     if data.starts_with(&[0xFF, 0xD8]) {
         return jpeg::decode(data).map_err(|e| VisionError::Image(format!("{} bytes do not decode as an image: {e}", data.len())));
+    }
+    // A PNG states its size in its IHDR chunk: refuse a huge one before
+    // OpenCV allocates it.
+    if data.starts_with(b"\x89PNG\r\n\x1a\n")
+        && let Some(ihdr) = data.get(16..24)
+    {
+        let side = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]) as usize;
+        jpeg::check_size(side(&ihdr[..4]), side(&ihdr[4..]))?;
     }
     let buf = Vector::<u8>::from_slice(data);
     let mat = opencv::imgcodecs::imdecode(&buf, IMREAD_FLAGS)?;

@@ -3,7 +3,7 @@
 //! always named as such in a log's metadata.
 
 use crate::msg::v1::{BallDetection, OpponentDetection, Point2, RobotDetection, SimTruth, Snapshot, Team, TeamColour};
-use crate::stage::{Ctx, Current, Stage, StageError};
+use crate::runtime::{Ctx, Current, Stage, StageError};
 
 /// Snapshot from ground truth for one team.
 pub struct TruthVision {

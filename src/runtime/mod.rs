@@ -23,7 +23,7 @@ mod tests;
 
 pub use board::{Board, Current, FromBoard, IntoMsgs, Latest};
 pub use pipeline::{Pipeline, Runner, Sink, Slot, SlotMode, SlotPlan, VecSink};
-pub use registry::{Factory, Registry, StageConfig};
+pub use registry::{Factory, Registry};
 
 use crate::msg::Topic;
 
@@ -82,6 +82,8 @@ pub enum StageError {
     Failed { slot: String, implementation: String, frame: u64, reason: String },
     #[error("slot {slot:?} produced {topic}, which it does not declare")]
     UndeclaredOutput { slot: String, topic: Topic },
+    #[error("reading the recorded messages: {reason}")]
+    Source { reason: String },
     #[error("writing {channel} at frame {frame}: {reason}")]
     Sink { channel: String, frame: u64, reason: String },
 }

@@ -2,7 +2,6 @@
 //! of their own: a counting source, a doubler and an accumulator.
 
 use super::*;
-use crate::log::LoggedMsg;
 use crate::msg::v1::{CameraFrame, GameEvent, SimTruth, Snapshot};
 use crate::msg::Msg;
 
@@ -47,7 +46,12 @@ impl Stage for Sum {
     }
 }
 
-fn registry() -> Registry {
+type TestRegistry = Registry<&'static str, ()>;
+
+/// (channel, log time, message) as the runner emitted them.
+type Emitted = Vec<(String, u64, Msg)>;
+
+fn registry() -> TestRegistry {
     let mut r = Registry::new();
     r.register("world", "counter", "counts", |_| Ok(boxed("counter", Counter(0))));
     r.register("vision", "double", "x2", |_| Ok(boxed("double", Scale(2.0))));
@@ -58,7 +62,7 @@ fn registry() -> Registry {
 
 fn full_pipeline(vision: &str) -> Pipeline {
     let r = registry();
-    let cfg = StageConfig::Null;
+    let cfg = ();
     Pipeline::new(vec![
         Slot::run("world", r.build("world", "counter", &cfg).unwrap()),
         Slot::run("vision", r.build("vision", vision, &cfg).unwrap()),
@@ -66,13 +70,18 @@ fn full_pipeline(vision: &str) -> Pipeline {
     ])
 }
 
-fn record(frames: u64) -> Vec<LoggedMsg> {
+fn record(frames: u64) -> Emitted {
     let mut runner = Runner::new(full_pipeline("double"), "");
     let mut sink = VecSink::default();
     for f in 0..frames {
         runner.step(&Ctx::new(f, f * 30_000_000), &[], &mut sink).unwrap();
     }
-    sink.messages.into_iter().map(|(channel, log_time_ns, msg)| LoggedMsg { channel, log_time_ns, msg }).collect()
+    sink.messages
+}
+
+/// What a log of `emitted` feeds a replay.
+fn source(emitted: &Emitted) -> impl Iterator<Item = Result<(u64, Msg), String>> + '_ {
+    emitted.iter().map(|(_, t, m)| Ok((*t, m.clone())))
 }
 
 #[test]
@@ -82,21 +91,21 @@ fn runner_steps_every_slot_in_order_and_feeds_outputs_downstream() {
     assert_eq!(msgs.len(), 4 * 2 + 2);
     let sums: Vec<i32> = msgs
         .iter()
-        .filter_map(|m| match &m.msg {
+        .filter_map(|(_, _, m)| match m {
             Msg::Snapshot(s) => Some(s.our_colour),
             _ => None,
         })
         .collect();
     // Sum of 2*width over frames 0 and 0..=2: 2, then 2+4+6.
     assert_eq!(sums, vec![2, 12]);
-    assert!(msgs.iter().all(|m| !m.channel.starts_with("/replay")));
+    assert!(msgs.iter().all(|(c, _, _)| !c.starts_with("/replay")));
 }
 
 #[test]
 fn replay_with_the_same_implementations_reproduces_the_log() {
     let log = record(10);
     let r = registry();
-    let cfg = StageConfig::Null;
+    let cfg = ();
     let pipeline = Pipeline::new(vec![
         Slot::recorded("world", vec![crate::msg::Topic::CameraFrame]),
         Slot::run("vision", r.build("vision", "double", &cfg).unwrap()),
@@ -105,14 +114,14 @@ fn replay_with_the_same_implementations_reproduces_the_log() {
     assert_eq!(pipeline.required_recorded_topics().into_iter().collect::<Vec<_>>(), vec![crate::msg::Topic::CameraFrame]);
     let mut runner = Runner::new(pipeline, "/replay");
     let mut sink = VecSink::default();
-    let summary = replay::replay(&mut runner, &log, &mut sink).unwrap();
+    let summary = replay::replay(&mut runner, source(&log), &mut sink).unwrap();
     assert_eq!(summary.frames, 10);
     // Every original message is re-emitted unchanged...
     let originals: Vec<_> = sink.messages.iter().filter(|(c, _, _)| !c.starts_with("/replay")).collect();
     assert_eq!(originals.len(), log.len());
     // ...and every recomputed channel equals its original, message by message.
     for topic in ["/sim/truth", "/vision/snapshot"] {
-        let original: Vec<_> = log.iter().filter(|m| m.channel == topic).map(|m| (m.log_time_ns, &m.msg)).collect();
+        let original: Vec<_> = log.iter().filter(|(c, _, _)| c == topic).map(|(_, t, m)| (*t, m)).collect();
         let replayed: Vec<_> = sink
             .messages
             .iter()
@@ -128,7 +137,7 @@ fn replay_with_the_same_implementations_reproduces_the_log() {
 fn swapping_an_implementation_changes_only_downstream_channels() {
     let log = record(6);
     let r = registry();
-    let cfg = StageConfig::Null;
+    let cfg = ();
     let pipeline = Pipeline::new(vec![
         Slot::recorded("world", vec![crate::msg::Topic::CameraFrame]),
         Slot::run("vision", r.build("vision", "triple", &cfg).unwrap()),
@@ -139,7 +148,7 @@ fn swapping_an_implementation_changes_only_downstream_channels() {
     assert!(plan[1].contains("run triple"), "{plan:?}");
     let mut runner = Runner::new(pipeline, "/replay");
     let mut sink = VecSink::default();
-    replay::replay(&mut runner, &log, &mut sink).unwrap();
+    replay::replay(&mut runner, source(&log), &mut sink).unwrap();
     let dead_times: Vec<f64> = sink
         .messages
         .iter()
@@ -155,7 +164,7 @@ fn swapping_an_implementation_changes_only_downstream_channels() {
 #[test]
 fn a_missing_current_input_names_the_slot_topic_and_frame() {
     let r = registry();
-    let pipeline = Pipeline::new(vec![Slot::run("vision", r.build("vision", "double", &StageConfig::Null).unwrap())]);
+    let pipeline = Pipeline::new(vec![Slot::run("vision", r.build("vision", "double", &()).unwrap())]);
     let mut runner = Runner::new(pipeline, "");
     let err = runner.step(&Ctx::new(5, 0), &[], &mut VecSink::default()).unwrap_err();
     let text = err.to_string();
@@ -165,11 +174,20 @@ fn a_missing_current_input_names_the_slot_topic_and_frame() {
 #[test]
 fn registry_names_the_known_implementations_when_one_is_unknown() {
     let r = registry();
-    let err = r.build("vision", "quadruple", &StageConfig::Null).err().unwrap().to_string();
+    let err = r.build("vision", "quadruple", &()).err().unwrap().to_string();
     assert!(err.contains("quadruple") && err.contains("double, triple"), "{err}");
-    let err = r.build("radar", "x", &StageConfig::Null).err().unwrap().to_string();
+    let err = r.build("radar", "x", &()).err().unwrap().to_string();
     assert!(err.contains("radar") && err.contains("estimator, vision, world"), "{err}");
     assert_eq!(r.implementations("vision").len(), 2);
+}
+
+#[test]
+fn an_error_from_the_message_source_ends_the_replay_with_it() {
+    let log = record(3);
+    let mut runner = Runner::new(Pipeline::new(vec![Slot::recorded("world", vec![crate::msg::Topic::CameraFrame])]), "/replay");
+    let items = source(&log).take(2).chain(std::iter::once(Err("chunk at byte 400 is damaged".to_owned())));
+    let err = replay::replay(&mut runner, items, &mut VecSink::default()).unwrap_err().to_string();
+    assert!(err.contains("chunk at byte 400 is damaged"), "{err}");
 }
 
 #[test]
