@@ -9,18 +9,16 @@ use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use mi20::log::{Filter, LogFile, LogWriter, LoggedMsg, RecordingMeta, WriterOptions};
-use mi20::stage::{Runner, Sink, VecSink};
+use mi20::log::{Filter, LogFile, LogWriter, LoggedMsg, WriterOptions};
+use mi20::pipeline::Slot;
+use mi20::runtime::{Runner, Sink, VecSink};
 
 #[path = "common.rs"]
 mod common;
 
 /// A 10-minute headless match written as an mi20 log.
 fn ten_minute_log() -> Vec<u8> {
-    let (implementations, config) = common::headless_setup();
-    let meta = RecordingMeta::new("bench", 7, &config.to_string())
-        .with("pipeline", serde_json::to_string(&implementations).expect("json"))
-        .with("mode", "record");
+    let meta = common::headless_setup().recording_meta("bench", "record");
     let mut writer = LogWriter::new(Path::new("bench.mcap"), Cursor::new(Vec::new()), &meta, WriterOptions::default()).expect("writer");
     struct W<'a>(&'a mut LogWriter<Cursor<Vec<u8>>>);
     impl Sink for W<'_> {
@@ -42,18 +40,14 @@ fn read_only(paths: &[PathBuf]) -> usize {
     paths.iter().map(|p| LogFile::open(p).expect("open").read_complete(&Filter::default()).expect("read").len()).sum()
 }
 
-fn replay_from(msgs: &[LoggedMsg], from: &str) -> usize {
+fn replay_from(msgs: &[LoggedMsg], from: Slot) -> usize {
     let registry = mi20::pipeline::registry();
-    let recorded = mi20::pipeline::default_implementations()
-        .into_iter()
-        .map(|(k, v)| if k == "vision" { (k, "truth".to_owned()) } else { (k, v) })
-        .collect();
     let present = msgs.iter().filter_map(|m| mi20::msg::Topic::from_name(&m.channel)).collect();
-    let config = serde_json::json!({ "strategy": { "home": "one-three-rotational" } });
-    let pipeline = mi20::pipeline::replay_pipeline(&registry, from, &recorded, &Default::default(), &present, &config).expect("pipeline");
+    let pipeline = mi20::pipeline::replay_pipeline(&registry, from, &common::headless_setup(), &[], &present).expect("pipeline");
     let mut runner = Runner::new(pipeline, "/replay");
     let mut sink = VecSink::default();
-    mi20::stage::replay::replay(&mut runner, msgs, &mut sink).expect("replay");
+    let inputs = msgs.iter().map(|m| Ok::<_, String>((m.log_time_ns, m.msg.clone())));
+    mi20::runtime::replay::replay(&mut runner, inputs, &mut sink).expect("replay");
     sink.messages.len()
 }
 
@@ -76,8 +70,8 @@ fn bench(c: &mut Criterion) {
     let msgs = LogFile::open(&paths[0]).expect("open").read_complete(&Filter::default()).expect("read");
     let mut group = c.benchmark_group("replay of a 10-minute log (600 s of play)");
     group.sample_size(10);
-    group.bench_function("--from strategy: strategy, motion, radio", |b| b.iter(|| black_box(replay_from(&msgs, "strategy"))));
-    group.bench_function("baseline: --from motion", |b| b.iter(|| black_box(replay_from(&msgs, "motion"))));
+    group.bench_function("--from strategy: strategy, motion, radio", |b| b.iter(|| black_box(replay_from(&msgs, Slot::Strategy))));
+    group.bench_function("baseline: --from motion", |b| b.iter(|| black_box(replay_from(&msgs, Slot::Motion))));
     group.finish();
 }
 

@@ -8,16 +8,16 @@ use std::path::Path;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use mi20::log::{Filter, LogFile, LogWriter, RecordingMeta, WriterOptions};
 use mi20::msg::Msg;
-use mi20::stage::{Ctx, Runner, VecSink};
+use mi20::runtime::{Ctx, Runner, VecSink};
 
 fn match_messages(frames: u64) -> Vec<(u64, Msg)> {
     let registry = mi20::pipeline::registry();
-    let pipeline = mi20::pipeline::record_pipeline(
-        &registry,
-        &mi20::pipeline::default_implementations(),
-        &serde_json::json!({}),
-    )
-    .expect("default pipeline builds");
+    let run = mi20::config::RunConfig::headless(
+        7,
+        mi20::config::StrategySource::builtin("one-three-rotational"),
+        mi20::config::StrategySource::builtin("ball-chaser"),
+    );
+    let pipeline = mi20::pipeline::record_pipeline(&registry, &run).expect("default pipeline builds");
     let mut runner = Runner::new(pipeline, "");
     let mut sink = VecSink::default();
     for f in 0..frames {
@@ -27,7 +27,7 @@ fn match_messages(frames: u64) -> Vec<(u64, Msg)> {
 }
 
 fn write(msgs: &[(u64, Msg)]) -> Vec<u8> {
-    let meta = RecordingMeta::new("bench", 0, "{}");
+    let meta = RecordingMeta::new("bench");
     let mut w = LogWriter::new(Path::new("bench.mcap"), Cursor::new(Vec::new()), &meta, WriterOptions::default())
         .expect("writer");
     for (t, m) in msgs {

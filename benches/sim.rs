@@ -15,10 +15,10 @@ use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use mi20::field::FRAME_PERIOD_NS;
-use mi20::log::{LogWriter, RecordingMeta, WriterOptions};
+use mi20::log::{LogWriter, WriterOptions};
 use mi20::msg::Msg;
 use mi20::sim::camera::{CameraConfig, SyntheticCamera};
-use mi20::stage::{Ctx, Sink};
+use mi20::runtime::{Ctx, Runner, Sink};
 use mi20::vision::{Vision, VisionConfig};
 
 struct MemorySink(LogWriter<Cursor<Vec<u8>>>);
@@ -31,19 +31,21 @@ impl Sink for MemorySink {
 
 /// Play `seconds` of a match and return the log's size.
 fn play(world: &str, images: bool, seconds: f64) -> usize {
+    use mi20::config::{RunConfig, StrategySource, WorldSetup};
     let registry = mi20::pipeline::registry();
-    let mut implementations = mi20::pipeline::default_implementations();
-    implementations.insert("world".to_owned(), world.to_owned());
-    implementations.insert("vision".to_owned(), if images { "pixels" } else { "truth" }.to_owned());
-    let camera = if images { serde_json::json!({}) } else { serde_json::Value::Null };
-    let world_cfg = match world {
-        "kinematic" => serde_json::json!({ "home_driver": "radio", "camera": camera }),
-        _ => serde_json::json!({ "camera": camera }),
-    };
-    let config = serde_json::json!({ "world": world_cfg, "strategy": { "home": "one-three-rotational" } });
+    let mut run = RunConfig::headless(7, StrategySource::builtin("one-three-rotational"), StrategySource::builtin("ball-chaser"));
+    if world == "kinematic" {
+        let kinematic = mi20::sim::kinematic::KinematicConfig { home_driver: mi20::sim::kinematic::HomeDriver::Radio, ..Default::default() };
+        run.world = WorldSetup::Kinematic { kinematic };
+    }
+    if images {
+        run.set_camera(Some(CameraConfig::default()));
+        run.vision.implementation = "pixels".to_owned();
+    }
+    let run = run.finish();
     let frames = (seconds * 1e9 / FRAME_PERIOD_NS as f64) as u64;
-    let mut game = mi20::pipeline::SimMatch::new(&registry, &implementations, &config, frames, FRAME_PERIOD_NS).expect("match");
-    let meta = RecordingMeta::new("bench", 7, &config.to_string());
+    let mut game = mi20::pipeline::SimMatch::new(&registry, &run, frames).expect("match");
+    let meta = run.recording_meta("bench", "record");
     let writer = LogWriter::new(Path::new("bench.mcap"), Cursor::new(Vec::new()), &meta, WriterOptions::default()).expect("writer");
     let mut sink = MemorySink(writer);
     for f in 0..frames {
@@ -69,8 +71,12 @@ fn bench(c: &mut Criterion) {
     group.finish();
 
     // The parts of one pixel frame.
-    let mut world = mi20::sim::physics::PhysicsWorld::new(mi20::sim::physics::PhysicsConfig::default()).expect("world");
-    let (_, _, truth, _) = mi20::stage::Stage::step(&mut world, &Ctx::default(), mi20::stage::Latest(None)).expect("frame");
+    let registry = mi20::pipeline::registry();
+    let run = mi20::config::RunConfig::headless(7, mi20::config::StrategySource::builtin("one-three-rotational"), mi20::config::StrategySource::builtin("ball-chaser"));
+    let mut world = mi20::pipeline::record_pipeline(&registry, &run).map(|p| Runner::new(p, "")).expect("world");
+    let mut frame = mi20::runtime::VecSink::default();
+    world.step(&Ctx::default(), &[], &mut frame).expect("frame");
+    let truth = frame.messages.iter().find_map(|(_, _, m)| match m { Msg::SimTruth(t) => Some(t.clone()), _ => None }).expect("truth");
     let mut camera = SyntheticCamera::new(CameraConfig::default()).expect("camera");
     let img = camera.render(&truth, 1).expect("render");
     let jpeg = SyntheticCamera::encode_jpeg(&img, 80).expect("jpeg");

@@ -6,7 +6,7 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use mi20::msg::v1::{BallState, Point2, Pose2, RobotState, Team, TrackStatus, Velocity2, WorldData};
-use mi20::stage::{Ctx, Current, Stage};
+use mi20::runtime::{Ctx, Current, Stage};
 use mi20::strategy::{file, observation, StrategyStage};
 
 fn robot(id: u32, team: Team, x: f64, y: f64) -> RobotState {
@@ -33,7 +33,7 @@ fn bench(c: &mut Criterion) {
     let w = world();
     let mut group = c.benchmark_group("strategy frame, 5 players");
     for name in ["one-three-rotational", "two-two-wings"] {
-        let mut stage = StrategyStage::new(file::load(name).expect("builtin").strategy);
+        let mut stage = StrategyStage::new(file::builtin(name).expect("builtin").strategy);
         let mut frame = 0u64;
         group.bench_function(name, |b| {
             b.iter(|| {

@@ -1,160 +1,235 @@
-//! The mi20 pipeline: the order of its slots, the topics each slot writes,
-//! and the registry of every stage implementation by name.
+//! mi20's pipeline: its slots in order, the topics each slot writes, and
+//! the registry that builds every implementation from a [`RunConfig`].
 //!
-//! Recording runs every slot; replay `--from SLOT` keeps the slots upstream of
-//! SLOT recorded and runs SLOT and everything downstream of it.
+//! Recording runs every slot; replay `--from SLOT` keeps the slots upstream
+//! of SLOT recorded and runs SLOT and everything downstream of it.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
+use std::fmt;
+use std::sync::Arc;
 
+use crate::config::{RunConfig, WorldSetup};
 use crate::estimator::differences::Differences;
 use crate::estimator::kalman::Kalman;
 use crate::estimator::smith::Smith;
-use crate::estimator::EstimatorConfig;
+use crate::motion::Motion;
 use crate::msg::v1::{Team, TeamColour};
-use crate::motion::{Motion, MotionConfig};
-use crate::msg::Topic;
+use crate::msg::{Msg, Topic};
 use crate::radio::RadioEncoder;
-use crate::strategy::file::load as load_strategy;
-use crate::strategy::StrategyStage;
-use crate::sim::kinematic::{KinematicConfig, KinematicWorld};
-use crate::sim::physics::{PhysicsConfig, PhysicsWorld};
-use crate::msg::Msg;
 use crate::sim::ahead::{World, WorldThread};
-use crate::stage::{boxed, Ctx, Pipeline, Registry, Runner, Sink, Slot, StageConfig, StageError};
-use crate::sim::camera::CameraConfig;
-use crate::vision::truth::TruthVision;
+use crate::sim::kinematic::KinematicWorld;
+use crate::sim::physics::{Opponent, OpponentFactory, PhysicsWorld, Teams};
+use crate::runtime::{boxed, Ctx, DynStage, Pipeline, Runner, Sink, Slot as PipelineSlot, StageError};
+use crate::strategy::StrategyStage;
 use crate::vision::calibration::VisionCalibration;
+use crate::vision::truth::TruthVision;
 use crate::vision::PixelVision;
 
-/// Slots in pipeline order.
-pub const SLOTS: [&str; 6] = ["world", "vision", "estimator", "strategy", "motion", "radio"];
+/// A position in mi20's pipeline, in order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Slot {
+    World,
+    Vision,
+    Estimator,
+    Strategy,
+    Motion,
+    Radio,
+}
 
-/// Slots a replay may start from.
-pub const REPLAY_FROM: [&str; 4] = ["vision", "estimator", "strategy", "motion"];
+impl Slot {
+    /// Every slot, in pipeline order.
+    pub const ALL: [Slot; 6] = [Slot::World, Slot::Vision, Slot::Estimator, Slot::Strategy, Slot::Motion, Slot::Radio];
 
-/// Topics each slot writes, whichever implementation fills it.
-pub fn slot_outputs(slot: &str) -> Vec<Topic> {
-    match slot {
-        "world" => vec![Topic::CameraImage, Topic::CameraFrame, Topic::SimTruth, Topic::GameEvents],
-        "vision" => vec![Topic::VisionBlobs, Topic::VisionSnapshot],
-        "estimator" => vec![Topic::EstimatorWorld],
-        "strategy" => vec![Topic::StrategyObservations, Topic::StrategyDecisions, Topic::StrategyActions],
-        "motion" => vec![Topic::MotionVelocities, Topic::MotionPaths, Topic::MotionEvents],
-        "radio" => vec![Topic::RfPackets],
-        _ => Vec::new(),
+    /// The slots a replay may start from: the world is what was recorded,
+    /// and the radio only encodes what motion decided.
+    pub const REPLAYABLE: [Slot; 4] = [Slot::Vision, Slot::Estimator, Slot::Strategy, Slot::Motion];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Slot::World => "world",
+            Slot::Vision => "vision",
+            Slot::Estimator => "estimator",
+            Slot::Strategy => "strategy",
+            Slot::Motion => "motion",
+            Slot::Radio => "radio",
+        }
+    }
+
+    /// Topics the slot writes, whichever implementation fills it.
+    pub fn outputs(self) -> Vec<Topic> {
+        match self {
+            Slot::World => vec![Topic::CameraImage, Topic::CameraFrame, Topic::SimTruth, Topic::GameEvents],
+            Slot::Vision => vec![Topic::VisionBlobs, Topic::VisionSnapshot],
+            Slot::Estimator => vec![Topic::EstimatorWorld],
+            Slot::Strategy => vec![Topic::StrategyObservations, Topic::StrategyDecisions, Topic::StrategyActions],
+            Slot::Motion => vec![Topic::MotionVelocities, Topic::MotionPaths, Topic::MotionEvents],
+            Slot::Radio => vec![Topic::RfPackets],
+        }
+    }
+
+    /// The implementation `run` names for this slot.
+    pub fn implementation(self, run: &RunConfig) -> &str {
+        match self {
+            Slot::World => run.world.name(),
+            Slot::Vision => &run.vision.implementation,
+            Slot::Estimator => &run.estimator.implementation,
+            Slot::Strategy => &run.strategy.implementation,
+            Slot::Motion => &run.motion.implementation,
+            Slot::Radio => &run.radio.implementation,
+        }
     }
 }
 
-fn config_error(slot: &str, implementation: &str, e: impl std::fmt::Display) -> StageError {
-    StageError::Config { slot: slot.to_owned(), implementation: implementation.to_owned(), reason: e.to_string() }
+impl fmt::Display for Slot {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
-fn estimator_config(config: &StageConfig) -> Result<EstimatorConfig, StageError> {
-    serde_json::from_value(config.get("estimator").cloned().unwrap_or_else(|| serde_json::json!({})))
-        .map_err(|e| config_error("estimator", "smith", e))
+/// The registry of mi20's stages: by slot and name, built from a run.
+pub type Registry = crate::runtime::Registry<Slot, RunConfig>;
+
+fn config_error(slot: Slot, implementation: &str, e: impl fmt::Display) -> StageError {
+    StageError::Config { slot: slot.name().to_owned(), implementation: implementation.to_owned(), reason: e.to_string() }
 }
 
 /// Every implementation mi20 knows.
 pub fn registry() -> Registry {
     let mut r = Registry::new();
-    r.register("world", "kinematic", "seeded kinematic world: unicycle robots, rolling ball, goals", |config| {
-        let cfg: KinematicConfig =
-            serde_json::from_value(config.get("world").cloned().unwrap_or_else(|| serde_json::json!({}))).map_err(|e| config_error("world", "kinematic", e))?;
-        let world = KinematicWorld::new(cfg).map_err(|e| config_error("world", "kinematic", e))?;
-        Ok(boxed("kinematic", world))
+    r.register(Slot::World, "kinematic", "seeded kinematic world: unicycle robots, rolling ball, goals", |run| {
+        Ok(boxed("kinematic", kinematic_world(run)?))
     });
-    r.register("world", "physics", "rapier2d MiroSot field: robots with motors and tyres, the ball, a referee, an opponent strategy", |config| {
-        let cfg: PhysicsConfig =
-            serde_json::from_value(config.get("world").cloned().unwrap_or_else(|| serde_json::json!({}))).map_err(|e| config_error("world", "physics", e))?;
-        let world = PhysicsWorld::new(cfg).map_err(|e| config_error("world", "physics", e))?;
-        Ok(boxed("physics", world))
+    r.register(Slot::World, "physics", "rapier2d MiroSot field: robots with motors and tyres, the ball, a referee, an opponent strategy", |run| {
+        Ok(boxed("physics", physics_world(run)?))
     });
-    r.register("vision", "pixels", "OpenCV vision on /camera/image: segmentation, blobs, patch identification", |config| {
-        let camera: CameraConfig = serde_json::from_value(config.pointer("/world/camera").cloned().unwrap_or_else(|| serde_json::json!({})))
-            .map_err(|e| config_error("vision", "pixels", e))?;
-        let calibration = match config.pointer("/vision/calibration_toml").and_then(|v| v.as_str()) {
-            Some(text) => VisionCalibration::parse("the log's vision calibration", text).map_err(|e| config_error("vision", "pixels", e))?,
-            None => VisionCalibration::default(),
-        };
-        let (w, h) = calibration.field.as_ref().map_or((camera.width_px, camera.height_px), |f| (f.width_px, f.height_px));
-        let mut cfg = calibration.config_for(w, h).map_err(|e| config_error("vision", "pixels", e))?;
-        // A simulated lens is known exactly, as a calibrated one would be.
-        let lens = crate::sim::camera::lens_for(&camera).filter(|_| calibration.field.is_none());
-        if lens.is_some() {
-            cfg.field.lens = lens;
-        }
-        let vision = if calibration.field.is_some() || lens.is_some() { PixelVision::with_field(cfg) } else { PixelVision::new(cfg) }
-            .map_err(|e| config_error("vision", "pixels", e))?;
-        Ok(boxed("pixels", vision))
+    r.register(Slot::Vision, "pixels", "OpenCV vision on /camera/image: segmentation, blobs, patch identification", |run| {
+        Ok(boxed("pixels", pixel_vision(run)?))
     });
-    r.register("vision", "truth", "snapshot from /sim/truth: every robot seen at its true pose", |_| {
+    r.register(Slot::Vision, "truth", "snapshot from /sim/truth: every robot seen at its true pose", |_| {
         Ok(boxed("truth", TruthVision { team: Team::Home, colour: TeamColour::Yellow }))
     });
-    r.register("estimator", "smith", "smoothed differences plus the Smith predictor over the control history", |config| {
-        Ok(boxed("smith", Smith::new(estimator_config(config)?)))
+    r.register(Slot::Estimator, "smith", "smoothed differences plus the Smith predictor over the control history", |run| {
+        Ok(boxed("smith", Smith::new(run.estimator.config)))
     });
-    r.register("estimator", "kalman", "EKF per robot driven by the control history; constant-velocity ball filter", |config| {
-        Ok(boxed("kalman", Kalman::new(estimator_config(config)?)))
+    r.register(Slot::Estimator, "kalman", "EKF per robot driven by the control history; constant-velocity ball filter", |run| {
+        Ok(boxed("kalman", Kalman::new(run.estimator.config)))
     });
-    r.register("estimator", "differences", "raw finite differences of consecutive snapshots", |_| {
+    r.register(Slot::Estimator, "differences", "raw finite differences of consecutive snapshots", |_| {
         Ok(boxed("differences", Differences::new("differences", 1.0)?))
     });
-    r.register("strategy", "fsm", "the thesis FSM engine running the strategy named by config strategy.home", |config| {
-        let name = config.pointer("/strategy/home").and_then(|v| v.as_str()).unwrap_or("ball-chaser");
-        let loaded = load_strategy(name).map_err(|e| config_error("strategy", "fsm", e))?;
-        Ok(boxed("fsm", StrategyStage::new(loaded.strategy)))
-    });
-    r.register("motion", "thesis", "cosine/pursuit per action, avoidance from config, stuck recovery", |config| {
-        let cfg: MotionConfig = serde_json::from_value(config.get("motion").cloned().unwrap_or_else(|| serde_json::json!({})))
-            .map_err(|e| config_error("motion", "thesis", e))?;
-        Ok(boxed("thesis", Motion::new(cfg)))
-    });
-    r.register("radio", "packet", "26-byte wheel-speed packets, one per frame", |_| {
-        Ok(boxed("packet", RadioEncoder::default()))
-    });
-    r.register("estimator", "smoothed", "exponentially smoothed differences (alpha 0.3)", |_| {
+    r.register(Slot::Estimator, "smoothed", "exponentially smoothed differences (alpha 0.3)", |_| {
         Ok(boxed("smoothed", Differences::new("smoothed", 0.3)?))
     });
+    r.register(Slot::Strategy, "fsm", "the thesis FSM engine running the strategy stored in the run configuration", |run| {
+        let loaded = run.strategy.home.load().map_err(|e| config_error(Slot::Strategy, "fsm", e))?;
+        Ok(boxed("fsm", StrategyStage::new(loaded.strategy)))
+    });
+    r.register(Slot::Motion, "thesis", "cosine/pursuit per action, avoidance from config, stuck recovery", |run| {
+        Ok(boxed("thesis", Motion::new(run.motion.config)))
+    });
+    r.register(Slot::Radio, "packet", "26-byte wheel-speed packets, one per frame", |_| Ok(boxed("packet", RadioEncoder::default())));
     r
 }
 
-/// The implementation of each slot that a recording uses by default.
-pub fn default_implementations() -> BTreeMap<String, String> {
-    [
-        ("world", "physics"),
-        ("vision", "pixels"),
-        ("estimator", "smith"),
-        ("strategy", "fsm"),
-        ("motion", "thesis"),
-        ("radio", "packet"),
-    ]
-        .into_iter()
-        .map(|(s, i)| (s.to_owned(), i.to_owned()))
-        .collect()
+fn physics_world(run: &RunConfig) -> Result<PhysicsWorld, StageError> {
+    let err = |e: String| config_error(Slot::World, "physics", e);
+    let WorldSetup::Physics { physics, away } = &run.world else {
+        return Err(err(format!("the run configuration describes a {} world", run.world.name())));
+    };
+    let home = run.strategy.home.load().map_err(|e| err(format!("home strategy: {e}")))?.strategy;
+    let away_kick_off = away.load().map_err(|e| err(format!("away strategy: {e}")))?.strategy.kick_off;
+    let away_run = opponent_run(run, away);
+    let factory: OpponentFactory = Arc::new(move || Ok(Box::new(PipelineOpponent::new(&away_run)?) as Box<dyn Opponent>));
+    let teams = Teams { home_kick_off: home.kick_off, away_kick_off, away: factory };
+    PhysicsWorld::new(physics.clone(), teams).map_err(err)
 }
 
-/// The default implementations of the slots after the camera: what footage
-/// (imported or live) runs through.
-pub fn camera_implementations() -> BTreeMap<String, String> {
-    let mut implementations = default_implementations();
-    implementations.remove("world");
-    implementations
+/// The opponent's run: the away strategy through the Smith predictor and
+/// the thesis motion with their defaults, at the run's frame rate and dead
+/// time. Fixed whatever our own team runs, so only the strategies differ
+/// between the teams unless a run says otherwise.
+fn opponent_run(run: &RunConfig, away: &crate::config::StrategySource) -> RunConfig {
+    let mut away_run = run.clone();
+    away_run.strategy.home = away.clone();
+    away_run.estimator = crate::config::EstimatorSetup { implementation: "smith".to_owned(), config: Default::default() };
+    away_run.motion = crate::config::MotionSetup { implementation: "thesis".to_owned(), config: Default::default() };
+    away_run.radio.implementation = "packet".to_owned();
+    away_run.finish()
 }
 
-/// The world named `name`, built from the config's `world` table, for the
-/// run-ahead world thread.
-pub fn build_world(name: &str, config: &StageConfig) -> Result<Box<dyn World>, StageError> {
-    let table = config.get("world").cloned().unwrap_or_else(|| serde_json::json!({}));
-    match name {
-        "physics" => {
-            let cfg: PhysicsConfig = serde_json::from_value(table).map_err(|e| config_error("world", name, e))?;
-            Ok(Box::new(PhysicsWorld::new(cfg).map_err(|e| config_error("world", name, e))?))
+/// The away team: the truth as it sees it, then our own estimator, strategy,
+/// motion and radio stages from the registry, stepped by one runner.
+struct PipelineOpponent {
+    runner: Runner,
+}
+
+impl PipelineOpponent {
+    fn new(run: &RunConfig) -> Result<PipelineOpponent, StageError> {
+        let registry = registry();
+        // The opponent reads the truth, not pixels; it plays in blue.
+        let mut slots = vec![PipelineSlot::run(Slot::Vision.name(), boxed("truth", TruthVision { team: Team::Home, colour: TeamColour::Blue }))];
+        for &slot in &Slot::ALL[2..] {
+            slots.push(run_slot(&registry, slot, run)?);
         }
-        "kinematic" => {
-            let cfg: KinematicConfig = serde_json::from_value(table).map_err(|e| config_error("world", name, e))?;
-            Ok(Box::new(KinematicWorld::new(cfg).map_err(|e| config_error("world", name, e))?))
+        Ok(PipelineOpponent { runner: Runner::new(Pipeline::new(slots), "") })
+    }
+}
+
+impl Opponent for PipelineOpponent {
+    fn step(&mut self, ctx: &Ctx, mirrored: &crate::msg::v1::SimTruth) -> Result<crate::msg::v1::RadioPacket, StageError> {
+        self.runner.step(ctx, &[Msg::SimTruth(mirrored.clone())], &mut Discard)?;
+        match self.runner.board().current(Topic::RfPackets) {
+            Some(Msg::RadioPacket(p)) => Ok(p.clone()),
+            _ => Err(StageError::failed("the opponent's radio sent no packet")),
         }
-        other => Err(StageError::UnknownImplementation { slot: "world".to_owned(), name: other.to_owned(), known: "physics, kinematic".to_owned() }),
+    }
+}
+
+/// A sink that keeps nothing: the opponent's messages are not logged.
+struct Discard;
+
+impl Sink for Discard {
+    fn emit(&mut self, _: &str, _: u64, _: &Msg) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+fn kinematic_world(run: &RunConfig) -> Result<KinematicWorld, StageError> {
+    let WorldSetup::Kinematic { kinematic } = &run.world else {
+        return Err(config_error(Slot::World, "kinematic", format!("the run configuration describes a {} world", run.world.name())));
+    };
+    KinematicWorld::new(kinematic.clone()).map_err(|e| config_error(Slot::World, "kinematic", e))
+}
+
+fn pixel_vision(run: &RunConfig) -> Result<PixelVision, StageError> {
+    let err = |e: crate::vision::VisionError| config_error(Slot::Vision, "pixels", e);
+    let camera = run.world.camera().unwrap_or_default();
+    let calibration = match &run.vision.calibration {
+        Some(file) => VisionCalibration::parse(&file.origin, &file.text).map_err(err)?,
+        None => VisionCalibration::default(),
+    };
+    let (w, h) = calibration.field.as_ref().map_or((camera.width_px, camera.height_px), |f| (f.width_px, f.height_px));
+    let mut cfg = calibration.config_for(w, h).map_err(err)?;
+    // A simulated lens is known exactly, as a calibrated one would be.
+    let lens = crate::sim::camera::lens_for(&camera).filter(|_| calibration.field.is_none());
+    if lens.is_some() {
+        cfg.field.lens = lens;
+    }
+    let vision = if calibration.field.is_some() || lens.is_some() { PixelVision::with_field(cfg) } else { PixelVision::new(cfg) };
+    vision.map_err(err)
+}
+
+/// The world `run` describes, for the run-ahead world thread.
+pub fn build_world(run: &RunConfig) -> Result<Box<dyn World>, StageError> {
+    match &run.world {
+        WorldSetup::Physics { .. } => Ok(Box::new(physics_world(run)?)),
+        WorldSetup::Kinematic { .. } => Ok(Box::new(kinematic_world(run)?)),
+        other => Err(StageError::UnknownImplementation {
+            slot: Slot::World.name().to_owned(),
+            name: other.name().to_owned(),
+            known: "physics, kinematic".to_owned(),
+        }),
     }
 }
 
@@ -169,21 +244,14 @@ pub struct SimMatch {
 }
 
 impl SimMatch {
-    /// A match of `frames` frames, one every `period_ns`.
-    pub fn new(
-        registry: &Registry,
-        implementations: &BTreeMap<String, String>,
-        config: &StageConfig,
-        frames: u64,
-        period_ns: u64,
-    ) -> Result<SimMatch, StageError> {
-        let world_name = implementations.get("world").map_or("physics", String::as_str);
-        let world = build_world(world_name, config)?;
-        let mut rest = implementations.clone();
-        rest.remove("world");
-        let runner = Runner::new(record_pipeline(registry, &rest, config)?, "");
+    /// A match of `frames` frames, one every `run.timing.frame_period_ns`.
+    pub fn new(registry: &Registry, run: &RunConfig, frames: u64) -> Result<SimMatch, StageError> {
+        let world = build_world(run)?;
+        let period_ns = run.timing.frame_period_ns;
+        let slots = Slot::ALL[1..].iter().map(|&slot| run_slot(registry, slot, run)).collect::<Result<_, _>>()?;
+        let runner = Runner::new(Pipeline::new(slots), "");
         let world = WorldThread::spawn(world, frames, move |k| Ctx::new(k, k * period_ns));
-        Ok(SimMatch { world, world_name: world_name.to_owned(), runner, period_ns })
+        Ok(SimMatch { world, world_name: run.world.name().to_owned(), runner, period_ns })
     }
 
     /// Play frame `frame` (frames go in order from 0).
@@ -203,57 +271,64 @@ impl SimMatch {
     }
 }
 
-/// A pipeline where every slot in `implementations` runs.
-pub fn record_pipeline(
+fn run_slot(registry: &Registry, slot: Slot, run: &RunConfig) -> Result<PipelineSlot, StageError> {
+    let stage: Box<dyn DynStage> = registry.build(slot, slot.implementation(run), run)?;
+    Ok(PipelineSlot::run(slot.name(), stage))
+}
+
+/// A pipeline where every slot runs, the world in line.
+pub fn record_pipeline(registry: &Registry, run: &RunConfig) -> Result<Pipeline, StageError> {
+    let slots = Slot::ALL.iter().map(|&slot| run_slot(registry, slot, run)).collect::<Result<_, _>>()?;
+    Ok(Pipeline::new(slots))
+}
+
+/// The pipeline of footage (live or imported): the camera's frames are the
+/// world, and every slot after it runs.
+pub fn camera_pipeline(registry: &Registry, run: &RunConfig) -> Result<Pipeline, StageError> {
+    let mut slots = vec![PipelineSlot::recorded(Slot::World.name(), vec![Topic::CameraImage, Topic::CameraFrame])];
+    for &slot in &Slot::ALL[1..] {
+        slots.push(run_slot(registry, slot, run)?);
+    }
+    Ok(Pipeline::new(slots))
+}
+
+/// A replay pipeline: slots before `from` are recorded and re-emit the
+/// topics of theirs the log holds (`present`); `from` and later slots run
+/// the implementations `run` names. `overridden` lists the slots the user
+/// swapped, which must not be upstream of `from`.
+pub fn replay_pipeline(
     registry: &Registry,
-    implementations: &BTreeMap<String, String>,
-    config: &StageConfig,
+    from: Slot,
+    run: &RunConfig,
+    overridden: &[Slot],
+    present: &BTreeSet<Topic>,
 ) -> Result<Pipeline, StageError> {
+    if !Slot::REPLAYABLE.contains(&from) {
+        return Err(StageError::UnknownSlot {
+            slot: from.name().to_owned(),
+            known: format!("{} (a replay keeps the world recorded and re-runs from one of these)", names(&Slot::REPLAYABLE)),
+        });
+    }
+    if let Some(&slot) = overridden.iter().find(|&&s| s < from) {
+        return Err(StageError::Config {
+            slot: slot.name().to_owned(),
+            implementation: slot.implementation(run).to_owned(),
+            reason: format!("slot {slot} is upstream of --from {from} and stays recorded; replay --from {slot} to swap it"),
+        });
+    }
     let mut slots = Vec::new();
-    for slot in SLOTS {
-        if let Some(name) = implementations.get(slot) {
-            slots.push(Slot::run(slot, registry.build(slot, name, config)?));
+    for slot in Slot::ALL {
+        if slot < from {
+            let outputs: Vec<Topic> = slot.outputs().into_iter().filter(|t| present.contains(t)).collect();
+            slots.push(PipelineSlot::recorded(slot.name(), outputs));
+        } else {
+            slots.push(run_slot(registry, slot, run)?);
         }
     }
     Ok(Pipeline::new(slots))
 }
 
-/// A replay pipeline: slots before `from` are recorded, `from` and later
-/// slots run. `recorded` names the implementation each slot had in the log;
-/// `overrides` swaps in others by slot; `present` lists the topics the log
-/// holds, which is what a recorded slot re-emits.
-pub fn replay_pipeline(
-    registry: &Registry,
-    from: &str,
-    recorded: &BTreeMap<String, String>,
-    overrides: &BTreeMap<String, String>,
-    present: &BTreeSet<Topic>,
-    config: &StageConfig,
-) -> Result<Pipeline, StageError> {
-    let Some(start) = SLOTS.iter().position(|s| *s == from).filter(|_| REPLAY_FROM.contains(&from)) else {
-        return Err(StageError::UnknownSlot { slot: from.to_owned(), known: REPLAY_FROM.join(", ") });
-    };
-    for slot in overrides.keys() {
-        let position = SLOTS.iter().position(|s| s == slot);
-        if position.is_none_or(|p| p < start) {
-            return Err(StageError::Config {
-                slot: slot.clone(),
-                implementation: overrides[slot].clone(),
-                reason: format!("slot {slot:?} is upstream of --from {from} and stays recorded; replay --from {slot} to swap it"),
-            });
-        }
-    }
-    let mut slots = Vec::new();
-    for (i, slot) in SLOTS.iter().enumerate() {
-        let chosen = overrides.get(*slot).or_else(|| recorded.get(*slot));
-        if i < start {
-            let outputs: Vec<Topic> = slot_outputs(slot).into_iter().filter(|t| present.contains(t)).collect();
-            if recorded.contains_key(*slot) || !outputs.is_empty() {
-                slots.push(Slot::recorded(slot, outputs));
-            }
-        } else if let Some(name) = chosen {
-            slots.push(Slot::run(slot, registry.build(slot, name, config)?));
-        }
-    }
-    Ok(Pipeline::new(slots))
+/// `a, b, c` of some slots' names.
+pub fn names(slots: &[Slot]) -> String {
+    slots.iter().map(|s| s.name()).collect::<Vec<_>>().join(", ")
 }

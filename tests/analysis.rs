@@ -96,7 +96,7 @@ fn replay_swaps_the_motion_and_the_vision_calibration_and_names_bad_ones() {
     let info = json(&run(&["info", path_str(&out), "--json"]));
     let channels = info["channels"].as_array().unwrap();
     assert!(channels.iter().any(|c| c["topic"] == "/replay/vision/snapshot"), "{channels:?}");
-    assert!(info["metadata"]["mi20"]["replay_config"].as_str().unwrap().contains("our_colour"), "{}", info["metadata"]);
+    assert!(info["metadata"]["mi20"]["replay_run_config"].as_str().unwrap().contains("our_colour"), "{}", info["metadata"]);
 
     std::fs::write(&cal, "our_colour = \"red\"\n").unwrap();
     let o = run(&["replay", path_str(&demo()), "--from", "vision", "--vision-calibration", path_str(&cal), "-o", path_str(&out)]);

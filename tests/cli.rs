@@ -10,6 +10,7 @@ use std::path::Path;
 
 use common::{in_dir, path_str, record, run, stderr, stdout, tmp};
 use mi20::log::{Filter, LogFile, LogWriter, LoggedMsg, RecordingMeta, ScanEnd, WriterOptions};
+use mi20::config::{RunConfig, StrategySource, WorldSetup};
 
 fn messages(path: &Path) -> Vec<LoggedMsg> {
     LogFile::open(path).unwrap().read_complete(&Filter::default()).unwrap()
@@ -244,8 +245,10 @@ fn replay_with_the_same_components_reproduces_the_logged_channels_byte_for_byte(
 fn replay_refuses_a_log_that_lacks_a_needed_channel_and_names_it() {
     let dir = tmp();
     let path = in_dir(&dir, "partial.mcap");
-    let meta = RecordingMeta::new("test", 1, "{}")
-        .with("pipeline", r#"{"world":"kinematic","vision":"truth","estimator":"differences"}"#);
+    let mut setup = RunConfig::headless(1, StrategySource::builtin("ball-chaser"), StrategySource::builtin("ball-chaser"));
+    setup.world = WorldSetup::Kinematic { kinematic: Default::default() };
+    setup.estimator.implementation = "differences".to_owned();
+    let meta = setup.finish().recording_meta("test", "record");
     let mut w = LogWriter::create(&path, &meta, WriterOptions::default()).unwrap();
     for (prefix, msg) in common::one_of_each() {
         if prefix.is_empty() && msg.topic() != mi20::msg::Topic::SimTruth {
@@ -257,7 +260,7 @@ fn replay_refuses_a_log_that_lacks_a_needed_channel_and_names_it() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("/sim/truth") && stderr(&o).contains("partial.mcap"), "{}", stderr(&o));
     let o = run(&["replay", path_str(&path), "--from", "kitchen", "--dry-run"]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2), "a usage error");
     assert!(stderr(&o).contains("kitchen") && stderr(&o).contains("estimator"), "{}", stderr(&o));
 }
 
@@ -281,7 +284,7 @@ fn the_official_python_reader_decodes_every_channel() {
     let dir = tmp();
     // One message of every schema...
     let fixture = in_dir(&dir, "every-schema.mcap");
-    let mut w = LogWriter::create(&fixture, &RecordingMeta::new("test", 1, "{}"), WriterOptions::default()).unwrap();
+    let mut w = LogWriter::create(&fixture, &RecordingMeta::new("test"), WriterOptions::default()).unwrap();
     let samples = common::one_of_each();
     for (prefix, msg) in &samples {
         w.write_on(prefix, 1, msg).unwrap();
@@ -379,7 +382,7 @@ fn calibrate_dead_time_recovers_the_simulated_dead_time_within_10_ms() {
 fn calibrate_dead_time_names_the_missing_control_history() {
     let dir = tmp();
     let path = in_dir(&dir, "no-control.mcap");
-    let mut w = LogWriter::create(&path, &RecordingMeta::new("test", 1, "{}"), WriterOptions::default()).unwrap();
+    let mut w = LogWriter::create(&path, &RecordingMeta::new("test"), WriterOptions::default()).unwrap();
     for (prefix, msg) in common::one_of_each() {
         if prefix.is_empty() && msg.topic() != mi20::msg::Topic::MotionVelocities {
             w.write(0, &msg).unwrap();
@@ -477,7 +480,7 @@ fn stats_reports_the_documented_json_csv_parquet_and_totals() {
 fn stats_refuses_a_log_with_no_usable_channels() {
     let dir = tmp();
     let path = in_dir(&dir, "images-only.mcap");
-    let mut w = LogWriter::create(&path, &RecordingMeta::new("test", 1, "{}"), WriterOptions::default()).unwrap();
+    let mut w = LogWriter::create(&path, &RecordingMeta::new("test"), WriterOptions::default()).unwrap();
     w.write(0, &common::one_of_each()[2].1).unwrap(); // a CameraFrame only
     w.finish().unwrap();
     let o = run(&["stats", path_str(&path)]);

@@ -12,7 +12,7 @@ use mi20::msg::{Msg, Topic};
 use proptest::prelude::*;
 
 fn write_all(msgs: &[(&str, Msg)], options: WriterOptions) -> Vec<u8> {
-    let meta = RecordingMeta::new("mi20 test", 7, "{}");
+    let meta = RecordingMeta::new("mi20 test").with("seed", "7");
     let mut w = LogWriter::new(Path::new("mem.mcap"), Cursor::new(Vec::new()), &meta, options).unwrap();
     for (i, (prefix, msg)) in msgs.iter().enumerate() {
         w.write_on(prefix, i as u64 * 30_000_000, msg).unwrap();
@@ -23,7 +23,7 @@ fn write_all(msgs: &[(&str, Msg)], options: WriterOptions) -> Vec<u8> {
 /// A longer log: `frames` frames of every schema, one frame every 30 ms.
 fn long_log(frames: u64) -> (Vec<u8>, Vec<(String, u64, Msg)>) {
     let samples = common::one_of_each();
-    let meta = RecordingMeta::new("mi20 test", 7, "{}");
+    let meta = RecordingMeta::new("mi20 test").with("seed", "7");
     let mut w = LogWriter::new(Path::new("mem.mcap"), Cursor::new(Vec::new()), &meta, WriterOptions::default()).unwrap();
     let mut written = Vec::new();
     for f in 0..frames {
@@ -55,7 +55,6 @@ fn a_message_of_every_schema_round_trips() {
     assert_eq!(meta["seed"], "7");
     assert_eq!(meta["command_line"], "mi20 test");
     assert_eq!(meta["tool_version"], env!("CARGO_PKG_VERSION"));
-    assert!(meta.contains_key("config"));
 }
 
 #[test]

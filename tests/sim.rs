@@ -7,11 +7,13 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use common::{in_dir, path_str, record, run, stderr, stdout, tmp};
+use mi20::config::{RunConfig, StrategySource, WorldSetup};
 use mi20::field::FRAME_PERIOD_NS;
+use mi20::sim::kinematic::{HomeDriver, KinematicConfig};
 use mi20::log::{Filter, LogFile, LoggedMsg};
 use mi20::msg::v1::GameEventKind;
 use mi20::msg::Msg;
-use mi20::stage::{Ctx, Runner, VecSink};
+use mi20::runtime::{Ctx, Runner, VecSink};
 
 fn messages(path: &Path) -> Vec<LoggedMsg> {
     LogFile::open(path).unwrap().read_complete(&Filter::default()).unwrap()
@@ -63,19 +65,14 @@ fn our_robots_score_against_the_ball_chaser_on_rendered_pixels() {
 
 /// Play `frames` frames with the world slot stepped in line, and with the
 /// world on its own thread running ahead.
-fn both_ways(world: &str, world_cfg: serde_json::Value, frames: u64) -> (Vec<(String, u64, Msg)>, Vec<(String, u64, Msg)>) {
+fn both_ways(run: &RunConfig, frames: u64) -> (Vec<(String, u64, Msg)>, Vec<(String, u64, Msg)>) {
     let registry = mi20::pipeline::registry();
-    let mut implementations = mi20::pipeline::default_implementations();
-    implementations.insert("world".to_owned(), world.to_owned());
-    implementations.insert("vision".to_owned(), "truth".to_owned());
-    let config = serde_json::json!({ "world": world_cfg, "strategy": { "home": "one-three-rotational" } });
-
-    let mut in_line = Runner::new(mi20::pipeline::record_pipeline(&registry, &implementations, &config).unwrap(), "");
+    let mut in_line = Runner::new(mi20::pipeline::record_pipeline(&registry, run).unwrap(), "");
     let mut a = VecSink::default();
     for f in 0..frames {
         in_line.step(&Ctx::new(f, f * FRAME_PERIOD_NS), &[], &mut a).unwrap();
     }
-    let mut ahead = mi20::pipeline::SimMatch::new(&registry, &implementations, &config, frames, FRAME_PERIOD_NS).unwrap();
+    let mut ahead = mi20::pipeline::SimMatch::new(&registry, run, frames).unwrap();
     let mut b = VecSink::default();
     for f in 0..frames {
         ahead.step(f, &mut b).unwrap();
@@ -85,15 +82,18 @@ fn both_ways(world: &str, world_cfg: serde_json::Value, frames: u64) -> (Vec<(St
 
 #[test]
 fn the_world_thread_running_ahead_gives_the_same_match_as_the_world_in_line() {
-    for (world, cfg) in [
-        ("physics", serde_json::json!({ "seed": 3 })),
-        ("physics", serde_json::json!({ "seed": 3, "dead_time_ms": 0.0 })),
-        ("physics", serde_json::json!({ "seed": 3, "dead_time_ms": 150.0 })),
-        ("kinematic", serde_json::json!({ "seed": 3, "home_driver": "radio" })),
-    ] {
-        let (a, b) = both_ways(world, cfg.clone(), 400);
-        assert_eq!(a.len(), b.len(), "{world} {cfg}");
-        assert!(a == b, "{world} {cfg}: the run-ahead world differs from the world in line");
+    let physics = |dead_time_ms: f64| {
+        let mut run = RunConfig::headless(3, StrategySource::builtin("one-three-rotational"), StrategySource::builtin("ball-chaser"));
+        run.timing.dead_time_ms = dead_time_ms;
+        run.finish()
+    };
+    let mut kinematic = physics(99.0);
+    kinematic.world = WorldSetup::Kinematic { kinematic: KinematicConfig { home_driver: HomeDriver::Radio, ..KinematicConfig::default() } };
+    for run in [physics(99.0), physics(0.0), physics(150.0), kinematic.finish()] {
+        let what = format!("{} world, dead time {} ms", run.world.name(), run.timing.dead_time_ms);
+        let (a, b) = both_ways(&run, 400);
+        assert_eq!(a.len(), b.len(), "{what}");
+        assert!(a == b, "{what}: the run-ahead world differs from the world in line");
     }
     assert_eq!(mi20::sim::ahead::frames_ahead(99_000_000, FRAME_PERIOD_NS), 3);
     assert_eq!(mi20::sim::ahead::frames_ahead(90_000_000, FRAME_PERIOD_NS), 2);

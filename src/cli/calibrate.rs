@@ -41,6 +41,7 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
             _ => {}
         }
     }
+    let period = frame_period(&args.log, &report.metadata, &messages)?;
     let series: Vec<RobotSeries> = series.into_values().collect();
     let e = estimate(&series, args.max_lag_ms).with_context(|| format!("{}", args.log.display()))?;
     if let Some(path) = &args.write_config {
@@ -66,6 +67,8 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
             "uncertainty_ms": e.uncertainty_ms,
             "fit_r2": e.fit_r2,
             "frames": e.frames,
+            "frame_period_ns": period.frame_period_ns,
+            "frame_period_source": period.source,
             "acceleration_mm_s2": if e.acceleration_mm_s2.is_finite() { serde_json::json!(e.acceleration_mm_s2) } else { serde_json::Value::Null },
             "per_robot": e.per_robot.iter().map(|(id, f)| serde_json::json!({
                 "robot_id": id, "dead_time_ms": f.dead_time_ms, "fit_r2": f.fit_r2, "frames": f.frames,
@@ -74,10 +77,13 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!(
-            "dead time: {:.1} ms ± {:.1} ms ({:.2} frames at 33 fps), fit R² {:.3} over {} frames",
+            "dead time: {:.1} ms ± {:.1} ms ({:.2} frames at {:.1} fps, a frame every {:.2} ms {}), fit R² {:.3} over {} frames",
             e.dead_time_ms,
             e.uncertainty_ms,
-            e.dead_time_ms / 30.0,
+            e.dead_time_ms / (period.frame_period_ns as f64 * 1e-6),
+            1e9 / period.frame_period_ns as f64,
+            period.frame_period_ns as f64 * 1e-6,
+            period.source,
             e.fit_r2,
             e.frames
         );
@@ -95,6 +101,34 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A log's frame period and where it was read.
+struct FramePeriod {
+    frame_period_ns: u64,
+    source: &'static str,
+}
+
+/// The frame period of a log: its run configuration's, else the median gap
+/// between its snapshots (a log that another program wrote).
+fn frame_period(
+    path: &std::path::Path,
+    metadata: &BTreeMap<String, BTreeMap<String, String>>,
+    messages: &[crate::log::LoggedMsg],
+) -> anyhow::Result<FramePeriod> {
+    if let Some(meta) = metadata.get(crate::log::METADATA_NAME)
+        && let Ok(run) = crate::config::RunConfig::from_metadata(&path.display().to_string(), meta)
+    {
+        return Ok(FramePeriod { frame_period_ns: run.timing.frame_period_ns, source: "from the log's run configuration" });
+    }
+    let mut times: Vec<u64> = messages.iter().filter(|m| m.msg.topic() == Topic::VisionSnapshot).map(|m| m.log_time_ns).collect();
+    times.dedup();
+    let mut gaps: Vec<u64> = times.windows(2).map(|w| w[1].saturating_sub(w[0])).filter(|&g| g > 0).collect();
+    gaps.sort_unstable();
+    match gaps.get(gaps.len() / 2) {
+        Some(&g) => Ok(FramePeriod { frame_period_ns: g, source: "the median gap between its snapshots" }),
+        None => anyhow::bail!("{}: has fewer than two /vision/snapshot messages, so its frame period is unknown", path.display()),
+    }
 }
 
 /// Commanded speed shifted by the estimate (grey) against observed speed
@@ -206,7 +240,7 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
         "# Written by `mi20 calibrate colours` from {} picture(s), {} sampled pixels.\nour_colour = {:?}\n\n",
         args.images.len(),
         samples.values().map(Vec::len).sum::<usize>(),
-        args.our_colour
+        args.our_colour.name()
     );
     let mut colours = toml::Table::new();
     colours.insert("colours".to_owned(), toml::Value::try_from(&cal)?);

@@ -4,14 +4,14 @@ use std::process::ExitCode;
 
 use super::FsmArgs;
 use crate::strategy::explain::draw;
-use crate::strategy::file::load;
+use crate::config::StrategySource;
 
 pub fn run(args: FsmArgs) -> anyhow::Result<ExitCode> {
-    let loaded = load(&args.strategy)?;
+    let loaded = StrategySource::resolve(&args.strategy)?.load()?;
     for w in &loaded.warnings {
         eprintln!("warning: {w}");
     }
-    let text = draw(&loaded.strategy, args.role.as_deref(), args.format).map_err(anyhow::Error::msg)?;
+    let text = draw(&loaded.strategy, args.role.as_deref(), args.format.into()).map_err(anyhow::Error::msg)?;
     print!("{text}");
     Ok(ExitCode::SUCCESS)
 }

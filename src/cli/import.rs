@@ -2,46 +2,33 @@
 
 use std::process::ExitCode;
 
-use anyhow::Context as _;
 use opencv::prelude::*;
 
 use super::ImportVideoArgs;
 use crate::edge::camera::Camera;
-use crate::log::{LogWriter, RecordingMeta, WriterOptions};
+use crate::log::{LogWriter, WriterOptions};
 use crate::msg::v1::CameraFrame;
 use crate::msg::Msg;
 use crate::sim::camera::SyntheticCamera;
-use crate::stage::Ctx;
-use crate::vision::calibration::VisionCalibration;
+use crate::runtime::Ctx;
 
 pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
-    let calibration_toml = match &args.calibration {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-            // Refuse a broken calibration now rather than at replay time.
-            VisionCalibration::parse(&path.display().to_string(), &text)?;
-            Some(text)
-        }
-        None => None,
-    };
     let mut camera = Camera::open(&args.source)?;
     let fps = args.fps.or(camera.fps()).unwrap_or(1e9 / crate::field::FRAME_PERIOD_NS as f64);
-    if !(fps.is_finite() && fps > 0.0) {
-        anyhow::bail!("--fps must be positive, got {fps}");
+    if !(fps.is_finite() && (5.0..=240.0).contains(&fps)) {
+        anyhow::bail!("--fps must be between 5 and 240, got {fps}");
     }
-    let period_ns = (1e9 / fps).round() as u64;
     // What a replay --from vision runs downstream.
-    let pipeline = crate::pipeline::camera_implementations();
-    let mut config = serde_json::json!({ "strategy": { "home": "one-three-rotational" } });
-    if let Some(text) = &calibration_toml {
-        config["vision"] = serde_json::json!({ "calibration_toml": text });
-    }
+    let run = super::live::camera_run_config(
+        &args.source,
+        std::time::Duration::from_secs_f64(1.0 / fps),
+        "one-three-rotational",
+        args.calibration.as_deref(),
+        None,
+    )?;
+    let period_ns = run.timing.frame_period_ns;
     let command_line = std::env::args().collect::<Vec<_>>().join(" ");
-    let meta = RecordingMeta::new(&command_line, 0, &config.to_string())
-        .with("mode", "import")
-        .with("source", args.source.clone())
-        .with("fps", format!("{fps}"))
-        .with("pipeline", serde_json::to_string(&pipeline)?);
+    let meta = run.recording_meta(&command_line, "import").with("source", args.source.clone()).with("fps", format!("{fps}"));
     let mut writer = LogWriter::create(&args.output, &meta, WriterOptions::default())?;
     let mut frames = 0u64;
     let mut size = None;

@@ -6,7 +6,8 @@ use std::process::ExitCode;
 use serde::Serialize;
 
 use super::InfoArgs;
-use crate::log::{LogFile, ScanEnd, ScanReport};
+use crate::config::{RunConfig, WorldSetup, METADATA_KEY};
+use crate::log::{LogFile, ScanEnd, ScanReport, METADATA_NAME};
 use crate::msg::Topic;
 
 /// One channel's line of `mi20 info`.
@@ -32,7 +33,19 @@ pub struct LogSummary {
     pub message_count: u64,
     pub channels: Vec<ChannelSummary>,
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// The run configuration the log was recorded with (read from the
+    /// previous layout for older logs), when it has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub run_config: Option<RunConfig>,
+    /// A replay output's: what the replay ran, and what it changed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub replay_run_config: Option<RunConfig>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub replay_overrides: Vec<String>,
     pub problems: Vec<String>,
+    /// What is worth knowing but leaves the log readable, such as a run
+    /// configuration that cannot be read: a replay would refuse it.
+    pub warnings: Vec<String>,
 }
 
 /// Compute the summary of an open log. Never prints.
@@ -92,6 +105,23 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
         });
     }
     channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+    let origin = log.path().display().to_string();
+    let (mut run_config, mut replay_run_config, mut replay_overrides, mut warnings) = (None, None, Vec::new(), Vec::new());
+    if let Some(meta) = report.metadata.get(METADATA_NAME) {
+        match RunConfig::from_metadata(&origin, meta) {
+            Ok(c) => run_config = Some(c),
+            Err(e) => warnings.push(format!("the run configuration cannot be read, so the log cannot be replayed: {e}")),
+        }
+        if let Some(json) = meta.get("replay_run_config") {
+            match RunConfig::from_json(&origin, json) {
+                Ok(c) => replay_run_config = Some(c),
+                Err(e) => warnings.push(format!("the replay's run configuration cannot be read: {e}")),
+            }
+        }
+        if let Some(json) = meta.get("replay_overrides") {
+            replay_overrides = serde_json::from_str(json).unwrap_or_else(|_| vec![json.clone()]);
+        }
+    }
     Ok(LogSummary {
         file: log.path().display().to_string(),
         status,
@@ -101,7 +131,11 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
         message_count: report.messages,
         channels,
         metadata: report.metadata,
+        run_config,
+        replay_run_config,
+        replay_overrides,
         problems,
+        warnings,
     })
 }
 
@@ -112,6 +146,9 @@ pub fn run(args: InfoArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print_table(&summary);
+    }
+    for warning in &summary.warnings {
+        eprintln!("warning: {}: {warning}", summary.file);
     }
     if summary.problems.is_empty() {
         return Ok(ExitCode::SUCCESS);
@@ -140,11 +177,42 @@ fn print_table(s: &LogSummary) {
             if c.problem.is_empty() { "" } else { "  (cannot decode)" },
         );
     }
+    if let Some(run) = &s.run_config {
+        println!("run configuration:");
+        print_run(run);
+    }
+    if let Some(run) = &s.replay_run_config {
+        println!("replayed with:");
+        for o in &s.replay_overrides {
+            println!("  override: {o}");
+        }
+        print_run(run);
+    }
     println!("metadata:");
     for (name, entries) in &s.metadata {
         println!("  {name}:");
         for (k, v) in entries {
-            println!("    {k}: {v}");
+            if k == METADATA_KEY || k == "replay_run_config" {
+                println!("    {k}: ({} bytes of JSON, shown above; `mi20 info --json` gives it whole)", v.len());
+            } else {
+                println!("    {k}: {v}");
+            }
         }
+    }
+}
+
+/// The parts of a run configuration a person looks for first.
+fn print_run(run: &RunConfig) {
+    println!("  seed {}, a frame every {:.2} ms ({:.1} fps), dead time {:.1} ms", run.seed, run.timing.frame_period_ms(), run.timing.fps(), run.timing.dead_time_ms);
+    for (slot, implementation) in run.implementations() {
+        println!("  {slot:<10} {implementation}");
+    }
+    let s = &run.strategy.home;
+    println!("  strategy   {} from {} ({})", s.name, s.origin, s.content_hash);
+    if let WorldSetup::Physics { away, .. } = &run.world {
+        println!("  opponent   {} from {} ({})", away.name, away.origin, away.content_hash);
+    }
+    if let Some(c) = &run.vision.calibration {
+        println!("  vision calibration from {} ({} bytes, stored)", c.origin, c.text.len());
     }
 }

@@ -11,17 +11,18 @@ use std::time::Duration;
 use anyhow::Context as _;
 
 use super::record::{estimator_config, file_stamp, utc_timestamp};
+use crate::config::{RunConfig, StrategySource, TextFile, Timing};
 use super::sink::LogSink;
 use super::LiveArgs;
 use crate::edge::camera::Camera;
 use crate::edge::serial::{RadioLink, SerialConfig};
-use crate::log::{LogWriter, RecordingMeta, WriterOptions};
+use crate::log::{LogWriter, WriterOptions};
 use crate::msg::v1::CameraFrame;
-use crate::msg::{Msg, Topic};
-use crate::pipeline::{camera_implementations, registry, SLOTS};
+use crate::msg::Msg;
+use crate::pipeline::{camera_pipeline, registry};
 use crate::radio::packet;
 use crate::sim::camera::SyntheticCamera;
-use crate::stage::{Ctx, Pipeline, Runner, Sink, Slot};
+use crate::runtime::{Ctx, Runner, Sink};
 
 /// Writes the log and hands every radio packet to the serial link.
 struct LiveSink<'a> {
@@ -49,35 +50,16 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     let is_footage = std::path::Path::new(&args.camera).exists();
     let period = Duration::from_secs_f64(1.0 / camera.fps().unwrap_or(1e9 / crate::field::FRAME_PERIOD_NS as f64));
 
-    let calibration_toml = match &args.calibration {
-        Some(p) => Some(std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?),
-        None => None,
-    };
-    let mut config = serde_json::json!({
-        "strategy": { "home": args.strategy },
-        "estimator": estimator_config(args.estimator_config.as_deref())?,
-    });
-    if let Some(text) = &calibration_toml {
-        config["vision"] = serde_json::json!({ "calibration_toml": text });
-    }
+    let run = camera_run_config(&args.camera, period, &args.strategy, args.calibration.as_deref(), args.estimator_config.as_deref())?;
     let registry = registry();
-    let pipeline = camera_implementations();
-    let mut slots = vec![Slot::recorded("world", vec![Topic::CameraImage, Topic::CameraFrame])];
-    for slot in SLOTS {
-        if let Some(name) = pipeline.get(slot) {
-            slots.push(Slot::run(slot, registry.build(slot, name, &config)?));
-        }
-    }
-    let mut runner = Runner::new(Pipeline::new(slots), "");
+    let mut runner = Runner::new(camera_pipeline(&registry, &run)?, "");
 
     let output = args.output.clone().unwrap_or_else(|| PathBuf::from("logs").join(format!("live-{}.mcap", file_stamp())));
     let command_line = std::env::args().collect::<Vec<_>>().join(" ");
-    let meta = RecordingMeta::new(&command_line, 0, &config.to_string())
-        .with("mode", "live")
+    let meta = run
+        .recording_meta(&command_line, "live")
         .with("camera", args.camera.clone())
         .with("serial", args.serial.clone())
-        .with("vision", "pixels")
-        .with("pipeline", serde_json::to_string(&pipeline)?)
         .with("recorded_at_utc", utc_timestamp());
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -162,4 +144,33 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::FAILURE)
         }
     }
+}
+
+/// The run configuration of footage from `source` at one frame every
+/// `period`: our strategy, the calibration and the estimator settings given,
+/// the dead time the estimator file states (else 99 ms). `mi20 live` and
+/// `mi20 import` build theirs here.
+pub fn camera_run_config(
+    source: &str,
+    period: Duration,
+    strategy: &str,
+    calibration: Option<&std::path::Path>,
+    estimator: Option<&std::path::Path>,
+) -> anyhow::Result<RunConfig> {
+    let home = StrategySource::resolve(strategy).context("--strategy")?;
+    let estimator = estimator_config(estimator)?;
+    let dead_time_ms = estimator.map_or(99.0, |e| e.dead_time_ms);
+    let mut run = RunConfig::footage(source, Timing { frame_period_ns: period.as_nanos() as u64, dead_time_ms }, home);
+    if let Some(e) = estimator {
+        run.estimator.config = e;
+    }
+    if let Some(path) = calibration {
+        let file = TextFile::read(path)?;
+        // Refuse a broken calibration now rather than at the first frame.
+        crate::vision::calibration::VisionCalibration::parse(&file.origin, &file.text)?;
+        run.vision.calibration = Some(file);
+    }
+    let run = run.finish();
+    run.validate(source)?;
+    Ok(run)
 }

@@ -97,6 +97,61 @@ pub struct DiffArgs {
     pub json: bool,
 }
 
+/// The simulated worlds `mi20 record` plays in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum WorldKind {
+    Physics,
+    Kinematic,
+}
+
+/// The vision implementations a recording can run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum VisionKind {
+    Pixels,
+    Truth,
+}
+
+impl VisionKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            VisionKind::Pixels => "pixels",
+            VisionKind::Truth => "truth",
+        }
+    }
+}
+
+/// Output formats of `mi20 fsm`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum DrawFormatArg {
+    Dot,
+    Mermaid,
+}
+
+impl From<DrawFormatArg> for crate::strategy::explain::DrawFormat {
+    fn from(f: DrawFormatArg) -> Self {
+        match f {
+            DrawFormatArg::Dot => crate::strategy::explain::DrawFormat::Dot,
+            DrawFormatArg::Mermaid => crate::strategy::explain::DrawFormat::Mermaid,
+        }
+    }
+}
+
+/// A team colour on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TeamColourArg {
+    Yellow,
+    Blue,
+}
+
+impl TeamColourArg {
+    pub fn name(self) -> &'static str {
+        match self {
+            TeamColourArg::Yellow => "yellow",
+            TeamColourArg::Blue => "blue",
+        }
+    }
+}
+
 /// Output formats of `mi20 stats`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum StatsFormat {
@@ -214,8 +269,8 @@ pub struct ColoursArgs {
     #[arg(long)]
     pub mask: Option<PathBuf>,
     /// Our team colour, written to the calibration.
-    #[arg(long, value_parser = ["yellow", "blue"], default_value = "yellow")]
-    pub our_colour: String,
+    #[arg(long, value_enum, default_value = "yellow")]
+    pub our_colour: TeamColourArg,
     #[arg(short, long)]
     pub output: PathBuf,
 }
@@ -271,7 +326,7 @@ pub struct FsmArgs {
     #[arg(long)]
     pub role: Option<String>,
     #[arg(long, value_enum, default_value = "dot")]
-    pub format: crate::strategy::explain::DrawFormat,
+    pub format: DrawFormatArg,
 }
 
 #[derive(Debug, Args)]
@@ -300,18 +355,20 @@ pub struct RecordArgs {
     pub away: String,
     /// World: `physics` (rapier2d field, referee, opponent strategy) or
     /// `kinematic` (the small scripted world, opponents ignore --away).
-    #[arg(long, value_parser = ["physics", "kinematic"], default_value = "physics")]
-    pub world: String,
+    #[arg(long, value_enum, default_value = "physics")]
+    pub world: WorldKind,
     /// Length of a half, s; the match ends after two.
     #[arg(long, default_value_t = 300.0)]
     pub half_s: f64,
-    /// Dead time between a radio command and its effect on the robots, ms.
-    #[arg(long, default_value_t = 99.0)]
-    pub dead_time_ms: f64,
+    /// Dead time between a radio command and its effect on the robots, ms;
+    /// the estimator and the stuck detector assume the same [default: the
+    /// --estimator-config file's dead_time_ms, else 99].
+    #[arg(long)]
+    pub dead_time_ms: Option<f64>,
     /// Vision: `pixels` reads the rendered camera images with OpenCV;
     /// `truth` takes the simulator's ground truth (recorded as such).
-    #[arg(long, value_parser = ["pixels", "truth"], default_value = "pixels")]
-    pub vision: String,
+    #[arg(long, value_enum, default_value = "pixels")]
+    pub vision: VisionKind,
     /// Write no camera images (implies --vision truth), so long batch runs stay small.
     #[arg(long)]
     pub no_images: bool,
@@ -433,8 +490,8 @@ pub struct ReplayArgs {
     /// The recorded log.
     pub log: PathBuf,
     /// First slot to recompute: vision, estimator, strategy or motion.
-    #[arg(long)]
-    pub from: String,
+    #[arg(long, value_enum)]
+    pub from: crate::pipeline::Slot,
     /// Estimator implementation to run instead of the recorded one.
     #[arg(long)]
     pub estimator: Option<String>,

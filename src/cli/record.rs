@@ -9,85 +9,31 @@ use std::sync::Arc;
 use anyhow::Context as _;
 
 use super::sink::LogSink;
-use super::RecordArgs;
-use crate::log::{LogWriter, RecordingMeta, WriterOptions};
-use crate::pipeline::{default_implementations, registry, SimMatch};
+use super::{RecordArgs, VisionKind, WorldKind};
+use crate::config::{RunConfig, StrategySource, Timing, WorldSetup};
+use crate::estimator::EstimatorConfig;
+use crate::log::{LogWriter, WriterOptions};
+use crate::pipeline::{registry, SimMatch, Slot};
+use crate::sim::camera::CameraConfig;
+use crate::sim::kinematic::{HomeDriver, KinematicConfig};
+use crate::sim::physics::PhysicsConfig;
 
 pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if !(args.duration.is_finite() && args.duration > 0.0) {
         anyhow::bail!("--duration must be a positive number of seconds, got {}", args.duration);
     }
     let output = args.output.clone().unwrap_or_else(|| default_output(args.seed));
-    let mut implementations = default_implementations();
-    implementations.insert("world".to_owned(), args.world.clone());
-    implementations.insert("estimator".to_owned(), args.estimator.clone());
-    let vision = if args.no_images { "truth" } else { args.vision.as_str() };
-    implementations.insert("vision".to_owned(), vision.to_owned());
-    let (width, height) = parse_resolution(&args.resolution)?;
-    if !(args.dead_time_ms.is_finite() && args.dead_time_ms >= 0.0) {
-        anyhow::bail!("--dead-time-ms must be zero or more, got {}", args.dead_time_ms);
-    }
-    if !(args.camera_fps.is_finite() && (5.0..=240.0).contains(&args.camera_fps)) {
-        anyhow::bail!("--camera-fps must be between 5 and 240, got {}", args.camera_fps);
-    }
-    if !(1..=100).contains(&args.jpeg_quality) {
-        anyhow::bail!("--jpeg-quality must be between 1 and 100, got {}", args.jpeg_quality);
-    }
-    if !(args.half_s.is_finite() && args.half_s > 0.0) {
-        anyhow::bail!("--half-s must be a positive number of seconds, got {}", args.half_s);
-    }
-    if !(args.noise.is_finite() && (0.0..=64.0).contains(&args.noise)) {
-        anyhow::bail!("--noise must be between 0 and 64 grey levels, got {}", args.noise);
-    }
-    let period_ns = (1e9 / args.camera_fps).round() as u64;
-    let estimator = estimator_config(args.estimator_config.as_deref())?;
-    let camera = if args.no_images {
-        serde_json::Value::Null
-    } else {
-        serde_json::json!({
-            "width_px": width,
-            "height_px": height,
-            "noise_sigma": args.noise,
-            "lens_k1": args.lens_k1,
-            "motion_blur_ms": args.motion_blur_ms,
-            "latency_ms": args.camera_latency_ms,
-        })
-    };
-    let world = match args.world.as_str() {
-        "kinematic" => serde_json::json!({
-            "seed": args.seed,
-            "home_driver": "radio",
-            "dead_time_ms": args.dead_time_ms,
-            "camera": camera,
-            "jpeg_quality": args.jpeg_quality,
-        }),
-        _ => serde_json::json!({
-            "seed": args.seed,
-            "home": args.home,
-            "away": args.away,
-            "dead_time_ms": args.dead_time_ms,
-            "half_s": args.half_s,
-            "camera": camera,
-            "jpeg_quality": args.jpeg_quality,
-        }),
-    };
-    let config = serde_json::json!({
-        "estimator": estimator,
-        "world": world,
-        "strategy": { "home": args.home },
-        "camera_fps": args.camera_fps,
-    });
+    let run = run_config(&args)?;
+    let vision = run.vision.implementation.clone();
+    let period_ns = run.timing.frame_period_ns;
     let registry = registry();
     let frames = (args.duration * 1e9 / period_ns as f64).round() as u64;
-    let mut game = SimMatch::new(&registry, &implementations, &config, frames, period_ns)?;
+    let mut game = SimMatch::new(&registry, &run, frames)?;
 
     let command_line = std::env::args().collect::<Vec<_>>().join(" ");
-    let meta = RecordingMeta::new(&command_line, args.seed, &config.to_string())
-        .with("mode", "record")
-        .with("pipeline", serde_json::to_string(&implementations)?)
-        .with("vision", implementations.get("vision").cloned().unwrap_or_default())
+    let meta = run
+        .recording_meta(&command_line, "record")
         .with("duration_s", args.duration.to_string())
-        .with("frame_period_ns", period_ns.to_string())
         .with("recorded_at_utc", utc_timestamp());
     // SIGINT and SIGTERM end the match after the current frame; the file is
     // then finished as usual. A second signal exits at once. Installed before
@@ -180,14 +126,75 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The [estimator] table of a configuration file, as JSON for the registry.
-pub fn estimator_config(path: Option<&std::path::Path>) -> anyhow::Result<serde_json::Value> {
-    let Some(path) = path else { return Ok(serde_json::json!({})) };
+/// The run configuration of `mi20 record`, built from its options in one
+/// place; every option is checked here, before anything runs.
+pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
+    let (width, height) = parse_resolution(&args.resolution)?;
+    if let Some(ms) = args.dead_time_ms
+        && !(ms.is_finite() && (0.0..=2000.0).contains(&ms))
+    {
+        anyhow::bail!("--dead-time-ms must be 0 to 2000, got {ms}");
+    }
+    if !(args.camera_fps.is_finite() && (5.0..=240.0).contains(&args.camera_fps)) {
+        anyhow::bail!("--camera-fps must be between 5 and 240, got {}", args.camera_fps);
+    }
+    if !(1..=100).contains(&args.jpeg_quality) {
+        anyhow::bail!("--jpeg-quality must be between 1 and 100, got {}", args.jpeg_quality);
+    }
+    if !(args.half_s.is_finite() && args.half_s > 0.0) {
+        anyhow::bail!("--half-s must be a positive number of seconds, got {}", args.half_s);
+    }
+    if !(args.noise.is_finite() && (0.0..=64.0).contains(&args.noise)) {
+        anyhow::bail!("--noise must be between 0 and 64 grey levels, got {}", args.noise);
+    }
+    let home = StrategySource::resolve(&args.home).context("--home")?;
+    let away = StrategySource::resolve(&args.away).context("--away")?;
+    let estimator = estimator_config(args.estimator_config.as_deref())?;
+    let dead_time_ms = args.dead_time_ms.or(estimator.map(|e| e.dead_time_ms)).unwrap_or(99.0);
+    let mut run = RunConfig::simulated(args.seed, home, away);
+    let camera = (!args.no_images).then(|| CameraConfig {
+        width_px: width,
+        height_px: height,
+        noise_sigma: args.noise,
+        lens_k1: args.lens_k1,
+        motion_blur_ms: args.motion_blur_ms,
+        latency_ms: args.camera_latency_ms,
+        ..CameraConfig::default()
+    });
+    run.world = match (args.world, run.world) {
+        (WorldKind::Kinematic, _) => WorldSetup::Kinematic {
+            kinematic: KinematicConfig { home_driver: HomeDriver::Radio, camera, jpeg_quality: args.jpeg_quality, ..KinematicConfig::default() },
+        },
+        (WorldKind::Physics, WorldSetup::Physics { physics, away }) => WorldSetup::Physics {
+            physics: PhysicsConfig { camera, half_s: args.half_s, jpeg_quality: args.jpeg_quality, ..physics },
+            away,
+        },
+        (WorldKind::Physics, other) => other,
+    };
+    run.vision.implementation = if args.no_images { VisionKind::Truth } else { args.vision }.name().to_owned();
+    run.estimator.implementation = args.estimator.clone();
+    if let Some(e) = estimator {
+        run.estimator.config = e;
+    }
+    run.timing = Timing::at_fps(args.camera_fps, dead_time_ms);
+    let run = run.finish();
+    run.validate("the command line")?;
+    let registry = registry();
+    for slot in Slot::ALL {
+        registry.check(slot, slot.implementation(&run)).with_context(|| format!("--{slot}"))?;
+    }
+    Ok(run)
+}
+
+/// The `[estimator]` table of a configuration file, as `mi20 calibrate
+/// dead-time --write-config` writes it.
+pub fn estimator_config(path: Option<&std::path::Path>) -> anyhow::Result<Option<EstimatorConfig>> {
+    let Some(path) = path else { return Ok(None) };
     let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
     let table: toml::Table = toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
     let section = table.get("estimator").cloned().ok_or_else(|| anyhow::anyhow!("{}: has no [estimator] table", path.display()))?;
-    let cfg: crate::estimator::EstimatorConfig = section.try_into().with_context(|| format!("{}: [estimator]", path.display()))?;
-    Ok(serde_json::to_value(cfg)?)
+    let cfg: EstimatorConfig = section.try_into().with_context(|| format!("{}: [estimator]", path.display()))?;
+    Ok(Some(cfg))
 }
 
 fn parse_resolution(text: &str) -> anyhow::Result<(u32, u32)> {

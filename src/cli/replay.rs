@@ -1,119 +1,142 @@
 //! `mi20 replay`: re-run a recorded match from a stage on. Open loop: the
 //! recorded world does not react to recomputed commands.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 use std::process::ExitCode;
 
 use anyhow::Context as _;
 
 use super::sink::LogSink;
 use super::ReplayArgs;
-use crate::msg::Topic;
+use crate::config::{RunConfig, StrategySource, TextFile, METADATA_KEY};
 use crate::log::{Filter, LogFile, LogWriter, RecordingMeta, WriterOptions, METADATA_NAME};
-use crate::pipeline::{registry, replay_pipeline};
-use crate::stage::replay::replay;
-use crate::stage::Runner;
+use crate::msg::Topic;
+use crate::pipeline::{registry, replay_pipeline, Slot};
+use crate::runtime::replay::replay;
+use crate::runtime::Runner;
 
 /// Channel prefix of recomputed outputs.
 pub const REPLAY_PREFIX: &str = "/replay";
 
 pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
+    let origin = args.log.display().to_string();
     let log = LogFile::open(&args.log)?;
-    let (messages, report) = log.read(&Filter::default())?;
+    // A first walk reads the metadata and the channels and checks the whole
+    // file; the messages then stream through chunk by chunk.
+    let report = log.scan(|_| Ok(()))?;
     log.require_readable(&report)?;
     let meta = report.metadata.get(METADATA_NAME).cloned().unwrap_or_default();
-    let recorded: BTreeMap<String, String> = match meta.get("pipeline") {
-        Some(json) => serde_json::from_str(json)
-            .with_context(|| format!("{}: metadata entry mi20.pipeline is not a JSON map: {json}", args.log.display()))?,
-        None => anyhow::bail!(
-            "{}: has no mi20.pipeline metadata, so the recorded implementations are unknown",
-            args.log.display()
-        ),
-    };
-    let mut config: serde_json::Value = meta
-        .get("config")
-        .map(|c| serde_json::from_str(c))
-        .transpose()
-        .with_context(|| format!("{}: metadata entry mi20.config is not JSON", args.log.display()))?
-        .unwrap_or_default();
-    let mut overrides = BTreeMap::new();
-    if let Some(estimator) = &args.estimator {
-        overrides.insert("estimator".to_owned(), estimator.clone());
-    }
-    if !config.is_object() {
-        config = serde_json::json!({});
-    }
-    if let Some(strategy) = &args.strategy {
-        // Refuse a broken strategy before any work.
-        crate::strategy::file::load(strategy)?;
-        config["strategy"] = serde_json::json!({ "home": strategy });
-        overrides.insert("strategy".to_owned(), "fsm".to_owned());
-    }
-    if let Some(avoidance) = &args.avoidance {
-        if crate::motion::avoid::AvoidanceKind::from_name(avoidance).is_none() {
-            anyhow::bail!("--avoidance {avoidance:?}: known methods are none, local-field, global-field, single-obstacle, astar, hybrid");
-        }
-        let mut motion = config.get("motion").cloned().unwrap_or_else(|| serde_json::json!({}));
-        motion["avoidance"] = serde_json::json!(avoidance);
-        config["motion"] = motion;
-        overrides.insert("motion".to_owned(), "thesis".to_owned());
-    }
-    if let Some(motion) = &args.motion {
-        overrides.insert("motion".to_owned(), motion.clone());
-    }
-    if let Some(path) = &args.vision_calibration {
-        if args.from != "vision" {
-            anyhow::bail!("--vision-calibration changes vision, so it needs --from vision (got --from {})", args.from);
-        }
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-        // Refuse a broken calibration before any work, naming the file.
-        crate::vision::calibration::VisionCalibration::parse(&path.display().to_string(), &text)?;
-        let mut vision = config.get("vision").cloned().unwrap_or_else(|| serde_json::json!({}));
-        vision["calibration_toml"] = serde_json::json!(text);
-        config["vision"] = vision;
-        overrides.insert("vision".to_owned(), "pixels".to_owned());
-    }
+    let recorded = RunConfig::from_metadata(&origin, &meta)?;
+    let (run, overrides) = apply_overrides(&args, recorded.clone())?;
+    let overridden: Vec<Slot> = overrides.iter().map(|o| o.slot).collect();
     let present: BTreeSet<Topic> = report.channels.values().filter_map(|c| Topic::from_name(&c.topic)).collect();
-    let pipeline = replay_pipeline(&registry(), &args.from, &recorded, &overrides, &present, &config)?;
+    let pipeline = replay_pipeline(&registry(), args.from, &run, &overridden, &present)?;
     for topic in pipeline.required_recorded_topics() {
         if !present.contains(&topic) {
-            anyhow::bail!(
-                "{}: replay --from {} needs channel {}, which the log does not have",
-                args.log.display(),
-                args.from,
-                topic.name()
-            );
+            anyhow::bail!("{origin}: replay --from {} needs channel {}, which the log does not have", args.from, topic.name());
         }
     }
     if args.dry_run {
-        println!("replay of {} from {} (open loop)", args.log.display(), args.from);
+        println!("replay of {origin} from {} (open loop)", args.from);
         for line in pipeline.plan() {
             println!("  {line}");
+        }
+        for o in &overrides {
+            println!("  override: {}", o.what);
         }
         return Ok(ExitCode::SUCCESS);
     }
     let Some(output) = args.output else {
         anyhow::bail!("replay needs -o OUT.mcap");
     };
-    let implementations: BTreeMap<String, String> = pipeline.implementations().into_iter().collect();
+    // The output keeps the original's metadata, so its channels are still
+    // described, and records what the replay ran and what it changed.
     let mut out_meta = RecordingMeta { entries: meta.clone() }
         .with("mode", "replay")
         .with("open_loop", "true")
-        .with("replay_of", args.log.display().to_string())
-        .with("replay_from", args.from.clone())
+        .with("replay_of", origin.clone())
+        .with("replay_from", args.from.name())
         .with("replay_prefix", REPLAY_PREFIX)
-        .with("replay_pipeline", serde_json::to_string(&implementations)?)
-        .with("replay_config", config.to_string());
+        .with("replay_pipeline", serde_json::to_string(&run.implementations())?)
+        .with("replay_run_config", run.to_json())
+        .with("replay_overrides", serde_json::to_string(&overrides.iter().map(|o| &o.what).collect::<Vec<_>>())?);
+    if !meta.contains_key(METADATA_KEY) {
+        // A log of the previous layout: its run configuration as read now.
+        out_meta = out_meta.with(METADATA_KEY, recorded.to_json());
+    }
     out_meta.entries.remove("recorded_at_utc");
     let writer = LogWriter::create(&output, &out_meta, WriterOptions::default())?;
     let mut sink = LogSink::new(writer);
     let mut runner = Runner::new(pipeline, REPLAY_PREFIX);
-    let summary = replay(&mut runner, &messages, &mut sink)?;
+    // Only mi20's unprefixed channels are inputs: the /replay channels of an
+    // earlier replay are not fed again, and channels another program added
+    // are left out.
+    let inputs = Filter { channels: Some(present.iter().map(|t| t.name().to_owned()).collect()), ..Filter::default() };
+    let summary = replay(&mut runner, log.stream(&inputs).map(|m| m.map(|m| (m.log_time_ns, m.msg))), &mut sink)?;
     sink.writer.finish()?;
     println!("replayed {} frames ({} messages in) from {}", summary.frames, summary.messages_in, args.from);
+    for o in &overrides {
+        println!("  override: {}", o.what);
+    }
     for (topic, count) in sink.counts.get(REPLAY_PREFIX).into_iter().flatten() {
         println!("  {:<32} {count}", format!("{REPLAY_PREFIX}{}", topic.name()));
     }
     println!("written:  {}", output.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// One change a replay makes to the recorded run, in words.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Override {
+    pub slot: Slot,
+    pub what: String,
+}
+
+/// The recorded run with the replay's options applied: each replaces only
+/// what it names. Every option is checked before any work.
+pub fn apply_overrides(args: &ReplayArgs, mut run: RunConfig) -> anyhow::Result<(RunConfig, Vec<Override>)> {
+    let registry = registry();
+    let mut overrides = Vec::new();
+    if let Some(estimator) = &args.estimator {
+        registry.check(Slot::Estimator, estimator).context("--estimator")?;
+        overrides.push(Override { slot: Slot::Estimator, what: format!("estimator {} -> {estimator}", run.estimator.implementation) });
+        run.estimator.implementation = estimator.clone();
+    }
+    if let Some(strategy) = &args.strategy {
+        let source = StrategySource::resolve(strategy).context("--strategy")?;
+        overrides.push(Override {
+            slot: Slot::Strategy,
+            what: format!(
+                "strategy {} ({}) -> {} ({}, {})",
+                run.strategy.home.name, run.strategy.home.content_hash, source.name, source.origin, source.content_hash
+            ),
+        });
+        run.strategy.home = source;
+    }
+    if let Some(avoidance) = &args.avoidance {
+        let Some(kind) = crate::motion::avoid::AvoidanceKind::from_name(avoidance) else {
+            anyhow::bail!("--avoidance {avoidance:?}: known methods are none, local-field, global-field, single-obstacle, astar, hybrid");
+        };
+        overrides.push(Override { slot: Slot::Motion, what: format!("motion avoidance {:?} -> {avoidance}", run.motion.config.avoidance) });
+        run.motion.config.avoidance = kind;
+    }
+    if let Some(motion) = &args.motion {
+        registry.check(Slot::Motion, motion).context("--motion")?;
+        overrides.push(Override { slot: Slot::Motion, what: format!("motion {} -> {motion}", run.motion.implementation) });
+        run.motion.implementation = motion.clone();
+    }
+    if let Some(path) = &args.vision_calibration {
+        if args.from != Slot::Vision {
+            anyhow::bail!("--vision-calibration changes vision, so it needs --from vision (got --from {})", args.from);
+        }
+        let file = TextFile::read(path)?;
+        // Refuse a broken calibration before any work, naming the file.
+        crate::vision::calibration::VisionCalibration::parse(&file.origin, &file.text)?;
+        overrides.push(Override { slot: Slot::Vision, what: format!("vision calibration -> {}", file.origin) });
+        run.vision.calibration = Some(file);
+        if run.vision.implementation != "pixels" {
+            run.vision.implementation = "pixels".to_owned();
+        }
+    }
+    Ok((run, overrides))
 }

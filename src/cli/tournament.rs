@@ -11,24 +11,19 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 
 use super::TournamentArgs;
-use crate::field::FRAME_PERIOD_NS;
+use crate::config::{RunConfig, StrategySource};
 use crate::log::LoggedMsg;
-use crate::pipeline::{default_implementations, registry, SimMatch};
-use crate::stage::VecSink;
+use crate::pipeline::{registry, SimMatch};
+use crate::runtime::VecSink;
 use crate::stats::tournament::{summarise, verdict, Estimate};
 use crate::stats::{compute, MatchStats, Thresholds};
 
 /// One headless match of `home` against `away` with `seed`.
-pub fn play(home: &str, away: &str, seed: u64, duration_s: f64) -> anyhow::Result<MatchStats> {
+pub fn play(home: &StrategySource, away: &StrategySource, seed: u64, duration_s: f64) -> anyhow::Result<MatchStats> {
     let registry = registry();
-    let mut implementations = default_implementations();
-    implementations.insert("vision".to_owned(), "truth".to_owned());
-    let config = serde_json::json!({
-        "world": { "seed": seed, "home": home, "away": away },
-        "strategy": { "home": home },
-    });
-    let frames = (duration_s * 1e9 / FRAME_PERIOD_NS as f64).round() as u64;
-    let mut game = SimMatch::new(&registry, &implementations, &config, frames, FRAME_PERIOD_NS)?;
+    let run = RunConfig::headless(seed, home.clone(), away.clone());
+    let frames = (duration_s * 1e9 / run.timing.frame_period_ns as f64).round() as u64;
+    let mut game = SimMatch::new(&registry, &run, frames)?;
     let mut sink = VecSink::default();
     for f in 0..frames {
         game.step(f, &mut sink).with_context(|| format!("match with seed {seed}"))?;
@@ -52,13 +47,13 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
     if !(args.duration.is_finite() && args.duration >= 1.0) {
         anyhow::bail!("--duration must be at least 1 s, got {}", args.duration);
     }
-    // Refuse a bad strategy before any match starts.
-    for s in [&args.home, &args.away] {
-        crate::strategy::file::load(s).with_context(|| format!("strategy {s:?}"))?;
-    }
+    // Refuse a bad strategy before any match starts; every match plays the
+    // same text.
+    let home = StrategySource::resolve(&args.home).context("--home")?;
+    let away = StrategySource::resolve(&args.away).context("--away")?;
     let seeds: Vec<u64> = (0..args.matches).map(|i| args.first_seed + i).collect();
     let results = crate::stats::files::in_parallel(&seeds, args.jobs.clamp(1, 64), |&seed| {
-        play(&args.home, &args.away, seed, args.duration).with_context(|| format!("seed {seed}"))
+        play(&home, &away, seed, args.duration).with_context(|| format!("seed {seed}"))
     });
     let stats = results.into_iter().collect::<anyhow::Result<Vec<MatchStats>>>()?;
     let t = summarise(&args.home, &args.away, &stats);

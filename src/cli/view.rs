@@ -10,7 +10,11 @@ use std::time::Duration;
 use anyhow::Context as _;
 
 use super::{RerunTarget, ViewArgs};
-use crate::log::{Filter, LogFile};
+use crate::log::{Filter, LogFile, LoggedMsg};
+
+/// Messages read for the recording id: enough to hold the 200 non-image
+/// messages it hashes, whatever the camera sent in between.
+const RECORDING_ID_MESSAGES: usize = 2000;
 use crate::viz;
 
 /// The application id every mi20 recording uses in Rerun.
@@ -117,19 +121,25 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--to {b} is before --from {a}");
     }
     let log = LogFile::open(&args.log)?;
-    let msgs = log.read_complete(&Filter::default())?;
-    if msgs.is_empty() {
+    // A first walk checks the whole file (and reads nothing into memory), so
+    // a damaged log is refused before the viewer opens; then the messages
+    // stream through chunk by chunk.
+    let report = log.scan(|_| Ok(()))?;
+    log.require_readable(&report)?;
+    let filter = Filter::default();
+    let head: Vec<LoggedMsg> = log.stream(&filter).take(RECORDING_ID_MESSAGES).collect::<Result<_, _>>()?;
+    let Some(first) = head.first().map(|m| m.log_time_ns) else {
         anyhow::bail!("{}: holds no messages to show", args.log.display());
-    }
-    let first = msgs.first().map_or(0, |m| m.log_time_ns);
+    };
     let sel = viz::Selection {
         from_ns: args.from.map(|t| first + (t * 1e9) as u64),
         to_ns: args.to.map(|t| first + (t * 1e9) as u64),
         robot: args.robot,
     };
-    let id = viz::recording_id(&msgs);
+    let id = viz::recording_id(&head);
+    drop(head);
     let (rec, opened) = open(&args.target, &id, &args.log.with_extension("rrd"))?;
-    let frames = viz::stream_log(&rec, &msgs, sel).with_context(|| format!("{}", args.log.display()))?;
+    let frames = viz::stream_log(&rec, log.stream(&filter), sel).with_context(|| format!("{}", args.log.display()))?;
     println!("drawn:    {frames} frames of {} as recording {id}", args.log.display());
     if matches!(opened, Opened::Served(_)) {
         println!("serving on 127.0.0.1 only until Ctrl-C; open a browser viewer on the URL below");

@@ -4,5 +4,6 @@
 pub mod ahead;
 pub mod camera;
 pub mod kinematic;
+pub mod opponent;
 pub mod physics;
 pub mod receiver;

@@ -85,7 +85,7 @@ pub fn explain(d: &PlayerDecision, time_s: f64) -> String {
 }
 
 /// Output formats of `mi20 fsm`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DrawFormat {
     Dot,
     Mermaid,
@@ -207,7 +207,7 @@ mod tests {
 
     #[test]
     fn draws_every_state_and_transition() {
-        let s = super::super::file::load("ball-chaser").unwrap().strategy;
+        let s = super::super::file::builtin("ball-chaser").unwrap().strategy;
         let dot = draw(&s, Some("keeper"), DrawFormat::Dot).unwrap();
         assert!(dot.starts_with("digraph") && dot.contains("\"keeper/guard\" -> \"keeper/clear\"") && dot.contains("K1 p=2"), "{dot}");
         assert!(!dot.contains("chaser1"));

@@ -1,4 +1,5 @@
-//! Strategy files: the thesis's description language for FSMs, as TOML.
+//! Strategy files: the thesis's description language for FSMs, as TOML, read
+//! into the model ([`super::model`]) from the schema ([`super::schema`]).
 //! Parsed with `deny_unknown_fields`, then validated; every error names the
 //! file and line, and the role, state or transition at fault.
 //!
@@ -38,231 +39,18 @@
 //! ```
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
 use toml::Spanned;
 
 use super::fsm::{can_both_hold, satisfiable, Condition, StateMachine, Transition};
-use super::plan::{self, PlanSpec};
 use super::observation;
-use crate::field::{BALL_RADIUS_MM, CENTRE_CIRCLE_RADIUS_MM, HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM, TEAM_SIZE};
-use crate::msg::v1::{Comparison, Observation, PlanType};
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct StrategyFile {
-    name: String,
-    formation: String,
-    tactic: String,
-    #[serde(default)]
-    description: String,
-    #[serde(default)]
-    role_switching: bool,
-    #[serde(default)]
-    conditions: BTreeMap<String, Vec<Spanned<String>>>,
-    #[serde(default)]
-    timer: TimerFile,
-    #[serde(default)]
-    kick_off: KickOffFile,
-    roles: Vec<RoleFile>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct KickOffFile {
-    attack: Option<Spanned<Vec<[f64; 2]>>>,
-    defend: Option<Spanned<Vec<[f64; 2]>>>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct TimerFile {
-    #[serde(default)]
-    restart_on: Vec<Spanned<String>>,
-    period_s: Option<f64>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RoleFile {
-    name: Spanned<String>,
-    robot: Spanned<u32>,
-    #[serde(default)]
-    switchable: bool,
-    states: Vec<Spanned<String>>,
-    initial: Spanned<String>,
-    #[serde(default)]
-    initial_plan: Option<Spanned<String>>,
-    #[serde(default)]
-    transitions: Vec<TransitionFile>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct TransitionFile {
-    name: Spanned<String>,
-    from: Spanned<String>,
-    to: Spanned<String>,
-    #[serde(default)]
-    when: Vec<Spanned<String>>,
-    plan: Spanned<String>,
-    #[serde(default)]
-    index: u32,
-    #[serde(default)]
-    attributes: BTreeMap<String, f64>,
-    #[serde(default)]
-    preferability: i32,
-}
-
-/// A role of a strategy: its machine and the robot it starts on.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Role {
-    pub machine: StateMachine,
-    pub robot_id: u32,
-    pub switchable: bool,
-}
-
-/// When ELAPSED_TIME restarts.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct TimerSpec {
-    pub restart_on: Vec<Observation>,
-    pub period_s: Option<f64>,
-}
-
-/// Where a team's robots stand at a kick-off, by robot id, in the team's own
-/// frame (attacking +x, the ball on the centre spot): `attack` when the team
-/// kicks off, `defend` when the other team does. In MiroSot the teams place
-/// their own robots; the referee checks the rules, which [`KickOff::check`]
-/// states.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct KickOff {
-    pub attack: [(f64, f64); TEAM_SIZE],
-    pub defend: [(f64, f64); TEAM_SIZE],
-}
-
-/// The formation of a strategy file without a `[kick_off]` table: keeper,
-/// two defenders, two attackers. Kicking off, one attacker stands inside the
-/// centre circle; defending, it stands outside.
-pub const DEFAULT_KICK_OFF: KickOff = KickOff {
-    attack: [(-1000.0, 0.0), (-650.0, 300.0), (-650.0, -300.0), (-300.0, 200.0), (-150.0, -150.0)],
-    defend: [(-1000.0, 0.0), (-650.0, 300.0), (-650.0, -300.0), (-300.0, 200.0), (-350.0, -150.0)],
-};
-
-/// The referee puts each robot down up to this far along y from its spot,
-/// and the ball up to `BALL_JITTER_MM` from the centre spot, so no two
-/// kick-offs are alike; the rules must hold for every such placement.
-pub const KICK_OFF_JITTER_MM: f64 = 20.0;
-pub const BALL_JITTER_MM: f64 = 30.0;
-
-impl Default for KickOff {
-    fn default() -> Self {
-        DEFAULT_KICK_OFF
-    }
-}
-
-impl KickOff {
-    /// The kick-off rules (FIRA MiroSot): every robot wholly in its own half
-    /// and on the field, clear of the ball and of each other; the defending
-    /// team wholly outside the centre circle, and the kicking team with at
-    /// most one robot inside it. Spots must stay clear of the ball and of
-    /// each other wherever the placement jitter puts them. Says what breaks
-    /// the rules, naming the robot.
-    pub fn check(spots: &[(f64, f64)], attacking: bool) -> Result<(), String> {
-        let half = ROBOT_SIZE_MM / 2.0;
-        // A robot clears a circle when its farthest corner does.
-        let outside_circle = CENTRE_CIRCLE_RADIUS_MM + half * std::f64::consts::SQRT_2;
-        if spots.len() != TEAM_SIZE {
-            return Err(format!("needs {TEAM_SIZE} spots, one per robot id, got {}", spots.len()));
-        }
-        let mut inside = Vec::new();
-        for (id, &(x, y)) in spots.iter().enumerate() {
-            if !(x.is_finite() && y.is_finite()) || x.abs() > HALF_LENGTH_MM - half || y.abs() > HALF_WIDTH_MM - half {
-                return Err(format!("robot {id} at ({x}, {y}) is not on the field"));
-            }
-            if x > -half {
-                return Err(format!("robot {id} at ({x}, {y}) is not wholly in its own half (x must be at most -{half} mm)"));
-            }
-            if x.hypot((y.abs() - KICK_OFF_JITTER_MM - BALL_JITTER_MM).max(0.0)) < half * std::f64::consts::SQRT_2 + BALL_RADIUS_MM {
-                return Err(format!("robot {id} at ({x}, {y}) touches the ball on the centre spot"));
-            }
-            if x.hypot(y) < outside_circle {
-                inside.push(id);
-            }
-            for (other, &(ox, oy)) in spots.iter().enumerate().take(id) {
-                if (x - ox).hypot(((y - oy).abs() - 2.0 * KICK_OFF_JITTER_MM).max(0.0)) < ROBOT_SIZE_MM * std::f64::consts::SQRT_2 {
-                    return Err(format!("robots {other} and {id} overlap"));
-                }
-            }
-        }
-        match (attacking, inside.as_slice()) {
-            (false, [id, ..]) => Err(format!(
-                "robot {id} is inside the centre circle; the defending team stands at least {outside_circle:.0} mm from the centre"
-            )),
-            (true, [_, second, ..]) => Err(format!("robots {} and {second} are both inside the centre circle; the kicking team may have one there", inside[0])),
-            _ => Ok(()),
-        }
-    }
-}
-
-/// A validated strategy.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Strategy {
-    pub name: String,
-    pub formation: String,
-    pub tactic: String,
-    pub description: String,
-    pub role_switching: bool,
-    pub timer: TimerSpec,
-    pub kick_off: KickOff,
-    pub roles: Vec<Role>,
-    /// Where it came from: a path, or `builtin:NAME`.
-    pub source: String,
-}
-
-/// What is wrong with a strategy file.
-#[derive(Debug, thiserror::Error)]
-pub enum StrategyError {
-    #[error("{path}: cannot read: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
-    #[error("{file}: {message}")]
-    Syntax { file: String, message: String },
-    #[error("{file}:{line}: {message}")]
-    Invalid { file: String, line: usize, message: String },
-    #[error("no strategy is called {name:?}; built in: {known}")]
-    Unknown { name: String, known: String },
-}
-
-/// A strategy and the warnings its validation raised.
-#[derive(Clone, Debug)]
-pub struct Loaded {
-    pub strategy: Strategy,
-    pub warnings: Vec<String>,
-}
-
-/// The strategies that ship with mi20, by name.
-pub const BUILTIN: [(&str, &str); 4] = [
-    ("one-three-rotational", include_str!("builtin/one-three-rotational.toml")),
-    ("two-two-wings", include_str!("builtin/two-two-wings.toml")),
-    ("two-two-rotational", include_str!("builtin/two-two-rotational.toml")),
-    ("ball-chaser", include_str!("builtin/ball-chaser.toml")),
-];
-
-/// Load a built-in strategy by name, or a file by path.
-pub fn load(name_or_path: &str) -> Result<Loaded, StrategyError> {
-    if let Some((name, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-        return parse(&format!("builtin:{name}"), text);
-    }
-    let path = Path::new(name_or_path);
-    if path.exists() || name_or_path.ends_with(".toml") {
-        let text = std::fs::read_to_string(path).map_err(|source| StrategyError::Read { path: path.to_owned(), source })?;
-        return parse(&path.display().to_string(), &text);
-    }
-    Err(StrategyError::Unknown {
-        name: name_or_path.to_owned(),
-        known: BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
-    })
-}
+use super::plan::{self, PlanSpec};
+use super::schema::StrategyFile;
+use crate::field::TEAM_SIZE;
+use crate::msg::v1::{Comparison, PlanType};
+pub use super::builtin::{builtin, BUILTIN};
+pub use super::model::{Loaded, Role, Strategy, StrategyError, TimerSpec};
+pub use crate::rules::{KickOff, BALL_JITTER_MM, DEFAULT_KICK_OFF, KICK_OFF_JITTER_MM};
 
 struct Ctx<'a> {
     file: &'a str,
@@ -409,7 +197,13 @@ pub fn parse(file: &str, text: &str) -> Result<Loaded, StrategyError> {
                 warnings.push(format!("{file}:{}: role {role:?}, transition {tname:?}: its conditions can never all hold", ctx.line(t.name.span().start)));
             }
             let mut plan = plan_of(&t.plan, t.index, &label)?;
-            plan.attributes = t.attributes.clone();
+            if let Some(attributes) = &t.attributes {
+                for (key, &value) in attributes.get_ref() {
+                    plan::check_attribute(plan.plan, key, value)
+                        .map_err(|why| ctx.err(attributes, format!("role {role:?}{label}: {why}")))?;
+                }
+                plan.attributes = attributes.get_ref().clone();
+            }
             transitions.push(Transition { name: tname.to_owned(), from, to, conditions, plan, preferability: t.preferability });
         }
         // Every state must be reachable from the initial one.
@@ -467,6 +261,7 @@ pub fn parse(file: &str, text: &str) -> Result<Loaded, StrategyError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::msg::v1::Observation;
 
     const GOOD: &str = r#"name = "t"
 formation = "1-1"
@@ -571,6 +366,18 @@ plan = "HALT"
     }
 
     #[test]
+    fn a_misspelt_or_out_of_range_plan_attribute_names_file_line_role_transition_and_plan() {
+        let e = broken("attributes = { line_step_mm = 80 }", "attributes = { line_stepp_mm = 80 }");
+        assert!(e.starts_with("bad.toml:25:"), "{e}");
+        assert!(e.contains("\"striker\"") && e.contains("\"T1\"") && e.contains("plan PEN_DEFENDER has no attribute \"line_stepp_mm\""), "{e}");
+        assert!(e.contains("line_step_mm, max_speed_mm_s"), "{e}");
+        let e = broken("attributes = { line_step_mm = 80 }", "attributes = { line_step_mm = -80 }");
+        assert!(e.starts_with("bad.toml:25:") && e.contains("out of range: 0 to 500 mm"), "{e}");
+        // Every plan takes a speed cap.
+        parse("ok.toml", &GOOD.replace("line_step_mm = 80", "max_speed_mm_s = 900")).unwrap();
+    }
+
+    #[test]
     fn kick_off_formations_follow_the_rules_and_errors_name_the_robot() {
         // Without a table: the default formation, which is legal.
         let s = parse("good.toml", GOOD).unwrap().strategy;
@@ -602,11 +409,9 @@ plan = "HALT"
     }
 
     #[test]
-    fn strategies_load_by_name_or_path_and_unknown_names_list_the_builtins() {
-        assert_eq!(load("ball-chaser").unwrap().strategy.source, "builtin:ball-chaser");
-        let e = load("tiki-taka").err().unwrap().to_string();
+    fn built_in_strategies_load_by_name_and_unknown_names_list_them() {
+        assert_eq!(builtin("ball-chaser").unwrap().strategy.source, "builtin:ball-chaser");
+        let e = builtin("tiki-taka").err().unwrap().to_string();
         assert!(e.contains("tiki-taka") && e.contains("ball-chaser"), "{e}");
-        let e = load("/nonexistent/strategy.toml").err().unwrap().to_string();
-        assert!(e.contains("/nonexistent/strategy.toml") && e.contains("cannot read"), "{e}");
     }
 }

@@ -6,22 +6,25 @@
 //! the Action Creator turns into an Action for Motion. ELAPSED_TIME comes
 //! from log time, never the wall clock.
 
+pub mod builtin;
 pub mod explain;
 pub mod file;
 pub mod fsm;
+pub mod model;
 pub mod observation;
 pub mod plan;
+pub mod schema;
 
 use file::Strategy;
 use observation::Scene;
 use plan::PlanSpec;
 
-use crate::motion::control::V2;
+use crate::geom::V2;
 use crate::msg::v1::{
     ActionSet, Observations, Plan, PlanAttribute, PlayerDecision, PlayerObservations, StrategyDecisions, ObservationValue,
     WorldData,
 };
-use crate::stage::{Ctx, Current, Stage, StageError};
+use crate::runtime::{Ctx, Current, Stage, StageError};
 
 struct Player {
     state: usize,
@@ -244,7 +247,7 @@ mod tests {
 
     #[test]
     fn ball_chaser_keeps_goal_and_chases_with_a_full_trace() {
-        let loaded = file::load("ball-chaser").unwrap();
+        let loaded = file::builtin("ball-chaser").unwrap();
         assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
         let mut s = StrategyStage::new(loaded.strategy);
         let w = world((300.0, 100.0), &[(0, -1000.0, 0.0), (1, 0.0, 0.0), (2, 100.0, 300.0), (3, -300.0, -200.0), (4, 500.0, 0.0)]);
@@ -261,7 +264,7 @@ mod tests {
 
     #[test]
     fn a_ball_lying_in_our_goal_area_makes_the_keeper_clear_it() {
-        let mut s = StrategyStage::new(file::load("ball-chaser").unwrap().strategy);
+        let mut s = StrategyStage::new(file::builtin("ball-chaser").unwrap().strategy);
         let w = world((-1000.0, 50.0), &[(0, -1050.0, 0.0)]);
         let (_, d, a) = s.step(&Ctx::new(0, 0), Current(w)).unwrap();
         assert_eq!((d.players[0].transition_fired.as_str(), d.players[0].next_state.as_str()), ("K1", "clear"));
@@ -280,7 +283,7 @@ mod tests {
     #[test]
     fn the_rotational_attackers_never_hold_the_same_plan_while_the_ball_stays_in_one_half() {
         use crate::msg::v1::PlanType;
-        let mut s = StrategyStage::new(file::load("one-three-rotational").unwrap().strategy);
+        let mut s = StrategyStage::new(file::builtin("one-three-rotational").unwrap().strategy);
         let robots = [(0, -1000.0, 0.0), (1, -800.0, 0.0), (2, 0.0, 300.0), (3, -200.0, -300.0), (4, 200.0, 0.0)];
         let mut timeline: Vec<(f64, [i32; 3])> = Vec::new();
         for frame in 0..234u64 {
@@ -309,7 +312,7 @@ mod tests {
         assert_eq!(at(5.7), [ca, fd, bo]);
         assert_eq!(at(6.6), [fd, bo, ca]);
         // From our side of the ball the same step intercepts.
-        let mut s = StrategyStage::new(file::load("one-three-rotational").unwrap().strategy);
+        let mut s = StrategyStage::new(file::builtin("one-three-rotational").unwrap().strategy);
         let goal_side = [(0, -1000.0, 0.0), (1, -800.0, 0.0), (2, -600.0, 0.0), (3, -200.0, -300.0), (4, 200.0, 0.0)];
         for frame in 0..3u64 {
             let (_, _, actions) = s.step(&Ctx::new(frame, frame * 30_000_000), Current(world((-400.0, -100.0), &goal_side))).unwrap();
@@ -320,7 +323,7 @@ mod tests {
     #[test]
     fn every_builtin_strategy_loads_without_warnings_and_decides() {
         for (name, _) in file::BUILTIN {
-            let loaded = file::load(name).unwrap();
+            let loaded = file::builtin(name).unwrap();
             assert!(loaded.warnings.is_empty(), "{name}: {:?}", loaded.warnings);
             assert_eq!(loaded.strategy.roles.len(), 5, "{name}");
             let mut s = StrategyStage::new(loaded.strategy);
@@ -431,7 +434,7 @@ attributes = { x = 0.5, y = 0.5 }
 
     #[test]
     fn without_a_ball_every_player_halts() {
-        let mut s = StrategyStage::new(file::load("ball-chaser").unwrap().strategy);
+        let mut s = StrategyStage::new(file::builtin("ball-chaser").unwrap().strategy);
         let mut w = world((0.0, 0.0), &[(0, -1000.0, 0.0)]);
         w.ball = None;
         let (_, _, a) = s.step(&Ctx::new(0, 0), Current(w)).unwrap();

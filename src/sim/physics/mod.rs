@@ -14,48 +14,43 @@
 //!   rolling resistance) and restitution against walls and robots.
 //! - **Referee**: goals with a kick-off reset, a free ball when the ball has
 //!   lain still for 5 s, two halves; every event goes to `/game/events`.
-//! - **Opponent**: the away team runs a strategy file through our own
-//!   estimator, strategy and motion stages on a mirrored view of the truth
+//! - **Opponent**: an [`Opponent`] that the pipeline assembles (our own
+//!   stages running the away strategy) sees the truth turned half a turn
 //!   (so it too attacks +x in its own frame), and sends radio packets that
-//!   its robots decode after the same dead time.
+//!   its robots decode after the same dead time. The world plays it; it
+//!   does not build it.
 //!
 //! A fixed time step, a seed and a single thread: the same seed gives the
 //! same match, bit for bit, on one machine. Physics runs in metres and
 //! seconds (rapier's tolerances assume metres); messages are in millimetres.
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rapier2d::prelude::*;
 
 use super::camera::{CameraConfig, SyntheticCamera};
 use super::receiver::Receiver;
-use crate::estimator::smith::Smith;
-use crate::estimator::EstimatorConfig;
 use crate::field::*;
-use crate::motion::{Motion, MotionConfig};
 use crate::msg::v1::{
-    GameEvent, GameEventKind, Point2, Pose2, RadioPacket, Score, SimTruth, Team, TeamColour, TruthBall,
-    TruthRobot, Velocities, Velocity2,
+    GameEvent, GameEventKind, Point2, Pose2, Score, SimTruth, Team, TruthBall, TruthRobot, Velocity2,
 };
-use crate::radio::RadioEncoder;
-use crate::stage::{Ctx, Current, Latest, Stage, StageError};
-use crate::strategy::file::{KickOff, BALL_JITTER_MM, KICK_OFF_JITTER_MM};
-use crate::strategy::StrategyStage;
-use crate::vision::truth::TruthVision;
+use crate::rules::KickOff;
+use crate::runtime::{Ctx, Stage, StageError};
+
+mod drive;
+mod referee;
+
+pub use super::opponent::{mirror, Opponent, OpponentFactory};
+pub use referee::FREE_BALL_SPOTS;
 
 const M: f64 = 1e-3;
 const G: f64 = 9.81;
 
 /// Tuning of the physics world. Defaults are a typical MiroSot robot.
-#[derive(Clone, Debug, serde::Deserialize, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsConfig {
     pub seed: u64,
-    /// Our strategy (a built-in name or a TOML file); the referee reads its
-    /// kick-off formation.
-    pub home: String,
-    /// The opponent's strategy (a built-in name or a TOML file).
-    pub away: String,
     /// Delay between a radio packet and its effect on the wheels, ms, for
     /// both teams.
     pub dead_time_ms: f64,
@@ -90,8 +85,6 @@ impl Default for PhysicsConfig {
     fn default() -> Self {
         PhysicsConfig {
             seed: 7,
-            home: "one-three-rotational".to_owned(),
-            away: "ball-chaser".to_owned(),
             dead_time_ms: 99.0,
             step_ms: 5.0,
             robot_mass_kg: 0.5,
@@ -112,9 +105,6 @@ impl Default for PhysicsConfig {
     }
 }
 
-/// The free-ball spots: one per quarter of the field.
-pub const FREE_BALL_SPOTS: [(f64, f64); 4] = [(550.0, 400.0), (550.0, -400.0), (-550.0, 400.0), (-550.0, -400.0)];
-
 struct Robot {
     team: Team,
     id: u32,
@@ -122,65 +112,6 @@ struct Robot {
     /// Wheel surface speeds the motors run at, mm/s.
     left: f64,
     right: f64,
-}
-
-/// The opponent's pipeline: truth seen from the away side, then our own
-/// estimator, strategy, motion and radio stages.
-struct AwayTeam {
-    kick_off: KickOff,
-    vision: TruthVision,
-    estimator: Smith,
-    strategy: StrategyStage,
-    motion: Motion,
-    radio: RadioEncoder,
-    last_velocities: Option<Velocities>,
-}
-
-impl AwayTeam {
-    fn new(strategy: &str) -> Result<AwayTeam, String> {
-        let loaded = crate::strategy::file::load(strategy).map_err(|e| format!("away strategy: {e}"))?;
-        Ok(AwayTeam {
-            kick_off: loaded.strategy.kick_off,
-            vision: TruthVision { team: Team::Home, colour: TeamColour::Blue },
-            estimator: Smith::new(EstimatorConfig::default()),
-            strategy: StrategyStage::new(loaded.strategy),
-            motion: Motion::new(MotionConfig::default()),
-            radio: RadioEncoder::default(),
-            last_velocities: None,
-        })
-    }
-
-    /// This frame's radio packet for the away robots.
-    fn step(&mut self, ctx: &Ctx, truth: &SimTruth) -> Result<RadioPacket, StageError> {
-        let snapshot = self.vision.step(ctx, Current(mirror(truth)))?;
-        let world = self.estimator.step(ctx, (Current(snapshot), Latest(self.last_velocities.take())))?;
-        let (_, _, actions) = self.strategy.step(ctx, Current(world.clone()))?;
-        let (velocities, _, _) = self.motion.step(ctx, (Current(actions), Current(world)))?;
-        let packet = self.radio.step(ctx, Current(velocities.clone()))?;
-        self.last_velocities = Some(velocities);
-        Ok(packet)
-    }
-}
-
-/// The truth as the away team sees it: teams swapped and the field turned
-/// half a turn, so the away team attacks +x.
-pub fn mirror(truth: &SimTruth) -> SimTruth {
-    let swap = |t: i32| if t == Team::Home as i32 { Team::Away as i32 } else { Team::Home as i32 };
-    let mut m = truth.clone();
-    for r in &mut m.robots {
-        r.team = swap(r.team);
-        if let Some(p) = &mut r.pose {
-            *p = Pose2 { x_mm: -p.x_mm, y_mm: -p.y_mm, theta_rad: wrap(p.theta_rad + std::f64::consts::PI) };
-        }
-        if let Some(v) = &mut r.velocity {
-            *v = Velocity2 { vx_mm_s: -v.vx_mm_s, vy_mm_s: -v.vy_mm_s };
-        }
-    }
-    if let Some(b) = &mut m.ball {
-        b.position = b.position.map(|p| Point2 { x_mm: -p.x_mm, y_mm: -p.y_mm });
-        b.velocity = b.velocity.map(|v| Velocity2 { vx_mm_s: -v.vx_mm_s, vy_mm_s: -v.vy_mm_s });
-    }
-    m
 }
 
 struct Engine {
@@ -217,36 +148,20 @@ impl Engine {
     }
 }
 
-/// The field's walls as one closed outline, counter-clockwise, in mm: the
-/// corner triangles cut the corners and each goal is a pocket with a back
-/// wall.
-pub fn wall_outline() -> Vec<(f64, f64)> {
-    let (l, w, c) = (HALF_LENGTH_MM, HALF_WIDTH_MM, CORNER_TRIANGLE_MM);
-    let (gw, gd) = (GOAL_WIDTH_MM / 2.0, GOAL_DEPTH_MM);
-    vec![
-        (-l + c, -w),
-        (l - c, -w),
-        (l, -w + c),
-        (l, -gw),
-        (l + gd, -gw),
-        (l + gd, gw),
-        (l, gw),
-        (l, w - c),
-        (l - c, w),
-        (-l + c, w),
-        (-l, w - c),
-        (-l, gw),
-        (-l - gd, gw),
-        (-l - gd, -gw),
-        (-l, -gw),
-        (-l, -w + c),
-    ]
+/// The two teams as the world needs them: each one's kick-off formation,
+/// which the referee places it in, and the opponent, which the world plays.
+#[derive(Clone)]
+pub struct Teams {
+    pub home_kick_off: KickOff,
+    pub away_kick_off: KickOff,
+    pub away: OpponentFactory,
 }
 
 /// The physics world: last frame's radio packet in; the rendered image,
 /// camera frame, ground truth and game events out.
 pub struct PhysicsWorld {
     config: PhysicsConfig,
+    teams: Teams,
     camera: Option<SyntheticCamera>,
     rng: ChaCha8Rng,
     engine: Engine,
@@ -254,7 +169,7 @@ pub struct PhysicsWorld {
     ball: RigidBodyHandle,
     home_rx: Receiver,
     away_rx: Receiver,
-    away: AwayTeam,
+    away: Box<dyn Opponent>,
     score: Score,
     half: u32,
     started: bool,
@@ -267,7 +182,7 @@ pub struct PhysicsWorld {
 }
 
 impl PhysicsWorld {
-    pub fn new(config: PhysicsConfig) -> Result<PhysicsWorld, String> {
+    pub fn new(config: PhysicsConfig, teams: Teams) -> Result<PhysicsWorld, String> {
         let camera = match config.camera {
             Some(mut c) => {
                 // The camera's noise follows the match seed.
@@ -276,10 +191,10 @@ impl PhysicsWorld {
             }
             None => None,
         };
-        PhysicsWorld::with_camera(config, camera)
+        PhysicsWorld::with_camera(config, teams, camera)
     }
 
-    fn with_camera(config: PhysicsConfig, camera: Option<SyntheticCamera>) -> Result<PhysicsWorld, String> {
+    fn with_camera(config: PhysicsConfig, teams: Teams, camera: Option<SyntheticCamera>) -> Result<PhysicsWorld, String> {
         if !(config.step_ms > 0.0 && config.step_ms <= 10.0) {
             return Err(format!("step_ms must be in (0, 10], got {}", config.step_ms));
         }
@@ -343,10 +258,10 @@ impl PhysicsWorld {
             ball,
             &mut engine.bodies,
         );
-        let away = AwayTeam::new(&config.away)?;
-        let home_kick_off = crate::strategy::file::load(&config.home).map_err(|e| format!("home strategy: {e}"))?.strategy.kick_off;
-        let kick_off = [home_kick_off, away.kick_off];
+        let away = (teams.away)().map_err(|e| format!("the opponent: {e}"))?;
+        let kick_off = [teams.home_kick_off, teams.away_kick_off];
         let mut world = PhysicsWorld {
+            teams,
             kick_off,
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             home_rx: Receiver::new(config.dead_time_ms),
@@ -376,23 +291,6 @@ impl PhysicsWorld {
         }
     }
 
-    /// Every robot to its team's kick-off formation: the attacking one for
-    /// `kicker`, the defending one for the other team.
-    fn kick_off_positions(&mut self, kicker: Team) {
-        for i in 0..self.robots.len() {
-            let (team, id) = (self.robots[i].team, self.robots[i].id as usize);
-            let side = if team == Team::Home { 1.0 } else { -1.0 };
-            let formation = &self.kick_off[usize::from(team != Team::Home)];
-            let (x, y) = if team == kicker { formation.attack[id] } else { formation.defend[id] };
-            let jitter: f64 = self.rng.random_range(-KICK_OFF_JITTER_MM..KICK_OFF_JITTER_MM);
-            let theta = if side > 0.0 { 0.0 } else { std::f64::consts::PI };
-            self.place(self.robots[i].body, x * side, (y + jitter) * side, theta);
-        }
-        let y = self.rng.random_range(-BALL_JITTER_MM..BALL_JITTER_MM);
-        self.place(self.ball, 0.0, y, 0.0);
-        self.still_since = (0.0, y, self.last_time_ns.unwrap_or(0));
-    }
-
     fn pose_of(&self, handle: RigidBodyHandle) -> (f64, f64, f64) {
         let b = &self.engine.bodies[handle];
         let t = b.translation();
@@ -402,123 +300,6 @@ impl PhysicsWorld {
     fn ball_position(&self) -> (f64, f64) {
         let (x, y, _) = self.pose_of(self.ball);
         (x, y)
-    }
-
-    /// One physics step of `dt` seconds: motors, tyres, ball rolling.
-    fn step_physics(&mut self, dt: f64) {
-        let accel = self.config.wheel_accel_mm_s2 * dt;
-        let limit = self.config.max_wheel_mm_s;
-        let base = self.config.wheel_base_mm;
-        for r in &mut self.robots {
-            let rx = if r.team == Team::Home { &self.home_rx } else { &self.away_rx };
-            let (l_cmd, r_cmd) = rx.command(r.id as usize);
-            r.left += (l_cmd.clamp(-limit, limit) - r.left).clamp(-accel, accel);
-            r.right += (r_cmd.clamp(-limit, limit) - r.right).clamp(-accel, accel);
-            let Some(body) = self.engine.bodies.get_mut(r.body) else { continue };
-            let mass = f64::from(body.mass());
-            let inertia = mass * (ROBOT_SIZE_MM * M).powi(2) / 6.0;
-            let theta = f64::from(body.rotation().angle());
-            let (s, c) = theta.sin_cos();
-            let v = body.linvel();
-            let (vx, vy) = (f64::from(v.x), f64::from(v.y));
-            let forward = vx * c + vy * s;
-            let lateral = -vx * s + vy * c;
-            // The impulse that would make the body move as its wheels do.
-            let v_wheels = (r.left + r.right) / 2.0 * M;
-            let omega_wheels = (r.right - r.left) / base;
-            let (jf, jl) = (mass * (v_wheels - forward), mass * -lateral);
-            let j_max = self.config.tyre_friction * mass * G * dt;
-            let j = jf.hypot(jl);
-            let scale = if j > j_max { j_max / j } else { 1.0 };
-            let (jf, jl) = (jf * scale, jl * scale);
-            body.apply_impulse(Vector::new((jf * c - jl * s) as f32, (jf * s + jl * c) as f32), true);
-            let ja_max = j_max * base * M / 2.0;
-            let ja = (inertia * (omega_wheels - f64::from(body.angvel()))).clamp(-ja_max, ja_max);
-            body.apply_torque_impulse(ja as f32, true);
-        }
-        if let Some(ball) = self.engine.bodies.get_mut(self.ball) {
-            let v = ball.linvel();
-            let speed = f64::from(v.length());
-            if speed > 0.0 {
-                let slow = (self.config.ball_rolling_mm_s2 * M * dt).min(speed);
-                ball.set_linvel(v * ((speed - slow) / speed) as f32, true);
-            }
-        }
-        self.engine.step();
-    }
-
-    /// Run the world from `prev_ns` to `now_ns` in whole physics steps,
-    /// putting radio packets into effect at the step they fall due in.
-    fn advance(&mut self, prev_ns: u64, now_ns: u64) {
-        let step_ns = (self.config.step_ms * 1e6).round() as u64;
-        let mut t = prev_ns;
-        while t < now_ns {
-            let dt_ns = step_ns.min(now_ns - t);
-            self.home_rx.apply_due(t);
-            self.away_rx.apply_due(t);
-            self.engine.params.dt = (dt_ns as f64 * 1e-9) as f32;
-            self.step_physics(dt_ns as f64 * 1e-9);
-            t += dt_ns;
-        }
-    }
-
-    /// The referee, after the world moved: goals, free balls, halves.
-    fn referee(&mut self, now_ns: u64) -> Vec<(GameEventKind, Team, String)> {
-        let mut events = Vec::new();
-        let (bx, by) = self.ball_position();
-        if bx.abs() > HALF_LENGTH_MM + BALL_RADIUS_MM && by.abs() < GOAL_WIDTH_MM / 2.0 {
-            let scorer = if bx > 0.0 { Team::Home } else { Team::Away };
-            match scorer {
-                Team::Home => self.score.home += 1,
-                _ => self.score.away += 1,
-            }
-            events.push((GameEventKind::Goal, scorer, format!("goal at y = {by:.0} mm")));
-            let receiver = if scorer == Team::Home { Team::Away } else { Team::Home };
-            self.kick_off_positions(receiver);
-            events.push((GameEventKind::KickOff, receiver, "kick-off after goal".to_owned()));
-            return events;
-        }
-        let (sx, sy, since) = self.still_since;
-        if (bx - sx).hypot(by - sy) > self.config.free_ball_still_mm {
-            self.still_since = (bx, by, now_ns);
-        } else if now_ns.saturating_sub(since) as f64 * 1e-9 >= self.config.free_ball_s {
-            let spot = FREE_BALL_SPOTS
-                .iter()
-                .copied()
-                .min_by(|a, b| (a.0 - bx).hypot(a.1 - by).total_cmp(&(b.0 - bx).hypot(b.1 - by)))
-                .unwrap_or((0.0, 0.0));
-            self.free_ball(spot);
-            self.still_since = (spot.0, spot.1, now_ns);
-            events.push((GameEventKind::FreeBall, Team::Unspecified, format!("ball still at ({bx:.0}, {by:.0}) mm for {:.0} s", self.config.free_ball_s)));
-        }
-        let half_ns = (self.config.half_s * 1e9) as u64;
-        if self.half == 1 && now_ns >= half_ns {
-            self.half = 2;
-            events.push((GameEventKind::HalfEnd, Team::Unspecified, "end of the first half".to_owned()));
-            self.kick_off_positions(Team::Away);
-            events.push((GameEventKind::HalfStart, Team::Unspecified, "second half".to_owned()));
-            events.push((GameEventKind::KickOff, Team::Away, "second-half kick-off".to_owned()));
-        } else if self.half == 2 && !self.ended && now_ns >= 2 * half_ns {
-            self.ended = true;
-            events.push((GameEventKind::HalfEnd, Team::Unspecified, "end of the second half".to_owned()));
-            events.push((GameEventKind::MatchEnd, Team::Unspecified, format!("final score {}:{}", self.score.home, self.score.away)));
-        }
-        events
-    }
-
-    /// Put the ball on a free-ball spot and move robots off it.
-    fn free_ball(&mut self, spot: (f64, f64)) {
-        self.place(self.ball, spot.0, spot.1, 0.0);
-        let clear = 150.0;
-        for i in 0..self.robots.len() {
-            let (x, y, theta) = self.pose_of(self.robots[i].body);
-            let (dx, dy) = (x - spot.0, y - spot.1);
-            let d = dx.hypot(dy);
-            if d < clear {
-                let (ux, uy) = if d > 1e-6 { (dx / d, dy / d) } else { (-1.0, 0.0) };
-                self.place(self.robots[i].body, spot.0 + ux * clear, spot.1 + uy * clear, theta);
-            }
-        }
     }
 
     fn truth(&self, ctx: &Ctx) -> SimTruth {
@@ -559,11 +340,6 @@ impl PhysicsWorld {
     }
 }
 
-fn wrap(a: f64) -> f64 {
-    let a = a.rem_euclid(std::f64::consts::TAU);
-    if a > std::f64::consts::PI { a - std::f64::consts::TAU } else { a }
-}
-
 super::ahead::world_stage!(PhysicsWorld, home_rx);
 
 impl PhysicsWorld {
@@ -588,7 +364,7 @@ impl PhysicsWorld {
         let truth = self.truth(ctx);
         // The opponent sees this frame and answers; its packet is on the air
         // from now, like ours.
-        let away_packet = self.away.step(ctx, &truth)?;
+        let away_packet = self.away.step(ctx, &mirror(&truth))?;
         self.away_rx.receive(ctx.log_time_ns, &away_packet);
         let (bx, by) = self.ball_position();
         let events = raised
@@ -603,13 +379,8 @@ impl PhysicsWorld {
                 detail,
             })
             .collect();
-        let failed = |e: crate::vision::VisionError| StageError::failed(e.to_string());
-        let shot = match self.camera.as_mut() {
-            Some(camera) => Some(camera.capture(&truth, ctx.frame).map_err(failed)?),
-            None => None,
-        };
-        let (image, frame) =
-            SyntheticCamera::frame_messages(self.camera.as_ref().zip(shot), ctx, self.config.jpeg_quality, "physics").map_err(failed)?;
+        let (image, frame) = SyntheticCamera::frame_messages(self.camera.as_mut(), &truth, ctx, self.config.jpeg_quality, "physics")
+            .map_err(|e| StageError::failed(e.to_string()))?;
         Ok((image, frame, truth, events))
     }
 
@@ -618,7 +389,7 @@ impl PhysicsWorld {
             c.clear();
             c
         });
-        if let Ok(world) = PhysicsWorld::with_camera(self.config.clone(), camera) {
+        if let Ok(world) = PhysicsWorld::with_camera(self.config.clone(), self.teams.clone(), camera) {
             *self = world;
         }
     }
@@ -627,10 +398,27 @@ impl PhysicsWorld {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::msg::v1::WheelCommand;
+    use crate::msg::v1::{RadioPacket, Velocities, WheelCommand};
+    use crate::radio::RadioEncoder;
+    use crate::runtime::{Current, Latest};
+
+    /// An opponent whose robots stand still.
+    struct Standing(crate::radio::RadioEncoder);
+    impl Opponent for Standing {
+        fn step(&mut self, ctx: &Ctx, _: &SimTruth) -> Result<RadioPacket, StageError> {
+            self.0.step(ctx, Current(Velocities { header: ctx.header(), commands: Vec::new() }))
+        }
+    }
+
+    /// Our default strategy's formations, against robots that stand still.
+    fn default_teams() -> Teams {
+        let kick_off = |name: &str| crate::strategy::file::builtin(name).expect("strategy").strategy.kick_off;
+        let away: OpponentFactory = std::sync::Arc::new(|| Ok(Box::new(Standing(crate::radio::RadioEncoder::default())) as Box<dyn Opponent>));
+        Teams { home_kick_off: kick_off("one-three-rotational"), away_kick_off: kick_off("ball-chaser"), away }
+    }
 
     fn world() -> PhysicsWorld {
-        PhysicsWorld::new(PhysicsConfig::default()).expect("world")
+        PhysicsWorld::new(PhysicsConfig::default(), default_teams()).expect("world")
     }
 
     fn drive(world: &mut PhysicsWorld, frames: u64, commands: &[(u32, f64, f64)]) -> SimTruth {
@@ -701,7 +489,7 @@ mod tests {
         // 1150 mm/s on a 150 mm radius: 8.7 m/s² sideways, within the grip
         // of μ = 1.5 and far beyond μ = 0.2.
         let max_lateral = |friction: f64| {
-            let mut w = PhysicsWorld::new(PhysicsConfig { tyre_friction: friction, ..PhysicsConfig::default() }).expect("world");
+            let mut w = PhysicsWorld::new(PhysicsConfig { tyre_friction: friction, ..PhysicsConfig::default() }, default_teams()).expect("world");
             let mut most: f64 = 0.0;
             // Past the motors' ramp, when only the turn asks for grip.
             push(&mut w, 10, 3, 900.0, 1400.0);
@@ -752,8 +540,8 @@ mod tests {
         // jitter), all outside the centre circle but one of theirs.
         assert_eq!((events[1].0, events[1].1), (GameEventKind::KickOff, Team::Away));
         let truth = w.truth(&Ctx::new(1, FRAME_PERIOD_NS));
-        let home = crate::strategy::file::load("one-three-rotational").expect("home").strategy.kick_off;
-        let away = crate::strategy::file::load("ball-chaser").expect("away").strategy.kick_off;
+        let home = crate::strategy::file::builtin("one-three-rotational").expect("home").strategy.kick_off;
+        let away = crate::strategy::file::builtin("ball-chaser").expect("away").strategy.kick_off;
         let mut inside = 0;
         for r in &truth.robots {
             let p = r.pose.expect("pose");
@@ -784,7 +572,7 @@ mod tests {
     fn halves_end_and_the_match_ends() {
         let mut cfg = PhysicsConfig::default();
         cfg.half_s = 1.0;
-        let mut w = PhysicsWorld::new(cfg).expect("world");
+        let mut w = PhysicsWorld::new(cfg, default_teams()).expect("world");
         let kinds = |events: Vec<(GameEventKind, Team, String)>| events.into_iter().map(|e| e.0).collect::<Vec<_>>();
         assert!(kinds(w.referee(1_000_000_000)).contains(&GameEventKind::HalfStart));
         assert!(kinds(w.referee(2_000_000_000)).contains(&GameEventKind::MatchEnd));

@@ -1,0 +1,147 @@
+//! The previous metadata layout, read into a [`RunConfig`].
+//!
+//! Before the run configuration, a log's `mi20` metadata held the
+//! implementation of each slot as a JSON map (`pipeline`), the settings as
+//! untyped JSON (`config`) with the strategy as a name or a path, and the
+//! frame period on its own (`frame_period_ns`, or `fps` for imports). Such
+//! a log names its strategy but does not hold its text, so the strategy is
+//! resolved now, from today's built-ins or the file at that path, and its
+//! origin says so. The world is kept verbatim: a replay never rebuilds it.
+
+use std::collections::BTreeMap;
+
+use serde_json::Value;
+
+use super::{
+    ConfigError, EstimatorSetup, MotionSetup, RadioSetup, RunConfig, StrategySetup, StrategySource, TextFile, Timing,
+    VisionSetup, WorldSetup, RUN_CONFIG_VERSION,
+};
+use crate::estimator::EstimatorConfig;
+use crate::motion::MotionConfig;
+
+/// Read the previous layout's metadata entries.
+pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<RunConfig, ConfigError> {
+    let invalid = |reason: String| ConfigError::Invalid { origin: origin.to_owned(), reason };
+    let Some(pipeline) = meta.get("pipeline") else {
+        return Err(invalid(format!(
+            "has neither mi20.{} nor mi20.pipeline metadata, so the recorded implementations are unknown",
+            super::METADATA_KEY
+        )));
+    };
+    let pipeline: BTreeMap<String, String> = serde_json::from_str(pipeline)
+        .map_err(|e| invalid(format!("metadata entry mi20.pipeline is not a JSON map of slot to implementation: {e}")))?;
+    let config: Value = match meta.get("config") {
+        Some(text) => serde_json::from_str(text).map_err(|e| invalid(format!("metadata entry mi20.config is not JSON: {e}")))?,
+        None => Value::Object(Default::default()),
+    };
+    let section = |key: &str| config.get(key).cloned().filter(|v| !v.is_null());
+    let typed = |key: &str, what: &str| -> Result<Value, ConfigError> {
+        Ok(section(key).unwrap_or_else(|| Value::Object(Default::default())))
+            .and_then(|v| if v.is_object() { Ok(v) } else { Err(invalid(format!("mi20.config {what} is not a JSON object"))) })
+    };
+    let implementation = |slot: &str, default: &str| pipeline.get(slot).cloned().unwrap_or_else(|| default.to_owned());
+
+    let estimator: EstimatorConfig = serde_json::from_value(typed("estimator", "estimator")?)
+        .map_err(|e| invalid(format!("mi20.config estimator: {e}")))?;
+    let motion: MotionConfig =
+        serde_json::from_value(typed("motion", "motion")?).map_err(|e| invalid(format!("mi20.config motion: {e}")))?;
+    let home = config.pointer("/strategy/home").and_then(Value::as_str).ok_or_else(|| {
+        invalid("mi20.config has no strategy.home, so the strategy that ran is unknown".to_owned())
+    })?;
+    let mut home = StrategySource::resolve(home).map_err(|e| invalid(format!("the strategy named in mi20.config strategy.home: {e}")))?;
+    home.origin = format!("{} (resolved when this log was read: the log names it but does not hold its text)", home.origin);
+
+    let frame_period_ns = match (meta.get("frame_period_ns"), meta.get("fps"), config.get("camera_fps").and_then(Value::as_f64)) {
+        (Some(ns), _, _) => ns.parse::<u64>().map_err(|e| invalid(format!("mi20.frame_period_ns {ns:?}: {e}")))?,
+        (None, Some(fps), _) => {
+            let fps: f64 = fps.parse().map_err(|e| invalid(format!("mi20.fps {fps:?}: {e}")))?;
+            Timing::at_fps(fps, 0.0).frame_period_ns
+        }
+        (None, None, Some(fps)) => Timing::at_fps(fps, 0.0).frame_period_ns,
+        (None, None, None) => Timing::default().frame_period_ns,
+    };
+    let world_json = section("world");
+    // The previous layout gave the world and the estimator their own dead
+    // times; the pipeline's is the estimator's.
+    let timing = Timing { frame_period_ns, dead_time_ms: estimator.dead_time_ms };
+    let world = match pipeline.get("world") {
+        Some(name) => WorldSetup::Legacy { name: name.clone(), config: world_json.unwrap_or(Value::Null) },
+        None => WorldSetup::Camera { source: meta.get("camera").or(meta.get("source")).cloned().unwrap_or_default() },
+    };
+    let calibration = config
+        .pointer("/vision/calibration_toml")
+        .and_then(Value::as_str)
+        .map(|text| TextFile { origin: "the vision calibration stored in the log".to_owned(), text: text.to_owned() });
+    let seed = meta.get("seed").and_then(|s| s.parse().ok()).unwrap_or(0);
+    let stuck_frames = motion.stuck.dead_time_frames;
+    let mut run = RunConfig {
+        version: RUN_CONFIG_VERSION,
+        seed,
+        timing,
+        world,
+        vision: VisionSetup { implementation: implementation("vision", "pixels"), calibration },
+        estimator: EstimatorSetup { implementation: implementation("estimator", "smith"), config: estimator },
+        strategy: StrategySetup { implementation: implementation("strategy", "fsm"), home },
+        motion: MotionSetup { implementation: implementation("motion", "thesis"), config: motion },
+        radio: RadioSetup { implementation: implementation("radio", "packet") },
+    };
+    // The previous build fixed the stuck window whatever the dead time;
+    // keep what really ran.
+    run.motion.config.stuck.dead_time_frames = stuck_frames;
+    Ok(run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn meta(pairs: &[(&str, &str)]) -> BTreeMap<String, String> {
+        pairs.iter().map(|(k, v)| ((*k).to_owned(), (*v).to_owned())).collect()
+    }
+
+    #[test]
+    fn a_record_log_of_the_previous_layout_reads_as_what_ran() {
+        let m = meta(&[
+            ("pipeline", r#"{"estimator":"kalman","motion":"thesis","radio":"packet","strategy":"fsm","vision":"pixels","world":"physics"}"#),
+            ("config", r#"{"camera_fps":33.333333333333336,"estimator":{},"strategy":{"home":"two-two-wings"},"world":{"seed":7,"home":"two-two-wings","away":"ball-chaser","dead_time_ms":99.0,"camera":{"width_px":640,"height_px":480}}}"#),
+            ("frame_period_ns", "30000000"),
+            ("seed", "7"),
+        ]);
+        let c = from_metadata("old.mcap", &m).unwrap();
+        assert_eq!(c.estimator.implementation, "kalman");
+        assert_eq!(c.strategy.home.name, "two-two-wings");
+        assert!(c.strategy.home.origin.starts_with("builtin:two-two-wings (resolved"), "{}", c.strategy.home.origin);
+        assert_eq!((c.timing.frame_period_ns, c.timing.dead_time_ms, c.seed), (30_000_000, 99.0, 7));
+        assert_eq!(c.motion.config.stuck.dead_time_frames, 3);
+        assert_eq!(c.world.name(), "physics");
+        assert_eq!(c.world.camera().map(|cam| cam.width_px), Some(640));
+    }
+
+    #[test]
+    fn an_import_of_the_previous_layout_takes_its_rate_and_calibration() {
+        let m = meta(&[
+            ("pipeline", r#"{"estimator":"smith","motion":"thesis","radio":"packet","strategy":"fsm","vision":"pixels"}"#),
+            ("config", r#"{"strategy":{"home":"one-three-rotational"},"vision":{"calibration_toml":"our_colour = \"blue\"\n"}}"#),
+            ("fps", "25"),
+            ("source", "match.mp4"),
+        ]);
+        let c = from_metadata("import.mcap", &m).unwrap();
+        assert_eq!(c.timing.frame_period_ns, 40_000_000);
+        assert_eq!(c.world, WorldSetup::Camera { source: "match.mp4".to_owned() });
+        assert_eq!(c.vision.calibration.map(|f| f.text), Some("our_colour = \"blue\"\n".to_owned()));
+    }
+
+    #[test]
+    fn missing_or_broken_entries_are_named() {
+        let e = from_metadata("x.mcap", &meta(&[])).unwrap_err().to_string();
+        assert!(e.starts_with("x.mcap:") && e.contains("mi20.pipeline"), "{e}");
+        let e = from_metadata("x.mcap", &meta(&[("pipeline", "[1]")])).unwrap_err().to_string();
+        assert!(e.contains("mi20.pipeline is not a JSON map"), "{e}");
+        let e = from_metadata("x.mcap", &meta(&[("pipeline", "{}"), ("config", "{}")])).unwrap_err().to_string();
+        assert!(e.contains("strategy.home"), "{e}");
+        let e = from_metadata("x.mcap", &meta(&[("pipeline", "{}"), ("config", r#"{"strategy":{"home":"gone.toml"}}"#)]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("gone.toml") && e.contains("cannot read"), "{e}");
+    }
+}

@@ -1,0 +1,70 @@
+//! How the robots and the ball move between two frames: the motors ramp
+//! towards the commanded wheel speeds, the tyres push the body towards the
+//! wheels' motion with at most μ·m·g, the ball rolls to a stop; then the
+//! engine steps. Radio packets take effect at the step they fall due in.
+
+use rapier2d::prelude::*;
+
+use super::{PhysicsWorld, G, M};
+use crate::field::ROBOT_SIZE_MM;
+use crate::msg::v1::Team;
+
+impl PhysicsWorld {
+    /// One physics step of `dt` seconds: motors, tyres, ball rolling.
+    pub(super) fn step_physics(&mut self, dt: f64) {
+        let accel = self.config.wheel_accel_mm_s2 * dt;
+        let limit = self.config.max_wheel_mm_s;
+        let base = self.config.wheel_base_mm;
+        for r in &mut self.robots {
+            let rx = if r.team == Team::Home { &self.home_rx } else { &self.away_rx };
+            let (l_cmd, r_cmd) = rx.command(r.id as usize);
+            r.left += (l_cmd.clamp(-limit, limit) - r.left).clamp(-accel, accel);
+            r.right += (r_cmd.clamp(-limit, limit) - r.right).clamp(-accel, accel);
+            let Some(body) = self.engine.bodies.get_mut(r.body) else { continue };
+            let mass = f64::from(body.mass());
+            let inertia = mass * (ROBOT_SIZE_MM * M).powi(2) / 6.0;
+            let theta = f64::from(body.rotation().angle());
+            let (s, c) = theta.sin_cos();
+            let v = body.linvel();
+            let (vx, vy) = (f64::from(v.x), f64::from(v.y));
+            let forward = vx * c + vy * s;
+            let lateral = -vx * s + vy * c;
+            // The impulse that would make the body move as its wheels do.
+            let v_wheels = (r.left + r.right) / 2.0 * M;
+            let omega_wheels = (r.right - r.left) / base;
+            let (jf, jl) = (mass * (v_wheels - forward), mass * -lateral);
+            let j_max = self.config.tyre_friction * mass * G * dt;
+            let j = jf.hypot(jl);
+            let scale = if j > j_max { j_max / j } else { 1.0 };
+            let (jf, jl) = (jf * scale, jl * scale);
+            body.apply_impulse(Vector::new((jf * c - jl * s) as f32, (jf * s + jl * c) as f32), true);
+            let ja_max = j_max * base * M / 2.0;
+            let ja = (inertia * (omega_wheels - f64::from(body.angvel()))).clamp(-ja_max, ja_max);
+            body.apply_torque_impulse(ja as f32, true);
+        }
+        if let Some(ball) = self.engine.bodies.get_mut(self.ball) {
+            let v = ball.linvel();
+            let speed = f64::from(v.length());
+            if speed > 0.0 {
+                let slow = (self.config.ball_rolling_mm_s2 * M * dt).min(speed);
+                ball.set_linvel(v * ((speed - slow) / speed) as f32, true);
+            }
+        }
+        self.engine.step();
+    }
+
+    /// Run the world from `prev_ns` to `now_ns` in whole physics steps,
+    /// putting radio packets into effect at the step they fall due in.
+    pub(super) fn advance(&mut self, prev_ns: u64, now_ns: u64) {
+        let step_ns = (self.config.step_ms * 1e6).round() as u64;
+        let mut t = prev_ns;
+        while t < now_ns {
+            let dt_ns = step_ns.min(now_ns - t);
+            self.home_rx.apply_due(t);
+            self.away_rx.apply_due(t);
+            self.engine.params.dt = (dt_ns as f64 * 1e-9) as f32;
+            self.step_physics(dt_ns as f64 * 1e-9);
+            t += dt_ns;
+        }
+    }
+}
