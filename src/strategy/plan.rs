@@ -21,7 +21,7 @@ use std::f64::consts::FRAC_PI_2;
 
 use super::observation::{Scene, OWN_GOAL, THEIR_GOAL};
 use crate::field::*;
-use crate::motion::control::V2;
+use crate::geom::V2;
 use crate::msg::v1::{Action, Controller, PlanType, Pose2};
 
 /// Every plan type, in Table 6 order.
@@ -65,11 +65,118 @@ pub fn max_index(p: PlanType) -> u32 {
 
 /// The name a strategy file uses.
 pub fn name(p: PlanType) -> &'static str {
-    p.as_str_name().trim_start_matches("PLAN_TYPE_")
+    crate::msg::plan_name(p)
 }
 
 pub fn from_name(s: &str) -> Option<PlanType> {
     ALL.into_iter().find(|p| name(*p) == s)
+}
+
+/// One attribute a plan takes: its name (with its unit in it), what it
+/// means, its default and the range a strategy file may give it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AttributeSpec {
+    pub name: &'static str,
+    pub unit: &'static str,
+    /// `None`: the default depends on the scene (see `meaning`).
+    pub default: Option<f64>,
+    pub min: f64,
+    pub max: f64,
+    pub meaning: &'static str,
+}
+
+const fn attribute(name: &'static str, unit: &'static str, default: f64, min: f64, max: f64, meaning: &'static str) -> AttributeSpec {
+    AttributeSpec { name, unit, default: Some(default), min, max, meaning }
+}
+
+/// Every plan takes this one: a cap on the robot's speed.
+pub const MAX_SPEED: AttributeSpec =
+    attribute("max_speed_mm_s", "mm/s", 0.0, 0.0, 4000.0, "the highest speed motion may drive the robot at; 0 leaves motion's own");
+
+const fn distance(default: f64, meaning: &'static str) -> AttributeSpec {
+    attribute("distance_mm", "mm", default, 0.0, 2500.0, meaning)
+}
+
+const fn pass_speed(default: f64) -> AttributeSpec {
+    attribute("speed_mm_s", "mm/s", default, 0.0, 4000.0, "the speed the robot passes through its target at")
+}
+
+const fn field_share(name: &'static str, meaning: &'static str) -> AttributeSpec {
+    AttributeSpec { name, unit: "share of the field", default: None, min: 0.0, max: 1.0, meaning }
+}
+
+/// The attributes `p` takes besides [`MAX_SPEED`], with their defaults.
+/// The Action Creator reads its defaults from here, so a strategy file and
+/// the code cannot disagree about them.
+pub fn attributes(p: PlanType) -> &'static [AttributeSpec] {
+    const GO_BEHIND_BALL: [AttributeSpec; 1] = [distance(120.0, "how far behind the ball, on the line from their goal")];
+    const KEEPER: [AttributeSpec; 1] = [attribute("line_offset_mm", "mm", 60.0, 0.0, 300.0, "how far in front of our goal line the keeper stands")];
+    const FIRST_DEFENDER: [AttributeSpec; 1] = [distance(150.0, "how far from the ball towards our goal")];
+    const SHOOT_1500: [AttributeSpec; 1] = [pass_speed(1500.0)];
+    const SHOOT_1200: [AttributeSpec; 1] = [pass_speed(1200.0)];
+    const BLOCK_BALL: [AttributeSpec; 1] = [distance(200.0, "how far from the ball towards our goal")];
+    const BLOCK_OPPONENT: [AttributeSpec; 1] = [distance(150.0, "how far from the opponent nearest the ball towards our goal")];
+    const PONG: [AttributeSpec; 1] = [pass_speed(800.0)];
+    const OFFENSIVE: [AttributeSpec; 1] = [attribute("x", "share of the field", 0.75, 0.0, 1.0, "where along the field, from our goal line (0) to theirs (1)")];
+    const SPIN: [AttributeSpec; 1] = [attribute("angular_velocity_rad_s", "rad/s", 12.0, 0.0, 30.0, "how fast the robot spins")];
+    const MOVE: [AttributeSpec; 3] = [
+        field_share("x", "where along the field, from our goal line (0) to theirs (1); default where the robot is"),
+        field_share("y", "where across the field, from the right wall (0) to the left (1); default where the robot is"),
+        AttributeSpec { name: "theta_rad", unit: "rad", default: None, min: -7.0, max: 7.0, meaning: "the heading to arrive at; default any" },
+    ];
+    const PEN_DEFENDER: [AttributeSpec; 1] =
+        [attribute("line_step_mm", "mm", 100.0, 0.0, 500.0, "how far apart the defensive lines are, outside the goal area")];
+    const CENTRAL: [AttributeSpec; 1] = [distance(250.0, "how far behind the ball, on the centre line")];
+    const BACKUP: [AttributeSpec; 1] = [distance(600.0, "how far behind the ball, on the line to our goal")];
+    const RUN_UP: [AttributeSpec; 1] = [distance(300.0, "how far behind the ball, on the line from their goal")];
+    const SIMPLE_DEFENDER: [AttributeSpec; 1] =
+        [attribute("line_offset_mm", "mm", 100.0, 0.0, 800.0, "how far in front of the penalty area the defenders' line is")];
+    const BLOCK_DEFENDER: [AttributeSpec; 1] = [distance(420.0, "how far from our goal centre, on the line to the ball")];
+    const SECOND_PILE: [AttributeSpec; 1] = [distance(400.0, "how far from the ball towards our goal")];
+    const VELOCITIES: [AttributeSpec; 2] = [
+        attribute("speed_mm_s", "mm/s", 0.0, -4000.0, 4000.0, "forward speed"),
+        attribute("angular_velocity_rad_s", "rad/s", 0.0, -30.0, 30.0, "turn rate, anticlockwise positive"),
+    ];
+    match p {
+        PlanType::GoBehindBall => &GO_BEHIND_BALL,
+        PlanType::Keeper => &KEEPER,
+        PlanType::FirstDefender => &FIRST_DEFENDER,
+        PlanType::PanicShoot | PlanType::Kick => &SHOOT_1500,
+        PlanType::ScoreDirect | PlanType::ScoreDirectPursuit | PlanType::RayShoot => &SHOOT_1200,
+        PlanType::BlockBall => &BLOCK_BALL,
+        PlanType::BlockOpponent => &BLOCK_OPPONENT,
+        PlanType::Pong => &PONG,
+        PlanType::OffensivePosition => &OFFENSIVE,
+        PlanType::Spin => &SPIN,
+        PlanType::Move | PlanType::ReactiveMove => &MOVE,
+        PlanType::PenDefender => &PEN_DEFENDER,
+        PlanType::CentralAttacker => &CENTRAL,
+        PlanType::BackupAttacker => &BACKUP,
+        PlanType::RunUpAttacker => &RUN_UP,
+        PlanType::SimpleDefender => &SIMPLE_DEFENDER,
+        PlanType::BlockDefender => &BLOCK_DEFENDER,
+        PlanType::SecondpileAttacker => &SECOND_PILE,
+        PlanType::Velocities => &VELOCITIES,
+        PlanType::Intercept | PlanType::Halt | PlanType::Unspecified => &[],
+    }
+}
+
+/// The declaration of attribute `key` of plan `p`, [`MAX_SPEED`] included.
+pub fn attribute_spec(p: PlanType, key: &str) -> Option<&'static AttributeSpec> {
+    attributes(p).iter().chain(std::iter::once(&MAX_SPEED)).find(|a| a.name == key)
+}
+
+/// Whether `value` may be given as attribute `key` of plan `p`; the error
+/// says what the plan takes.
+pub fn check_attribute(p: PlanType, key: &str, value: f64) -> Result<(), String> {
+    let Some(a) = attribute_spec(p, key) else {
+        let known: Vec<&str> = attributes(p).iter().chain(std::iter::once(&MAX_SPEED)).map(|a| a.name).collect();
+        return Err(format!("plan {} has no attribute {key:?}; it takes {}", name(p), known.join(", ")));
+    };
+    if !(value.is_finite() && (a.min..=a.max).contains(&value)) {
+        return Err(format!("plan {} attribute {key} = {value} is out of range: {} to {} {}", name(p), a.min, a.max, a.unit));
+    }
+    Ok(())
 }
 
 /// A plan with its attributes, as a strategy file states it.
@@ -85,8 +192,15 @@ impl PlanSpec {
         PlanSpec { plan, index: 0, attributes: BTreeMap::new() }
     }
 
-    fn attr(&self, key: &str, default: f64) -> f64 {
-        self.attributes.get(key).copied().unwrap_or(default)
+    /// Attribute `key` as given, else its declared default.
+    fn attr(&self, key: &str) -> f64 {
+        self.attributes.get(key).copied().or_else(|| attribute_spec(self.plan, key).and_then(|a| a.default)).unwrap_or(0.0)
+    }
+
+    /// Attribute `key` as given, else `scene_default` (for attributes whose
+    /// default depends on the scene).
+    fn attr_or(&self, key: &str, scene_default: f64) -> f64 {
+        self.attributes.get(key).copied().unwrap_or(scene_default)
     }
 }
 
@@ -185,7 +299,7 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
     let behind = |d: f64| clamp_to_field(ball - to_goal * d);
     let mut speed = (0.0, 0.0);
     let target = match spec.plan {
-        PlanType::GoBehindBall => Target::pursuit(behind(spec.attr("distance_mm", 120.0))).facing(heading(to_goal)),
+        PlanType::GoBehindBall => Target::pursuit(behind(spec.attr("distance_mm"))).facing(heading(to_goal)),
         PlanType::Keeper => {
             // On the goal line, where the ball's path would cross it (its y
             // when it is still), inside the posts.
@@ -195,10 +309,10 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
                 y = ball.y + v.y * (OWN_GOAL.x - ball.x) / v.x;
             }
             let limit = GOAL_WIDTH_MM / 2.0 - ROBOT_SIZE_MM / 2.0;
-            Target::cosine(V2::new(OWN_GOAL.x + spec.attr("line_offset_mm", 60.0), y.clamp(-limit, limit))).facing(FRAC_PI_2)
+            Target::cosine(V2::new(OWN_GOAL.x + spec.attr("line_offset_mm"), y.clamp(-limit, limit))).facing(FRAC_PI_2)
         }
-        PlanType::FirstDefender => Target::pursuit(clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm", 150.0))),
-        PlanType::PanicShoot => Target::pursuit(ball + unit(ball - OWN_GOAL) * 100.0).through(spec.attr("speed_mm_s", 1500.0)),
+        PlanType::FirstDefender => Target::pursuit(clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm"))),
+        PlanType::PanicShoot => Target::pursuit(ball + unit(ball - OWN_GOAL) * 100.0).through(spec.attr("speed_mm_s")),
         PlanType::Intercept => Target::pursuit(ball),
         PlanType::ScoreDirect | PlanType::ScoreDirectPursuit | PlanType::RayShoot => {
             // Aim at where the ball will be when the robot gets there (RAY_SHOOT
@@ -208,13 +322,13 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
             let line = unit(THEIR_GOAL - aim_ball);
             let aligned = lined_up(me - aim_ball, line);
             let t = if aligned {
-                Target::pursuit(aim_ball + line * 150.0).through(spec.attr("speed_mm_s", 1200.0))
+                Target::pursuit(aim_ball + line * 150.0).through(spec.attr("speed_mm_s"))
             } else {
                 Target::pursuit(clamp_to_field(aim_ball - line * 120.0)).facing(heading(line))
             };
             if spec.plan == PlanType::ScoreDirect && aligned { Target { controller: Controller::Cosine, ..t } } else { t }
         }
-        PlanType::BlockBall => Target::cosine(clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm", 200.0))),
+        PlanType::BlockBall => Target::cosine(clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm"))),
         PlanType::BlockOpponent => {
             let opp = scene
                 .opponents
@@ -222,28 +336,28 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
                 .min_by(|a, b| (*a - ball).norm().total_cmp(&(*b - ball).norm()))
                 .copied()
                 .unwrap_or(ball);
-            Target::pursuit(clamp_to_field(opp + unit(OWN_GOAL - opp) * spec.attr("distance_mm", 150.0)))
+            Target::pursuit(clamp_to_field(opp + unit(OWN_GOAL - opp) * spec.attr("distance_mm")))
         }
-        PlanType::Pong => Target::cosine(ball).through(spec.attr("speed_mm_s", 800.0)),
+        PlanType::Pong => Target::cosine(ball).through(spec.attr("speed_mm_s")),
         PlanType::OffensivePosition => {
-            let x = -HALF_LENGTH_MM + FIELD_LENGTH_MM * spec.attr("x", 0.75);
+            let x = -HALF_LENGTH_MM + FIELD_LENGTH_MM * spec.attr("x");
             let y = -ball.y * 0.5;
             Target::pursuit(V2::new(x, y)).facing(heading(THEIR_GOAL - V2::new(x, y)))
         }
         PlanType::Kick => {
             let dir = V2::new(my_theta.cos(), my_theta.sin());
-            Target::pursuit(ball + dir * 100.0).through(spec.attr("speed_mm_s", 1500.0))
+            Target::pursuit(ball + dir * 100.0).through(spec.attr("speed_mm_s"))
         }
         PlanType::Spin => {
             // Spin so the robot's side sweeps the ball towards their goal.
             let side = (ball - me).perp(&V2::new(1.0, 0.0));
-            speed = (0.0, spec.attr("angular_velocity_rad_s", 12.0) * if side > 0.0 { -1.0 } else { 1.0 });
+            speed = (0.0, spec.attr("angular_velocity_rad_s") * if side > 0.0 { -1.0 } else { 1.0 });
             Target { controller: Controller::Velocities, ..Target::pursuit(me) }
         }
         PlanType::Move | PlanType::ReactiveMove => {
             let at = V2::new(
-                -HALF_LENGTH_MM + FIELD_LENGTH_MM * spec.attr("x", norm(me.x, HALF_LENGTH_MM)),
-                -HALF_WIDTH_MM + FIELD_WIDTH_MM * spec.attr("y", norm(me.y, HALF_WIDTH_MM)),
+                -HALF_LENGTH_MM + FIELD_LENGTH_MM * spec.attr_or("x", norm(me.x, HALF_LENGTH_MM)),
+                -HALF_WIDTH_MM + FIELD_WIDTH_MM * spec.attr_or("y", norm(me.y, HALF_WIDTH_MM)),
             );
             let t = if spec.plan == PlanType::Move { Target::cosine(at) } else { Target::pursuit(at) };
             match spec.attributes.get("theta_rad") {
@@ -252,38 +366,38 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
             }
         }
         PlanType::PenDefender => {
-            let d = spec.attr("line_step_mm", 100.0) * f64::from(spec.index.max(1));
+            let d = spec.attr("line_step_mm") * f64::from(spec.index.max(1));
             Target::cosine(pen_defender_spot(ball, d)).facing(FRAC_PI_2)
         }
         PlanType::CentralAttacker => {
-            let at = V2::new((ball.x - spec.attr("distance_mm", 250.0)).max(-200.0), 0.0);
+            let at = V2::new((ball.x - spec.attr("distance_mm")).max(-200.0), 0.0);
             Target::pursuit(at).facing(heading(THEIR_GOAL - at))
         }
         PlanType::Halt => Target { controller: Controller::Halt, ..Target::pursuit(me) },
         PlanType::BackupAttacker => {
-            Target::pursuit(backup_attacker_spot(ball, spec.attr("distance_mm", 600.0))).facing(heading(ball - me))
+            Target::pursuit(backup_attacker_spot(ball, spec.attr("distance_mm"))).facing(heading(ball - me))
         }
-        PlanType::RunUpAttacker => Target::pursuit(behind(spec.attr("distance_mm", 300.0))).facing(heading(to_goal)),
+        PlanType::RunUpAttacker => Target::pursuit(behind(spec.attr("distance_mm"))).facing(heading(to_goal)),
         PlanType::SimpleDefender => {
             let lanes = [-300.0, -100.0, 100.0, 300.0];
             let lane = lanes[(spec.index.clamp(1, 4) - 1) as usize];
-            let x = -HALF_LENGTH_MM + PENALTY_AREA_DEPTH_MM + spec.attr("line_offset_mm", 100.0);
+            let x = -HALF_LENGTH_MM + PENALTY_AREA_DEPTH_MM + spec.attr("line_offset_mm");
             Target::cosine(V2::new(x, (lane + ball.y * 0.3).clamp(-HALF_WIDTH_MM + 60.0, HALF_WIDTH_MM - 60.0))).facing(FRAC_PI_2)
         }
         PlanType::BlockDefender => {
             // Two defenders on the shooting line, 60 mm either side of it.
             let line = unit(ball - OWN_GOAL);
-            let at = OWN_GOAL + line * spec.attr("distance_mm", 420.0);
+            let at = OWN_GOAL + line * spec.attr("distance_mm");
             let side = if spec.index <= 1 { 1.0 } else { -1.0 };
             Target::cosine(clamp_to_field(at + V2::new(-line.y, line.x) * 60.0 * side)).facing(heading(V2::new(-line.y, line.x)))
         }
         PlanType::SecondpileAttacker => {
-            let back = unit(OWN_GOAL - ball) * spec.attr("distance_mm", 400.0);
+            let back = unit(OWN_GOAL - ball) * spec.attr("distance_mm");
             let lateral = if ball.y > 0.0 { -300.0 } else { 300.0 };
             Target::pursuit(clamp_to_field(ball + back + V2::new(0.0, lateral)))
         }
         PlanType::Velocities => {
-            speed = (spec.attr("speed_mm_s", 0.0), spec.attr("angular_velocity_rad_s", 0.0));
+            speed = (spec.attr("speed_mm_s"), spec.attr("angular_velocity_rad_s"));
             Target { controller: Controller::Velocities, ..Target::pursuit(me) }
         }
         PlanType::Unspecified => Target { controller: Controller::Halt, ..Target::pursuit(me) },
@@ -295,7 +409,7 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
         target: Some(Pose2 { x_mm: target.at.x, y_mm: target.at.y, theta_rad: target.theta.unwrap_or(0.0) }),
         use_target_heading: target.theta.is_some(),
         pass_speed_mm_s: target.pass_speed,
-        max_speed_mm_s: spec.attr("max_speed_mm_s", 0.0),
+        max_speed_mm_s: spec.attr("max_speed_mm_s"),
         speed_mm_s: speed.0,
         angular_velocity_rad_s: speed.1,
         avoid_obstacles: target.avoid,
@@ -317,6 +431,28 @@ mod tests {
     fn target(a: &Action) -> V2 {
         let t = a.target.unwrap();
         V2::new(t.x_mm, t.y_mm)
+    }
+
+    #[test]
+    fn a_declared_default_given_explicitly_changes_nothing() {
+        // Robot 1 lined up 100 mm behind the ball, so the shooting plans shoot.
+        let s = Scene { ball: V2::new(300.0, 0.0), ball_velocity: V2::zeros(), ours: vec![(1, V2::new(200.0, 0.0), 0.0)], opponents: vec![] };
+        for p in ALL {
+            let mut plain = PlanSpec::new(p);
+            plain.index = max_index(p).min(1);
+            for a in attributes(p).iter().chain(std::iter::once(&MAX_SPEED)) {
+                assert!(a.min < a.max, "{a:?}");
+                let Some(default) = a.default else { continue };
+                assert!((a.min..=a.max).contains(&default), "{}: {a:?}", name(p));
+                let mut explicit = plain.clone();
+                explicit.attributes.insert(a.name.to_owned(), default);
+                assert_eq!(action(&plain, 1, &s), action(&explicit, 1, &s), "{} {}", name(p), a.name);
+                // And the attribute is read: another value changes the action.
+                let mut other = plain.clone();
+                other.attributes.insert(a.name.to_owned(), if default == a.max { a.min } else { a.max });
+                assert_ne!(action(&plain, 1, &s), action(&other, 1, &s), "{} ignores {}", name(p), a.name);
+            }
+        }
     }
 
     #[test]
