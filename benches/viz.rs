@@ -7,7 +7,7 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use mi20::log::LoggedMsg;
-use mi20::stage::VecSink;
+use mi20::runtime::VecSink;
 
 #[path = "common.rs"]
 mod common;
@@ -22,7 +22,7 @@ fn ten_minutes() -> Vec<LoggedMsg> {
 fn to_rrd(msgs: &[LoggedMsg], path: &std::path::Path, batched: bool) {
     let rec = rerun::RecordingStreamBuilder::new("mi20-bench").save(path).expect("rrd");
     if batched {
-        mi20::viz::stream_log(&rec, msgs, mi20::viz::Selection::default()).expect("stream");
+        mi20::viz::stream_log(&rec, msgs.iter().cloned().map(Ok), mi20::viz::Selection::default()).expect("stream");
     } else {
         let mut frame = mi20::viz::Frame::new(&rec).expect("frame");
         let mut current = None;

@@ -21,6 +21,7 @@
 //!   progress.
 
 pub mod diff;
+pub mod events;
 pub mod files;
 pub mod tables;
 pub mod tournament;
@@ -30,7 +31,8 @@ use std::collections::BTreeMap;
 use polars::prelude::*;
 use serde::Serialize;
 
-use crate::field::{BALL_RADIUS_MM, GOAL_WIDTH_MM, HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM};
+pub(crate) use events::{shots_at, Scene};
+use crate::field::{BALL_RADIUS_MM, GOAL_WIDTH_MM, HALF_LENGTH_MM, ROBOT_SIZE_MM};
 use crate::log::LoggedMsg;
 use crate::msg::v1::{GameEventKind, MotionEventKind, PlanType, RecoveryOutcome, Team};
 use crate::msg::Msg;
@@ -175,80 +177,11 @@ pub struct MatchStats {
     pub thresholds: Thresholds,
 }
 
-/// Ball and robots in one frame.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct Scene {
-    t_ns: u64,
-    ball: Option<(f64, f64)>,
-    /// (team, robot id if known, x, y)
-    robots: Vec<(Team, Option<u32>, f64, f64)>,
-}
-
-fn segment_distance(a: (f64, f64), b: (f64, f64), p: (f64, f64)) -> f64 {
-    let (abx, aby) = (b.0 - a.0, b.1 - a.1);
-    let len2 = abx * abx + aby * aby;
-    let t = if len2 > 0.0 { (((p.0 - a.0) * abx + (p.1 - a.1) * aby) / len2).clamp(0.0, 1.0) } else { 0.0 };
-    (a.0 + abx * t - p.0).hypot(a.1 + aby * t - p.1)
-}
-
 /// A shot: (team, robot id if known, on goal).
 type Shot = (Team, Option<u32>, bool);
 
-/// A shot with when and where it was taken.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct TimedShot {
-    pub t_ns: u64,
-    pub team: Team,
-    pub robot_id: Option<u32>,
-    pub on_goal: bool,
-    pub x_mm: f64,
-    pub y_mm: f64,
-}
-
 fn shots(scenes: &[Scene], th: &Thresholds) -> Vec<Shot> {
     shots_at(scenes, th).into_iter().map(|s| (s.team, s.robot_id, s.on_goal)).collect()
-}
-
-pub(crate) fn shots_at(scenes: &[Scene], th: &Thresholds) -> Vec<TimedShot> {
-    let mut out = Vec::new();
-    let mut prev_speed = 0.0;
-    for w in scenes.windows(2) {
-        let (Some(a), Some(b)) = (w[0].ball, w[1].ball) else {
-            prev_speed = 0.0;
-            continue;
-        };
-        let dt = (w[1].t_ns.saturating_sub(w[0].t_ns)) as f64 * 1e-9;
-        if dt <= 0.0 || dt > 0.1 {
-            prev_speed = 0.0;
-            continue;
-        }
-        let (vx, vy) = ((b.0 - a.0) / dt, (b.1 - a.1) / dt);
-        let speed = vx.hypot(vy);
-        if speed > th.placed_speed_mm_s {
-            prev_speed = 0.0;
-            continue;
-        }
-        if speed >= th.shot_speed_mm_s && prev_speed < th.shot_speed_mm_s {
-            let kicker = w[0]
-                .robots
-                .iter()
-                .map(|r| (segment_distance(a, b, (r.2, r.3)), r))
-                .filter(|(d, _)| *d <= th.contact_mm)
-                .min_by(|x, y| x.0.total_cmp(&y.0))
-                .map(|(_, r)| *r);
-            if let Some((team, id, _, _)) = kicker {
-                let goal_x = if team == Team::Home { HALF_LENGTH_MM } else { -HALF_LENGTH_MM };
-                if (goal_x - b.0) * vx > 0.0 {
-                    let y = b.1 + vy * (goal_x - b.0) / vx;
-                    if y.abs() <= HALF_WIDTH_MM {
-                        out.push(TimedShot { t_ns: w[1].t_ns, team, robot_id: id, on_goal: y.abs() <= GOAL_WIDTH_MM / 2.0, x_mm: a.0, y_mm: a.1 });
-                    }
-                }
-            }
-        }
-        prev_speed = speed;
-    }
-    out
 }
 
 /// Ball and robots per frame from ground truth and from vision.
@@ -256,22 +189,8 @@ pub(crate) fn scenes(msgs: &[&LoggedMsg]) -> (Vec<Scene>, Vec<Scene>) {
     let (mut truth, mut vision) = (Vec::new(), Vec::new());
     for m in msgs {
         match &m.msg {
-            Msg::SimTruth(t) => truth.push(Scene {
-                t_ns: m.log_time_ns,
-                ball: t.ball.and_then(|b| b.position).map(|p| (p.x_mm, p.y_mm)),
-                robots: t
-                    .robots
-                    .iter()
-                    .filter_map(|r| r.pose.map(|p| (Team::try_from(r.team).unwrap_or(Team::Unspecified), Some(r.robot_id), p.x_mm, p.y_mm)))
-                    .collect(),
-            }),
-            Msg::Snapshot(s) => {
-                let ball = s.ball.filter(|b| b.seen).and_then(|b| b.position).map(|p| (p.x_mm, p.y_mm));
-                let mut robots: Vec<_> =
-                    s.robots.iter().filter(|r| r.seen).filter_map(|r| r.pose.map(|p| (Team::Home, Some(r.robot_id), p.x_mm, p.y_mm))).collect();
-                robots.extend(s.opponents.iter().filter_map(|o| o.position).map(|p| (Team::Away, None, p.x_mm, p.y_mm)));
-                vision.push(Scene { t_ns: m.log_time_ns, ball, robots });
-            }
+            Msg::SimTruth(t) => truth.push(Scene::of_truth(m.log_time_ns, t)),
+            Msg::Snapshot(s) => vision.push(Scene::of_snapshot(m.log_time_ns, s)),
             _ => {}
         }
     }
@@ -370,7 +289,7 @@ pub fn compute(messages: &[LoggedMsg], th: &Thresholds) -> MatchStats {
             Msg::StrategyDecisions(d) => {
                 for p in &d.players {
                     let plan = p.plan.as_ref().map_or(("?".to_owned(), 0), |pl| {
-                        (PlanType::try_from(pl.r#type).map_or("?", crate::strategy::plan::name).to_owned(), pl.r#type)
+                        (PlanType::try_from(pl.r#type).map_or("?", crate::msg::plan_name).to_owned(), pl.r#type)
                     });
                     *plans.entry(p.robot_id).or_default().entry(plan.0.clone()).or_default() += 1;
                     *states.entry(p.robot_id).or_default().entry(p.next_state.clone()).or_default() += 1;

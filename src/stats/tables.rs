@@ -39,7 +39,7 @@ pub fn tables(logs: &[(String, Vec<LoggedMsg>)], th: &Thresholds) -> PolarsResul
                         d_robot.push(i64::from(p.robot_id));
                         d_role.push(p.role.clone());
                         d_state.push(p.next_state.clone());
-                        d_plan.push(p.plan.as_ref().and_then(|pl| PlanType::try_from(pl.r#type).ok()).map_or("?", crate::strategy::plan::name).to_owned());
+                        d_plan.push(p.plan.as_ref().and_then(|pl| PlanType::try_from(pl.r#type).ok()).map_or("?", crate::msg::plan_name).to_owned());
                         d_formation.push(d.formation.clone());
                     }
                 }

@@ -36,12 +36,13 @@ use crate::msg::v1::{
     GameEventKind, MotionEventKind, Snapshot, StrategyDecisions, Team, TeamColour, WorldData,
 };
 use crate::msg::Msg;
+use crate::stats::events::{Scene, ShotDetector, TimedShot};
 use crate::stats::Thresholds;
 
-/// Frames per `send_columns` call.
-const BATCH_FRAMES: usize = 300;
-/// No kick moves a golf ball this fast; a faster jump is the referee placing it.
-const MAX_BALL_SPEED_MM_S: f64 = 8000.0;
+/// Frames per `send_columns` call: large enough that a long log costs few
+/// calls, small enough that a batch of camera frames stays a few megabytes
+/// (`mi20 view` of a 10-minute match with images peaks at about 220 MB).
+const BATCH_FRAMES: usize = 100;
 /// Ball trail length, frames (about a second).
 const TRAIL_FRAMES: usize = 33;
 
@@ -49,6 +50,8 @@ const TRAIL_FRAMES: usize = 33;
 pub enum VizError {
     #[error("Rerun: {0}")]
     Rerun(String),
+    #[error("{0}")]
+    Read(#[from] crate::log::LogError),
 }
 
 fn rr<E: std::fmt::Display>(e: E) -> VizError {
@@ -92,7 +95,7 @@ fn team_colour(team: Team, home_colour: TeamColour) -> Color {
 /// The field's lines, as strips in screen coordinates.
 pub fn field_lines() -> Vec<Vec<[f32; 2]>> {
     let mut strips = Vec::new();
-    let mut outline: Vec<[f32; 2]> = crate::sim::physics::wall_outline().iter().map(|&(x, y)| screen(x, y)).collect();
+    let mut outline: Vec<[f32; 2]> = crate::field::wall_outline().iter().map(|&(x, y)| screen(x, y)).collect();
     outline.push(outline[0]);
     strips.push(outline);
     strips.push(vec![screen(0.0, HALF_WIDTH_MM), screen(0.0, -HALF_WIDTH_MM)]);
@@ -275,9 +278,10 @@ pub struct Converter {
     home_colour: TeamColour,
     /// Image size, for the overlays.
     mapping: Option<crate::vision::geometry::Mapping>,
-    /// Ball positions for shot detection (the `stats` rule).
+    /// The last ball position, for its speed.
     ball: VecDeque<(u64, (f64, f64))>,
-    prev_ball_speed: f64,
+    /// Shots by the statistics' own rule, on the ground truth.
+    shots: ShotDetector,
     pub frames: u64,
 }
 
@@ -294,7 +298,7 @@ impl Converter {
             home_colour: TeamColour::Yellow,
             mapping: None,
             ball: VecDeque::new(),
-            prev_ball_speed: 0.0,
+            shots: ShotDetector::default(),
             frames: 0,
         }
     }
@@ -332,6 +336,9 @@ impl Converter {
                 }
                 if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
                     self.ball_at(key, t, b.x_mm, b.y_mm);
+                }
+                if let Some(shot) = self.shots.push(Scene::of_truth(t, truth), &self.th) {
+                    self.rows.texts.entry("events".to_owned()).or_default().push((key, shot_text(&shot), "WARN"));
                 }
             }
             Msg::Snapshot(s) => self.snapshot(key, prefix, s),
@@ -386,18 +393,13 @@ impl Converter {
         if self.trail.len() >= 2 {
             self.rows.strips.entry("field/ball/trail".to_owned()).or_default().push((key, self.trail.iter().copied().collect(), Color::from_u32(ORANGE), String::new()));
         }
-        // Ball speed, and shots by the statistics' rule (speed rising past
-        // the threshold), as events.
+        // Ball speed; faster than any kick, the referee put the ball back
+        // on a spot.
         if let Some(&(t0, (x0, y0))) = self.ball.back() {
             let dt = t.saturating_sub(t0) as f64 * 1e-9;
             let speed = if dt > 0.0 && dt < 0.1 { (x - x0).hypot(y - y0) / dt } else { f64::INFINITY };
-            // Faster than any kick: the referee put the ball back on a spot.
-            if speed < MAX_BALL_SPEED_MM_S {
+            if speed < self.th.placed_speed_mm_s {
                 self.rows.scalars.entry("plots/ball_speed".to_owned()).or_default().push((key, speed));
-                if speed >= self.th.shot_speed_mm_s && self.prev_ball_speed < self.th.shot_speed_mm_s {
-                    self.rows.texts.entry("events".to_owned()).or_default().push((key, format!("SHOT: ball at {speed:.0} mm/s from ({x0:.0}, {y0:.0})"), "WARN"));
-                }
-                self.prev_ball_speed = speed;
             }
         }
         self.ball.push_back((t, (x, y)));
@@ -461,7 +463,7 @@ impl Converter {
                 .plan
                 .as_ref()
                 .and_then(|pl| crate::msg::v1::PlanType::try_from(pl.r#type).ok())
-                .map_or("?", crate::strategy::plan::name)
+                .map_or("?", crate::msg::plan_name)
                 .to_owned();
             if prefix.is_empty() {
                 self.labels.insert(p.robot_id, format!("{} {} · {} · {plan}", p.robot_id, p.role, p.next_state));
@@ -474,7 +476,7 @@ impl Converter {
             let Some(fired) = p.transitions.iter().find(|t| t.fired) else { continue };
             for c in &fired.conditions {
                 let name = crate::msg::v1::Observation::try_from(c.observation)
-                    .map_or("?", crate::strategy::observation::name);
+                    .map_or("?", crate::msg::observation_name);
                 self.rows.scalars.entry(format!("{prefix}plots/observations/{}/{name}", p.robot_id)).or_default().push((key, c.value));
             }
             let now = (p.next_state.clone(), plan.clone());
@@ -483,7 +485,7 @@ impl Converter {
                     .conditions
                     .iter()
                     .map(|c| {
-                        let name = crate::msg::v1::Observation::try_from(c.observation).map_or("?", crate::strategy::observation::name);
+                        let name = crate::msg::v1::Observation::try_from(c.observation).map_or("?", crate::msg::observation_name);
                         let cmp = crate::msg::v1::Comparison::try_from(c.comparison).map_or("?", |k| match k {
                             crate::msg::v1::Comparison::Less => "<",
                             crate::msg::v1::Comparison::LessEqual => "<=",
@@ -523,7 +525,7 @@ impl Converter {
 /// A stable recording id for a log: a hash of its first original (not
 /// replayed) messages, which a replay output copies unchanged. So a replay
 /// of a match opens in the viewer as a layer over the match itself.
-pub fn recording_id(msgs: &[LoggedMsg]) -> String {
+pub fn recording_id<'a>(msgs: impl IntoIterator<Item = &'a LoggedMsg>) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |bytes: &[u8]| {
         for b in bytes {
@@ -531,7 +533,7 @@ pub fn recording_id(msgs: &[LoggedMsg]) -> String {
             h = h.wrapping_mul(0x0100_0000_01b3);
         }
     };
-    for m in msgs.iter().filter(|m| !m.channel.starts_with("/replay")).filter(|m| !matches!(m.msg, Msg::CompressedImage(_))).take(200) {
+    for m in msgs.into_iter().filter(|m| !m.channel.starts_with("/replay")).filter(|m| !matches!(m.msg, Msg::CompressedImage(_))).take(200) {
         eat(m.channel.as_bytes());
         eat(&m.log_time_ns.to_le_bytes());
         eat(&m.msg.encode());
@@ -541,14 +543,24 @@ pub fn recording_id(msgs: &[LoggedMsg]) -> String {
 
 /// Stream a recorded match to `rec`, in time order, in column batches.
 /// Returns the number of frames drawn.
-pub fn stream_log(rec: &RecordingStream, msgs: &[LoggedMsg], sel: Selection) -> Result<u64, VizError> {
+pub fn stream_log(
+    rec: &RecordingStream,
+    msgs: impl IntoIterator<Item = Result<LoggedMsg, crate::log::LogError>>,
+    sel: Selection,
+) -> Result<u64, VizError> {
     log_static(rec)?;
     let mut conv = Converter::new(sel);
     let mut frame: Option<u64> = None;
     for m in msgs {
+        let m = &m?;
         let f = m.msg.header().map_or(frame.unwrap_or(0), |h| h.frame);
         if frame.is_some_and(|cur| f != cur) {
             conv.end_frame(rec)?;
+            if conv.frames % BATCH_FRAMES as u64 == 0 {
+                // Let the sink catch up once a batch is out, so a long log
+                // is held a batch at a time and not queued whole.
+                rec.flush_blocking().map_err(rr)?;
+            }
         }
         frame = Some(f);
         conv.add(f, m);
@@ -579,5 +591,39 @@ impl Frame {
     pub fn end(&mut self, rec: &RecordingStream) -> Result<(), VizError> {
         self.conv.end_frame(rec)?;
         self.conv.finish(rec)
+    }
+}
+
+/// A shot as the events log states it.
+fn shot_text(shot: &TimedShot) -> String {
+    let side = if shot.team == Team::Away { "away" } else { "home" };
+    let robot = shot.robot_id.map_or("a robot".to_owned(), |id| format!("robot {id}"));
+    let on_goal = if shot.on_goal { ", on goal" } else { "" };
+    format!("SHOT: {side} {robot} at {:.0} mm/s from ({:.0}, {:.0}){on_goal}", shot.speed_mm_s, shot.x_mm, shot.y_mm)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::log::{Filter, LogFile};
+
+    #[test]
+    fn the_viewer_marks_exactly_the_shots_mi20_stats_counts_on_the_demo() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/demo-seed7.mcap");
+        let msgs = LogFile::open(&path).expect("demo").read_complete(&Filter::default()).expect("read");
+        let th = Thresholds::default();
+        let refs: Vec<&LoggedMsg> = msgs.iter().collect();
+        let (truth, _) = crate::stats::scenes(&refs);
+        let counted: Vec<u64> = crate::stats::shots_at(&truth, &th).iter().map(|s| s.t_ns).collect();
+        let stats = crate::stats::compute(&msgs, &th);
+        assert_eq!(stats.teams.values().map(|t| t.shots as usize).sum::<usize>(), counted.len());
+        let mut conv = Converter::new(Selection::default());
+        for m in &msgs {
+            conv.add(m.msg.header().map_or(0, |h| h.frame), m);
+        }
+        let marked: Vec<u64> =
+            conv.rows.texts["events"].iter().filter(|(_, text, _)| text.starts_with("SHOT")).map(|((_, t), _, _)| *t as u64).collect();
+        assert!(!counted.is_empty(), "the demo should hold shots to compare");
+        assert_eq!(marked, counted, "the viewer's SHOT events are not the statistics' shots");
     }
 }
