@@ -6,7 +6,7 @@ mod common;
 use common::run as mi20;
 use mi20::msg::v1::{Point2, Pose2, SimTruth, Team, TruthBall, TruthRobot};
 use mi20::sim::camera::{CameraConfig, SyntheticCamera};
-use mi20::stage::Ctx;
+use mi20::runtime::Ctx;
 use mi20::vision::identify::MatchConfig;
 use mi20::vision::{decode_image, Vision, VisionConfig};
 use rand::{Rng, SeedableRng};

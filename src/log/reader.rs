@@ -170,82 +170,24 @@ impl LogFile {
     }
 
     /// Walk every record in file order and hand each message to `on_message`.
-    /// A damaged tail ends the walk; the report says where and why.
+    /// A damaged tail ends the walk; the report says where and why. Holds one
+    /// chunk at a time.
     pub fn scan(
         &self,
         mut on_message: impl FnMut(RawMessage<'_>) -> Result<(), LogError>,
     ) -> Result<ScanReport, LogError> {
-        let buf: &[u8] = &self.bytes;
-        let file_len = buf.len() as u64;
-        let mut seen = Declared::default();
-        let mut pos = mcap::MAGIC.len();
-        let mut in_summary = false;
+        let mut walker = Walker::new(self);
+        while walker.step(&mut on_message)? {}
+        Ok(walker.report())
+    }
 
-        let end = loop {
-            if pos == buf.len() {
-                break ScanEnd::Unfinished { offset: pos as u64 };
-            }
-            let Some((opcode, body)) = record_at(buf, pos) else {
-                break ScanEnd::Truncated {
-                    offset: pos as u64,
-                    reason: "the file ends in the middle of a record".to_owned(),
-                };
-            };
-            let next = pos + 9 + body.len();
-            let record = match mcap::read::parse_record(opcode, body) {
-                Ok(r) => r,
-                Err(e) => break ScanEnd::Truncated { offset: pos as u64, reason: format!("record 0x{opcode:02x}: {e}") },
-            };
-            match record {
-                Record::Footer(_) => {
-                    if buf[next..] == *mcap::MAGIC {
-                        break ScanEnd::Complete;
-                    }
-                    break ScanEnd::Truncated {
-                        offset: next as u64,
-                        reason: "the footer is not followed by the closing magic bytes".to_owned(),
-                    };
-                }
-                Record::DataEnd(_) => in_summary = true,
-                Record::Chunk { header, data } if !in_summary => {
-                    let content = match decompress_chunk(&header, &data) {
-                        Ok(c) => c,
-                        Err(reason) => break ScanEnd::Truncated { offset: pos as u64, reason },
-                    };
-                    let mut failure = None;
-                    let mut inner = 0;
-                    while inner < content.len() {
-                        let Some((opcode, body)) = record_at(&content, inner) else {
-                            failure = Some("a chunk ends in the middle of a record".to_owned());
-                            break;
-                        };
-                        inner += 9 + body.len();
-                        let record = match mcap::read::parse_record(opcode, body) {
-                            Ok(r) => r,
-                            Err(e) => {
-                                failure = Some(format!("record 0x{opcode:02x} in a chunk: {e}"));
-                                break;
-                            }
-                        };
-                        if let Err(reason) = seen.visit(record, &mut on_message)? {
-                            failure = Some(reason);
-                            break;
-                        }
-                    }
-                    if let Some(reason) = failure {
-                        break ScanEnd::Truncated { offset: pos as u64, reason };
-                    }
-                }
-                other if !in_summary => {
-                    if let Err(reason) = seen.visit(other, &mut on_message)? {
-                        break ScanEnd::Truncated { offset: pos as u64, reason };
-                    }
-                }
-                _ => {}
-            }
-            pos = next;
-        };
-        Ok(ScanReport { channels: seen.channels, metadata: seen.metadata, messages: seen.messages, end, file_len })
+    /// The messages the filter keeps, decoded one chunk at a time and handed
+    /// out in log-time order (file order among equal times), so a log of any
+    /// length is read in the memory of a few chunks. A message that comes
+    /// earlier than one already handed out (chunks that overlap in time
+    /// further than the next chunk) is an error, not a silent reordering.
+    pub fn stream<'f>(&'f self, filter: &'f Filter) -> MessageStream<'f> {
+        MessageStream { log: self, filter, walker: Walker::new(self), buffer: BTreeMap::new(), sequence: 0, checked: BTreeSet::new(), last_ns: 0, failed: false }
     }
 
     /// Decode the messages the filter keeps, in log-time order (file order
@@ -262,12 +204,7 @@ impl LogFile {
             if !filter.keeps_time(raw.log_time_ns) {
                 return Ok(());
             }
-            let msg = Msg::decode(topic, &raw.channel.schema_name, raw.data).map_err(|source| LogError::Decode {
-                path: self.path.clone(),
-                topic: raw.channel.topic.clone(),
-                log_time_s: raw.log_time_ns as f64 * 1e-9,
-                source,
-            })?;
+            let msg = self.decode(raw.channel, topic, raw.log_time_ns, raw.data)?;
             out.push(LoggedMsg { channel: raw.channel.topic.clone(), log_time_ns: raw.log_time_ns, msg });
             Ok(())
         })?;
@@ -304,6 +241,15 @@ impl LogFile {
         }
     }
 
+    fn decode(&self, channel: &ChannelInfo, topic: Topic, log_time_ns: u64, data: &[u8]) -> Result<Msg, LogError> {
+        Msg::decode(topic, &channel.schema_name, data).map_err(|source| LogError::Decode {
+            path: self.path.clone(),
+            topic: channel.topic.clone(),
+            log_time_s: log_time_ns as f64 * 1e-9,
+            source,
+        })
+    }
+
     /// Check once per channel that mi20 can decode it.
     fn check_channel(&self, channel: &ChannelInfo, checked: &mut BTreeSet<u16>) -> Result<Topic, LogError> {
         let unknown_schema = || LogError::UnknownSchema {
@@ -322,6 +268,221 @@ impl LogFile {
             checked.insert(channel.id);
         }
         Ok(topic)
+    }
+}
+
+/// Where the next record stands, seen without decoding it.
+enum Next {
+    /// A chunk or a message whose earliest log time is this.
+    At(u64),
+    /// Another kind of record: its times are unknown until it is read.
+    Unknown,
+    /// No more messages: the data section ended, or the file did.
+    End,
+}
+
+/// A walk over a file's records, one top-level record per step.
+struct Walker<'f> {
+    log: &'f LogFile,
+    pos: usize,
+    in_summary: bool,
+    seen: Declared,
+    end: Option<ScanEnd>,
+    /// Bytes before this offset have been handed back to the kernel.
+    released: usize,
+}
+
+impl<'f> Walker<'f> {
+    fn new(log: &'f LogFile) -> Walker<'f> {
+        Walker { log, pos: mcap::MAGIC.len(), in_summary: false, seen: Declared::default(), end: None, released: 0 }
+    }
+
+    fn report(self) -> ScanReport {
+        let end = self.end.unwrap_or(ScanEnd::Unfinished { offset: self.pos as u64 });
+        ScanReport { channels: self.seen.channels, metadata: self.seen.metadata, messages: self.seen.messages, end, file_len: self.log.bytes.len() as u64 }
+    }
+
+    fn peek(&self) -> Next {
+        if self.end.is_some() || self.in_summary {
+            return Next::End;
+        }
+        match record_at(&self.log.bytes, self.pos).map(|(opcode, body)| mcap::read::parse_record(opcode, body)) {
+            Some(Ok(Record::Chunk { header, .. })) => Next::At(header.message_start_time),
+            Some(Ok(Record::Message { header, .. })) => Next::At(header.log_time),
+            Some(Ok(Record::DataEnd(_) | Record::Footer(_))) => Next::End,
+            _ => Next::Unknown,
+        }
+    }
+
+    /// Read one top-level record (a chunk with all its records). `false`
+    /// once the walk has ended; then [`Walker::report`] says how.
+    fn step(&mut self, on_message: &mut impl FnMut(RawMessage<'_>) -> Result<(), LogError>) -> Result<bool, LogError> {
+        if self.end.is_some() {
+            return Ok(false);
+        }
+        let log = self.log;
+        let buf: &'f [u8] = &log.bytes;
+        let pos = self.pos;
+        if pos == buf.len() {
+            self.end = Some(ScanEnd::Unfinished { offset: pos as u64 });
+            return Ok(false);
+        }
+        let Some((opcode, body)) = record_at(buf, pos) else {
+            self.end = Some(ScanEnd::Truncated { offset: pos as u64, reason: "the file ends in the middle of a record".to_owned() });
+            return Ok(false);
+        };
+        let next = pos + 9 + body.len();
+        let record = match mcap::read::parse_record(opcode, body) {
+            Ok(r) => r,
+            Err(e) => {
+                self.end = Some(ScanEnd::Truncated { offset: pos as u64, reason: format!("record 0x{opcode:02x}: {e}") });
+                return Ok(false);
+            }
+        };
+        match record {
+            Record::Footer(_) => {
+                self.end = Some(if buf[next..] == *mcap::MAGIC {
+                    ScanEnd::Complete
+                } else {
+                    ScanEnd::Truncated { offset: next as u64, reason: "the footer is not followed by the closing magic bytes".to_owned() }
+                });
+                return Ok(false);
+            }
+            Record::DataEnd(_) => self.in_summary = true,
+            Record::Chunk { header, data } if !self.in_summary => {
+                let content = match decompress_chunk(&header, &data) {
+                    Ok(c) => c,
+                    Err(reason) => {
+                        self.end = Some(ScanEnd::Truncated { offset: pos as u64, reason });
+                        return Ok(false);
+                    }
+                };
+                let mut inner = 0;
+                while inner < content.len() {
+                    let Some((opcode, body)) = record_at(&content, inner) else {
+                        self.end = Some(ScanEnd::Truncated { offset: pos as u64, reason: "a chunk ends in the middle of a record".to_owned() });
+                        return Ok(false);
+                    };
+                    inner += 9 + body.len();
+                    let record = match mcap::read::parse_record(opcode, body) {
+                        Ok(r) => r,
+                        Err(e) => {
+                            self.end = Some(ScanEnd::Truncated { offset: pos as u64, reason: format!("record 0x{opcode:02x} in a chunk: {e}") });
+                            return Ok(false);
+                        }
+                    };
+                    if let Err(reason) = self.seen.visit(record, on_message)? {
+                        self.end = Some(ScanEnd::Truncated { offset: pos as u64, reason });
+                        return Ok(false);
+                    }
+                }
+            }
+            other if !self.in_summary => {
+                if let Err(reason) = self.seen.visit(other, on_message)? {
+                    self.end = Some(ScanEnd::Truncated { offset: pos as u64, reason });
+                    return Ok(false);
+                }
+            }
+            _ => {}
+        }
+        self.pos = next;
+        self.release();
+        Ok(true)
+    }
+
+    /// Hand the pages already read back to the kernel, so a walk over a
+    /// large mapped file keeps a few chunks resident, not the whole file.
+    fn release(&mut self) {
+        const STEP: usize = 16 << 20;
+        if let Bytes::Mapped(map) = &self.log.bytes
+            && self.pos >= self.released + STEP
+        {
+            let upto = self.pos & !4095;
+            // SAFETY: the map is read-only and private to this LogFile; the
+            // released pages lie before the read position, and no borrow of
+            // them outlives the record they belonged to (messages are decoded
+            // into owned values). A page touched again is read from the file.
+            let _ = unsafe { map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, self.released, upto - self.released) };
+            self.released = upto;
+        }
+    }
+}
+
+/// The decoded messages of a log in log-time order; see [`LogFile::stream`].
+pub struct MessageStream<'f> {
+    log: &'f LogFile,
+    filter: &'f Filter,
+    walker: Walker<'f>,
+    /// Decoded messages not yet handed out, by (log time, file order).
+    buffer: BTreeMap<(u64, u64), LoggedMsg>,
+    sequence: u64,
+    checked: BTreeSet<u16>,
+    last_ns: u64,
+    failed: bool,
+}
+
+impl MessageStream<'_> {
+    /// How the walk ended (read to the end first), and what the file
+    /// declared.
+    pub fn finish(mut self) -> Result<ScanReport, LogError> {
+        while self.walker.step(&mut |_| Ok(()))? {}
+        Ok(self.walker.report())
+    }
+
+    /// Read the next record into the buffer.
+    fn fill(&mut self) -> Result<bool, LogError> {
+        let (log, filter) = (self.log, self.filter);
+        let (buffer, sequence, checked) = (&mut self.buffer, &mut self.sequence, &mut self.checked);
+        self.walker.step(&mut |raw: RawMessage<'_>| {
+            if !filter.keeps_channel(&raw.channel.topic) {
+                return Ok(());
+            }
+            let topic = log.check_channel(raw.channel, checked)?;
+            if !filter.keeps_time(raw.log_time_ns) {
+                return Ok(());
+            }
+            let msg = log.decode(raw.channel, topic, raw.log_time_ns, raw.data)?;
+            buffer.insert((raw.log_time_ns, *sequence), LoggedMsg { channel: raw.channel.topic.clone(), log_time_ns: raw.log_time_ns, msg });
+            *sequence += 1;
+            Ok(())
+        })
+    }
+}
+
+impl Iterator for MessageStream<'_> {
+    type Item = Result<LoggedMsg, LogError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
+        }
+        loop {
+            if let Some((&(t, _), _)) = self.buffer.first_key_value() {
+                let safe = match self.walker.peek() {
+                    Next::At(next_ns) => t <= next_ns,
+                    Next::End => true,
+                    Next::Unknown => false,
+                };
+                if safe {
+                    let (_, m) = self.buffer.pop_first()?;
+                    if m.log_time_ns < self.last_ns {
+                        self.failed = true;
+                        return Some(Err(LogError::TimeOrder { path: self.log.path.clone(), topic: m.channel, log_time_s: m.log_time_ns as f64 * 1e-9 }));
+                    }
+                    self.last_ns = m.log_time_ns;
+                    return Some(Ok(m));
+                }
+            }
+            match self.fill() {
+                Ok(true) => {}
+                Ok(false) if self.buffer.is_empty() => return None,
+                Ok(false) => {}
+                Err(e) => {
+                    self.failed = true;
+                    return Some(Err(e));
+                }
+            }
+        }
     }
 }
 
@@ -401,29 +562,48 @@ impl Declared {
     }
 }
 
-/// Largest uncompressed chunk the reader accepts.
-pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+/// Largest uncompressed chunk the reader accepts: 256 MiB, 64 times the
+/// chunks mi20 writes, and room for a chunk that holds one large image.
+pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
 
-/// Decompress a chunk and check it against its header. Done here rather
-/// than by the mcap crate's chunk reader, which allocates whatever a damaged
-/// length field claims and so aborts the process on a bad file.
+/// Largest ratio of a chunk's uncompressed to its compressed size. Real
+/// chunks (protobuf messages, JPEG frames) compress at most tens of times;
+/// a chunk of zeros that claims a gigabyte from a few kilobytes is a bomb.
+pub const MAX_COMPRESSION_RATIO: u64 = 1024;
+
+/// Decompress a chunk and check it against its header. Every size is
+/// checked before anything is allocated, and the output grows with what the
+/// data really holds, never by what a damaged length field claims.
 fn decompress_chunk<'a>(header: &mcap::records::ChunkHeader, data: &'a [u8]) -> Result<Cow<'a, [u8]>, String> {
     let claimed = header.uncompressed_size;
     if claimed > MAX_CHUNK_BYTES {
         return Err(format!("a chunk claims {claimed} bytes uncompressed, more than the {MAX_CHUNK_BYTES} mi20 accepts"));
     }
+    let compressed = data.len() as u64;
+    if header.compression.is_empty() && claimed != compressed {
+        return Err(format!("an uncompressed chunk holds {compressed} bytes, its header says {claimed}"));
+    }
+    if claimed > compressed.saturating_mul(MAX_COMPRESSION_RATIO).max(64 << 10) {
+        return Err(format!(
+            "a chunk claims {claimed} bytes uncompressed from {compressed} compressed, a ratio over the {MAX_COMPRESSION_RATIO} mi20 accepts"
+        ));
+    }
     let size = claimed as usize;
+    // Read at most one byte more than claimed, to tell "too long" apart.
+    let inflate = |reader: &mut dyn std::io::Read, what: &str| -> Result<Vec<u8>, String> {
+        // Reserve for a chunk of the size mi20 writes at most; grow past it
+        // only as the data really holds more.
+        let mut out = Vec::with_capacity(size.min(8 << 20));
+        reader.take(claimed + 1).read_to_end(&mut out).map_err(|e| format!("a{what} chunk does not decompress: {e}"))?;
+        Ok(out)
+    };
     let content: Cow<'a, [u8]> = match header.compression.as_str() {
         "" => Cow::Borrowed(data),
-        "zstd" => Cow::Owned(zstd::bulk::decompress(data, size).map_err(|e| format!("a zstd chunk does not decompress: {e}"))?),
-        "lz4" => {
-            let mut out = Vec::with_capacity(size);
-            lz4_flex::frame::FrameDecoder::new(data)
-                .take(claimed + 1)
-                .read_to_end(&mut out)
-                .map_err(|e| format!("an lz4 chunk does not decompress: {e}"))?;
-            Cow::Owned(out)
+        "zstd" => {
+            let mut decoder = zstd::stream::read::Decoder::with_buffer(data).map_err(|e| format!("a zstd chunk does not decompress: {e}"))?;
+            Cow::Owned(inflate(&mut decoder, " zstd")?)
         }
+        "lz4" => Cow::Owned(inflate(&mut lz4_flex::frame::FrameDecoder::new(data), "n lz4")?),
         other => return Err(format!("chunk compression {other:?} is not supported (mi20 reads zstd, lz4 and none)")),
     };
     if content.len() != size {

@@ -28,15 +28,12 @@ pub struct RecordingMeta {
 }
 
 impl RecordingMeta {
-    /// Metadata with the tool version, the command line, the seed and the
-    /// configuration (as JSON).
-    pub fn new(command_line: &str, seed: u64, config_json: &str) -> Self {
+    /// Metadata with the tool, its version and the command line.
+    pub fn new(command_line: &str) -> Self {
         let mut entries = BTreeMap::new();
         entries.insert("tool".to_owned(), "mi20".to_owned());
         entries.insert("tool_version".to_owned(), env!("CARGO_PKG_VERSION").to_owned());
         entries.insert("command_line".to_owned(), command_line.to_owned());
-        entries.insert("seed".to_owned(), seed.to_string());
-        entries.insert("config".to_owned(), config_json.to_owned());
         RecordingMeta { entries }
     }
 
