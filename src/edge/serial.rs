@@ -235,7 +235,10 @@ mod tests {
         let wheels = [WheelSpeeds { left_mm_s: 300.0, right_mm_s: 300.0 }; crate::field::TEAM_SIZE];
         assert!(link.send(Packet { sequence: 0, halt: false, spin: false, wheels }));
         // The pipeline now sends nothing: the next packets are halts.
-        let got = read_until(&pty.master, |p| p.len() >= 3);
+        // One thread writes the packets in turn and counts each after its
+        // write returns: once the fourth has arrived, the second and third
+        // are counted.
+        let got = read_until(&pty.master, |p| p.len() >= 4);
         assert!(!got[0].halt && got[0].wheels[0].left_mm_s == 300.0);
         assert!(got[1..].iter().all(|p| p.halt), "{got:?}");
         assert!(link.stats().halts_sent.load(Ordering::Relaxed) >= 2);
