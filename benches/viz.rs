@@ -22,7 +22,7 @@ fn ten_minutes() -> Vec<LoggedMsg> {
 fn to_rrd(msgs: &[LoggedMsg], path: &std::path::Path, batched: bool) {
     let rec = rerun::RecordingStreamBuilder::new("mi20-bench").save(path).expect("rrd");
     if batched {
-        mi20::viz::stream_log(&rec, msgs.iter().cloned().map(Ok), mi20::viz::Selection::default()).expect("stream");
+        mi20::viz::stream_log(&rec, msgs.iter().map(Ok), mi20::viz::Selection::default()).expect("stream");
     } else {
         let mut frame = mi20::viz::Frame::new(&rec).expect("frame");
         let mut current = None;

@@ -543,24 +543,20 @@ pub fn recording_id<'a>(msgs: impl IntoIterator<Item = &'a LoggedMsg>) -> String
 
 /// Stream a recorded match to `rec`, in time order, in column batches.
 /// Returns the number of frames drawn.
-pub fn stream_log(
+pub fn stream_log<M: std::borrow::Borrow<LoggedMsg>>(
     rec: &RecordingStream,
-    msgs: impl IntoIterator<Item = Result<LoggedMsg, crate::log::LogError>>,
+    msgs: impl IntoIterator<Item = Result<M, crate::log::LogError>>,
     sel: Selection,
 ) -> Result<u64, VizError> {
     log_static(rec)?;
     let mut conv = Converter::new(sel);
     let mut frame: Option<u64> = None;
     for m in msgs {
-        let m = &m?;
+        let m = m?;
+        let m = m.borrow();
         let f = m.msg.header().map_or(frame.unwrap_or(0), |h| h.frame);
         if frame.is_some_and(|cur| f != cur) {
             conv.end_frame(rec)?;
-            if conv.frames % BATCH_FRAMES as u64 == 0 {
-                // Let the sink catch up once a batch is out, so a long log
-                // is held a batch at a time and not queued whole.
-                rec.flush_blocking().map_err(rr)?;
-            }
         }
         frame = Some(f);
         conv.add(f, m);
