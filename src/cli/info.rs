@@ -8,6 +8,7 @@ use serde::Serialize;
 use super::InfoArgs;
 use crate::config::{RunConfig, WorldSetup, METADATA_KEY};
 use crate::log::{LogFile, ScanEnd, ScanReport, METADATA_NAME};
+use crate::pipeline::Slot;
 use crate::msg::Topic;
 
 /// One channel's line of `mi20 info`.
@@ -204,13 +205,20 @@ fn print_table(s: &LogSummary) {
 /// The parts of a run configuration a person looks for first.
 fn print_run(run: &RunConfig) {
     println!("  seed {}, a frame every {:.2} ms ({:.1} fps), dead time {:.1} ms", run.seed, run.timing.frame_period_ms(), run.timing.fps(), run.timing.dead_time_ms);
-    for (slot, implementation) in run.implementations() {
-        println!("  {slot:<10} {implementation}");
-    }
-    let s = &run.strategy.home;
-    println!("  strategy   {} from {} ({})", s.name, s.origin, s.content_hash);
-    if let WorldSetup::Physics { away, .. } = &run.world {
-        println!("  opponent   {} from {} ({})", away.name, away.origin, away.content_hash);
+    for slot in Slot::ALL {
+        let what = match slot {
+            Slot::Strategy => {
+                let s = &run.strategy.home;
+                format!(": {} from {} ({})", s.name, s.origin, s.content_hash)
+            }
+            Slot::World => match &run.world {
+                WorldSetup::Physics { away, .. } => format!(", opponent {} from {} ({})", away.name, away.origin, away.content_hash),
+                WorldSetup::Camera { source } => format!(": {source}"),
+                _ => String::new(),
+            },
+            _ => String::new(),
+        };
+        println!("  {:<10} {}{what}", slot.name(), slot.implementation(run));
     }
     if let Some(c) = &run.vision.calibration {
         println!("  vision calibration from {} ({} bytes, stored)", c.origin, c.text.len());
