@@ -2,8 +2,10 @@
 //!
 //! Pure conversion: the caller owns the [`rerun::RecordingStream`] (file,
 //! viewer or server, chosen at the edge) and this module only logs to it.
-//! Recorded logs go in bulk through `send_columns`, a few hundred frames per
-//! call; a live match goes frame by frame through [`Frame`].
+//! Recorded logs go in bulk through `send_columns`, 100 frames per call
+//! (`rows.rs` batches them); a live match goes frame by frame through
+//! [`Frame`]. `layout.rs` holds the static picture: field lines, colours,
+//! robot outlines and the default blueprint.
 //!
 //! Entities, in field millimetres with +x towards the opponent's goal and +y
 //! up on screen (Rerun's 2D views put +y down, so y is negated):
@@ -26,9 +28,7 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
-use rerun::{
-    Boxes2D, Color, EncodedImage, LineStrips2D, Points2D, RecordingStream, Scalars, StateChange, TextLog, TimeColumn,
-};
+use rerun::{Color, RecordingStream};
 
 use crate::field::*;
 use crate::log::LoggedMsg;
@@ -38,6 +38,12 @@ use crate::msg::v1::{
 use crate::msg::Msg;
 use crate::stats::events::{Scene, ShotDetector, TimedShot};
 use crate::stats::Thresholds;
+use layout::{robot_outline, screen, team_colour, BLUE, ORANGE, TARGET, WHITE, YELLOW};
+pub use layout::{blueprint, field_lines, log_static};
+use rows::Rows;
+
+mod layout;
+mod rows;
 
 /// Frames per `send_columns` call: large enough that a long log costs few
 /// calls, small enough that a batch of camera frames stays a few megabytes
@@ -73,193 +79,6 @@ impl Selection {
     }
     fn keeps_robot(&self, id: u32) -> bool {
         self.robot.is_none_or(|r| r == id)
-    }
-}
-
-/// Screen position of a field point.
-fn screen(x_mm: f64, y_mm: f64) -> [f32; 2] {
-    [x_mm as f32, -y_mm as f32]
-}
-
-const YELLOW: u32 = 0xfad214ff;
-const BLUE: u32 = 0x286efaff;
-const ORANGE: u32 = 0xff8200ff;
-const WHITE: u32 = 0xe6e6e6ff;
-const TARGET: u32 = 0x78e678ff;
-
-fn team_colour(team: Team, home_colour: TeamColour) -> Color {
-    let home_yellow = home_colour != TeamColour::Blue;
-    if (team == Team::Home) == home_yellow { Color::from_u32(YELLOW) } else { Color::from_u32(BLUE) }
-}
-
-/// The field's lines, as strips in screen coordinates.
-pub fn field_lines() -> Vec<Vec<[f32; 2]>> {
-    let mut strips = Vec::new();
-    let mut outline: Vec<[f32; 2]> = crate::field::wall_outline().iter().map(|&(x, y)| screen(x, y)).collect();
-    outline.push(outline[0]);
-    strips.push(outline);
-    strips.push(vec![screen(0.0, HALF_WIDTH_MM), screen(0.0, -HALF_WIDTH_MM)]);
-    let circle: Vec<[f32; 2]> = (0..=64)
-        .map(|k| {
-            let a = f64::from(k) / 64.0 * std::f64::consts::TAU;
-            screen(CENTRE_CIRCLE_RADIUS_MM * a.cos(), CENTRE_CIRCLE_RADIUS_MM * a.sin())
-        })
-        .collect();
-    strips.push(circle);
-    for side in [-1.0, 1.0] {
-        let gx = side * HALF_LENGTH_MM;
-        for (depth, width) in [(GOAL_AREA_DEPTH_MM, GOAL_AREA_WIDTH_MM), (PENALTY_AREA_DEPTH_MM, PENALTY_AREA_WIDTH_MM)] {
-            let (ix, hw) = (gx - side * depth, width / 2.0);
-            strips.push(vec![screen(gx, hw), screen(ix, hw), screen(ix, -hw), screen(gx, -hw)]);
-        }
-        // The goal line across the mouth.
-        strips.push(vec![screen(gx, GOAL_WIDTH_MM / 2.0), screen(gx, -GOAL_WIDTH_MM / 2.0)]);
-    }
-    strips
-}
-
-fn robot_outline(x: f64, y: f64, theta: f64) -> Vec<[f32; 2]> {
-    let h = ROBOT_SIZE_MM / 2.0;
-    let (s, c) = theta.sin_cos();
-    let corner = |px: f64, py: f64| screen(x + c * px - s * py, y + s * px + c * py);
-    // The outline, then a tick from the centre to the front.
-    vec![corner(h, h), corner(-h, h), corner(-h, -h), corner(h, -h), corner(h, h), corner(h, 0.0), corner(0.0, 0.0)]
-}
-
-/// Everything static: the field, and the layout of the views.
-pub fn blueprint() -> rerun::blueprint::Blueprint {
-    use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, StateTimelineView, Tabs, TextLogView, TimeSeriesView, Vertical};
-    Blueprint::new(Horizontal::new([
-        Vertical::new([
-            Spatial2DView::new("field").with_origin("/field").into(),
-            Tabs::new([
-                TextLogView::new("decisions").with_origin("/decisions").into(),
-                TextLogView::new("events").with_origin("/events").into(),
-                StateTimelineView::new("FSM states").with_origin("/fsm").into(),
-            ])
-            .into(),
-        ])
-        .with_row_shares([3.0, 1.0])
-        .into(),
-        Vertical::new([
-            Spatial2DView::new("camera").with_origin("/camera").into(),
-            TimeSeriesView::new("commanded vs observed speed").with_origin("/plots/speed").into(),
-            TimeSeriesView::new("ball speed").with_origin("/plots/ball_speed").into(),
-            TimeSeriesView::new("observations").with_origin("/plots/observations").into(),
-        ])
-        .into(),
-    ]))
-}
-
-/// Log the static field.
-pub fn log_static(rec: &RecordingStream) -> Result<(), VizError> {
-    rec.log_static("field/lines", &LineStrips2D::new(field_lines()).with_colors([Color::from_u32(WHITE)]).with_radii([4.0])).map_err(rr)
-}
-
-/// One frame's rows for every entity, before they are batched.
-#[derive(Default)]
-struct Rows {
-    /// Per entity: (frame, log time ns) and the row's parts.
-    strips: BTreeMap<String, Vec<((i64, i64), Vec<[f32; 2]>, Color, String)>>,
-    points: BTreeMap<String, Vec<((i64, i64), Vec<[f32; 2]>, Vec<Color>, Vec<String>, f32)>>,
-    boxes: BTreeMap<String, Vec<((i64, i64), Vec<[f32; 2]>, Vec<[f32; 2]>, Vec<Color>)>>,
-    images: Vec<((i64, i64), Vec<u8>)>,
-    scalars: BTreeMap<String, Vec<((i64, i64), f64)>>,
-    states: BTreeMap<String, Vec<((i64, i64), String)>>,
-    texts: BTreeMap<String, Vec<((i64, i64), String, &'static str)>>,
-    frames: usize,
-}
-
-impl Rows {
-    fn is_empty(&self) -> bool {
-        self.frames == 0
-    }
-
-    fn send(&mut self, rec: &RecordingStream) -> Result<(), VizError> {
-        fn index(keys: &[(i64, i64)]) -> [TimeColumn; 2] {
-            [
-                TimeColumn::new_sequence("frame", keys.iter().map(|k| k.0)),
-                TimeColumn::new_duration_nanos("log_time", keys.iter().map(|k| k.1)),
-            ]
-        }
-        for (entity, rows) in std::mem::take(&mut self.strips) {
-            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
-            let (mut strips, mut colors, mut labels) = (Vec::new(), Vec::new(), Vec::new());
-            for (_, strip, colour, label) in rows {
-                strips.push(strip);
-                colors.push(colour);
-                labels.push(label);
-            }
-            let columns = LineStrips2D::new(strips).with_colors(colors).with_labels(labels).columns_of_unit_batches().map_err(rr)?;
-            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
-        }
-        for (entity, rows) in std::mem::take(&mut self.points) {
-            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
-            let lengths: Vec<usize> = rows.iter().map(|r| r.1.len()).collect();
-            let radius = rows.first().map_or(5.0, |r| r.4);
-            let mut positions = Vec::new();
-            let mut colors = Vec::new();
-            let mut labels = Vec::new();
-            let mut radii = Vec::new();
-            for r in rows {
-                radii.extend(std::iter::repeat_n(radius, r.1.len()));
-                positions.extend(r.1);
-                colors.extend(r.2);
-                labels.extend(r.3);
-            }
-            let mut points = Points2D::new(positions).with_colors(colors).with_radii(radii);
-            if labels.len() == lengths.iter().sum::<usize>() {
-                points = points.with_labels(labels);
-            }
-            let columns = points.columns(lengths).map_err(rr)?;
-            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
-        }
-        for (entity, rows) in std::mem::take(&mut self.boxes) {
-            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
-            let lengths: Vec<usize> = rows.iter().map(|r| r.1.len()).collect();
-            let (mut mins, mut sizes, mut colors) = (Vec::new(), Vec::new(), Vec::new());
-            for r in rows {
-                mins.extend(r.1);
-                sizes.extend(r.2);
-                colors.extend(r.3);
-            }
-            let columns = Boxes2D::from_mins_and_sizes(mins, sizes).with_colors(colors).columns(lengths).map_err(rr)?;
-            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
-        }
-        if !self.images.is_empty() {
-            let rows = std::mem::take(&mut self.images);
-            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
-            let blobs: Vec<rerun::components::Blob> = rows.into_iter().map(|r| r.1.into()).collect();
-            let n = blobs.len();
-            let columns = EncodedImage::update_fields()
-                .with_many_blob(blobs)
-                .with_many_media_type(std::iter::repeat_n(rerun::components::MediaType::jpeg(), n))
-                .columns_of_unit_batches()
-                .map_err(rr)?;
-            rec.send_columns("camera/image", index(&keys), columns).map_err(rr)?;
-        }
-        for (entity, rows) in std::mem::take(&mut self.scalars) {
-            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
-            let columns = Scalars::new(rows.iter().map(|r| r.1)).columns_of_unit_batches().map_err(rr)?;
-            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
-        }
-        for (entity, rows) in std::mem::take(&mut self.states) {
-            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
-            let columns = StateChange::new().with_state(rows.into_iter().map(|r| r.1)).columns_of_unit_batches().map_err(rr)?;
-            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
-        }
-        for (entity, rows) in std::mem::take(&mut self.texts) {
-            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
-            let levels: Vec<&'static str> = rows.iter().map(|r| r.2).collect();
-            let columns = TextLog::update_fields()
-                .with_many_text(rows.into_iter().map(|r| r.1))
-                .with_many_level(levels)
-                .columns_of_unit_batches()
-                .map_err(rr)?;
-            rec.send_columns(entity, index(&keys), columns).map_err(rr)?;
-        }
-        self.frames = 0;
-        Ok(())
     }
 }
 

@@ -1,0 +1,89 @@
+//! The picture every view starts from: the field in screen coordinates,
+//! the colours, robot outlines, the static field lines and the default
+//! blueprint.
+
+use rerun::{Color, LineStrips2D, RecordingStream};
+
+use super::{rr, VizError};
+use crate::field::*;
+use crate::msg::v1::{Team, TeamColour};
+
+/// Screen position of a field point.
+pub(super) fn screen(x_mm: f64, y_mm: f64) -> [f32; 2] {
+    [x_mm as f32, -y_mm as f32]
+}
+
+pub(super) const YELLOW: u32 = 0xfad214ff;
+pub(super) const BLUE: u32 = 0x286efaff;
+pub(super) const ORANGE: u32 = 0xff8200ff;
+pub(super) const WHITE: u32 = 0xe6e6e6ff;
+pub(super) const TARGET: u32 = 0x78e678ff;
+
+pub(super) fn team_colour(team: Team, home_colour: TeamColour) -> Color {
+    let home_yellow = home_colour != TeamColour::Blue;
+    if (team == Team::Home) == home_yellow { Color::from_u32(YELLOW) } else { Color::from_u32(BLUE) }
+}
+
+/// The field's lines, as strips in screen coordinates.
+pub fn field_lines() -> Vec<Vec<[f32; 2]>> {
+    let mut strips = Vec::new();
+    let mut outline: Vec<[f32; 2]> = crate::field::wall_outline().iter().map(|&(x, y)| screen(x, y)).collect();
+    outline.push(outline[0]);
+    strips.push(outline);
+    strips.push(vec![screen(0.0, HALF_WIDTH_MM), screen(0.0, -HALF_WIDTH_MM)]);
+    let circle: Vec<[f32; 2]> = (0..=64)
+        .map(|k| {
+            let a = f64::from(k) / 64.0 * std::f64::consts::TAU;
+            screen(CENTRE_CIRCLE_RADIUS_MM * a.cos(), CENTRE_CIRCLE_RADIUS_MM * a.sin())
+        })
+        .collect();
+    strips.push(circle);
+    for side in [-1.0, 1.0] {
+        let gx = side * HALF_LENGTH_MM;
+        for (depth, width) in [(GOAL_AREA_DEPTH_MM, GOAL_AREA_WIDTH_MM), (PENALTY_AREA_DEPTH_MM, PENALTY_AREA_WIDTH_MM)] {
+            let (ix, hw) = (gx - side * depth, width / 2.0);
+            strips.push(vec![screen(gx, hw), screen(ix, hw), screen(ix, -hw), screen(gx, -hw)]);
+        }
+        // The goal line across the mouth.
+        strips.push(vec![screen(gx, GOAL_WIDTH_MM / 2.0), screen(gx, -GOAL_WIDTH_MM / 2.0)]);
+    }
+    strips
+}
+
+pub(super) fn robot_outline(x: f64, y: f64, theta: f64) -> Vec<[f32; 2]> {
+    let h = ROBOT_SIZE_MM / 2.0;
+    let (s, c) = theta.sin_cos();
+    let corner = |px: f64, py: f64| screen(x + c * px - s * py, y + s * px + c * py);
+    // The outline, then a tick from the centre to the front.
+    vec![corner(h, h), corner(-h, h), corner(-h, -h), corner(h, -h), corner(h, h), corner(h, 0.0), corner(0.0, 0.0)]
+}
+
+/// Everything static: the field, and the layout of the views.
+pub fn blueprint() -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, StateTimelineView, Tabs, TextLogView, TimeSeriesView, Vertical};
+    Blueprint::new(Horizontal::new([
+        Vertical::new([
+            Spatial2DView::new("field").with_origin("/field").into(),
+            Tabs::new([
+                TextLogView::new("decisions").with_origin("/decisions").into(),
+                TextLogView::new("events").with_origin("/events").into(),
+                StateTimelineView::new("FSM states").with_origin("/fsm").into(),
+            ])
+            .into(),
+        ])
+        .with_row_shares([3.0, 1.0])
+        .into(),
+        Vertical::new([
+            Spatial2DView::new("camera").with_origin("/camera").into(),
+            TimeSeriesView::new("commanded vs observed speed").with_origin("/plots/speed").into(),
+            TimeSeriesView::new("ball speed").with_origin("/plots/ball_speed").into(),
+            TimeSeriesView::new("observations").with_origin("/plots/observations").into(),
+        ])
+        .into(),
+    ]))
+}
+
+/// Log the static field.
+pub fn log_static(rec: &RecordingStream) -> Result<(), VizError> {
+    rec.log_static("field/lines", &LineStrips2D::new(field_lines()).with_colors([Color::from_u32(WHITE)]).with_radii([4.0])).map_err(rr)
+}
