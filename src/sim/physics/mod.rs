@@ -177,8 +177,6 @@ pub struct PhysicsWorld {
     last_time_ns: Option<u64>,
     /// Where and since when the ball has lain still.
     still_since: (f64, f64, u64),
-    /// Each team's kick-off formation, home first.
-    kick_off: [KickOff; 2],
 }
 
 impl PhysicsWorld {
@@ -259,10 +257,8 @@ impl PhysicsWorld {
             &mut engine.bodies,
         );
         let away = (teams.away)().map_err(|e| format!("the opponent: {e}"))?;
-        let kick_off = [teams.home_kick_off, teams.away_kick_off];
         let mut world = PhysicsWorld {
             teams,
-            kick_off,
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             home_rx: Receiver::new(config.dead_time_ms),
             away_rx: Receiver::new(config.dead_time_ms),

@@ -21,7 +21,7 @@ impl PhysicsWorld {
         for i in 0..self.robots.len() {
             let (team, id) = (self.robots[i].team, self.robots[i].id as usize);
             let side = if team == Team::Home { 1.0 } else { -1.0 };
-            let formation = &self.kick_off[usize::from(team != Team::Home)];
+            let formation = if team == Team::Home { &self.teams.home_kick_off } else { &self.teams.away_kick_off };
             let (x, y) = if team == kicker { formation.attack[id] } else { formation.defend[id] };
             let jitter: f64 = self.rng.random_range(-KICK_OFF_JITTER_MM..KICK_OFF_JITTER_MM);
             let theta = if side > 0.0 { 0.0 } else { std::f64::consts::PI };
