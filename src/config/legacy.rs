@@ -35,16 +35,18 @@ pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<Ru
         None => Value::Object(Default::default()),
     };
     let section = |key: &str| config.get(key).cloned().filter(|v| !v.is_null());
-    let typed = |key: &str, what: &str| -> Result<Value, ConfigError> {
-        Ok(section(key).unwrap_or_else(|| Value::Object(Default::default())))
-            .and_then(|v| if v.is_object() { Ok(v) } else { Err(invalid(format!("mi20.config {what} is not a JSON object"))) })
+    // A settings table, absent meaning every default.
+    let typed = |key: &str| match section(key) {
+        None => Ok(Value::Object(Default::default())),
+        Some(v) if v.is_object() => Ok(v),
+        Some(_) => Err(invalid(format!("mi20.config {key} is not a JSON object"))),
     };
     let implementation = |slot: &str, default: &str| pipeline.get(slot).cloned().unwrap_or_else(|| default.to_owned());
 
-    let estimator: EstimatorConfig = serde_json::from_value(typed("estimator", "estimator")?)
+    let estimator: EstimatorConfig = serde_json::from_value(typed("estimator")?)
         .map_err(|e| invalid(format!("mi20.config estimator: {e}")))?;
     let motion: MotionConfig =
-        serde_json::from_value(typed("motion", "motion")?).map_err(|e| invalid(format!("mi20.config motion: {e}")))?;
+        serde_json::from_value(typed("motion")?).map_err(|e| invalid(format!("mi20.config motion: {e}")))?;
     let home = config.pointer("/strategy/home").and_then(Value::as_str).ok_or_else(|| {
         invalid("mi20.config has no strategy.home, so the strategy that ran is unknown".to_owned())
     })?;
@@ -73,8 +75,9 @@ pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<Ru
         .and_then(Value::as_str)
         .map(|text| TextFile { origin: "the vision calibration stored in the log".to_owned(), text: text.to_owned() });
     let seed = meta.get("seed").and_then(|s| s.parse().ok()).unwrap_or(0);
-    let stuck_frames = motion.stuck.dead_time_frames;
-    let mut run = RunConfig {
+    // Not finished: the previous build fixed the stuck window (and gave the
+    // world its own dead time), so the settings stay as they ran.
+    Ok(RunConfig {
         version: RUN_CONFIG_VERSION,
         seed,
         timing,
@@ -84,11 +87,7 @@ pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<Ru
         strategy: StrategySetup { implementation: implementation("strategy", "fsm"), home },
         motion: MotionSetup { implementation: implementation("motion", "thesis"), config: motion },
         radio: RadioSetup { implementation: implementation("radio", "packet") },
-    };
-    // The previous build fixed the stuck window whatever the dead time;
-    // keep what really ran.
-    run.motion.config.stuck.dead_time_frames = stuck_frames;
-    Ok(run)
+    })
 }
 
 #[cfg(test)]

@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::estimator::EstimatorConfig;
 use crate::field::FRAME_PERIOD_NS;
 use crate::motion::MotionConfig;
+use crate::pipeline::Slot;
 use crate::sim::kinematic::KinematicConfig;
 use crate::sim::physics::PhysicsConfig;
 use crate::strategy::file::{parse as parse_strategy, Loaded, StrategyError, BUILTIN};
@@ -446,20 +447,11 @@ impl RunConfig {
             .with("frame_period_ns", self.timing.frame_period_ns.to_string())
     }
 
-    /// The implementation of every slot, by name, for the metadata's
-    /// `pipeline` entry and for `--dry-run`.
+    /// The implementation of every slot, by slot name, for the metadata's
+    /// `pipeline` and `replay_pipeline` entries ([`Slot::implementation`]
+    /// says which field holds each).
     pub fn implementations(&self) -> std::collections::BTreeMap<String, String> {
-        [
-            ("world", self.world.name()),
-            ("vision", self.vision.implementation.as_str()),
-            ("estimator", self.estimator.implementation.as_str()),
-            ("strategy", self.strategy.implementation.as_str()),
-            ("motion", self.motion.implementation.as_str()),
-            ("radio", self.radio.implementation.as_str()),
-        ]
-        .into_iter()
-        .map(|(s, i)| (s.to_owned(), i.to_owned()))
-        .collect()
+        Slot::ALL.into_iter().map(|slot| (slot.name().to_owned(), slot.implementation(self).to_owned())).collect()
     }
 }
 
