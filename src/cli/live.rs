@@ -11,9 +11,9 @@ use std::time::Duration;
 use anyhow::Context as _;
 
 use super::record::{estimator_config, file_stamp, utc_timestamp};
-use crate::config::{RunConfig, StrategySource, TextFile, Timing};
 use super::sink::LogSink;
 use super::LiveArgs;
+use crate::config::{RunConfig, StrategySource, TextFile, Timing};
 use crate::edge::camera::Camera;
 use crate::edge::serial::{RadioLink, SerialConfig};
 use crate::log::{LogWriter, WriterOptions};

@@ -11,11 +11,11 @@ use anyhow::Context as _;
 
 use super::{RerunTarget, ViewArgs};
 use crate::log::{Filter, LogFile, LoggedMsg};
+use crate::viz;
 
 /// Messages read for the recording id: enough to hold the 200 non-image
 /// messages it hashes, whatever the camera sent in between.
 const RECORDING_ID_MESSAGES: usize = 2000;
-use crate::viz;
 
 /// The application id every mi20 recording uses in Rerun.
 pub const APP_ID: &str = "mi20";

@@ -197,15 +197,7 @@ impl LogFile {
         let mut out = Vec::new();
         let mut checked: BTreeSet<u16> = BTreeSet::new();
         let report = self.scan(|raw| {
-            if !filter.keeps_channel(&raw.channel.topic) {
-                return Ok(());
-            }
-            let topic = self.check_channel(raw.channel, &mut checked)?;
-            if !filter.keeps_time(raw.log_time_ns) {
-                return Ok(());
-            }
-            let msg = self.decode(raw.channel, topic, raw.log_time_ns, raw.data)?;
-            out.push(LoggedMsg { channel: raw.channel.topic.clone(), log_time_ns: raw.log_time_ns, msg });
+            out.extend(self.keep(&raw, filter, &mut checked)?);
             Ok(())
         })?;
         // Stable: messages of equal time keep file order.
@@ -241,13 +233,24 @@ impl LogFile {
         }
     }
 
-    fn decode(&self, channel: &ChannelInfo, topic: Topic, log_time_ns: u64, data: &[u8]) -> Result<Msg, LogError> {
-        Msg::decode(topic, &channel.schema_name, data).map_err(|source| LogError::Decode {
+    /// The message `raw` decoded, when `filter` keeps it. Every channel the
+    /// filter keeps is checked once (in `checked`), even when the time
+    /// window drops its messages.
+    fn keep(&self, raw: &RawMessage<'_>, filter: &Filter, checked: &mut BTreeSet<u16>) -> Result<Option<LoggedMsg>, LogError> {
+        if !filter.keeps_channel(&raw.channel.topic) {
+            return Ok(None);
+        }
+        let topic = self.check_channel(raw.channel, checked)?;
+        if !filter.keeps_time(raw.log_time_ns) {
+            return Ok(None);
+        }
+        let msg = Msg::decode(topic, &raw.channel.schema_name, raw.data).map_err(|source| LogError::Decode {
             path: self.path.clone(),
-            topic: channel.topic.clone(),
-            log_time_s: log_time_ns as f64 * 1e-9,
+            topic: raw.channel.topic.clone(),
+            log_time_s: raw.log_time_ns as f64 * 1e-9,
             source,
-        })
+        })?;
+        Ok(Some(LoggedMsg { channel: raw.channel.topic.clone(), log_time_ns: raw.log_time_ns, msg }))
     }
 
     /// Check once per channel that mi20 can decode it.
@@ -434,16 +437,10 @@ impl MessageStream<'_> {
         let (log, filter) = (self.log, self.filter);
         let (buffer, sequence, checked) = (&mut self.buffer, &mut self.sequence, &mut self.checked);
         self.walker.step(&mut |raw: RawMessage<'_>| {
-            if !filter.keeps_channel(&raw.channel.topic) {
-                return Ok(());
+            if let Some(m) = log.keep(&raw, filter, checked)? {
+                buffer.insert((m.log_time_ns, *sequence), m);
+                *sequence += 1;
             }
-            let topic = log.check_channel(raw.channel, checked)?;
-            if !filter.keeps_time(raw.log_time_ns) {
-                return Ok(());
-            }
-            let msg = log.decode(raw.channel, topic, raw.log_time_ns, raw.data)?;
-            buffer.insert((raw.log_time_ns, *sequence), LoggedMsg { channel: raw.channel.topic.clone(), log_time_ns: raw.log_time_ns, msg });
-            *sequence += 1;
             Ok(())
         })
     }
