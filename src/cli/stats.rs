@@ -116,6 +116,24 @@ pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> an
         s.stuck_events.mean_duration_s,
         s.stuck_events.recovered_share * 100.0
     )?;
+    if let Some(t) = &s.stuck_events.against_truth {
+        let causes: Vec<String> = t.stalls_by_cause.iter().map(|(c, n)| format!("{c} {n}")).collect();
+        writeln!(
+            out,
+            "  vs stalls   precision {:.1} % ({} of {} detections), recall {:.1} % ({} of {} stalls: {}); {} more in recoveries, {} bumps under {} frames; stalled {:.1} % of the time",
+            t.precision * 100.0,
+            t.true_detections,
+            t.detections,
+            t.recall * 100.0,
+            t.caught,
+            t.stalls,
+            if causes.is_empty() { "none".to_owned() } else { causes.join(", ") },
+            t.during_recovery,
+            t.short,
+            crate::stats::stalls::MIN_STALL_FRAMES,
+            t.stalled_share * 100.0
+        )?;
+    }
     if let Some(v) = &s.vision {
         let rates: Vec<String> = v.detection_rate_by_robot.iter().map(|(id, r)| format!("{id}: {:.0} %", r * 100.0)).collect();
         writeln!(out, "  vision      robots {}; ball {:.0} %", rates.join(", "), v.ball_detection_rate * 100.0)?;

@@ -381,7 +381,13 @@ impl RunConfig {
             WorldSetup::Camera { .. } | WorldSetup::Legacy { .. } => {}
         }
         self.estimator.config.dead_time_ms = dead_time_ms;
-        self.motion.config.stuck.dead_time_frames = self.timing.dead_time_frames();
+        // The stuck detector models the robot as the estimator does.
+        let stuck = &mut self.motion.config.stuck;
+        stuck.dead_time_frames = self.timing.dead_time_frames();
+        stuck.dead_time_ms = dead_time_ms;
+        stuck.frame_period_ms = self.timing.frame_period_ms();
+        stuck.acceleration_mm_s2 = self.estimator.config.acceleration_mm_s2;
+        stuck.smoothing = self.estimator.config.smoothing;
         self
     }
 
@@ -396,6 +402,7 @@ impl RunConfig {
         self.timing.validate().map_err(|r| invalid(format!("timing: {r}")))?;
         self.field.validate().map_err(|r| invalid(format!("field: {r}")))?;
         self.stats.validate().map_err(|r| invalid(format!("stats: {r}")))?;
+        self.motion.config.stuck.validate().map_err(invalid)?;
         // The simulator and its camera are built for MiroSot 5v5. Footage
         // of another field is read through a calibration that marks its
         // corners, so vision and the statistics measure on it (the
@@ -491,6 +498,10 @@ mod tests {
         let c = c.finish();
         assert_eq!(c.motion.config.stuck.dead_time_frames, 9);
         assert_eq!(c.estimator.config.dead_time_ms, 150.0);
+        // The detector's robot model is the estimator's, at this frame rate.
+        let stuck = c.motion.config.stuck;
+        assert_eq!((stuck.dead_time_ms, stuck.frame_period_ms), (150.0, c.timing.frame_period_ms()));
+        assert_eq!((stuck.acceleration_mm_s2, stuck.smoothing), (c.estimator.config.acceleration_mm_s2, c.estimator.config.smoothing));
         let WorldSetup::Physics { physics, .. } = &c.world else { panic!("physics") };
         assert_eq!((physics.dead_time_ms, physics.seed), (150.0, 3));
     }

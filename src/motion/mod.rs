@@ -170,15 +170,15 @@ impl Stage for Motion {
                 }
                 for e in stuck_events {
                     events.push(match e {
-                        StuckEvent::Detected { observed_mm_s, commanded_mm_s } => event(
+                        StuckEvent::Detected { observed_mm_s, expected_mm_s } => event(
                             ctx,
                             r,
                             MotionEventKind::StuckDetected,
                             format!(
-                                "{} observed speeds below {:.0}% of the commands sent {} frames earlier (last: {observed_mm_s:.0} of {commanded_mm_s:.0} mm/s)",
+                                "{} observed speeds below {:.0}% of what the commands should have given after {:.0} ms dead time (last: {observed_mm_s:.0} of {expected_mm_s:.0} mm/s)",
                                 self.cfg.stuck.window,
                                 self.cfg.stuck.ratio * 100.0,
-                                self.cfg.stuck.dead_time_frames
+                                self.cfg.stuck.dead_time_ms
                             ),
                             RecoveryOutcome::Unspecified,
                         ),
@@ -301,8 +301,10 @@ mod tests {
                 recovery_speeds.push(v.commands[0].speed_mm_s);
             }
         }
-        assert_eq!(kinds[0], (6, MotionEventKind::StuckDetected as i32));
-        assert_eq!(kinds[1], (6, MotionEventKind::RecoveryStarted as i32));
+        // The command acts after 99 ms (3.3 frames) and ramps up; three
+        // observations short of the modelled speed take until frame 7.
+        assert_eq!(kinds[0], (7, MotionEventKind::StuckDetected as i32));
+        assert_eq!(kinds[1], (7, MotionEventKind::RecoveryStarted as i32));
         // Driving back at 800 mm/s (the slip limit may trim it while turning at 5.5 rad/s).
         assert!(recovery_speeds.iter().all(|v| *v < -500.0), "{recovery_speeds:?}");
         assert!(kinds.iter().any(|(_, k)| *k == MotionEventKind::RecoveryEnded as i32));

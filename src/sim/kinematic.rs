@@ -347,6 +347,8 @@ impl KinematicWorld {
                     angular_velocity_rad_s: b.omega,
                     left_mm_s: b.v - b.omega * self.config.wheel_base_mm / 2.0,
                     right_mm_s: b.v + b.omega * self.config.wheel_base_mm / 2.0,
+                    // Robots of this world go where their wheels take them.
+                    ..TruthRobot::default()
                 })
                 .collect(),
             ball: Some(TruthBall {

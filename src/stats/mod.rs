@@ -24,12 +24,14 @@
 //!   gave such a team are counted as `unknown`.
 //! * **Stuck events**: STUCK_DETECTED on `/motion/events`; duration until
 //!   the matching RECOVERY_ENDED; recovered share: recoveries ending with
-//!   progress.
+//!   progress. With `/sim/truth`, the detector's precision and recall
+//!   against the truth's stalls (see [`stalls`]).
 
 pub mod diff;
 pub mod events;
 pub mod files;
 pub mod league;
+pub mod stalls;
 pub mod tables;
 pub mod tally;
 pub mod tournament;
@@ -123,6 +125,8 @@ pub struct StuckStats {
     pub per_minute: f64,
     pub mean_duration_s: f64,
     pub recovered_share: f64,
+    /// The detector against `/sim/truth`'s stall flags, when the log has them.
+    pub against_truth: Option<stalls::StallAccuracy>,
 }
 
 /// Everything `mi20 stats` reports for one log.

@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 
 use super::events::{team_name, GoalLineCrossings, Possession, PossessionChange, Scene, ShotDetector, TimedShot};
+use super::stalls::StallTally;
 use super::vision::VisionTally;
 use super::{MatchStats, StuckStats, TeamStats, Thresholds};
 use crate::field::{FieldGeometry, ROBOT_SIZE_MM};
@@ -94,6 +95,7 @@ pub struct MatchTally {
     world_scenes: Source,
     goal_events: Option<BTreeMap<&'static str, u32>>,
     stuck: Stuck,
+    stalls: StallTally,
     decisions: Decisions,
     vision: VisionTally,
 }
@@ -109,6 +111,7 @@ impl MatchTally {
             world_scenes: Source::new(field, th),
             goal_events: None,
             stuck: Stuck::default(),
+            stalls: StallTally::default(),
             decisions: Decisions::default(),
             vision: VisionTally::default(),
         }
@@ -125,6 +128,7 @@ impl MatchTally {
             Msg::SimTruth(truth) => {
                 self.truth.push(Scene::of_truth(t, truth));
                 self.vision.truth(t, truth);
+                self.stalls.truth(truth);
             }
             Msg::Snapshot(s) => {
                 self.vision_scenes.push(Scene::of_snapshot(t, s));
@@ -152,9 +156,11 @@ impl MatchTally {
                 Ok(MotionEventKind::StuckDetected) => {
                     self.stuck.count += 1;
                     self.stuck.started.insert(e.robot_id, t);
+                    self.stalls.detected(e.robot_id);
                 }
                 Ok(MotionEventKind::RecoveryEnded) => {
                     self.stuck.ended += 1;
+                    self.stalls.recovery_ended(e.robot_id);
                     self.stuck.progress += u32::from(e.outcome == RecoveryOutcome::Progress as i32);
                     if let Some(s) = self.stuck.started.remove(&e.robot_id) {
                         self.stuck.durations_s.push(t.saturating_sub(s) as f64 * 1e-9);
@@ -235,6 +241,7 @@ impl MatchTally {
             per_minute: per(f64::from(s.count), minutes),
             mean_duration_s: per(s.durations_s.iter().sum::<f64>(), s.durations_s.len() as f64),
             recovered_share: per(f64::from(s.progress), f64::from(s.ended)),
+            against_truth: self.stalls.finish(),
         };
         let shares = |counts: BTreeMap<u32, BTreeMap<String, u64>>| -> BTreeMap<u32, BTreeMap<String, f64>> {
             counts

@@ -77,7 +77,7 @@ pub fn one_of_each() -> Vec<(&'static str, Msg)> {
         ("", Msg::MotionPaths(MotionPaths { header: h(1), paths: vec![PlannedPath { robot_id: 2, avoidance: "astar".into(), target: p(100.0, 0.0), sub_goal: p(50.0, 60.0), waypoints: vec![Point2 { x_mm: 50.0, y_mm: 60.0 }] }] })),
         ("", Msg::MotionEvent(MotionEvent { header: h(1), robot_id: 2, kind: MotionEventKind::StuckDetected as i32, cause: "3 observed speeds below 70% of command".into(), outcome: RecoveryOutcome::Progress as i32, position: p(1090.0, 0.0) })),
         ("", Msg::RadioPacket(RadioPacket { header: h(1), sequence: 9, payload: vec![0xaa, 0x55, 9, 0], halt: true, write_error: String::new() })),
-        ("", Msg::SimTruth(SimTruth { header: h(1), robots: vec![TruthRobot { team: Team::Away as i32, robot_id: 4, pose: pose(3.0, 4.0, -1.0), velocity: Some(Velocity2 { vx_mm_s: 1.0, vy_mm_s: 2.0 }), angular_velocity_rad_s: 0.5, left_mm_s: 10.0, right_mm_s: 20.0 }], ball: Some(TruthBall { position: p(0.0, 1.0), velocity: Some(Velocity2 { vx_mm_s: 3.0, vy_mm_s: 4.0 }) }), dead_time_s: 0.099 })),
+        ("", Msg::SimTruth(SimTruth { header: h(1), robots: vec![TruthRobot { team: Team::Away as i32, robot_id: 4, pose: pose(3.0, 4.0, -1.0), velocity: Some(Velocity2 { vx_mm_s: 1.0, vy_mm_s: 2.0 }), angular_velocity_rad_s: 0.5, left_mm_s: 10.0, right_mm_s: 20.0, stalled: true, stall_cause: mi20::msg::v1::StallCause::Robot as i32 }], ball: Some(TruthBall { position: p(0.0, 1.0), velocity: Some(Velocity2 { vx_mm_s: 3.0, vy_mm_s: 4.0 }) }), dead_time_s: 0.099 })),
         ("", Msg::GameEvent(GameEvent { header: h(1), kind: GameEventKind::Goal as i32, team: Team::Home as i32, ball: p(1110.0, 10.0), score: Some(Score { home: 1, away: 0 }), half: 1, detail: "goal".into() })),
     ]
 }

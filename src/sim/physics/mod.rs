@@ -32,7 +32,7 @@ use super::camera::{CameraConfig, SyntheticCamera};
 use super::receiver::Receiver;
 use crate::field::*;
 use crate::msg::v1::{
-    GameEvent, GameEventKind, Point2, Pose2, Score, SimTruth, Team, TruthBall, TruthRobot, Velocity2,
+    GameEvent, GameEventKind, Point2, Pose2, Score, SimTruth, StallCause, Team, TruthBall, TruthRobot, Velocity2,
 };
 use crate::rules::KickOff;
 use crate::runtime::{Ctx, Stage, StageError};
@@ -45,6 +45,13 @@ pub use referee::FREE_BALL_SPOTS;
 
 const M: f64 = 1e-3;
 const G: f64 = 9.81;
+
+/// A robot whose wheels' mean speed is below this is never stalled, mm/s
+/// (the stuck detector's smallest command).
+pub const STALL_MIN_WHEEL_MM_S: f64 = 100.0;
+/// A robot is stalled when its body follows less than this share of its
+/// wheels' speed: the thesis's stuck ratio, applied to the true speeds.
+pub const STALL_RATIO: f64 = 0.7;
 
 /// Tuning of the physics world. Defaults are a typical MiroSot robot.
 #[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -109,6 +116,7 @@ struct Robot {
     team: Team,
     id: u32,
     body: RigidBodyHandle,
+    collider: ColliderHandle,
     /// Wheel surface speeds the motors run at, mm/s.
     left: f64,
     right: f64,
@@ -167,6 +175,8 @@ pub struct PhysicsWorld {
     engine: Engine,
     robots: Vec<Robot>,
     ball: RigidBodyHandle,
+    walls: ColliderHandle,
+    ball_collider: ColliderHandle,
     home_rx: Receiver,
     away_rx: Receiver,
     away: Box<dyn Opponent>,
@@ -217,7 +227,7 @@ impl PhysicsWorld {
         let walls = engine.bodies.insert(RigidBodyBuilder::fixed());
         let mut outline: Vec<Vector> = wall_outline().iter().map(|&(x, y)| Vector::new((x * M) as f32, (y * M) as f32)).collect();
         outline.push(outline[0]);
-        engine.colliders.insert_with_parent(
+        let walls = engine.colliders.insert_with_parent(
             ColliderBuilder::polyline(outline, None)
                 .friction(0.2)
                 .restitution(config.ball_wall_restitution as f32)
@@ -230,7 +240,7 @@ impl PhysicsWorld {
         for team in [Team::Home, Team::Away] {
             for id in 0..TEAM_SIZE as u32 {
                 let body = engine.bodies.insert(RigidBodyBuilder::dynamic().can_sleep(false).ccd_enabled(true));
-                engine.colliders.insert_with_parent(
+                let collider = engine.colliders.insert_with_parent(
                     ColliderBuilder::cuboid(half, half)
                         .mass(config.robot_mass_kg as f32)
                         .friction(0.3)
@@ -238,7 +248,7 @@ impl PhysicsWorld {
                     body,
                     &mut engine.bodies,
                 );
-                robots.push(Robot { team, id, body, left: 0.0, right: 0.0 });
+                robots.push(Robot { team, id, body, collider, left: 0.0, right: 0.0 });
             }
         }
         let ball = engine.bodies.insert(
@@ -248,7 +258,7 @@ impl PhysicsWorld {
                 .lock_rotations()
                 .linear_damping(config.ball_damping_per_s as f32),
         );
-        engine.colliders.insert_with_parent(
+        let ball_collider = engine.colliders.insert_with_parent(
             ColliderBuilder::ball((BALL_RADIUS_MM * M) as f32)
                 .mass(BALL_MASS_KG as f32)
                 .friction(0.1)
@@ -267,6 +277,8 @@ impl PhysicsWorld {
             engine,
             robots,
             ball,
+            walls,
+            ball_collider,
             away,
             score: Score::default(),
             half: 1,
@@ -306,6 +318,7 @@ impl PhysicsWorld {
                 let body = &self.engine.bodies[r.body];
                 let (x, y, theta) = self.pose_of(r.body);
                 let v = body.linvel();
+                let stall_cause = self.stall_cause(r, theta, (f64::from(v.x) / M, f64::from(v.y) / M));
                 TruthRobot {
                     team: r.team as i32,
                     robot_id: r.id,
@@ -314,6 +327,8 @@ impl PhysicsWorld {
                     angular_velocity_rad_s: f64::from(body.angvel()),
                     left_mm_s: r.left,
                     right_mm_s: r.right,
+                    stalled: stall_cause != StallCause::None,
+                    stall_cause: stall_cause as i32,
                 }
             })
             .collect();
@@ -327,6 +342,35 @@ impl PhysicsWorld {
                 velocity: Some(Velocity2 { vx_mm_s: f64::from(bv.x) / M, vy_mm_s: f64::from(bv.y) / M }),
             }),
             dead_time_s: self.config.dead_time_ms * 1e-3,
+        }
+    }
+
+    /// Whether a robot's wheels turn without its body following, and what
+    /// holds it (see `TruthRobot.stalled`): the wheels' mean speed is at
+    /// least [`STALL_MIN_WHEEL_MM_S`] and the body moves along its heading,
+    /// the wheels' way, at less than [`STALL_RATIO`] of it.
+    fn stall_cause(&self, r: &Robot, theta: f64, (vx, vy): (f64, f64)) -> StallCause {
+        let wheels = (r.left + r.right) / 2.0;
+        let along = (vx * theta.cos() + vy * theta.sin()) * wheels.signum();
+        if wheels.abs() < STALL_MIN_WHEEL_MM_S || along >= STALL_RATIO * wheels.abs() {
+            return StallCause::None;
+        }
+        let (mut wall, mut robot, mut ball) = (false, false, false);
+        for pair in self.engine.narrow_phase.contact_pairs_with(r.collider).filter(|p| p.has_any_active_contact()) {
+            let other = if pair.collider1 == r.collider { pair.collider2 } else { pair.collider1 };
+            if other == self.walls {
+                wall = true;
+            } else if other == self.ball_collider {
+                ball = true;
+            } else {
+                robot = true;
+            }
+        }
+        match (wall, robot, ball) {
+            (true, _, _) => StallCause::Wall,
+            (_, true, _) => StallCause::Robot,
+            (_, _, true) => StallCause::Ball,
+            _ => StallCause::Slip,
         }
     }
 
