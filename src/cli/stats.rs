@@ -108,6 +108,25 @@ pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> an
         writeln!(out, "  from vision home {vh} shots   away {va} shots")?;
     }
     writeln!(out, "  possession  home {:.0} %   away {:.0} %", h.possession * 100.0, a.possession * 100.0)?;
+    let (ht, at) = (&h.thesis, &a.thesis);
+    writeln!(out, "  attempts    home {} ({:.3}/s)   away {} ({:.3}/s)", ht.shot_attempts, ht.shot_attempts_per_second, at.shot_attempts, at.shot_attempts_per_second)?;
+    let recovery = |m: &crate::stats::thesis::ThesisMeasures| match m.recovery_after_failed_shot_s {
+        Some(s) => format!("{s:.2} s after {} failed shots", m.failed_shots),
+        None => format!("- ({} failed shots)", m.failed_shots),
+    };
+    writeln!(out, "  recovery    home {}   away {}", recovery(ht), recovery(at))?;
+    writeln!(
+        out,
+        "  pen. area   3+ robots home {:.0} % away {:.0} %; 2 robots home {:.0} % away {:.0} %",
+        ht.penalty_area_three_or_more_share * 100.0,
+        at.penalty_area_three_or_more_share * 100.0,
+        ht.penalty_area_two_share * 100.0,
+        at.penalty_area_two_share * 100.0
+    )?;
+    let dribbles = |m: &crate::stats::thesis::ThesisMeasures| {
+        format!("{} ({} to a shot, {} to a goal)", m.long_dribbles_conceded, m.long_dribbles_conceded_ending_in_shot, m.long_dribbles_conceded_ending_in_goal)
+    };
+    writeln!(out, "  long dribbles conceded  home {}   away {}", dribbles(ht), dribbles(at))?;
     writeln!(
         out,
         "  stuck       {} events ({:.1}/min, mean {:.2} s, {:.0} % recovered)",

@@ -73,7 +73,26 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
     let stuck = t.home.stuck_per_minute.as_ref().map_or("-".to_owned(), show);
     println!("{:<24} {:>26} {:>26}", "stuck events per minute", stuck, "(not reported)");
     println!();
+    println!("the thesis's Table 14 measures (README: Table 14 in numbers)");
+    let rows: [(&str, fn(&crate::stats::tournament::Side) -> &Estimate); 6] = [
+        ("shot attempts per second", |s| &s.shot_attempts_per_second),
+        ("recovery after failed shot, s", |s| &s.recovery_after_failed_shot_s),
+        ("3+ in own penalty area", |s| &s.penalty_area_three_or_more_share),
+        ("2 in own penalty area", |s| &s.penalty_area_two_share),
+        ("long dribbles conceded", |s| &s.long_dribbles_conceded),
+        ("  ending in shot or goal", |s| &s.long_dribbles_conceded_ending_in_shot),
+    ];
+    for (name, get) in rows {
+        println!("{:<32} {:>22} {:>22}", name, show(get(&t.home)), show(get(&t.away)));
+    }
+    println!();
     println!("verdict: {}", verdict(&t, "goals per match", &t.goal_difference, ""));
     println!("verdict: {}", verdict(&t, "shots per second", &t.shots_per_second_difference, "/s"));
+    let d = &t.thesis_difference;
+    println!("verdict: {}", verdict(&t, "shot attempts per second", &d.shot_attempts_per_second, "/s"));
+    println!("verdict: {}", verdict(&t, "time from a failed shot to the next attempt", &d.recovery_after_failed_shot_s, " s"));
+    println!("verdict: {}", verdict(&t, "time with 3+ robots in its penalty area", &d.penalty_area_three_or_more_share, ""));
+    println!("verdict: {}", verdict(&t, "time with 2 robots in its penalty area", &d.penalty_area_two_share, ""));
+    println!("verdict: {}", verdict(&t, "long dribbles conceded ending in a shot or goal", &d.long_dribbles_conceded_ending_in_shot, ""));
     Ok(ExitCode::SUCCESS)
 }

@@ -34,6 +34,7 @@ pub mod league;
 pub mod stalls;
 pub mod tables;
 pub mod tally;
+pub mod thesis;
 pub mod tournament;
 pub mod vision;
 
@@ -116,6 +117,8 @@ pub struct TeamStats {
     pub possession: f64,
     /// Shots by robot id (our robots only have ids from vision).
     pub shots_by_robot: BTreeMap<u32, u32>,
+    /// The measures of the thesis's Table 14 (see [`thesis`]).
+    pub thesis: thesis::ThesisMeasures,
 }
 
 /// Stuck events.

@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 
 use super::events::{team_name, GoalLineCrossings, Possession, PossessionChange, Scene, ShotDetector, TimedShot};
 use super::stalls::StallTally;
+use super::thesis::ThesisTally;
 use super::vision::VisionTally;
 use super::{MatchStats, StuckStats, TeamStats, Thresholds};
 use crate::field::{FieldGeometry, ROBOT_SIZE_MM};
@@ -33,11 +34,22 @@ struct Source {
     shots: Vec<TimedShot>,
     possession: Possession,
     crossings: GoalLineCrossings,
+    thesis: ThesisTally,
 }
 
 impl Source {
     fn new(field: FieldGeometry, th: Thresholds) -> Source {
-        Source { field, scenes: 0, positions: 0, off_field: 0, shot_detector: ShotDetector::new(field, th), shots: Vec::new(), possession: Possession::new(th), crossings: GoalLineCrossings::new(field) }
+        Source {
+            field,
+            scenes: 0,
+            positions: 0,
+            off_field: 0,
+            shot_detector: ShotDetector::new(field, th),
+            shots: Vec::new(),
+            possession: Possession::new(th),
+            crossings: GoalLineCrossings::new(field),
+            thesis: ThesisTally::new(field, th),
+        }
     }
 
     fn push(&mut self, scene: Scene) {
@@ -51,8 +63,19 @@ impl Source {
             self.off_field += u64::from(x.abs() > l + margin || y.abs() > w + margin);
         }
         self.possession.push(&scene);
+        let before = self.crossings.goals;
         self.crossings.push(&scene);
-        self.shots.extend(self.shot_detector.push(scene));
+        self.thesis.push(&scene, self.possession.holder());
+        // Without a referee, a crossing is the goal a pending shot scored.
+        for (i, team) in [Team::Home, Team::Away].into_iter().enumerate() {
+            if self.crossings.goals[i] > before[i] {
+                self.thesis.goal(team, scene.t_ns);
+            }
+        }
+        if let Some(shot) = self.shot_detector.push(scene) {
+            self.thesis.shot(&shot);
+            self.shots.push(shot);
+        }
     }
 }
 
@@ -143,12 +166,17 @@ impl MatchTally {
                 // goals, even when it has none.
                 let goals = self.goal_events.get_or_insert_default();
                 let kind = GameEventKind::try_from(e.kind).unwrap_or(GameEventKind::Unspecified);
+                let team = Team::try_from(e.team).unwrap_or(Team::Unspecified);
                 if kind == GameEventKind::Goal {
-                    *goals.entry(team_name(Team::try_from(e.team).unwrap_or(Team::Unspecified))).or_default() += 1;
+                    *goals.entry(team_name(team)).or_default() += 1;
                 }
-                if is_stoppage(kind) {
-                    for source in [&mut self.truth, &mut self.vision_scenes, &mut self.world_scenes] {
+                for source in [&mut self.truth, &mut self.vision_scenes, &mut self.world_scenes] {
+                    if kind == GameEventKind::Goal {
+                        source.thesis.goal(team, t);
+                    }
+                    if is_stoppage(kind) {
                         source.possession.stoppage(t);
+                        source.thesis.stoppage(t);
                     }
                 }
             }
@@ -188,13 +216,21 @@ impl MatchTally {
     }
 
     /// The numbers, and the events behind them.
-    pub fn finish(self) -> (MatchStats, MatchEvents) {
+    pub fn finish(mut self) -> (MatchStats, MatchEvents) {
         let (first, last) = self.span_ns.unwrap_or((0, 0));
         let duration_s = last.saturating_sub(first) as f64 * 1e-9;
         let minutes = duration_s / 60.0;
         let per = |n: f64, over: f64| if over > 0.0 { n / over } else { 0.0 };
         let has_vision = self.vision_scenes.scenes > 0;
         // Ground truth, else what vision saw, else what the estimator tracked.
+        let chosen = if self.truth.scenes > 0 {
+            &mut self.truth
+        } else if self.vision_scenes.scenes > 0 || self.world_scenes.scenes == 0 {
+            &mut self.vision_scenes
+        } else {
+            &mut self.world_scenes
+        };
+        let mut thesis = std::mem::replace(&mut chosen.thesis, ThesisTally::new(self.field, self.th)).finish(duration_s).into_iter();
         let (main, source) = if self.truth.scenes > 0 {
             (&self.truth, "truth")
         } else if self.vision_scenes.scenes > 0 {
@@ -212,7 +248,7 @@ impl MatchTally {
                 Some(events) => events.get(name).copied().unwrap_or(0),
                 None => main.crossings.goals[usize::from(team == Team::Away)],
             };
-            let mut t = TeamStats { goals, possession: main.possession.share(team), ..TeamStats::default() };
+            let mut t = TeamStats { goals, possession: main.possession.share(team), thesis: thesis.next().unwrap_or_default(), ..TeamStats::default() };
             for shot in main.shots.iter().filter(|s| s.team == team) {
                 t.shots += 1;
                 t.shots_on_goal += u32::from(shot.on_goal);

@@ -5,6 +5,7 @@
 
 use serde::Serialize;
 
+use super::thesis::ThesisMeasures;
 use super::MatchStats;
 
 /// A mean with its 95 % confidence interval.
@@ -56,6 +57,25 @@ pub struct Side {
     pub possession: Estimate,
     /// Only for our (home) pipeline, whose motion stage reports stuck events.
     pub stuck_per_minute: Option<Estimate>,
+    /// The thesis's Table 14 measures (see [`super::thesis`]).
+    pub shot_attempts_per_second: Estimate,
+    /// Over the matches with a failed shot followed by an attempt.
+    pub recovery_after_failed_shot_s: Estimate,
+    pub penalty_area_three_or_more_share: Estimate,
+    pub penalty_area_two_share: Estimate,
+    pub long_dribbles_conceded: Estimate,
+    pub long_dribbles_conceded_ending_in_shot: Estimate,
+}
+
+/// Home minus away, match by match, for each Table 14 measure.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ThesisDifferences {
+    pub shot_attempts_per_second: Estimate,
+    /// Over the matches where both teams have a recovery time.
+    pub recovery_after_failed_shot_s: Estimate,
+    pub penalty_area_three_or_more_share: Estimate,
+    pub penalty_area_two_share: Estimate,
+    pub long_dribbles_conceded_ending_in_shot: Estimate,
 }
 
 /// The whole tournament.
@@ -68,6 +88,7 @@ pub struct Tournament {
     /// Home minus away, match by match.
     pub goal_difference: Estimate,
     pub shots_per_second_difference: Estimate,
+    pub thesis_difference: ThesisDifferences,
 }
 
 fn side(strategy: &str, stats: &[MatchStats], us: &str, them: &str, stuck: bool) -> Side {
@@ -84,6 +105,31 @@ fn side(strategy: &str, stats: &[MatchStats], us: &str, them: &str, stuck: bool)
         shots_per_second: estimate(&stats.iter().map(|s| team(s, us).shots_per_second).collect::<Vec<_>>()),
         possession: estimate(&stats.iter().map(|s| team(s, us).possession).collect::<Vec<_>>()),
         stuck_per_minute: stuck.then(|| estimate(&stats.iter().map(|s| s.stuck_events.per_minute).collect::<Vec<_>>())),
+        shot_attempts_per_second: estimate(&of(stats, us, |m| m.shot_attempts_per_second)),
+        recovery_after_failed_shot_s: estimate(&stats.iter().filter_map(|s| team(s, us).thesis.recovery_after_failed_shot_s).collect::<Vec<_>>()),
+        penalty_area_three_or_more_share: estimate(&of(stats, us, |m| m.penalty_area_three_or_more_share)),
+        penalty_area_two_share: estimate(&of(stats, us, |m| m.penalty_area_two_share)),
+        long_dribbles_conceded: estimate(&of(stats, us, |m| f64::from(m.long_dribbles_conceded))),
+        long_dribbles_conceded_ending_in_shot: estimate(&of(stats, us, |m| f64::from(m.long_dribbles_conceded_ending_in_shot))),
+    }
+}
+
+/// One Table 14 measure of `team`, match by match.
+fn of(stats: &[MatchStats], team: &str, measure: impl Fn(&ThesisMeasures) -> f64) -> Vec<f64> {
+    stats.iter().map(|s| s.teams.get(team).map_or(0.0, |t| measure(&t.thesis))).collect()
+}
+
+fn thesis_difference(stats: &[MatchStats]) -> ThesisDifferences {
+    let diff = |measure: &dyn Fn(&ThesisMeasures) -> f64| {
+        estimate(&of(stats, "home", measure).iter().zip(of(stats, "away", measure)).map(|(h, a)| h - a).collect::<Vec<_>>())
+    };
+    let recovery = |s: &MatchStats, team: &str| s.teams.get(team).and_then(|t| t.thesis.recovery_after_failed_shot_s);
+    ThesisDifferences {
+        shot_attempts_per_second: diff(&|m| m.shot_attempts_per_second),
+        recovery_after_failed_shot_s: estimate(&stats.iter().filter_map(|s| Some(recovery(s, "home")? - recovery(s, "away")?)).collect::<Vec<_>>()),
+        penalty_area_three_or_more_share: diff(&|m| m.penalty_area_three_or_more_share),
+        penalty_area_two_share: diff(&|m| m.penalty_area_two_share),
+        long_dribbles_conceded_ending_in_shot: diff(&|m| f64::from(m.long_dribbles_conceded_ending_in_shot)),
     }
 }
 
@@ -99,6 +145,7 @@ pub fn summarise(home: &str, away: &str, stats: &[MatchStats]) -> Tournament {
         shots_per_second_difference: estimate(
             &stats.iter().map(|s| team(s, "home").shots_per_second - team(s, "away").shots_per_second).collect::<Vec<_>>(),
         ),
+        thesis_difference: thesis_difference(stats),
     }
 }
 
