@@ -15,7 +15,9 @@ use crate::config::{RunConfig, StrategySource};
 use crate::log::LoggedMsg;
 use crate::pipeline::{registry, SimMatch};
 use crate::runtime::VecSink;
-use crate::stats::tournament::{summarise, verdict, Estimate};
+use crate::stats::shards::{self, MatchRow, Shard};
+use crate::stats::tournament::{summarise, verdict, Estimate, Tournament};
+use polars::prelude::{ParquetReader, ParquetWriter, SerReader};
 use crate::stats::{MatchStats, MatchTally};
 
 /// One headless match of `home` against `away` with `seed`.
@@ -42,27 +44,98 @@ fn show(e: &Estimate) -> String {
 }
 
 pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
+    if let Some(dir) = &args.merge {
+        let rows = read_shards(dir)?;
+        let (Some(first), Some(last)) = (rows.first(), rows.last()) else { anyhow::bail!("{}: no shard holds a match", dir.display()) };
+        let seeds = format!("{}..{}", first.seed, last.seed);
+        let (home, away) = (first.home.clone(), first.away.clone());
+        let stats: Vec<MatchStats> = rows.into_iter().map(|r| r.stats).collect();
+        eprintln!("merged {} matches from {}", stats.len(), dir.display());
+        return report(&summarise(&home, &away, &stats), &seeds, args.json);
+    }
     if args.matches < 2 {
         anyhow::bail!("--matches must be at least 2 for a confidence interval, got {}", args.matches);
     }
     if !(args.duration.is_finite() && args.duration >= 1.0) {
         anyhow::bail!("--duration must be at least 1 s, got {}", args.duration);
     }
+    let shard = match (&args.shard, args.shard_from_env) {
+        (Some(text), _) => Shard::parse(text).map_err(anyhow::Error::msg)?,
+        (None, true) => Shard::from_env(|k| std::env::var(k).ok(), args.shard_count).map_err(anyhow::Error::msg)?,
+        (None, false) => Shard::WHOLE,
+    };
+    let (home_name, away_name) = (args.home.clone().unwrap_or_default(), args.away.clone().unwrap_or_default());
     // Refuse a bad strategy before any match starts; every match plays the
     // same text.
-    let home = super::strategy("--home", &args.home)?;
-    let away = super::strategy("--away", &args.away)?;
-    let seeds: Vec<u64> = (0..args.matches).map(|i| args.first_seed + i).collect();
+    let home = super::strategy("--home", &home_name)?;
+    let away = super::strategy("--away", &away_name)?;
+    let export = match &args.export {
+        Some(dir) => {
+            std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+            let name = if shard == Shard::WHOLE { "matches.parquet".to_owned() } else { format!("shard-{}-of-{}.parquet", shard.index, shard.count) };
+            let path = dir.join(name);
+            super::output::Output::check(&path, &[], args.force)?;
+            Some(path)
+        }
+        None => None,
+    };
+    let seeds = shard.seeds(args.first_seed, args.matches);
     let results = crate::stats::files::in_parallel(&seeds, args.jobs.clamp(1, 64), |&seed| {
         play(&home, &away, seed, args.duration).with_context(|| format!("seed {seed}"))
     });
     let stats = results.into_iter().collect::<anyhow::Result<Vec<MatchStats>>>()?;
-    let t = summarise(&args.home, &args.away, &stats);
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&t)?);
+    if let Some(path) = &export {
+        let rows: Vec<MatchRow> =
+            seeds.iter().zip(&stats).map(|(&seed, s)| MatchRow { seed, home: home_name.clone(), away: away_name.clone(), stats: s.clone() }).collect();
+        let mut frame = shards::to_frame(&rows)?;
+        super::output::write_file(path, &[], args.force, |partial| {
+            let file = std::fs::File::create(partial).with_context(|| format!("{}: cannot create", partial.display()))?;
+            ParquetWriter::new(file).finish(&mut frame)?;
+            Ok(())
+        })?;
+        eprintln!("exported {} matches to {}", rows.len(), path.display());
+    }
+    if seeds.len() < 2 {
+        // One shard's share of a small tournament: its rows are the result.
+        eprintln!("shard {}/{} played {} match(es); merge the shards with --merge for the summary", shard.index, shard.count, seeds.len());
         return Ok(ExitCode::SUCCESS);
     }
-    println!("{} matches of {:.0} s, seeds {}..{}, ground-truth vision; means with 95 % confidence intervals", t.matches, t.duration_s, args.first_seed, args.first_seed + args.matches - 1);
+    let range = if shard == Shard::WHOLE {
+        format!("{}..{}", args.first_seed, args.first_seed + args.matches - 1)
+    } else {
+        format!("{}..{} (shard {} of {}: every {}th)", args.first_seed, args.first_seed + args.matches - 1, shard.index, shard.count, shard.count)
+    };
+    report(&summarise(&home_name, &away_name, &stats), &range, args.json)
+}
+
+/// Every shard table in `dir`, merged in seed order.
+fn read_shards(dir: &std::path::Path) -> anyhow::Result<Vec<MatchRow>> {
+    let mut paths: Vec<_> = std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot read the folder", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "parquet"))
+        .collect();
+    paths.sort();
+    if paths.is_empty() {
+        anyhow::bail!("{}: no .parquet shard in this folder", dir.display());
+    }
+    let mut rows = Vec::new();
+    for path in &paths {
+        let origin = path.display().to_string();
+        let file = std::fs::File::open(path).with_context(|| format!("{origin}: cannot open"))?;
+        let frame = ParquetReader::new(file).finish().with_context(|| format!("{origin}: not a Parquet table"))?;
+        rows.extend(shards::from_frame(&origin, &frame).map_err(anyhow::Error::msg)?);
+    }
+    shards::merge(rows).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))
+}
+
+/// The summary as a table with verdicts, or as JSON.
+fn report(t: &Tournament, seeds: &str, json: bool) -> anyhow::Result<ExitCode> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(t)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{} matches of {:.0} s, seeds {seeds}, ground-truth vision; means with 95 % confidence intervals", t.matches, t.duration_s);
     println!("{:<24} {:>26} {:>26}", "", t.home.strategy, t.away.strategy);
     println!("{:<24} {:>26} {:>26}", "goals for", show(&t.home.goals_for), show(&t.away.goals_for));
     println!("{:<24} {:>26} {:>26}", "goals against", show(&t.home.goals_against), show(&t.away.goals_against));
@@ -86,13 +159,13 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
         println!("{:<32} {:>22} {:>22}", name, show(get(&t.home)), show(get(&t.away)));
     }
     println!();
-    println!("verdict: {}", verdict(&t, "goals per match", &t.goal_difference, ""));
-    println!("verdict: {}", verdict(&t, "shots per second", &t.shots_per_second_difference, "/s"));
+    println!("verdict: {}", verdict(t, "goals per match", &t.goal_difference, ""));
+    println!("verdict: {}", verdict(t, "shots per second", &t.shots_per_second_difference, "/s"));
     let d = &t.thesis_difference;
-    println!("verdict: {}", verdict(&t, "shot attempts per second", &d.shot_attempts_per_second, "/s"));
-    println!("verdict: {}", verdict(&t, "time from a failed shot to the next attempt", &d.recovery_after_failed_shot_s, " s"));
-    println!("verdict: {}", verdict(&t, "time with 3+ robots in its penalty area", &d.penalty_area_three_or_more_share, ""));
-    println!("verdict: {}", verdict(&t, "time with 2 robots in its penalty area", &d.penalty_area_two_share, ""));
-    println!("verdict: {}", verdict(&t, "long dribbles conceded ending in a shot or goal", &d.long_dribbles_conceded_ending_in_shot, ""));
+    println!("verdict: {}", verdict(t, "shot attempts per second", &d.shot_attempts_per_second, "/s"));
+    println!("verdict: {}", verdict(t, "time from a failed shot to the next attempt", &d.recovery_after_failed_shot_s, " s"));
+    println!("verdict: {}", verdict(t, "time with 3+ robots in its penalty area", &d.penalty_area_three_or_more_share, ""));
+    println!("verdict: {}", verdict(t, "time with 2 robots in its penalty area", &d.penalty_area_two_share, ""));
+    println!("verdict: {}", verdict(t, "long dribbles conceded ending in a shot or goal", &d.long_dribbles_conceded_ending_in_shot, ""));
     Ok(ExitCode::SUCCESS)
 }

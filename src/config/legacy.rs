@@ -45,8 +45,10 @@ pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<Ru
 
     let estimator: EstimatorConfig = serde_json::from_value(typed("estimator")?)
         .map_err(|e| invalid(format!("mi20.config estimator: {e}")))?;
-    let motion: MotionConfig =
+    let mut motion: MotionConfig =
         serde_json::from_value(typed("motion")?).map_err(|e| invalid(format!("mi20.config motion: {e}")))?;
+    // This layout predates the stuck detector's robot model.
+    motion.stuck.expectation = crate::motion::stuck::Expectation::Command;
     let home = config.pointer("/strategy/home").and_then(Value::as_str).ok_or_else(|| {
         invalid("mi20.config has no strategy.home, so the strategy that ran is unknown".to_owned())
     })?;
@@ -115,6 +117,7 @@ mod tests {
         assert!(c.strategy.home.origin.starts_with("builtin:two-two-wings (resolved"), "{}", c.strategy.home.origin);
         assert_eq!((c.timing.frame_period_ns, c.timing.dead_time_ms, c.seed), (30_000_000, 99.0, 7));
         assert_eq!(c.motion.config.stuck.dead_time_frames, 3);
+        assert_eq!(c.motion.config.stuck.expectation, crate::motion::stuck::Expectation::Command);
         assert_eq!(c.world.name(), "physics");
         assert_eq!(c.world.camera().map(|cam| cam.width_px), Some(640));
     }

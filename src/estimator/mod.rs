@@ -49,7 +49,7 @@ impl Default for EstimatorConfig {
             smoothing: 0.5,
             max_missing_ms: 300.0,
             opponent_gate_mm: 150.0,
-            acceleration_mm_s2: 12_000.0,
+            acceleration_mm_s2: 20_000.0,
             wheel_base_mm: 66.0,
             max_robot_speed_mm_s: 4000.0,
             max_ball_speed_mm_s: 6000.0,

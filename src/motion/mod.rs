@@ -174,12 +174,20 @@ impl Stage for Motion {
                             ctx,
                             r,
                             MotionEventKind::StuckDetected,
-                            format!(
-                                "{} observed speeds below {:.0}% of what the commands should have given after {:.0} ms dead time (last: {observed_mm_s:.0} of {expected_mm_s:.0} mm/s)",
-                                self.cfg.stuck.window,
-                                self.cfg.stuck.ratio * 100.0,
-                                self.cfg.stuck.dead_time_ms
-                            ),
+                            match self.cfg.stuck.expectation {
+                                stuck::Expectation::Model => format!(
+                                    "{} observed speeds below {:.0}% of what the commands should have given after {:.0} ms dead time (last: {observed_mm_s:.0} of {expected_mm_s:.0} mm/s)",
+                                    self.cfg.stuck.window,
+                                    self.cfg.stuck.ratio * 100.0,
+                                    self.cfg.stuck.dead_time_ms
+                                ),
+                                stuck::Expectation::Command => format!(
+                                    "{} observed speeds below {:.0}% of the commands sent {} frames earlier (last: {observed_mm_s:.0} of {expected_mm_s:.0} mm/s)",
+                                    self.cfg.stuck.window,
+                                    self.cfg.stuck.ratio * 100.0,
+                                    self.cfg.stuck.dead_time_frames
+                                ),
+                            },
                             RecoveryOutcome::Unspecified,
                         ),
                         StuckEvent::RecoveryStarted => event(
@@ -302,9 +310,9 @@ mod tests {
             }
         }
         // The command acts after 99 ms (3.3 frames) and ramps up; three
-        // observations short of the modelled speed take until frame 7.
-        assert_eq!(kinds[0], (7, MotionEventKind::StuckDetected as i32));
-        assert_eq!(kinds[1], (7, MotionEventKind::RecoveryStarted as i32));
+        // observations short of the modelled speed take until frame 6.
+        assert_eq!(kinds[0], (6, MotionEventKind::StuckDetected as i32));
+        assert_eq!(kinds[1], (6, MotionEventKind::RecoveryStarted as i32));
         // Driving back at 800 mm/s (the slip limit may trim it while turning at 5.5 rad/s).
         assert!(recovery_speeds.iter().all(|v| *v < -500.0), "{recovery_speeds:?}");
         assert!(kinds.iter().any(|(_, k)| *k == MotionEventKind::RecoveryEnded as i32));

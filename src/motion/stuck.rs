@@ -26,10 +26,30 @@
 
 use std::collections::VecDeque;
 
+/// What an observed speed is compared with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Expectation {
+    /// The thesis's rule: the command sent `dead_time_frames` earlier.
+    /// What logs recorded before the model ran with, so their replays
+    /// rebuild what ran.
+    Command,
+    /// The speed the robot model expects by now (the default).
+    Model,
+}
+
+/// Logs whose run configuration does not say ran the thesis's rule.
+fn recorded_before_the_model() -> Expectation {
+    Expectation::Command
+}
+
 /// Thresholds (thesis values by default) and the robot model.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StuckConfig {
+    /// What observed speeds are compared with.
+    #[serde(default = "recorded_before_the_model")]
+    pub expectation: Expectation,
     /// Dead time in whole frames: how long a recovery's outcome waits to
     /// be judged (the run configuration sets it from the timing).
     pub dead_time_frames: usize,
@@ -62,10 +82,11 @@ pub struct StuckConfig {
 impl Default for StuckConfig {
     fn default() -> Self {
         StuckConfig {
+            expectation: Expectation::Model,
             dead_time_frames: 3,
             dead_time_ms: 99.0,
             frame_period_ms: 30.0,
-            acceleration_mm_s2: 12_000.0,
+            acceleration_mm_s2: 20_000.0,
             smoothing: 0.5,
             window: 3,
             ratio: 0.7,
@@ -99,9 +120,10 @@ impl StuckConfig {
         Ok(())
     }
 
-    /// Frames of commands the model needs: those that can still act.
+    /// Frames of commands kept: those that can still act, and those the
+    /// thesis's rule compares with.
     fn commands_kept(&self) -> usize {
-        (self.dead_time_ms / self.frame_period_ms).ceil() as usize + 2
+        ((self.dead_time_ms / self.frame_period_ms).ceil() as usize + 2).max(self.window + self.dead_time_frames + 1)
     }
 }
 
@@ -183,6 +205,44 @@ impl StuckDetector {
     }
 
     fn short_of_expectation(&self) -> Option<(f64, f64)> {
+        match self.cfg.expectation {
+            Expectation::Model => self.short_of_model(),
+            Expectation::Command => self.short_of_commands(),
+        }
+    }
+
+    /// The thesis's rule, with mi20's two refinements of before the model:
+    /// the commands the window answers, and the one before them, point the
+    /// same way, and a robot whose speed rose across the window by more
+    /// than `accelerating_ratio` of the command is not stuck.
+    fn short_of_commands(&self) -> Option<(f64, f64)> {
+        // `sent` holds commands up to the previous frame, `observed` up to
+        // this one. The observation k frames back answers the command sent
+        // d frames before it, which is k + d - 1 entries from the end of `sent`.
+        let (w, d) = (self.cfg.window, self.cfg.dead_time_frames.max(1));
+        let n = self.observed.len();
+        if n < w || self.sent.len() < w + d {
+            return None;
+        }
+        let before = self.sent[self.sent.len() - w - d];
+        let direction = self.sent[self.sent.len() - d].signum();
+        if before.signum() != direction {
+            return None;
+        }
+        let gained = (self.observed[n - 1] - self.observed[n - w]) * direction;
+        if gained > self.cfg.accelerating_ratio * self.sent[self.sent.len() - d].abs() {
+            return None;
+        }
+        for k in 0..w {
+            let (observed, commanded) = (self.observed[n - 1 - k], self.sent[self.sent.len() - k - d]);
+            if commanded.abs() < self.cfg.min_command_mm_s || commanded.signum() != direction || observed.abs() >= self.cfg.ratio * commanded.abs() {
+                return None;
+            }
+        }
+        Some((self.observed[n - 1], self.sent[self.sent.len() - d]))
+    }
+
+    fn short_of_model(&self) -> Option<(f64, f64)> {
         let w = self.cfg.window;
         let n = self.observed.len();
         if n < w || self.expected.len() < w {
@@ -208,7 +268,7 @@ impl StuckDetector {
     pub fn step(&mut self, observed_mm_s: f64, desired_mm_s: f64) -> (Option<(f64, f64)>, Vec<StuckEvent>) {
         let mut events = Vec::new();
         let expected = self.expect();
-        let keep = self.cfg.window + 1;
+        let keep = self.cfg.window + self.cfg.dead_time_frames + 1;
         for (queue, value) in [(&mut self.observed, observed_mm_s), (&mut self.expected, expected)] {
             queue.push_back(value);
             while queue.len() > keep {
@@ -328,9 +388,9 @@ mod tests {
         let frames = Robot::new(99.0, 12_000.0).run(&mut d, 40, |_| 500.0, |_| 0.0);
         let at = detections(&frames)[0];
         // The command acts after 3.3 frames; the model's expectation passes
-        // 100 mm/s in frame 5, and three observations short of it take
-        // until frame 7.
-        assert_eq!(at, 7);
+        // 100 mm/s in frame 4, and three observations short of it take
+        // until frame 6.
+        assert_eq!(at, 6);
         assert!(frames[at].1.contains(&StuckEvent::RecoveryStarted));
         // Recovery: 13 frames backwards at 800 mm/s, turning at 5.5 rad/s.
         let recovery: Vec<_> = frames.iter().filter_map(|(f, _, o)| o.map(|o| (*f, o))).take_while(|(f, _)| *f < at + 13).collect();
@@ -355,10 +415,11 @@ mod tests {
 
     #[test]
     fn a_robot_slower_than_the_model_is_not_stuck_but_a_creeping_one_is() {
-        // A robot a third slower to accelerate and 20 ms later than assumed,
+        // A robot 40 % slower to accelerate and 20 ms later than assumed
+        // (the simulated robot's ramp against the estimator's default),
         // told to go from rest to 1000 mm/s and back.
         let command = |f: usize| if f % 40 < 20 { 1000.0 } else { -1000.0 };
-        let frames = Robot::new(120.0, 8_000.0).run(&mut StuckDetector::new(StuckConfig::default()), 120, command, |_| 1.0);
+        let frames = Robot::new(120.0, 12_000.0).run(&mut StuckDetector::new(StuckConfig::default()), 120, command, |_| 1.0);
         assert_eq!(detections(&frames), Vec::<usize>::new());
         // Pushing against a robot: the body keeps a tenth of the wheels' speed.
         let frames = Robot::new(99.0, 12_000.0).run(&mut StuckDetector::new(StuckConfig::default()), 20, |_| 1000.0, |_| 0.1);
@@ -387,6 +448,25 @@ mod tests {
         assert!(overrides.iter().all(|v| *v == 800.0));
         let events: Vec<StuckEvent> = frames.into_iter().flat_map(|(_, e, _)| e).collect();
         assert!(events.contains(&StuckEvent::RecoveryEnded { progress: true }), "{events:?}");
+    }
+
+    #[test]
+    fn logs_recorded_before_the_model_replay_with_the_thesis_rule() {
+        // A stored configuration without `expectation` ran the thesis's rule.
+        let stored: StuckConfig = serde_json::from_str(r#"{"dead_time_frames": 3}"#).expect("config");
+        assert_eq!(stored.expectation, Expectation::Command);
+        assert_eq!(StuckConfig::default().expectation, Expectation::Model);
+        // That rule detects a robot pressed against a wall one dead time
+        // and a window after the command, and fires on a step up of a
+        // robot that ramps (what the model no longer does).
+        let mut d = StuckDetector::new(stored);
+        let at = (0..40).find(|_| d.step(0.0, 500.0).1.iter().any(|e| matches!(e, StuckEvent::Detected { .. })));
+        assert_eq!(at, Some(6));
+        let step = |f: usize| if f < 20 { 200.0 } else { 900.0 };
+        let frames = Robot::new(99.0, 12_000.0).run(&mut StuckDetector::new(stored), 40, step, |_| 1.0);
+        assert!(!detections(&frames).is_empty());
+        let frames = Robot::new(99.0, 12_000.0).run(&mut StuckDetector::new(StuckConfig::default()), 40, step, |_| 1.0);
+        assert_eq!(detections(&frames), Vec::<usize>::new());
     }
 
     #[test]

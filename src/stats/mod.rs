@@ -31,6 +31,7 @@ pub mod diff;
 pub mod events;
 pub mod files;
 pub mod league;
+pub mod shards;
 pub mod stalls;
 pub mod tables;
 pub mod tally;

@@ -4,11 +4,12 @@ use super::file::parse;
 use super::model::{Loaded, StrategyError};
 
 /// The strategies that ship with mi20, by name.
-pub const BUILTIN: [(&str, &str); 4] = [
+pub const BUILTIN: [(&str, &str); 5] = [
     ("one-three-rotational", include_str!("builtin/one-three-rotational.toml")),
     ("two-two-wings", include_str!("builtin/two-two-wings.toml")),
     ("two-two-rotational", include_str!("builtin/two-two-rotational.toml")),
     ("ball-chaser", include_str!("builtin/ball-chaser.toml")),
+    ("deep-defence", include_str!("builtin/deep-defence.toml")),
 ];
 
 /// A built-in strategy by name. Files are read at the edge
