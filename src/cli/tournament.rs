@@ -100,11 +100,10 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
         eprintln!("shard {}/{} played {} match(es); merge the shards with --merge for the summary", shard.index, shard.count, seeds.len());
         return Ok(ExitCode::SUCCESS);
     }
-    let range = if shard == Shard::WHOLE {
-        format!("{}..{}", args.first_seed, args.first_seed + args.matches - 1)
-    } else {
-        format!("{}..{} (shard {} of {}: every {}th)", args.first_seed, args.first_seed + args.matches - 1, shard.index, shard.count, shard.count)
-    };
+    let mut range = format!("{}..{}", args.first_seed, args.first_seed + args.matches - 1);
+    if shard != Shard::WHOLE {
+        range += &format!(" (shard {} of {}: every {}th)", shard.index, shard.count, shard.count);
+    }
     report(&summarise(&home_name, &away_name, &stats), &range, args.json)
 }
 

@@ -216,21 +216,13 @@ impl MatchTally {
     }
 
     /// The numbers, and the events behind them.
-    pub fn finish(mut self) -> (MatchStats, MatchEvents) {
+    pub fn finish(self) -> (MatchStats, MatchEvents) {
         let (first, last) = self.span_ns.unwrap_or((0, 0));
         let duration_s = last.saturating_sub(first) as f64 * 1e-9;
         let minutes = duration_s / 60.0;
         let per = |n: f64, over: f64| if over > 0.0 { n / over } else { 0.0 };
         let has_vision = self.vision_scenes.scenes > 0;
         // Ground truth, else what vision saw, else what the estimator tracked.
-        let chosen = if self.truth.scenes > 0 {
-            &mut self.truth
-        } else if self.vision_scenes.scenes > 0 || self.world_scenes.scenes == 0 {
-            &mut self.vision_scenes
-        } else {
-            &mut self.world_scenes
-        };
-        let mut thesis = std::mem::replace(&mut chosen.thesis, ThesisTally::new(self.field, self.th)).finish(duration_s).into_iter();
         let (main, source) = if self.truth.scenes > 0 {
             (&self.truth, "truth")
         } else if self.vision_scenes.scenes > 0 {
@@ -240,6 +232,7 @@ impl MatchTally {
         } else {
             (&self.vision_scenes, "none")
         };
+        let mut thesis = main.thesis.measures(duration_s).into_iter();
         let goals_from = if self.goal_events.is_some() { "referee".to_owned() } else { format!("{source} crossings") };
         let mut teams = BTreeMap::new();
         for team in [Team::Home, Team::Away] {

@@ -98,7 +98,7 @@ struct TeamState {
 }
 
 /// The Table 14 figures, one scene at a time.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub(crate) struct ThesisTally {
     field: FieldGeometry,
     th: Thresholds,
@@ -244,11 +244,14 @@ impl ThesisTally {
         self.end_dribble(t_ns, false);
     }
 
-    pub fn finish(mut self, duration_s: f64) -> [ThesisMeasures; 2] {
-        self.end_dribble(u64::MAX / 2, false);
-        self.settle(u64::MAX);
-        let frames = self.frames.max(1) as f64;
-        self.teams.map(|s| ThesisMeasures {
+    /// The figures so far, as if the match ended now: a running long
+    /// dribble and those waiting for their ending are counted as they stand.
+    pub fn measures(&self, duration_s: f64) -> [ThesisMeasures; 2] {
+        let mut end = self.clone();
+        end.end_dribble(u64::MAX / 2, false);
+        end.settle(u64::MAX);
+        let frames = end.frames.max(1) as f64;
+        end.teams.map(|s| ThesisMeasures {
             shot_attempts: s.attempts,
             shot_attempts_per_second: if duration_s > 0.0 { f64::from(s.attempts) / duration_s } else { 0.0 },
             failed_shots: s.failed,
@@ -288,7 +291,7 @@ mod tests {
         // The away team (attacking -x) touching the ball from its +x side
         // attempts; from the -x side it does not.
         t.push(&scene(40, (0.0, 0.0), vec![(Team::Away, -60.0, 0.0)]), None);
-        let [home, away] = t.finish(10.0);
+        let [home, away] = t.measures(10.0);
         assert_eq!(home.shot_attempts, 2);
         assert_eq!(away.shot_attempts, 0);
         assert!((home.shot_attempts_per_second - 0.2).abs() < 1e-12);
@@ -306,7 +309,7 @@ mod tests {
         t.shot(&shot(60));
         t.goal(Team::Home, 61 * 30_000_000);
         t.push(&scene(100, (300.0, 0.0), vec![(Team::Home, 240.0, 0.0)]), None);
-        let [home, _] = t.finish(10.0);
+        let [home, _] = t.measures(10.0);
         assert_eq!(home.failed_shots, 1);
         assert!((home.recovery_after_failed_shot_s.expect("recovery") - 1.5).abs() < 1e-9);
     }
@@ -325,7 +328,7 @@ mod tests {
         t.shot(&TimedShot { t_ns: 7 * 30_000_000, team: Team::Away, robot_id: None, on_goal: false, x_mm: -100.0, y_mm: 0.0, speed_mm_s: 1500.0 });
         t.push(&scene(8, (-300.0, 0.0), robots.clone()), None);
         t.push(&scene(9, (-500.0, 0.0), robots), None);
-        let [home, away] = t.finish(1.0);
+        let [home, away] = t.measures(1.0);
         assert_eq!(home.penalty_area_three_or_more_share, 1.0);
         assert_eq!(away.penalty_area_two_share, 1.0);
         assert_eq!((home.long_dribbles_conceded, home.long_dribbles_conceded_ending_in_shot, home.long_dribbles_conceded_ending_in_goal), (1, 1, 0));
