@@ -52,11 +52,17 @@ pub struct WriterOptions {
     /// Close a chunk at least this often, in log time.
     pub max_chunk_duration_ns: u64,
     pub zstd_level: u32,
+    /// zstd worker threads; 0 compresses on the writing thread. The mcap
+    /// crate's default is one per CPU, but a match already keeps two cores
+    /// busy (the world thread and the pipeline), and two more threads
+    /// contending for them made the headless 10-minute match 14 % slower
+    /// (`benches/sim.rs`: 2.20 s single-threaded against 2.54 s).
+    pub zstd_threads: u32,
 }
 
 impl Default for WriterOptions {
     fn default() -> Self {
-        WriterOptions { chunk_size_bytes: 4 << 20, max_chunk_duration_ns: 1_000_000_000, zstd_level: 3 }
+        WriterOptions { chunk_size_bytes: 4 << 20, max_chunk_duration_ns: 1_000_000_000, zstd_level: 3, zstd_threads: 0 }
     }
 }
 
@@ -103,6 +109,7 @@ impl<W: Write + Seek> LogWriter<W> {
             .compression(Some(Compression::Zstd))
             .compression_level(options.zstd_level)
             .chunk_size(Some(options.chunk_size_bytes))
+            .compression_threads(options.zstd_threads)
             .create(w)
             .map_err(err)?;
         writer

@@ -23,8 +23,8 @@ fn segment_hits(a: V2, b: V2, c: &Circle) -> bool {
     (a + ab * t - c.centre).norm() < c.radius - 1e-6
 }
 
-fn visible(a: V2, b: V2, circles: &[Circle], skip: &[usize]) -> bool {
-    circles.iter().enumerate().all(|(i, c)| skip.contains(&i) || !segment_hits(a, b, c))
+fn visible(a: V2, b: V2, circles: &[Circle], skip: impl Fn(usize) -> bool) -> bool {
+    circles.iter().enumerate().all(|(i, c)| skip(i) || !segment_hits(a, b, c))
 }
 
 #[derive(PartialEq)]
@@ -59,25 +59,26 @@ pub fn shortest_path(start: V2, goal: V2, circles: &[Circle], node_radius_mm: f6
     let goal_skip = containing(goal);
 
     // Node 0 is the start, node 1 the goal, then six per circle.
-    let mut nodes = vec![start, goal];
+    // The six directions, worked out once per search rather than once per
+    // circle (the same values, so the same paths).
+    let directions: [V2; 6] = std::array::from_fn(|k| {
+        let a = std::f64::consts::PI / 3.0 * k as f64 + std::f64::consts::PI / 6.0;
+        V2::new(a.cos(), a.sin())
+    });
+    let mut nodes = Vec::with_capacity(2 + 6 * circles.len());
+    nodes.extend([start, goal]);
     for c in circles {
-        for k in 0..6 {
-            let a = std::f64::consts::PI / 3.0 * k as f64 + std::f64::consts::PI / 6.0;
-            let p = c.centre + V2::new(a.cos(), a.sin()) * node_radius_mm;
+        for d in &directions {
+            let p = c.centre + d * node_radius_mm;
             if inside(p) && circles.iter().all(|o| (p - o.centre).norm() >= o.radius) {
                 nodes.push(p);
             }
         }
     }
-    let skip_for = |i: usize, j: usize| -> Vec<usize> {
-        let mut s = Vec::new();
-        if i == 0 || j == 0 {
-            s.extend(&start_skip);
-        }
-        if i == 1 || j == 1 {
-            s.extend(&goal_skip);
-        }
-        s
+    // The circles an edge from node i to node j may cross: those around
+    // the start or the goal, when the edge touches that end.
+    let skipped = |i: usize, j: usize, circle: usize| -> bool {
+        ((i == 0 || j == 0) && start_skip.contains(&circle)) || ((i == 1 || j == 1) && goal_skip.contains(&circle))
     };
     let n = nodes.len();
     let mut g = vec![f64::INFINITY; n];
@@ -106,7 +107,7 @@ pub fn shortest_path(start: V2, goal: V2, circles: &[Circle], node_radius_mm: f6
                 continue;
             }
             let cost = g[node] + (nodes[next] - nodes[node]).norm();
-            if cost < g[next] && visible(nodes[node], nodes[next], circles, &skip_for(node, next)) {
+            if cost < g[next] && visible(nodes[node], nodes[next], circles, |c| skipped(node, next, c)) {
                 g[next] = cost;
                 came_from[next] = node;
                 open.push(Open { f: cost + (goal - nodes[next]).norm(), node: next });

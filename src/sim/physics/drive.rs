@@ -23,7 +23,11 @@ impl PhysicsWorld {
             let Some(body) = self.engine.bodies.get_mut(r.body) else { continue };
             let mass = f64::from(body.mass());
             let inertia = mass * (ROBOT_SIZE_MM * M).powi(2) / 6.0;
-            let theta = f64::from(body.rotation().angle());
+            // The tyres push along the heading the body has halfway through
+            // the step (the midpoint rule): with the heading at the start,
+            // the velocity trailed it by a whole step's turn, v·ω·dt, which
+            // at 10 ms steps was a sideways slide of 87 mm/s in a hard turn.
+            let theta = f64::from(body.rotation().angle()) + f64::from(body.angvel()) * dt / 2.0;
             let (s, c) = theta.sin_cos();
             let v = body.linvel();
             let (vx, vy) = (f64::from(v.x), f64::from(v.y));

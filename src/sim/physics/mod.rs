@@ -61,7 +61,9 @@ pub struct PhysicsConfig {
     /// Delay between a radio packet and its effect on the wheels, ms, for
     /// both teams.
     pub dead_time_ms: f64,
-    /// Physics time step, ms. Frames are split into whole steps.
+    /// Physics time step, ms. Frames are split into whole steps. 10 ms (100
+    /// Hz, three steps a 30 ms frame) since the headless match had to reach
+    /// 250x real time: 5 ms cost a third of the match in the engine alone.
     pub step_ms: f64,
     pub robot_mass_kg: f64,
     /// Distance between the wheels, mm.
@@ -93,7 +95,7 @@ impl Default for PhysicsConfig {
         PhysicsConfig {
             seed: 7,
             dead_time_ms: 99.0,
-            step_ms: 5.0,
+            step_ms: 10.0,
             robot_mass_kg: 0.5,
             wheel_base_mm: 66.0,
             wheel_accel_mm_s2: 12000.0,
@@ -542,8 +544,9 @@ mod tests {
             most
         };
         let (firm, slippery) = (max_lateral(1.5), max_lateral(0.2));
-        // Even with grip the velocity trails the heading by one step's turn,
-        // v·ω·dt = 1150 · 7.6 · 0.005 ≈ 44 mm/s.
+        // Even with grip the velocity is off the heading by half a step's
+        // turn (the tyres push along the heading at mid-step),
+        // v·ω·dt/2 = 1150 · 7.6 · 0.010 / 2 ≈ 44 mm/s.
         assert!(firm < 60.0, "a firm robot slid at {firm} mm/s");
         assert!(slippery > 150.0, "a slippery robot slid at only {slippery} mm/s");
     }
