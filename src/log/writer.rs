@@ -55,8 +55,9 @@ pub struct WriterOptions {
     /// zstd worker threads; 0 compresses on the writing thread. The mcap
     /// crate's default is one per CPU, but a match already keeps two cores
     /// busy (the world thread and the pipeline), and two more threads
-    /// contending for them made the headless 10-minute match 14 % slower
-    /// (`benches/sim.rs`: 2.20 s single-threaded against 2.54 s).
+    /// contending for them made the headless 10-minute match slower
+    /// (`benches/sim.rs`: 2.20 s on the writing thread, 2.54 s with one
+    /// worker).
     pub zstd_threads: u32,
 }
 

@@ -320,6 +320,17 @@ mod tests {
         }
     }
 
+    /// The README's 1-3 for playing `ball-chaser` ships as a file under
+    /// `docs/`; it must load as the README says.
+    #[test]
+    fn the_intercepting_one_three_example_loads_and_intercepts() {
+        let loaded = file::parse("docs/one-three-intercepting.toml", include_str!("../../docs/one-three-intercepting.toml")).unwrap();
+        assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+        assert_eq!((loaded.strategy.name.as_str(), loaded.strategy.roles.len()), ("one-three-intercepting", 5));
+        let strikes = loaded.strategy.roles[2..].iter().flat_map(|r| &r.machine.transitions).filter(|t| t.plan.plan == crate::msg::v1::PlanType::ScoreDirect);
+        assert!(strikes.clone().count() >= 12 && strikes.clone().all(|t| t.plan.attributes.get("intercept") == Some(&1.0)));
+    }
+
     #[test]
     fn every_builtin_strategy_loads_without_warnings_and_decides() {
         for (name, _) in file::BUILTIN {

@@ -114,7 +114,7 @@ pub fn attributes(p: PlanType) -> &'static [AttributeSpec] {
     const FIRST_DEFENDER: [AttributeSpec; 1] = [distance(150.0, "how far from the ball towards our goal")];
     const SHOOT_1500: [AttributeSpec; 1] = [pass_speed(1500.0)];
     const SHOOT_1200: [AttributeSpec; 1] = [pass_speed(1200.0)];
-    const SCORE_DIRECT: [AttributeSpec; 3] = [
+    const SCORE_DIRECT: [AttributeSpec; 2] = [
         pass_speed(1200.0),
         attribute(
             "intercept",
@@ -123,14 +123,6 @@ pub fn attributes(p: PlanType) -> &'static [AttributeSpec] {
             0.0,
             1.0,
             "1: aim where the robot can meet the ball and go round a ball it is on the wrong side of (mi20); 0: aim 0.1 s ahead of the ball (the thesis)",
-        ),
-        attribute(
-            "support_mm",
-            "mm",
-            0.0,
-            0.0,
-            1000.0,
-            "with intercept = 1, a striker with a team-mate nearer the ball waits this far behind the ball, off the line, for the rebound; 0: every striker goes for the ball",
         ),
     ];
     const BLOCK_BALL: [AttributeSpec; 1] = [distance(200.0, "how far from the ball towards our goal")];
@@ -317,26 +309,12 @@ fn lined_up(rel: V2, line: V2) -> bool {
 /// ball is, and a robot on the wrong side of the ball goes round it instead
 /// of driving through it towards its own goal. Lined up, it pushes the ball
 /// at the goal on the cosine controller, as the thesis's plan does.
-///
-/// With `support_mm`, a striker that has a team-mate nearer the ball, and
-/// on our side of it, waits that far behind the ball and 150 mm off the
-/// line on its own side, so two strikers do not drive into each other.
 fn score_direct(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Target {
     let ball = scene.ball;
     let me = scene.robot(robot_id).map_or(ball, |(p, _)| p);
     let aim_ball = clamp_to_field(crate::geom::meeting_point(me, ball, scene.ball_velocity, spec.attr("speed_mm_s")));
     let line = unit(THEIR_GOAL - aim_ball);
     let rel = me - aim_ball;
-    let support = spec.attr("support_mm");
-    let my_distance = rel.norm();
-    let covered = support > 0.0
-        && scene.ours.iter().any(|(id, q, _)| *id != robot_id && (q - aim_ball).norm() < my_distance && (q - aim_ball).dot(&line) < 0.0);
-    if covered {
-        let side = V2::new(-line.y, line.x);
-        let side = if rel.dot(&side) >= 0.0 { side } else { -side };
-        let spot = clamp_to_field(aim_ball - line * support + side * 150.0);
-        return Target::pursuit(spot).facing(heading(line));
-    }
     if lined_up(rel, line) {
         return Target { controller: Controller::Cosine, ..Target::pursuit(aim_ball + line * 150.0).through(spec.attr("speed_mm_s")) };
     }
@@ -501,7 +479,6 @@ mod tests {
         let s = Scene { ball: V2::new(300.0, 0.0), ball_velocity: V2::zeros(), ours: vec![(1, V2::new(200.0, 0.0), 0.0)], opponents: vec![] };
         let with_ours = |ours: Vec<(u32, V2, f64)>| Scene { ball: s.ball, ball_velocity: s.ball_velocity, ours, opponents: vec![] };
         let in_front = with_ours(vec![(1, V2::new(400.0, 0.0), 0.0)]);
-        let behind_a_team_mate = with_ours(vec![(1, V2::new(0.0, 0.0), 0.0), (2, V2::new(200.0, 0.0), 0.0)]);
         for p in ALL {
             let mut plain = PlanSpec::new(p);
             plain.index = max_index(p).min(1);
@@ -515,20 +492,10 @@ mod tests {
                 // And the attribute is read: another value changes the action.
                 // Lined up behind a still ball both ways of SCORE_DIRECT shoot
                 // alike; in front of it, only the intercepting one goes round.
-                // `support_mm` acts on an intercepting striker with a nearer
-                // team-mate.
-                let (s, base) = match a.name {
-                    "intercept" => (&in_front, plain.clone()),
-                    "support_mm" => {
-                        let mut base = plain.clone();
-                        base.attributes.insert("intercept".to_owned(), 1.0);
-                        (&behind_a_team_mate, base)
-                    }
-                    _ => (&s, plain.clone()),
-                };
-                let mut other = base.clone();
+                let s = if a.name == "intercept" { &in_front } else { &s };
+                let mut other = plain.clone();
                 other.attributes.insert(a.name.to_owned(), if default == a.max { a.min } else { a.max });
-                assert_ne!(action(&base, 1, s), action(&other, 1, s), "{} ignores {}", name(p), a.name);
+                assert_ne!(action(&plain, 1, s), action(&other, 1, s), "{} ignores {}", name(p), a.name);
             }
         }
     }
@@ -692,10 +659,9 @@ mod tests {
 
     /// With `intercept`, a striker in front of the ball goes round it on its
     /// own side instead of through it; one behind a rolling ball aims where
-    /// it meets it; with `support_mm`, the one farther from the ball waits
-    /// behind it, off the line.
+    /// it meets it.
     #[test]
-    fn an_intercepting_striker_goes_round_the_ball_and_leaves_it_to_the_nearer_one() {
+    fn an_intercepting_striker_goes_round_the_ball_and_meets_it() {
         let mut spec = PlanSpec::new(PlanType::ScoreDirect);
         spec.attributes.insert("intercept".to_owned(), 1.0);
         let at = |s: &Scene, spec: &PlanSpec, id: u32| target(&action(spec, id, s));
@@ -710,15 +676,10 @@ mod tests {
         // by more than the thesis's 0.1 s.
         let rolling = Scene { ball_velocity: V2::new(0.0, 600.0), ours: vec![(1, V2::new(-300.0, 0.0), 0.0)], ..scene((300.0, 0.0)) };
         assert!(at(&rolling, &spec, 1).y > 0.1 * 600.0 + 30.0, "{:?}", at(&rolling, &spec, 1));
-        // Two strikers: the nearer one goes for the ball, the other waits
-        // 300 mm behind it and 150 mm to its own side.
-        spec.attributes.insert("support_mm".to_owned(), 300.0);
-        let two = Scene { ours: vec![(1, V2::new(200.0, 0.0), 0.0), (2, V2::new(-200.0, -200.0), 0.0)], ..scene((300.0, 0.0)) };
-        assert!((at(&two, &spec, 1) - V2::new(450.0, 0.0)).norm() < 1.0, "{:?}", at(&two, &spec, 1));
-        let waits = at(&two, &spec, 2);
-        let line = (THEIR_GOAL - V2::new(300.0, 0.0)).normalize();
-        let expected = V2::new(300.0, 0.0) - line * 300.0 - V2::new(-line.y, line.x) * 150.0;
-        assert!((waits - expected).norm() < 1.0, "{waits:?} against {expected:?}");
+        // Lined up behind it, it shoots through the ball at the goal.
+        let lined = Scene { ours: vec![(1, V2::new(200.0, 0.0), 0.0)], ..scene((300.0, 0.0)) };
+        let shot = action(&spec, 1, &lined);
+        assert!((target(&shot) - V2::new(450.0, 0.0)).norm() < 1.0 && shot.pass_speed_mm_s == 1200.0, "{shot:?}");
     }
 
     #[test]
