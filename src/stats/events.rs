@@ -203,12 +203,12 @@ impl Possession {
         }
     }
 
-    /// The share of frames `team` held the ball.
     /// The team holding the ball now.
     pub fn holder(&self) -> Option<Team> {
         self.holder
     }
 
+    /// The share of frames `team` held the ball.
     pub fn share(&self, team: Team) -> f64 {
         let held = if team == Team::Away { self.held[1] } else { self.held[0] };
         held as f64 / self.frames.max(1) as f64
