@@ -6,7 +6,6 @@
 
 use polars::prelude::*;
 
-use super::thesis::ThesisMeasures;
 use super::{MatchStats, TeamStats};
 
 /// Which matches a shard plays: the `index`-th of `count`, 0-based, takes
@@ -72,9 +71,47 @@ pub struct MatchRow {
 
 const TEAMS: [&str; 2] = ["home", "away"];
 
+/// A per-team figure of a row: how to read it from a team's statistics and
+/// how to put it back.
+enum Figure {
+    Count(fn(&TeamStats) -> u32, fn(&mut TeamStats, u32)),
+    Value(fn(&TeamStats) -> f64, fn(&mut TeamStats, f64)),
+    /// A figure some matches lack (null in the table).
+    Maybe(fn(&TeamStats) -> Option<f64>, fn(&mut TeamStats, Option<f64>)),
+}
+
+/// Every per-team figure, by column name (`home_` or `away_` in front), in
+/// table order: the one list both [`to_frame`] and [`from_frame`] follow.
+const TEAM_FIGURES: [(&str, Figure); 13] = [
+    ("goals", Figure::Count(|s| s.goals, |s, v| s.goals = v)),
+    ("shots", Figure::Count(|s| s.shots, |s, v| s.shots = v)),
+    ("shots_per_second", Figure::Value(|s| s.shots_per_second, |s, v| s.shots_per_second = v)),
+    ("possession", Figure::Value(|s| s.possession, |s, v| s.possession = v)),
+    ("shot_attempts", Figure::Count(|s| s.thesis.shot_attempts, |s, v| s.thesis.shot_attempts = v)),
+    ("shot_attempts_per_second", Figure::Value(|s| s.thesis.shot_attempts_per_second, |s, v| s.thesis.shot_attempts_per_second = v)),
+    ("failed_shots", Figure::Count(|s| s.thesis.failed_shots, |s, v| s.thesis.failed_shots = v)),
+    (
+        "recovery_after_failed_shot_s",
+        Figure::Maybe(|s| s.thesis.recovery_after_failed_shot_s, |s, v| s.thesis.recovery_after_failed_shot_s = v),
+    ),
+    (
+        "penalty_area_three_or_more_share",
+        Figure::Value(|s| s.thesis.penalty_area_three_or_more_share, |s, v| s.thesis.penalty_area_three_or_more_share = v),
+    ),
+    ("penalty_area_two_share", Figure::Value(|s| s.thesis.penalty_area_two_share, |s, v| s.thesis.penalty_area_two_share = v)),
+    ("long_dribbles_conceded", Figure::Count(|s| s.thesis.long_dribbles_conceded, |s, v| s.thesis.long_dribbles_conceded = v)),
+    (
+        "long_dribbles_conceded_ending_in_shot",
+        Figure::Count(|s| s.thesis.long_dribbles_conceded_ending_in_shot, |s, v| s.thesis.long_dribbles_conceded_ending_in_shot = v),
+    ),
+    (
+        "long_dribbles_conceded_ending_in_goal",
+        Figure::Count(|s| s.thesis.long_dribbles_conceded_ending_in_goal, |s, v| s.thesis.long_dribbles_conceded_ending_in_goal = v),
+    ),
+];
+
 /// The rows as one table, a column per figure.
 pub fn to_frame(rows: &[MatchRow]) -> PolarsResult<DataFrame> {
-    let team = |r: &MatchRow, t: &str| r.stats.teams.get(t).cloned().unwrap_or_default();
     let mut columns: Vec<Column> = vec![
         Column::new("seed".into(), rows.iter().map(|r| r.seed).collect::<Vec<_>>()),
         Column::new("home_strategy".into(), rows.iter().map(|r| r.home.clone()).collect::<Vec<_>>()),
@@ -83,24 +120,15 @@ pub fn to_frame(rows: &[MatchRow]) -> PolarsResult<DataFrame> {
         Column::new("home_stuck_per_minute".into(), rows.iter().map(|r| r.stats.stuck_events.per_minute).collect::<Vec<_>>()),
     ];
     for t in TEAMS {
-        let f = |name: &str| format!("{t}_{name}").into();
-        let u = |get: fn(&TeamStats) -> u32| rows.iter().map(|r| get(&team(r, t))).collect::<Vec<_>>();
-        let x = |get: fn(&TeamStats) -> f64| rows.iter().map(|r| get(&team(r, t))).collect::<Vec<_>>();
-        columns.extend([
-            Column::new(f("goals"), u(|s| s.goals)),
-            Column::new(f("shots"), u(|s| s.shots)),
-            Column::new(f("shots_per_second"), x(|s| s.shots_per_second)),
-            Column::new(f("possession"), x(|s| s.possession)),
-            Column::new(f("shot_attempts"), u(|s| s.thesis.shot_attempts)),
-            Column::new(f("shot_attempts_per_second"), x(|s| s.thesis.shot_attempts_per_second)),
-            Column::new(f("failed_shots"), u(|s| s.thesis.failed_shots)),
-            Column::new(f("recovery_after_failed_shot_s"), rows.iter().map(|r| team(r, t).thesis.recovery_after_failed_shot_s).collect::<Vec<_>>()),
-            Column::new(f("penalty_area_three_or_more_share"), x(|s| s.thesis.penalty_area_three_or_more_share)),
-            Column::new(f("penalty_area_two_share"), x(|s| s.thesis.penalty_area_two_share)),
-            Column::new(f("long_dribbles_conceded"), u(|s| s.thesis.long_dribbles_conceded)),
-            Column::new(f("long_dribbles_conceded_ending_in_shot"), u(|s| s.thesis.long_dribbles_conceded_ending_in_shot)),
-            Column::new(f("long_dribbles_conceded_ending_in_goal"), u(|s| s.thesis.long_dribbles_conceded_ending_in_goal)),
-        ]);
+        let teams: Vec<TeamStats> = rows.iter().map(|r| r.stats.teams.get(t).cloned().unwrap_or_default()).collect();
+        for (name, figure) in &TEAM_FIGURES {
+            let name = format!("{t}_{name}").into();
+            columns.push(match figure {
+                Figure::Count(get, _) => Column::new(name, teams.iter().map(get).collect::<Vec<_>>()),
+                Figure::Value(get, _) => Column::new(name, teams.iter().map(get).collect::<Vec<_>>()),
+                Figure::Maybe(get, _) => Column::new(name, teams.iter().map(get).collect::<Vec<_>>()),
+            });
+        }
     }
     DataFrame::new(rows.len(), columns)
 }
@@ -115,51 +143,46 @@ pub fn from_frame(origin: &str, df: &DataFrame) -> Result<Vec<MatchRow>, String>
     };
     let seeds: Vec<Option<u64>> = df.column("seed").and_then(|c| c.u64().cloned()).map_err(|e| err("seed", e))?.iter().collect();
     let (homes, aways, durations, stuck) = (strs("home_strategy")?, strs("away_strategy")?, f64s("duration_s")?, f64s("home_stuck_per_minute")?);
+    let missing = |i: usize, name: &str| format!("{origin}: row {i}: {name} is empty");
     let mut rows: Vec<MatchRow> = Vec::with_capacity(df.height());
     for i in 0..df.height() {
-        let missing = |name: &str| format!("{origin}: row {i}: {name} is empty");
-        let mut stats = MatchStats { duration_s: durations[i].ok_or_else(|| missing("duration_s"))?, ..MatchStats::default() };
-        stats.stuck_events.per_minute = stuck[i].ok_or_else(|| missing("home_stuck_per_minute"))?;
+        let mut stats = MatchStats { duration_s: durations[i].ok_or_else(|| missing(i, "duration_s"))?, ..MatchStats::default() };
+        stats.stuck_events.per_minute = stuck[i].ok_or_else(|| missing(i, "home_stuck_per_minute"))?;
         rows.push(MatchRow {
-            seed: seeds[i].ok_or_else(|| missing("seed"))?,
-            home: homes[i].clone().ok_or_else(|| missing("home_strategy"))?,
-            away: aways[i].clone().ok_or_else(|| missing("away_strategy"))?,
+            seed: seeds[i].ok_or_else(|| missing(i, "seed"))?,
+            home: homes[i].clone().ok_or_else(|| missing(i, "home_strategy"))?,
+            away: aways[i].clone().ok_or_else(|| missing(i, "away_strategy"))?,
             stats,
         });
     }
     for t in TEAMS {
-        let name = |n: &str| format!("{t}_{n}");
-        let x = |n: &str| f64s(&name(n));
-        let u = |n: &str| u32s(&name(n));
-        let (goals, shots, sps, possession) = (u("goals")?, u("shots")?, x("shots_per_second")?, x("possession")?);
-        let (attempts, aps, failed, recovery) = (u("shot_attempts")?, x("shot_attempts_per_second")?, u("failed_shots")?, x("recovery_after_failed_shot_s")?);
-        let (three, two) = (x("penalty_area_three_or_more_share")?, x("penalty_area_two_share")?);
-        let (conceded, to_shot, to_goal) = (u("long_dribbles_conceded")?, u("long_dribbles_conceded_ending_in_shot")?, u("long_dribbles_conceded_ending_in_goal")?);
-        for (i, row) in rows.iter_mut().enumerate() {
-            let need = |v: Option<f64>, n: &str| v.ok_or_else(|| format!("{origin}: row {i}: {} is empty", name(n)));
-            let needu = |v: Option<u32>, n: &str| v.ok_or_else(|| format!("{origin}: row {i}: {} is empty", name(n)));
-            let stats = TeamStats {
-                goals: needu(goals[i], "goals")?,
-                shots: needu(shots[i], "shots")?,
-                shots_per_second: need(sps[i], "shots_per_second")?,
-                possession: need(possession[i], "possession")?,
-                thesis: ThesisMeasures {
-                    shot_attempts: needu(attempts[i], "shot_attempts")?,
-                    shot_attempts_per_second: need(aps[i], "shot_attempts_per_second")?,
-                    failed_shots: needu(failed[i], "failed_shots")?,
-                    recovery_after_failed_shot_s: recovery[i],
-                    penalty_area_three_or_more_share: need(three[i], "penalty_area_three_or_more_share")?,
-                    penalty_area_two_share: need(two[i], "penalty_area_two_share")?,
-                    long_dribbles_conceded: needu(conceded[i], "long_dribbles_conceded")?,
-                    long_dribbles_conceded_ending_in_shot: needu(to_shot[i], "long_dribbles_conceded_ending_in_shot")?,
-                    long_dribbles_conceded_ending_in_goal: needu(to_goal[i], "long_dribbles_conceded_ending_in_goal")?,
-                },
-                ..TeamStats::default()
-            };
-            row.stats.teams.insert(t.to_owned(), stats);
+        for (name, figure) in &TEAM_FIGURES {
+            let name = format!("{t}_{name}");
+            match figure {
+                Figure::Count(_, set) => {
+                    for (i, (row, v)) in rows.iter_mut().zip(u32s(&name)?).enumerate() {
+                        set(team_of(row, t), v.ok_or_else(|| missing(i, &name))?);
+                    }
+                }
+                Figure::Value(_, set) => {
+                    for (i, (row, v)) in rows.iter_mut().zip(f64s(&name)?).enumerate() {
+                        set(team_of(row, t), v.ok_or_else(|| missing(i, &name))?);
+                    }
+                }
+                Figure::Maybe(_, set) => {
+                    for (row, v) in rows.iter_mut().zip(f64s(&name)?) {
+                        set(team_of(row, t), v);
+                    }
+                }
+            }
         }
     }
     Ok(rows)
+}
+
+/// Team `t`'s statistics in `row`.
+fn team_of<'r>(row: &'r mut MatchRow, t: &str) -> &'r mut TeamStats {
+    row.stats.teams.entry(t.to_owned()).or_default()
 }
 
 /// Shards' rows as one tournament: in seed order, every seed once, all of
@@ -182,6 +205,7 @@ pub fn merge(mut rows: Vec<MatchRow>) -> Result<Vec<MatchRow>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::stats::thesis::ThesisMeasures;
 
     #[test]
     fn shards_split_the_seeds_and_come_from_the_schedulers_environment() {
