@@ -106,7 +106,7 @@ fn side(strategy: &str, stats: &[MatchStats], us: &str, them: &str, stuck: bool)
         possession: estimate(&stats.iter().map(|s| team(s, us).possession).collect::<Vec<_>>()),
         stuck_per_minute: stuck.then(|| estimate(&stats.iter().map(|s| s.stuck_events.per_minute).collect::<Vec<_>>())),
         shot_attempts_per_second: estimate(&of(stats, us, |m| m.shot_attempts_per_second)),
-        recovery_after_failed_shot_s: estimate(&stats.iter().filter_map(|s| team(s, us).thesis.recovery_after_failed_shot_s).collect::<Vec<_>>()),
+        recovery_after_failed_shot_s: estimate(&stats.iter().filter_map(|s| recovery_s(s, us)).collect::<Vec<_>>()),
         penalty_area_three_or_more_share: estimate(&of(stats, us, |m| m.penalty_area_three_or_more_share)),
         penalty_area_two_share: estimate(&of(stats, us, |m| m.penalty_area_two_share)),
         long_dribbles_conceded: estimate(&of(stats, us, |m| f64::from(m.long_dribbles_conceded))),
@@ -119,14 +119,18 @@ fn of(stats: &[MatchStats], team: &str, measure: impl Fn(&ThesisMeasures) -> f64
     stats.iter().map(|s| s.teams.get(team).map_or(0.0, |t| measure(&t.thesis))).collect()
 }
 
+/// `team`'s recovery time after failed shots in one match, where it has one.
+fn recovery_s(s: &MatchStats, team: &str) -> Option<f64> {
+    s.teams.get(team).and_then(|t| t.thesis.recovery_after_failed_shot_s)
+}
+
 fn thesis_difference(stats: &[MatchStats]) -> ThesisDifferences {
     let diff = |measure: &dyn Fn(&ThesisMeasures) -> f64| {
         estimate(&of(stats, "home", measure).iter().zip(of(stats, "away", measure)).map(|(h, a)| h - a).collect::<Vec<_>>())
     };
-    let recovery = |s: &MatchStats, team: &str| s.teams.get(team).and_then(|t| t.thesis.recovery_after_failed_shot_s);
     ThesisDifferences {
         shot_attempts_per_second: diff(&|m| m.shot_attempts_per_second),
-        recovery_after_failed_shot_s: estimate(&stats.iter().filter_map(|s| Some(recovery(s, "home")? - recovery(s, "away")?)).collect::<Vec<_>>()),
+        recovery_after_failed_shot_s: estimate(&stats.iter().filter_map(|s| Some(recovery_s(s, "home")? - recovery_s(s, "away")?)).collect::<Vec<_>>()),
         penalty_area_three_or_more_share: diff(&|m| m.penalty_area_three_or_more_share),
         penalty_area_two_share: diff(&|m| m.penalty_area_two_share),
         long_dribbles_conceded_ending_in_shot: diff(&|m| f64::from(m.long_dribbles_conceded_ending_in_shot)),
