@@ -303,31 +303,20 @@ fn lined_up(rel: V2, line: V2) -> bool {
     behind > -40.0 && behind < 250.0 && off_line < 40.0 + behind.max(0.0) * 0.4
 }
 
-/// SCORE_DIRECT with `intercept = 1`, mi20's interception (README, "A team
-/// that wins"); without it, logs recorded before replay as they ran:
-/// the robot aims at where it can meet the ball rather than at where the
-/// ball is, and a robot on the wrong side of the ball goes round it instead
-/// of driving through it towards its own goal. Lined up, it pushes the ball
-/// at the goal on the cosine controller, as the thesis's plan does.
-fn score_direct(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Target {
-    let ball = scene.ball;
-    let me = scene.robot(robot_id).map_or(ball, |(p, _)| p);
-    let aim_ball = clamp_to_field(crate::geom::meeting_point(me, ball, scene.ball_velocity, spec.attr("speed_mm_s")));
-    let line = unit(THEIR_GOAL - aim_ball);
-    let rel = me - aim_ball;
-    if lined_up(rel, line) {
-        return Target { controller: Controller::Cosine, ..Target::pursuit(aim_ball + line * 150.0).through(spec.attr("speed_mm_s")) };
-    }
-    let behind = clamp_to_field(aim_ball - line * 120.0);
-    // The straight way to the spot behind the ball passes the ball itself:
-    // go past it on the robot's side first.
+/// Where a robot at `me` on the wrong side of the ball at `ball` goes
+/// first, on its way to shoot along `line`: past the ball on the robot's
+/// side, when the straight way to the spot behind the ball passes the ball
+/// itself. SCORE_DIRECT with `intercept = 1` does this (README, "A team
+/// that wins"); the thesis's plan drives through the ball.
+fn round_the_ball(me: V2, ball: V2, line: V2, behind: V2) -> Option<V2> {
+    let rel = me - ball;
     let clear_mm = ROBOT_SIZE_MM / 2.0 + BALL_RADIUS_MM + 25.0;
-    if crate::geom::segment_distance(me, behind, aim_ball).0 < clear_mm && rel.dot(&line) > -60.0 {
-        let side = V2::new(-line.y, line.x);
-        let side = if rel.dot(&side) >= 0.0 { side } else { -side };
-        return Target::pursuit(clamp_to_field(aim_ball + side * 110.0 - line * 40.0));
+    if crate::geom::segment_distance(me, behind, ball).0 >= clear_mm || rel.dot(&line) <= -60.0 {
+        return None;
     }
-    Target::pursuit(behind).facing(heading(line))
+    let side = V2::new(-line.y, line.x);
+    let side = if rel.dot(&side) >= 0.0 { side } else { -side };
+    Some(clamp_to_field(ball + side * 110.0 - line * 40.0))
 }
 
 /// The Action Creator: what `spec` asks of robot `robot_id` in `scene`.
@@ -353,18 +342,26 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
         PlanType::FirstDefender => Target::pursuit(clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm"))),
         PlanType::PanicShoot => Target::pursuit(ball + unit(ball - OWN_GOAL) * 100.0).through(spec.attr("speed_mm_s")),
         PlanType::Intercept => Target::pursuit(ball),
-        PlanType::ScoreDirect if spec.attr("intercept") >= 0.5 => score_direct(spec, robot_id, scene),
         PlanType::ScoreDirect | PlanType::ScoreDirectPursuit | PlanType::RayShoot => {
-            // Aim at where the ball will be when the robot gets there (RAY_SHOOT
-            // leads further along the ball's ray).
-            let lead = if spec.plan == PlanType::RayShoot { 0.4 } else { 0.1 };
-            let aim_ball = ball + scene.ball_velocity * lead;
+            // Aim at where the ball will be when the robot gets there: 0.1 s
+            // ahead (RAY_SHOOT leads further along the ball's ray), or, for
+            // an intercepting SCORE_DIRECT, where the robot can meet it at
+            // its shooting speed.
+            let intercept = spec.plan == PlanType::ScoreDirect && spec.attr("intercept") >= 0.5;
+            let aim_ball = if intercept {
+                clamp_to_field(crate::geom::meeting_point(me, ball, scene.ball_velocity, spec.attr("speed_mm_s")))
+            } else {
+                ball + scene.ball_velocity * if spec.plan == PlanType::RayShoot { 0.4 } else { 0.1 }
+            };
             let line = unit(THEIR_GOAL - aim_ball);
             let aligned = lined_up(me - aim_ball, line);
+            let behind = clamp_to_field(aim_ball - line * 120.0);
             let t = if aligned {
                 Target::pursuit(aim_ball + line * 150.0).through(spec.attr("speed_mm_s"))
+            } else if intercept && let Some(detour) = round_the_ball(me, aim_ball, line, behind) {
+                Target::pursuit(detour)
             } else {
-                Target::pursuit(clamp_to_field(aim_ball - line * 120.0)).facing(heading(line))
+                Target::pursuit(behind).facing(heading(line))
             };
             if spec.plan == PlanType::ScoreDirect && aligned { Target { controller: Controller::Cosine, ..t } } else { t }
         }
