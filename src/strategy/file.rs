@@ -426,7 +426,7 @@ plan = "HALT"
         let e = broken("attributes = { line_step_mm = 80 }", "attributes = { line_stepp_mm = 80 }");
         assert!(e.starts_with("bad.toml:25:"), "{e}");
         assert!(e.contains("\"striker\"") && e.contains("\"T1\"") && e.contains("plan PEN_DEFENDER has no attribute \"line_stepp_mm\""), "{e}");
-        assert!(e.contains("line_step_mm, max_speed_mm_s"), "{e}");
+        assert!(e.contains("line_step_mm, pursuit, max_speed_mm_s"), "{e}");
         let e = broken("attributes = { line_step_mm = 80 }", "attributes = { line_step_mm = -80 }");
         assert!(e.starts_with("bad.toml:25:") && e.contains("out of range: 0 to 500 mm"), "{e}");
         // Every plan takes a speed cap.

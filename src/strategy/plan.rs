@@ -101,6 +101,18 @@ const fn pass_speed(default: f64) -> AttributeSpec {
     attribute("speed_mm_s", "mm/s", default, 0.0, 4000.0, "the speed the robot passes through its target at")
 }
 
+/// Which controller takes a defending robot to its spot: the thesis's
+/// cosine control slows down in proportion to the distance left (90 mm/s at
+/// 300 mm), so a keeper that has been pushed off its line comes back too late.
+const PURSUIT: AttributeSpec = attribute(
+    "pursuit",
+    "0 or 1",
+    0.0,
+    0.0,
+    1.0,
+    "1: drive to the spot with pure pursuit, at cruising speed until near it (mi20); 0: cosine control, whose speed falls with the distance (the thesis)",
+);
+
 const fn field_share(name: &'static str, meaning: &'static str) -> AttributeSpec {
     AttributeSpec { name, unit: "share of the field", default: None, min: 0.0, max: 1.0, meaning }
 }
@@ -110,7 +122,8 @@ const fn field_share(name: &'static str, meaning: &'static str) -> AttributeSpec
 /// the code cannot disagree about them.
 pub fn attributes(p: PlanType) -> &'static [AttributeSpec] {
     const GO_BEHIND_BALL: [AttributeSpec; 1] = [distance(120.0, "how far behind the ball, on the line from their goal")];
-    const KEEPER: [AttributeSpec; 1] = [attribute("line_offset_mm", "mm", 60.0, 0.0, 300.0, "how far in front of our goal line the keeper stands")];
+    const KEEPER: [AttributeSpec; 2] =
+        [attribute("line_offset_mm", "mm", 60.0, 0.0, 300.0, "how far in front of our goal line the keeper stands"), PURSUIT];
     const FIRST_DEFENDER: [AttributeSpec; 1] = [distance(150.0, "how far from the ball towards our goal")];
     const SHOOT_1500: [AttributeSpec; 1] = [pass_speed(1500.0)];
     const SHOOT_1200: [AttributeSpec; 1] = [pass_speed(1200.0)];
@@ -125,7 +138,7 @@ pub fn attributes(p: PlanType) -> &'static [AttributeSpec] {
             "1: aim where the robot can meet the ball and go round a ball it is on the wrong side of (mi20); 0: aim 0.1 s ahead of the ball (the thesis)",
         ),
     ];
-    const BLOCK_BALL: [AttributeSpec; 1] = [distance(200.0, "how far from the ball towards our goal")];
+    const BLOCK_BALL: [AttributeSpec; 2] = [distance(200.0, "how far from the ball towards our goal"), PURSUIT];
     const BLOCK_OPPONENT: [AttributeSpec; 1] = [distance(150.0, "how far from the opponent nearest the ball towards our goal")];
     const PONG: [AttributeSpec; 1] = [pass_speed(800.0)];
     const OFFENSIVE: [AttributeSpec; 1] = [attribute("x", "share of the field", 0.75, 0.0, 1.0, "where along the field, from our goal line (0) to theirs (1)")];
@@ -135,8 +148,8 @@ pub fn attributes(p: PlanType) -> &'static [AttributeSpec] {
         field_share("y", "where across the field, from the right wall (0) to the left (1); default where the robot is"),
         AttributeSpec { name: "theta_rad", unit: "rad", default: None, min: -7.0, max: 7.0, meaning: "the heading to arrive at; default any" },
     ];
-    const PEN_DEFENDER: [AttributeSpec; 1] =
-        [attribute("line_step_mm", "mm", 100.0, 0.0, 500.0, "how far apart the defensive lines are, outside the goal area")];
+    const PEN_DEFENDER: [AttributeSpec; 2] =
+        [attribute("line_step_mm", "mm", 100.0, 0.0, 500.0, "how far apart the defensive lines are, outside the goal area"), PURSUIT];
     const CENTRAL: [AttributeSpec; 1] = [distance(250.0, "how far behind the ball, on the centre line")];
     const BACKUP: [AttributeSpec; 1] = [distance(600.0, "how far behind the ball, on the line to our goal")];
     const RUN_UP: [AttributeSpec; 1] = [distance(300.0, "how far behind the ball, on the line from their goal")];
@@ -337,7 +350,8 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
                 y = ball.y + v.y * (OWN_GOAL.x - ball.x) / v.x;
             }
             let limit = GOAL_WIDTH_MM / 2.0 - ROBOT_SIZE_MM / 2.0;
-            Target::cosine(V2::new(OWN_GOAL.x + spec.attr("line_offset_mm"), y.clamp(-limit, limit))).facing(FRAC_PI_2)
+            let spot = V2::new(OWN_GOAL.x + spec.attr("line_offset_mm"), y.clamp(-limit, limit));
+            defend(spec, spot).facing(FRAC_PI_2)
         }
         PlanType::FirstDefender => Target::pursuit(clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm"))),
         PlanType::PanicShoot => Target::pursuit(ball + unit(ball - OWN_GOAL) * 100.0).through(spec.attr("speed_mm_s")),
@@ -365,7 +379,7 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
             };
             if spec.plan == PlanType::ScoreDirect && aligned { Target { controller: Controller::Cosine, ..t } } else { t }
         }
-        PlanType::BlockBall => Target::cosine(clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm"))),
+        PlanType::BlockBall => defend(spec, clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm"))),
         PlanType::BlockOpponent => {
             let opp = scene
                 .opponents
@@ -404,7 +418,7 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
         }
         PlanType::PenDefender => {
             let d = spec.attr("line_step_mm") * f64::from(spec.index.max(1));
-            Target::cosine(pen_defender_spot(ball, d)).facing(FRAC_PI_2)
+            defend(spec, pen_defender_spot(ball, d)).facing(FRAC_PI_2)
         }
         PlanType::CentralAttacker => {
             let at = V2::new((ball.x - spec.attr("distance_mm")).max(-200.0), 0.0);
@@ -451,6 +465,12 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
         angular_velocity_rad_s: speed.1,
         avoid_obstacles: target.avoid,
     }
+}
+
+/// A defending plan's way to `spot`: cosine control (the thesis) or, with
+/// `pursuit = 1`, pure pursuit ([`PURSUIT`]).
+fn defend(spec: &PlanSpec, spot: V2) -> Target {
+    if spec.attr("pursuit") >= 0.5 { Target::pursuit(spot) } else { Target::cosine(spot) }
 }
 
 fn norm(v: f64, half: f64) -> f64 {
@@ -573,6 +593,21 @@ mod tests {
 
     /// Each plan's target in one fixed scene: ball at (300, 200), our robot
     /// at the centre facing +x, an opponent at (500, 250).
+    /// `pursuit = 1` changes how a defending robot gets to its spot, never
+    /// the spot.
+    #[test]
+    fn defending_plans_drive_by_pursuit_only_when_asked() {
+        let s = scene((-300.0, 200.0));
+        for plan in [PlanType::Keeper, PlanType::PenDefender, PlanType::BlockBall] {
+            let thesis = action(&PlanSpec::new(plan), 1, &s);
+            let mut spec = PlanSpec::new(plan);
+            spec.attributes.insert("pursuit".to_owned(), 1.0);
+            let ours = action(&spec, 1, &s);
+            assert_eq!((thesis.controller, ours.controller), (Controller::Cosine as i32, Controller::Pursuit as i32), "{plan:?}");
+            assert_eq!((thesis.target, thesis.use_target_heading), (ours.target, ours.use_target_heading), "{plan:?}");
+        }
+    }
+
     #[test]
     fn each_plan_puts_its_target_where_its_definition_says() {
         let mut s = scene((300.0, 200.0));
