@@ -92,7 +92,7 @@ fn a_tournament_reports_both_strategies_with_intervals_and_a_verdict() {
 
 #[test]
 fn every_built_in_strategy_plays_away_and_the_deep_defence_stays_back() {
-    for away in ["one-three-rotational", "two-two-wings", "two-two-rotational", "ball-chaser", "deep-defence"] {
+    for away in ["one-three-rotational", "one-three-thesis", "two-two-wings", "two-two-rotational", "ball-chaser", "deep-defence"] {
         let t = json(&run(&["tournament", "--home", "ball-chaser", "--away", away, "--matches", "2", "--duration", "8", "--json"]));
         assert_eq!(t["away"]["strategy"], away);
         assert_eq!(t["matches"], 2, "{away}: {t}");

@@ -153,7 +153,7 @@ fn the_stuck_window_follows_the_dead_time_and_the_camera_rate_and_calibration_st
 fn a_misspelt_plan_attribute_is_refused_with_file_line_and_plan() {
     let dir = tmp();
     let file = in_dir(&dir, "typo.toml");
-    let typo = builtin("one-three-rotational").replacen("\nplan = \"PEN_DEFENDER\"", "\nplan = \"PEN_DEFENDER\"\nattributes = { line_stpe_mm = 140 }", 1);
+    let typo = builtin("one-three-thesis").replacen("\nplan = \"PEN_DEFENDER\"", "\nplan = \"PEN_DEFENDER\"\nattributes = { line_stpe_mm = 140 }", 1);
     assert!(typo.contains("line_stpe_mm"));
     std::fs::write(&file, typo).unwrap();
     let o = run(&["record", "--duration", "1", "--no-images", "--home", path_str(&file), "-o", path_str(&in_dir(&dir, "x.mcap"))]);

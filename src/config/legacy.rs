@@ -19,6 +19,18 @@ use super::{
 use crate::estimator::EstimatorConfig;
 use crate::motion::MotionConfig;
 
+/// The strategy a log of this layout ran under `name`. Until mi20's own
+/// `one-three-rotational` replaced it, that name was the thesis's team,
+/// which ships today as `one-three-thesis`: its text under its old name.
+fn resolve_named(name: &str) -> Result<StrategySource, ConfigError> {
+    if name != "one-three-rotational" {
+        return StrategySource::resolve(name);
+    }
+    let thesis = StrategySource::builtin("one-three-thesis").toml;
+    let text = thesis.replacen("\nname = \"one-three-thesis\"\n", "\nname = \"one-three-rotational\"\n", 1);
+    StrategySource::from_text("builtin:one-three-rotational (the thesis's team, today's one-three-thesis)", &text)
+}
+
 /// Read the previous layout's metadata entries.
 pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<RunConfig, ConfigError> {
     let invalid = |reason: String| ConfigError::Invalid { origin: origin.to_owned(), reason };
@@ -52,7 +64,7 @@ pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<Ru
     let home = config.pointer("/strategy/home").and_then(Value::as_str).ok_or_else(|| {
         invalid("mi20.config has no strategy.home, so the strategy that ran is unknown".to_owned())
     })?;
-    let mut home = StrategySource::resolve(home).map_err(|e| invalid(format!("the strategy named in mi20.config strategy.home: {e}")))?;
+    let mut home = resolve_named(home).map_err(|e| invalid(format!("the strategy named in mi20.config strategy.home: {e}")))?;
     home.origin = format!("{} (resolved when this log was read: the log names it but does not hold its text)", home.origin);
 
     let frame_period_ns = match (meta.get("frame_period_ns"), meta.get("fps"), config.get("camera_fps").and_then(Value::as_f64)) {
@@ -134,6 +146,11 @@ mod tests {
         assert_eq!(c.timing.frame_period_ns, 40_000_000);
         assert_eq!(c.world, WorldSetup::Camera { source: "match.mp4".to_owned() });
         assert_eq!(c.vision.calibration.map(|f| f.text), Some("our_colour = \"blue\"\n".to_owned()));
+        // The name meant the thesis's team when this layout was written.
+        let thesis = StrategySource::builtin("one-three-thesis").toml;
+        assert_eq!(c.strategy.home.name, "one-three-rotational");
+        assert_eq!(c.strategy.home.toml.replacen("name = \"one-three-rotational\"", "name = \"one-three-thesis\"", 1), thesis);
+        assert_ne!(c.strategy.home.content_hash, StrategySource::builtin("one-three-rotational").content_hash);
     }
 
     #[test]

@@ -565,7 +565,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("mi20-config-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let file = dir.join("mine.toml");
-        std::fs::write(&file, crate::strategy::file::BUILTIN[3].1.replacen("name = \"ball-chaser\"", "name = \"mine\"", 1)).unwrap();
+        std::fs::write(&file, StrategySource::builtin("ball-chaser").toml.replacen("name = \"ball-chaser\"", "name = \"mine\"", 1)).unwrap();
         let s = StrategySource::resolve(file.to_str().unwrap()).unwrap();
         assert_eq!((s.name.as_str(), s.origin.as_str()), ("mine", file.to_str().unwrap()));
         assert!(s.intact() && s.load().is_ok());

@@ -4,8 +4,9 @@ use super::file::parse;
 use super::model::{Loaded, StrategyError};
 
 /// The strategies that ship with mi20, by name.
-pub const BUILTIN: [(&str, &str); 5] = [
+pub const BUILTIN: [(&str, &str); 6] = [
     ("one-three-rotational", include_str!("builtin/one-three-rotational.toml")),
+    ("one-three-thesis", include_str!("builtin/one-three-thesis.toml")),
     ("two-two-wings", include_str!("builtin/two-two-wings.toml")),
     ("two-two-rotational", include_str!("builtin/two-two-rotational.toml")),
     ("ball-chaser", include_str!("builtin/ball-chaser.toml")),

@@ -278,12 +278,12 @@ mod tests {
         assert_eq!(d.players[0].next_state, "guard");
     }
 
-    /// Walk the 1-3 attackers through their time-action tables: 3.5 s with
-    /// the ball in the offense, then 3.5 s with it in the defense.
+    /// Walk the thesis's 1-3 attackers through their time-action tables:
+    /// 3.5 s with the ball in the offense, then 3.5 s with it in the defense.
     #[test]
     fn the_rotational_attackers_never_hold_the_same_plan_while_the_ball_stays_in_one_half() {
         use crate::msg::v1::PlanType;
-        let mut s = StrategyStage::new(file::builtin("one-three-rotational").unwrap().strategy);
+        let mut s = StrategyStage::new(file::builtin("one-three-thesis").unwrap().strategy);
         let robots = [(0, -1000.0, 0.0), (1, -800.0, 0.0), (2, 0.0, 300.0), (3, -200.0, -300.0), (4, 200.0, 0.0)];
         let mut timeline: Vec<(f64, [i32; 3])> = Vec::new();
         for frame in 0..234u64 {
@@ -312,7 +312,7 @@ mod tests {
         assert_eq!(at(5.7), [ca, fd, bo]);
         assert_eq!(at(6.6), [fd, bo, ca]);
         // From our side of the ball the same step intercepts.
-        let mut s = StrategyStage::new(file::builtin("one-three-rotational").unwrap().strategy);
+        let mut s = StrategyStage::new(file::builtin("one-three-thesis").unwrap().strategy);
         let goal_side = [(0, -1000.0, 0.0), (1, -800.0, 0.0), (2, -600.0, 0.0), (3, -200.0, -300.0), (4, 200.0, 0.0)];
         for frame in 0..3u64 {
             let (_, _, actions) = s.step(&Ctx::new(frame, frame * 30_000_000), Current(world((-400.0, -100.0), &goal_side))).unwrap();
@@ -320,15 +320,43 @@ mod tests {
         }
     }
 
-    /// The README's 1-3 for playing `ball-chaser` ships as a file under
-    /// `docs/`; it must load as the README says.
+    /// mi20's 1-3 (README, "A team that wins"): all three attackers strike
+    /// in the offense; in the defense two strike and one blocks, and the
+    /// blocker changes every 2 s. Every strike intercepts, and the keeper
+    /// and the defender drive by pure pursuit.
     #[test]
-    fn the_intercepting_one_three_example_loads_and_intercepts() {
-        let loaded = file::parse("docs/one-three-intercepting.toml", include_str!("../../docs/one-three-intercepting.toml")).unwrap();
-        assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
-        assert_eq!((loaded.strategy.name.as_str(), loaded.strategy.roles.len()), ("one-three-intercepting", 5));
-        let strikes = loaded.strategy.roles[2..].iter().flat_map(|r| &r.machine.transitions).filter(|t| t.plan.plan == crate::msg::v1::PlanType::ScoreDirect);
-        assert!(strikes.clone().count() >= 12 && strikes.clone().all(|t| t.plan.attributes.get("intercept") == Some(&1.0)));
+    fn our_one_three_strikes_with_three_in_the_offense_and_rotates_the_blocker_in_the_defense() {
+        use crate::msg::v1::PlanType;
+        let loaded = file::builtin("one-three-rotational").unwrap();
+        let transitions = |from: usize, to: usize| loaded.strategy.roles[from..to].iter().flat_map(|r| &r.machine.transitions);
+        assert!(transitions(2, 5).filter(|t| t.plan.plan == PlanType::ScoreDirect).all(|t| t.plan.attributes.get("intercept") == Some(&1.0)));
+        let defending = [PlanType::Keeper, PlanType::BlockBall, PlanType::PenDefender];
+        let pursuing = transitions(0, 2).filter(|t| defending.contains(&t.plan.plan));
+        assert!(pursuing.clone().count() == 4 && pursuing.clone().all(|t| t.plan.attributes.get("pursuit") == Some(&1.0)));
+
+        let mut s = StrategyStage::new(loaded.strategy);
+        let robots = [(0, -1000.0, 0.0), (1, -800.0, 0.0), (2, 0.0, 300.0), (3, -200.0, -300.0), (4, 200.0, 0.0)];
+        let (sd, bo) = (PlanType::ScoreDirect as i32, PlanType::BlockOpponent as i32);
+        let mut blockers = Vec::new();
+        for frame in 0..334u64 {
+            let t_ns = frame * 30_000_000;
+            let offense = t_ns < 3_500_000_000;
+            let ball = if offense { (400.0, 100.0) } else { (-400.0, -100.0) };
+            let (_, _, actions) = s.step(&Ctx::new(frame, t_ns), Current(world(ball, &robots))).unwrap();
+            let plans = [2, 3, 4].map(|i: usize| actions.actions[i].plan);
+            if offense {
+                assert_eq!(plans, [sd, sd, sd], "frame {frame}");
+            } else {
+                assert_eq!((plans.iter().filter(|p| **p == sd).count(), plans.iter().filter(|p| **p == bo).count()), (2, 1), "frame {frame}: {plans:?}");
+                let blocker = plans.iter().position(|p| *p == bo).unwrap();
+                if blockers.last() != Some(&blocker) {
+                    blockers.push(blocker);
+                }
+            }
+        }
+        // The defense begins at 3.51 s and lasts 6.5 s: attacker3 blocks
+        // first, then attacker2, then attacker1, then attacker3 again.
+        assert_eq!(blockers, [2, 1, 0, 2]);
     }
 
     #[test]
