@@ -12,7 +12,7 @@ mod writer;
 use std::path::PathBuf;
 
 pub use reader::{ChannelInfo, Filter, ForeignMsg, LogFile, LoggedMsg, LostSpan, MessageStream, ScanEnd, ScanReport, MAX_CHUNK_BYTES, MAX_COMPRESSION_RATIO};
-pub use recover::{recover, RecoveryReport};
+pub use recover::{recover, rewrite, RecoveryReport};
 pub use time::MATCH_START_KEY;
 pub use writer::{LogWriter, RecordingMeta, WriterOptions, METADATA_NAME};
 

@@ -1,5 +1,7 @@
-//! Recovery: rewrite a damaged or unfinished log into a valid, indexed file,
-//! keeping every message that can still be read and the original schemas.
+//! Rewriting a log: recovery of a damaged or unfinished one into a valid,
+//! indexed file, keeping every message that can still be read and the
+//! original schemas; and the cuts and filters of `mi20 cut` and `mi20
+//! filter`, which copy a chosen part of a log the same way.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -9,7 +11,7 @@ use std::path::{Path, PathBuf};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions};
 
-use super::reader::{LogFile, ScanEnd};
+use super::reader::{ChannelInfo, LogFile, RawMessage, ScanEnd};
 use super::LogError;
 
 /// What recovery kept and what it lost.
@@ -17,7 +19,10 @@ use super::LogError;
 pub struct RecoveryReport {
     pub input: PathBuf,
     pub output: PathBuf,
+    /// Messages written to the output.
     pub messages_recovered: u64,
+    /// Messages read from the input and left out by the selection.
+    pub messages_left_out: u64,
     pub channels: usize,
     /// From the match start.
     pub first_log_time_ns: Option<u64>,
@@ -44,12 +49,30 @@ impl RecoveryReport {
 
 /// Read what `input` still holds and write it to `output` as a finished file.
 pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> {
+    rewrite(input, output, "recover", |_| true, |_| true, None)
+}
+
+/// Copy `input` to `output` as a finished, indexed file with the input's
+/// schemas and metadata, and `note` as one more metadata record after them
+/// (what `tool` did): the channels `channel` accepts, every one of them even
+/// when none of its messages is kept (a cut that holds no referee event
+/// still says the referee ran), and of their messages those `message`
+/// accepts. A damaged input is read as [`recover`] reads it; the report
+/// says what was lost.
+pub fn rewrite(
+    input: &Path,
+    output: &Path,
+    tool: &str,
+    channel: impl Fn(&ChannelInfo) -> bool,
+    mut message: impl FnMut(&RawMessage<'_>) -> bool,
+    note: Option<Metadata>,
+) -> Result<RecoveryReport, LogError> {
     let log = LogFile::open(input)?;
     let out_err = |source| LogError::Write { path: output.to_owned(), source };
     let file = File::create(output).map_err(|source| LogError::Open { path: output.to_owned(), source })?;
     let mut writer = WriteOptions::new()
         .profile("")
-        .library(format!("mi20 {} (recover)", env!("CARGO_PKG_VERSION")))
+        .library(format!("mi20 {} ({tool})", env!("CARGO_PKG_VERSION")))
         .compression(Some(Compression::Zstd))
         .create(BufWriter::new(file))
         .map_err(out_err)?;
@@ -65,7 +88,12 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> 
     let mut schema_map: BTreeMap<(String, String), u16> = BTreeMap::new();
     let mut first = None;
     let mut last = None;
+    let (mut written, mut left_out) = (0, 0);
     let report = log.salvage(|raw| {
+        if !channel(raw.channel) {
+            left_out += 1;
+            return Ok(());
+        }
         let out_id = match channel_map.get(&raw.channel.id) {
             Some(id) => *id,
             None => {
@@ -92,6 +120,11 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> 
                 id
             }
         };
+        if !message(&raw) {
+            left_out += 1;
+            return Ok(());
+        }
+        written += 1;
         let t = raw.match_time_ns();
         first.get_or_insert(t);
         last = Some(last.map_or(t, |l: u64| l.max(t)));
@@ -110,6 +143,9 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> 
     for (name, entries) in report.metadata.iter().filter(|(name, _)| !leading.contains_key(*name)) {
         writer.write_metadata(&Metadata { name: name.clone(), metadata: entries.clone() }).map_err(out_err)?;
     }
+    if let Some(note) = &note {
+        writer.write_metadata(note).map_err(out_err)?;
+    }
     writer.finish().map_err(out_err)?;
     drop(writer);
 
@@ -122,7 +158,8 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> 
     Ok(RecoveryReport {
         input: input.to_owned(),
         output: output.to_owned(),
-        messages_recovered: report.messages,
+        messages_recovered: written,
+        messages_left_out: left_out,
         channels: channel_map.len(),
         first_log_time_ns: first,
         last_log_time_ns: last,
