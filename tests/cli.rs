@@ -659,3 +659,63 @@ fn a_directory_or_a_fifo_is_refused_by_name_without_waiting() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("--robot must be 0 to 4"), "{}", stderr(&o));
 }
+
+/// `mi20 cut` keeps the messages between two match times byte for byte,
+/// with the input's metadata and every channel, and records the cut;
+/// `mi20 filter` keeps or drops channels; both refuse what would be a
+/// mistake, naming it, and write nothing then.
+#[test]
+fn cut_and_filter_copy_part_of_a_log_and_refuse_mistakes() {
+    let dir = tmp();
+    let log = record(&dir, "m.mcap", &["--duration", "4", "--seed", "3"]);
+    let all = messages(&log);
+
+    let cut = in_dir(&dir, "cut.mcap");
+    let o = run(&["cut", path_str(&log), "--from", "1", "--to", "2.5", "-o", path_str(&cut)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let kept = messages(&cut);
+    let window: Vec<&LoggedMsg> = all.iter().filter(|m| (1_000_000_000..=2_500_000_000).contains(&m.log_time_ns)).collect();
+    assert_eq!(kept.len(), window.len());
+    assert!(kept.iter().zip(&window).all(|(a, b)| a.channel == b.channel && a.log_time_ns == b.log_time_ns && a.msg == b.msg));
+    let file = LogFile::open(&cut).unwrap();
+    let meta = file.summary_metadata().unwrap();
+    assert_eq!(meta["mi20.cut"]["from_s"], "1");
+    assert_eq!(meta["mi20.cut"]["to_s"], "2.5");
+    assert_eq!(meta["mi20"], LogFile::open(&log).unwrap().summary_metadata().unwrap()["mi20"]);
+    // The referee's channel stays, though no event fell in the window.
+    assert_eq!(file.summary_topics().unwrap(), LogFile::open(&log).unwrap().summary_topics().unwrap());
+    let o = run(&["stats", path_str(&cut), "--format", "json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // A third-party reader takes the cut as it takes the original.
+    let decoded = decode_with_python(&cut);
+    let truth_frames = window.iter().filter(|m| m.channel == "/sim/truth").count() as u64;
+    assert_eq!(decoded["channels"]["/sim/truth"]["count"].as_u64(), Some(truth_frames));
+
+    let small = in_dir(&dir, "small.mcap");
+    let o = run(&["filter", path_str(&log), "--exclude", "/camera/*", "-o", path_str(&small)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rest = messages(&small);
+    assert!(rest.iter().all(|m| !m.channel.starts_with("/camera/")));
+    assert_eq!(rest.len(), all.iter().filter(|m| !m.channel.starts_with("/camera/")).count());
+    let truth = in_dir(&dir, "truth.mcap");
+    let o = run(&["filter", path_str(&log), "--topic", "/sim/truth", "-o", path_str(&truth)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(LogFile::open(&truth).unwrap().summary_topics().unwrap().into_iter().collect::<Vec<_>>(), ["/sim/truth"]);
+
+    let refused = in_dir(&dir, "refused.mcap");
+    for (args, needle) in [
+        (vec!["cut", path_str(&log), "--from", "3", "--to", "2"], "must come after --from"),
+        (vec!["cut", path_str(&log), "--from", "60"], "no message lies between 60 s and the end"),
+        (vec!["filter", path_str(&log), "--topic", "/sim/turth"], "no channel matches \"/sim/turth\""),
+        (vec!["filter", path_str(&log)], "--topic"),
+    ] {
+        let mut args = args;
+        args.extend(["-o", path_str(&refused)]);
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert!(!refused.exists(), "{args:?} left a file");
+    }
+    let o = run(&["cut", path_str(&log), "--from", "1", "-o", path_str(&cut)]);
+    assert!(stderr(&o).contains("--force") && o.status.code() == Some(1), "{}", stderr(&o));
+}

@@ -3,6 +3,7 @@
 //! the wall clock where a command needs it, and prints.
 
 mod calibrate;
+mod cut;
 mod analyze;
 mod diff;
 mod explain;
@@ -54,6 +55,12 @@ pub enum Command {
     /// Rewrite a damaged or unfinished log into a valid, indexed file.
     #[command(after_help = "Example:\n  mi20 recover crashed.mcap -o crashed-recovered.mcap")]
     Recover(RecoverArgs),
+    /// Copy the part of a log between two match times to a log of its own.
+    #[command(after_help = "Examples:\n  mi20 cut logs/match.mcap --from 95 --to 215 -o goal.mcap\n  mi20 cut logs/match.mcap --from 300 -o second-half.mcap")]
+    Cut(CutArgs),
+    /// Copy a log with only some of its channels.
+    #[command(after_help = "Examples:\n  mi20 filter logs/match.mcap --exclude /camera/image -o small.mcap\n  mi20 filter logs/match.mcap --topic '/sim/*' --topic /game/events -o truth.mcap")]
+    Filter(FilterArgs),
     /// Re-run a recorded match from a stage on, through swapped-in components.
     #[command(after_help = "Examples:\n  mi20 replay logs/demo.mcap --from estimator --dry-run\n  mi20 replay logs/demo.mcap --from estimator --estimator smoothed -o out.mcap")]
     Replay(ReplayArgs),
@@ -557,6 +564,40 @@ pub struct RecoverArgs {
 }
 
 #[derive(Debug, Args)]
+pub struct CutArgs {
+    /// The log to cut.
+    pub input: PathBuf,
+    /// First match time to keep, s from the match start (as `mi20 info` and `view --from` count).
+    #[arg(long, default_value_t = 0.0)]
+    pub from: f64,
+    /// Last match time to keep, s [default: the end].
+    #[arg(long)]
+    pub to: Option<f64>,
+    /// Where to write the cut log.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+#[derive(Debug, Args)]
+pub struct FilterArgs {
+    /// The log to filter.
+    pub input: PathBuf,
+    /// Keep only this channel (repeat for more; a trailing `*` matches a prefix, as in `/camera/*`).
+    #[arg(long)]
+    pub topic: Vec<String>,
+    /// Drop this channel (repeat for more; a trailing `*` matches a prefix).
+    #[arg(long)]
+    pub exclude: Vec<String>,
+    /// Where to write the filtered log.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+#[derive(Debug, Args)]
 pub struct ReplayArgs {
     /// The recorded log.
     pub log: PathBuf,
@@ -696,6 +737,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::View(args) => view::run(args),
         Command::Tournament(args) => tournament::run(args),
         Command::Recover(args) => recover::run(args),
+        Command::Cut(args) => cut::cut(args),
+        Command::Filter(args) => cut::filter(args),
         Command::Replay(args) => replay::run(args),
         Command::Radio(args) => radio::run(args),
         Command::Explain(args) => explain::run(args),

@@ -1,0 +1,118 @@
+//! `mi20 cut` and `mi20 filter`: a part of a log, by match time or by
+//! channel, as a log of its own, in the spirit of the `mcap` CLI's
+//! `filter`. Both copy messages byte for byte with the input's schemas and
+//! metadata, through [`crate::log::rewrite`], and record what they did in
+//! one more metadata record (`mi20.cut` or `mi20.filter`).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::process::ExitCode;
+
+use anyhow::bail;
+use mcap::records::Metadata;
+
+use super::{CutArgs, FilterArgs};
+use crate::log::{rewrite, LogFile, RecoveryReport};
+
+pub fn cut(args: CutArgs) -> anyhow::Result<ExitCode> {
+    let (from, to) = (args.from, args.to.unwrap_or(f64::INFINITY));
+    if !(from.is_finite() && from >= 0.0) {
+        bail!("--from must be a time of zero or more seconds from the match start, got {from}");
+    }
+    if !(to > from) {
+        bail!("--to ({to} s) must come after --from ({from} s)");
+    }
+    let (from_ns, to_ns) = ((from * 1e9).round() as u64, if to.is_finite() { (to * 1e9).round() as u64 } else { u64::MAX });
+    let note = record("mi20.cut", &args.input, [("from_s", format!("{from}")), ("to_s", if to.is_finite() { format!("{to}") } else { "end".to_owned() })]);
+    let out = super::output::Output::create(&args.output, &[args.input.as_path()], args.force)?;
+    let r = rewrite(&args.input, out.partial(), "cut", |_| true, |m| (from_ns..=to_ns).contains(&m.match_time_ns()), Some(note))?;
+    if r.messages_recovered == 0 {
+        bail!("{}: no message lies between {from} s and {} of the match; nothing was written", args.input.display(), describe(to));
+    }
+    out.commit()?;
+    report("cut", &args.input, &r, &args.output);
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn filter(args: FilterArgs) -> anyhow::Result<ExitCode> {
+    if args.topic.is_empty() && args.exclude.is_empty() {
+        bail!("say which channels to keep (--topic) or to drop (--exclude)");
+    }
+    let log = LogFile::open(&args.input)?;
+    // A pattern that names no channel of the log is a typo: refuse it
+    // before writing anything, with the channels there are.
+    if let Some(topics) = log.summary_topics() {
+        for pattern in args.topic.iter().chain(&args.exclude) {
+            if !topics.iter().any(|t| matches(pattern, t)) {
+                bail!(
+                    "{}: no channel matches {pattern:?}; the log has {}",
+                    args.input.display(),
+                    topics.iter().map(String::as_str).collect::<Vec<_>>().join(", ")
+                );
+            }
+        }
+    }
+    drop(log);
+    let keep = |topic: &str| {
+        (args.topic.is_empty() || args.topic.iter().any(|p| matches(p, topic))) && !args.exclude.iter().any(|p| matches(p, topic))
+    };
+    let note = record("mi20.filter", &args.input, [("topics", args.topic.join(" ")), ("excluded", args.exclude.join(" "))]);
+    let out = super::output::Output::create(&args.output, &[args.input.as_path()], args.force)?;
+    let mut kept = BTreeSet::new();
+    let r = rewrite(
+        &args.input,
+        out.partial(),
+        "filter",
+        |c| keep(&c.topic),
+        |m| {
+            kept.insert(m.channel.topic.clone());
+            true
+        },
+        Some(note),
+    )?;
+    if kept.is_empty() {
+        bail!("{}: the filter keeps no message; nothing was written", args.input.display());
+    }
+    out.commit()?;
+    report("filter", &args.input, &r, &args.output);
+    println!("channels: {}", kept.into_iter().collect::<Vec<_>>().join(", "));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Whether `topic` matches `pattern`: the same topic, or, for a pattern
+/// ending in `*`, any topic that begins with what comes before it
+/// (`/camera/*`).
+fn matches(pattern: &str, topic: &str) -> bool {
+    match pattern.strip_suffix('*') {
+        Some(prefix) => topic.starts_with(prefix),
+        None => topic == pattern,
+    }
+}
+
+fn describe(to: f64) -> String {
+    if to.is_finite() { format!("{to} s") } else { "the end".to_owned() }
+}
+
+/// The metadata record that says what a tool did to which log.
+fn record<const N: usize>(name: &str, input: &Path, entries: [(&str, String); N]) -> Metadata {
+    let mut metadata: BTreeMap<String, String> = entries.into_iter().map(|(k, v)| (k.to_owned(), v)).collect();
+    metadata.insert("source".to_owned(), input.display().to_string());
+    metadata.insert("command_line".to_owned(), std::env::args().collect::<Vec<_>>().join(" "));
+    Metadata { name: name.to_owned(), metadata }
+}
+
+fn report(tool: &str, input: &Path, r: &RecoveryReport, output: &Path) {
+    let span = match (r.first_log_time_ns, r.last_log_time_ns) {
+        (Some(a), Some(b)) => format!("{:.3} s to {:.3} s", a as f64 * 1e-9, b as f64 * 1e-9),
+        _ => "no messages".to_owned(),
+    };
+    println!("{tool}: kept {} messages on {} channels ({span}), left out {}", r.messages_recovered, r.channels, r.messages_left_out);
+    if r.bytes_lost > 0 {
+        eprintln!(
+            "warning: {}: {} bytes of the input could not be read (run `mi20 recover` on it to see what was lost); the output holds what could",
+            input.display(),
+            r.bytes_lost
+        );
+    }
+    println!("written:  {}", output.display());
+}
