@@ -719,3 +719,25 @@ fn cut_and_filter_copy_part_of_a_log_and_refuse_mistakes() {
     let o = run(&["cut", path_str(&log), "--from", "1", "-o", path_str(&cut)]);
     assert!(stderr(&o).contains("--force") && o.status.code() == Some(1), "{}", stderr(&o));
 }
+
+/// The demo cut from 5 s to 10 s is a log that `info`, `stats` and
+/// `replay` take, holding those 5 s.
+#[test]
+fn the_demo_cut_from_5_to_10_s_is_read_by_info_stats_and_replay() {
+    let dir = tmp();
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/demo-seed7.mcap");
+    let cut = in_dir(&dir, "cut.mcap");
+    let o = run(&["cut", path_str(&demo), "--from", "5", "--to", "10", "-o", path_str(&cut)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let info = serde_json::from_str::<serde_json::Value>(&stdout(&run(&["info", path_str(&cut), "--json"]))).unwrap();
+    let kept = messages(&cut);
+    let (first, last) = (kept.iter().map(|m| m.log_time_ns).min().unwrap(), kept.iter().map(|m| m.log_time_ns).max().unwrap());
+    assert!(first >= 5_000_000_000 && last <= 10_000_000_000 && last - first > 4_900_000_000, "{first} to {last}");
+    assert!(info.to_string().contains("/sim/truth"), "{info}");
+    let o = run(&["stats", path_str(&cut)]);
+    assert!(o.status.success() && stdout(&o).contains("5.0 s"), "{}{}", stdout(&o), stderr(&o));
+    let replayed = in_dir(&dir, "replayed.mcap");
+    let o = run(&["replay", path_str(&cut), "--from", "strategy", "-o", path_str(&replayed)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(messages(&replayed).iter().any(|m| m.channel == "/replay/strategy/actions"));
+}
