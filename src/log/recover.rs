@@ -14,7 +14,7 @@ use mcap::{Compression, WriteOptions};
 use super::reader::{ChannelInfo, LogFile, RawMessage, ScanEnd};
 use super::LogError;
 
-/// What recovery kept and what it lost.
+/// What a rewrite (a recovery, a cut, a filter) kept and what it lost.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecoveryReport {
     pub input: PathBuf,
