@@ -4,7 +4,7 @@
 //! metadata, through [`crate::log::rewrite`], and record what they did in
 //! one more metadata record (`mi20.cut` or `mi20.filter`).
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -25,7 +25,7 @@ pub fn cut(args: CutArgs) -> anyhow::Result<ExitCode> {
     let (from_ns, to_ns) = ((from * 1e9).round() as u64, if to.is_finite() { (to * 1e9).round() as u64 } else { u64::MAX });
     let note = record("mi20.cut", &args.input, [("from_s", format!("{from}")), ("to_s", if to.is_finite() { format!("{to}") } else { "end".to_owned() })]);
     let out = super::output::Output::create(&args.output, &[args.input.as_path()], args.force)?;
-    let r = rewrite(&args.input, out.partial(), "cut", |_| true, |m| (from_ns..=to_ns).contains(&m.match_time_ns()), Some(note))?;
+    let r = rewrite(&LogFile::open(&args.input)?, out.partial(), "cut", |_| true, |m| (from_ns..=to_ns).contains(&m.match_time_ns()), Some(note))?;
     if r.messages_recovered == 0 {
         bail!("{}: no message lies between {from} s and {} of the match; nothing was written", args.input.display(), describe(to));
     }
@@ -52,30 +52,20 @@ pub fn filter(args: FilterArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    drop(log);
     let keep = |topic: &str| {
         (args.topic.is_empty() || args.topic.iter().any(|p| matches(p, topic))) && !args.exclude.iter().any(|p| matches(p, topic))
     };
     let note = record("mi20.filter", &args.input, [("topics", args.topic.join(" ")), ("excluded", args.exclude.join(" "))]);
     let out = super::output::Output::create(&args.output, &[args.input.as_path()], args.force)?;
-    let mut kept = BTreeSet::new();
-    let r = rewrite(
-        &args.input,
-        out.partial(),
-        "filter",
-        |c| keep(&c.topic),
-        |m| {
-            kept.insert(m.channel.topic.clone());
-            true
-        },
-        Some(note),
-    )?;
-    if kept.is_empty() {
+    let r = rewrite(&log, out.partial(), "filter", |c| keep(&c.topic), |_| true, Some(note))?;
+    if r.messages_recovered == 0 {
         bail!("{}: the filter keeps no message; nothing was written", args.input.display());
     }
     out.commit()?;
     report("filter", &args.input, &r, &args.output);
-    println!("channels: {}", kept.into_iter().collect::<Vec<_>>().join(", "));
+    let mut kept = r.topics.clone();
+    kept.sort();
+    println!("channels: {}", kept.join(", "));
     Ok(ExitCode::SUCCESS)
 }
 
@@ -102,11 +92,8 @@ fn record<const N: usize>(name: &str, input: &Path, entries: [(&str, String); N]
 }
 
 fn report(tool: &str, input: &Path, r: &RecoveryReport, output: &Path) {
-    let span = match (r.first_log_time_ns, r.last_log_time_ns) {
-        (Some(a), Some(b)) => format!("{:.3} s to {:.3} s", a as f64 * 1e-9, b as f64 * 1e-9),
-        _ => "no messages".to_owned(),
-    };
-    println!("{tool}: kept {} messages on {} channels ({span}), left out {}", r.messages_recovered, r.channels, r.messages_left_out);
+    let span = super::recover::span(r);
+    println!("{tool}: kept {} messages on {} channels ({span}), left out {}", r.messages_recovered, r.topics.len(), r.messages_left_out);
     if r.bytes_lost > 0 {
         eprintln!(
             "warning: {}: {} bytes of the input could not be read (run `mi20 recover` on it to see what was lost); the output holds what could",

@@ -3,18 +3,14 @@
 use std::process::ExitCode;
 
 use super::RecoverArgs;
-use crate::log::{recover, ScanEnd};
+use crate::log::{recover, RecoveryReport, ScanEnd};
 
 pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
     let out = super::output::Output::create(&args.output, &[args.input.as_path()], args.force)?;
     let r = recover(&args.input, out.partial())?;
     out.commit()?;
-    let span = match (r.first_log_time_ns, r.last_log_time_ns) {
-        (Some(a), Some(b)) => format!("{:.3} s to {:.3} s", a as f64 * 1e-9, b as f64 * 1e-9),
-        _ => "no messages".to_owned(),
-    };
     let of = r.promised.map_or(String::new(), |p| format!(" of the {p} its summary promises"));
-    println!("recovered {} messages{of} on {} channels ({span})", r.messages_recovered, r.channels);
+    println!("recovered {} messages{of} on {} channels ({})", r.messages_recovered, r.topics.len(), span(&r));
     for l in &r.lost {
         let when = match (l.start_ns, l.end_ns) {
             (Some(a), Some(b)) => format!(", log time {:.3} s to {:.3} s", a as f64 * 1e-9, b as f64 * 1e-9),
@@ -44,4 +40,13 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
     }
     println!("written:  {}", args.output.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// The match times a rewritten log spans, as `recover`, `cut` and `filter`
+/// print them.
+pub(super) fn span(r: &RecoveryReport) -> String {
+    match (r.first_log_time_ns, r.last_log_time_ns) {
+        (Some(a), Some(b)) => format!("{:.3} s to {:.3} s", a as f64 * 1e-9, b as f64 * 1e-9),
+        _ => "no messages".to_owned(),
+    }
 }

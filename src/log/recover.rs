@@ -23,7 +23,8 @@ pub struct RecoveryReport {
     pub messages_recovered: u64,
     /// Messages read from the input and left out by the selection.
     pub messages_left_out: u64,
-    pub channels: usize,
+    /// The output's channels, in the order they were written.
+    pub topics: Vec<String>,
     /// From the match start.
     pub first_log_time_ns: Option<u64>,
     pub last_log_time_ns: Option<u64>,
@@ -49,10 +50,10 @@ impl RecoveryReport {
 
 /// Read what `input` still holds and write it to `output` as a finished file.
 pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> {
-    rewrite(input, output, "recover", |_| true, |_| true, None)
+    rewrite(&LogFile::open(input)?, output, "recover", |_| true, |_| true, None)
 }
 
-/// Copy `input` to `output` as a finished, indexed file with the input's
+/// Copy `log` to `output` as a finished, indexed file with the input's
 /// schemas and metadata, and `note` as one more metadata record after them
 /// (what `tool` did): the channels `channel` accepts, every one of them even
 /// when none of its messages is kept (a cut that holds no referee event
@@ -60,14 +61,13 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> 
 /// accepts. A damaged input is read as [`recover`] reads it; the report
 /// says what was lost.
 pub fn rewrite(
-    input: &Path,
+    log: &LogFile,
     output: &Path,
     tool: &str,
     channel: impl Fn(&ChannelInfo) -> bool,
     mut message: impl FnMut(&RawMessage<'_>) -> bool,
     note: Option<Metadata>,
 ) -> Result<RecoveryReport, LogError> {
-    let log = LogFile::open(input)?;
     let out_err = |source| LogError::Write { path: output.to_owned(), source };
     let file = File::create(output).map_err(|source| LogError::Open { path: output.to_owned(), source })?;
     let mut writer = WriteOptions::new()
@@ -85,6 +85,7 @@ pub fn rewrite(
     }
     // input channel id -> output channel id
     let mut channel_map: BTreeMap<u16, u16> = BTreeMap::new();
+    let mut topics = Vec::new();
     let mut schema_map: BTreeMap<(String, String), u16> = BTreeMap::new();
     let mut first = None;
     let mut last = None;
@@ -117,6 +118,7 @@ pub fn rewrite(
                     .add_channel(schema_id, &c.topic, &c.message_encoding, &BTreeMap::new())
                     .map_err(out_err)?;
                 channel_map.insert(c.id, id);
+                topics.push(c.topic.clone());
                 id
             }
         };
@@ -156,11 +158,11 @@ pub fn rewrite(
     let bytes_lost = tail + report.lost.iter().map(|l| l.bytes).sum::<u64>();
     let promised = log.summary_message_count();
     Ok(RecoveryReport {
-        input: input.to_owned(),
+        input: log.path().to_owned(),
         output: output.to_owned(),
         messages_recovered: written,
         messages_left_out: left_out,
-        channels: channel_map.len(),
+        topics,
         first_log_time_ns: first,
         last_log_time_ns: last,
         bytes_read: report.file_len - bytes_lost,
