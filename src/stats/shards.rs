@@ -119,14 +119,16 @@ pub fn to_frame(rows: &[MatchRow]) -> PolarsResult<DataFrame> {
         Column::new("duration_s".into(), rows.iter().map(|r| r.stats.duration_s).collect::<Vec<_>>()),
         Column::new("home_stuck_per_minute".into(), rows.iter().map(|r| r.stats.stuck_events.per_minute).collect::<Vec<_>>()),
     ];
+    // A team a row does not have (never in mi20's own rows) reads as zeros.
+    let absent = TeamStats::default();
     for t in TEAMS {
-        let teams: Vec<TeamStats> = rows.iter().map(|r| r.stats.teams.get(t).cloned().unwrap_or_default()).collect();
+        let teams: Vec<&TeamStats> = rows.iter().map(|r| r.stats.teams.get(t).unwrap_or(&absent)).collect();
         for (name, figure) in &TEAM_FIGURES {
             let name = format!("{t}_{name}").into();
             columns.push(match figure {
-                Figure::Count(get, _) => Column::new(name, teams.iter().map(get).collect::<Vec<_>>()),
-                Figure::Value(get, _) => Column::new(name, teams.iter().map(get).collect::<Vec<_>>()),
-                Figure::Maybe(get, _) => Column::new(name, teams.iter().map(get).collect::<Vec<_>>()),
+                Figure::Count(get, _) => Column::new(name, teams.iter().map(|s| get(s)).collect::<Vec<_>>()),
+                Figure::Value(get, _) => Column::new(name, teams.iter().map(|s| get(s)).collect::<Vec<_>>()),
+                Figure::Maybe(get, _) => Column::new(name, teams.iter().map(|s| get(s)).collect::<Vec<_>>()),
             });
         }
     }
