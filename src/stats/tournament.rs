@@ -6,7 +6,7 @@
 use serde::Serialize;
 
 use super::thesis::ThesisMeasures;
-use super::MatchStats;
+use super::{MatchStats, TeamStats};
 
 /// A mean with its 95 % confidence interval.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -92,9 +92,8 @@ pub struct Tournament {
 }
 
 fn side(strategy: &str, stats: &[MatchStats], us: &str, them: &str, stuck: bool) -> Side {
-    let team = |s: &MatchStats, t: &str| s.teams.get(t).cloned().unwrap_or_default();
-    let gf: Vec<f64> = stats.iter().map(|s| f64::from(team(s, us).goals)).collect();
-    let ga: Vec<f64> = stats.iter().map(|s| f64::from(team(s, them).goals)).collect();
+    let gf: Vec<f64> = stats.iter().map(|s| figure(s, us, |t| f64::from(t.goals))).collect();
+    let ga: Vec<f64> = stats.iter().map(|s| figure(s, them, |t| f64::from(t.goals))).collect();
     Side {
         strategy: strategy.to_owned(),
         wins: gf.iter().zip(&ga).filter(|(f, a)| f > a).count(),
@@ -102,8 +101,8 @@ fn side(strategy: &str, stats: &[MatchStats], us: &str, them: &str, stuck: bool)
         losses: gf.iter().zip(&ga).filter(|(f, a)| f < a).count(),
         goals_for: estimate(&gf),
         goals_against: estimate(&ga),
-        shots_per_second: estimate(&stats.iter().map(|s| team(s, us).shots_per_second).collect::<Vec<_>>()),
-        possession: estimate(&stats.iter().map(|s| team(s, us).possession).collect::<Vec<_>>()),
+        shots_per_second: estimate(&stats.iter().map(|s| figure(s, us, |t| t.shots_per_second)).collect::<Vec<_>>()),
+        possession: estimate(&stats.iter().map(|s| figure(s, us, |t| t.possession)).collect::<Vec<_>>()),
         stuck_per_minute: stuck.then(|| estimate(&stats.iter().map(|s| s.stuck_events.per_minute).collect::<Vec<_>>())),
         shot_attempts_per_second: estimate(&of(stats, us, |m| m.shot_attempts_per_second)),
         recovery_after_failed_shot_s: estimate(&stats.iter().filter_map(|s| recovery_s(s, us)).collect::<Vec<_>>()),
@@ -114,9 +113,15 @@ fn side(strategy: &str, stats: &[MatchStats], us: &str, them: &str, stuck: bool)
     }
 }
 
+/// One figure of `team` in one match: 0 for a match without the team (a
+/// team that never scored, shot or held the ball).
+fn figure(s: &MatchStats, team: &str, get: impl Fn(&TeamStats) -> f64) -> f64 {
+    s.teams.get(team).map_or(0.0, get)
+}
+
 /// One Table 14 measure of `team`, match by match.
 fn of(stats: &[MatchStats], team: &str, measure: impl Fn(&ThesisMeasures) -> f64) -> Vec<f64> {
-    stats.iter().map(|s| s.teams.get(team).map_or(0.0, |t| measure(&t.thesis))).collect()
+    stats.iter().map(|s| figure(s, team, |t| measure(&t.thesis))).collect()
 }
 
 /// `team`'s recovery time after failed shots in one match, where it has one.
@@ -139,15 +144,16 @@ fn thesis_difference(stats: &[MatchStats]) -> ThesisDifferences {
 
 /// Summarise matches of `home` against `away`.
 pub fn summarise(home: &str, away: &str, stats: &[MatchStats]) -> Tournament {
-    let team = |s: &MatchStats, t: &str| s.teams.get(t).cloned().unwrap_or_default();
     Tournament {
         matches: stats.len(),
         duration_s: stats.iter().map(|s| s.duration_s).sum::<f64>() / stats.len().max(1) as f64,
         home: side(home, stats, "home", "away", true),
         away: side(away, stats, "away", "home", false),
-        goal_difference: estimate(&stats.iter().map(|s| f64::from(team(s, "home").goals) - f64::from(team(s, "away").goals)).collect::<Vec<_>>()),
+        goal_difference: estimate(
+            &stats.iter().map(|s| figure(s, "home", |t| f64::from(t.goals)) - figure(s, "away", |t| f64::from(t.goals))).collect::<Vec<_>>(),
+        ),
         shots_per_second_difference: estimate(
-            &stats.iter().map(|s| team(s, "home").shots_per_second - team(s, "away").shots_per_second).collect::<Vec<_>>(),
+            &stats.iter().map(|s| figure(s, "home", |t| t.shots_per_second) - figure(s, "away", |t| t.shots_per_second)).collect::<Vec<_>>(),
         ),
         thesis_difference: thesis_difference(stats),
     }
