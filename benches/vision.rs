@@ -1,7 +1,9 @@
-//! Vision speed. Issue target: a 640x480 frame with ten robots and a ball
-//! in at most 2 ms, and at least 3 times faster than a plain OpenCV
-//! baseline timed in the same run: convert to HSV, then one inRange and one
-//! connectedComponentsWithStats per colour class.
+//! Vision speed. Issue targets: a 640x480 frame with ten robots and a ball
+//! in under 1 ms with the field mask and a layout described as data (mi20's
+//! own, and the held-out VSS-style file with circles and extra colours),
+//! and faster than a plain OpenCV baseline timed in the same run: convert
+//! to HSV, then one inRange and one connectedComponentsWithStats per colour
+//! class.
 
 use std::hint::black_box;
 
@@ -48,7 +50,7 @@ fn bench(c: &mut Criterion) {
     let camera = SyntheticCamera::new(CameraConfig::default()).expect("camera");
     let img = camera.render(&scene(), 0).expect("render");
     let cfg = VisionConfig::default_for(640, 480);
-    let boxes: Vec<(Scalar, Scalar)> = mi20::vision::colour::REQUIRED
+    let boxes: Vec<(Scalar, Scalar)> = mi20::vision::colour::KNOWN
         .iter()
         .map(|(name, _)| {
             let r = cfg.colours.classes[*name][0];
@@ -60,9 +62,20 @@ fn bench(c: &mut Criterion) {
     let seen = vision.process(&img, &Ctx::default()).expect("process");
     assert_eq!(seen.snapshot.robots.iter().filter(|r| r.seen).count(), 5, "the bench frame must be a real one");
     let mut group = c.benchmark_group("vision 640x480, 10 robots and a ball");
-    group.bench_function("mi20 (LUT, runs, identification)", |b| b.iter(|| black_box(vision.process(black_box(&img), &Ctx::default()).expect("process"))));
+    group.bench_function("mi20 (LUT, field mask, runs, identification of the shipped tops)", |b| b.iter(|| black_box(vision.process(black_box(&img), &Ctx::default()).expect("process"))));
     group.bench_function("OpenCV baseline (HSV, inRange + connectedComponentsWithStats per class)", |b| {
         b.iter(|| black_box(baseline(black_box(&img), &boxes)))
+    });
+    // The VSS-style layout, given only as a file.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/footage/vss-layout.toml");
+    let vss = mi20::vision::calibration::VisionCalibration::load(&path).expect("vss layout");
+    let vss_camera = SyntheticCamera::with_tops(CameraConfig::default(), vss.tops.clone().expect("tops")).expect("camera");
+    let vss_img = vss_camera.render(&scene(), 0).expect("render");
+    let vss_vision = Vision::new(vss.config_for(640, 480).expect("config")).expect("vision");
+    let vss_seen = vss_vision.process(&vss_img, &Ctx::default()).expect("process");
+    assert_eq!(vss_seen.snapshot.robots.iter().filter(|r| r.seen).count(), 5, "the VSS bench frame must be a real one");
+    group.bench_function("mi20, VSS-style layout from a file (circles, cyan and red)", |b| {
+        b.iter(|| black_box(vss_vision.process(black_box(&vss_img), &Ctx::default()).expect("process")))
     });
     group.bench_function("synthetic camera render", |b| b.iter(|| black_box(camera.render(&scene(), 1).expect("render"))));
     group.finish();

@@ -142,7 +142,20 @@ fn physics_world(run: &RunConfig) -> Result<PhysicsWorld, StageError> {
     let away_run = opponent_run(run, away);
     let factory: OpponentFactory = Arc::new(move || Ok(Box::new(PipelineOpponent::new(&away_run)?) as Box<dyn Opponent>));
     let teams = Teams { home_kick_off: home.kick_off, away_kick_off, away: factory };
-    PhysicsWorld::new(physics.clone(), teams).map_err(err)
+    let mut world = PhysicsWorld::new(physics.clone(), teams).map_err(err)?;
+    if let Some(tops) = described_tops(run).map_err(|e| config_error(Slot::Vision, "pixels", e))? {
+        world.paint_tops(tops).map_err(|e| config_error(Slot::World, "physics", e))?;
+    }
+    Ok(world)
+}
+
+/// The robot tops `run`'s vision file describes, if it describes any: the
+/// simulator's camera paints them.
+fn described_tops(run: &RunConfig) -> Result<Option<crate::vision::tops::Tops>, crate::vision::VisionError> {
+    match &run.vision.calibration {
+        Some(file) => Ok(VisionCalibration::parse(&file.origin, &file.text)?.tops),
+        None => Ok(None),
+    }
 }
 
 /// The opponent's run: the away strategy through the Smith predictor and
@@ -199,7 +212,11 @@ fn kinematic_world(run: &RunConfig) -> Result<KinematicWorld, StageError> {
     let WorldSetup::Kinematic { kinematic } = &run.world else {
         return Err(config_error(Slot::World, "kinematic", format!("the run configuration describes a {} world", run.world.name())));
     };
-    KinematicWorld::new(kinematic.clone()).map_err(|e| config_error(Slot::World, "kinematic", e))
+    let mut world = KinematicWorld::new(kinematic.clone()).map_err(|e| config_error(Slot::World, "kinematic", e))?;
+    if let Some(tops) = described_tops(run).map_err(|e| config_error(Slot::Vision, "pixels", e))? {
+        world.paint_tops(tops).map_err(|e| config_error(Slot::World, "kinematic", e))?;
+    }
+    Ok(world)
 }
 
 /// The configuration of `run`'s pixel vision, and whether its field
@@ -217,12 +234,16 @@ fn pixel_vision_config(run: &RunConfig) -> Result<(VisionConfig, bool), crate::v
     if calibration.field.is_some() && run.field != crate::field::FieldGeometry::MIROSOT {
         cfg.field.size_mm = Some((run.field.length_mm, run.field.width_mm));
     }
-    // A simulated lens is known exactly, as a calibrated one would be.
-    let lens = crate::sim::camera::lens_for(&camera).filter(|_| calibration.field.is_none());
-    if lens.is_some() {
-        cfg.field.lens = lens;
+    // A simulated camera's lens and framing are known exactly, as a
+    // calibrated one's would be.
+    let exact = calibration.field.is_none() && (crate::sim::camera::lens_for(&camera).is_some() || camera.framing != 1.0);
+    if exact {
+        let mut field = crate::sim::camera::field_for(&camera);
+        field.lens = crate::sim::camera::lens_for(&camera);
+        field.size_mm = cfg.field.size_mm;
+        cfg.field = field;
     }
-    Ok((cfg, calibration.field.is_some() || lens.is_some()))
+    Ok((cfg, calibration.field.is_some() || exact))
 }
 
 fn pixel_vision(run: &RunConfig) -> Result<PixelVision, StageError> {

@@ -10,8 +10,8 @@
 //!   and no configuration.
 //! * The simulated world stands in for reality, so besides what a stage may
 //!   use it shares reality's physical descriptions: the robots' radio wire
-//!   format (`radio::packet`) and the patch layouts, camera geometry and
-//!   image codec the camera is seen through (`vision::{patches, geometry,
+//!   format (`radio::packet`) and the robot tops, camera geometry and
+//!   image codec the camera is seen through (`vision::{tops, geometry,
 //!   jpeg}` and their error). It plays an opponent, but the pipeline builds
 //!   that one.
 
@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 
 const STAGES: [&str; 5] = ["vision", "estimator", "strategy", "motion", "radio"];
 const SHARED: [&str; 5] = ["runtime", "msg", "field", "geom", "rules"];
-const SIM_SHARES: [&str; 5] = ["radio::packet", "vision::patches", "vision::geometry", "vision::jpeg", "vision::VisionError"];
+const SIM_SHARES: [&str; 5] = ["radio::packet", "vision::tops", "vision::geometry", "vision::jpeg", "vision::VisionError"];
 
 /// Every `.rs` file under `dir`.
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {

@@ -188,7 +188,8 @@ fn mi20_vision_refuses_bad_pictures_and_calibrations_by_name() {
     let o = mi20(&["vision", frame.to_str().unwrap(), "--calibration", cal.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1));
-    assert!(err.contains("hall.toml") && err.contains("missing colour classes: yellow, blue, green, pink"), "{err}");
+    assert!(err.contains("hall.toml") && err.contains("missing colour classes: yellow (ours.team_patch), blue (theirs.team_patch), green (ours.robots[0]"), "{err}");
+    assert!(err.contains("pink (ours.robots[1]"), "{err}");
 }
 
 /// Rendered frames of a short scripted scene: robots driving across.
@@ -336,7 +337,7 @@ fn an_unreadable_video_is_a_clear_error() {
 
 #[test]
 fn colours_calibrated_from_samples_read_a_dim_unevenly_lit_hall() {
-    use mi20::vision::patches::{SLOTS, TEAM_PATCH, LAYOUTS};
+    let tops = mi20::vision::tops::Tops::default();
     let dim = CameraConfig { brightness: 0.5, vignetting: 0.6, gradient: 0.4, noise_sigma: 5.0, ..CameraConfig::default() };
     let camera = SyntheticCamera::new(dim).unwrap();
     let vision = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
@@ -359,14 +360,12 @@ fn colours_calibrated_from_samples_read_a_dim_unevenly_lit_hall() {
         let p = r.pose.unwrap();
         let (s, c) = p.theta_rad.sin_cos();
         let at = |(x, y): (f64, f64)| (p.x_mm + c * x - s * y, p.y_mm + s * x + c * y);
-        let (tx, ty) = at(TEAM_PATCH.centre());
+        let (tx, ty) = at(tops.ours.team_patch.centre());
         if r.team == Team::Home as i32 {
             sample("yellow", tx, ty);
-            for (slot, colour) in SLOTS.iter().zip(LAYOUTS[r.robot_id as usize]) {
-                if let Some(colour) = colour {
-                    let (x, y) = at(slot.centre());
-                    sample(if colour == mi20::msg::v1::ColourClass::Green { "green" } else { "pink" }, x, y);
-                }
+            for patch in tops.ours.patches_of(r.robot_id) {
+                let (x, y) = at(patch.centre());
+                sample(&patch.colour, x, y);
             }
         } else {
             sample("blue", tx, ty);
@@ -511,4 +510,171 @@ fn live_refuses_a_missing_camera_or_port_at_start() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1));
     assert!(err.contains("/dev/mi20-no-port") && err.contains("cannot open"), "{err}");
+}
+
+/// The vision file of held-out footage in `tests/footage/`.
+fn footage_file(name: &str) -> mi20::vision::calibration::VisionCalibration {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/footage").join(name);
+    mi20::vision::calibration::VisionCalibration::load(&path).unwrap()
+}
+
+/// Right and wrong identities of our robots over `frames` random scenes
+/// that `camera` paints and `vision` reads through JPEG at `quality`.
+fn grade_ids(camera: &SyntheticCamera, vision: &Vision, seed: u64, frames: u64, quality: i32) -> (u32, u32, u32) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut visible, mut right, mut wrong) = (0, 0, 0);
+    for frame in 0..frames {
+        let truth = random_scene(&mut rng);
+        let jpeg = SyntheticCamera::encode_jpeg(&camera.render(&truth, frame).unwrap(), quality).unwrap();
+        let seen = vision.process(&decode_image(&jpeg).unwrap(), &Ctx::new(frame, 0)).unwrap();
+        for t in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
+            visible += 1;
+            let p = t.pose.unwrap();
+            let Some(det) = seen.snapshot.robots.iter().find(|d| d.robot_id == t.robot_id) else { continue };
+            if let (true, Some(d)) = (det.seen, det.pose) {
+                if (d.x_mm - p.x_mm).hypot(d.y_mm - p.y_mm) < 10.0 && angle_error(d.theta_rad, p.theta_rad) < 0.1 {
+                    right += 1;
+                } else {
+                    wrong += 1;
+                }
+            } else if std::env::var("MI20_DEBUG").is_ok() {
+                let near: Vec<_> = seen.blobs.iter().filter(|b| b.field.is_some_and(|f| (f.x_mm - p.x_mm).hypot(f.y_mm - p.y_mm) < 80.0)).map(|b| (b.class_name.clone(), b.area_px, b.field.map(|f| ((f.x_mm - p.x_mm).round(), (f.y_mm - p.y_mm).round())))).collect();
+                eprintln!("frame {frame} robot {} at ({:.0},{:.0},{:.2}) missed; blobs near: {near:?}", t.robot_id, p.x_mm, p.y_mm, p.theta_rad);
+            }
+        }
+    }
+    (visible, right, wrong)
+}
+
+#[test]
+fn layouts_given_only_as_files_are_identified() {
+    // The VSS-style robots at twice the resolution: their team circles
+    // cover about 170 px, far above anything mi20's own patches make.
+    for (name, w, h) in [("corner-layout.toml", 640, 480), ("vss-layout.toml", 1280, 960)] {
+        let cal = footage_file(name);
+        let tops = cal.tops.clone().expect("the file describes the tops");
+        let camera = SyntheticCamera::with_tops(CameraConfig { seed: 41, width_px: w, height_px: h, ..CameraConfig::default() }, tops).unwrap();
+        let vision = Vision::new(cal.config_for(w, h).unwrap()).unwrap();
+        let (visible, right, wrong) = grade_ids(&camera, &vision, 4100, 60, 90);
+        println!("{name}: {right} of {visible} right ({:.1} %), {wrong} wrong", 100.0 * f64::from(right) / f64::from(visible));
+        assert!(right * 100 >= visible * 99, "{name}: {right} of {visible} right");
+        assert_eq!(wrong, 0, "{name}");
+        // Without the file, mi20's own layout reads few of these robots.
+        let plain = Vision::new(VisionConfig::default_for(w, h)).unwrap();
+        let (visible_plain, right_plain, _) = grade_ids(&camera, &plain, 4100, 10, 90);
+        println!("{name} read with mi20's own layout: {right_plain} of {visible_plain} right");
+        assert!(right_plain * 2 < visible_plain, "{name}: the default layout found {right_plain} of {visible_plain}");
+    }
+}
+
+/// The held-out surroundings: a wooden floor in the ball's hue and orange
+/// things beyond the walls, the camera zoomed out to show them.
+fn surroundings() -> CameraConfig {
+    CameraConfig { framing: 0.85, surround: mi20::sim::camera::Surround::Wood, orange_things: 6, seed: 43, ..CameraConfig::default() }
+}
+
+#[test]
+fn the_ball_is_found_on_the_field_with_orange_things_beyond_the_walls() {
+    let cfg = surroundings();
+    let camera = SyntheticCamera::new(cfg).unwrap();
+    let mut vision_cfg = VisionConfig::default_for(640, 480);
+    vision_cfg.field = camera.field();
+    let vision = Vision::new(vision_cfg).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(4300);
+    let (frames, mut found, mut orange_outside) = (60u64, 0, 0u32);
+    for frame in 0..frames {
+        let truth = random_scene(&mut rng);
+        let img = camera.render(&truth, frame).unwrap();
+        let seen = vision.process(&decode_image(&SyntheticCamera::encode_jpeg(&img, 85).unwrap()).unwrap(), &Ctx::new(frame, 0)).unwrap();
+        let ball = truth.ball.unwrap().position.unwrap();
+        if let Some(b) = seen.snapshot.ball.unwrap().position
+            && (b.x_mm - ball.x_mm).hypot(b.y_mm - ball.y_mm) <= 20.0
+        {
+            found += 1;
+        }
+        // The picture really holds ball-coloured pixels beyond the walls:
+        // all of them, less those inside the field mask.
+        let lut = mi20::vision::colour::ColourCalibration::default_for_sim().lut().unwrap();
+        let bytes = opencv::prelude::MatTraitConstManual::data_bytes(&img).unwrap();
+        let orange = |spans: Option<&[(u32, u32)]>| -> u32 {
+            mi20::vision::blobs::find_blobs(bytes, 640, 480, 640 * 3, &lut, spans)
+                .iter()
+                .filter(|b| b.class == mi20::msg::v1::ColourClass::Ball as u8)
+                .map(|b| b.area)
+                .sum()
+        };
+        orange_outside += orange(None) - orange(Some(vision.field_spans()));
+    }
+    println!("ball within 20 mm in {found} of {frames} frames; {} ball-coloured pixels a frame beyond the walls", orange_outside / frames as u32);
+    assert!(orange_outside / frames as u32 >= 5000, "the footage must hold orange things outside: {orange_outside}");
+    assert!(found * 100 >= frames * 99, "ball found in {found} of {frames}");
+}
+
+#[test]
+fn frames_without_our_robots_report_none_of_ours() {
+    let camera = SyntheticCamera::new(surroundings()).unwrap();
+    let mut vision_cfg = VisionConfig::default_for(640, 480);
+    vision_cfg.field = camera.field();
+    let vision = Vision::new(vision_cfg).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(4400);
+    let mut clean = 0;
+    for frame in 0..60 {
+        let mut truth = random_scene(&mut rng);
+        truth.robots.retain(|r| r.team == Team::Away as i32);
+        let img = camera.render(&truth, frame).unwrap();
+        let seen = vision.process(&decode_image(&SyntheticCamera::encode_jpeg(&img, 70).unwrap()).unwrap(), &Ctx::new(frame, 0)).unwrap();
+        if seen.snapshot.robots.iter().all(|r| !r.seen) {
+            clean += 1;
+        }
+        assert_eq!(seen.snapshot.opponents.len(), 5, "frame {frame}");
+    }
+    assert_eq!(clean, 60, "frames with none of ours reported");
+}
+
+#[test]
+fn bad_tops_in_a_vision_file_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = SyntheticCamera::new(CameraConfig::default()).unwrap().render(&SimTruth::default(), 0).unwrap();
+    let frame = dir.path().join("frame.png");
+    assert!(opencv::imgcodecs::imwrite(frame.to_str().unwrap(), &img, &opencv::core::Vector::new()).unwrap());
+    let text = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/footage/vss-layout.toml")).unwrap();
+    let cases = [
+        (text.replace("cyan = [{ h = [82, 99], s = [120, 255], v = [110, 255] }]\n", ""), "missing colour classes: cyan (ours.robots[0] (id 0).patches[0])"),
+        (text.replacen("diameter_mm = 20", "diameter_mm = 60", 1), "ours.robots[0] (id 0).patches[0]: the patch at [20, 20] reaches beyond the 75 mm top"),
+        (text.replace("[theirs]", "[theirs]\nwheels = 2"), "unknown field `wheels`"),
+        (format!("{text}\n[field]\nwidth_px = 640\nheight_px = 480\ncorners_px = [[593, 17], [47, 17], [47, 463], [593, 463]]\n"), "corners_px must go top left"),
+    ];
+    for (bad, want) in cases {
+        let path = dir.path().join("team.toml");
+        std::fs::write(&path, bad).unwrap();
+        let o = mi20(&["vision", frame.to_str().unwrap(), "--calibration", path.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{want}: {err}");
+        assert!(err.contains("team.toml") && err.contains(want), "{want}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn a_match_recorded_with_a_vision_file_paints_and_reads_its_robots() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("vss.mcap");
+    let vss = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/footage/vss-layout.toml");
+    let o = mi20(&["record", "--duration", "3", "--seed", "5", "--calibration", vss.to_str().unwrap(), "-o", log.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = mi20(&["stats", log.to_str().unwrap(), "--format", "json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let truth = &s["vision"]["against_truth"];
+    assert!(truth["identified_share"].as_f64().unwrap() >= 0.97, "{truth}");
+    assert!(truth["ball_found_share"].as_f64().unwrap() >= 0.97, "{truth}");
+    let o = mi20(&["info", log.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("vss-layout.toml"), "{}", String::from_utf8_lossy(&o.stdout));
+    // A [field] section is for real footage.
+    let with_field = dir.path().join("field.toml");
+    std::fs::write(&with_field, format!("{}\n[field]\nwidth_px = 640\nheight_px = 480\ncorners_px = [[47, 17], [593, 17], [593, 463], [47, 463]]\n", std::fs::read_to_string(&vss).unwrap())).unwrap();
+    let o = mi20(&["record", "--duration", "1", "--calibration", with_field.to_str().unwrap(), "-o", dir.path().join("x.mcap").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("field.toml") && err.contains("[field] section"), "{err}");
 }

@@ -227,8 +227,8 @@ fn parse_sample(text: &str) -> anyhow::Result<(String, i32, i32, i32, usize)> {
         [x, y, r] if *r >= 0 => (*x, *y, *r),
         _ => return Err(bad()),
     };
-    if !crate::vision::colour::REQUIRED.iter().any(|(n, _)| *n == class) {
-        anyhow::bail!("--sample {text:?}: unknown class {class:?}; classes: ball, yellow, blue, green, pink");
+    if class.is_empty() || !class.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_') || class == "background" {
+        anyhow::bail!("--sample {text:?}: {class:?} is not a colour class name (a lower-case word, such as ball, yellow, blue, green, pink or cyan)");
     }
     Ok((class.to_owned(), x, y, r, image))
 }
@@ -273,7 +273,7 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
         for y in 0..mask.rows() {
             for x in 0..mask.cols() {
                 let label = *mask.at_2d::<u8>(y, x)?;
-                if let Some((name, _)) = crate::vision::colour::REQUIRED.get(usize::from(label).wrapping_sub(1)) {
+                if let Some((name, _)) = crate::vision::colour::KNOWN.get(usize::from(label).wrapping_sub(1)) {
                     let v = *hsv.at_2d::<Vec3b>(y, x)?;
                     samples.entry((*name).to_owned()).or_default().push([v[0], v[1], v[2]]);
                 }

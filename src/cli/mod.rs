@@ -417,6 +417,11 @@ pub struct RecordArgs {
     /// Write no camera images (implies --vision truth), so long batch runs stay small.
     #[arg(long)]
     pub no_images: bool,
+    /// Vision file (colours, our colour, both teams' robot tops), stored in
+    /// the log: the synthetic camera paints the tops it describes and vision
+    /// reads them [default: mi20's own robots].
+    #[arg(long, value_name = "F")]
+    pub calibration: Option<PathBuf>,
     /// Camera resolution, WIDTHxHEIGHT.
     #[arg(long, default_value = "640x480")]
     pub resolution: String,

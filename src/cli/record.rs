@@ -178,6 +178,17 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
         (WorldKind::Physics, other) => other,
     };
     run.vision.implementation = if args.no_images { VisionKind::Truth } else { args.vision }.name().to_owned();
+    if let Some(path) = &args.calibration {
+        let file = crate::config::TextFile::read(path)?;
+        let cal = crate::vision::calibration::VisionCalibration::parse(&file.origin, &file.text)?;
+        if cal.field.is_some() {
+            anyhow::bail!(
+                "{}: the simulator's camera has its own field geometry; a [field] section is for real footage (live, import, replay)",
+                path.display()
+            );
+        }
+        run.vision.calibration = Some(file);
+    }
     run.estimator.implementation = args.estimator.clone();
     if let Some(e) = estimator {
         run.estimator.config = e;

@@ -7,7 +7,6 @@ use opencv::prelude::*;
 use serde_json::json;
 
 use super::VisionArgs;
-use crate::msg::v1::ColourClass;
 use crate::runtime::Ctx;
 use crate::vision::calibration::VisionCalibration;
 use crate::vision::{debug, decode_image, Vision};
@@ -36,7 +35,6 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
         })?;
     }
     let s = &seen.snapshot;
-    let class_name = |c: i32| ColourClass::try_from(c).map_or("?".to_owned(), |c| c.as_str_name().trim_start_matches("COLOUR_CLASS_").to_lowercase());
     if args.json {
         let v = json!({
             "image": name,
@@ -48,7 +46,7 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
                 None => json!({ "robot_id": r.robot_id, "seen": false }),
             }).collect::<Vec<_>>(),
             "opponents": s.opponents.iter().filter_map(|o| o.position).map(|p| json!({ "x_mm": p.x_mm, "y_mm": p.y_mm })).collect::<Vec<_>>(),
-            "blobs": seen.blobs.iter().map(|b| json!({ "class": class_name(b.colour), "area_px": b.area_px, "centre_x_px": b.centre_x_px, "centre_y_px": b.centre_y_px })).collect::<Vec<_>>(),
+            "blobs": seen.blobs.iter().map(|b| json!({ "class": b.class_name, "area_px": b.area_px, "centre_x_px": b.centre_x_px, "centre_y_px": b.centre_y_px })).collect::<Vec<_>>(),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {

@@ -1,8 +1,10 @@
 //! The synthetic camera: renders ground truth as an overhead camera sees a
-//! real MiroSot field (black matte surface, white walls and lines), with our
-//! robots' five patch layouts, the opponents' tops and the orange ball, then
-//! adds the realism knobs, all seeded: sensor noise, uneven lighting, focus
-//! blur, optional lens distortion, optional motion blur and camera latency.
+//! real MiroSot field (black matte surface, white walls and lines), with
+//! both teams' robot tops as the vision description has them and the orange
+//! ball, then adds the realism knobs, all seeded: sensor noise, uneven
+//! lighting and a colour cast, focus blur, optional lens distortion, motion
+//! blur and camera latency, and optionally a wooden surround with orange
+//! things lying beyond the walls.
 //! Drawing goes through OpenCV; the result is what vision reads, like real
 //! footage.
 
@@ -15,10 +17,21 @@ use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::field::*;
-use crate::msg::v1::{ColourClass, SimTruth, Team};
+use crate::msg::v1::{SimTruth, Team};
 use crate::vision::geometry::{FieldCalibration, Lens, Mapping};
-use crate::vision::patches::{Rect, LAYOUTS, OPPONENT_LAYOUT, SLOTS, TEAM_PATCH};
+use crate::vision::tops::{Patch, Tops};
 use crate::vision::VisionError;
+
+/// What lies around the field, beyond the walls.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Surround {
+    /// Black, like the field.
+    #[default]
+    Black,
+    /// A wooden floor, in the ball's hue.
+    Wood,
+}
 
 /// Realism knobs, all seeded.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -48,6 +61,14 @@ pub struct CameraConfig {
     /// Time from exposure to the frame reaching the pipeline, ms: each frame
     /// shows the world as it was this long ago.
     pub latency_ms: f64,
+    /// Gain per channel, blue, green, red: a warm light is [0.8, 1.0, 1.15].
+    pub cast_bgr: [f64; 3],
+    /// How much of the image the field fills: 1 is the default framing, 0.8
+    /// zooms out and shows more of the surround.
+    pub framing: f64,
+    pub surround: Surround,
+    /// Orange things (ball-sized and larger) lying beyond the walls.
+    pub orange_things: u32,
 }
 
 impl Default for CameraConfig {
@@ -65,20 +86,48 @@ impl Default for CameraConfig {
             lens_k1: 0.0,
             motion_blur_ms: 0.0,
             latency_ms: 0.0,
+            cast_bgr: [1.0, 1.0, 1.0],
+            framing: 1.0,
+            surround: Surround::Black,
+            orange_things: 0,
         }
     }
 }
 
-/// Paint colours (BGR).
-fn paint(c: ColourClass) -> Scalar {
-    match c {
-        ColourClass::Ball => Scalar::new(0.0, 128.0, 255.0, 0.0),
-        ColourClass::Yellow => Scalar::new(0.0, 220.0, 255.0, 0.0),
-        ColourClass::Blue => Scalar::new(255.0, 90.0, 0.0, 0.0),
-        ColourClass::Green => Scalar::new(60.0, 200.0, 40.0, 0.0),
-        ColourClass::Pink => Scalar::new(200.0, 60.0, 255.0, 0.0),
-        _ => Scalar::new(18.0, 18.0, 18.0, 0.0),
+/// The paints the camera knows, by colour class name (BGR).
+pub const PAINTS: [(&str, [f64; 3]); 9] = [
+    ("ball", [0.0, 128.0, 255.0]),
+    ("yellow", [0.0, 220.0, 255.0]),
+    ("blue", [255.0, 90.0, 0.0]),
+    ("green", [60.0, 200.0, 40.0]),
+    ("pink", [200.0, 60.0, 255.0]),
+    ("cyan", [230.0, 220.0, 20.0]),
+    ("red", [40.0, 30.0, 215.0]),
+    ("purple", [170.0, 40.0, 110.0]),
+    ("white", [235.0, 235.0, 235.0]),
+];
+
+fn paint(name: &str) -> Result<Scalar, VisionError> {
+    PAINTS.iter().find(|(n, _)| *n == name).map(|(_, c)| Scalar::new(c[0], c[1], c[2], 0.0)).ok_or_else(|| {
+        VisionError::Geometry(format!(
+            "the synthetic camera has no paint for colour class {name:?}; it paints {}",
+            PAINTS.map(|(n, _)| n).join(", ")
+        ))
+    })
+}
+
+const FIELD: Scalar = Scalar::new(18.0, 18.0, 18.0, 0.0);
+const BALL: Scalar = Scalar::new(0.0, 128.0, 255.0, 0.0);
+
+/// The field calibration of a camera: the synthetic camera's framing at its
+/// resolution, zoomed by `framing` about the image centre.
+pub fn field_for(cfg: &CameraConfig) -> FieldCalibration {
+    let mut f = FieldCalibration::default_for(cfg.width_px, cfg.height_px);
+    let (cu, cv) = (f64::from(cfg.width_px) / 2.0, f64::from(cfg.height_px) / 2.0);
+    for c in &mut f.corners_px {
+        *c = [cu + (c[0] - cu) * cfg.framing, cv + (c[1] - cv) * cfg.framing];
     }
+    f
 }
 
 const WHITE: Scalar = Scalar::new(235.0, 235.0, 235.0, 0.0);
@@ -100,11 +149,30 @@ pub struct SyntheticCamera {
     distortion: Option<(Mat, Mat)>,
     /// Recent truths, oldest first, for latency and motion blur.
     history: VecDeque<SimTruth>,
+    /// The robot tops it paints: home as ours, away as theirs.
+    tops: Tops,
 }
 
 impl SyntheticCamera {
+    /// A camera that paints mi20's own robot tops.
     pub fn new(cfg: CameraConfig) -> Result<SyntheticCamera, VisionError> {
-        let mapping = FieldCalibration::default_for(cfg.width_px, cfg.height_px).mapping()?;
+        SyntheticCamera::with_tops(cfg, Tops::default())
+    }
+
+    /// A camera that paints the home team's robots as `tops.ours` and the
+    /// away team's as `tops.theirs`.
+    pub fn with_tops(cfg: CameraConfig, tops: Tops) -> Result<SyntheticCamera, VisionError> {
+        if !(cfg.framing.is_finite() && (0.3..=1.5).contains(&cfg.framing)) {
+            return Err(VisionError::Geometry(format!("camera framing must be between 0.3 and 1.5, got {}", cfg.framing)));
+        }
+        if !cfg.cast_bgr.iter().all(|g| g.is_finite() && (0.0..=3.0).contains(g)) {
+            return Err(VisionError::Geometry(format!("camera cast_bgr gains must be between 0 and 3, got {:?}", cfg.cast_bgr)));
+        }
+        let (home, away) = if cfg.home_is_blue { ("blue", "yellow") } else { ("yellow", "blue") };
+        for (name, _) in tops.ours.all_patches(home).chain(tops.theirs.all_patches(away)) {
+            paint(name)?;
+        }
+        let mapping = field_for(&cfg).mapping()?;
         for (name, v) in [("motion_blur_ms", cfg.motion_blur_ms), ("latency_ms", cfg.latency_ms)] {
             if !(v.is_finite() && (0.0..=1000.0).contains(&v)) {
                 return Err(VisionError::Geometry(format!("camera {name} must be between 0 and 1000, got {v}")));
@@ -113,14 +181,15 @@ impl SyntheticCamera {
         if !(cfg.lens_k1.is_finite() && (-0.5..=0.5).contains(&cfg.lens_k1)) {
             return Err(VisionError::Geometry(format!("camera lens_k1 must be between -0.5 and 0.5, got {}", cfg.lens_k1)));
         }
-        let mut cam = SyntheticCamera { cfg, mapping, background: Mat::default(), gain: Vec::new(), noise: Vec::new(), distortion: None, history: VecDeque::new() };
+        let mut cam =
+            SyntheticCamera { cfg, mapping, background: Mat::default(), gain: Vec::new(), noise: Vec::new(), distortion: None, history: VecDeque::new(), tops };
         cam.background = cam.draw_field()?;
         let (w, h) = (cfg.width_px as usize, cfg.height_px as usize);
         cam.gain = (0..w * h)
             .flat_map(|i| {
                 let (x, y) = ((i % w) as f64 / w as f64 - 0.5, (i / w) as f64 / h as f64 - 0.5);
                 let g = cfg.brightness * (1.0 - cfg.vignetting * (x * x + y * y) * 2.0) * (1.0 - cfg.gradient * (x + 0.5));
-                [(g.clamp(0.05, 1.5) * 256.0) as u16; 3]
+                cfg.cast_bgr.map(|c| ((g * c).clamp(0.05, 2.5) * 256.0) as u16)
             })
             .collect();
         cam.noise = noise_table(cfg.noise_sigma, cfg.seed, 2 * w * h * 3);
@@ -198,6 +267,19 @@ impl SyntheticCamera {
         &self.cfg
     }
 
+    /// Paint `tops` from now on.
+    pub fn set_tops(&mut self, tops: Tops) -> Result<(), VisionError> {
+        *self = SyntheticCamera::with_tops(self.cfg, tops)?;
+        Ok(())
+    }
+
+    /// The field calibration this camera's pictures have.
+    pub fn field(&self) -> FieldCalibration {
+        let mut f = field_for(&self.cfg);
+        f.lens = self.lens();
+        f
+    }
+
     fn px(&self, x: f64, y: f64) -> Point {
         let (u, v) = self.mapping.to_image(x, y);
         Point::new((u * f64::from(1 << SHIFT)).round() as i32, (v * f64::from(1 << SHIFT)).round() as i32)
@@ -216,9 +298,12 @@ impl SyntheticCamera {
 
     fn draw_field(&self) -> Result<Mat, VisionError> {
         let (w, h) = (self.cfg.width_px as i32, self.cfg.height_px as i32);
-        let mut img = Mat::new_rows_cols_with_default(h, w, CV_8UC3, paint(ColourClass::Field))?;
+        let mut img = Mat::new_rows_cols_with_default(h, w, CV_8UC3, FIELD)?;
         let (l, wd) = (HALF_LENGTH_MM, HALF_WIDTH_MM);
         let c = CORNER_TRIANGLE_MM;
+        if self.cfg.surround == Surround::Wood {
+            self.draw_surround(&mut img)?;
+        }
         // Walls, with the corners cut by the triangles.
         let outline = [(-l + c, wd), (l - c, wd), (l, wd - c), (l, -wd + c), (l - c, -wd), (-l + c, -wd), (-l, -wd + c), (-l, wd - c)];
         for i in 0..outline.len() {
@@ -249,9 +334,61 @@ impl SyntheticCamera {
         Ok(img)
     }
 
-    fn rect_at(x: f64, y: f64, theta: f64, r: &Rect) -> [(f64, f64); 4] {
+    /// A wooden floor beyond the walls (planks in the ball's hue, with
+    /// grain), the field's black inside them, and orange things on the wood.
+    fn draw_surround(&self, img: &mut Mat) -> Result<(), VisionError> {
+        let (w, h) = (self.cfg.width_px as usize, self.cfg.height_px as usize);
+        let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ 0x5EED_0F_0A4E);
+        let plank_px = 14.0 * f64::from(self.cfg.width_px) / 640.0;
+        {
+            let data = img.data_bytes_mut()?;
+            let shades: Vec<f64> = (0..=(h as f64 / plank_px) as usize + 1).map(|_| 0.75 + 0.35 * (rng.next_u32() % 1000) as f64 / 1000.0).collect();
+            for y in 0..h {
+                let shade = shades[(y as f64 / plank_px) as usize];
+                for x in 0..w {
+                    let grain = 0.9 + 0.1 * ((x as f64 * 0.21 + (y as f64 * 0.7).sin() * 3.0).sin());
+                    let g = shade * grain;
+                    let px = &mut data[(y * w + x) * 3..(y * w + x) * 3 + 3];
+                    px.copy_from_slice(&[(55.0 * g) as u8, (100.0 * g) as u8, (150.0 * g).min(255.0) as u8]);
+                }
+            }
+        }
+        // The playing surface and the goals black, to 35 mm beyond the wall
+        // lines: the 25 mm walls and their shadow.
+        let (l, wd) = (HALF_LENGTH_MM + 35.0, HALF_WIDTH_MM + 35.0);
+        let (gl, gw) = (HALF_LENGTH_MM + GOAL_DEPTH_MM + 35.0, GOAL_WIDTH_MM / 2.0 + 35.0);
+        let inside = [(-l, wd), (l, wd), (l, gw), (gl, gw), (gl, -gw), (l, -gw), (l, -wd), (-l, -wd), (-l, -gw), (-gl, -gw), (-gl, gw), (-l, gw)];
+        let pts: Vector<Point> = inside.iter().map(|&(x, y)| self.px(x, y)).collect();
+        imgproc::fill_poly(img, &Vector::<Vector<Point>>::from_iter([pts]), FIELD, LINE_AA, SHIFT, Point::new(0, 0))?;
+        // Orange things on the wood: at least 150 mm beyond the walls, from
+        // ball-sized up to three times its diameter, some elongated.
+        let mut placed = 0;
+        let mut tries = 0;
+        while placed < self.cfg.orange_things && tries < 10_000 {
+            tries += 1;
+            let u = f64::from(rng.next_u32() % self.cfg.width_px);
+            let v = f64::from(rng.next_u32() % self.cfg.height_px);
+            let (x, y) = self.mapping.to_field(&[(u, v)])?[0];
+            let beyond = (x.abs() - HALF_LENGTH_MM).max(y.abs() - HALF_WIDTH_MM);
+            let beside_goal = y.abs() < GOAL_WIDTH_MM / 2.0 + 150.0 && x.abs() < HALF_LENGTH_MM + GOAL_DEPTH_MM + 150.0;
+            if beyond < 150.0 || beside_goal {
+                continue;
+            }
+            let size = 1.0 + 2.0 * f64::from(rng.next_u32() % 1000) / 1000.0;
+            let stretch = if rng.next_u32() % 2 == 0 { 1.0 } else { 1.8 };
+            let r = BALL_RADIUS_MM * size * self.mapping.scale_at(x, y);
+            let axes = Size::new((r * stretch) as i32 * (1 << SHIFT), r as i32 * (1 << SHIFT));
+            let angle = f64::from(rng.next_u32() % 180);
+            imgproc::ellipse(img, self.px(x, y), axes, angle, 0.0, 360.0, BALL, -1, LINE_AA, SHIFT)?;
+            placed += 1;
+        }
+        Ok(())
+    }
+
+    /// A patch's outline on the field for a robot at (x, y, theta).
+    fn patch_at(x: f64, y: f64, theta: f64, p: &Patch) -> Vec<(f64, f64)> {
         let (s, c) = theta.sin_cos();
-        [(r.x0, r.y0), (r.x1, r.y0), (r.x1, r.y1), (r.x0, r.y1)].map(|(px, py)| (x + c * px - s * py, y + s * px + c * py))
+        p.outline().into_iter().map(|(px, py)| (x + c * px - s * py, y + s * px + c * py)).collect()
     }
 
     /// Render one frame of `truth` with no latency or motion blur; `frame`
@@ -265,28 +402,23 @@ impl SyntheticCamera {
     /// The scene as drawn: field, robots, ball; no optics or sensor yet.
     fn draw(&self, truth: &SimTruth) -> Result<Mat, VisionError> {
         let mut img = self.background.try_clone()?;
-        let half = ROBOT_SIZE_MM / 2.0;
-        let body = Rect { x0: -half, y0: -half, x1: half, y1: half };
-        let (home, away) = if self.cfg.home_is_blue { (ColourClass::Blue, ColourClass::Yellow) } else { (ColourClass::Yellow, ColourClass::Blue) };
+        let (home, away) = if self.cfg.home_is_blue { ("blue", "yellow") } else { ("yellow", "blue") };
         for r in &truth.robots {
             let Some(p) = r.pose else { continue };
             let (x, y, t) = (p.x_mm, p.y_mm, p.theta_rad);
-            self.polygon(&mut img, &Self::rect_at(x, y, t, &body), BODY)?;
-            let (team, layout) = if r.team == Team::Home as i32 {
-                (home, LAYOUTS.get(r.robot_id as usize).copied().unwrap_or([None, None]))
-            } else {
-                (away, OPPONENT_LAYOUT)
-            };
-            self.polygon(&mut img, &Self::rect_at(x, y, t, &TEAM_PATCH), paint(team))?;
-            for (slot, colour) in SLOTS.iter().zip(layout) {
-                if let Some(colour) = colour {
-                    self.polygon(&mut img, &Self::rect_at(x, y, t, slot), paint(colour))?;
-                }
+            let (tops, team) = if r.team == Team::Home as i32 { (&self.tops.ours, home) } else { (&self.tops.theirs, away) };
+            let half = tops.size_mm / 2.0;
+            let (s, c) = t.sin_cos();
+            let body = [(-half, -half), (half, -half), (half, half), (-half, half)].map(|(px, py)| (x + c * px - s * py, y + s * px + c * py));
+            self.polygon(&mut img, &body, BODY)?;
+            self.polygon(&mut img, &Self::patch_at(x, y, t, &tops.team_patch), paint(tops.team_colour(team))?)?;
+            for patch in tops.patches_of(r.robot_id) {
+                self.polygon(&mut img, &Self::patch_at(x, y, t, patch), paint(&patch.colour)?)?;
             }
         }
         if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
             let r = (BALL_RADIUS_MM * self.mapping.scale_at(b.x_mm, b.y_mm) * f64::from(1 << SHIFT)) as i32;
-            imgproc::circle(&mut img, self.px(b.x_mm, b.y_mm), r, paint(ColourClass::Ball), -1, LINE_AA, SHIFT)?;
+            imgproc::circle(&mut img, self.px(b.x_mm, b.y_mm), r, BALL, -1, LINE_AA, SHIFT)?;
         }
         Ok(img)
     }
@@ -302,7 +434,7 @@ impl SyntheticCamera {
         }
         if let Some((map_x, map_y)) = &self.distortion {
             let mut distorted = Mat::default();
-            imgproc::remap(&*img, &mut distorted, map_x, map_y, imgproc::INTER_LINEAR, opencv::core::BORDER_CONSTANT, paint(ColourClass::Field))?;
+            imgproc::remap(&*img, &mut distorted, map_x, map_y, imgproc::INTER_LINEAR, opencv::core::BORDER_CONSTANT, FIELD)?;
             *img = distorted;
         }
         self.expose(img, frame)

@@ -101,6 +101,14 @@ pub struct KinematicWorld {
 }
 
 impl KinematicWorld {
+    /// The synthetic camera paints `tops` (the run's vision description).
+    pub fn paint_tops(&mut self, tops: crate::vision::tops::Tops) -> Result<(), crate::vision::VisionError> {
+        match &mut self.camera {
+            Some(c) => c.set_tops(tops),
+            None => Ok(()),
+        }
+    }
+
     pub fn new(config: KinematicConfig) -> Result<KinematicWorld, crate::vision::VisionError> {
         let camera = match config.camera {
             Some(mut c) => {

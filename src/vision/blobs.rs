@@ -1,15 +1,16 @@
 //! Blobs: one pass over the image classifies every pixel through the lookup
 //! table and collects runs of equal class; runs that touch in consecutive
 //! rows are merged with union-find into connected regions (4-connected),
-//! each with its area, barycentre and bounding box.
+//! each with its area, barycentre and bounding box. Only the pixels inside
+//! the field mask (one span per row) are read.
 
 use super::colour::Lut;
-use crate::msg::v1::ColourClass;
 
-/// A connected region of one colour class, in pixels.
+/// A connected region of one colour class (its index in the lookup table),
+/// in pixels.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PixelBlob {
-    pub class: ColourClass,
+    pub class: u8,
     pub area: u32,
     pub cx: f64,
     pub cy: f64,
@@ -18,11 +19,6 @@ pub struct PixelBlob {
     /// Exclusive.
     pub max_x: u32,
     pub max_y: u32,
-}
-
-/// Classes that form blobs; field and background never do.
-fn wanted(class: u8) -> bool {
-    class >= ColourClass::Ball as u8 && class <= ColourClass::Pink as u8
 }
 
 #[derive(Clone, Copy)]
@@ -53,24 +49,28 @@ fn find(parent: &mut [u32], mut i: u32) -> u32 {
     i
 }
 
-/// Blobs of a packed BGR image (`step` bytes per row).
-pub fn find_blobs(bgr: &[u8], width: usize, height: usize, step: usize, lut: &Lut) -> Vec<PixelBlob> {
+/// Blobs of a packed BGR image (`step` bytes per row). `spans`, when given,
+/// holds for each row the pixels `[x0, x1)` to read; the rest are ignored.
+pub fn find_blobs(bgr: &[u8], width: usize, height: usize, step: usize, lut: &Lut, spans: Option<&[(u32, u32)]>) -> Vec<PixelBlob> {
     let mut runs: Vec<Run> = Vec::with_capacity(4096);
     // Index of the first run of each row, plus one past the end.
     let mut row_start: Vec<usize> = Vec::with_capacity(height + 1);
     for y in 0..height {
         row_start.push(runs.len());
         let row = &bgr[y * step..y * step + width * 3];
-        let mut x = 0;
-        while x < width {
+        let (mut x, end) = match spans.and_then(|s| s.get(y)) {
+            Some(&(x0, x1)) => ((x0 as usize).min(width), (x1 as usize).min(width)),
+            None => (0, width),
+        };
+        while x < end {
             let class = lut.class_of(row[3 * x], row[3 * x + 1], row[3 * x + 2]);
-            if !wanted(class) {
+            if !Lut::forms_blobs(class) {
                 x += 1;
                 continue;
             }
             let x0 = x;
             x += 1;
-            while x < width && lut.class_of(row[3 * x], row[3 * x + 1], row[3 * x + 2]) == class {
+            while x < end && lut.class_of(row[3 * x], row[3 * x + 1], row[3 * x + 2]) == class {
                 x += 1;
             }
             runs.push(Run { y: y as u32, x0: x0 as u32, x1: x as u32, class });
@@ -115,7 +115,7 @@ pub fn find_blobs(bgr: &[u8], width: usize, height: usize, step: usize, lut: &Lu
     accs.into_iter()
         .flatten()
         .map(|(class, a)| PixelBlob {
-            class: ColourClass::try_from(i32::from(class)).unwrap_or(ColourClass::Unspecified),
+            class,
             area: a.area as u32,
             // Pixel centres sit at +0.5.
             cx: a.sx as f64 / (2.0 * a.area as f64) + 0.5,
@@ -131,6 +131,7 @@ pub fn find_blobs(bgr: &[u8], width: usize, height: usize, step: usize, lut: &Lu
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::msg::v1::ColourClass;
     use crate::vision::colour::ColourCalibration;
 
     #[test]
@@ -149,16 +150,19 @@ mod tests {
         paint(12, 7, 16, 9, [60, 200, 40]); // green foot: one L-shaped blob
         paint(17, 0, 19, 2, [200, 60, 255]); // pink
         let lut = ColourCalibration::default_for_sim().lut().unwrap();
-        let mut blobs = find_blobs(&img, w, h, w * 3, &lut);
-        blobs.sort_by_key(|b| b.class as i32);
+        let mut blobs = find_blobs(&img, w, h, w * 3, &lut, None);
+        blobs.sort_by_key(|b| b.class);
         assert_eq!(blobs.len(), 3);
         let ball = blobs[0];
-        assert_eq!((ball.class, ball.area), (ColourClass::Ball, 12));
+        assert_eq!((ball.class, ball.area), (ColourClass::Ball as u8, 12));
         assert_eq!((ball.cx, ball.cy), (4.0, 3.5));
         assert_eq!((ball.min_x, ball.min_y, ball.max_x, ball.max_y), (2, 2, 6, 5));
         let green = blobs[1];
-        assert_eq!((green.class, green.area), (ColourClass::Green, 16 + 8));
+        assert_eq!((green.class, green.area), (ColourClass::Green as u8, 16 + 8));
         assert_eq!((green.min_x, green.max_x, green.min_y, green.max_y), (10, 16, 1, 9));
-        assert_eq!(blobs[2].class, ColourClass::Pink);
+        assert_eq!(blobs[2].class, ColourClass::Pink as u8);
+        // A mask of columns 0..8 keeps only the ball.
+        let masked = find_blobs(&img, w, h, w * 3, &lut, Some(&[(0, 8); 10]));
+        assert_eq!(masked.iter().map(|b| b.class).collect::<Vec<_>>(), vec![ColourClass::Ball as u8]);
     }
 }

@@ -1,12 +1,15 @@
-//! The vision calibration file: colour classes, where the field is in the
-//! image, and our team colour. Every part is optional; what is missing
-//! falls back to the synthetic camera's values for the image's size.
+//! The vision file: colour classes, where the field is in the image, our
+//! team colour, and what both teams' robot tops look like. Every part is
+//! optional; what is missing falls back to the synthetic camera's values
+//! for the image's size and mi20's own robots (`src/vision/tops.toml`).
 //!
 //! ```toml
 //! our_colour = "yellow"            # or "blue"
-//! [colours.classes]
+//! [colours.classes]                # any names; one or more HSV boxes each
 //! ball = [{ h = [4, 19], s = [110, 255], v = [70, 255] }]
-//! yellow = [...]                   # blue, green, pink likewise
+//! yellow = [...]                   # every colour the tops name likewise
+//! cyan = [{ h = [80, 100], s = [120, 255], v = [90, 255] },
+//!         { h = [82, 98], s = [90, 255], v = [50, 255] }]  # a darker corner
 //! [field]
 //! width_px = 640
 //! height_px = 480
@@ -17,12 +20,20 @@
 //! cx = 320.0
 //! cy = 240.0
 //! k1 = -0.2
+//! [ours]                           # our robots' tops (see tops.rs)
+//! team_patch = { shape = "circle", centre_mm = [-17, 0], diameter_mm = 30 }
+//! [[ours.robots]]
+//! id = 0
+//! patches = [{ colour = "cyan", shape = "circle", centre_mm = [17, 17], diameter_mm = 22 }]
+//! [theirs]                         # the opponents' team patch
+//! team_patch = { centre_mm = [0, 0], size_mm = [40, 40] }
 //! ```
 
 use std::path::Path;
 
 use super::colour::ColourCalibration;
 use super::geometry::FieldCalibration;
+use super::tops::{TeamTops, Tops};
 use super::{VisionConfig, VisionError};
 use crate::msg::v1::TeamColour;
 
@@ -32,6 +43,8 @@ struct File {
     our_colour: Option<String>,
     colours: Option<toml::Value>,
     field: Option<FieldCalibration>,
+    ours: Option<TeamTops>,
+    theirs: Option<TeamTops>,
 }
 
 /// A parsed calibration file.
@@ -40,6 +53,9 @@ pub struct VisionCalibration {
     pub our_colour: Option<TeamColour>,
     pub colours: Option<ColourCalibration>,
     pub field: Option<FieldCalibration>,
+    /// Both teams' tops; a file describing one team takes the other's from
+    /// the shipped default.
+    pub tops: Option<Tops>,
 }
 
 impl VisionCalibration {
@@ -60,7 +76,36 @@ impl VisionCalibration {
                 Some(ColourCalibration::parse(file, &text)?)
             }
         };
-        Ok(VisionCalibration { our_colour, colours, field: raw.field })
+        let tops = match (raw.ours, raw.theirs) {
+            (None, None) => None,
+            (ours, theirs) => {
+                let default = Tops::default();
+                let tops = Tops { ours: ours.unwrap_or(default.ours), theirs: theirs.unwrap_or(default.theirs) };
+                tops.check(file)?;
+                Some(tops)
+            }
+        };
+        if let Some(f) = &raw.field {
+            check_field(file, f)?;
+        }
+        let cal = VisionCalibration { our_colour, colours, field: raw.field, tops };
+        // Every class the tops name must be calibrated.
+        let cfg = cal.config_unchecked(VisionConfig::default_for(640, 480));
+        cfg.colours.require(file, cfg.needed_classes())?;
+        Ok(cal)
+    }
+
+    fn config_unchecked(&self, mut cfg: VisionConfig) -> VisionConfig {
+        if let Some(c) = &self.colours {
+            cfg.colours = c.clone();
+        }
+        if let Some(c) = self.our_colour {
+            cfg.our_colour = c;
+        }
+        if let Some(t) = &self.tops {
+            cfg.tops = t.clone();
+        }
+        cfg
     }
 
     pub fn load(path: &Path) -> Result<VisionCalibration, VisionError> {
@@ -71,10 +116,7 @@ impl VisionCalibration {
 
     /// The vision configuration for images of this size.
     pub fn config_for(&self, width_px: u32, height_px: u32) -> Result<VisionConfig, VisionError> {
-        let mut cfg = VisionConfig::default_for(width_px, height_px);
-        if let Some(c) = &self.colours {
-            cfg.colours = c.clone();
-        }
+        let mut cfg = self.config_unchecked(VisionConfig::default_for(width_px, height_px));
         if let Some(f) = &self.field {
             if (f.width_px, f.height_px) != (width_px, height_px) {
                 return Err(VisionError::Geometry(format!(
@@ -84,9 +126,36 @@ impl VisionCalibration {
             }
             cfg.field = f.clone();
         }
-        if let Some(c) = self.our_colour {
-            cfg.our_colour = c;
-        }
         Ok(cfg)
     }
+}
+
+/// The field's corners must lie in the image and go round it in the order
+/// the file format gives: top left, top right, bottom right, bottom left.
+fn check_field(file: &str, f: &FieldCalibration) -> Result<(), VisionError> {
+    let err = |reason: String| Err(VisionError::Calibration { file: file.to_owned(), reason: format!("field.{reason}") });
+    if f.width_px == 0 || f.height_px == 0 || f.width_px > 16384 || f.height_px > 16384 {
+        return err(format!("width_px and height_px must be 1 to 16384, got {}x{}", f.width_px, f.height_px));
+    }
+    let (w, h) = (f64::from(f.width_px), f64::from(f.height_px));
+    for (i, [u, v]) in f.corners_px.iter().enumerate() {
+        if !(u.is_finite() && v.is_finite()) || *u < -w || *u > 2.0 * w || *v < -h || *v > 2.0 * h {
+            return err(format!("corners_px[{i}] = [{u}, {v}] is far outside the {}x{} image", f.width_px, f.height_px));
+        }
+    }
+    // Image y points down, so the corners in the stated order turn
+    // clockwise on the screen: a positive shoelace sum. Mirrored or
+    // crossed corners give a negative or mixed sign.
+    let c = &f.corners_px;
+    for i in 0..4 {
+        let (a, b, d) = (c[i], c[(i + 1) % 4], c[(i + 2) % 4]);
+        let cross = (b[0] - a[0]) * (d[1] - b[1]) - (b[1] - a[1]) * (d[0] - b[0]);
+        if cross <= 0.0 {
+            return err(
+                "corners_px must go top left, top right, bottom right, bottom left around the field (these are mirrored, crossed or in a line)"
+                    .to_owned(),
+            );
+        }
+    }
+    Ok(())
 }

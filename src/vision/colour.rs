@@ -29,8 +29,11 @@ impl HsvRange {
     }
 }
 
-/// The colour classes a calibration must define.
-pub const REQUIRED: [(&str, ColourClass); 5] = [
+/// The classes mi20 knows by name, with their message enum: the ball, the
+/// two team colours and the two identification colours of its own robots.
+/// They keep their enum values as class indices; any other class a
+/// calibration names gets an index from `FIRST_EXTRA` on.
+pub const KNOWN: [(&str, ColourClass); 5] = [
     ("ball", ColourClass::Ball),
     ("yellow", ColourClass::Yellow),
     ("blue", ColourClass::Blue),
@@ -38,12 +41,21 @@ pub const REQUIRED: [(&str, ColourClass); 5] = [
     ("pink", ColourClass::Pink),
 ];
 
+/// The class index of the first class beyond [`KNOWN`].
+pub const FIRST_EXTRA: u8 = ColourClass::Background as u8 + 1;
+
+/// A class name is a lower-case word: letters, digits, `-` and `_`.
+fn valid_name(name: &str) -> bool {
+    !name.is_empty() && name.len() <= 32 && name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_')
+}
+
 /// A colour calibration file.
 #[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ColourCalibration {
     /// HSV ranges per class name (ball, yellow, blue, green, pink, and
-    /// optionally field). Earlier classes in REQUIRED order win overlaps.
+    /// optionally field). Earlier classes in KNOWN order win overlaps, then
+    /// the others in name order.
     pub classes: BTreeMap<String, Vec<HsvRange>>,
 }
 
@@ -67,21 +79,45 @@ impl ColourCalibration {
         ColourCalibration { classes }
     }
 
-    /// Parse and check a calibration; `file` names it in errors.
+    /// Parse and check a calibration; `file` names it in errors. Which
+    /// classes must be present depends on the robot tops, so that is
+    /// checked with them ([`ColourCalibration::require`]).
     pub fn parse(file: &str, text: &str) -> Result<ColourCalibration, VisionError> {
         let cal: ColourCalibration =
             toml::from_str(text).map_err(|e| VisionError::Calibration { file: file.to_owned(), reason: e.to_string() })?;
-        let missing: Vec<&str> = REQUIRED.iter().map(|(n, _)| *n).filter(|n| cal.classes.get(*n).is_none_or(|r| r.is_empty())).collect();
-        if !missing.is_empty() {
-            return Err(VisionError::Calibration {
-                file: file.to_owned(),
-                reason: format!("missing colour classes: {} (every calibration needs {})", missing.join(", "), REQUIRED.map(|(n, _)| n).join(", ")),
-            });
+        for (name, ranges) in &cal.classes {
+            if !valid_name(name) {
+                return Err(VisionError::Calibration {
+                    file: file.to_owned(),
+                    reason: format!("colour class {name:?}: a class name is a lower-case word (letters, digits, - and _)"),
+                });
+            }
+            if name == "background" || ranges.is_empty() {
+                return Err(VisionError::Calibration {
+                    file: file.to_owned(),
+                    reason: format!("colour class {name:?} needs at least one HSV box{}", if name == "background" { " and is reserved" } else { "" }),
+                });
+            }
         }
-        if let Some(unknown) = cal.classes.keys().find(|k| k.as_str() != "field" && !REQUIRED.iter().any(|(n, _)| n == k)) {
-            return Err(VisionError::Calibration { file: file.to_owned(), reason: format!("unknown colour class {unknown:?}") });
+        if cal.classes.len() + usize::from(FIRST_EXTRA) > 250 {
+            return Err(VisionError::Calibration { file: file.to_owned(), reason: format!("{} colour classes; at most 240 fit the table", cal.classes.len()) });
         }
         Ok(cal)
+    }
+
+    /// Check that every class in `needed` (with where it is needed) has
+    /// ranges.
+    pub fn require<'a>(&self, file: &str, needed: impl IntoIterator<Item = (&'a str, String)>) -> Result<(), VisionError> {
+        let mut missing: Vec<String> = Vec::new();
+        for (name, by) in needed {
+            if !self.classes.contains_key(name) && !missing.iter().any(|m| m.starts_with(&format!("{name} "))) {
+                missing.push(format!("{name} ({by})"));
+            }
+        }
+        if missing.is_empty() {
+            return Ok(());
+        }
+        Err(VisionError::Calibration { file: file.to_owned(), reason: format!("missing colour classes: {}", missing.join(", ")) })
     }
 
     pub fn load(path: &Path) -> Result<ColourCalibration, VisionError> {
@@ -104,20 +140,34 @@ impl ColourCalibration {
         let mut hsv = Mat::default();
         imgproc::cvt_color(&cells, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
         let hsv = hsv.data_typed::<Vec3b>()?;
+        // Index of every class: the known ones their enum value, the others
+        // from FIRST_EXTRA in name order. Overlaps go to the first class in
+        // this order: the known ones in KNOWN's order, then the others.
+        let mut names = vec![String::new(); usize::from(FIRST_EXTRA)];
+        names[ColourClass::Field as usize] = "field".to_owned();
+        names[ColourClass::Background as usize] = "background".to_owned();
+        let mut order: Vec<(u8, &[HsvRange])> = Vec::new();
+        for (name, class) in KNOWN {
+            names[class as usize] = name.to_owned();
+            if let Some(rs) = self.classes.get(name) {
+                order.push((class as u8, rs));
+            }
+        }
+        for (name, rs) in self.classes.iter().filter(|(n, _)| n.as_str() != "field" && !KNOWN.iter().any(|(k, _)| k == n)) {
+            order.push((names.len() as u8, rs));
+            names.push(name.clone());
+        }
+        if let Some(rs) = self.classes.get("field") {
+            order.push((ColourClass::Field as u8, rs));
+        }
         let mut table = vec![ColourClass::Background as u8; 32 * 32 * 32];
         for (i, px) in hsv.iter().enumerate() {
             let (h, s, v) = (px[0], px[1], px[2]);
-            table[i] = REQUIRED
-                .iter()
-                .find(|(name, _)| self.classes.get(*name).is_some_and(|rs| rs.iter().any(|r| r.contains(h, s, v))))
-                .map(|(_, c)| *c as u8)
-                .unwrap_or(if self.classes.get("field").is_some_and(|rs| rs.iter().any(|r| r.contains(h, s, v))) {
-                    ColourClass::Field as u8
-                } else {
-                    ColourClass::Background as u8
-                });
+            if let Some((class, _)) = order.iter().find(|(_, rs)| rs.iter().any(|r| r.contains(h, s, v))) {
+                table[i] = *class;
+            }
         }
-        Ok(Lut { table })
+        Ok(Lut { table, names })
     }
 }
 
@@ -133,7 +183,8 @@ impl ColourCalibration {
     /// 70 % and 60 % of their 2nd percentile), so a dimmer corner of the
     /// hall still classifies.
     pub fn from_samples(samples: &BTreeMap<String, Vec<[u8; 3]>>) -> Result<ColourCalibration, VisionError> {
-        let missing: Vec<&str> = REQUIRED.iter().map(|(n, _)| *n).filter(|n| samples.get(*n).is_none_or(|v| v.len() < 5)).collect();
+        let missing: Vec<&str> =
+            std::iter::once("ball").chain(samples.keys().map(String::as_str)).filter(|n| samples.get(*n).is_none_or(|v| v.len() < 5)).collect();
         if !missing.is_empty() {
             return Err(VisionError::Calibration {
                 file: "samples".to_owned(),
@@ -171,13 +222,37 @@ impl ColourCalibration {
     }
 }
 
-/// The compiled table: class of every 5-bit BGR cell.
+/// The compiled table: class of every 5-bit BGR cell, and each class
+/// index's name.
 #[derive(Clone)]
 pub struct Lut {
     table: Vec<u8>,
+    names: Vec<String>,
 }
 
 impl Lut {
+    /// The index of a class by name.
+    pub fn index_of(&self, name: &str) -> Option<u8> {
+        self.names.iter().position(|n| n == name).map(|i| i as u8)
+    }
+
+    /// The name of a class index ("" for none).
+    pub fn name_of(&self, class: u8) -> &str {
+        self.names.get(usize::from(class)).map_or("", String::as_str)
+    }
+
+    /// Whether a class forms blobs: not field, background or unknown.
+    #[inline]
+    pub fn forms_blobs(class: u8) -> bool {
+        (class >= ColourClass::Ball as u8 && class <= ColourClass::Pink as u8) || class >= FIRST_EXTRA
+    }
+
+    /// The message enum of a class index (unspecified for a class beyond
+    /// [`KNOWN`]).
+    pub fn enum_of(class: u8) -> ColourClass {
+        if class < FIRST_EXTRA { ColourClass::try_from(i32::from(class)).unwrap_or(ColourClass::Unspecified) } else { ColourClass::Unspecified }
+    }
+
     #[inline]
     pub fn class_of(&self, b: u8, g: u8, r: u8) -> u8 {
         self.table[((b as usize >> 3) << 10) | ((g as usize >> 3) << 5) | (r as usize >> 3)]
@@ -206,13 +281,25 @@ mod tests {
 
     #[test]
     fn a_calibration_with_missing_classes_names_them() {
-        let e = ColourCalibration::parse("hall.toml", "[classes]\nball = [{ h = [5, 20], s = [100, 255], v = [60, 255] }]\n")
-            .err()
-            .unwrap()
-            .to_string();
-        assert!(e.contains("hall.toml") && e.contains("missing colour classes: yellow, blue, green, pink"), "{e}");
+        let cal = ColourCalibration::parse("hall.toml", "[classes]\nball = [{ h = [5, 20], s = [100, 255], v = [60, 255] }]\n").unwrap();
+        let e = cal.require("hall.toml", [("ball", "the ball".to_owned()), ("cyan", "ours.robots[0]".to_owned())]).unwrap_err().to_string();
+        assert!(e.contains("hall.toml") && e.contains("missing colour classes: cyan (ours.robots[0])"), "{e}");
         let e = ColourCalibration::parse("x.toml", "[classes\n").err().unwrap().to_string();
         assert!(e.contains("x.toml"), "{e}");
+        let e = ColourCalibration::parse("y.toml", "[classes]\nCyan = [{ h = [5, 20], s = [100, 255], v = [60, 255] }]\n").unwrap_err().to_string();
+        assert!(e.contains("y.toml") && e.contains("\"Cyan\""), "{e}");
+    }
+
+    #[test]
+    fn extra_classes_get_their_own_index_and_name() {
+        let mut cal = ColourCalibration::default_for_sim();
+        cal.classes.insert("cyan".into(), vec![HsvRange { h: [80, 100], s: [120, 255], v: [100, 255] }]);
+        let lut = cal.lut().unwrap();
+        let cyan = lut.class_of(230, 230, 20);
+        assert_eq!((cyan, lut.name_of(cyan), lut.index_of("cyan")), (FIRST_EXTRA, "cyan", Some(FIRST_EXTRA)));
+        assert!(Lut::forms_blobs(cyan) && !Lut::forms_blobs(ColourClass::Field as u8));
+        assert_eq!(Lut::enum_of(cyan), ColourClass::Unspecified);
+        assert_eq!(lut.index_of("green"), Some(ColourClass::Green as u8));
     }
 
     #[test]

@@ -119,6 +119,16 @@ impl Mapping {
         apply(&self.image_from_field, x_mm, y_mm)
     }
 
+    /// Pixel position of a field point as the camera sees it, through the
+    /// lens when the calibration has one.
+    pub fn to_pixel(&self, x_mm: f64, y_mm: f64) -> (f64, f64) {
+        let (u, v) = self.to_image(x_mm, y_mm);
+        match &self.lens {
+            None => (u, v),
+            Some(lens) => lens.distort_point(u, v),
+        }
+    }
+
     /// Pixels per millimetre near a field point.
     pub fn scale_at(&self, x_mm: f64, y_mm: f64) -> f64 {
         let (a, b) = (self.to_image(x_mm, y_mm), self.to_image(x_mm + 10.0, y_mm));

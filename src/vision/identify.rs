@@ -1,27 +1,26 @@
 //! Robot identification (thesis 4.1), with no tracking: every combination
-//! of a team-colour blob with nearby green and pink blobs is scored against
-//! each robot's patch layout by a least-squares rigid fit, and the
+//! of a team-colour blob with nearby identification blobs is scored against
+//! each described robot's patch layout by a least-squares rigid fit, and the
 //! combinations with the least error win, each blob and each robot id used
 //! once.
 //!
 //! The black-space check (the thesis's proposal): with the fitted pose,
 //! everything on the robot's top that the layout leaves black must hold no
-//! green or pink blob: no blob but the combination's own may lie inside the
-//! robot's square; and every green or pink blob within
+//! identification blob: no blob but the combination's own may lie inside
+//! the robot's square; and every identification blob within
 //! `unexplained_radius_mm` of the fitted centre that the combination leaves
 //! unexplained adds `unexplained_penalty_mm` to its error. This rejects a
 //! layout with a black slot fitted, turned, onto a robot with two patches
 //! (whose other patch then lies just outside the turned square), and
 //! combinations built from the patches of two touching robots.
 
-use super::patches::{LAYOUTS, SLOTS, TEAM_PATCH};
-use crate::field::ROBOT_SIZE_MM;
-use crate::msg::v1::ColourClass;
+use super::tops::TeamTops;
 
-/// A blob with its barycentre on the field.
+/// A blob with its barycentre on the field; `class` is its colour class
+/// index in the lookup table.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FieldBlob {
-    pub class: ColourClass,
+    pub class: u8,
     pub x_mm: f64,
     pub y_mm: f64,
     pub area_px: u32,
@@ -92,31 +91,68 @@ pub fn rigid_fit(model: &[(f64, f64)], observed: &[(f64, f64)]) -> (f64, (f64, f
     (theta, t, (sq / n).sqrt())
 }
 
-fn is_id(c: ColourClass) -> bool {
-    c == ColourClass::Green || c == ColourClass::Pink
+/// A team's tops compiled for matching: class indices and patch centres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TeamModel {
+    /// The team patch's class and centre.
+    pub team: u8,
+    pub team_centre: (f64, f64),
+    pub size_mm: f64,
+    pub robots: Vec<RobotModel>,
+}
+
+/// One robot's identification patches: class and centre.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotModel {
+    pub id: u32,
+    pub patches: Vec<(u8, (f64, f64))>,
+}
+
+impl TeamModel {
+    /// Compile `tops`, its team patch in class `team` and every patch
+    /// colour looked up by `class` (`None`: a class with no index).
+    pub fn compile(tops: &TeamTops, team: u8, class: impl Fn(&str) -> Option<u8>) -> Result<TeamModel, String> {
+        let robots = tops
+            .robots
+            .iter()
+            .map(|r| {
+                let patches = r
+                    .patches
+                    .iter()
+                    .map(|p| class(&p.colour).map(|c| (c, p.centre())).ok_or_else(|| format!("robot {}: colour class {:?} is not calibrated", r.id, p.colour)))
+                    .collect::<Result<Vec<_>, _>>()?;
+                Ok(RobotModel { id: r.id, patches })
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        Ok(TeamModel { team, team_centre: tops.team_patch.centre(), size_mm: tops.size_mm, robots })
+    }
+
+    /// Whether blobs of `class` are identification patches of this team.
+    pub fn is_id(&self, class: u8) -> bool {
+        self.robots.iter().any(|r| r.patches.iter().any(|(c, _)| *c == class))
+    }
 }
 
 struct Candidate {
     error: f64,
-    robot_id: u32,
+    robot: usize,
     blobs: Vec<usize>,
     pose: (f64, f64, f64),
 }
 
-/// Find our robots among `blobs`. `team` is our team colour.
-pub fn identify(blobs: &[FieldBlob], team: ColourClass, cfg: &MatchConfig) -> Vec<Identified> {
+/// Find the robots of `team` among `blobs`.
+pub fn identify(blobs: &[FieldBlob], team: &TeamModel, cfg: &MatchConfig) -> Vec<Identified> {
     let mut candidates = Vec::new();
-    for (ti, t) in blobs.iter().enumerate().filter(|(_, b)| b.class == team) {
+    for (ti, t) in blobs.iter().enumerate().filter(|(_, b)| b.class == team.team) {
         let near: Vec<usize> = blobs
             .iter()
             .enumerate()
-            .filter(|(_, b)| is_id(b.class) && (b.x_mm - t.x_mm).hypot(b.y_mm - t.y_mm) < cfg.search_radius_mm)
+            .filter(|(_, b)| team.is_id(b.class) && (b.x_mm - t.x_mm).hypot(b.y_mm - t.y_mm) < cfg.search_radius_mm)
             .map(|(i, _)| i)
             .collect();
-        for (robot_id, layout) in LAYOUTS.iter().enumerate() {
-            let filled: Vec<(usize, ColourClass)> = layout.iter().enumerate().filter_map(|(s, c)| c.map(|c| (s, c))).collect();
+        for (robot, layout) in team.robots.iter().enumerate() {
             let mut combos: Vec<Vec<usize>> = vec![Vec::new()];
-            for (_, colour) in &filled {
+            for (colour, _) in &layout.patches {
                 let mut next = Vec::new();
                 for combo in &combos {
                     for &i in &near {
@@ -130,10 +166,10 @@ pub fn identify(blobs: &[FieldBlob], team: ColourClass, cfg: &MatchConfig) -> Ve
                 combos = next;
             }
             for combo in combos {
-                let mut model = vec![TEAM_PATCH.centre()];
+                let mut model = vec![team.team_centre];
                 let mut observed = vec![(t.x_mm, t.y_mm)];
-                for ((slot, _), &i) in filled.iter().zip(&combo) {
-                    model.push(SLOTS[*slot].centre());
+                for ((_, centre), &i) in layout.patches.iter().zip(&combo) {
+                    model.push(*centre);
                     observed.push((blobs[i].x_mm, blobs[i].y_mm));
                 }
                 let (theta, (tx, ty), mut error) = rigid_fit(&model, &observed);
@@ -142,7 +178,7 @@ pub fn identify(blobs: &[FieldBlob], team: ColourClass, cfg: &MatchConfig) -> Ve
                 }
                 if cfg.black_space_check {
                     let (s, c) = theta.sin_cos();
-                    let half = ROBOT_SIZE_MM / 2.0 + cfg.top_margin_mm;
+                    let half = team.size_mm / 2.0 + cfg.top_margin_mm;
                     let intruder = near.iter().filter(|i| !combo.contains(i)).any(|&i| {
                         let (dx, dy) = (blobs[i].x_mm - tx, blobs[i].y_mm - ty);
                         let (rx, ry) = (c * dx + s * dy, -s * dx + c * dy);
@@ -160,24 +196,24 @@ pub fn identify(blobs: &[FieldBlob], team: ColourClass, cfg: &MatchConfig) -> Ve
                 }
                 let mut used = vec![ti];
                 used.extend(&combo);
-                candidates.push(Candidate { error, robot_id: robot_id as u32, blobs: used, pose: (tx, ty, theta) });
+                candidates.push(Candidate { error, robot, blobs: used, pose: (tx, ty, theta) });
             }
         }
     }
-    // Least error first; ties by robot id, then blob indices, for determinism.
-    candidates.sort_by(|a, b| a.error.total_cmp(&b.error).then(a.robot_id.cmp(&b.robot_id)).then(a.blobs.cmp(&b.blobs)));
+    // Least error first; ties by robot, then blob indices, for determinism.
+    candidates.sort_by(|a, b| a.error.total_cmp(&b.error).then(a.robot.cmp(&b.robot)).then(a.blobs.cmp(&b.blobs)));
     let mut used_blobs = vec![false; blobs.len()];
-    let mut used_ids = [false; LAYOUTS.len()];
+    let mut used_robots = vec![false; team.robots.len()];
     let mut out = Vec::new();
     for c in candidates {
-        if used_ids[c.robot_id as usize] || c.blobs.iter().any(|&i| used_blobs[i]) {
+        if used_robots[c.robot] || c.blobs.iter().any(|&i| used_blobs[i]) {
             continue;
         }
-        used_ids[c.robot_id as usize] = true;
+        used_robots[c.robot] = true;
         for &i in &c.blobs {
             used_blobs[i] = true;
         }
-        out.push(Identified { robot_id: c.robot_id, x_mm: c.pose.0, y_mm: c.pose.1, theta_rad: c.pose.2, error_mm: c.error });
+        out.push(Identified { robot_id: team.robots[c.robot].id, x_mm: c.pose.0, y_mm: c.pose.1, theta_rad: c.pose.2, error_mm: c.error });
     }
     out.sort_by_key(|r| r.robot_id);
     out
@@ -187,17 +223,27 @@ pub fn identify(blobs: &[FieldBlob], team: ColourClass, cfg: &MatchConfig) -> Ve
 mod tests {
     use super::*;
 
+    use crate::msg::v1::ColourClass;
+    use crate::vision::tops::Tops;
+
+    const YELLOW: u8 = ColourClass::Yellow as u8;
+    const BLUE: u8 = ColourClass::Blue as u8;
+
+    fn model(team: u8) -> TeamModel {
+        let names = [("green", ColourClass::Green), ("pink", ColourClass::Pink)];
+        TeamModel::compile(&Tops::default().ours, team, |n| names.iter().find(|(k, _)| *k == n).map(|(_, c)| *c as u8)).unwrap()
+    }
+
     /// The blobs a robot's top makes at a pose, as exact barycentres.
-    fn robot(id: usize, x: f64, y: f64, theta: f64, team: ColourClass) -> Vec<FieldBlob> {
+    fn robot(id: usize, x: f64, y: f64, theta: f64, team: u8) -> Vec<FieldBlob> {
+        let m = model(team);
         let (s, c) = theta.sin_cos();
         let at = |(px, py): (f64, f64)| (x + c * px - s * py, y + s * px + c * py);
-        let (tx, ty) = at(TEAM_PATCH.centre());
+        let (tx, ty) = at(m.team_centre);
         let mut out = vec![FieldBlob { class: team, x_mm: tx, y_mm: ty, area_px: 120 }];
-        for (slot, colour) in LAYOUTS[id].iter().enumerate() {
-            if let Some(colour) = colour {
-                let (bx, by) = at(SLOTS[slot].centre());
-                out.push(FieldBlob { class: *colour, x_mm: bx, y_mm: by, area_px: 40 });
-            }
+        for (colour, centre) in &m.robots[id].patches {
+            let (bx, by) = at(*centre);
+            out.push(FieldBlob { class: *colour, x_mm: bx, y_mm: by, area_px: 40 });
         }
         out
     }
@@ -215,9 +261,9 @@ mod tests {
     fn all_five_layouts_are_told_apart() {
         let mut blobs = Vec::new();
         for id in 0..5 {
-            blobs.extend(robot(id, -800.0 + 400.0 * id as f64, 100.0 * id as f64 - 200.0, 0.9 * id as f64 - 1.5, ColourClass::Yellow));
+            blobs.extend(robot(id, -800.0 + 400.0 * id as f64, 100.0 * id as f64 - 200.0, 0.9 * id as f64 - 1.5, YELLOW));
         }
-        let found = identify(&blobs, ColourClass::Yellow, &MatchConfig::default());
+        let found = identify(&blobs, &model(YELLOW), &MatchConfig::default());
         assert_eq!(found.len(), 5);
         for (id, r) in found.iter().enumerate() {
             assert_eq!(r.robot_id, id as u32);
@@ -225,7 +271,7 @@ mod tests {
             assert!((r.theta_rad - (0.9 * id as f64 - 1.5)).abs() < 1e-9);
         }
         // The other team's colour finds none of ours.
-        assert!(identify(&blobs, ColourClass::Blue, &MatchConfig::default()).is_empty());
+        assert!(identify(&blobs, &model(BLUE), &MatchConfig::default()).is_empty());
     }
 
     #[test]
@@ -234,10 +280,10 @@ mod tests {
         // black) fits its team patch and left patch just as well.
         // A little noise on the right patch makes the three-point fit of the
         // true layout worse than the exact two-point fit of the wrong one.
-        let mut blobs = robot(0, 0.0, 0.0, 0.3, ColourClass::Yellow);
+        let mut blobs = robot(0, 0.0, 0.0, 0.3, YELLOW);
         blobs[2].x_mm += 2.0;
-        let plain = identify(&blobs, ColourClass::Yellow, &MatchConfig { black_space_check: false, ..MatchConfig::default() });
-        let checked = identify(&blobs, ColourClass::Yellow, &MatchConfig::default());
+        let plain = identify(&blobs, &model(YELLOW), &MatchConfig { black_space_check: false, ..MatchConfig::default() });
+        let checked = identify(&blobs, &model(YELLOW), &MatchConfig::default());
         assert_eq!(checked.iter().map(|r| r.robot_id).collect::<Vec<_>>(), vec![0]);
         assert_ne!(plain.iter().map(|r| r.robot_id).collect::<Vec<_>>(), vec![0], "the plain match should be fooled here");
     }

@@ -1,10 +1,13 @@
 //! The vision stage: pixels in, Snapshot out, on OpenCV. Pure code: images
 //! arrive as messages, calibrations as values.
 //!
-//! * [`colour`]: HSV calibration compiled into a BGR lookup table.
-//! * [`blobs`]: one-pass segmentation and connected regions.
+//! * [`colour`]: named HSV colour classes compiled into a BGR lookup table.
+//! * [`blobs`]: one-pass segmentation inside the field mask and connected
+//!   regions.
 //! * [`geometry`]: pixels to field millimetres (homography, lens).
-//! * [`identify`]: the match function with the black-space check.
+//! * [`tops`]: what each team's robots look like from above, as data.
+//! * [`identify`]: the match function with the black-space check, over
+//!   whatever tops are described.
 //! * [`truth`]: a Snapshot from the simulator's ground truth instead.
 
 pub mod blobs;
@@ -14,19 +17,20 @@ pub mod debug;
 pub mod geometry;
 pub mod identify;
 pub mod jpeg;
-pub mod patches;
+pub mod tops;
 pub mod truth;
 
 use opencv::core::{Mat, Vector};
 use opencv::prelude::*;
 
-use crate::field::{BALL_RADIUS_MM, TEAM_SIZE};
+use crate::field::BALL_RADIUS_MM;
 use crate::msg::foxglove::{CompressedImage, RawImage};
-use crate::msg::v1::{Blob, Blobs, BallDetection, ColourClass, OpponentDetection, Point2, Pose2, RobotDetection, Snapshot, TeamColour};
+use crate::msg::v1::{Blob, Blobs, BallDetection, OpponentDetection, Point2, Pose2, RobotDetection, Snapshot, TeamColour};
 use crate::runtime::{Ctx, Current, Stage, StageError};
 use colour::{ColourCalibration, Lut};
 use geometry::{FieldCalibration, Mapping};
-use identify::{identify, FieldBlob, MatchConfig};
+use identify::{identify, FieldBlob, MatchConfig, TeamModel};
+use tops::Tops;
 
 /// What can go wrong in vision.
 #[derive(Debug, thiserror::Error)]
@@ -68,6 +72,8 @@ pub struct VisionConfig {
     pub our_colour: TeamColour,
     pub matching: MatchConfig,
     pub sizes: SizeLimits,
+    /// What both teams' robots look like from above.
+    pub tops: Tops,
 }
 
 impl VisionConfig {
@@ -78,17 +84,53 @@ impl VisionConfig {
             our_colour: TeamColour::Yellow,
             matching: MatchConfig::default(),
             sizes: SizeLimits::default(),
+            tops: Tops::default(),
         }
+    }
+
+    /// The colour class names of our team patch and theirs.
+    pub fn team_classes(&self) -> (&str, &str) {
+        let (ours, theirs) = if self.our_colour == TeamColour::Blue { ("blue", "yellow") } else { ("yellow", "blue") };
+        (self.tops.ours.team_colour(ours), self.tops.theirs.team_colour(theirs))
+    }
+
+    /// Every colour class vision needs, with what needs it.
+    pub fn needed_classes(&self) -> Vec<(&str, String)> {
+        let (ours, theirs) = self.team_classes();
+        let mut out = vec![("ball", "the ball".to_owned()), (ours, "ours.team_patch".to_owned()), (theirs, "theirs.team_patch".to_owned())];
+        for (i, r) in self.tops.ours.robots.iter().enumerate() {
+            for (k, p) in r.patches.iter().enumerate() {
+                out.push((p.colour.as_str(), format!("ours.robots[{i}] (id {}).patches[{k}]", r.id)));
+            }
+        }
+        out
     }
 }
 
-/// Compiled vision: the lookup table and the mapping.
+/// How far beyond the walls and goals the field mask reaches, mm: the
+/// thickness of a MiroSot wall (25 mm) and a little for a calibration a
+/// pixel off, so that the floor beyond the walls stays out.
+pub const MASK_MARGIN_MM: f64 = 30.0;
+
+/// Compiled vision: the lookup table, the mapping, our robots' model, the
+/// blob size limits and the field mask.
 pub struct Vision {
     cfg: VisionConfig,
     lut: Lut,
     mapping: Mapping,
-    /// Expected blob areas: ball, team patch, identification patch.
-    expected_px: [f64; 3],
+    ours: TeamModel,
+    /// Their team patch's class.
+    theirs: u8,
+    ball: u8,
+    /// The ball's expected area, px.
+    ball_px: f64,
+    /// Area limits in pixels per class index; `None` for classes no patch
+    /// and no ball has, whose blobs are dropped.
+    limits: Vec<Option<(f64, f64)>>,
+    /// Per image row, the pixels inside the field mask.
+    spans: Vec<(u32, u32)>,
+    /// Our patches all lie within this of the robot's centre, mm.
+    own_top_mm: f64,
 }
 
 /// What vision found in one image.
@@ -98,32 +140,63 @@ pub struct Seen {
     pub snapshot: Snapshot,
 }
 
-fn team_class(c: TeamColour) -> ColourClass {
-    if c == TeamColour::Blue { ColourClass::Blue } else { ColourClass::Yellow }
-}
-
 impl Vision {
     pub fn new(cfg: VisionConfig) -> Result<Vision, VisionError> {
         let lut = cfg.colours.lut()?;
         let mapping = cfg.field.mapping()?;
-        // Expected areas in pixels of the ball, a team patch and an ID patch,
-        // at the scale of the field centre.
+        cfg.tops.check("the vision description")?;
+        let missing = |name: &str, by: &str| VisionError::Geometry(format!("colour class {name:?} ({by}) is not in the colour calibration"));
+        for (name, by) in cfg.needed_classes() {
+            lut.index_of(name).filter(|_| cfg.colours.classes.contains_key(name)).ok_or_else(|| missing(name, &by))?;
+        }
+        let (our_team, their_team) = cfg.team_classes();
+        let class = |n: &str| lut.index_of(n).filter(|_| cfg.colours.classes.contains_key(n));
+        let ours = TeamModel::compile(&cfg.tops.ours, class(our_team).ok_or_else(|| missing(our_team, "ours.team_patch"))?, class)
+            .map_err(|e| VisionError::Geometry(format!("ours: {e}")))?;
+        let theirs = class(their_team).ok_or_else(|| missing(their_team, "theirs.team_patch"))?;
+        let ball = class("ball").ok_or_else(|| missing("ball", "the ball"))?;
+        // Expected areas in pixels at the scale of the field centre: the
+        // ball, and every patch either team's tops describe.
         let s = mapping.scale_at(0.0, 0.0);
         let px = |mm2: f64| mm2 * s * s;
-        let expected_px = [
-            px(std::f64::consts::PI * BALL_RADIUS_MM * BALL_RADIUS_MM),
-            px(patches::TEAM_PATCH.area()),
-            px(patches::SLOTS[0].area()),
-        ];
-        Ok(Vision { cfg, lut, mapping, expected_px })
+        let ball_px = px(std::f64::consts::PI * BALL_RADIUS_MM * BALL_RADIUS_MM);
+        let mut areas: Vec<Option<(f64, f64)>> = Vec::new();
+        let mut expect = |c: Option<u8>, a: f64| {
+            if let Some(c) = c {
+                let c = usize::from(c);
+                if areas.len() <= c {
+                    areas.resize(c + 1, None);
+                }
+                areas[c] = Some(areas[c].map_or((a, a), |(lo, hi): (f64, f64)| (lo.min(a), hi.max(a))));
+            }
+        };
+        expect(Some(ball), ball_px);
+        for (name, p) in cfg.tops.ours.all_patches(our_team).chain(cfg.tops.theirs.all_patches(their_team)) {
+            expect(class(name), px(p.area_mm2()));
+        }
+        let limits = areas.into_iter().map(|a| a.map(|(lo, hi)| (cfg.sizes.min_share * lo, cfg.sizes.max_share * hi))).collect();
+        let spans = field_spans(&mapping, &cfg.field)?;
+        let own_top_mm = cfg.tops.ours.all_patches(our_team).map(|(_, p)| p.centre().0.hypot(p.centre().1)).fold(0.0, f64::max) + 10.0;
+        Ok(Vision { cfg, lut, mapping, ours, theirs, ball, ball_px, limits, spans, own_top_mm })
     }
 
     pub fn mapping(&self) -> &Mapping {
         &self.mapping
     }
 
+    /// Per image row, the pixels `[x0, x1)` vision reads.
+    pub fn field_spans(&self) -> &[(u32, u32)] {
+        &self.spans
+    }
+
     /// Run vision on a BGR image.
     pub fn process(&self, image: &Mat, ctx: &Ctx) -> Result<Seen, VisionError> {
+        self.process_near(image, ctx, None)
+    }
+
+    /// Run vision on a BGR image; `ball_near` is where the ball was last
+    /// seen, which breaks ties between ball-coloured blobs.
+    pub fn process_near(&self, image: &Mat, ctx: &Ctx, ball_near: Option<(f64, f64)>) -> Result<Seen, VisionError> {
         if image.typ() != opencv::core::CV_8UC3 {
             return Err(VisionError::Image(format!("expected an 8-bit BGR image, got OpenCV type {}", image.typ())));
         }
@@ -131,22 +204,18 @@ impl Vision {
         if w == 0 || h == 0 {
             return Err(VisionError::Image("the image is empty".to_owned()));
         }
+        let (fw, fh) = (self.cfg.field.width_px as usize, self.cfg.field.height_px as usize);
+        if (w, h) != (fw, fh) {
+            return Err(VisionError::Geometry(format!("the field calibration is for {fw}x{fh} images, this one is {w}x{h}")));
+        }
         let step = image.step1(0)? * image.elem_size1();
         let bytes = image.data_bytes()?;
-        let found = blobs::find_blobs(bytes, w, h, step, &self.lut);
+        let found = blobs::find_blobs(bytes, w, h, step, &self.lut, Some(&self.spans));
 
-        let team = team_class(self.cfg.our_colour);
-        let opponent = if team == ColourClass::Yellow { ColourClass::Blue } else { ColourClass::Yellow };
-        let expected = |c: ColourClass| match c {
-            ColourClass::Ball => self.expected_px[0],
-            ColourClass::Yellow | ColourClass::Blue => self.expected_px[1],
-            _ => self.expected_px[2],
-        };
         let sized: Vec<&blobs::PixelBlob> = found
             .iter()
             .filter(|b| {
-                let e = expected(b.class);
-                f64::from(b.area) >= self.cfg.sizes.min_share * e && f64::from(b.area) <= self.cfg.sizes.max_share * e
+                self.limits.get(usize::from(b.class)).copied().flatten().is_some_and(|(lo, hi)| f64::from(b.area) >= lo && f64::from(b.area) <= hi)
             })
             .collect();
         let field = self.mapping.to_field(&sized.iter().map(|b| (b.cx, b.cy)).collect::<Vec<_>>())?;
@@ -155,8 +224,12 @@ impl Vision {
             .zip(&field)
             .map(|(b, f)| FieldBlob { class: b.class, x_mm: f.0, y_mm: f.1, area_px: b.area })
             .collect();
-        let identified = identify(&field_blobs, team, &self.cfg.matching);
-        let robots = (0..TEAM_SIZE as u32)
+        let identified = identify(&field_blobs, &self.ours, &self.cfg.matching);
+        let robots = self
+            .ours
+            .robots
+            .iter()
+            .map(|m| m.id)
             .map(|id| match identified.iter().find(|r| r.robot_id == id) {
                 Some(r) => RobotDetection {
                     robot_id: id,
@@ -168,20 +241,18 @@ impl Vision {
                 None => RobotDetection { robot_id: id, seen: false, ..Default::default() },
             })
             .collect();
-        let opponents = opponent_tops(&field_blobs, opponent, &identified)
+        let skip = [self.ball, self.ours.team, self.theirs];
+        let reach = 0.8 * self.cfg.tops.theirs.size_mm;
+        let opponents = opponent_tops(&field_blobs, self.theirs, &skip, &identified, reach, self.own_top_mm)
             .into_iter()
             .map(|(x, y, area)| OpponentDetection { position: Some(Point2 { x_mm: x, y_mm: y }), area_px: area })
             .collect();
-        let ball = field_blobs
-            .iter()
-            .filter(|b| b.class == ColourClass::Ball)
-            .max_by_key(|b| b.area_px)
-            .map(|b| Point2 { x_mm: b.x_mm, y_mm: b.y_mm });
+        let ball = self.choose_ball(&sized, &field, ball_near).map(|i| Point2 { x_mm: field[i].0, y_mm: field[i].1 });
         let blobs = sized
             .iter()
             .zip(&field)
             .map(|(b, f)| Blob {
-                colour: b.class as i32,
+                colour: Lut::enum_of(b.class) as i32,
                 centre_x_px: b.cx,
                 centre_y_px: b.cy,
                 area_px: b.area,
@@ -190,6 +261,7 @@ impl Vision {
                 max_x_px: b.max_x,
                 max_y_px: b.max_y,
                 field: Some(Point2 { x_mm: f.0, y_mm: f.1 }),
+                class_name: self.lut.name_of(b.class).to_owned(),
             })
             .collect();
         Ok(Seen {
@@ -203,32 +275,91 @@ impl Vision {
             },
         })
     }
+
+    /// The ball among the ball-coloured blobs: the one closest to the
+    /// ball's expected size and round shape, and near where it was last
+    /// seen. Returns its index in `blobs`.
+    fn choose_ball(&self, blobs: &[&blobs::PixelBlob], field: &[(f64, f64)], near: Option<(f64, f64)>) -> Option<usize> {
+        /// Distance from the last position that costs as much as being
+        /// twice the expected size.
+        const NEAR_MM: f64 = 400.0;
+        /// A ball smeared by motion blur is still at least this round; a
+        /// sliver of orange along a wall is not.
+        const MIN_ASPECT: f64 = 0.4;
+        let cost = |i: usize| {
+            let b = blobs[i];
+            let size = (f64::from(b.area) / self.ball_px).ln().abs();
+            let (bw, bh) = (f64::from(b.max_x - b.min_x), f64::from(b.max_y - b.min_y));
+            // A disc fills pi/4 of its box, and its box is square.
+            let fill = (f64::from(b.area) / (std::f64::consts::FRAC_PI_4 * bw * bh)).min(1.0);
+            let aspect = bw.min(bh) / bw.max(bh);
+            let shape = 1.0 - fill * aspect;
+            let distance = near.map_or(0.0, |(x, y)| (field[i].0 - x).hypot(field[i].1 - y) / NEAR_MM * std::f64::consts::LN_2);
+            (aspect >= MIN_ASPECT).then_some(size + shape + distance)
+        };
+        (0..blobs.len())
+            .filter(|&i| blobs[i].class == self.ball)
+            .filter_map(|i| cost(i).map(|c| (c, i)))
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+            .map(|(_, i)| i)
+    }
 }
 
-/// Opponents, found by their team colour. We do not know where their team
-/// patch sits on their top (ours sits 19 mm behind the centre), so each one
-/// is placed at the area-weighted centroid of its whole coloured top: its
-/// team patch and every other patch within `OPPONENT_TOP_MM` of it, nearer
-/// to it than to another opponent's, and not within `OWN_TOP_MM` of one of
-/// our identified robots. Returns (x, y, area in pixels) per opponent.
-pub fn opponent_tops(blobs: &[FieldBlob], opponent: ColourClass, ours: &[identify::Identified]) -> Vec<(f64, f64, f64)> {
-    /// Farthest a patch centre lies from the team patch's on one 75 mm top:
-    /// a team patch at one end and a patch in a far corner are about 57 mm
-    /// apart (ours are 44 mm apart).
-    const OPPONENT_TOP_MM: f64 = 60.0;
-    /// Our patches all lie within 30 mm of the robot's centre.
-    const OWN_TOP_MM: f64 = 40.0;
+/// The field mask: per image row, the pixels inside the walls and goals
+/// grown by [`MASK_MARGIN_MM`], through the lens.
+fn field_spans(mapping: &Mapping, field: &FieldCalibration) -> Result<Vec<(u32, u32)>, VisionError> {
+    use crate::field::{GOAL_DEPTH_MM, GOAL_WIDTH_MM, HALF_LENGTH_MM, HALF_WIDTH_MM};
+    let (l, w) = field.size_mm.map_or((HALF_LENGTH_MM, HALF_WIDTH_MM), |(l, w)| (l / 2.0, w / 2.0));
+    let m = MASK_MARGIN_MM;
+    let (gl, gw) = (l + GOAL_DEPTH_MM + m, GOAL_WIDTH_MM / 2.0 + m);
+    let (l, w) = (l + m, w + m);
+    let corners = [(-l, w), (l, w), (l, gw), (gl, gw), (gl, -gw), (l, -gw), (l, -w), (-l, -w), (-l, -gw), (-gl, -gw), (-gl, gw), (-l, gw)];
+    // Each edge in 10 mm steps, so a bending lens bends the outline too.
+    let mut outline: Vector<opencv::core::Point> = Vector::new();
+    for (i, a) in corners.iter().enumerate() {
+        let b = corners[(i + 1) % corners.len()];
+        let n = ((b.0 - a.0).hypot(b.1 - a.1) / 10.0).ceil().max(1.0) as usize;
+        for k in 0..n {
+            let f = k as f64 / n as f64;
+            let (u, v) = mapping.to_pixel(a.0 + (b.0 - a.0) * f, a.1 + (b.1 - a.1) * f);
+            outline.push(opencv::core::Point::new((u * 16.0).round() as i32, (v * 16.0).round() as i32));
+        }
+    }
+    let (width, height) = (field.width_px as i32, field.height_px as i32);
+    let mut mask = Mat::new_rows_cols_with_default(height, width, opencv::core::CV_8UC1, opencv::core::Scalar::all(0.0))?;
+    let polygons: Vector<Vector<opencv::core::Point>> = Vector::from_iter([outline]);
+    opencv::imgproc::fill_poly(&mut mask, &polygons, opencv::core::Scalar::all(255.0), opencv::imgproc::LINE_8, 4, opencv::core::Point::new(0, 0))?;
+    let data = mask.data_bytes()?;
+    let w = width as usize;
+    Ok((0..height as usize)
+        .map(|y| {
+            let row = &data[y * w..(y + 1) * w];
+            match (row.iter().position(|&p| p != 0), row.iter().rposition(|&p| p != 0)) {
+                (Some(a), Some(b)) => (a as u32, b as u32 + 1),
+                _ => (0, 0),
+            }
+        })
+        .collect())
+}
+
+/// Opponents, found by their team patch. Where their team patch sits on
+/// their top we may not know, so each one is placed at the area-weighted
+/// centroid of its whole coloured top: its team patch and every other patch
+/// within `reach_mm` of it (not of a class in `skip`), nearer to it than to
+/// another opponent's, and not within `own_top_mm` of one of our identified
+/// robots. Returns (x, y, area in pixels) per opponent.
+pub fn opponent_tops(blobs: &[FieldBlob], opponent: u8, skip: &[u8], ours: &[identify::Identified], reach_mm: f64, own_top_mm: f64) -> Vec<(f64, f64, f64)> {
     let teams: Vec<&FieldBlob> = blobs.iter().filter(|b| b.class == opponent).collect();
     let mut sums: Vec<(f64, f64, f64)> =
         teams.iter().map(|b| (b.x_mm * f64::from(b.area_px), b.y_mm * f64::from(b.area_px), f64::from(b.area_px))).collect();
     let dist = |a: &FieldBlob, b: &FieldBlob| (a.x_mm - b.x_mm).hypot(a.y_mm - b.y_mm);
-    for b in blobs.iter().filter(|b| b.class != opponent && b.class != ColourClass::Ball && !is_team(b.class)) {
-        if ours.iter().any(|r| (r.x_mm - b.x_mm).hypot(r.y_mm - b.y_mm) < OWN_TOP_MM) {
+    for b in blobs.iter().filter(|b| b.class != opponent && !skip.contains(&b.class)) {
+        if ours.iter().any(|r| (r.x_mm - b.x_mm).hypot(r.y_mm - b.y_mm) < own_top_mm) {
             continue;
         }
         let nearest = teams.iter().enumerate().map(|(i, t)| (dist(t, b), i)).min_by(|x, y| x.0.total_cmp(&y.0));
         if let Some((d, i)) = nearest
-            && d < OPPONENT_TOP_MM
+            && d < reach_mm
         {
             let w = f64::from(b.area_px);
             sums[i].0 += b.x_mm * w;
@@ -237,10 +368,6 @@ pub fn opponent_tops(blobs: &[FieldBlob], opponent: ColourClass, ours: &[identif
         }
     }
     teams.iter().zip(sums).map(|(t, (x, y, w))| (x / w, y / w, f64::from(t.area_px))).collect()
-}
-
-fn is_team(c: ColourClass) -> bool {
-    matches!(c, ColourClass::Yellow | ColourClass::Blue)
 }
 
 /// Colour, and no EXIF orientation: camera frames are never rotated.
@@ -288,16 +415,19 @@ pub struct PixelVision {
     /// Whether the field calibration was given; if not, images of another
     /// size get the default calibration for their size.
     explicit_field: bool,
+    /// Where the ball was last seen, from the frames before (so a replay
+    /// of the same images finds the same balls).
+    last_ball: Option<(f64, f64)>,
 }
 
 impl PixelVision {
     pub fn new(cfg: VisionConfig) -> Result<PixelVision, VisionError> {
-        Ok(PixelVision { vision: Vision::new(cfg)?, explicit_field: false })
+        Ok(PixelVision { vision: Vision::new(cfg)?, explicit_field: false, last_ball: None })
     }
 
     /// Vision whose field calibration must match every image.
     pub fn with_field(cfg: VisionConfig) -> Result<PixelVision, VisionError> {
-        Ok(PixelVision { vision: Vision::new(cfg)?, explicit_field: true })
+        Ok(PixelVision { vision: Vision::new(cfg)?, explicit_field: true, last_ball: None })
     }
 
 
@@ -329,7 +459,10 @@ impl Stage for PixelVision {
         }
         .map_err(|e| StageError::failed(e.to_string()))?;
         self.fit_to(&image).map_err(|e| StageError::failed(e.to_string()))?;
-        let seen = self.vision.process(&image, ctx).map_err(|e| StageError::failed(e.to_string()))?;
+        let seen = self.vision.process_near(&image, ctx, self.last_ball).map_err(|e| StageError::failed(e.to_string()))?;
+        if let Some(p) = seen.snapshot.ball.and_then(|b| b.position) {
+            self.last_ball = Some((p.x_mm, p.y_mm));
+        }
         Ok((Blobs { header: ctx.header(), blobs: seen.blobs }, seen.snapshot))
     }
 }

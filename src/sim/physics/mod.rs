@@ -192,6 +192,14 @@ pub struct PhysicsWorld {
 }
 
 impl PhysicsWorld {
+    /// The synthetic camera paints `tops` (the run's vision description).
+    pub fn paint_tops(&mut self, tops: crate::vision::tops::Tops) -> Result<(), crate::vision::VisionError> {
+        match &mut self.camera {
+            Some(c) => c.set_tops(tops),
+            None => Ok(()),
+        }
+    }
+
     pub fn new(config: PhysicsConfig, teams: Teams) -> Result<PhysicsWorld, String> {
         let camera = match config.camera {
             Some(mut c) => {
