@@ -35,6 +35,11 @@ fn the_main_job_on_rendered_pixels_sees_our_robots_and_the_ball_and_repeats_itse
     assert!(truth["identified_share"].as_f64().unwrap() >= 0.98, "{truth}");
     assert!(truth["ball_found_share"].as_f64().unwrap() >= 0.98, "{truth}");
     assert_eq!(truth["robot_frames"], 5 * 667);
+    // Vision's health from the log alone.
+    let v = &s["vision"];
+    assert_eq!(v["expected_opponents"], 5, "{v}");
+    assert!(v["expected_opponents_share"].as_f64().unwrap() >= 0.9 && (v["mean_opponents"].as_f64().unwrap() - 5.0).abs() < 0.2, "{v}");
+    assert!(v["rejected_blobs"]["too_large"].is_u64() && v["rejected_blobs"]["unused_class"] == 0, "{v}");
 
     let b = record(&dir, "b.mcap", &["--duration", "20", "--seed", "7"]);
     let (ma, mb) = (messages(&a), messages(&b));

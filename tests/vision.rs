@@ -166,6 +166,11 @@ fn mi20_vision_reports_a_picture_as_json_and_draws_what_it_found() {
     }
     assert_eq!(v["opponents"].as_array().unwrap().len(), 5);
     assert!(v["ball"]["x_mm"].is_number());
+    // Vision's health, with no truth to compare against.
+    let h = &v["health"];
+    assert_eq!((h["robots_seen"].as_u64(), h["robots_described"].as_u64()), (Some(5), Some(5)), "{h}");
+    assert_eq!((h["opponents"].as_u64(), h["opponents_expected"].as_u64(), h["ball_found"].as_bool()), (Some(5), Some(5), Some(true)), "{h}");
+    assert!(h["rejected_blobs"]["too_small"].is_u64() && h["rejected_blobs"]["unused_class"] == 0, "{h}");
     let written = opencv::imgcodecs::imread(drawn.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
     assert_eq!(opencv::prelude::MatTraitConst::cols(&written), 640);
 }

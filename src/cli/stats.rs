@@ -156,6 +156,17 @@ pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> an
     if let Some(v) = &s.vision {
         let rates: Vec<String> = v.detection_rate_by_robot.iter().map(|(id, r)| format!("{id}: {:.0} %", r * 100.0)).collect();
         writeln!(out, "  vision      robots {}; ball {:.0} %", rates.join(", "), v.ball_detection_rate * 100.0)?;
+        if let (Some(e), Some(share), Some(r)) = (v.expected_opponents, v.expected_opponents_share, v.rejected_blobs) {
+            writeln!(
+                out,
+                "  health      opponents {:.2} a frame, {e} expected in {:.0} % of frames; blobs dropped: {} too small, {} too large, {} of unused classes",
+                v.mean_opponents,
+                share * 100.0,
+                r.too_small,
+                r.too_large,
+                r.unused_class
+            )?;
+        }
         if let Some(a) = &v.against_truth {
             writeln!(
                 out,

@@ -46,6 +46,14 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
                 None => json!({ "robot_id": r.robot_id, "seen": false }),
             }).collect::<Vec<_>>(),
             "opponents": s.opponents.iter().filter_map(|o| o.position).map(|p| json!({ "x_mm": p.x_mm, "y_mm": p.y_mm })).collect::<Vec<_>>(),
+            "health": {
+                "robots_seen": s.robots.iter().filter(|r| r.seen).count(),
+                "robots_described": s.robots.len(),
+                "opponents": s.opponents.len(),
+                "opponents_expected": seen.expected_opponents,
+                "ball_found": s.ball.as_ref().is_some_and(|b| b.seen),
+                "rejected_blobs": seen.rejected,
+            },
             "blobs": seen.blobs.iter().map(|b| json!({ "class": b.class_name, "area_px": b.area_px, "centre_x_px": b.centre_x_px, "centre_y_px": b.centre_y_px })).collect::<Vec<_>>(),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -64,8 +72,14 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
                 None => println!("robot {}:   not seen", r.robot_id),
             }
         }
-        println!("opponents: {}", s.opponents.len());
-        println!("blobs:     {}", seen.blobs.len());
+        println!("opponents: {} ({} expected)", s.opponents.len(), seen.expected_opponents);
+        println!(
+            "blobs:     {} (dropped: {} too small, {} too large, {} of unused classes)",
+            seen.blobs.len(),
+            seen.rejected.too_small,
+            seen.rejected.too_large,
+            seen.rejected.unused_class
+        );
         if let Some(out) = &args.debug_image {
             println!("drawn:     {}", out.display());
         }

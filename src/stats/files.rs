@@ -18,9 +18,17 @@ use crate::msg::Topic;
 
 /// The channels statistics are made from; the rest (images, estimates,
 /// observations, actions, commands, paths, packets) is never decoded,
-/// which halves the time of a headless log.
-pub const STATS_TOPICS: [Topic; 6] =
-    [Topic::CameraFrame, Topic::GameEvents, Topic::MotionEvents, Topic::SimTruth, Topic::VisionSnapshot, Topic::StrategyDecisions];
+/// which halves the time of a headless log. `/vision/blobs` is read for
+/// vision's health (what it dropped, how many opponents it expects).
+pub const STATS_TOPICS: [Topic; 7] = [
+    Topic::CameraFrame,
+    Topic::GameEvents,
+    Topic::MotionEvents,
+    Topic::SimTruth,
+    Topic::VisionBlobs,
+    Topic::VisionSnapshot,
+    Topic::StrategyDecisions,
+];
 
 pub fn stats_filter() -> Filter {
     Filter::topics(&STATS_TOPICS)

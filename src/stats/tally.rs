@@ -161,6 +161,7 @@ impl MatchTally {
             // nor snapshots (a tournament's in-memory matches have all three).
             Msg::WorldData(w) if self.truth.scenes == 0 && self.vision_scenes.scenes == 0 => self.world_scenes.push(Scene::of_world(t, w)),
             Msg::CameraFrame(f) => self.vision.camera(t, f),
+            Msg::Blobs(b) => self.vision.blobs(t, b),
             Msg::GameEvent(e) => {
                 // A referee's channel, once it exists, is the only source of
                 // goals, even when it has none.

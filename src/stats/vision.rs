@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::msg::v1::{CameraFrame, Point2, SimTruth, Snapshot, Team};
+use crate::msg::v1::{Blobs, CameraFrame, Point2, SimTruth, Snapshot, Team};
 
 /// How well vision saw.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -17,6 +17,15 @@ pub struct VisionHealth {
     pub ball_detection_rate: f64,
     pub frames_dropped: u64,
     pub mean_latency_ms: f64,
+    /// Opponents reported per frame, on average.
+    pub mean_opponents: f64,
+    /// The opponents the vision description expects (from `/vision/blobs`;
+    /// `None` in a log without it).
+    pub expected_opponents: Option<u32>,
+    /// Share of frames that reported exactly the expected opponents.
+    pub expected_opponents_share: Option<f64>,
+    /// Blobs inside the field mask vision dropped, by reason, over the log.
+    pub rejected_blobs: Option<crate::vision::Rejected>,
     /// Against `/sim/truth`, when the log has it.
     pub against_truth: Option<VisionAccuracy>,
 }
@@ -65,6 +74,15 @@ pub struct VisionTally {
     accuracy: VisionAccuracy,
     identified: u64,
     ball_found: u64,
+    opponents: u64,
+    /// Opponents reported at each snapshot's log time, to compare with the
+    /// expectation of the blobs message of the same time.
+    opponents_now: Option<(u64, u32)>,
+    expected: Option<u32>,
+    frames_as_expected: u64,
+    expected_now: Option<(u64, u32)>,
+    blob_frames: u64,
+    rejected: crate::vision::Rejected,
 }
 
 impl VisionTally {
@@ -82,8 +100,37 @@ impl VisionTally {
             *self.seen_by_robot.entry(r.robot_id).or_default() += u64::from(r.seen);
         }
         self.ball_seen += u64::from(s.ball.is_some_and(|b| b.seen && b.position.is_some()));
+        self.opponents += s.opponents.len() as u64;
+        self.opponents_now = Some((t_ns, s.opponents.len() as u32));
+        self.match_expected();
         self.compare_pending();
         self.pending = Some((t_ns, s.clone()));
+    }
+
+    /// A frame's blobs message: what vision dropped and how many opponents
+    /// it expects. Its snapshot has the same log time, in either order.
+    pub fn blobs(&mut self, t_ns: u64, b: &Blobs) {
+        self.blob_frames += 1;
+        self.rejected.too_small += b.rejected_small;
+        self.rejected.too_large += b.rejected_large;
+        self.rejected.unused_class += b.rejected_unused_class;
+        if b.expected_opponents > 0 {
+            self.expected = Some(b.expected_opponents);
+            self.expected_now = Some((t_ns, b.expected_opponents));
+            self.match_expected();
+        }
+    }
+
+    /// Count the frame as expected when its snapshot and blobs have both
+    /// arrived.
+    fn match_expected(&mut self) {
+        if let (Some((ts, n)), Some((tb, e))) = (self.opponents_now, self.expected_now)
+            && ts == tb
+        {
+            self.frames_as_expected += u64::from(n == e);
+            self.opponents_now = None;
+            self.expected_now = None;
+        }
     }
 
     pub fn camera(&mut self, t_ns: u64, f: &CameraFrame) {
@@ -141,6 +188,10 @@ impl VisionTally {
             ball_detection_rate: self.ball_seen as f64 / frames,
             frames_dropped: self.frames_dropped,
             mean_latency_ms: if self.camera_frames > 0 { self.latency_sum_ns as f64 / self.camera_frames as f64 * 1e-6 } else { 0.0 },
+            mean_opponents: self.opponents as f64 / frames,
+            expected_opponents: self.expected,
+            expected_opponents_share: self.expected.map(|_| self.frames_as_expected as f64 / frames),
+            rejected_blobs: (self.blob_frames > 0).then_some(self.rejected),
             // Robot frames are counted only against a truth found.
             against_truth: (a.robot_frames > 0).then_some(a),
         })

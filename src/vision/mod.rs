@@ -138,6 +138,32 @@ pub struct Vision {
 pub struct Seen {
     pub blobs: Vec<Blob>,
     pub snapshot: Snapshot,
+    pub rejected: Rejected,
+    /// The opponents the vision description expects.
+    pub expected_opponents: u32,
+}
+
+/// Blobs inside the field mask that vision dropped, by reason.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Rejected {
+    pub too_small: u32,
+    pub too_large: u32,
+    /// Of a class that no patch and no ball has.
+    pub unused_class: u32,
+}
+
+impl Seen {
+    /// The `/vision/blobs` message of this image.
+    pub fn blobs_message(&self, header: Option<crate::msg::v1::Header>) -> Blobs {
+        Blobs {
+            header,
+            blobs: self.blobs.clone(),
+            rejected_small: self.rejected.too_small,
+            rejected_large: self.rejected.too_large,
+            rejected_unused_class: self.rejected.unused_class,
+            expected_opponents: self.expected_opponents,
+        }
+    }
 }
 
 impl Vision {
@@ -212,10 +238,18 @@ impl Vision {
         let bytes = image.data_bytes()?;
         let found = blobs::find_blobs(bytes, w, h, step, &self.lut, Some(&self.spans));
 
+        let mut rejected = Rejected::default();
         let sized: Vec<&blobs::PixelBlob> = found
             .iter()
             .filter(|b| {
-                self.limits.get(usize::from(b.class)).copied().flatten().is_some_and(|(lo, hi)| f64::from(b.area) >= lo && f64::from(b.area) <= hi)
+                let area = f64::from(b.area);
+                match self.limits.get(usize::from(b.class)).copied().flatten() {
+                    None => rejected.unused_class += 1,
+                    Some((lo, _)) if area < lo => rejected.too_small += 1,
+                    Some((_, hi)) if area > hi => rejected.too_large += 1,
+                    Some(_) => return true,
+                }
+                false
             })
             .collect();
         let field = self.mapping.to_field(&sized.iter().map(|b| (b.cx, b.cy)).collect::<Vec<_>>())?;
@@ -273,7 +307,16 @@ impl Vision {
                 opponents,
                 our_colour: self.cfg.our_colour as i32,
             },
+            rejected,
+            expected_opponents: self.expected_opponents(),
         })
+    }
+
+    /// The opponents the description expects: as many as it lists, or as
+    /// many as ours when it lists none.
+    pub fn expected_opponents(&self) -> u32 {
+        let t = &self.cfg.tops;
+        (if t.theirs.robots.is_empty() { t.ours.robots.len() } else { t.theirs.robots.len() }) as u32
     }
 
     /// The ball among the ball-coloured blobs: the one closest to the
@@ -463,6 +506,6 @@ impl Stage for PixelVision {
         if let Some(p) = seen.snapshot.ball.and_then(|b| b.position) {
             self.last_ball = Some((p.x_mm, p.y_mm));
         }
-        Ok((Blobs { header: ctx.header(), blobs: seen.blobs }, seen.snapshot))
+        Ok((seen.blobs_message(ctx.header()), seen.snapshot))
     }
 }
