@@ -195,6 +195,26 @@ fn mi20_vision_refuses_bad_pictures_and_calibrations_by_name() {
     assert_eq!(o.status.code(), Some(1));
     assert!(err.contains("hall.toml") && err.contains("missing colour classes: yellow (ours.team_patch), blue (theirs.team_patch), green (ours.robots[0]"), "{err}");
     assert!(err.contains("pink (ours.robots[1]"), "{err}");
+
+    // An empty picture, a sample wider than a patch, and a folder of
+    // pictures of two sizes: each named, once, with no OpenCV internals.
+    let empty = dir.path().join("empty.png");
+    std::fs::write(&empty, b"").unwrap();
+    let o = mi20(&["vision", empty.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(1) && err.contains("empty.png") && err.contains("empty (0 bytes)") && !err.contains("Assertion"), "{err}");
+    let o = mi20(&["calibrate", "colours", frame.to_str().unwrap(), "--sample", "ball=10,10,200", "-o", dir.path().join("c.toml").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(1) && err.contains("radius 200 px"), "{err}");
+    let pictures = dir.path().join("mixed");
+    std::fs::create_dir(&pictures).unwrap();
+    assert!(opencv::imgcodecs::imwrite(pictures.join("a.png").to_str().unwrap(), &img, &opencv::core::Vector::new()).unwrap());
+    let mut small = opencv::core::Mat::default();
+    opencv::imgproc::resize(&img, &mut small, opencv::core::Size::new(320, 240), 0.0, 0.0, opencv::imgproc::INTER_AREA).unwrap();
+    assert!(opencv::imgcodecs::imwrite(pictures.join("b.png").to_str().unwrap(), &small, &opencv::core::Vector::new()).unwrap());
+    let o = mi20(&["import", "video", pictures.to_str().unwrap(), "-o", dir.path().join("mixed.mcap").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(1) && err.contains("b.png") && err.contains("320x240") && !err.contains("Some("), "{err}");
 }
 
 /// Rendered frames of a short scripted scene: robots driving across.

@@ -213,6 +213,10 @@ fn chart(s: &RobotSeries, e: &DeadTimeEstimate, path: &std::path::Path) -> anyho
     Ok(())
 }
 
+/// The largest `--sample` radius: a patch is 6 to 12 px across on real
+/// footage, and a sample wider than a patch takes in the black around it.
+const MAX_SAMPLE_RADIUS_PX: i32 = 20;
+
 /// One `--sample` argument.
 fn parse_sample(text: &str) -> anyhow::Result<(String, i32, i32, i32, usize)> {
     let bad = || anyhow::anyhow!("--sample {text:?}: expected CLASS=X,Y[,RADIUS][@IMAGE], for example ball=320,240,3");
@@ -224,7 +228,8 @@ fn parse_sample(text: &str) -> anyhow::Result<(String, i32, i32, i32, usize)> {
     let nums: Vec<i32> = coords.split(',').map(|n| n.trim().parse::<i32>()).collect::<Result<_, _>>().map_err(|_| bad())?;
     let (x, y, r) = match nums.as_slice() {
         [x, y] => (*x, *y, 2),
-        [x, y, r] if *r >= 0 => (*x, *y, *r),
+        [x, y, r] if (0..=MAX_SAMPLE_RADIUS_PX).contains(r) => (*x, *y, *r),
+        [_, _, r] => anyhow::bail!("--sample {text:?}: radius {r} px; a sample is a patch's few pixels, 0 to {MAX_SAMPLE_RADIUS_PX}"),
         _ => return Err(bad()),
     };
     if class.is_empty() || !class.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_') || class == "background" {

@@ -51,7 +51,7 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
         let Some(image) = camera.read()? else { break };
         let (w, h) = (image.cols() as u32, image.rows() as u32);
         if let Some((w0, h0)) = size.filter(|&s| s != (w, h)) {
-            anyhow::bail!("{}: frame {frames} is {w}x{h}, earlier frames were {w0}x{h0}; a log holds one image size", args.source);
+            anyhow::bail!("{}: the picture is {w}x{h}, earlier frames were {w0}x{h0}; a log holds one image size", camera.frame_source(frames));
         }
         size = Some((w, h));
         let ctx = Ctx::new(frames, frames * period_ns);

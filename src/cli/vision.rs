@@ -29,7 +29,7 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
             let ok = opencv::imgcodecs::imwrite(&partial.display().to_string(), &drawn, &opencv::core::Vector::new())
                 .with_context(|| format!("{}: cannot write the debug image", out.display()))?;
             if !ok {
-                anyhow::bail!("{}: OpenCV could not write the debug image (is the extension a picture format?)", out.display());
+                anyhow::bail!("{}: OpenCV could not write the debug image as {:?}; name a .png or .jpg file", out.display(), out.extension().unwrap_or_default());
             }
             Ok(())
         })?;

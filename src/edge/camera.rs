@@ -68,6 +68,15 @@ impl Camera {
         &self.name
     }
 
+    /// Where frame `frame` came from: the picture's file for a folder of
+    /// pictures, the source's name otherwise.
+    pub fn frame_source(&self, frame: u64) -> String {
+        match &self.kind {
+            Kind::Pictures(files) => files.get(frame as usize).map_or_else(|| self.name.clone(), |f| f.display().to_string()),
+            Kind::Capture(_) => format!("{} (frame {frame})", self.name),
+        }
+    }
+
     /// Frames per second the source declares, if any.
     pub fn fps(&self) -> Option<f64> {
         match &self.kind {

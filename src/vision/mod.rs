@@ -419,6 +419,9 @@ pub const IMREAD_FLAGS: i32 = opencv::imgcodecs::IMREAD_COLOR | opencv::imgcodec
 /// Decode an encoded image to BGR: JPEG through TurboJPEG, anything else
 /// (PNG, ...) through OpenCV.
 pub fn decode_image(data: &[u8]) -> Result<Mat, VisionError> {
+    if data.is_empty() {
+        return Err(VisionError::Image("the file is empty (0 bytes)".to_owned()));
+    }
     if data.starts_with(&[0xFF, 0xD8]) {
         return jpeg::decode(data).map_err(|e| VisionError::Image(format!("{} bytes do not decode as an image: {e}", data.len())));
     }
