@@ -236,7 +236,7 @@ fn pixel_vision_config(run: &RunConfig) -> Result<(VisionConfig, bool), crate::v
     }
     // A simulated camera's lens and framing are known exactly, as a
     // calibrated one's would be.
-    let exact = calibration.field.is_none() && (crate::sim::camera::lens_for(&camera).is_some() || camera.framing != 1.0);
+    let exact = calibration.field.is_none() && (crate::sim::camera::lens_for(&camera).is_some() || camera.framing != 1.0 || camera.height_mm > 0.0);
     if exact {
         let mut field = crate::sim::camera::field_for(&camera);
         field.lens = crate::sim::camera::lens_for(&camera);

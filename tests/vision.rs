@@ -703,3 +703,48 @@ fn a_match_recorded_with_a_vision_file_paints_and_reads_its_robots() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("field.toml") && err.contains("[field] section"), "{err}");
 }
+
+#[test]
+fn parallax_correction_places_robot_tops_at_the_field_edge_within_10_mm() {
+    // A camera 2.5 m up sees a 75 mm top at the field edge some 35 mm
+    // further out than the robot stands.
+    let camera = SyntheticCamera::new(CameraConfig { height_mm: 2500.0, seed: 45, ..CameraConfig::default() }).unwrap();
+    let mut corrected = VisionConfig::default_for(640, 480);
+    corrected.field = camera.field();
+    assert_eq!(corrected.field.camera_height_mm, Some(2500.0));
+    let mut plain = corrected.clone();
+    plain.field.camera_height_mm = None;
+    let (corrected, plain) = (Vision::new(corrected).unwrap(), Vision::new(plain).unwrap());
+    let mut rng = ChaCha8Rng::seed_from_u64(4500);
+    let (mut n, mut worst, mut worst_plain, mut ball_worst) = (0, 0.0f64, 0.0f64, 0.0f64);
+    for frame in 0..60 {
+        let truth = random_scene(&mut rng);
+        let img = decode_image(&SyntheticCamera::encode_jpeg(&camera.render(&truth, frame).unwrap(), 90).unwrap()).unwrap();
+        let (a, b) = (corrected.process(&img, &Ctx::new(frame, 0)).unwrap(), plain.process(&img, &Ctx::new(frame, 0)).unwrap());
+        for t in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
+            let p = t.pose.unwrap();
+            // At the edge: within 250 mm of a wall.
+            if p.x_mm.abs() < 850.0 && p.y_mm.abs() < 650.0 {
+                continue;
+            }
+            let err = |s: &mi20::vision::Seen| {
+                let d = &s.snapshot.robots[t.robot_id as usize];
+                d.pose.filter(|_| d.seen).map(|q| (q.x_mm - p.x_mm).hypot(q.y_mm - p.y_mm))
+            };
+            if let (Some(e), Some(e_plain)) = (err(&a), err(&b)) {
+                n += 1;
+                worst = worst.max(e);
+                worst_plain = worst_plain.max(e_plain);
+            }
+        }
+        let ball = truth.ball.unwrap().position.unwrap();
+        if let Some(q) = a.snapshot.ball.unwrap().position {
+            ball_worst = ball_worst.max((q.x_mm - ball.x_mm).hypot(q.y_mm - ball.y_mm));
+        }
+    }
+    println!("{n} robots at the edge: worst {worst:.1} mm corrected, {worst_plain:.1} mm without; ball worst {ball_worst:.1} mm");
+    assert!(n >= 60, "only {n} robots at the edge");
+    assert!(worst <= 10.0, "worst {worst} mm with the correction");
+    assert!(worst_plain >= 25.0, "the footage must show parallax: {worst_plain} mm without the correction");
+    assert!(ball_worst <= 10.0, "ball worst {ball_worst} mm");
+}

@@ -434,6 +434,10 @@ pub struct RecordArgs {
     /// Exposure time for motion blur, ms (0 = sharp).
     #[arg(long, default_value_t = 0.0)]
     pub motion_blur_ms: f64,
+    /// Camera height above the field, mm: robot tops and the ball show
+    /// parallax, which vision is given to correct (0 = none).
+    #[arg(long, default_value_t = 0.0)]
+    pub camera_height_mm: f64,
     /// Radial lens distortion k1 (0 = perfect lens; -0.1 is a typical barrel).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub lens_k1: f64,

@@ -150,6 +150,9 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
     if !(args.half_s.is_finite() && args.half_s > 0.0) {
         anyhow::bail!("--half-s must be a positive number of seconds, got {}", args.half_s);
     }
+    if !(args.camera_height_mm == 0.0 || (args.camera_height_mm.is_finite() && (500.0..=20000.0).contains(&args.camera_height_mm))) {
+        anyhow::bail!("--camera-height-mm must be 0 (no parallax) or 500 to 20000 mm, got {}", args.camera_height_mm);
+    }
     if !(args.noise.is_finite() && (0.0..=64.0).contains(&args.noise)) {
         anyhow::bail!("--noise must be between 0 and 64 grey levels, got {}", args.noise);
     }
@@ -165,6 +168,7 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
         lens_k1: args.lens_k1,
         motion_blur_ms: args.motion_blur_ms,
         latency_ms: args.camera_latency_ms,
+        height_mm: args.camera_height_mm,
         ..CameraConfig::default()
     });
     run.world = match (args.world, run.world) {

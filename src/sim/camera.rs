@@ -69,6 +69,10 @@ pub struct CameraConfig {
     pub surround: Surround,
     /// Orange things (ball-sized and larger) lying beyond the walls.
     pub orange_things: u32,
+    /// The camera's height above the field centre, mm: robot tops (their
+    /// height in the tops) and the ball appear pushed away from the centre
+    /// by parallax. 0 is a camera infinitely far away, with no parallax.
+    pub height_mm: f64,
 }
 
 impl Default for CameraConfig {
@@ -90,6 +94,7 @@ impl Default for CameraConfig {
             framing: 1.0,
             surround: Surround::Black,
             orange_things: 0,
+            height_mm: 0.0,
         }
     }
 }
@@ -127,6 +132,7 @@ pub fn field_for(cfg: &CameraConfig) -> FieldCalibration {
     for c in &mut f.corners_px {
         *c = [cu + (c[0] - cu) * cfg.framing, cv + (c[1] - cv) * cfg.framing];
     }
+    f.camera_height_mm = (cfg.height_mm > 0.0).then_some(cfg.height_mm);
     f
 }
 
@@ -164,6 +170,9 @@ impl SyntheticCamera {
     pub fn with_tops(cfg: CameraConfig, tops: Tops) -> Result<SyntheticCamera, VisionError> {
         if !(cfg.framing.is_finite() && (0.3..=1.5).contains(&cfg.framing)) {
             return Err(VisionError::Geometry(format!("camera framing must be between 0.3 and 1.5, got {}", cfg.framing)));
+        }
+        if !(cfg.height_mm == 0.0 || (cfg.height_mm.is_finite() && (500.0..=20000.0).contains(&cfg.height_mm))) {
+            return Err(VisionError::Geometry(format!("camera height_mm must be 0 (no parallax) or 500 to 20000, got {}", cfg.height_mm)));
         }
         if !cfg.cast_bgr.iter().all(|g| g.is_finite() && (0.0..=3.0).contains(g)) {
             return Err(VisionError::Geometry(format!("camera cast_bgr gains must be between 0 and 3, got {:?}", cfg.cast_bgr)));
@@ -358,7 +367,15 @@ impl SyntheticCamera {
         let (l, wd) = (HALF_LENGTH_MM + 35.0, HALF_WIDTH_MM + 35.0);
         let (gl, gw) = (HALF_LENGTH_MM + GOAL_DEPTH_MM + 35.0, GOAL_WIDTH_MM / 2.0 + 35.0);
         let inside = [(-l, wd), (l, wd), (l, gw), (gl, gw), (gl, -gw), (l, -gw), (l, -wd), (-l, -wd), (-l, -gw), (-gl, -gw), (-gl, gw), (-l, gw)];
-        let pts: Vector<Point> = inside.iter().map(|&(x, y)| self.px(x, y)).collect();
+        // Seen from a camera at a height, the 50 mm walls hide the floor
+        // just beyond them.
+        let pts: Vector<Point> = inside
+            .iter()
+            .map(|&(x, y)| {
+                let (x, y) = self.mapping.ground(x, y, 50.0);
+                self.px(x, y)
+            })
+            .collect();
         imgproc::fill_poly(img, &Vector::<Vector<Point>>::from_iter([pts]), FIELD, LINE_AA, SHIFT, Point::new(0, 0))?;
         // Orange things on the wood: at least 150 mm beyond the walls, from
         // ball-sized up to three times its diameter, some elongated.
@@ -385,10 +402,11 @@ impl SyntheticCamera {
         Ok(())
     }
 
-    /// A patch's outline on the field for a robot at (x, y, theta).
-    fn patch_at(x: f64, y: f64, theta: f64, p: &Patch) -> Vec<(f64, f64)> {
+    /// A patch's outline for a robot at (x, y, theta), where the camera
+    /// sees it on the floor from a top `height_mm` high.
+    fn patch_at(&self, x: f64, y: f64, theta: f64, p: &Patch, height_mm: f64) -> Vec<(f64, f64)> {
         let (s, c) = theta.sin_cos();
-        p.outline().into_iter().map(|(px, py)| (x + c * px - s * py, y + s * px + c * py)).collect()
+        p.outline().into_iter().map(|(px, py)| self.mapping.ground(x + c * px - s * py, y + s * px + c * py, height_mm)).collect()
     }
 
     /// Render one frame of `truth` with no latency or motion blur; `frame`
@@ -409,16 +427,21 @@ impl SyntheticCamera {
             let (tops, team) = if r.team == Team::Home as i32 { (&self.tops.ours, home) } else { (&self.tops.theirs, away) };
             let half = tops.size_mm / 2.0;
             let (s, c) = t.sin_cos();
-            let body = [(-half, -half), (half, -half), (half, half), (-half, half)].map(|(px, py)| (x + c * px - s * py, y + s * px + c * py));
+            let h = tops.height_mm;
+            let body = [(-half, -half), (half, -half), (half, half), (-half, half)]
+                .map(|(px, py)| self.mapping.ground(x + c * px - s * py, y + s * px + c * py, h));
             self.polygon(&mut img, &body, BODY)?;
-            self.polygon(&mut img, &Self::patch_at(x, y, t, &tops.team_patch), paint(tops.team_colour(team))?)?;
+            self.polygon(&mut img, &self.patch_at(x, y, t, &tops.team_patch, h), paint(tops.team_colour(team))?)?;
             for patch in tops.patches_of(r.robot_id) {
-                self.polygon(&mut img, &Self::patch_at(x, y, t, patch), paint(&patch.colour)?)?;
+                self.polygon(&mut img, &self.patch_at(x, y, t, patch, h), paint(&patch.colour)?)?;
             }
         }
         if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
-            let r = (BALL_RADIUS_MM * self.mapping.scale_at(b.x_mm, b.y_mm) * f64::from(1 << SHIFT)) as i32;
-            imgproc::circle(&mut img, self.px(b.x_mm, b.y_mm), r, BALL, -1, LINE_AA, SHIFT)?;
+            // The ball's outline is where its centre's height is.
+            let (bx, by) = self.mapping.ground(b.x_mm, b.y_mm, BALL_RADIUS_MM);
+            let grow = if self.cfg.height_mm > 0.0 { self.cfg.height_mm / (self.cfg.height_mm - BALL_RADIUS_MM) } else { 1.0 };
+            let r = (BALL_RADIUS_MM * grow * self.mapping.scale_at(bx, by) * f64::from(1 << SHIFT)) as i32;
+            imgproc::circle(&mut img, self.px(bx, by), r, BALL, -1, LINE_AA, SHIFT)?;
         }
         Ok(img)
     }

@@ -143,6 +143,16 @@ fn check_field(file: &str, f: &FieldCalibration) -> Result<(), VisionError> {
             return err(format!("corners_px[{i}] = [{u}, {v}] is far outside the {}x{} image", f.width_px, f.height_px));
         }
     }
+    if let Some(h) = f.camera_height_mm
+        && !(h.is_finite() && (500.0..=20000.0).contains(&h))
+    {
+        return err(format!("camera_height_mm must be between 500 and 20000 mm, got {h}"));
+    }
+    if let Some([x, y]) = f.camera_over_mm
+        && !(x.is_finite() && y.is_finite() && x.abs() <= 5000.0 && y.abs() <= 5000.0)
+    {
+        return err(format!("camera_over_mm = [{x}, {y}] must lie within 5 m of the field centre"));
+    }
     // Image y points down, so the corners in the stated order turn
     // clockwise on the screen: a positive shoelace sum. Mirrored or
     // crossed corners give a negative or mixed sign.

@@ -38,6 +38,14 @@ pub struct FieldCalibration {
     pub corners_px: [[f64; 2]; 4],
     #[serde(default)]
     pub lens: Option<Lens>,
+    /// The camera's height above the floor, mm: with it, what stands above
+    /// the floor (robot tops, the ball's centre) is placed where it is, not
+    /// where its ray meets the floor. `None`: no parallax correction.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_height_mm: Option<f64>,
+    /// The field point straight below the camera, mm [default: the centre].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_over_mm: Option<[f64; 2]>,
     /// Length and width in mm of the field whose corners `corners_px`
     /// marks: the run configuration's field (`--field`), MiroSot 5v5 when
     /// `None`. Not part of the calibration file.
@@ -61,7 +69,7 @@ impl FieldCalibration {
         let scale = 0.248 * f64::from(width_px) / 640.0;
         let (cu, cv) = (f64::from(width_px) / 2.0, f64::from(height_px) / 2.0);
         let px = |c: [f64; 2]| [cu + c[0] * scale, cv - c[1] * scale];
-        FieldCalibration { width_px, height_px, corners_px: CORNERS_MM.map(px), lens: None, size_mm: None }
+        FieldCalibration { width_px, height_px, corners_px: CORNERS_MM.map(px), lens: None, camera_height_mm: None, camera_over_mm: None, size_mm: None }
     }
 
     /// Compile into a pixel-to-field mapping.
@@ -70,7 +78,11 @@ impl FieldCalibration {
         let h = homography(&self.corners_px, &corners)
             .ok_or_else(|| VisionError::Geometry("the four field corners do not span an area".to_owned()))?;
         let inverse = h.try_inverse().ok_or_else(|| VisionError::Geometry("the homography is singular".to_owned()))?;
-        Ok(Mapping { field_from_image: h, image_from_field: inverse, lens: self.lens })
+        let parallax = self.camera_height_mm.map(|h| {
+            let [x, y] = self.camera_over_mm.unwrap_or([0.0, 0.0]);
+            (h, (x, y))
+        });
+        Ok(Mapping { field_from_image: h, image_from_field: inverse, lens: self.lens, parallax })
     }
 }
 
@@ -96,6 +108,8 @@ pub struct Mapping {
     field_from_image: Matrix3<f64>,
     image_from_field: Matrix3<f64>,
     lens: Option<Lens>,
+    /// Camera height and the field point below it, mm.
+    parallax: Option<(f64, (f64, f64))>,
 }
 
 fn apply(m: &Matrix3<f64>, x: f64, y: f64) -> (f64, f64) {
@@ -126,6 +140,31 @@ impl Mapping {
         match &self.lens {
             None => (u, v),
             Some(lens) => lens.distort_point(u, v),
+        }
+    }
+
+    /// Where a point `height_mm` above the floor is, given where its ray
+    /// meets the floor: pulled towards the point below the camera by
+    /// height / camera height. Unchanged without a camera height.
+    pub fn lift(&self, x_mm: f64, y_mm: f64, height_mm: f64) -> (f64, f64) {
+        match self.parallax {
+            Some((h, (cx, cy))) if height_mm > 0.0 => {
+                let k = (h - height_mm) / h;
+                (cx + (x_mm - cx) * k, cy + (y_mm - cy) * k)
+            }
+            _ => (x_mm, y_mm),
+        }
+    }
+
+    /// The inverse of [`Mapping::lift`]: where the ray through a point
+    /// `height_mm` above the floor meets the floor.
+    pub fn ground(&self, x_mm: f64, y_mm: f64, height_mm: f64) -> (f64, f64) {
+        match self.parallax {
+            Some((h, (cx, cy))) if height_mm > 0.0 => {
+                let k = h / (h - height_mm);
+                (cx + (x_mm - cx) * k, cy + (y_mm - cy) * k)
+            }
+            _ => (x_mm, y_mm),
         }
     }
 
@@ -232,6 +271,8 @@ mod tests {
             height_px: 480,
             corners_px: [[60.0, 40.0], [580.0, 60.0], [620.0, 450.0], [20.0, 430.0]],
             lens: None,
+            camera_height_mm: None,
+            camera_over_mm: None,
             size_mm: None,
         };
         let m = cal.mapping().unwrap();

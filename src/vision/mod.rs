@@ -131,6 +131,9 @@ pub struct Vision {
     spans: Vec<(u32, u32)>,
     /// Our patches all lie within this of the robot's centre, mm.
     own_top_mm: f64,
+    /// Height above the floor per class index, mm: a top's for patch
+    /// classes, the ball's centre for the ball.
+    heights: Vec<f64>,
 }
 
 /// What vision found in one image.
@@ -201,9 +204,21 @@ impl Vision {
             expect(class(name), px(p.area_mm2()));
         }
         let limits = areas.into_iter().map(|a| a.map(|(lo, hi)| (cfg.sizes.min_share * lo, cfg.sizes.max_share * hi))).collect();
-        let spans = field_spans(&mapping, &cfg.field)?;
+        let spans = field_spans(&mapping, &cfg.field, cfg.tops.ours.height_mm.max(cfg.tops.theirs.height_mm))?;
         let own_top_mm = cfg.tops.ours.all_patches(our_team).map(|(_, p)| p.centre().0.hypot(p.centre().1)).fold(0.0, f64::max) + 10.0;
-        Ok(Vision { cfg, lut, mapping, ours, theirs, ball, ball_px, limits, spans, own_top_mm })
+        let mut heights = vec![0.0; 256];
+        for (name, _) in cfg.tops.theirs.all_patches(their_team) {
+            if let Some(c) = class(name) {
+                heights[usize::from(c)] = cfg.tops.theirs.height_mm;
+            }
+        }
+        for (name, _) in cfg.tops.ours.all_patches(our_team) {
+            if let Some(c) = class(name) {
+                heights[usize::from(c)] = cfg.tops.ours.height_mm;
+            }
+        }
+        heights[usize::from(ball)] = BALL_RADIUS_MM;
+        Ok(Vision { cfg, lut, mapping, ours, theirs, ball, ball_px, limits, spans, own_top_mm, heights })
     }
 
     pub fn mapping(&self) -> &Mapping {
@@ -252,7 +267,12 @@ impl Vision {
                 false
             })
             .collect();
-        let field = self.mapping.to_field(&sized.iter().map(|b| (b.cx, b.cy)).collect::<Vec<_>>())?;
+        let mut field = self.mapping.to_field(&sized.iter().map(|b| (b.cx, b.cy)).collect::<Vec<_>>())?;
+        // Robot tops and the ball's centre stand above the floor.
+        for (b, f) in sized.iter().zip(field.iter_mut()) {
+            let h = self.heights.get(usize::from(b.class)).copied().unwrap_or(0.0);
+            *f = self.mapping.lift(f.0, f.1, h);
+        }
         let field_blobs: Vec<FieldBlob> = sized
             .iter()
             .zip(&field)
@@ -349,8 +369,9 @@ impl Vision {
 }
 
 /// The field mask: per image row, the pixels inside the walls and goals
-/// grown by [`MASK_MARGIN_MM`], through the lens.
-fn field_spans(mapping: &Mapping, field: &FieldCalibration) -> Result<Vec<(u32, u32)>, VisionError> {
+/// grown by [`MASK_MARGIN_MM`], through the lens, and with a camera height
+/// grown further by where a top `top_mm` high at the walls appears.
+fn field_spans(mapping: &Mapping, field: &FieldCalibration, top_mm: f64) -> Result<Vec<(u32, u32)>, VisionError> {
     use crate::field::{GOAL_DEPTH_MM, GOAL_WIDTH_MM, HALF_LENGTH_MM, HALF_WIDTH_MM};
     let (l, w) = field.size_mm.map_or((HALF_LENGTH_MM, HALF_WIDTH_MM), |(l, w)| (l / 2.0, w / 2.0));
     let m = MASK_MARGIN_MM;
@@ -364,7 +385,8 @@ fn field_spans(mapping: &Mapping, field: &FieldCalibration) -> Result<Vec<(u32, 
         let n = ((b.0 - a.0).hypot(b.1 - a.1) / 10.0).ceil().max(1.0) as usize;
         for k in 0..n {
             let f = k as f64 / n as f64;
-            let (u, v) = mapping.to_pixel(a.0 + (b.0 - a.0) * f, a.1 + (b.1 - a.1) * f);
+            let (x, y) = mapping.ground(a.0 + (b.0 - a.0) * f, a.1 + (b.1 - a.1) * f, top_mm);
+            let (u, v) = mapping.to_pixel(x, y);
             outline.push(opencv::core::Point::new((u * 16.0).round() as i32, (v * 16.0).round() as i32));
         }
     }

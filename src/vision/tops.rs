@@ -96,6 +96,9 @@ pub struct TeamTops {
     /// The side of the robot's square top.
     #[serde(default = "default_size")]
     pub size_mm: f64,
+    /// The top's height above the floor, for the parallax correction.
+    #[serde(default = "default_size")]
+    pub height_mm: f64,
     pub team_patch: Patch,
     #[serde(default)]
     pub robots: Vec<RobotTop>,
@@ -143,6 +146,9 @@ impl TeamTops {
         let err = |reason: String| Err(VisionError::Calibration { file: file.to_owned(), reason: format!("{section}.{reason}") });
         if !(self.size_mm.is_finite() && (20.0..=300.0).contains(&self.size_mm)) {
             return err(format!("size_mm must be between 20 and 300 mm, got {}", self.size_mm));
+        }
+        if !(self.height_mm.is_finite() && (0.0..=300.0).contains(&self.height_mm)) {
+            return err(format!("height_mm must be between 0 and 300 mm, got {}", self.height_mm));
         }
         if ours && self.robots.is_empty() {
             return err("robots: describe at least one robot (id and patches)".to_owned());
