@@ -562,9 +562,6 @@ fn grade_ids(camera: &SyntheticCamera, vision: &Vision, seed: u64, frames: u64, 
                 } else {
                     wrong += 1;
                 }
-            } else if std::env::var("MI20_DEBUG").is_ok() {
-                let near: Vec<_> = seen.blobs.iter().filter(|b| b.field.is_some_and(|f| (f.x_mm - p.x_mm).hypot(f.y_mm - p.y_mm) < 80.0)).map(|b| (b.class_name.clone(), b.area_px, b.field.map(|f| ((f.x_mm - p.x_mm).round(), (f.y_mm - p.y_mm).round())))).collect();
-                eprintln!("frame {frame} robot {} at ({:.0},{:.0},{:.2}) missed; blobs near: {near:?}", t.robot_id, p.x_mm, p.y_mm, p.theta_rad);
             }
         }
     }
@@ -747,4 +744,96 @@ fn parallax_correction_places_robot_tops_at_the_field_edge_within_10_mm() {
     assert!(worst <= 10.0, "worst {worst} mm with the correction");
     assert!(worst_plain >= 25.0, "the footage must show parallax: {worst_plain} mm without the correction");
     assert!(ball_worst <= 10.0, "ball worst {ball_worst} mm");
+}
+
+/// The held-out lights, as real footage has them: frames at a third of the
+/// brightness, a warm cast under spotlights (bright centre, dark corners),
+/// and plain spotlights; strong JPEG compression on all.
+fn held_out_lights() -> [CameraConfig; 3] {
+    let base = CameraConfig { noise_sigma: 4.0, ..CameraConfig::default() };
+    [
+        CameraConfig { brightness: 0.33, seed: 46, ..base },
+        CameraConfig { cast_bgr: [0.7, 1.0, 1.2], brightness: 0.85, vignetting: 0.5, seed: 47, ..base },
+        CameraConfig { vignetting: 0.6, gradient: 0.3, seed: 48, ..base },
+    ]
+}
+
+#[test]
+fn colours_calibrated_on_three_frames_hold_under_dim_and_warm_lights() {
+    let dir = tempfile::tempdir().unwrap();
+    let tops = mi20::vision::tops::Tops::default();
+    let mapping = Vision::new(VisionConfig::default_for(640, 480)).unwrap().mapping().clone();
+    let lights = held_out_lights();
+    // Stronger than the recorder's default of 80. At 60, chroma
+    // subsampling bridges the 20 mm gap between mi20's two same-coloured
+    // slots and merges them (88 % right ids in the tuning runs).
+    let quality = 75;
+    let jpeg = |img: &opencv::core::Mat| decode_image(&SyntheticCamera::encode_jpeg(img, quality).unwrap()).unwrap();
+    // Three frames to calibrate on, one under each light, sampled where the truth says things are.
+    let mut rng = ChaCha8Rng::seed_from_u64(4600);
+    let mut args = vec!["calibrate".to_owned(), "colours".to_owned()];
+    let mut samples = Vec::new();
+    for (i, light) in lights.iter().enumerate() {
+        let truth = random_scene(&mut rng);
+        let img = jpeg(&SyntheticCamera::new(*light).unwrap().render(&truth, 900 + i as u64).unwrap());
+        let path = dir.path().join(format!("calibrate{i}.png"));
+        assert!(opencv::imgcodecs::imwrite(path.to_str().unwrap(), &img, &opencv::core::Vector::new()).unwrap());
+        args.push(path.to_str().unwrap().to_owned());
+        let mut sample = |class: &str, (x, y): (f64, f64)| {
+            let (u, v) = mapping.to_image(x, y);
+            samples.push(format!("--sample={class}={},{},1@{i}", u.round(), v.round()));
+        };
+        sample("ball", truth.ball.unwrap().position.map(|b| (b.x_mm, b.y_mm)).unwrap());
+        for r in &truth.robots {
+            let p = r.pose.unwrap();
+            let (s, c) = p.theta_rad.sin_cos();
+            let at = |(x, y): (f64, f64)| (p.x_mm + c * x - s * y, p.y_mm + s * x + c * y);
+            if r.team == Team::Home as i32 {
+                sample("yellow", at(tops.ours.team_patch.centre()));
+                for patch in tops.ours.patches_of(r.robot_id) {
+                    sample(&patch.colour, at(patch.centre()));
+                }
+            } else {
+                sample("blue", at(tops.theirs.team_patch.centre()));
+            }
+        }
+    }
+    args.extend(samples);
+    let out = dir.path().join("hall.toml");
+    let preview = dir.path().join("classes.png");
+    args.extend(["-o".to_owned(), out.to_str().unwrap().to_owned(), "--preview".to_owned(), preview.to_str().unwrap().to_owned()]);
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mi20")).args(&args).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("covers") && !String::from_utf8_lossy(&o.stderr).contains("warning"), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    let painted = opencv::imgcodecs::imread(preview.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
+    assert_eq!(opencv::prelude::MatTraitConst::cols(&painted), 640);
+    let cal = mi20::vision::calibration::VisionCalibration::load(&out).unwrap();
+    assert!(cal.colours.as_ref().unwrap().classes["yellow"].len() >= 2, "one box per light: {:?}", cal.colours);
+    let calibrated = Vision::new(cal.config_for(640, 480).unwrap()).unwrap();
+    let default = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
+    // Sixty other frames: thirty dim, thirty warm, other scenes and noise
+    // (seed 4800: the boxes' margins were tuned on the scenes of seed 4700).
+    let mut rng = ChaCha8Rng::seed_from_u64(4800);
+    let (mut visible, mut right, mut balls, mut right_default, mut balls_default) = (0, 0, 0, 0, 0);
+    for frame in 0..60u64 {
+        let light = CameraConfig { seed: 100 + frame, ..lights[(frame % 2) as usize] };
+        let truth = random_scene(&mut rng);
+        let img = jpeg(&SyntheticCamera::new(light).unwrap().render(&truth, frame).unwrap());
+        for (vision, right, balls) in [(&calibrated, &mut right, &mut balls), (&default, &mut right_default, &mut balls_default)] {
+            let seen = vision.process(&img, &Ctx::new(frame, 0)).unwrap();
+            for t in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
+                let p = t.pose.unwrap();
+                let d = &seen.snapshot.robots[t.robot_id as usize];
+                let ok = d.seen && d.pose.is_some_and(|q| (q.x_mm - p.x_mm).hypot(q.y_mm - p.y_mm) < 10.0);
+                *right += u32::from(ok);
+            }
+            let b = truth.ball.unwrap().position.unwrap();
+            *balls += u32::from(seen.snapshot.ball.unwrap().position.is_some_and(|q| (q.x_mm - b.x_mm).hypot(q.y_mm - b.y_mm) <= 20.0));
+        }
+        visible += 5;
+    }
+    println!("dim and warm lights: calibrated {right} of {visible} ids, ball {balls} of 60; default colours {right_default} ids, ball {balls_default}");
+    assert!(right * 100 >= visible * 97, "calibrated: {right} of {visible} ids");
+    assert!(balls * 100 >= 60 * 98, "calibrated: ball in {balls} of 60");
 }

@@ -241,8 +241,15 @@ fn parse_sample(text: &str) -> anyhow::Result<(String, i32, i32, i32, usize)> {
 pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
     use opencv::core::Vec3b;
     use opencv::prelude::*;
+    if !(args.warn_share.is_finite() && (0.0..=100.0).contains(&args.warn_share)) {
+        anyhow::bail!("--warn-share must be a percentage from 0 to 100, got {}", args.warn_share);
+    }
     let inputs: Vec<&std::path::Path> = args.images.iter().map(std::path::PathBuf::as_path).chain(args.mask.as_deref()).collect();
     super::output::Output::check(&args.output, &inputs, args.force)?;
+    if let Some(p) = &args.preview {
+        super::output::Output::check(p, &inputs, args.force)?;
+    }
+    let mut images = Vec::new();
     let mut hsv_images = Vec::new();
     for path in &args.images {
         let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
@@ -250,8 +257,17 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
         let mut hsv = Mat::default();
         imgproc::cvt_color(&bgr, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
         hsv_images.push(hsv);
+        images.push(bgr);
     }
-    let mut samples: BTreeMap<String, Vec<[u8; 3]>> = BTreeMap::new();
+    // Samples per class, one group per picture.
+    let mut samples: BTreeMap<String, Vec<Vec<[u8; 3]>>> = BTreeMap::new();
+    let mut add = |class: &str, image: usize, v: Vec3b| {
+        let groups = samples.entry(class.to_owned()).or_default();
+        if groups.len() <= image {
+            groups.resize(image + 1, Vec::new());
+        }
+        groups[image].push([v[0], v[1], v[2]]);
+    };
     for text in &args.samples {
         let (class, x, y, r, image) = parse_sample(text)?;
         let hsv = hsv_images.get(image).ok_or_else(|| anyhow::anyhow!("--sample {text:?}: there is no picture {image} (0 to {})", hsv_images.len() - 1))?;
@@ -263,8 +279,7 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
             for dx in -r..=r {
                 let (px, py) = (x + dx, y + dy);
                 if px >= 0 && py >= 0 && px < w && py < h && dx * dx + dy * dy <= r * r {
-                    let v = *hsv.at_2d::<Vec3b>(py, px)?;
-                    samples.entry(class.clone()).or_default().push([v[0], v[1], v[2]]);
+                    add(&class, image, *hsv.at_2d::<Vec3b>(py, px)?);
                 }
             }
         }
@@ -279,8 +294,7 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
             for x in 0..mask.cols() {
                 let label = *mask.at_2d::<u8>(y, x)?;
                 if let Some((name, _)) = crate::vision::colour::KNOWN.get(usize::from(label).wrapping_sub(1)) {
-                    let v = *hsv.at_2d::<Vec3b>(y, x)?;
-                    samples.entry((*name).to_owned()).or_default().push([v[0], v[1], v[2]]);
+                    add(name, 0, *hsv.at_2d::<Vec3b>(y, x)?);
                 }
             }
         }
@@ -289,19 +303,93 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
     let mut text = format!(
         "# Written by `mi20 calibrate colours` from {} picture(s), {} sampled pixels.\nour_colour = {:?}\n\n",
         args.images.len(),
-        samples.values().map(Vec::len).sum::<usize>(),
+        samples.values().flatten().map(Vec::len).sum::<usize>(),
         args.our_colour.name()
     );
     let mut colours = toml::Table::new();
     colours.insert("colours".to_owned(), toml::Value::try_from(&cal)?);
     text.push_str(&toml::to_string(&colours)?);
+    // How much of each picture's field each class covers.
+    let lut = cal.lut()?;
+    let mut shares: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for (i, img) in images.iter().enumerate() {
+        let (w, h) = (img.cols() as u32, img.rows() as u32);
+        let vision = crate::vision::Vision::new(crate::vision::VisionConfig::default_for(w, h))?;
+        let spans = vision.field_spans();
+        let inside: u64 = spans.iter().map(|(a, b)| u64::from(b - a)).sum();
+        let blobs = crate::vision::blobs::find_blobs(img.data_bytes()?, w as usize, h as usize, img.step1(0)? * img.elem_size1(), &lut, Some(spans));
+        for name in cal.classes.keys().filter(|n| n.as_str() != "field") {
+            let class = lut.index_of(name);
+            let area: u64 = blobs.iter().filter(|b| Some(b.class) == class).map(|b| u64::from(b.area)).sum();
+            let share = shares.entry(name.clone()).or_insert_with(|| vec![0.0; images.len()]);
+            share[i] = area as f64 / inside.max(1) as f64 * 100.0;
+        }
+    }
     super::output::write_file(&args.output, &inputs, args.force, |partial| {
         std::fs::write(partial, &text).with_context(|| format!("{}: cannot write", partial.display()))
     })?;
+    if let Some(path) = &args.preview {
+        let painted = preview(&images[0], &lut)?;
+        super::output::write_file(path, &inputs, args.force, |partial| {
+            let ok = opencv::imgcodecs::imwrite(&partial.display().to_string(), &painted, &opencv::core::Vector::new())
+                .with_context(|| format!("{}: cannot write the preview", path.display()))?;
+            if !ok {
+                anyhow::bail!("{}: OpenCV could not write the preview as {:?}; name a .png or .jpg file", path.display(), path.extension().unwrap_or_default());
+            }
+            Ok(())
+        })?;
+    }
     for (name, ranges) in &cal.classes {
-        let r = ranges[0];
-        println!("{name:<7} h {:>3}..{:<3} s {:>3}..255 v {:>3}..255 ({} pixels)", r.h[0], r.h[1], r.s[0], r.v[0], samples[name].len());
+        let covers = shares.get(name).map_or(String::new(), |s| s.iter().map(|v| format!("{v:.2} %")).collect::<Vec<_>>().join(", "));
+        for r in ranges {
+            println!("{name:<7} h {:>3}..{:<3} s {:>3}..255 v {:>3}..255", r.h[0], r.h[1], r.s[0], r.v[0]);
+        }
+        println!("        {} pixels sampled; covers {covers} of the field", samples[name].iter().map(Vec::len).sum::<usize>());
+        if let Some((i, worst)) = shares.get(name).and_then(|s| s.iter().copied().enumerate().max_by(|a, b| a.1.total_cmp(&b.1)))
+            && worst > args.warn_share
+        {
+            eprintln!(
+                "warning: class {name} covers {worst:.1} % of the field in {} (more than --warn-share {} %): its boxes take in more than its patches; \
+                 sample more pixels of it, or look at --preview",
+                args.images[i].display(),
+                args.warn_share
+            );
+        }
     }
     println!("written: {}", args.output.display());
+    if let Some(p) = &args.preview {
+        println!("preview: {}", p.display());
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `image` darkened, with every pixel of a colour class painted in a bright
+/// colour of its own (the synthetic camera's paint where it has one).
+fn preview(image: &Mat, lut: &crate::vision::colour::Lut) -> anyhow::Result<Mat> {
+    use opencv::prelude::*;
+    let mut out = image.try_clone()?;
+    let step = out.step1(0)? * out.elem_size1();
+    let (w, h) = (out.cols() as usize, out.rows() as usize);
+    let palette = |class: u8| -> [u8; 3] {
+        let name = lut.name_of(class);
+        match crate::sim::camera::PAINTS.iter().find(|(n, _)| *n == name) {
+            Some((_, c)) => [c[0] as u8, c[1] as u8, c[2] as u8],
+            None => [255, 255, 255],
+        }
+    };
+    let data = out.data_bytes_mut()?;
+    for y in 0..h {
+        for x in 0..w {
+            let p = &mut data[y * step + 3 * x..y * step + 3 * x + 3];
+            let class = lut.class_of(p[0], p[1], p[2]);
+            if crate::vision::colour::Lut::forms_blobs(class) {
+                p.copy_from_slice(&palette(class));
+            } else {
+                for c in p.iter_mut() {
+                    *c /= 3;
+                }
+            }
+        }
+    }
+    Ok(out)
 }

@@ -289,7 +289,7 @@ pub enum CalibrateCommand {
     #[command(after_help = "Examples:\n  mi20 calibrate dead-time logs/match.mcap\n  mi20 calibrate dead-time logs/match.mcap --json --write-config estimator.toml --chart lag.png")]
     DeadTime(DeadTimeArgs),
     /// Write a vision calibration from pixels sampled on pictures of the hall.
-    #[command(after_help = "Examples:\n  mi20 calibrate colours hall.png --sample ball=312,240 --sample yellow=100,80,3 --sample blue=400,90 \\\n      --sample green=108,74,2 --sample pink=95,70,2 -o hall.toml\n  mi20 calibrate colours a.png b.png --sample ball=10,20@1 ... -o hall.toml\n  mi20 calibrate colours hall.png --mask hall-labels.png -o hall.toml")]
+    #[command(after_help = "Examples:\n  mi20 calibrate colours hall.png --sample ball=312,240 --sample yellow=100,80,3 --sample blue=400,90 \\\n      --sample green=108,74,2 --sample pink=95,70,2 -o hall.toml\n  mi20 calibrate colours a.png b.png --sample ball=10,20@1 ... -o hall.toml\n  mi20 calibrate colours hall.png --mask hall-labels.png -o hall.toml --preview classes.png")]
     Colours(ColoursArgs),
 }
 
@@ -299,8 +299,9 @@ pub struct ColoursArgs {
     #[arg(required = true)]
     pub images: Vec<PathBuf>,
     /// CLASS=X,Y[,RADIUS][@IMAGE]: pixels of a colour class (ball, yellow,
-    /// blue, green, pink) around X,Y within RADIUS (default 2) on picture
-    /// IMAGE (0-based, default 0).
+    /// blue, green, pink, or any class your robot tops name) around X,Y
+    /// within RADIUS (default 2, at most 20) on picture IMAGE (0-based,
+    /// default 0). Each picture's samples of a class make one HSV box.
     #[arg(long = "sample")]
     pub samples: Vec<String>,
     /// A label picture the size of the first picture whose grey values mark
@@ -310,6 +311,13 @@ pub struct ColoursArgs {
     /// Our team colour, written to the calibration.
     #[arg(long, value_enum, default_value = "yellow")]
     pub our_colour: TeamColourArg,
+    /// Write the first picture with each class's pixels painted over it.
+    #[arg(long, value_name = "OUT.png")]
+    pub preview: Option<PathBuf>,
+    /// Warn when a class covers more than this percentage of the field in a picture.
+    #[arg(long, default_value_t = 1.0, value_name = "PERCENT")]
+    pub warn_share: f64,
+    /// The calibration file to write.
     #[arg(short, long)]
     pub output: PathBuf,
     #[command(flatten)]

@@ -177,14 +177,17 @@ fn percentile(sorted: &[u8], q: f64) -> u8 {
 }
 
 impl ColourCalibration {
-    /// Ranges from sampled HSV pixels per class. Hue takes the shortest arc
-    /// of the hue circle that holds 98 % of the samples, plus a margin;
-    /// saturation and value reach down well below the darkest samples (to
-    /// 70 % and 60 % of their 2nd percentile), so a dimmer corner of the
-    /// hall still classifies.
-    pub fn from_samples(samples: &BTreeMap<String, Vec<[u8; 3]>>) -> Result<ColourCalibration, VisionError> {
-        let missing: Vec<&str> =
-            std::iter::once("ball").chain(samples.keys().map(String::as_str)).filter(|n| samples.get(*n).is_none_or(|v| v.len() < 5)).collect();
+    /// Ranges from sampled HSV pixels: for each class, one HSV box per group
+    /// of samples (a group is one picture's samples, so each lighting gets
+    /// its own box rather than one box stretched over all of them). Hue
+    /// takes the shortest arc of the hue circle that holds 98 % of a group,
+    /// plus 4; saturation and value reach down to 70 % and 60 % of the
+    /// group's 2nd percentile (a dimmer corner than the samples still
+    /// classifies), never below [`FLOOR`]. A box that another of its class
+    /// holds is dropped.
+    pub fn from_samples(samples: &BTreeMap<String, Vec<Vec<[u8; 3]>>>) -> Result<ColourCalibration, VisionError> {
+        let count = |n: &str| samples.get(n).map_or(0, |g| g.iter().map(Vec::len).sum::<usize>());
+        let missing: Vec<&str> = std::iter::once("ball").chain(samples.keys().map(String::as_str)).filter(|n| count(n) < 5).collect();
         if !missing.is_empty() {
             return Err(VisionError::Calibration {
                 file: "samples".to_owned(),
@@ -192,33 +195,64 @@ impl ColourCalibration {
             });
         }
         let mut classes = BTreeMap::new();
-        for (name, px) in samples {
-            let mut hues: Vec<u8> = px.iter().map(|p| p[0].min(179)).collect();
-            hues.sort_unstable();
-            // Drop 1 % at either end of the arc: find the largest gap on the circle.
-            let n = hues.len();
-            let (mut gap, mut after) = (0i32, 0usize);
-            for i in 0..n {
-                let next = if i + 1 < n { i32::from(hues[i + 1]) } else { i32::from(hues[0]) + 180 };
-                if next - i32::from(hues[i]) > gap {
-                    gap = next - i32::from(hues[i]);
-                    after = (i + 1) % n;
+        for (name, groups) in samples {
+            let mut boxes: Vec<HsvRange> = Vec::new();
+            for px in groups.iter().filter(|g| g.len() >= 5) {
+                let b = tight_box(px);
+                if !boxes.iter().any(|o| o.holds(&b)) {
+                    boxes.retain(|o| !b.holds(o));
+                    boxes.push(b);
                 }
             }
-            let trim = n / 100;
-            let lo = hues[(after + trim) % n];
-            let hi = hues[(after + n - 1 - trim) % n];
-            let margin = 5;
-            let h = [((i32::from(lo) - margin).rem_euclid(180)) as u8, ((i32::from(hi) + margin).rem_euclid(180)) as u8];
-            let mut sat: Vec<u8> = px.iter().map(|p| p[1]).collect();
-            let mut val: Vec<u8> = px.iter().map(|p| p[2]).collect();
-            sat.sort_unstable();
-            val.sort_unstable();
-            let s_min = (f64::from(percentile(&sat, 0.02)) * 0.7) as u8;
-            let v_min = (f64::from(percentile(&val, 0.02)) * 0.6) as u8;
-            classes.insert(name.clone(), vec![HsvRange { h, s: [s_min.max(30), 255], v: [v_min.max(25), 255] }]);
+            classes.insert(name.clone(), boxes);
         }
         Ok(ColourCalibration { classes })
+    }
+}
+
+/// No box reaches below this saturation or value: a black field's noise,
+/// JPEG's fringes and the dark gaps between patches live there (with floors
+/// of 30 and 25, real black fields gave 86 to 458 noise blobs a frame).
+const FLOOR: u8 = 40;
+
+/// The box of one group of HSV samples.
+fn tight_box(px: &[[u8; 3]]) -> HsvRange {
+    let mut hues: Vec<u8> = px.iter().map(|p| p[0].min(179)).collect();
+    hues.sort_unstable();
+    // Drop 1 % at either end of the arc: find the largest gap on the circle.
+    let n = hues.len();
+    let (mut gap, mut after) = (0i32, 0usize);
+    for i in 0..n {
+        let next = if i + 1 < n { i32::from(hues[i + 1]) } else { i32::from(hues[0]) + 180 };
+        if next - i32::from(hues[i]) > gap {
+            gap = next - i32::from(hues[i]);
+            after = (i + 1) % n;
+        }
+    }
+    let trim = n / 100;
+    let lo = hues[(after + trim) % n];
+    let hi = hues[(after + n - 1 - trim) % n];
+    let margin = 4;
+    let h = [((i32::from(lo) - margin).rem_euclid(180)) as u8, ((i32::from(hi) + margin).rem_euclid(180)) as u8];
+    let mut sat: Vec<u8> = px.iter().map(|p| p[1]).collect();
+    let mut val: Vec<u8> = px.iter().map(|p| p[2]).collect();
+    sat.sort_unstable();
+    val.sort_unstable();
+    let s_min = (f64::from(percentile(&sat, 0.02)) * 0.7) as u8;
+    let v_min = (f64::from(percentile(&val, 0.02)) * 0.6) as u8;
+    HsvRange { h, s: [s_min.max(FLOOR), 255], v: [v_min.max(FLOOR), 255] }
+}
+
+impl HsvRange {
+    /// Whether this box holds all of `other`.
+    pub fn holds(&self, other: &HsvRange) -> bool {
+        let arc = |h: [u8; 2]| -> (i32, i32) {
+            let (a, b) = (i32::from(h[0]), i32::from(h[1]));
+            (a, if b >= a { b } else { b + 180 })
+        };
+        let ((a0, a1), (b0, b1)) = (arc(self.h), arc(other.h));
+        let hue = (a0 <= b0 && b1 <= a1) || (a0 <= b0 + 180 && b1 + 180 <= a1);
+        hue && self.s[0] <= other.s[0] && self.s[1] >= other.s[1] && self.v[0] <= other.v[0] && self.v[1] >= other.v[1]
     }
 }
 
