@@ -837,3 +837,54 @@ fn colours_calibrated_on_three_frames_hold_under_dim_and_warm_lights() {
     assert!(right * 100 >= visible * 97, "calibrated: {right} of {visible} ids");
     assert!(balls * 100 >= 60 * 98, "calibrated: ball in {balls} of 60");
 }
+
+#[test]
+fn calibrate_field_finds_the_corners_through_a_wooden_surround_within_3_px() {
+    let dir = tempfile::tempdir().unwrap();
+    let camera = SyntheticCamera::new(CameraConfig { noise_sigma: 4.0, ..surroundings() }).unwrap();
+    let want = camera.field().corners_px;
+    let mut rng = ChaCha8Rng::seed_from_u64(4900);
+    let mut pictures = Vec::new();
+    for frame in 0..3 {
+        let img = decode_image(&SyntheticCamera::encode_jpeg(&camera.render(&random_scene(&mut rng), frame).unwrap(), 80).unwrap()).unwrap();
+        let path = dir.path().join(format!("hall{frame}.png"));
+        assert!(opencv::imgcodecs::imwrite(path.to_str().unwrap(), &img, &opencv::core::Vector::new()).unwrap());
+        pictures.push(path.to_str().unwrap().to_owned());
+    }
+    // One picture alone, and three together.
+    for (name, images) in [("one", &pictures[..1]), ("three", &pictures[..])] {
+        let out = dir.path().join(format!("{name}.toml"));
+        let check = dir.path().join(format!("{name}.png"));
+        let mut args: Vec<&str> = vec!["calibrate", "field"];
+        args.extend(images.iter().map(String::as_str));
+        args.extend(["--camera-height-mm", "2500", "--check", check.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+        let o = mi20(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let cal = mi20::vision::calibration::VisionCalibration::load(&out).unwrap();
+        let field = cal.field.unwrap();
+        assert_eq!(field.camera_height_mm, Some(2500.0));
+        let worst = field.corners_px.iter().zip(&want).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max);
+        println!("{name} picture(s): corners within {worst:.2} px\n{}", String::from_utf8_lossy(&o.stdout));
+        assert!(worst <= 3.0, "{name}: a corner is {worst} px off: {:?} vs {want:?}", field.corners_px);
+        let drawn = opencv::imgcodecs::imread(check.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
+        assert_eq!(opencv::prelude::MatTraitConst::cols(&drawn), 640);
+    }
+    // Keeping a team's file, and corners given by hand.
+    let team = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/footage/vss-layout.toml");
+    let out = dir.path().join("team.toml");
+    let o = mi20(&["calibrate", "field", &pictures[0], "--corners", "47,17,593,17,593,463,47,463", "--base", team.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cal = mi20::vision::calibration::VisionCalibration::load(&out).unwrap();
+    assert!(cal.tops.is_some() && cal.colours.unwrap().classes.contains_key("cyan"));
+    assert_eq!(cal.field.unwrap().corners_px[2], [593.0, 463.0]);
+    let o = mi20(&["calibrate", "field", &pictures[0], "--corners", "593,17,47,17,47,463,593,463", "-o", dir.path().join("m.toml").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(1) && err.contains("corners_px must go top left"), "{err}");
+    // A picture with no field in it.
+    let black = dir.path().join("black.png");
+    let blank = opencv::core::Mat::new_rows_cols_with_default(480, 640, opencv::core::CV_8UC3, opencv::core::Scalar::all(10.0)).unwrap();
+    assert!(opencv::imgcodecs::imwrite(black.to_str().unwrap(), &blank, &opencv::core::Vector::new()).unwrap());
+    let o = mi20(&["calibrate", "field", black.to_str().unwrap(), "-o", dir.path().join("b.toml").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(1) && err.contains("black.png") && err.contains("--corners"), "{err}");
+}

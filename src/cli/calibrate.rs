@@ -393,3 +393,168 @@ fn preview(image: &Mat, lut: &crate::vision::colour::Lut) -> anyhow::Result<Mat>
     }
     Ok(out)
 }
+
+pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
+    use crate::vision::geometry::FieldCalibration;
+    use opencv::prelude::*;
+    if let Some(h) = args.camera_height_mm
+        && !(h.is_finite() && (500.0..=20000.0).contains(&h))
+    {
+        anyhow::bail!("--camera-height-mm must be between 500 and 20000 mm, got {h}");
+    }
+    let inputs: Vec<&std::path::Path> = args.images.iter().map(std::path::PathBuf::as_path).chain(args.base.as_deref()).collect();
+    super::output::Output::check(&args.output, &inputs, args.force)?;
+    if let Some(p) = &args.check {
+        super::output::Output::check(p, &inputs, args.force)?;
+    }
+    let mut base = match &args.base {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+            crate::vision::calibration::VisionCalibration::parse(&path.display().to_string(), &text)?;
+            text.parse::<toml::Table>().with_context(|| format!("{}: not TOML", path.display()))?
+        }
+        None => toml::Table::new(),
+    };
+    let mut pictures = Vec::new();
+    for path in &args.images {
+        let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let image = crate::vision::decode_image(&bytes).with_context(|| format!("{}: not a picture", path.display()))?;
+        if let Some((_, first)) = pictures.first() {
+            let first: &opencv::core::Mat = first;
+            if (image.cols(), image.rows()) != (first.cols(), first.rows()) {
+                anyhow::bail!(
+                    "{}: the picture is {}x{}, {} is {}x{}; one calibration is for one image size",
+                    path.display(),
+                    image.cols(),
+                    image.rows(),
+                    args.images[0].display(),
+                    first.cols(),
+                    first.rows()
+                );
+            }
+        }
+        pictures.push((path.clone(), image));
+    }
+    let (w, h) = (pictures[0].1.cols() as u32, pictures[0].1.rows() as u32);
+    let corners = match &args.corners {
+        Some(text) => parse_corners(text, w, h)?,
+        None => {
+            let mut found = Vec::new();
+            for (path, image) in &pictures {
+                let f = crate::vision::walls::find_field(image).with_context(|| format!("{}: cannot find the field's walls (give --corners instead)", path.display()))?;
+                let fits: Vec<String> =
+                    crate::vision::walls::WALLS.iter().zip(f.walls).map(|(name, (n, rms))| format!("{name} {n} points, {rms:.2} px")).collect();
+                println!("{}: walls {}", path.display(), fits.join("; "));
+                found.push(f.corners_px);
+            }
+            median_corners(&found)
+        }
+    };
+    let field = FieldCalibration {
+        width_px: w,
+        height_px: h,
+        corners_px: corners,
+        lens: None,
+        camera_height_mm: args.camera_height_mm,
+        camera_over_mm: None,
+        size_mm: None,
+    };
+    let mapping = field.mapping()?;
+    base.insert("field".to_owned(), toml::Value::try_from(&field)?);
+    let text = format!("# [field] written by `mi20 calibrate field` from {}.\n{}", args.images.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "), toml::to_string(&base)?);
+    // The file must read back as a vision file.
+    crate::vision::calibration::VisionCalibration::parse(&args.output.display().to_string(), &text)?;
+    super::output::write_file(&args.output, &inputs, args.force, |partial| {
+        std::fs::write(partial, &text).with_context(|| format!("{}: cannot write", partial.display()))
+    })?;
+    for (name, c) in ["top left", "top right", "bottom right", "bottom left"].iter().zip(corners) {
+        println!("{name:<12} {:>7.1}, {:>6.1} px", c[0], c[1]);
+    }
+    if let Some(path) = &args.check {
+        let drawn = draw_field(&pictures[0].1, &mapping)?;
+        super::output::write_file(path, &inputs, args.force, |partial| {
+            let ok = opencv::imgcodecs::imwrite(&partial.display().to_string(), &drawn, &opencv::core::Vector::new())
+                .with_context(|| format!("{}: cannot write the check picture", path.display()))?;
+            if !ok {
+                anyhow::bail!("{}: OpenCV could not write the check picture as {:?}; name a .png or .jpg file", path.display(), path.extension().unwrap_or_default());
+            }
+            Ok(())
+        })?;
+        println!("check:       {}", path.display());
+    }
+    println!("written: {}", args.output.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--corners TLX,TLY,TRX,TRY,BRX,BRY,BLX,BLY`.
+fn parse_corners(text: &str, w: u32, h: u32) -> anyhow::Result<[[f64; 2]; 4]> {
+    let bad = || anyhow::anyhow!("--corners {text:?}: expected eight numbers TLX,TLY,TRX,TRY,BRX,BRY,BLX,BLY (pixels)");
+    let v: Vec<f64> = text.split(',').map(|n| n.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    if v.len() != 8 || v.iter().any(|x| !x.is_finite()) {
+        return Err(bad());
+    }
+    let corners = [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
+    // The vision file's own check names what is wrong.
+    let probe = format!(
+        "[field]\nwidth_px = {w}\nheight_px = {h}\ncorners_px = [{}]\n",
+        corners.iter().map(|c| format!("[{}, {}]", c[0], c[1])).collect::<Vec<_>>().join(", ")
+    );
+    crate::vision::calibration::VisionCalibration::parse("--corners", &probe)?;
+    Ok(corners)
+}
+
+/// Each corner's median over the pictures.
+fn median_corners(found: &[[[f64; 2]; 4]]) -> [[f64; 2]; 4] {
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 }
+    };
+    std::array::from_fn(|i| std::array::from_fn(|k| median(found.iter().map(|c| c[i][k]).collect())))
+}
+
+/// The picture with the fitted field drawn over it: walls with their
+/// corner triangles, goals, the halfway line, the centre circle, the goal
+/// and penalty areas, and the four corners marked.
+fn draw_field(image: &Mat, mapping: &crate::vision::geometry::Mapping) -> anyhow::Result<Mat> {
+    use crate::field::*;
+    use opencv::prelude::*;
+    let mut out = image.try_clone()?;
+    let green = Scalar::new(60.0, 255.0, 60.0, 0.0);
+    let magenta = Scalar::new(255.0, 60.0, 255.0, 0.0);
+    let polyline = |img: &mut Mat, pts: &[(f64, f64)], colour: Scalar| -> anyhow::Result<()> {
+        for pair in pts.windows(2) {
+            let ((x0, y0), (x1, y1)) = (pair[0], pair[1]);
+            let n = ((x1 - x0).hypot(y1 - y0) / 20.0).ceil().max(1.0) as usize;
+            for k in 0..n {
+                let f = |t: f64| {
+                    let (u, v) = mapping.to_pixel(x0 + (x1 - x0) * t, y0 + (y1 - y0) * t);
+                    Point::new((u * 16.0).round() as i32, (v * 16.0).round() as i32)
+                };
+                imgproc::line(img, f(k as f64 / n as f64), f((k + 1) as f64 / n as f64), colour, 1, LINE_AA, 4)?;
+            }
+        }
+        Ok(())
+    };
+    let (l, w, c) = (HALF_LENGTH_MM, HALF_WIDTH_MM, CORNER_TRIANGLE_MM);
+    let outline = [(-l + c, w), (l - c, w), (l, w - c), (l, -w + c), (l - c, -w), (-l + c, -w), (-l, -w + c), (-l, w - c), (-l + c, w)];
+    polyline(&mut out, &outline, green)?;
+    polyline(&mut out, &[(0.0, w), (0.0, -w)], green)?;
+    let circle: Vec<(f64, f64)> = (0..=64).map(|k| f64::from(k) * std::f64::consts::TAU / 64.0).map(|a| (CENTRE_CIRCLE_RADIUS_MM * a.cos(), CENTRE_CIRCLE_RADIUS_MM * a.sin())).collect();
+    polyline(&mut out, &circle, green)?;
+    for side in [-1.0, 1.0] {
+        let gx = side * l;
+        for (depth, width) in [(GOAL_AREA_DEPTH_MM, GOAL_AREA_WIDTH_MM), (PENALTY_AREA_DEPTH_MM, PENALTY_AREA_WIDTH_MM)] {
+            let (ix, hw) = (gx - side * depth, width / 2.0);
+            polyline(&mut out, &[(gx, hw), (ix, hw), (ix, -hw), (gx, -hw)], green)?;
+        }
+        let (hw, back) = (GOAL_WIDTH_MM / 2.0, gx + side * GOAL_DEPTH_MM);
+        polyline(&mut out, &[(gx, hw), (back, hw), (back, -hw), (gx, -hw)], magenta)?;
+    }
+    for (x, y) in [(-l, w), (l, w), (l, -w), (-l, -w)] {
+        let (u, v) = mapping.to_pixel(x, y);
+        let p = Point::new(u.round() as i32, v.round() as i32);
+        imgproc::draw_marker(&mut out, p, magenta, imgproc::MARKER_CROSS, 12, 1, imgproc::LINE_8)?;
+    }
+    Ok(out)
+}

@@ -291,6 +291,43 @@ pub enum CalibrateCommand {
     /// Write a vision calibration from pixels sampled on pictures of the hall.
     #[command(after_help = "Examples:\n  mi20 calibrate colours hall.png --sample ball=312,240 --sample yellow=100,80,3 --sample blue=400,90 \\\n      --sample green=108,74,2 --sample pink=95,70,2 -o hall.toml\n  mi20 calibrate colours a.png b.png --sample ball=10,20@1 ... -o hall.toml\n  mi20 calibrate colours hall.png --mask hall-labels.png -o hall.toml --preview classes.png")]
     Colours(ColoursArgs),
+    /// Find the field in pictures from its white walls (or take its corners
+    /// as pixels) and write the [field] section of a vision file, with a
+    /// check picture of the fitted outline.
+    #[command(after_help = "Examples:\n  mi20 calibrate field hall.png -o field.toml --check fitted.png\n  \
+        mi20 calibrate field a.png b.png c.png --camera-height-mm 2500 --base team.toml -o team-field.toml\n  \
+        mi20 calibrate field hall.png --corners 47,17,593,17,593,463,47,463 -o field.toml")]
+    Field(FieldArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct FieldArgs {
+    /// Pictures of the whole field from the camera as it will play; with
+    /// several, each corner is the median of what each picture gives.
+    #[arg(required = true)]
+    pub images: Vec<PathBuf>,
+    /// The field corners as pixels instead, TLX,TLY,TRX,TRY,BRX,BRY,BLX,BLY:
+    /// top left, top right, bottom right, bottom left (our goal on the
+    /// left), where the walls' inner edges would meet without the corner
+    /// triangles.
+    #[arg(long, value_name = "PIXELS")]
+    pub corners: Option<String>,
+    /// The camera's height above the floor, mm, for the parallax correction
+    /// of robot tops and the ball.
+    #[arg(long)]
+    pub camera_height_mm: Option<f64>,
+    /// A vision file to start from: its other sections are kept (its
+    /// comments are not), its [field] replaced.
+    #[arg(long, value_name = "VISION.toml")]
+    pub base: Option<PathBuf>,
+    /// Write the first picture with the fitted field drawn over it.
+    #[arg(long, value_name = "OUT.png")]
+    pub check: Option<PathBuf>,
+    /// The vision file to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub force: ForceArg,
 }
 
 #[derive(Debug, Args)]
@@ -763,6 +800,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Vision(args) => vision::run(args),
         Command::Calibrate(CalibrateCommand::DeadTime(args)) => calibrate::dead_time(args),
         Command::Calibrate(CalibrateCommand::Colours(args)) => calibrate::colours(args),
+        Command::Calibrate(CalibrateCommand::Field(args)) => calibrate::field(args),
         Command::Import(ImportCommand::Video(args)) => import::video(args),
         Command::Live(args) => live::run(args),
         Command::Stats(args) => stats::run(args),

@@ -8,6 +8,7 @@
 //! * [`tops`]: what each team's robots look like from above, as data.
 //! * [`identify`]: the match function with the black-space check, over
 //!   whatever tops are described.
+//! * [`walls`]: the field corners from the white walls of a picture.
 //! * [`truth`]: a Snapshot from the simulator's ground truth instead.
 
 pub mod blobs;
@@ -19,6 +20,7 @@ pub mod identify;
 pub mod jpeg;
 pub mod tops;
 pub mod truth;
+pub mod walls;
 
 use opencv::core::{Mat, Vector};
 use opencv::prelude::*;

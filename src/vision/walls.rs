@@ -1,0 +1,177 @@
+//! Where the field is in a picture, from its white walls: the field
+//! corners `mi20 calibrate field` writes, found without a hand on the
+//! mouse. MiroSot cuts the corners with triangles and puts goals in the
+//! short walls, so the corners are not in the picture: each long stretch of
+//! wall is fitted with a line, and the corners are where the lines meet.
+//!
+//! 1. White is low saturation and high value: above 55 % of the 99th
+//!    percentile of the value of the picture's grey pixels, so a dim hall
+//!    still has white walls.
+//! 2. The walls, with the lines that touch them, are the white region whose
+//!    bounding box is largest; the floor beyond the walls (wood, clothes)
+//!    is not white, and white things beyond the walls are smaller.
+//! 3. Each wall's inner edge is scanned from outside inwards, away from the
+//!    corner triangles and the goals; where a field line meets the wall the
+//!    white run is long, and those points are dropped.
+//! 4. Each wall's points are fitted with a line (Huber), and the corners
+//!    are the lines' intersections.
+
+use opencv::core::{Mat, Point2f, Vec4f, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::VisionError;
+
+/// The field found in a picture.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FoundField {
+    /// Top left, top right, bottom right, bottom left, as
+    /// [`super::geometry::FieldCalibration::corners_px`] has them.
+    pub corners_px: [[f64; 2]; 4],
+    /// Per wall (top, right, bottom, left): points fitted and their RMS
+    /// distance from the line, px.
+    pub walls: [(usize, f64); 4],
+}
+
+/// The names of the walls, in [`FoundField::walls`] order.
+pub const WALLS: [&str; 4] = ["top", "right", "bottom", "left"];
+
+/// A line through `p` along unit vector `d`.
+#[derive(Clone, Copy, Debug)]
+struct Line {
+    p: (f64, f64),
+    d: (f64, f64),
+}
+
+fn intersect(a: Line, b: Line) -> Option<(f64, f64)> {
+    let det = a.d.0 * b.d.1 - a.d.1 * b.d.0;
+    if det.abs() < 1e-9 {
+        return None;
+    }
+    let t = ((b.p.0 - a.p.0) * b.d.1 - (b.p.1 - a.p.1) * b.d.0) / det;
+    Some((a.p.0 + t * a.d.0, a.p.1 + t * a.d.1))
+}
+
+/// Find the field in a BGR picture.
+pub fn find_field(image: &Mat) -> Result<FoundField, VisionError> {
+    let (w, h) = (image.cols(), image.rows());
+    if image.typ() != opencv::core::CV_8UC3 || w < 64 || h < 48 {
+        return Err(VisionError::Image(format!("expected an 8-bit colour picture of at least 64x48 pixels, got {w}x{h}")));
+    }
+    let mut hsv = Mat::default();
+    imgproc::cvt_color(image, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
+    let data = hsv.data_bytes()?;
+    let wu = w as usize;
+    const MAX_WHITE_SATURATION: u8 = 70;
+    let mut histogram = [0u64; 256];
+    for px in data.chunks_exact(3).filter(|p| p[1] <= MAX_WHITE_SATURATION) {
+        histogram[usize::from(px[2])] += 1;
+    }
+    let total: u64 = histogram.iter().sum();
+    let mut seen = 0;
+    let p99 = (0..256).find(|&v| {
+        seen += histogram[v];
+        seen * 100 >= total * 99
+    });
+    let threshold = (p99.unwrap_or(255) as f64 * 0.55).max(50.0) as u8;
+    let white: Vec<bool> = data.chunks_exact(3).map(|p| p[1] <= MAX_WHITE_SATURATION && p[2] >= threshold).collect();
+    let mut mask = Mat::new_rows_cols_with_default(h, w, opencv::core::CV_8UC1, opencv::core::Scalar::all(0.0))?;
+    for (m, &is) in mask.data_bytes_mut()?.iter_mut().zip(&white) {
+        *m = if is { 255 } else { 0 };
+    }
+    let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
+    let n = imgproc::connected_components_with_stats(&mask, &mut labels, &mut stats, &mut centroids, 8, opencv::core::CV_32S)?;
+    let mut best = None;
+    for label in 1..n {
+        let bw = *stats.at_2d::<i32>(label, imgproc::CC_STAT_WIDTH)?;
+        let bh = *stats.at_2d::<i32>(label, imgproc::CC_STAT_HEIGHT)?;
+        if best.is_none_or(|(_, area)| bw * bh > area) {
+            best = Some((label, bw * bh));
+        }
+    }
+    let Some((label, _)) = best else {
+        return Err(VisionError::Image("no white walls in the picture".to_owned()));
+    };
+    let bx = *stats.at_2d::<i32>(label, imgproc::CC_STAT_LEFT)?;
+    let by = *stats.at_2d::<i32>(label, imgproc::CC_STAT_TOP)?;
+    let bw = *stats.at_2d::<i32>(label, imgproc::CC_STAT_WIDTH)?;
+    let bh = *stats.at_2d::<i32>(label, imgproc::CC_STAT_HEIGHT)?;
+    if bw < w / 4 || bh < h / 4 {
+        return Err(VisionError::Image(format!(
+            "the largest white region is {bw}x{bh} px, too small for the walls of a field in a {w}x{h} picture; is the whole field in view?"
+        )));
+    }
+    let lab = labels.data_typed::<i32>()?;
+    let on = |x: i32, y: i32| x >= 0 && y >= 0 && x < w && y < h && lab[y as usize * wu + x as usize] == label;
+    let cy = f64::from(by) + f64::from(bh) / 2.0;
+    // The walls' stretches away from the corners (the goals stand out of
+    // the short walls, so the region is wider than the field).
+    let along_top = (bx + bw * 18 / 100, bx + bw * 82 / 100);
+    let (band_lo, band_hi) = (by + bh * 10 / 100, by + bh * 90 / 100);
+    let goal_half = f64::from(bh) * 0.17;
+    let mut walls: [Vec<(f64, f64, i32)>; 4] = Default::default();
+    // Top and bottom: scan each column inwards to the end of the first white run.
+    for x in along_top.0..along_top.1 {
+        for (side, start, step) in [(0usize, by, 1i32), (2, by + bh - 1, -1)] {
+            let mut y = start;
+            while y >= by && y < by + bh && !on(x, y) {
+                y += step;
+            }
+            let first = y;
+            while y >= by && y < by + bh && on(x, y) {
+                y += step;
+            }
+            if y != first && y >= by && y < by + bh {
+                walls[side].push((f64::from(x), f64::from(y) - 0.5 * f64::from(step), (y - first).abs()));
+            }
+        }
+    }
+    // Left and right: scan each row inwards, above and below the goal.
+    for y in band_lo..band_hi {
+        if (f64::from(y) - cy).abs() < goal_half {
+            continue;
+        }
+        for (side, start, step) in [(3usize, bx, 1i32), (1, bx + bw - 1, -1)] {
+            let mut x = start;
+            while x >= bx && x < bx + bw && !on(x, y) {
+                x += step;
+            }
+            let first = x;
+            while x >= bx && x < bx + bw && on(x, y) {
+                x += step;
+            }
+            if x != first && x >= bx && x < bx + bw {
+                walls[side].push((f64::from(x) - 0.5 * f64::from(step), f64::from(y), (x - first).abs()));
+            }
+        }
+    }
+    let mut lines = [Line { p: (0.0, 0.0), d: (1.0, 0.0) }; 4];
+    let mut fitted = [(0usize, 0.0f64); 4];
+    for (side, points) in walls.iter_mut().enumerate() {
+        // Where a field line meets the wall, the white run goes on along it.
+        let mut runs: Vec<i32> = points.iter().map(|p| p.2).collect();
+        runs.sort_unstable();
+        let median = runs.get(runs.len() / 2).copied().unwrap_or(0);
+        points.retain(|p| p.2 <= median * 2 + 2);
+        if points.len() < 20 {
+            return Err(VisionError::Image(format!(
+                "found only {} points of the {} wall; is the whole field in view, with its walls white?",
+                points.len(),
+                WALLS[side]
+            )));
+        }
+        let pts: Vector<Point2f> = points.iter().map(|p| Point2f::new(p.0 as f32, p.1 as f32)).collect();
+        let mut line = Vec4f::default();
+        imgproc::fit_line(&pts, &mut line, imgproc::DIST_HUBER, 0.0, 0.01, 0.01)?;
+        let l = Line { p: (f64::from(line[2]), f64::from(line[3])), d: (f64::from(line[0]), f64::from(line[1])) };
+        let rms = (points.iter().map(|p| ((p.0 - l.p.0) * l.d.1 - (p.1 - l.p.1) * l.d.0).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
+        lines[side] = l;
+        fitted[side] = (points.len(), rms);
+    }
+    let corner = |a: usize, b: usize| {
+        intersect(lines[a], lines[b])
+            .map(|(x, y)| [x, y])
+            .ok_or_else(|| VisionError::Image(format!("the {} and {} walls are parallel", WALLS[a], WALLS[b])))
+    };
+    Ok(FoundField { corners_px: [corner(0, 3)?, corner(0, 1)?, corner(2, 1)?, corner(2, 3)?], walls: fitted })
+}
