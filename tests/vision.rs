@@ -869,6 +869,19 @@ fn calibrate_field_finds_the_corners_through_a_wooden_surround_within_3_px() {
         let drawn = opencv::imgcodecs::imread(check.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
         assert_eq!(opencv::prelude::MatTraitConst::cols(&drawn), 640);
     }
+    // A lens that bends the walls, fitted.
+    let bent = SyntheticCamera::new(CameraConfig { noise_sigma: 4.0, lens_k1: -0.12, ..surroundings() }).unwrap();
+    let img = decode_image(&SyntheticCamera::encode_jpeg(&bent.render(&random_scene(&mut rng), 7).unwrap(), 80).unwrap()).unwrap();
+    let path = dir.path().join("bent.png");
+    assert!(opencv::imgcodecs::imwrite(path.to_str().unwrap(), &img, &opencv::core::Vector::new()).unwrap());
+    let out = dir.path().join("bent.toml");
+    let o = mi20(&["calibrate", "field", path.to_str().unwrap(), "--fit-lens", "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let field = mi20::vision::calibration::VisionCalibration::load(&out).unwrap().field.unwrap();
+    let k1 = field.lens.map_or(0.0, |l| l.k1);
+    let worst = field.corners_px.iter().zip(&bent.field().corners_px).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max);
+    println!("bent lens: k1 {k1:.3} (true -0.12), corners within {worst:.2} px");
+    assert!((k1 + 0.12).abs() <= 0.02 && worst <= 3.0, "k1 {k1}, corners {worst} px off");
     // Keeping a team's file, and corners given by hand.
     let team = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/footage/vss-layout.toml");
     let out = dir.path().join("team.toml");

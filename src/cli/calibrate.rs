@@ -436,25 +436,31 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
         pictures.push((path.clone(), image));
     }
     let (w, h) = (pictures[0].1.cols() as u32, pictures[0].1.rows() as u32);
+    let mut lens = None;
     let corners = match &args.corners {
         Some(text) => parse_corners(text, w, h)?,
         None => {
             let mut found = Vec::new();
             for (path, image) in &pictures {
-                let f = crate::vision::walls::find_field(image).with_context(|| format!("{}: cannot find the field's walls (give --corners instead)", path.display()))?;
+                let f = crate::vision::walls::find_field(image, args.fit_lens).with_context(|| format!("{}: cannot find the field's walls (give --corners instead)", path.display()))?;
                 let fits: Vec<String> =
                     crate::vision::walls::WALLS.iter().zip(f.walls).map(|(name, (n, rms))| format!("{name} {n} points, {rms:.2} px")).collect();
                 println!("{}: walls {}", path.display(), fits.join("; "));
-                found.push(f.corners_px);
+                if args.fit_lens {
+                    println!("{}: lens k1 {:.3}", path.display(), f.lens.map_or(0.0, |l| l.k1));
+                }
+                found.push((f.corners_px, f.lens.map_or(0.0, |l| l.k1)));
             }
-            median_corners(&found)
+            let k1s: Vec<f64> = found.iter().map(|f| f.1).collect();
+            lens = args.fit_lens.then(|| crate::vision::walls::lens_of(median(k1s), w as i32, h as i32)).filter(|l| l.k1.abs() >= 0.005);
+            median_corners(&found.iter().map(|f| f.0).collect::<Vec<_>>())
         }
     };
     let field = FieldCalibration {
         width_px: w,
         height_px: h,
         corners_px: corners,
-        lens: None,
+        lens,
         camera_height_mm: args.camera_height_mm,
         camera_over_mm: None,
         size_mm: None,
@@ -503,13 +509,14 @@ fn parse_corners(text: &str, w: u32, h: u32) -> anyhow::Result<[[f64; 2]; 4]> {
     Ok(corners)
 }
 
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 }
+}
+
 /// Each corner's median over the pictures.
 fn median_corners(found: &[[[f64; 2]; 4]]) -> [[f64; 2]; 4] {
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 }
-    };
     std::array::from_fn(|i| std::array::from_fn(|k| median(found.iter().map(|c| c[i][k]).collect())))
 }
 

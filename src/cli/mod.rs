@@ -316,6 +316,10 @@ pub struct FieldArgs {
     /// of robot tops and the ball.
     #[arg(long)]
     pub camera_height_mm: Option<f64>,
+    /// Fit the lens as well: the radial distortion k1 that makes the walls
+    /// straightest (focal length the image width, centred).
+    #[arg(long)]
+    pub fit_lens: bool,
     /// A vision file to start from: its other sections are kept (its
     /// comments are not), its [field] replaced.
     #[arg(long, value_name = "VISION.toml")]

@@ -15,11 +15,17 @@
 //!    white run is long, and those points are dropped.
 //! 4. Each wall's points are fitted with a line (Huber), and the corners
 //!    are the lines' intersections.
+//! 5. With `fit_lens`, a lens that bends the walls is fitted too: one
+//!    radial term k1 (focal length the image width, centred, as OpenCV's
+//!    model has it), the one whose undistorted wall points lie straightest.
+//!    The corners are then in undistorted pixels, as the field calibration
+//!    has them.
 
 use opencv::core::{Mat, Point2f, Vec4f, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::geometry::Lens;
 use super::VisionError;
 
 /// The field found in a picture.
@@ -31,6 +37,8 @@ pub struct FoundField {
     /// Per wall (top, right, bottom, left): points fitted and their RMS
     /// distance from the line, px.
     pub walls: [(usize, f64); 4],
+    /// The fitted lens, when asked for and the walls bend.
+    pub lens: Option<Lens>,
 }
 
 /// The names of the walls, in [`FoundField::walls`] order.
@@ -52,8 +60,32 @@ fn intersect(a: Line, b: Line) -> Option<(f64, f64)> {
     Some((a.p.0 + t * a.d.0, a.p.1 + t * a.d.1))
 }
 
-/// Find the field in a BGR picture.
-pub fn find_field(image: &Mat) -> Result<FoundField, VisionError> {
+/// The lens with radial term `k1` for a `w` x `h` picture.
+pub fn lens_of(k1: f64, w: i32, h: i32) -> Lens {
+    let f = f64::from(w);
+    Lens { fx: f, fy: f, cx: f64::from(w) / 2.0, cy: f64::from(h) / 2.0, k1, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 }
+}
+
+/// Lines through each wall's points (through `lens` undistorted first),
+/// and per wall the points and their RMS distance from the line.
+fn fit_walls(walls: &[Vec<(f64, f64, i32)>; 4], lens: Option<&Lens>) -> Result<([Line; 4], [(usize, f64); 4]), VisionError> {
+    let mut lines = [Line { p: (0.0, 0.0), d: (1.0, 0.0) }; 4];
+    let mut fitted = [(0usize, 0.0f64); 4];
+    for (side, points) in walls.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = points.iter().map(|p| lens.map_or((p.0, p.1), |l| l.undistort_point(p.0, p.1))).collect();
+        let cv: Vector<Point2f> = pts.iter().map(|p| Point2f::new(p.0 as f32, p.1 as f32)).collect();
+        let mut line = Vec4f::default();
+        imgproc::fit_line(&cv, &mut line, imgproc::DIST_HUBER, 0.0, 0.01, 0.01)?;
+        let l = Line { p: (f64::from(line[2]), f64::from(line[3])), d: (f64::from(line[0]), f64::from(line[1])) };
+        let rms = (pts.iter().map(|p| ((p.0 - l.p.0) * l.d.1 - (p.1 - l.p.1) * l.d.0).powi(2)).sum::<f64>() / pts.len() as f64).sqrt();
+        lines[side] = l;
+        fitted[side] = (pts.len(), rms);
+    }
+    Ok((lines, fitted))
+}
+
+/// Find the field in a BGR picture; with `fit_lens`, the lens too.
+pub fn find_field(image: &Mat, fit_lens: bool) -> Result<FoundField, VisionError> {
     let (w, h) = (image.cols(), image.rows());
     if image.typ() != opencv::core::CV_8UC3 || w < 64 || h < 48 {
         return Err(VisionError::Image(format!("expected an 8-bit colour picture of at least 64x48 pixels, got {w}x{h}")));
@@ -145,8 +177,6 @@ pub fn find_field(image: &Mat) -> Result<FoundField, VisionError> {
             }
         }
     }
-    let mut lines = [Line { p: (0.0, 0.0), d: (1.0, 0.0) }; 4];
-    let mut fitted = [(0usize, 0.0f64); 4];
     for (side, points) in walls.iter_mut().enumerate() {
         // Where a field line meets the wall, the white run goes on along it.
         let mut runs: Vec<i32> = points.iter().map(|p| p.2).collect();
@@ -160,18 +190,39 @@ pub fn find_field(image: &Mat) -> Result<FoundField, VisionError> {
                 WALLS[side]
             )));
         }
-        let pts: Vector<Point2f> = points.iter().map(|p| Point2f::new(p.0 as f32, p.1 as f32)).collect();
-        let mut line = Vec4f::default();
-        imgproc::fit_line(&pts, &mut line, imgproc::DIST_HUBER, 0.0, 0.01, 0.01)?;
-        let l = Line { p: (f64::from(line[2]), f64::from(line[3])), d: (f64::from(line[0]), f64::from(line[1])) };
-        let rms = (points.iter().map(|p| ((p.0 - l.p.0) * l.d.1 - (p.1 - l.p.1) * l.d.0).powi(2)).sum::<f64>() / points.len() as f64).sqrt();
-        lines[side] = l;
-        fitted[side] = (points.len(), rms);
     }
+    let lens = if fit_lens {
+        // The straightest walls over k1: a coarse scan, then a fine one.
+        let cost = |k1: f64| -> Result<f64, VisionError> {
+            let (_, fits) = fit_walls(&walls, Some(&lens_of(k1, w, h)))?;
+            Ok(fits.iter().map(|(n, rms)| *n as f64 * rms * rms).sum())
+        };
+        // The lowest cost and its k1, the earlier on a tie.
+        let mut best = (cost(0.0)?, 0.0);
+        let coarse: Vec<f64> = (-25..=10).map(|k| f64::from(k) * 0.02).collect();
+        for k1 in coarse {
+            let c = cost(k1)?;
+            if c < best.0 {
+                best = (c, k1);
+            }
+        }
+        let centre = best.1;
+        for k in -20..=20 {
+            let k1 = centre + f64::from(k) * 0.001;
+            let c = cost(k1)?;
+            if c < best.0 {
+                best = (c, k1);
+            }
+        }
+        (best.1.abs() >= 0.005).then(|| lens_of(best.1, w, h))
+    } else {
+        None
+    };
+    let (lines, fitted) = fit_walls(&walls, lens.as_ref())?;
     let corner = |a: usize, b: usize| {
         intersect(lines[a], lines[b])
             .map(|(x, y)| [x, y])
             .ok_or_else(|| VisionError::Image(format!("the {} and {} walls are parallel", WALLS[a], WALLS[b])))
     };
-    Ok(FoundField { corners_px: [corner(0, 3)?, corner(0, 1)?, corner(2, 1)?, corner(2, 3)?], walls: fitted })
+    Ok(FoundField { corners_px: [corner(0, 3)?, corner(0, 1)?, corner(2, 1)?, corner(2, 3)?], walls: fitted, lens })
 }
