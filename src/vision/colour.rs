@@ -44,6 +44,17 @@ pub const KNOWN: [(&str, ColourClass); 5] = [
 /// The class index of the first class beyond [`KNOWN`].
 pub const FIRST_EXTRA: u8 = ColourClass::Background as u8 + 1;
 
+/// [`Lut::forms_blobs`] of every class index.
+const FORMS_BLOBS: [bool; 256] = {
+    let mut t = [false; 256];
+    let mut i = 0;
+    while i < 256 {
+        t[i] = (i >= ColourClass::Ball as usize && i <= ColourClass::Pink as usize) || i >= FIRST_EXTRA as usize;
+        i += 1;
+    }
+    t
+};
+
 /// A class name is a lower-case word: letters, digits, `-` and `_`.
 fn valid_name(name: &str) -> bool {
     !name.is_empty() && name.len() <= 32 && name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_')
@@ -275,10 +286,11 @@ impl Lut {
         self.names.get(usize::from(class)).map_or("", String::as_str)
     }
 
-    /// Whether a class forms blobs: not field, background or unknown.
+    /// Whether a class forms blobs: not field, background or unknown. One
+    /// table read: it runs for every pixel.
     #[inline]
     pub fn forms_blobs(class: u8) -> bool {
-        (class >= ColourClass::Ball as u8 && class <= ColourClass::Pink as u8) || class >= FIRST_EXTRA
+        FORMS_BLOBS[usize::from(class)]
     }
 
     /// The message enum of a class index (unspecified for a class beyond
