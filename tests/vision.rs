@@ -901,3 +901,52 @@ fn calibrate_field_finds_the_corners_through_a_wooden_surround_within_3_px() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.code() == Some(1) && err.contains("black.png") && err.contains("--corners"), "{err}");
 }
+
+/// Frames of a video as OpenCV reads them back.
+fn video_frames(path: &std::path::Path) -> Vec<opencv::core::Mat> {
+    use opencv::videoio::{VideoCapture, VideoCaptureTrait, CAP_ANY};
+    let mut cap = VideoCapture::from_file(path.to_str().unwrap(), CAP_ANY).unwrap();
+    let mut frames = Vec::new();
+    loop {
+        let mut m = opencv::core::Mat::default();
+        if !cap.read(&mut m).unwrap() || opencv::prelude::MatTraitConst::empty(&m) {
+            return frames;
+        }
+        frames.push(m);
+    }
+}
+
+#[test]
+fn export_video_of_the_demo_has_every_camera_frame_and_a_headless_log_a_drawn_top_view() {
+    let dir = tempfile::tempdir().unwrap();
+    let demo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/demo-seed7.mcap");
+    let (plain, drawn) = (dir.path().join("demo.mp4"), dir.path().join("demo-overlay.mp4"));
+    for (out, extra) in [(&plain, None), (&drawn, Some("--overlay"))] {
+        let mut args = vec!["export", "video", demo.to_str().unwrap(), "-o", out.to_str().unwrap()];
+        args.extend(extra);
+        let o = mi20(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("667 frames of 640x480 at 33.3 fps"), "{}", String::from_utf8_lossy(&o.stdout));
+    }
+    let (a, b) = (video_frames(&plain), video_frames(&drawn));
+    assert_eq!((a.len(), b.len()), (667, 667), "the demo's 667 camera frames");
+    assert_eq!((opencv::prelude::MatTraitConst::cols(&a[0]), opencv::prelude::MatTraitConst::rows(&a[0])), (640, 480));
+    let mut diff = opencv::core::Mat::default();
+    opencv::core::absdiff(&a[300], &b[300], &mut diff).unwrap();
+    assert!(opencv::core::sum_elems(&diff).unwrap()[0] > 10_000.0, "the overlay draws on the frames");
+    // A log without images: the top view, one frame per truth.
+    let headless = dir.path().join("headless.mcap");
+    let o = mi20(&["record", "--duration", "2", "--no-images", "-o", headless.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let top = dir.path().join("top.avi");
+    let o = mi20(&["export", "video", headless.to_str().unwrap(), "--overlay", "-o", top.to_str().unwrap()]);
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("a drawn top view"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(video_frames(&top).len(), 67);
+    // Refused: a name that is no video, an existing file, a log that is not one.
+    let o = mi20(&["export", "video", demo.to_str().unwrap(), "-o", dir.path().join("demo.txt").to_str().unwrap()]);
+    assert!(o.status.code() == Some(1) && String::from_utf8_lossy(&o.stderr).contains("name an .mp4"), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = mi20(&["export", "video", demo.to_str().unwrap(), "-o", plain.to_str().unwrap()]);
+    assert!(o.status.code() == Some(1) && String::from_utf8_lossy(&o.stderr).contains("--force"), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = mi20(&["export", "video", top.to_str().unwrap(), "-o", dir.path().join("x.mp4").to_str().unwrap()]);
+    assert!(o.status.code() == Some(1) && String::from_utf8_lossy(&o.stderr).contains("top.avi"), "{}", String::from_utf8_lossy(&o.stderr));
+}

@@ -7,6 +7,7 @@ mod cut;
 mod analyze;
 mod diff;
 mod explain;
+mod export;
 mod fsm;
 mod import;
 mod info;
@@ -83,6 +84,9 @@ pub enum Command {
     /// Turn footage into a log whose /camera/image channel replays through vision.
     #[command(subcommand)]
     Import(ImportCommand),
+    /// Turn a log into files to hand round: a video of the match.
+    #[command(subcommand)]
+    Export(ExportCommand),
     /// Play on real hardware: camera in, radio out, everything recorded.
     #[command(after_help = "Examples:\n  mi20 live --camera 0 --serial /dev/ttyUSB0 --calibration hall.toml\n  mi20 live --camera match.mp4 --serial /dev/ttyUSB0 --strategy two-two-wings -o logs/live.mcap")]
     Live(LiveArgs),
@@ -95,6 +99,29 @@ pub enum Command {
     /// Run a SQL analysis over the statistics tables of one or more logs.
     #[command(after_help = "Tables: matches, shots, stuck, decisions, possession_changes (see README).\nExamples:\n  mi20 analyze logs/*.mcap analyses/shots_per_second_by_formation.sql\n  mi20 analyze logs/match.mcap analyses/stuck_events_by_zone.sql --format csv")]
     Analyze(AnalyzeArgs),
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ExportCommand {
+    /// The camera channel as a video (or a drawn top view when the log has
+    /// no images), at the log's frame rate, optionally with what vision saw.
+    #[command(after_help = "Examples:\n  mi20 export video logs/demo-seed7.mcap -o demo.mp4 --overlay\n  mi20 export video logs/headless.mcap -o top.avi")]
+    Video(VideoArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct VideoArgs {
+    /// The log to show.
+    pub log: PathBuf,
+    /// Draw vision's snapshot over each frame: our robots with id and
+    /// heading, the opponents, the ball, and the match time.
+    #[arg(long)]
+    pub overlay: bool,
+    /// The video to write: .mp4 (MPEG-4 part 2) or .avi (Motion JPEG).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub force: ForceArg,
 }
 
 #[derive(Debug, Args)]
@@ -806,6 +833,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Calibrate(CalibrateCommand::Colours(args)) => calibrate::colours(args),
         Command::Calibrate(CalibrateCommand::Field(args)) => calibrate::field(args),
         Command::Import(ImportCommand::Video(args)) => import::video(args),
+        Command::Export(ExportCommand::Video(args)) => export::video(args),
         Command::Live(args) => live::run(args),
         Command::Stats(args) => stats::run(args),
         Command::Diff(args) => diff::run(args),

@@ -1,0 +1,189 @@
+//! `mi20 export video`: a log's camera channel as a video file through
+//! OpenCV's VideoWriter, or, for a log without images, a top view drawn by
+//! the synthetic camera from the truth (or from vision's snapshots), with
+//! vision's snapshot drawn over it on request.
+
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use opencv::core::{Mat, Point, Scalar, Size};
+use opencv::imgproc::{self, LINE_AA};
+use opencv::prelude::*;
+use opencv::videoio::VideoWriter;
+
+use super::VideoArgs;
+use crate::config::RunConfig;
+use crate::log::{Filter, LogFile, METADATA_NAME};
+use crate::msg::v1::{Point2, Pose2, SimTruth, Snapshot, Team, TruthBall, TruthRobot};
+use crate::msg::{Msg, Topic};
+use crate::sim::camera::{CameraConfig, SyntheticCamera};
+use crate::vision::geometry::{FieldCalibration, Mapping};
+
+/// One frame's messages.
+#[derive(Default)]
+struct Frame {
+    t_ns: u64,
+    image: Option<Vec<u8>>,
+    snapshot: Option<Snapshot>,
+    truth: Option<SimTruth>,
+}
+
+pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
+    let fourcc = match args.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("mp4") => VideoWriter::fourcc('m', 'p', '4', 'v')?,
+        Some("avi") => VideoWriter::fourcc('M', 'J', 'P', 'G')?,
+        _ => anyhow::bail!("{}: name an .mp4 (MPEG-4) or .avi (Motion JPEG) file", args.output.display()),
+    };
+    let origin = args.log.display().to_string();
+    let log = LogFile::open(&args.log)?;
+    let report = log.scan(|_| Ok(()))?;
+    log.require_readable(&report)?;
+    if let Some(w) = report.unfinished_warning(log.path()) {
+        eprintln!("warning: {w}");
+    }
+    let meta = report.metadata.get(METADATA_NAME).cloned().unwrap_or_default();
+    let run = RunConfig::from_metadata(&origin, &meta).ok();
+    let period_ns = run.as_ref().map_or(crate::field::FRAME_PERIOD_NS, |r| r.timing.frame_period_ns).max(1);
+    let fps = 1e9 / period_ns as f64;
+    let has = |topic: Topic| report.channels.values().any(|c| c.topic == topic.name());
+    let images = has(Topic::CameraImage);
+    if !images && !has(Topic::SimTruth) && !has(Topic::VisionSnapshot) {
+        anyhow::bail!("{origin}: holds neither /camera/image nor /sim/truth nor /vision/snapshot: there is nothing to show");
+    }
+    // A log without images is drawn by the synthetic camera, noiseless,
+    // with the tops its vision file describes.
+    let tops = run
+        .as_ref()
+        .and_then(|r| r.vision.calibration.as_ref())
+        .and_then(|f| crate::vision::calibration::VisionCalibration::parse(&f.origin, &f.text).ok())
+        .and_then(|c| c.tops);
+    let painter = if images {
+        None
+    } else {
+        let cfg = CameraConfig { noise_sigma: 0.0, vignetting: 0.0, gradient: 0.0, ..CameraConfig::default() };
+        Some(SyntheticCamera::with_tops(cfg, tops.unwrap_or_default())?)
+    };
+    let camera_mapping = run.as_ref().and_then(crate::pipeline::camera_mapping);
+    let inputs = [args.log.as_path()];
+    let out = super::output::Output::create(&args.output, &inputs, args.force)?;
+    let mut writer: Option<(VideoWriter, (i32, i32), Mapping)> = None;
+    let mut written = 0u64;
+    let mut write = |frame: Frame| -> anyhow::Result<()> {
+        let picture = match (&frame.image, &painter) {
+            (Some(bytes), _) => crate::vision::decode_image(bytes).with_context(|| format!("{origin}: the image at {:.3} s", frame.t_ns as f64 * 1e-9))?,
+            (None, Some(p)) => match frame.truth.clone().or_else(|| frame.snapshot.as_ref().map(truth_of_snapshot)) {
+                Some(t) => p.render(&t, 0)?,
+                None => return Ok(()),
+            },
+            // A log with images: a frame without one is not shown.
+            (None, None) => return Ok(()),
+        };
+        let size = (picture.cols(), picture.rows());
+        if writer.is_none() {
+            let w = VideoWriter::new(&out.partial().display().to_string(), fourcc, fps, Size::new(size.0, size.1), true)?;
+            if !w.is_opened()? {
+                anyhow::bail!("{}: OpenCV cannot write this video (no encoder for it in this OpenCV build?)", args.output.display());
+            }
+            let mapping = match &painter {
+                Some(p) => p.field().mapping()?,
+                None => camera_mapping.clone().map_or_else(|| FieldCalibration::default_for(size.0 as u32, size.1 as u32).mapping(), Ok)?,
+            };
+            writer = Some((w, size, mapping));
+        }
+        let Some((w, first, mapping)) = writer.as_mut() else { return Ok(()) };
+        if size != *first {
+            anyhow::bail!("{origin}: the image at {:.3} s is {}x{}, earlier ones {}x{}; a video holds one size", frame.t_ns as f64 * 1e-9, size.0, size.1, first.0, first.1);
+        }
+        let mut picture = picture;
+        if args.overlay {
+            draw_overlay(&mut picture, frame.snapshot.as_ref(), mapping, frame.t_ns)?;
+        }
+        w.write(&picture)?;
+        written += 1;
+        Ok(())
+    };
+    let filter = Filter::topics(&[Topic::CameraImage, Topic::VisionSnapshot, Topic::SimTruth]);
+    let mut pending: Option<Frame> = None;
+    for m in log.stream(&filter) {
+        let m = m.with_context(|| origin.clone())?;
+        if pending.as_ref().is_some_and(|f| f.t_ns != m.log_time_ns)
+            && let Some(f) = pending.take()
+        {
+            write(f)?;
+        }
+        let f = pending.get_or_insert_with(|| Frame { t_ns: m.log_time_ns, ..Frame::default() });
+        match m.msg {
+            Msg::CompressedImage(i) => f.image = Some(i.data),
+            Msg::Snapshot(s) => f.snapshot = Some(s),
+            Msg::SimTruth(t) => f.truth = Some(t),
+            _ => {}
+        }
+    }
+    if let Some(f) = pending.take() {
+        write(f)?;
+    }
+    drop(write);
+    let Some((mut w, size, _)) = writer else {
+        anyhow::bail!("{origin}: no frame to show");
+    };
+    w.release()?;
+    out.commit()?;
+    println!(
+        "written:  {} frames of {}x{} at {fps:.1} fps ({}{}) to {}",
+        written,
+        size.0,
+        size.1,
+        if images { "the camera" } else { "a drawn top view" },
+        if args.overlay { ", with vision's snapshot" } else { "" },
+        args.output.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A world to draw from vision's snapshot: our robots as seen, the
+/// opponents facing +x, the ball.
+fn truth_of_snapshot(s: &Snapshot) -> SimTruth {
+    let mut robots: Vec<TruthRobot> = s
+        .robots
+        .iter()
+        .filter(|r| r.seen)
+        .filter_map(|r| r.pose.map(|p| TruthRobot { team: Team::Home as i32, robot_id: r.robot_id, pose: Some(p), ..Default::default() }))
+        .collect();
+    for (i, o) in s.opponents.iter().enumerate() {
+        if let Some(p) = o.position {
+            robots.push(TruthRobot { team: Team::Away as i32, robot_id: i as u32, pose: Some(Pose2 { x_mm: p.x_mm, y_mm: p.y_mm, theta_rad: 0.0 }), ..Default::default() });
+        }
+    }
+    let ball = s.ball.as_ref().filter(|b| b.seen).and_then(|b| b.position).map(|p| TruthBall { position: Some(Point2 { x_mm: p.x_mm, y_mm: p.y_mm }), velocity: None });
+    SimTruth { header: s.header, robots, ball, dead_time_s: 0.0 }
+}
+
+/// Vision's snapshot over a frame: our robots (ring, heading, id), the
+/// opponents (cross), the ball (ring), and the match time.
+fn draw_overlay(img: &mut Mat, snapshot: Option<&Snapshot>, mapping: &Mapping, t_ns: u64) -> anyhow::Result<()> {
+    let white = Scalar::all(255.0);
+    let orange = Scalar::new(0.0, 140.0, 255.0, 0.0);
+    let cyan = Scalar::new(255.0, 255.0, 0.0, 0.0);
+    let at = |x: f64, y: f64| {
+        let (u, v) = mapping.to_pixel(x, y);
+        Point::new(u.round() as i32, v.round() as i32)
+    };
+    if let Some(s) = snapshot {
+        for r in s.robots.iter().filter(|r| r.seen) {
+            let Some(p) = r.pose else { continue };
+            let c = at(p.x_mm, p.y_mm);
+            imgproc::circle(img, c, 11, white, 1, LINE_AA, 0)?;
+            imgproc::line(img, c, at(p.x_mm + 60.0 * p.theta_rad.cos(), p.y_mm + 60.0 * p.theta_rad.sin()), white, 1, LINE_AA, 0)?;
+            imgproc::put_text(img, &r.robot_id.to_string(), Point::new(c.x + 10, c.y - 10), imgproc::FONT_HERSHEY_SIMPLEX, 0.45, white, 1, LINE_AA, false)?;
+        }
+        for o in s.opponents.iter().filter_map(|o| o.position) {
+            imgproc::draw_marker(img, at(o.x_mm, o.y_mm), cyan, imgproc::MARKER_TILTED_CROSS, 14, 1, imgproc::LINE_8)?;
+        }
+        if let Some(b) = s.ball.as_ref().filter(|b| b.seen).and_then(|b| b.position) {
+            imgproc::circle(img, at(b.x_mm, b.y_mm), 9, orange, 2, LINE_AA, 0)?;
+        }
+    }
+    let label = format!("{:.2} s", t_ns as f64 * 1e-9);
+    imgproc::put_text(img, &label, Point::new(8, 18), imgproc::FONT_HERSHEY_SIMPLEX, 0.5, white, 1, LINE_AA, false)?;
+    Ok(())
+}
