@@ -284,6 +284,14 @@ fn a_tracked_match_on_a_bigger_field_follows_the_definitions_with_its_field_file
     assert_eq!(got["field"]["length_mm"], 9000.0);
     // Its wall-clock times count from the first message.
     assert!((got["duration_s"].as_f64().unwrap() - 30.0).abs() < 0.05, "{got}");
+    // `cat --json` decodes the other writer's messages through the schema
+    // they carry: every frame, our six robots in each.
+    let o = run(&["cat", path_str(&log), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> = stdout(&o).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 1800, "30 s at 60 frames a second");
+    assert!(lines.iter().all(|l| l["topic"] == "/vision/snapshot" && l["message"]["robots"].as_array().is_some_and(|r| r.len() == 6)), "{}", lines[0]);
+    assert_eq!(lines[0]["log_time_ns"], 0);
     let info = stdout(&run(&["info", path_str(&log)]));
     assert!(info.contains("started:   2025-07-15T10:00:00.000Z (log times are UTC)") && info.contains("(0.000 s to 29.983 s from the match start)"), "{info}");
     for team in ["home", "away"] {

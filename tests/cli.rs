@@ -720,6 +720,36 @@ fn cut_and_filter_copy_part_of_a_log_and_refuse_mistakes() {
     assert!(stderr(&o).contains("--force") && o.status.code() == Some(1), "{}", stderr(&o));
 }
 
+/// `cat` on the demo: one line a message; with `--json`, each decoded
+/// through its channel's schema, as the reader decodes it.
+#[test]
+fn cat_prints_the_demo_one_message_a_line_and_decodes_it_as_json() {
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/demo-seed7.mcap");
+    let all = messages(&demo);
+    let o = run(&["cat", path_str(&demo)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stdout(&o).lines().count(), all.len());
+    let o = run(&["cat", path_str(&demo), "--topic", "/game/events", "--topic", "/vision/*", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> = stdout(&o).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let want = all.iter().filter(|m| m.channel == "/game/events" || m.channel.starts_with("/vision/")).count();
+    assert_eq!(lines.len(), want);
+    let events: Vec<&serde_json::Value> = lines.iter().filter(|l| l["topic"] == "/game/events").collect();
+    assert_eq!(events[0]["message"]["kind"], "GAME_EVENT_KIND_MATCH_START", "{}", events[0]);
+    // The first snapshot as JSON holds what the reader decodes.
+    let first = all.iter().find(|m| m.channel == "/vision/snapshot").unwrap();
+    let mi20::msg::Msg::Snapshot(s) = &first.msg else { panic!("not a snapshot") };
+    let line = lines.iter().find(|l| l["topic"] == "/vision/snapshot").unwrap();
+    assert_eq!(line["log_time_ns"], first.log_time_ns);
+    let r = &line["message"]["robots"][0];
+    assert_eq!((r["robot_id"].as_u64(), r["pose"]["x_mm"].as_f64()), (Some(0), s.robots[0].pose.map(|p| p.x_mm)), "{line}");
+    // Excluding, and asking for a channel the log lacks.
+    let o = run(&["cat", path_str(&demo), "--exclude", "/camera/*", "--json"]);
+    assert!(o.status.success() && !stdout(&o).contains("/camera/"), "{}", stderr(&o));
+    let o = run(&["cat", path_str(&demo), "--topic", "/nope"]);
+    assert!(o.status.code() == Some(1) && stderr(&o).contains("no message on the channels asked for"), "{}", stderr(&o));
+}
+
 /// The demo cut from 5 s to 10 s is a log that `info`, `stats` and
 /// `replay` take, holding those 5 s.
 #[test]

@@ -72,6 +72,51 @@ pub fn filter(args: FilterArgs) -> anyhow::Result<ExitCode> {
 /// Whether `topic` matches `pattern`: the same topic, or, for a pattern
 /// ending in `*`, any topic that begins with what comes before it
 /// (`/camera/*`).
+pub fn cat(args: super::CatArgs) -> anyhow::Result<ExitCode> {
+    use std::io::Write as _;
+    let log = crate::log::LogFile::open(&args.input)?;
+    let keep = |topic: &str| {
+        (args.topic.is_empty() || args.topic.iter().any(|p| matches(p, topic))) && !args.exclude.iter().any(|p| matches(p, topic))
+    };
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    let mut decoder = crate::log::json::JsonDecoder::default();
+    let (mut printed, mut failed) = (0u64, 0u64);
+    let mut first_failure: Option<String> = None;
+    let report = log.scan(|raw| {
+        if !keep(&raw.channel.topic) {
+            return Ok(());
+        }
+        let t = raw.match_time_ns();
+        let line = if args.json {
+            let mut line = serde_json::json!({ "topic": raw.channel.topic, "log_time_ns": t, "schema": raw.channel.schema_name });
+            match decoder.decode(&raw) {
+                Ok(m) => line["message"] = m,
+                Err(e) => {
+                    failed += 1;
+                    let why = format!("{}: channel {} at {:.6} s: {e}", args.input.display(), raw.channel.topic, t as f64 * 1e-9);
+                    first_failure.get_or_insert(why.clone());
+                    line["error"] = serde_json::json!(why);
+                }
+            }
+            line.to_string()
+        } else {
+            format!("{:>12.6} {} {} {} bytes", t as f64 * 1e-9, raw.channel.topic, raw.channel.schema_name, raw.data.len())
+        };
+        printed += 1;
+        // A closed pipe ends the command (quietly, by SIGPIPE).
+        writeln!(out, "{line}").map_err(|e| crate::log::LogError::Schema { path: "standard output".into(), reason: format!("cannot write: {e}") })
+    })?;
+    out.flush()?;
+    log.require_readable(&report)?;
+    if printed == 0 {
+        bail!("{}: no message on the channels asked for ({} channels in the log)", args.input.display(), report.channels.len());
+    }
+    if let Some(why) = first_failure {
+        bail!("{why} (and {} more messages that did not decode)", failed - 1);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn matches(pattern: &str, topic: &str) -> bool {
     match pattern.strip_suffix('*') {
         Some(prefix) => topic.starts_with(prefix),

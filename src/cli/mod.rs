@@ -62,6 +62,10 @@ pub enum Command {
     /// Copy a log with only some of its channels.
     #[command(after_help = "Examples:\n  mi20 filter logs/match.mcap --exclude /camera/image -o small.mcap\n  mi20 filter logs/match.mcap --topic '/sim/*' --topic /game/events -o truth.mcap")]
     Filter(FilterArgs),
+    /// Print a log's messages, one a line; with --json each decoded through
+    /// its channel's own schema, as one JSON object.
+    #[command(after_help = "Examples:\n  mi20 cat logs/demo-seed7.mcap --topic /game/events --json\n  mi20 cat logs/demo-seed7.mcap --exclude '/camera/*' --json | jq -c .message.header")]
+    Cat(CatArgs),
     /// Re-run a recorded match from a stage on, through swapped-in components.
     #[command(after_help = "Examples:\n  mi20 replay logs/demo.mcap --from estimator --dry-run\n  mi20 replay logs/demo.mcap --from estimator --estimator smoothed -o out.mcap")]
     Replay(ReplayArgs),
@@ -683,6 +687,22 @@ pub struct FilterArgs {
 }
 
 #[derive(Debug, Args)]
+pub struct CatArgs {
+    /// The log to print.
+    pub input: PathBuf,
+    /// Only this channel (repeat for more; a trailing `*` matches a prefix).
+    #[arg(long)]
+    pub topic: Vec<String>,
+    /// Not this channel (repeat for more; a trailing `*` matches a prefix).
+    #[arg(long)]
+    pub exclude: Vec<String>,
+    /// One JSON object a line: topic, log time from the match start (ns),
+    /// schema and the decoded message.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
 pub struct ReplayArgs {
     /// The recorded log.
     pub log: PathBuf,
@@ -796,7 +816,14 @@ impl Command {
     fn reports_only(&self) -> bool {
         matches!(
             self,
-            Command::Info(_) | Command::Explain(_) | Command::Fsm(_) | Command::Stats(_) | Command::Diff(_) | Command::Analyze(_) | Command::Tournament(_)
+            Command::Info(_)
+                | Command::Cat(_)
+                | Command::Explain(_)
+                | Command::Fsm(_)
+                | Command::Stats(_)
+                | Command::Diff(_)
+                | Command::Analyze(_)
+                | Command::Tournament(_)
         )
     }
 }
@@ -824,6 +851,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Recover(args) => recover::run(args),
         Command::Cut(args) => cut::cut(args),
         Command::Filter(args) => cut::filter(args),
+        Command::Cat(args) => cut::cat(args),
         Command::Replay(args) => replay::run(args),
         Command::Radio(args) => radio::run(args),
         Command::Explain(args) => explain::run(args),

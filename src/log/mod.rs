@@ -4,6 +4,7 @@
 //! Every error names the file it is about, and where it can, the channel, the
 //! log time or the byte offset.
 
+pub mod json;
 mod reader;
 mod recover;
 pub mod time;
@@ -11,7 +12,7 @@ mod writer;
 
 use std::path::PathBuf;
 
-pub use reader::{ChannelInfo, Filter, ForeignMsg, LogFile, LoggedMsg, LostSpan, MessageStream, ScanEnd, ScanReport, MAX_CHUNK_BYTES, MAX_COMPRESSION_RATIO};
+pub use reader::{ChannelInfo, Filter, ForeignMsg, LogFile, LoggedMsg, LostSpan, MessageStream, RawMessage, ScanEnd, ScanReport, MAX_CHUNK_BYTES, MAX_COMPRESSION_RATIO};
 pub use recover::{recover, rewrite, RecoveryReport};
 pub use time::MATCH_START_KEY;
 pub use writer::{LogWriter, RecordingMeta, WriterOptions, METADATA_NAME};
