@@ -771,3 +771,45 @@ fn the_demo_cut_from_5_to_10_s_is_read_by_info_stats_and_replay() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(messages(&replayed).iter().any(|m| m.channel == "/replay/strategy/actions"));
 }
+
+/// Every option of every command says what it is for, completions cover
+/// every command, and the man pages carry the exit status.
+#[test]
+fn every_option_has_help_and_completions_and_man_pages_cover_every_command() {
+    use clap::CommandFactory as _;
+    fn walk(cmd: &clap::Command, path: &str, missing: &mut Vec<String>) {
+        for arg in cmd.get_arguments() {
+            let id = arg.get_id().as_str();
+            if id != "help" && id != "version" && arg.get_help().is_none() && arg.get_long_help().is_none() {
+                missing.push(format!("{path} {id}"));
+            }
+        }
+        for sub in cmd.get_subcommands() {
+            walk(sub, &format!("{path} {}", sub.get_name()), missing);
+        }
+    }
+    let cmd = mi20::cli::Cli::command();
+    let mut missing = Vec::new();
+    walk(&cmd, "mi20", &mut missing);
+    assert!(missing.is_empty(), "options without help text: {missing:?}");
+    let names: Vec<&str> = cmd.get_subcommands().map(|c| c.get_name()).collect();
+    for shell in ["bash", "zsh", "fish"] {
+        let o = run(&["completions", shell]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let script = stdout(&o);
+        for name in &names {
+            assert!(script.contains(name), "{shell} completions lack {name}");
+        }
+    }
+    let o = run(&["man"]);
+    assert!(o.status.success() && stdout(&o).starts_with(".ie") && stdout(&o).contains(".TH mi20 1") && stdout(&o).contains("Exit status"), "{}", stderr(&o));
+    let dir = tmp();
+    let o = run(&["man", "--dir", path_str(dir.path())]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for name in &names {
+        let page = std::fs::read_to_string(dir.path().join(format!("mi20-{name}.1"))).unwrap();
+        assert!(page.contains(&format!(".TH mi20-{name} 1")), "{name}: {}", &page[..200.min(page.len())]);
+    }
+    let o = run(&["--help"]);
+    assert!(stdout(&o).contains("Exit status:") && stdout(&o).contains("141"), "{}", stdout(&o));
+}

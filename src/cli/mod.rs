@@ -30,9 +30,17 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 
+/// What mi20's exit status means, for `--help`, the man page and the README.
+pub const EXIT_CODES: &str = "Exit status:
+  0    done
+  1    an error: bad input (the file, channel or field is named), a damaged or unfinished
+       log where a whole one is needed, a failed write, or `info` finding a log unreadable
+  2    the command line is wrong (unknown option, missing argument)
+  141  a report command (info, cat, stats, ...) whose reader went away (SIGPIPE)";
+
 /// Run a FIRA MiroSot robot-soccer team and record every step it takes.
 #[derive(Debug, Parser)]
-#[command(name = "mi20", version, about, long_about = None, propagate_version = true)]
+#[command(name = "mi20", version, about, long_about = None, propagate_version = true, after_help = EXIT_CODES)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -40,6 +48,12 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Print a shell completion script: `mi20 completions bash > /etc/bash_completion.d/mi20`.
+    #[command(after_help = "Examples:\n  mi20 completions bash > ~/.local/share/bash-completion/completions/mi20\n  mi20 completions zsh > ~/.zfunc/_mi20\n  mi20 completions fish > ~/.config/fish/completions/mi20.fish")]
+    Completions(CompletionsArgs),
+    /// Print the man page, or write one page per command into a folder.
+    #[command(after_help = "Examples:\n  mi20 man | man -l -\n  mi20 man --dir /usr/local/share/man/man1")]
+    Man(ManArgs),
     /// Play a match and record every channel to an MCAP log under logs/.
     #[command(after_help = "Examples:\n  mi20 record\n  mi20 record --duration 60 --seed 3 -o logs/long.mcap")]
     Record(RecordArgs),
@@ -134,6 +148,7 @@ pub struct DiffArgs {
     pub a: PathBuf,
     /// The second log.
     pub b: Option<PathBuf>,
+    /// Print one JSON object instead of the text report.
     #[arg(long)]
     pub json: bool,
 }
@@ -207,6 +222,7 @@ pub struct StatsArgs {
     /// One or more logs.
     #[arg(required = true)]
     pub logs: Vec<PathBuf>,
+    /// How to print the statistics: a table, CSV, JSON, or Parquet (with -o).
     #[arg(long, value_enum, default_value = "table")]
     pub format: StatsFormat,
     /// Write to this file instead of standard output (required for parquet).
@@ -238,8 +254,10 @@ pub struct AnalyzeArgs {
     /// Logs, then the SQL file (the last argument ending in .sql).
     #[arg(required = true, num_args = 2..)]
     pub inputs: Vec<PathBuf>,
+    /// How to print the result: a table, CSV, JSON, or Parquet (with -o).
     #[arg(long, value_enum, default_value = "table")]
     pub format: StatsFormat,
+    /// Write to this file instead of standard output (required for parquet).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     #[command(flatten)]
@@ -256,6 +274,7 @@ pub struct LiveArgs {
     /// Serial port of the radio transmitter.
     #[arg(long)]
     pub serial: String,
+    /// The serial port's speed, bits a second.
     #[arg(long, default_value_t = 115_200)]
     pub baud: u32,
     /// Our strategy: a built-in name or a TOML file.
@@ -308,6 +327,7 @@ pub struct ImportVideoArgs {
     pub start: Option<String>,
     #[command(flatten)]
     pub field: FieldArg,
+    /// The log to write.
     #[arg(short, long)]
     pub output: PathBuf,
     #[command(flatten)]
@@ -400,6 +420,7 @@ pub struct ColoursArgs {
 pub struct DeadTimeArgs {
     /// A log with /motion/velocities (the control history) and /vision/snapshot.
     pub log: PathBuf,
+    /// Print one JSON object instead of the text report.
     #[arg(long)]
     pub json: bool,
     /// Longest lag to search, ms.
@@ -422,6 +443,7 @@ pub struct VisionArgs {
     /// Vision calibration (colours, field corners, our colour) [default: the synthetic camera's].
     #[arg(long)]
     pub calibration: Option<PathBuf>,
+    /// Print one JSON object (with vision's health) instead of the text report.
     #[arg(long)]
     pub json: bool,
     /// Write the picture with what vision found drawn on it.
@@ -450,6 +472,7 @@ pub struct FsmArgs {
     /// Draw only this role.
     #[arg(long)]
     pub role: Option<String>,
+    /// Graphviz dot or Mermaid.
     #[arg(long, value_enum, default_value = "dot")]
     pub format: DrawFormatArg,
 }
@@ -687,6 +710,23 @@ pub struct FilterArgs {
 }
 
 #[derive(Debug, Args)]
+pub struct CompletionsArgs {
+    /// The shell to complete for.
+    #[arg(value_enum)]
+    pub shell: clap_complete::Shell,
+}
+
+#[derive(Debug, Args)]
+pub struct ManArgs {
+    /// Write mi20.1 and one mi20-COMMAND.1 per command into this folder
+    /// instead of printing mi20.1.
+    #[arg(long, value_name = "DIR")]
+    pub dir: Option<PathBuf>,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+#[derive(Debug, Args)]
 pub struct CatArgs {
     /// The log to print.
     pub input: PathBuf,
@@ -741,6 +781,7 @@ pub struct RadioArgs {
     /// Serial port of the radio transmitter.
     #[arg(long)]
     pub serial: String,
+    /// The serial port's speed, bits a second.
     #[arg(long, default_value_t = 115_200)]
     pub baud: u32,
     /// Left wheel speed in mm/s.
@@ -818,6 +859,7 @@ impl Command {
             self,
             Command::Info(_)
                 | Command::Cat(_)
+                | Command::Completions(_)
                 | Command::Explain(_)
                 | Command::Fsm(_)
                 | Command::Stats(_)
@@ -845,6 +887,12 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
     match cli.command {
         Command::Record(args) => record::run(args),
+        Command::Completions(args) => {
+            use clap::CommandFactory as _;
+            clap_complete::generate(args.shell, &mut Cli::command(), "mi20", &mut std::io::stdout());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Man(args) => man(args),
         Command::Info(args) => info::run(args),
         Command::View(args) => view::run(args),
         Command::Tournament(args) => tournament::run(args),
@@ -867,4 +915,34 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Diff(args) => diff::run(args),
         Command::Analyze(args) => analyze::run(args),
     }
+}
+
+/// `mi20 man`: the man page of mi20 (with the exit status), and with
+/// `--dir` one page per command.
+fn man(args: ManArgs) -> anyhow::Result<ExitCode> {
+    use clap::CommandFactory as _;
+    let cmd = Cli::command();
+    let render = |cmd: clap::Command| -> anyhow::Result<Vec<u8>> {
+        let mut page = Vec::new();
+        clap_mangen::Man::new(cmd).render(&mut page)?;
+        Ok(page)
+    };
+    let Some(dir) = args.dir else {
+        std::io::Write::write_all(&mut std::io::stdout(), &render(cmd)?)?;
+        return Ok(ExitCode::SUCCESS);
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| anyhow::anyhow!("{}: cannot create the folder: {e}", dir.display()))?;
+    let mut pages = vec![("mi20".to_owned(), cmd.clone())];
+    for sub in cmd.get_subcommands() {
+        let name = format!("mi20-{}", sub.get_name());
+        let bin = format!("mi20 {}", sub.get_name());
+        pages.push((name.clone(), sub.clone().display_name(name).bin_name(bin).version(env!("CARGO_PKG_VERSION"))));
+    }
+    for (name, page) in pages {
+        let path = dir.join(format!("{name}.1"));
+        let text = render(page)?;
+        output::write_file(&path, &[], args.force, |partial| std::fs::write(partial, &text).map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", partial.display())))?;
+    }
+    println!("written:  {} pages to {}", cmd.get_subcommands().count() + 1, dir.display());
+    Ok(ExitCode::SUCCESS)
 }
