@@ -330,14 +330,7 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
     })?;
     if let Some(path) = &args.preview {
         let painted = preview(&images[0], &lut)?;
-        super::output::write_file(path, &inputs, args.force, |partial| {
-            let ok = opencv::imgcodecs::imwrite(&partial.display().to_string(), &painted, &opencv::core::Vector::new())
-                .with_context(|| format!("{}: cannot write the preview", path.display()))?;
-            if !ok {
-                anyhow::bail!("{}: OpenCV could not write the preview as {:?}; name a .png or .jpg file", path.display(), path.extension().unwrap_or_default());
-            }
-            Ok(())
-        })?;
+        super::output::write_picture(path, &inputs, args.force, &painted, "the preview")?;
     }
     for (name, ranges) in &cal.classes {
         let covers = shares.get(name).map_or(String::new(), |s| s.iter().map(|v| format!("{v:.2} %")).collect::<Vec<_>>().join(", "));
@@ -478,14 +471,7 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(path) = &args.check {
         let drawn = draw_field(&pictures[0].1, &mapping)?;
-        super::output::write_file(path, &inputs, args.force, |partial| {
-            let ok = opencv::imgcodecs::imwrite(&partial.display().to_string(), &drawn, &opencv::core::Vector::new())
-                .with_context(|| format!("{}: cannot write the check picture", path.display()))?;
-            if !ok {
-                anyhow::bail!("{}: OpenCV could not write the check picture as {:?}; name a .png or .jpg file", path.display(), path.extension().unwrap_or_default());
-            }
-            Ok(())
-        })?;
+        super::output::write_picture(path, &inputs, args.force, &drawn, "the check picture")?;
         println!("check:       {}", path.display());
     }
     println!("written: {}", args.output.display());

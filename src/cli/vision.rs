@@ -25,14 +25,7 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
     if let Some(out) = &args.debug_image {
         let drawn = debug::overlay(&image, &seen, vision.mapping())?;
         let inputs: Vec<&std::path::Path> = [args.image.as_path()].into_iter().chain(args.calibration.as_deref()).collect();
-        super::output::write_file(out, &inputs, args.force, |partial| {
-            let ok = opencv::imgcodecs::imwrite(&partial.display().to_string(), &drawn, &opencv::core::Vector::new())
-                .with_context(|| format!("{}: cannot write the debug image", out.display()))?;
-            if !ok {
-                anyhow::bail!("{}: OpenCV could not write the debug image as {:?}; name a .png or .jpg file", out.display(), out.extension().unwrap_or_default());
-            }
-            Ok(())
-        })?;
+        super::output::write_picture(out, &inputs, args.force, &drawn, "the debug image")?;
     }
     let s = &seen.snapshot;
     if args.json {

@@ -141,41 +141,32 @@ pub fn find_field(image: &Mat, fit_lens: bool) -> Result<FoundField, VisionError
     let along_top = (bx + bw * 18 / 100, bx + bw * 82 / 100);
     let (band_lo, band_hi) = (by + bh * 10 / 100, by + bh * 90 / 100);
     let goal_half = f64::from(bh) * 0.17;
+    // The inner edge along one line of pixels: from `start`, step by
+    // `step` to the first white pixel of the walls, then to the end of its
+    // run. Returns the edge (between the last white pixel and the next) and
+    // the run's length.
+    let inside = |x: i32, y: i32| x >= bx && x < bx + bw && y >= by && y < by + bh;
+    let edge = |(mut x, mut y): (i32, i32), (dx, dy): (i32, i32)| -> Option<(f64, f64, i32)> {
+        while inside(x, y) && !on(x, y) {
+            (x, y) = (x + dx, y + dy);
+        }
+        let first = (x, y);
+        while inside(x, y) && on(x, y) {
+            (x, y) = (x + dx, y + dy);
+        }
+        let run = (x - first.0).abs() + (y - first.1).abs();
+        (run > 0 && inside(x, y)).then(|| (f64::from(x) - 0.5 * f64::from(dx), f64::from(y) - 0.5 * f64::from(dy), run))
+    };
     let mut walls: [Vec<(f64, f64, i32)>; 4] = Default::default();
-    // Top and bottom: scan each column inwards to the end of the first white run.
+    // Top and bottom: each column scanned inwards.
     for x in along_top.0..along_top.1 {
-        for (side, start, step) in [(0usize, by, 1i32), (2, by + bh - 1, -1)] {
-            let mut y = start;
-            while y >= by && y < by + bh && !on(x, y) {
-                y += step;
-            }
-            let first = y;
-            while y >= by && y < by + bh && on(x, y) {
-                y += step;
-            }
-            if y != first && y >= by && y < by + bh {
-                walls[side].push((f64::from(x), f64::from(y) - 0.5 * f64::from(step), (y - first).abs()));
-            }
-        }
+        walls[0].extend(edge((x, by), (0, 1)));
+        walls[2].extend(edge((x, by + bh - 1), (0, -1)));
     }
-    // Left and right: scan each row inwards, above and below the goal.
-    for y in band_lo..band_hi {
-        if (f64::from(y) - cy).abs() < goal_half {
-            continue;
-        }
-        for (side, start, step) in [(3usize, bx, 1i32), (1, bx + bw - 1, -1)] {
-            let mut x = start;
-            while x >= bx && x < bx + bw && !on(x, y) {
-                x += step;
-            }
-            let first = x;
-            while x >= bx && x < bx + bw && on(x, y) {
-                x += step;
-            }
-            if x != first && x >= bx && x < bx + bw {
-                walls[side].push((f64::from(x) - 0.5 * f64::from(step), f64::from(y), (x - first).abs()));
-            }
-        }
+    // Left and right: each row scanned inwards, above and below the goal.
+    for y in (band_lo..band_hi).filter(|&y| (f64::from(y) - cy).abs() >= goal_half) {
+        walls[3].extend(edge((bx, y), (1, 0)));
+        walls[1].extend(edge((bx + bw - 1, y), (-1, 0)));
     }
     for (side, points) in walls.iter_mut().enumerate() {
         // Where a field line meets the wall, the white run goes on along it.
