@@ -950,3 +950,33 @@ fn export_video_of_the_demo_has_every_camera_frame_and_a_headless_log_a_drawn_to
     let o = mi20(&["export", "video", top.to_str().unwrap(), "-o", dir.path().join("x.mp4").to_str().unwrap()]);
     assert!(o.status.code() == Some(1) && String::from_utf8_lossy(&o.stderr).contains("top.avi"), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn a_vss_three_a_side_team_is_described_and_read_as_three_robots() {
+    // The VSS-style file cut to three robots a side, as VSS plays.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/footage/vss-layout.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    let three = text[..text.find("[[ours.robots]]\nid = 3").unwrap()].to_owned() + &text[text.find("[theirs]").unwrap()..];
+    let cal = mi20::vision::calibration::VisionCalibration::parse("vss-3v3.toml", &three).unwrap();
+    let tops = cal.tops.clone().unwrap();
+    assert_eq!(tops.ours.robots.len(), 3);
+    let camera = SyntheticCamera::with_tops(CameraConfig { seed: 50, ..CameraConfig::default() }, tops).unwrap();
+    let vision = Vision::new(cal.config_for(640, 480).unwrap()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5000);
+    let (mut right, mut opponents_right) = (0, 0);
+    for frame in 0..20 {
+        let mut truth = random_scene(&mut rng);
+        truth.robots.retain(|r| r.robot_id < 3);
+        let img = decode_image(&SyntheticCamera::encode_jpeg(&camera.render(&truth, frame).unwrap(), 90).unwrap()).unwrap();
+        let seen = vision.process(&img, &Ctx::new(frame, 0)).unwrap();
+        assert_eq!(seen.snapshot.robots.iter().map(|r| r.robot_id).collect::<Vec<_>>(), vec![0, 1, 2], "one detection per described robot");
+        assert_eq!(seen.expected_opponents, 3);
+        opponents_right += u32::from(seen.snapshot.opponents.len() == 3);
+        for t in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
+            let p = t.pose.unwrap();
+            let d = &seen.snapshot.robots[t.robot_id as usize];
+            right += u32::from(d.seen && d.pose.is_some_and(|q| (q.x_mm - p.x_mm).hypot(q.y_mm - p.y_mm) < 10.0));
+        }
+    }
+    assert_eq!((right, opponents_right), (60, 20), "three robots a side over 20 frames");
+}
