@@ -340,3 +340,43 @@ fn dead_time_from_another_teams_identification_run_at_60_and_15_hz() {
     assert_eq!(e["commands_at_frame_times"], true, "{e}");
     assert!(stdout(&run(&["calibrate", "dead-time", path_str(&log)])).contains("warning: the commands' log times are the frames' times"));
 }
+
+/// Parquet that mi20 writes opens in pyarrow 12 (before string views) and
+/// in DuckDB, from a venv `.ci/install` makes.
+#[test]
+fn parquet_exports_open_in_pyarrow_12_and_duckdb() {
+    let venv = std::env::var("MI20_PYARROW12_VENV").map(std::path::PathBuf::from).unwrap_or_else(|_| {
+        std::path::PathBuf::from(std::env::var("HOME").unwrap()).join(".cache/mi20/pyarrow12")
+    });
+    let python = venv.join("bin/python");
+    assert!(python.exists(), "{}: no pyarrow 12 venv; run .ci/install", venv.display());
+    let dir = tmp();
+    let export = in_dir(&dir, "export");
+    let o = run(&["stats", path_str(&demo()), "--export", path_str(&export)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary = in_dir(&dir, "summary.parquet");
+    let o = run(&["stats", path_str(&demo()), "--format", "parquet", "-o", path_str(&summary)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let shard = in_dir(&dir, "shards");
+    let o = run(&["tournament", "--home", "ball-chaser", "--away", "ball-chaser", "--matches", "2", "--duration", "5", "--shard", "0/1", "--export", path_str(&shard)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let script = r#"
+import sys, glob, pyarrow, pyarrow.parquet as pq, duckdb
+assert pyarrow.__version__ == "12.0.1", pyarrow.__version__
+for path in sys.argv[1:]:
+    t = pq.read_table(path)
+    n = duckdb.sql(f"select count(*) from read_parquet('{path}')").fetchone()[0]
+    assert n == t.num_rows, (path, n, t.num_rows)
+    print(path.rsplit("/", 1)[-1], t.num_rows, t.num_columns)
+"#;
+    let mut files: Vec<String> = std::fs::read_dir(&export).unwrap().map(|e| e.unwrap().path().display().to_string()).collect();
+    files.extend(std::fs::read_dir(&shard).unwrap().map(|e| e.unwrap().path().display().to_string()));
+    files.push(path_str(&summary).to_owned());
+    files.sort();
+    let o = Command::new(&python).arg("-c").arg(script).args(&files).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = String::from_utf8_lossy(&o.stdout);
+    println!("{read}");
+    assert_eq!(read.lines().count(), files.len());
+    assert!(read.lines().any(|l| l.starts_with("decisions.parquet 3335 ")), "{read}");
+}

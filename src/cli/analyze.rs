@@ -33,17 +33,17 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
         let why = if empty.is_empty() { "every table has rows; the query's conditions matched none".to_owned() } else { format!("empty tables: {}", empty.join(", ")) };
         eprintln!("{}: no rows ({why})", sql_path.display());
     }
-    if args.output.is_none() && args.format == StatsFormat::Parquet {
-        anyhow::bail!("--format parquet needs -o FILE");
+    if args.format == StatsFormat::Parquet {
+        let Some(path) = &args.output else { anyhow::bail!("--format parquet needs -o FILE") };
+        super::output::write_file(path, &inputs, args.force, |partial| super::stats::write_parquet_oldest(&mut result, partial))?;
+        return Ok(ExitCode::SUCCESS);
     }
     let mut out = super::output::Destination::open(args.output.as_deref(), &inputs, args.force)?;
     match args.format {
         StatsFormat::Table => writeln!(out, "{result}")?,
         StatsFormat::Csv => CsvWriter::new(&mut out).finish(&mut result)?,
         StatsFormat::Json => JsonWriter::new(&mut out).with_json_format(JsonFormat::Json).finish(&mut result)?,
-        StatsFormat::Parquet => {
-            ParquetWriter::new(&mut out).finish(&mut result)?;
-        }
+        StatsFormat::Parquet => unreachable!("written above"),
     }
     out.finish()?;
     Ok(ExitCode::SUCCESS)

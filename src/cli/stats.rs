@@ -30,16 +30,15 @@ pub fn run(args: StatsArgs) -> anyhow::Result<ExitCode> {
         std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
         for (name, mut table) in tables.into_frames()? {
             let path = dir.join(format!("{name}.parquet"));
-            write_file(&path, &inputs, args.force, |partial| {
-                let file = std::fs::File::create(partial).with_context(|| format!("{}: cannot create", partial.display()))?;
-                ParquetWriter::new(file).finish(&mut table)?;
-                Ok(())
-            })?;
+            write_file(&path, &inputs, args.force, |partial| write_parquet_oldest(&mut table, partial))?;
         }
         eprintln!("exported {} to {}", TABLES.join(", "), dir.display());
     }
-    if args.output.is_none() && args.format == StatsFormat::Parquet {
-        anyhow::bail!("--format parquet needs -o FILE");
+    if args.format == StatsFormat::Parquet {
+        let Some(path) = &args.output else { anyhow::bail!("--format parquet needs -o FILE") };
+        let mut table = summary_table(&all)?;
+        write_file(path, &inputs, args.force, |partial| write_parquet_oldest(&mut table, partial))?;
+        return Ok(ExitCode::SUCCESS);
     }
     let mut out = Destination::open(args.output.as_deref(), &inputs, args.force)?;
     match args.format {
@@ -76,10 +75,7 @@ pub fn run(args: StatsArgs) -> anyhow::Result<ExitCode> {
             let mut table = summary_table(&all)?;
             CsvWriter::new(&mut out).finish(&mut table)?;
         }
-        StatsFormat::Parquet => {
-            let mut table = summary_table(&all)?;
-            ParquetWriter::new(&mut out).finish(&mut table)?;
-        }
+        StatsFormat::Parquet => unreachable!("written above"),
     }
     out.finish()?;
     Ok(ExitCode::SUCCESS)
@@ -186,5 +182,22 @@ pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> an
         "  thresholds  shot {:.0} mm/s (placed above {:.0}), contact {:.1} mm, possession {:.0}/{:.0} mm, lapsing after {:.1} s",
         th.shot_speed_mm_s, th.placed_speed_mm_s, th.contact_mm, th.possession_near_mm, th.possession_far_mm, th.possession_lapse_s
     )?;
+    Ok(())
+}
+
+/// Write `table` as Parquet at polars' oldest compatibility level (plain
+/// strings, no string views), so pyarrow before 15 reads it. Polars' eager
+/// `ParquetWriter` always writes the newest level; its streaming sink takes
+/// the level from the options, oldest by default.
+pub fn write_parquet_oldest(table: &mut DataFrame, path: &std::path::Path) -> anyhow::Result<()> {
+    // The sink writes where it is told: the caller's partial file.
+    let target = SinkTarget::Path(PlRefPath::from(path.to_str().ok_or_else(|| anyhow::anyhow!("{}: not a UTF-8 path", path.display()))?));
+    let options = ParquetWriteOptions { compat_level: Some(CompatLevel::oldest()), ..ParquetWriteOptions::default() };
+    table
+        .clone()
+        .lazy()
+        .sink(SinkDestination::File { target }, FileWriteFormat::Parquet(std::sync::Arc::new(options)), UnifiedSinkArgs::default())?
+        .collect()
+        .map_err(|e| anyhow::anyhow!("{}: cannot write Parquet: {e}", path.display()))?;
     Ok(())
 }

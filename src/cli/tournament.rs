@@ -17,7 +17,7 @@ use crate::pipeline::{registry, SimMatch};
 use crate::runtime::VecSink;
 use crate::stats::shards::{self, MatchRow, Shard};
 use crate::stats::tournament::{summarise, verdict, Estimate, Tournament};
-use polars::prelude::{ParquetReader, ParquetWriter, SerReader};
+use polars::prelude::{ParquetReader, SerReader};
 use crate::stats::{MatchStats, MatchTally};
 
 /// One headless match of `home` against `away` with `seed`.
@@ -88,11 +88,7 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
         let rows: Vec<MatchRow> =
             seeds.iter().zip(&stats).map(|(&seed, s)| MatchRow { seed, home: home_name.clone(), away: away_name.clone(), stats: s.clone() }).collect();
         let mut frame = shards::to_frame(&rows)?;
-        super::output::write_file(path, &[], args.force, |partial| {
-            let file = std::fs::File::create(partial).with_context(|| format!("{}: cannot create", partial.display()))?;
-            ParquetWriter::new(file).finish(&mut frame)?;
-            Ok(())
-        })?;
+        super::output::write_file(path, &[], args.force, |partial| super::stats::write_parquet_oldest(&mut frame, partial))?;
         eprintln!("exported {} matches to {}", rows.len(), path.display());
     }
     if seeds.len() < 2 {
