@@ -35,14 +35,14 @@ pub fn cut(args: CutArgs) -> anyhow::Result<ExitCode> {
 }
 
 pub fn filter(args: FilterArgs) -> anyhow::Result<ExitCode> {
-    if args.topic.is_empty() && args.exclude.is_empty() {
+    if args.channels.topic.is_empty() && args.channels.exclude.is_empty() {
         bail!("say which channels to keep (--topic) or to drop (--exclude)");
     }
     let log = LogFile::open(&args.input)?;
     // A pattern that names no channel of the log is a typo: refuse it
     // before writing anything, with the channels there are.
     if let Some(topics) = log.summary_topics() {
-        for pattern in args.topic.iter().chain(&args.exclude) {
+        for pattern in args.channels.topic.iter().chain(&args.channels.exclude) {
             if !topics.iter().any(|t| matches(pattern, t)) {
                 bail!(
                     "{}: no channel matches {pattern:?}; the log has {}",
@@ -52,12 +52,9 @@ pub fn filter(args: FilterArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    let keep = |topic: &str| {
-        (args.topic.is_empty() || args.topic.iter().any(|p| matches(p, topic))) && !args.exclude.iter().any(|p| matches(p, topic))
-    };
-    let note = record("mi20.filter", &args.input, [("topics", args.topic.join(" ")), ("excluded", args.exclude.join(" "))]);
+    let note = record("mi20.filter", &args.input, [("topics", args.channels.topic.join(" ")), ("excluded", args.channels.exclude.join(" "))]);
     let out = super::output::Output::create(&args.output, &[args.input.as_path()], args.force)?;
-    let r = rewrite(&log, out.partial(), "filter", |c| keep(&c.topic), |_| true, Some(note))?;
+    let r = rewrite(&log, out.partial(), "filter", |c| args.channels.keeps(&c.topic), |_| true, Some(note))?;
     if r.messages_recovered == 0 {
         bail!("{}: the filter keeps no message; nothing was written", args.input.display());
     }
@@ -69,21 +66,15 @@ pub fn filter(args: FilterArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Whether `topic` matches `pattern`: the same topic, or, for a pattern
-/// ending in `*`, any topic that begins with what comes before it
-/// (`/camera/*`).
 pub fn cat(args: super::CatArgs) -> anyhow::Result<ExitCode> {
     use std::io::Write as _;
     let log = crate::log::LogFile::open(&args.input)?;
-    let keep = |topic: &str| {
-        (args.topic.is_empty() || args.topic.iter().any(|p| matches(p, topic))) && !args.exclude.iter().any(|p| matches(p, topic))
-    };
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     let mut decoder = crate::log::json::JsonDecoder::default();
     let (mut printed, mut failed) = (0u64, 0u64);
     let mut first_failure: Option<String> = None;
     let report = log.scan(|raw| {
-        if !keep(&raw.channel.topic) {
+        if !args.channels.keeps(&raw.channel.topic) {
             return Ok(());
         }
         let t = raw.match_time_ns();
@@ -117,6 +108,9 @@ pub fn cat(args: super::CatArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Whether `topic` matches `pattern`: the same topic, or, for a pattern
+/// ending in `*`, any topic that begins with what comes before it
+/// (`/camera/*`).
 fn matches(pattern: &str, topic: &str) -> bool {
     match pattern.strip_suffix('*') {
         Some(prefix) => topic.starts_with(prefix),
@@ -147,4 +141,12 @@ fn report(tool: &str, input: &Path, r: &RecoveryReport, output: &Path) {
         );
     }
     println!("written:  {}", output.display());
+}
+
+impl super::ChannelArgs {
+    /// Whether a channel passes `--topic` (all do without one) and not
+    /// `--exclude`.
+    pub fn keeps(&self, topic: &str) -> bool {
+        (self.topic.is_empty() || self.topic.iter().any(|p| matches(p, topic))) && !self.exclude.iter().any(|p| matches(p, topic))
+    }
 }

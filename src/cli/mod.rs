@@ -696,12 +696,8 @@ pub struct CutArgs {
 pub struct FilterArgs {
     /// The log to filter.
     pub input: PathBuf,
-    /// Keep only this channel (repeat for more; a trailing `*` matches a prefix, as in `/camera/*`).
-    #[arg(long)]
-    pub topic: Vec<String>,
-    /// Drop this channel (repeat for more; a trailing `*` matches a prefix).
-    #[arg(long)]
-    pub exclude: Vec<String>,
+    #[command(flatten)]
+    pub channels: ChannelArgs,
     /// Where to write the filtered log.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -726,16 +722,23 @@ pub struct ManArgs {
     pub force: ForceArg,
 }
 
+/// Which channels a log tool takes (`filter`, `cat`).
 #[derive(Debug, Args)]
-pub struct CatArgs {
-    /// The log to print.
-    pub input: PathBuf,
-    /// Only this channel (repeat for more; a trailing `*` matches a prefix).
+pub struct ChannelArgs {
+    /// Only this channel (repeat for more; a trailing `*` matches a prefix, as in `/camera/*`).
     #[arg(long)]
     pub topic: Vec<String>,
     /// Not this channel (repeat for more; a trailing `*` matches a prefix).
     #[arg(long)]
     pub exclude: Vec<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct CatArgs {
+    /// The log to print.
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub channels: ChannelArgs,
     /// One JSON object a line: topic, log time from the match start (ns),
     /// schema and the decoded message.
     #[arg(long)]
