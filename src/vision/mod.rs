@@ -176,50 +176,40 @@ impl Vision {
         let lut = cfg.colours.lut()?;
         let mapping = cfg.field.mapping()?;
         cfg.tops.check("the vision description")?;
-        let missing = |name: &str, by: &str| VisionError::Geometry(format!("colour class {name:?} ({by}) is not in the colour calibration"));
-        for (name, by) in cfg.needed_classes() {
-            lut.index_of(name).filter(|_| cfg.colours.classes.contains_key(name)).ok_or_else(|| missing(name, &by))?;
-        }
-        let (our_team, their_team) = cfg.team_classes();
+        // A class's index, if the calibration gives it boxes.
         let class = |n: &str| lut.index_of(n).filter(|_| cfg.colours.classes.contains_key(n));
-        let ours = TeamModel::compile(&cfg.tops.ours, class(our_team).ok_or_else(|| missing(our_team, "ours.team_patch"))?, class)
-            .map_err(|e| VisionError::Geometry(format!("ours: {e}")))?;
-        let theirs = class(their_team).ok_or_else(|| missing(their_team, "theirs.team_patch"))?;
-        let ball = class("ball").ok_or_else(|| missing("ball", "the ball"))?;
-        // Expected areas in pixels at the scale of the field centre: the
-        // ball, and every patch either team's tops describe.
+        for (name, by) in cfg.needed_classes() {
+            if class(name).is_none() {
+                return Err(VisionError::Geometry(format!("colour class {name:?} ({by}) is not in the colour calibration")));
+            }
+        }
+        // Every needed class is there now.
+        let (our_team, their_team) = cfg.team_classes();
+        let index = |n: &str| class(n).unwrap_or_default();
+        let ours = TeamModel::compile(&cfg.tops.ours, index(our_team), class).map_err(|e| VisionError::Geometry(format!("ours: {e}")))?;
+        let (theirs, ball) = (index(their_team), index("ball"));
+        // Per class index: the expected areas in pixels at the scale of the
+        // field centre (of the ball, and of every patch either team's tops
+        // describe), and the height above the floor.
         let s = mapping.scale_at(0.0, 0.0);
         let px = |mm2: f64| mm2 * s * s;
         let ball_px = px(std::f64::consts::PI * BALL_RADIUS_MM * BALL_RADIUS_MM);
-        let mut areas: Vec<Option<(f64, f64)>> = Vec::new();
-        let mut expect = |c: Option<u8>, a: f64| {
-            if let Some(c) = c {
-                let c = usize::from(c);
-                if areas.len() <= c {
-                    areas.resize(c + 1, None);
+        let mut areas: Vec<Option<(f64, f64)>> = vec![None; 256];
+        let mut heights = vec![0.0; 256];
+        for (tops, team) in [(&cfg.tops.theirs, their_team), (&cfg.tops.ours, our_team)] {
+            for (name, p) in tops.all_patches(team) {
+                if let Some(c) = class(name).map(usize::from) {
+                    let a = px(p.area_mm2());
+                    areas[c] = Some(areas[c].map_or((a, a), |(lo, hi)| (lo.min(a), hi.max(a))));
+                    heights[c] = tops.height_mm;
                 }
-                areas[c] = Some(areas[c].map_or((a, a), |(lo, hi): (f64, f64)| (lo.min(a), hi.max(a))));
             }
-        };
-        expect(Some(ball), ball_px);
-        for (name, p) in cfg.tops.ours.all_patches(our_team).chain(cfg.tops.theirs.all_patches(their_team)) {
-            expect(class(name), px(p.area_mm2()));
         }
+        areas[usize::from(ball)] = Some((ball_px, ball_px));
+        heights[usize::from(ball)] = BALL_RADIUS_MM;
         let limits = areas.into_iter().map(|a| a.map(|(lo, hi)| (cfg.sizes.min_share * lo, cfg.sizes.max_share * hi))).collect();
         let spans = field_spans(&mapping, &cfg.field, cfg.tops.ours.height_mm.max(cfg.tops.theirs.height_mm))?;
         let own_top_mm = cfg.tops.ours.all_patches(our_team).map(|(_, p)| p.centre().0.hypot(p.centre().1)).fold(0.0, f64::max) + 10.0;
-        let mut heights = vec![0.0; 256];
-        for (name, _) in cfg.tops.theirs.all_patches(their_team) {
-            if let Some(c) = class(name) {
-                heights[usize::from(c)] = cfg.tops.theirs.height_mm;
-            }
-        }
-        for (name, _) in cfg.tops.ours.all_patches(our_team) {
-            if let Some(c) = class(name) {
-                heights[usize::from(c)] = cfg.tops.ours.height_mm;
-            }
-        }
-        heights[usize::from(ball)] = BALL_RADIUS_MM;
         Ok(Vision { cfg, lut, mapping, ours, theirs, ball, ball_px, limits, spans, own_top_mm, heights })
     }
 
@@ -501,14 +491,14 @@ impl PixelVision {
     }
 
 
+    /// Without a given field, an image of another size gets the default
+    /// calibration for its size; with one, [`Vision::process_near`] refuses
+    /// it.
     fn fit_to(&mut self, image: &Mat) -> Result<(), VisionError> {
         let (w, h) = (image.cols() as u32, image.rows() as u32);
         let f = &self.vision.cfg.field;
-        if (f.width_px, f.height_px) == (w, h) {
+        if (f.width_px, f.height_px) == (w, h) || self.explicit_field {
             return Ok(());
-        }
-        if self.explicit_field {
-            return Err(VisionError::Geometry(format!("the field calibration is for {}x{} images, this one is {w}x{h}", f.width_px, f.height_px)));
         }
         let mut cfg = self.vision.cfg.clone();
         cfg.field = FieldCalibration::default_for(w, h);
