@@ -34,6 +34,17 @@ pub const FRAME_PERIOD_NS: u64 = 30_000_000;
 /// Typical dead time between a command and its effect on the camera image.
 pub const DEAD_TIME_FRAMES: u32 = 3;
 
+/// The playing surface and both goals grown by `margin_mm` on every side,
+/// as one closed outline (no corner triangles): a field of half length `l`
+/// and half width `w`. What the camera's mask covers and what the
+/// synthetic camera keeps black inside a surround.
+pub fn grown_outline(l: f64, w: f64, margin_mm: f64) -> [(f64, f64); 12] {
+    let m = margin_mm;
+    let (gl, gw) = (l + GOAL_DEPTH_MM + m, GOAL_WIDTH_MM / 2.0 + m);
+    let (l, w) = (l + m, w + m);
+    [(-l, w), (l, w), (l, gw), (gl, gw), (gl, -gw), (l, -gw), (l, -w), (-l, -w), (-l, -gw), (-gl, -gw), (-gl, gw), (-l, gw)]
+}
+
 /// The field's walls as one closed outline, counter-clockwise, in mm: the
 /// corner triangles cut the corners and each goal is a pocket with a back
 /// wall.

@@ -364,9 +364,7 @@ impl SyntheticCamera {
         }
         // The playing surface and the goals black, to 35 mm beyond the wall
         // lines: the 25 mm walls and their shadow.
-        let (l, wd) = (HALF_LENGTH_MM + 35.0, HALF_WIDTH_MM + 35.0);
-        let (gl, gw) = (HALF_LENGTH_MM + GOAL_DEPTH_MM + 35.0, GOAL_WIDTH_MM / 2.0 + 35.0);
-        let inside = [(-l, wd), (l, wd), (l, gw), (gl, gw), (gl, -gw), (l, -gw), (l, -wd), (-l, -wd), (-l, -gw), (-gl, -gw), (-gl, gw), (-l, gw)];
+        let inside = grown_outline(HALF_LENGTH_MM, HALF_WIDTH_MM, 35.0);
         // Seen from a camera at a height, the 50 mm walls hide the floor
         // just beyond them.
         let pts: Vector<Point> = inside

@@ -364,12 +364,9 @@ impl Vision {
 /// grown by [`MASK_MARGIN_MM`], through the lens, and with a camera height
 /// grown further by where a top `top_mm` high at the walls appears.
 fn field_spans(mapping: &Mapping, field: &FieldCalibration, top_mm: f64) -> Result<Vec<(u32, u32)>, VisionError> {
-    use crate::field::{GOAL_DEPTH_MM, GOAL_WIDTH_MM, HALF_LENGTH_MM, HALF_WIDTH_MM};
+    use crate::field::{HALF_LENGTH_MM, HALF_WIDTH_MM};
     let (l, w) = field.size_mm.map_or((HALF_LENGTH_MM, HALF_WIDTH_MM), |(l, w)| (l / 2.0, w / 2.0));
-    let m = MASK_MARGIN_MM;
-    let (gl, gw) = (l + GOAL_DEPTH_MM + m, GOAL_WIDTH_MM / 2.0 + m);
-    let (l, w) = (l + m, w + m);
-    let corners = [(-l, w), (l, w), (l, gw), (gl, gw), (gl, -gw), (l, -gw), (l, -w), (-l, -w), (-l, -gw), (-gl, -gw), (-gl, gw), (-l, gw)];
+    let corners = crate::field::grown_outline(l, w, MASK_MARGIN_MM);
     // Each edge in 10 mm steps, so a bending lens bends the outline too.
     let mut outline: Vector<opencv::core::Point> = Vector::new();
     for (i, a) in corners.iter().enumerate() {
