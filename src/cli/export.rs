@@ -158,32 +158,13 @@ fn truth_of_snapshot(s: &Snapshot) -> SimTruth {
     SimTruth { header: s.header, robots, ball, dead_time_s: 0.0 }
 }
 
-/// Vision's snapshot over a frame: our robots (ring, heading, id), the
-/// opponents (cross), the ball (ring), and the match time.
+/// Vision's snapshot over a frame, as the debug image draws it, and the
+/// match time.
 fn draw_overlay(img: &mut Mat, snapshot: Option<&Snapshot>, mapping: &Mapping, t_ns: u64) -> anyhow::Result<()> {
-    let white = Scalar::all(255.0);
-    let orange = Scalar::new(0.0, 140.0, 255.0, 0.0);
-    let cyan = Scalar::new(255.0, 255.0, 0.0, 0.0);
-    let at = |x: f64, y: f64| {
-        let (u, v) = mapping.to_pixel(x, y);
-        Point::new(u.round() as i32, v.round() as i32)
-    };
     if let Some(s) = snapshot {
-        for r in s.robots.iter().filter(|r| r.seen) {
-            let Some(p) = r.pose else { continue };
-            let c = at(p.x_mm, p.y_mm);
-            imgproc::circle(img, c, 11, white, 1, LINE_AA, 0)?;
-            imgproc::line(img, c, at(p.x_mm + 60.0 * p.theta_rad.cos(), p.y_mm + 60.0 * p.theta_rad.sin()), white, 1, LINE_AA, 0)?;
-            imgproc::put_text(img, &r.robot_id.to_string(), Point::new(c.x + 10, c.y - 10), imgproc::FONT_HERSHEY_SIMPLEX, 0.45, white, 1, LINE_AA, false)?;
-        }
-        for o in s.opponents.iter().filter_map(|o| o.position) {
-            imgproc::draw_marker(img, at(o.x_mm, o.y_mm), cyan, imgproc::MARKER_TILTED_CROSS, 14, 1, imgproc::LINE_8)?;
-        }
-        if let Some(b) = s.ball.as_ref().filter(|b| b.seen).and_then(|b| b.position) {
-            imgproc::circle(img, at(b.x_mm, b.y_mm), 9, orange, 2, LINE_AA, 0)?;
-        }
+        crate::vision::debug::draw_snapshot(img, s, mapping)?;
     }
     let label = format!("{:.2} s", t_ns as f64 * 1e-9);
-    imgproc::put_text(img, &label, Point::new(8, 18), imgproc::FONT_HERSHEY_SIMPLEX, 0.5, white, 1, LINE_AA, false)?;
+    imgproc::put_text(img, &label, Point::new(8, 18), imgproc::FONT_HERSHEY_SIMPLEX, 0.5, Scalar::all(255.0), 1, LINE_AA, false)?;
     Ok(())
 }

@@ -6,7 +6,7 @@ use opencv::prelude::*;
 
 use super::geometry::Mapping;
 use super::{Seen, VisionError};
-use crate::msg::v1::ColourClass;
+use crate::msg::v1::{ColourClass, Snapshot};
 
 fn colour(c: i32) -> Scalar {
     match ColourClass::try_from(c).unwrap_or(ColourClass::Unspecified) {
@@ -19,27 +19,40 @@ fn colour(c: i32) -> Scalar {
     }
 }
 
-/// A copy of `image` with blob boxes, identified robots (centre, heading,
-/// id) and the ball drawn on it.
+/// A copy of `image` with blob boxes and the snapshot ([`draw_snapshot`])
+/// drawn on it.
 pub fn overlay(image: &Mat, seen: &Seen, mapping: &Mapping) -> Result<Mat, VisionError> {
     let mut out = image.try_clone()?;
     for b in &seen.blobs {
         let r = Rect::new(b.min_x_px as i32 - 1, b.min_y_px as i32 - 1, (b.max_x_px - b.min_x_px) as i32 + 2, (b.max_y_px - b.min_y_px) as i32 + 2);
         imgproc::rectangle(&mut out, r, colour(b.colour), 1, imgproc::LINE_8, 0)?;
     }
-    let white = Scalar::all(255.0);
-    for r in seen.snapshot.robots.iter().filter(|r| r.seen) {
-        let Some(p) = r.pose else { continue };
-        let (u, v) = mapping.to_image(p.x_mm, p.y_mm);
-        let (hu, hv) = mapping.to_image(p.x_mm + 60.0 * p.theta_rad.cos(), p.y_mm + 60.0 * p.theta_rad.sin());
-        let c = Point::new(u.round() as i32, v.round() as i32);
-        imgproc::circle(&mut out, c, 3, white, -1, LINE_AA, 0)?;
-        imgproc::line(&mut out, c, Point::new(hu.round() as i32, hv.round() as i32), white, 1, LINE_AA, 0)?;
-        imgproc::put_text(&mut out, &r.robot_id.to_string(), Point::new(c.x + 8, c.y - 8), imgproc::FONT_HERSHEY_SIMPLEX, 0.5, white, 1, LINE_AA, false)?;
-    }
-    if let Some(b) = seen.snapshot.ball.as_ref().and_then(|b| b.position) {
-        let (u, v) = mapping.to_image(b.x_mm, b.y_mm);
-        imgproc::circle(&mut out, Point::new(u.round() as i32, v.round() as i32), 9, colour(ColourClass::Ball as i32), 1, LINE_AA, 0)?;
-    }
+    draw_snapshot(&mut out, &seen.snapshot, mapping)?;
     Ok(out)
+}
+
+/// A snapshot drawn on an image through `mapping` (lens included): each of
+/// our robots as a dot with its heading and id, each opponent as a cross,
+/// the ball as a ring. The debug image and `mi20 export video --overlay`
+/// draw it.
+pub fn draw_snapshot(img: &mut Mat, snapshot: &Snapshot, mapping: &Mapping) -> Result<(), VisionError> {
+    let white = Scalar::all(255.0);
+    let at = |x: f64, y: f64| {
+        let (u, v) = mapping.to_pixel(x, y);
+        Point::new(u.round() as i32, v.round() as i32)
+    };
+    for r in snapshot.robots.iter().filter(|r| r.seen) {
+        let Some(p) = r.pose else { continue };
+        let c = at(p.x_mm, p.y_mm);
+        imgproc::circle(img, c, 3, white, -1, LINE_AA, 0)?;
+        imgproc::line(img, c, at(p.x_mm + 60.0 * p.theta_rad.cos(), p.y_mm + 60.0 * p.theta_rad.sin()), white, 1, LINE_AA, 0)?;
+        imgproc::put_text(img, &r.robot_id.to_string(), Point::new(c.x + 8, c.y - 8), imgproc::FONT_HERSHEY_SIMPLEX, 0.5, white, 1, LINE_AA, false)?;
+    }
+    for o in snapshot.opponents.iter().filter_map(|o| o.position) {
+        imgproc::draw_marker(img, at(o.x_mm, o.y_mm), colour(ColourClass::Blue as i32), imgproc::MARKER_TILTED_CROSS, 12, 1, imgproc::LINE_8)?;
+    }
+    if let Some(b) = snapshot.ball.as_ref().filter(|b| b.seen).and_then(|b| b.position) {
+        imgproc::circle(img, at(b.x_mm, b.y_mm), 9, colour(ColourClass::Ball as i32), 1, LINE_AA, 0)?;
+    }
+    Ok(())
 }
