@@ -232,7 +232,7 @@ fn parse_sample(text: &str) -> anyhow::Result<(String, i32, i32, i32, usize)> {
         [_, _, r] => anyhow::bail!("--sample {text:?}: radius {r} px; a sample is a patch's few pixels, 0 to {MAX_SAMPLE_RADIUS_PX}"),
         _ => return Err(bad()),
     };
-    if class.is_empty() || !class.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_') || class == "background" {
+    if !crate::vision::colour::valid_name(class) || class == "background" {
         anyhow::bail!("--sample {text:?}: {class:?} is not a colour class name (a lower-case word, such as ball, yellow, blue, green, pink or cyan)");
     }
     Ok((class.to_owned(), x, y, r, image))
@@ -312,10 +312,14 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
     // How much of each picture's field each class covers.
     let lut = cal.lut()?;
     let mut shares: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    // The field mask of each picture size, built once.
+    let mut masks: BTreeMap<(u32, u32), crate::vision::Vision> = BTreeMap::new();
     for (i, img) in images.iter().enumerate() {
         let (w, h) = (img.cols() as u32, img.rows() as u32);
-        let vision = crate::vision::Vision::new(crate::vision::VisionConfig::default_for(w, h))?;
-        let spans = vision.field_spans();
+        if !masks.contains_key(&(w, h)) {
+            masks.insert((w, h), crate::vision::Vision::new(crate::vision::VisionConfig::default_for(w, h))?);
+        }
+        let spans = masks[&(w, h)].field_spans();
         let inside: u64 = spans.iter().map(|(a, b)| u64::from(b - a)).sum();
         let blobs = crate::vision::blobs::find_blobs(img.data_bytes()?, w as usize, h as usize, img.step1(0)? * img.elem_size1(), &lut, Some(spans));
         for name in cal.classes.keys().filter(|n| n.as_str() != "field") {

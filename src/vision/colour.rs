@@ -56,7 +56,7 @@ const FORMS_BLOBS: [bool; 256] = {
 };
 
 /// A class name is a lower-case word: letters, digits, `-` and `_`.
-fn valid_name(name: &str) -> bool {
+pub fn valid_name(name: &str) -> bool {
     !name.is_empty() && name.len() <= 32 && name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_')
 }
 
