@@ -71,6 +71,35 @@ pub fn wall_outline() -> Vec<(f64, f64)> {
     ]
 }
 
+/// The field's markings in mm, as polylines: the wall outline (closed),
+/// the centre line, the centre circle, both goal and penalty areas and the
+/// goal lines across the mouths. The Rerun view and the Foxglove scene draw
+/// these.
+pub fn markings() -> Vec<Vec<(f64, f64)>> {
+    let mut strips = Vec::new();
+    let mut outline = wall_outline();
+    outline.push(outline[0]);
+    strips.push(outline);
+    strips.push(vec![(0.0, HALF_WIDTH_MM), (0.0, -HALF_WIDTH_MM)]);
+    strips.push(
+        (0..=64)
+            .map(|k| {
+                let a = f64::from(k) / 64.0 * std::f64::consts::TAU;
+                (CENTRE_CIRCLE_RADIUS_MM * a.cos(), CENTRE_CIRCLE_RADIUS_MM * a.sin())
+            })
+            .collect(),
+    );
+    for side in [-1.0, 1.0] {
+        let gx = side * HALF_LENGTH_MM;
+        for (depth, width) in [(GOAL_AREA_DEPTH_MM, GOAL_AREA_WIDTH_MM), (PENALTY_AREA_DEPTH_MM, PENALTY_AREA_WIDTH_MM)] {
+            let (ix, hw) = (gx - side * depth, width / 2.0);
+            strips.push(vec![(gx, hw), (ix, hw), (ix, -hw), (gx, -hw)]);
+        }
+        strips.push(vec![(gx, GOAL_WIDTH_MM / 2.0), (gx, -GOAL_WIDTH_MM / 2.0)]);
+    }
+    strips
+}
+
 /// The dimensions of a field, as a run configuration stores them and the
 /// statistics read them back from a log. mi20's stages play on
 /// [`FieldGeometry::MIROSOT`] (the constants above); a log of another

@@ -40,28 +40,7 @@ pub(super) fn team_colour(team: Team, home_colour: TeamColour) -> Color {
 
 /// The field's lines, as strips in screen coordinates.
 pub fn field_lines() -> Vec<Vec<[f32; 2]>> {
-    let mut strips = Vec::new();
-    let mut outline: Vec<[f32; 2]> = crate::field::wall_outline().iter().map(|&(x, y)| screen(x, y)).collect();
-    outline.push(outline[0]);
-    strips.push(outline);
-    strips.push(vec![screen(0.0, HALF_WIDTH_MM), screen(0.0, -HALF_WIDTH_MM)]);
-    let circle: Vec<[f32; 2]> = (0..=64)
-        .map(|k| {
-            let a = f64::from(k) / 64.0 * std::f64::consts::TAU;
-            screen(CENTRE_CIRCLE_RADIUS_MM * a.cos(), CENTRE_CIRCLE_RADIUS_MM * a.sin())
-        })
-        .collect();
-    strips.push(circle);
-    for side in [-1.0, 1.0] {
-        let gx = side * HALF_LENGTH_MM;
-        for (depth, width) in [(GOAL_AREA_DEPTH_MM, GOAL_AREA_WIDTH_MM), (PENALTY_AREA_DEPTH_MM, PENALTY_AREA_WIDTH_MM)] {
-            let (ix, hw) = (gx - side * depth, width / 2.0);
-            strips.push(vec![screen(gx, hw), screen(ix, hw), screen(ix, -hw), screen(gx, -hw)]);
-        }
-        // The goal line across the mouth.
-        strips.push(vec![screen(gx, GOAL_WIDTH_MM / 2.0), screen(gx, -GOAL_WIDTH_MM / 2.0)]);
-    }
-    strips
+    crate::field::markings().into_iter().map(|strip| strip.into_iter().map(|(x, y)| screen(x, y)).collect()).collect()
 }
 
 pub(super) fn robot_outline(x: f64, y: f64, theta: f64) -> Vec<[f32; 2]> {
