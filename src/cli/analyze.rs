@@ -19,8 +19,11 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
         super::output::Output::check(path, &inputs, args.force)?;
     }
     let sql = std::fs::read_to_string(sql_path).with_context(|| format!("{}: cannot read", sql_path.display()))?;
-    let mut rows = Tables::default();
-    for (_, _, log_rows) in of_files(logs, true, args.field.definitions()?)? {
+    // The frames table (a row per frame and robot) is gathered only for a
+    // query that names it.
+    let frames = sql.to_lowercase().contains(crate::stats::tables::FRAMES_TABLE);
+    let mut rows = if frames { Tables::with_frames() } else { Tables::default() };
+    for (_, _, log_rows) in of_files(logs, true, frames, args.field.definitions()?)? {
         rows.append(log_rows.unwrap_or_default());
     }
     let all = rows.into_frames()?;

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use super::output::{write_file, Destination};
 use super::{StatsArgs, StatsFormat};
-use crate::stats::tables::{Tables, TABLES};
+use crate::stats::tables::Tables;
 use crate::stats::{summary_table, MatchStats};
 
 pub use crate::stats::files::{of_file, of_files};
@@ -21,18 +21,20 @@ pub fn run(args: StatsArgs) -> anyhow::Result<ExitCode> {
         super::output::Output::check(path, &inputs, args.force)?;
     }
     let mut all = Vec::new();
-    let mut tables = Tables::default();
-    for (name, stats, rows) in of_files(&args.logs, args.export.is_some(), args.field.definitions()?)? {
+    let mut tables = Tables::with_frames();
+    for (name, stats, rows) in of_files(&args.logs, args.export.is_some(), true, args.field.definitions()?)? {
         all.push((name, stats));
         tables.append(rows.unwrap_or_default());
     }
     if let Some(dir) = &args.export {
         std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+        let mut names = Vec::new();
         for (name, mut table) in tables.into_frames()? {
             let path = dir.join(format!("{name}.parquet"));
             write_file(&path, &inputs, args.force, |partial| write_parquet_oldest(&mut table, partial))?;
+            names.push(name);
         }
-        eprintln!("exported {} to {}", TABLES.join(", "), dir.display());
+        eprintln!("exported {} to {}", names.join(", "), dir.display());
     }
     if args.format == StatsFormat::Parquet {
         let Some(path) = &args.output else { anyhow::bail!("--format parquet needs -o FILE") };

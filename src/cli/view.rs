@@ -17,7 +17,7 @@ use crate::viz;
 
 /// Messages read for the recording id: enough to hold the 200 non-image
 /// messages it hashes, whatever the camera sent in between.
-const RECORDING_ID_MESSAGES: usize = 2000;
+const RECORDING_ID_MESSAGES: usize = crate::stats::tables::MATCH_KEY_MESSAGES;
 
 /// The application id every mi20 recording uses in Rerun.
 pub const APP_ID: &str = "mi20";

@@ -13,7 +13,7 @@ use super::tables::Tables;
 use super::{MatchStats, MatchTally, Thresholds};
 use crate::config::METADATA_KEY;
 use crate::field::FieldGeometry;
-use crate::log::{Filter, LogFile, ScanReport, METADATA_NAME};
+use crate::log::{Filter, LogFile, LoggedMsg, ScanReport, METADATA_NAME};
 use crate::msg::Topic;
 
 /// The channels statistics are made from; the rest (images, estimates,
@@ -64,10 +64,11 @@ pub type LogStats = (String, MatchStats, Option<Tables>);
 /// Statistics of many logs, as many at a time as there are cores, in the
 /// order given; the first error (in that order) is returned.
 /// `field`, when given, replaces what each log states (`--field`).
-pub fn of_files(paths: &[PathBuf], with_tables: bool, field: Option<Definitions>) -> anyhow::Result<Vec<LogStats>> {
+/// `frames` gathers the `frames` table too (with `with_tables`).
+pub fn of_files(paths: &[PathBuf], with_tables: bool, frames: bool, field: Option<Definitions>) -> anyhow::Result<Vec<LogStats>> {
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     in_parallel(paths, jobs, |path| {
-        let mut tables = with_tables.then(Tables::default);
+        let mut tables = with_tables.then(|| if frames { Tables::with_frames() } else { Tables::default() });
         of_log(path, tables.as_mut(), field).map(|stats| (path.display().to_string(), stats, tables))
     })
     .into_iter()
@@ -110,7 +111,14 @@ pub fn of_log(path: &Path, tables: Option<&mut Tables>, field: Option<Definition
     // truth nor snapshots to count from (or whose summary cannot say).
     let counted_from = [Topic::SimTruth.name(), Topic::VisionSnapshot.name()];
     let has_scenes = log.summary_topics().is_some_and(|t| counted_from.iter().any(|c| t.contains(*c)));
-    let filter = if has_scenes { stats_filter() } else { Filter::topics(&[&STATS_TOPICS[..], &[Topic::EstimatorWorld]].concat()) };
+    let frames = tables.as_ref().is_some_and(|t| t.has_frames());
+    let filter = if frames {
+        Filter::topics(&[&STATS_TOPICS[..], &[Topic::EstimatorWorld, Topic::MotionVelocities]].concat())
+    } else if has_scenes {
+        stats_filter()
+    } else {
+        Filter::topics(&[&STATS_TOPICS[..], &[Topic::EstimatorWorld]].concat())
+    };
     let mut stream = log.stream(&filter);
     let leading = stream.leading_metadata()?.get(METADATA_NAME).cloned();
     let meta = match leading {
@@ -122,7 +130,10 @@ pub fn of_log(path: &Path, tables: Option<&mut Tables>, field: Option<Definition
         None => definitions(&origin, &meta)?,
     };
     let stats = match tables {
-        Some(tables) => tables.add_log(&origin, &mut stream, &field, &th)?,
+        Some(tables) => {
+            let info = match_info(&log, &origin, &meta)?;
+            tables.add_log(&origin, &info, &mut stream, &field, &th)?
+        }
         None => {
             let mut tally = MatchTally::new(field, th);
             for m in &mut stream {
@@ -134,6 +145,31 @@ pub fn of_log(path: &Path, tables: Option<&mut Tables>, field: Option<Definition
     let report = stream.finish()?;
     require_measurable(&log, &report)?;
     Ok(stats)
+}
+
+/// What the `matches` table says of a log besides its statistics: its
+/// key, and from its metadata the seed, the strategies and the dates.
+fn match_info(log: &LogFile, origin: &str, meta: &std::collections::BTreeMap<String, String>) -> anyhow::Result<super::tables::MatchInfo> {
+    use crate::config::{RunConfig, WorldSetup};
+    let head: Vec<LoggedMsg> = log.stream(&Filter::default()).take(super::tables::MATCH_KEY_MESSAGES).collect::<Result<_, _>>()?;
+    let key = super::tables::match_key(&head);
+    let utc = |key: &str| meta.get(key).and_then(|t| chrono::DateTime::parse_from_rfc3339(t).ok()).and_then(|t| t.timestamp_nanos_opt());
+    let run = RunConfig::from_metadata(origin, meta).ok();
+    let (seed, away) = match run.as_ref().map(|r| &r.world) {
+        Some(WorldSetup::Physics { away, .. }) => (run.as_ref().map(|r| r.seed), Some(away.name.clone())),
+        Some(WorldSetup::Kinematic { .. }) => (run.as_ref().map(|r| r.seed), None),
+        // A simulated log of an earlier layout: its world's settings as stored.
+        Some(WorldSetup::Legacy { config, .. }) => (run.as_ref().map(|r| r.seed), config.get("away").and_then(|a| a.as_str()).map(str::to_owned)),
+        _ => (None, None),
+    };
+    Ok(super::tables::MatchInfo {
+        key,
+        seed,
+        home_strategy: run.as_ref().map(|r| r.strategy.home.name.clone()),
+        away_strategy: away,
+        recorded_at_utc_ns: utc("recorded_at_utc"),
+        match_start_utc_ns: meta.get(crate::log::MATCH_START_KEY).and_then(|t| t.parse::<i64>().ok()).filter(|&t| t > 0),
+    })
 }
 
 /// A damaged file, or one with none of the channels statistics are made

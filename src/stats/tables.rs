@@ -1,7 +1,13 @@
 //! The statistics as tables, one row per event, for SQL analyses and for
 //! Parquet export: `matches`, `shots`, `stuck`, `decisions` and
-//! `possession_changes`; and the one-row-per-log summary. Rows are added
-//! one message at a time; DataFrames come out at the end. No file I/O.
+//! `possession_changes`, optionally `frames` (one row per frame and robot);
+//! and the one-row-per-log summary. Rows are added one message at a time;
+//! DataFrames come out at the end. No file I/O.
+//!
+//! Every table has `log` (the path as given) and `match_key` (a hash of the
+//! log's first messages, the same however the file is named or copied).
+//! Times are `t_s` (seconds from the match start, as a number) and `t`
+//! (the same as a duration); unknown values are nulls.
 
 use polars::prelude::*;
 
@@ -14,9 +20,31 @@ use crate::msg::Msg;
 
 /// The table names, in the order [`Tables::into_frames`] returns them.
 pub const TABLES: [&str; 5] = ["matches", "shots", "stuck", "decisions", "possession_changes"];
+/// The per-frame table, when asked for.
+pub const FRAMES_TABLE: &str = "frames";
+
+/// What the `matches` table says of a log besides its statistics, read
+/// from its metadata.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MatchInfo {
+    /// [`match_key`] of the log.
+    pub key: String,
+    /// The simulator's seed (none for footage or hardware).
+    pub seed: Option<u64>,
+    pub home_strategy: Option<String>,
+    /// The simulated opponent's strategy.
+    pub away_strategy: Option<String>,
+    /// When the log was recorded, ns since the Unix epoch (UTC).
+    pub recorded_at_utc_ns: Option<i64>,
+    /// The match start of a live or imported log, ns since the Unix epoch.
+    pub match_start_utc_ns: Option<i64>,
+}
 
 struct MatchRow {
     log: String,
+    info: MatchInfo,
+    home_goals: u32,
+    away_goals: u32,
     duration_s: f64,
     /// Where the log's shots and possession are counted from.
     source: String,
@@ -28,7 +56,8 @@ struct ShotRow {
     log: String,
     t_s: f64,
     team: &'static str,
-    robot_id: i64,
+    /// None when no robot of the team was near enough to have made it.
+    robot_id: Option<i64>,
     on_goal: bool,
     source: &'static str,
     formation: String,
@@ -64,6 +93,31 @@ struct PossessionRow {
     gained_by: &'static str,
 }
 
+/// One robot in one frame, as the estimator tracked it, with the ball and
+/// (for ours) the command sent.
+struct FrameRow {
+    log: String,
+    frame: u64,
+    t_s: f64,
+    team: &'static str,
+    robot_id: i64,
+    status: &'static str,
+    x_mm: Option<f64>,
+    y_mm: Option<f64>,
+    theta_rad: Option<f64>,
+    vx_mm_s: Option<f64>,
+    vy_mm_s: Option<f64>,
+    angular_velocity_rad_s: f64,
+    cmd_left_mm_s: Option<f64>,
+    cmd_right_mm_s: Option<f64>,
+    cmd_speed_mm_s: Option<f64>,
+    cmd_angular_velocity_rad_s: Option<f64>,
+    ball_x_mm: Option<f64>,
+    ball_y_mm: Option<f64>,
+    ball_vx_mm_s: Option<f64>,
+    ball_vy_mm_s: Option<f64>,
+}
+
 /// The rows of every table, for one log or many.
 #[derive(Default)]
 pub struct Tables {
@@ -72,14 +126,30 @@ pub struct Tables {
     stuck: Vec<StuckRow>,
     decisions: Vec<DecisionRow>,
     possession: Vec<PossessionRow>,
+    /// `None` unless [`Tables::with_frames`].
+    frames: Option<Vec<FrameRow>>,
+    /// The match key of each log, by name.
+    keys: std::collections::BTreeMap<String, String>,
 }
 
 impl Tables {
+    /// Tables that also gather the `frames` table (a row per frame and
+    /// robot: many more rows than the others).
+    pub fn with_frames() -> Tables {
+        Tables { frames: Some(Vec::new()), ..Tables::default() }
+    }
+
+    /// Whether the `frames` table is gathered.
+    pub fn has_frames(&self) -> bool {
+        self.frames.is_some()
+    }
+
     /// The rows of one log, from its messages in log-time order (channels
     /// under `/replay` are left out); also returns the log's statistics.
     pub fn add_log<E>(
         &mut self,
         name: &str,
+        info: &MatchInfo,
         messages: impl IntoIterator<Item = Result<LoggedMsg, E>>,
         field: &FieldGeometry,
         th: &Thresholds,
@@ -89,6 +159,9 @@ impl Tables {
         let (mut strategy, mut formation) = (String::new(), String::new());
         // When each formation began, to name the formation of each shot.
         let mut formation_at: Vec<(u64, String)> = Vec::new();
+        self.keys.insert(name.to_owned(), info.key.clone());
+        // Where this frame's rows of `frames` begin, and its number.
+        let mut frame_rows = (0usize, None::<u64>);
         for m in messages {
             let m = m?;
             if m.channel.starts_with("/replay") {
@@ -114,6 +187,54 @@ impl Tables {
                             plan: p.plan.as_ref().and_then(|pl| PlanType::try_from(pl.r#type).ok()).map_or("?", crate::msg::plan_name).to_owned(),
                             formation: d.formation.clone(),
                         });
+                    }
+                }
+                Msg::WorldData(w) if self.frames.is_some() => {
+                    let Some(rows) = self.frames.as_mut() else { continue };
+                    let frame = w.header.map_or(0, |h| h.frame);
+                    frame_rows = (rows.len(), Some(frame));
+                    let ball = w.ball.as_ref();
+                    let ball_at = ball.and_then(|b| b.observed);
+                    let ball_v = ball.and_then(|b| b.velocity);
+                    for r in w.robots.iter().chain(&w.opponents) {
+                        let team = crate::msg::v1::Team::try_from(r.team).unwrap_or(crate::msg::v1::Team::Unspecified);
+                        rows.push(FrameRow {
+                            log: name.to_owned(),
+                            frame,
+                            t_s,
+                            team: team_name(team),
+                            robot_id: i64::from(r.robot_id),
+                            status: crate::msg::v1::TrackStatus::try_from(r.status).map_or("?", |s| s.as_str_name().trim_start_matches("TRACK_STATUS_")),
+                            x_mm: r.observed.map(|p| p.x_mm),
+                            y_mm: r.observed.map(|p| p.y_mm),
+                            theta_rad: r.observed.map(|p| p.theta_rad),
+                            vx_mm_s: r.velocity.map(|v| v.vx_mm_s),
+                            vy_mm_s: r.velocity.map(|v| v.vy_mm_s),
+                            angular_velocity_rad_s: r.angular_velocity_rad_s,
+                            cmd_left_mm_s: None,
+                            cmd_right_mm_s: None,
+                            cmd_speed_mm_s: None,
+                            cmd_angular_velocity_rad_s: None,
+                            ball_x_mm: ball_at.map(|b| b.x_mm),
+                            ball_y_mm: ball_at.map(|b| b.y_mm),
+                            ball_vx_mm_s: ball_v.map(|v| v.vx_mm_s),
+                            ball_vy_mm_s: ball_v.map(|v| v.vy_mm_s),
+                        });
+                    }
+                }
+                Msg::Velocities(v) if self.frames.is_some() => {
+                    let Some(rows) = self.frames.as_mut() else { continue };
+                    if frame_rows.1 != v.header.map(|h| h.frame) {
+                        continue;
+                    }
+                    for c in &v.commands {
+                        let ours = rows[frame_rows.0..].iter_mut().find(|r| r.team == "home" && r.robot_id == i64::from(c.robot_id));
+                        if let Some(r) = ours {
+                            r.cmd_left_mm_s = Some(c.left_mm_s);
+                            r.cmd_right_mm_s = Some(c.right_mm_s);
+                            r.cmd_speed_mm_s = Some(c.speed_mm_s);
+                            r.cmd_angular_velocity_rad_s = Some(c.angular_velocity_rad_s);
+                        }
                     }
                 }
                 Msg::MotionEvent(e) => {
@@ -142,7 +263,7 @@ impl Tables {
                 log: name.to_owned(),
                 t_s: since(shot.t_ns),
                 team: team_name(shot.team),
-                robot_id: shot.robot_id.map_or(-1, i64::from),
+                robot_id: shot.robot_id.map(i64::from),
                 on_goal: shot.on_goal,
                 source,
                 formation: formation_of(shot.t_ns),
@@ -153,7 +274,17 @@ impl Tables {
         for &(t_ns, lost_by, gained_by) in &events.possession_changes {
             self.possession.push(PossessionRow { log: name.to_owned(), t_s: since(t_ns), source: stats.source.clone(), lost_by, gained_by });
         }
-        self.matches.push(MatchRow { log: name.to_owned(), duration_s: stats.duration_s, source: stats.source.clone(), strategy, formation });
+        let goals = |team: &str| stats.teams.get(team).map_or(0, |t| t.goals);
+        self.matches.push(MatchRow {
+            log: name.to_owned(),
+            info: info.clone(),
+            home_goals: goals("home"),
+            away_goals: goals("away"),
+            duration_s: stats.duration_s,
+            source: stats.source.clone(),
+            strategy,
+            formation,
+        });
         Ok(stats)
     }
 
@@ -164,42 +295,137 @@ impl Tables {
         self.stuck.extend(other.stuck);
         self.decisions.extend(other.decisions);
         self.possession.extend(other.possession);
+        self.keys.extend(other.keys);
+        if let (Some(mine), Some(theirs)) = (&mut self.frames, other.frames) {
+            mine.extend(theirs);
+        }
     }
 
-    /// Every table, by name, in the order of [`TABLES`].
+    /// Every table, by name, in the order of [`TABLES`], then `frames`
+    /// when it was gathered.
     pub fn into_frames(self) -> PolarsResult<Vec<(&'static str, DataFrame)>> {
         fn col<R, T>(rows: &[R], f: impl Fn(&R) -> T) -> Vec<T> {
             rows.iter().map(f).collect()
         }
+        let keys = &self.keys;
+        let key_of = |log: &String| keys.get(log).cloned().unwrap_or_default();
+        // `log` and `match_key` first, then the table's own columns, then
+        // `t`, the duration from the match start, after `t_s`.
+        let finish = |mut df: DataFrame, logs: Vec<String>, t_s: Option<Vec<f64>>| -> PolarsResult<DataFrame> {
+            let keys: Vec<String> = logs.iter().map(key_of).collect();
+            df.insert_column(1, Column::new("match_key".into(), keys))?;
+            if let Some(t_s) = t_s {
+                let at = df.get_column_index("t_s").map_or(df.width(), |i| i + 1);
+                df.insert_column(at, duration("t", t_s.iter().map(|t| Some(t * 1e9)).collect())?)?;
+            }
+            Ok(df)
+        };
         let (m, s, k, d, p) = (&self.matches, &self.shots, &self.stuck, &self.decisions, &self.possession);
-        Ok(vec![
+        let mut out = vec![
             (
                 "matches",
-                df!("log" => col(m, |r| r.log.clone()), "duration_s" => col(m, |r| r.duration_s), "source" => col(m, |r| r.source.clone()), "strategy" => col(m, |r| r.strategy.clone()),
-                    "formation" => col(m, |r| r.formation.clone()))?,
+                finish(
+                    df!("log" => col(m, |r| r.log.clone()), "seed" => col(m, |r| r.info.seed), "home_strategy" => col(m, |r| r.info.home_strategy.clone()),
+                        "away_strategy" => col(m, |r| r.info.away_strategy.clone()), "home_goals" => col(m, |r| r.home_goals), "away_goals" => col(m, |r| r.away_goals),
+                        "duration_s" => col(m, |r| r.duration_s), "source" => col(m, |r| r.source.clone()), "strategy" => col(m, |r| r.strategy.clone()),
+                        "formation" => col(m, |r| r.formation.clone()))?
+                    .hstack(&[
+                        duration("duration", col(m, |r| Some(r.duration_s * 1e9)))?,
+                        datetime("recorded_at_utc", col(m, |r| r.info.recorded_at_utc_ns))?,
+                        datetime("match_start_utc", col(m, |r| r.info.match_start_utc_ns))?,
+                    ])?,
+                    col(m, |r| r.log.clone()),
+                    None,
+                )?,
             ),
             (
                 "shots",
-                df!("log" => col(s, |r| r.log.clone()), "t_s" => col(s, |r| r.t_s), "team" => col(s, |r| r.team), "robot_id" => col(s, |r| r.robot_id),
-                    "on_goal" => col(s, |r| r.on_goal), "source" => col(s, |r| r.source), "formation" => col(s, |r| r.formation.clone()),
-                    "x_mm" => col(s, |r| r.x_mm), "y_mm" => col(s, |r| r.y_mm))?,
+                finish(
+                    df!("log" => col(s, |r| r.log.clone()), "t_s" => col(s, |r| r.t_s), "team" => col(s, |r| r.team), "robot_id" => col(s, |r| r.robot_id),
+                        "on_goal" => col(s, |r| r.on_goal), "source" => col(s, |r| r.source), "formation" => col(s, |r| r.formation.clone()),
+                        "x_mm" => col(s, |r| r.x_mm), "y_mm" => col(s, |r| r.y_mm))?,
+                    col(s, |r| r.log.clone()),
+                    Some(col(s, |r| r.t_s)),
+                )?,
             ),
             (
                 "stuck",
-                df!("log" => col(k, |r| r.log.clone()), "t_s" => col(k, |r| r.t_s), "robot_id" => col(k, |r| r.robot_id), "kind" => col(k, |r| r.kind.clone()),
-                    "outcome" => col(k, |r| r.outcome.clone()), "x_mm" => col(k, |r| r.x_mm), "y_mm" => col(k, |r| r.y_mm))?,
+                finish(
+                    df!("log" => col(k, |r| r.log.clone()), "t_s" => col(k, |r| r.t_s), "robot_id" => col(k, |r| r.robot_id), "kind" => col(k, |r| r.kind.clone()),
+                        "outcome" => col(k, |r| r.outcome.clone()), "x_mm" => col(k, |r| r.x_mm), "y_mm" => col(k, |r| r.y_mm))?,
+                    col(k, |r| r.log.clone()),
+                    Some(col(k, |r| r.t_s)),
+                )?,
             ),
             (
                 "decisions",
-                df!("log" => col(d, |r| r.log.clone()), "t_s" => col(d, |r| r.t_s), "robot_id" => col(d, |r| r.robot_id), "role" => col(d, |r| r.role.clone()),
-                    "state" => col(d, |r| r.state.clone()), "plan" => col(d, |r| r.plan.clone()), "formation" => col(d, |r| r.formation.clone()))?,
+                finish(
+                    df!("log" => col(d, |r| r.log.clone()), "t_s" => col(d, |r| r.t_s), "robot_id" => col(d, |r| r.robot_id), "role" => col(d, |r| r.role.clone()),
+                        "state" => col(d, |r| r.state.clone()), "plan" => col(d, |r| r.plan.clone()), "formation" => col(d, |r| r.formation.clone()))?,
+                    col(d, |r| r.log.clone()),
+                    Some(col(d, |r| r.t_s)),
+                )?,
             ),
             (
                 "possession_changes",
-                df!("log" => col(p, |r| r.log.clone()), "t_s" => col(p, |r| r.t_s), "source" => col(p, |r| r.source.clone()), "lost_by" => col(p, |r| r.lost_by), "gained_by" => col(p, |r| r.gained_by))?,
+                finish(
+                    df!("log" => col(p, |r| r.log.clone()), "t_s" => col(p, |r| r.t_s), "source" => col(p, |r| r.source.clone()), "lost_by" => col(p, |r| r.lost_by), "gained_by" => col(p, |r| r.gained_by))?,
+                    col(p, |r| r.log.clone()),
+                    Some(col(p, |r| r.t_s)),
+                )?,
             ),
-        ])
+        ];
+        if let Some(f) = &self.frames {
+            out.push((
+                FRAMES_TABLE,
+                finish(
+                    df!("log" => col(f, |r| r.log.clone()), "frame" => col(f, |r| r.frame), "t_s" => col(f, |r| r.t_s), "team" => col(f, |r| r.team),
+                        "robot_id" => col(f, |r| r.robot_id), "status" => col(f, |r| r.status), "x_mm" => col(f, |r| r.x_mm), "y_mm" => col(f, |r| r.y_mm),
+                        "theta_rad" => col(f, |r| r.theta_rad), "vx_mm_s" => col(f, |r| r.vx_mm_s), "vy_mm_s" => col(f, |r| r.vy_mm_s),
+                        "angular_velocity_rad_s" => col(f, |r| r.angular_velocity_rad_s), "cmd_left_mm_s" => col(f, |r| r.cmd_left_mm_s),
+                        "cmd_right_mm_s" => col(f, |r| r.cmd_right_mm_s), "cmd_speed_mm_s" => col(f, |r| r.cmd_speed_mm_s),
+                        "cmd_angular_velocity_rad_s" => col(f, |r| r.cmd_angular_velocity_rad_s), "ball_x_mm" => col(f, |r| r.ball_x_mm),
+                        "ball_y_mm" => col(f, |r| r.ball_y_mm), "ball_vx_mm_s" => col(f, |r| r.ball_vx_mm_s), "ball_vy_mm_s" => col(f, |r| r.ball_vy_mm_s))?,
+                    col(f, |r| r.log.clone()),
+                    Some(col(f, |r| r.t_s)),
+                )?,
+            ));
+        }
+        Ok(out)
     }
+}
+
+/// A duration column in nanoseconds, from nanoseconds as numbers.
+fn duration(name: &str, ns: Vec<Option<f64>>) -> PolarsResult<Column> {
+    let ns: Vec<Option<i64>> = ns.into_iter().map(|t| t.map(|t| t.round() as i64)).collect();
+    Column::new(name.into(), ns).cast(&DataType::Duration(TimeUnit::Nanoseconds))
+}
+
+/// A UTC timestamp column in nanoseconds (stored without a zone).
+fn datetime(name: &str, ns: Vec<Option<i64>>) -> PolarsResult<Column> {
+    Column::new(name.into(), ns).cast(&DataType::Datetime(TimeUnit::Nanoseconds, None))
+}
+
+/// How many of a log's first messages [`match_key`] is given.
+pub const MATCH_KEY_MESSAGES: usize = 2000;
+
+/// A stable key for a log: a hash (FNV-1a) of its first 200 original
+/// messages (not replayed, not images), which a replay output, a cut from
+/// the start and a copied file keep. The viewer's recording id.
+pub fn match_key<'a>(msgs: impl IntoIterator<Item = &'a LoggedMsg>) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for m in msgs.into_iter().filter(|m| !m.channel.starts_with("/replay")).filter(|m| !matches!(m.msg, Msg::CompressedImage(_))).take(200) {
+        eat(m.channel.as_bytes());
+        eat(&m.log_time_ns.to_le_bytes());
+        eat(&m.msg.encode());
+    }
+    format!("mi20-{h:016x}")
 }
 
 /// Run a SQL query over the tables.

@@ -468,21 +468,10 @@ impl Converter {
 
 /// A stable recording id for a log: a hash of its first original (not
 /// replayed) messages, which a replay output copies unchanged. So a replay
-/// of a match opens in the viewer as a layer over the match itself.
+/// of a match opens in the viewer as a layer over the match itself. The
+/// statistics tables' `match_key` is the same hash.
 pub fn recording_id<'a>(msgs: impl IntoIterator<Item = &'a LoggedMsg>) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |bytes: &[u8]| {
-        for b in bytes {
-            h ^= u64::from(*b);
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-    };
-    for m in msgs.into_iter().filter(|m| !m.channel.starts_with("/replay")).filter(|m| !matches!(m.msg, Msg::CompressedImage(_))).take(200) {
-        eat(m.channel.as_bytes());
-        eat(&m.log_time_ns.to_le_bytes());
-        eat(&m.msg.encode());
-    }
-    format!("mi20-{h:016x}")
+    crate::stats::tables::match_key(msgs)
 }
 
 /// Stream a recorded match to `rec`, in time order, in column batches.
