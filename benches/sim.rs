@@ -2,9 +2,10 @@
 //! 100 times faster than real time; with images and pixel vision on, at
 //! least 10 times. Each match runs the whole recording pipeline (world,
 //! vision, estimator, strategy, motion, radio) and writes every message to
-//! an in-memory MCAP log, as `mi20 record` does. Baselines in the same run:
-//! the kinematic world for the headless match, and the parts of a frame
-//! (render, JPEG encode, decode + vision) for the pixel match.
+//! an in-memory MCAP log with the Foxglove display channels, as `mi20
+//! record` does. Baselines in the same run: the kinematic world and the
+//! match without display channels for the headless match, and the parts of
+//! a frame (render, JPEG encode, decode + vision) for the pixel match.
 //!
 //! The figures print as time per match; real-time factor = match length /
 //! time.
@@ -14,6 +15,7 @@ use std::io::Cursor;
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use mi20::display::{Display, DisplayMsg};
 use mi20::field::FRAME_PERIOD_NS;
 use mi20::log::{LogWriter, WriterOptions};
 use mi20::msg::Msg;
@@ -21,16 +23,30 @@ use mi20::sim::camera::{CameraConfig, SyntheticCamera};
 use mi20::runtime::{Ctx, Runner, Sink};
 use mi20::vision::{Vision, VisionConfig};
 
-struct MemorySink(LogWriter<Cursor<Vec<u8>>>);
+struct MemorySink {
+    log: LogWriter<Cursor<Vec<u8>>>,
+    /// The display channels, as `mi20 record`'s sink writes them.
+    display: Option<(Display, Vec<DisplayMsg>)>,
+}
 
 impl Sink for MemorySink {
     fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), String> {
-        self.0.write_on(prefix, log_time_ns, msg).map_err(|e| e.to_string())
+        if let Some((display, shown)) = &mut self.display {
+            display.offer(prefix, log_time_ns, msg, shown);
+            for d in shown.drain(..) {
+                self.log.write_encoded(d.channel, d.schema_name, d.log_time_ns, &d.data).map_err(|e| e.to_string())?;
+            }
+        }
+        self.log.write_on(prefix, log_time_ns, msg).map_err(|e| e.to_string())
     }
 }
 
 /// Play `seconds` of a match and return the log's size.
 fn play(world: &str, images: bool, seconds: f64) -> usize {
+    play_with(world, images, seconds, true)
+}
+
+fn play_with(world: &str, images: bool, seconds: f64, display: bool) -> usize {
     use mi20::config::{RunConfig, StrategySource, WorldSetup};
     let registry = mi20::pipeline::registry();
     let mut run = RunConfig::headless(7, StrategySource::builtin("one-three-rotational"), StrategySource::builtin("ball-chaser"));
@@ -47,17 +63,26 @@ fn play(world: &str, images: bool, seconds: f64) -> usize {
     let mut game = mi20::pipeline::SimMatch::new(&registry, &run, frames).expect("match");
     let meta = run.recording_meta("bench", "record");
     let writer = LogWriter::new(Path::new("bench.mcap"), Cursor::new(Vec::new()), &meta, WriterOptions::default()).expect("writer");
-    let mut sink = MemorySink(writer);
+    let mut sink = MemorySink { log: writer, display: display.then(|| (Display::new(mi20::pipeline::camera_mapping(&run)), Vec::new())) };
     for f in 0..frames {
         game.step(f, &mut sink).expect("step");
     }
-    sink.0.finish().expect("finish").into_inner().len()
+    if let Some((display, shown)) = &mut sink.display {
+        display.finish(shown);
+        for d in shown.drain(..) {
+            sink.log.write_encoded(d.channel, d.schema_name, d.log_time_ns, &d.data).expect("display");
+        }
+    }
+    sink.log.finish().expect("finish").into_inner().len()
 }
 
 fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("headless 10-minute match (600 s)");
     group.sample_size(10);
     group.bench_function("physics world, full pipeline, log in memory", |b| b.iter(|| black_box(play("physics", false, 600.0))));
+    group.bench_function("baseline: physics world, full pipeline, log in memory, no display channels", |b| {
+        b.iter(|| black_box(play_with("physics", false, 600.0, false)))
+    });
     group.bench_function("baseline: kinematic world, full pipeline, log in memory", |b| {
         b.iter(|| black_box(play("kinematic", false, 600.0)))
     });

@@ -132,7 +132,14 @@ fn sigkill_mid_write_loses_at_most_one_second_and_recover_keeps_the_rest() {
     let fixed = in_dir(&dir, "fixed.mcap");
     let o = run(&["recover", path_str(&killed), "-o", path_str(&fixed)]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stdout(&o).contains(&format!("recovered {} messages", read.len())), "{}", stdout(&o));
+    // Every message the file holds: mi20's and the display channels'.
+    let mut held = 0usize;
+    LogFile::open(&killed).unwrap().scan(|_| {
+        held += 1;
+        Ok(())
+    }).unwrap();
+    assert!(held > read.len());
+    assert!(stdout(&o).contains(&format!("recovered {held} messages")), "{}", stdout(&o));
     let o = run(&["info", path_str(&fixed), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
@@ -324,14 +331,162 @@ fn the_official_python_reader_decodes_every_channel() {
     let log = record(&dir, "m.mcap", &["--duration", "2"]);
     let v = decode_with_python(&log);
     let ours = messages(&log);
-    let channels = v["channels"].as_object().unwrap();
-    for (topic, c) in channels {
+    // (mi20's readers skip the display channels, which Python decodes too:
+    // the Foxglove test below checks those.)
+    let channels: serde_json::Map<String, serde_json::Value> =
+        v["channels"].as_object().unwrap().iter().filter(|(t, _)| !mi20::display::is_display_channel(t)).map(|(t, c)| (t.clone(), c.clone())).collect();
+    assert_eq!(v["channels"].as_object().unwrap().len(), channels.len() + mi20::display::CHANNELS.len(), "every display channel is there");
+    for (topic, c) in &channels {
         let count = ours.iter().filter(|m| &m.channel == topic).count() as u64;
         assert_eq!(c["count"].as_u64(), Some(count), "{topic}");
     }
     let our_channels: std::collections::BTreeSet<&str> = ours.iter().map(|m| m.channel.as_str()).collect();
     assert_eq!(channels.len(), our_channels.len());
     assert!(channels.contains_key("/strategy/decisions") && channels.contains_key("/rf/packets"));
+}
+
+#[test]
+fn foxglove_display_channels_decode_with_foxglove_s_own_python_classes() {
+    let dir = tmp();
+    let log = record(&dir, "m.mcap", &["--duration", "4"]);
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/foxglove_channels.py");
+    let o = std::process::Command::new(python()).arg(script).arg(&log).output().expect("python3 runs");
+    assert!(o.status.success(), "pip install foxglove-schemas-protobuf mcap mcap-protobuf-support: {}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for (channel, schema) in mi20::display::CHANNELS {
+        assert_eq!(v["schemas"][channel], schema, "{channel}");
+        assert!(v["counts"][channel].as_u64() > Some(0), "{channel}: {}", v["counts"]);
+    }
+    // One scene per camera frame.
+    let frames = messages(&log).iter().filter(|m| m.channel == "/camera/frame").count() as u64;
+    assert_eq!(v["counts"]["/scene/field"].as_u64(), Some(frames));
+    assert_eq!(v["frames"].as_u64(), Some(frames), "home robot 0 has a box in every scene");
+    assert_eq!(v["box_sizes_m"], serde_json::json!([0.075]));
+    // Its box is where the simulator put it: vision and the estimator's
+    // error, a few millimetres.
+    let mut errors: Vec<f64> = v["robot_errors_mm"].as_array().unwrap().iter().filter_map(|e| e.as_f64()).collect();
+    assert_eq!(errors.len() as u64, frames);
+    errors.sort_by(f64::total_cmp);
+    let (median, worst) = (errors[errors.len() / 2], errors[errors.len() - 1]);
+    assert!(median < 10.0 && worst < 40.0, "box against /sim/truth: median {median:.1} mm, worst {worst:.1} mm");
+    let mut headings: Vec<f64> = v["heading_errors_rad"].as_array().unwrap().iter().filter_map(|e| e.as_f64()).collect();
+    headings.sort_by(f64::total_cmp);
+    assert!(headings[headings.len() / 2] < 0.1, "heading: median {:.3} rad", headings[headings.len() / 2]);
+    let ids: Vec<&str> = v["entity_ids"].as_array().unwrap().iter().filter_map(|e| e.as_str()).collect();
+    for id in ["field", "ball", "robot/home/0", "robot/home/4", "robot/away/0", "target/0", "truth/robot/home/0", "truth/ball"] {
+        assert!(ids.contains(&id), "{id} in {ids:?}");
+    }
+    assert_eq!(v["transforms"], serde_json::json!(["world->field"]));
+    // The field's lines once, the robots and the ball in every frame.
+    assert_eq!(v["counts"]["/scene/lines"].as_u64(), Some(1));
+    assert_eq!(v["counts"]["/scene/points"].as_u64(), Some(frames));
+    assert!(v["cloud_points"]["/scene/lines"].as_u64() > Some(1000), "{}", v["cloud_points"]);
+    assert!(v["cloud_points"]["/scene/points"].as_u64() > Some(frames * 10 * 30), "ten robots' outlines: {}", v["cloud_points"]);
+    assert!(v["annotated_blobs"].as_u64() > Some(frames) && v["annotated_circles"].as_u64() > Some(frames), "blobs and robots over the image");
+    let lines = v["log_lines"].as_array().unwrap();
+    assert!(lines.iter().any(|l| l["name"] == "referee" && l["message"].as_str().is_some_and(|m| m.starts_with("kick off"))), "{lines:?}");
+    assert!(lines.iter().any(|l| l["name"].as_str().is_some_and(|n| n.starts_with("strategy/"))), "decisions in /log");
+}
+
+/// Start `mi20 ARGS` with its stdout piped, and read it up to the line
+/// that names the Foxglove server's address.
+fn serving(args: &[&str]) -> (std::process::Child, std::io::BufReader<std::process::ChildStdout>, String) {
+    use std::io::BufRead as _;
+    let mut child = common::mi20().args(args).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    loop {
+        line.clear();
+        assert!(out.read_line(&mut line).unwrap() > 0, "mi20 {args:?} ended before it served");
+        if let Some(rest) = line.strip_prefix("foxglove: serving ") {
+            let url = rest.split_whitespace().find(|w| w.starts_with("ws://")).unwrap().to_owned();
+            return (child, out, url);
+        }
+    }
+}
+
+fn foxglove_client(url: &str, topic: &str, mode: &str) -> std::process::Command {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/foxglove_client.py");
+    let mut c = std::process::Command::new(python());
+    c.arg(script).args([url, topic, mode]);
+    c
+}
+
+/// The log times a client received, checked to be whole frames apart.
+fn received(o: &std::process::Output) -> (serde_json::Value, Vec<u64>) {
+    assert!(o.status.success(), "the Foxglove client (pip install websockets): {}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let times: Vec<u64> = v["log_times_ns"].as_array().unwrap().iter().filter_map(|t| t.as_u64()).collect();
+    (v, times)
+}
+
+#[test]
+fn a_foxglove_client_sees_a_recorded_match_live_at_the_frame_rate() {
+    use std::io::Read as _;
+    let dir = tmp();
+    let log = in_dir(&dir, "m.mcap");
+    let (mut child, mut out, url) = serving(&["record", "--realtime", "--duration", "3", "--foxglove", "127.0.0.1:0", "-o", path_str(&log)]);
+    assert!(url.starts_with("ws://127.0.0.1:"), "{url}");
+    let client = foxglove_client(&url, "/scene/field", "read").output().unwrap();
+    let mut rest = String::new();
+    out.read_to_string(&mut rest).unwrap();
+    assert!(child.wait().unwrap().success());
+    let (v, times) = received(&client);
+    assert_eq!(v["schema"], "foxglove.SceneUpdate");
+    for c in ["/scene/field", "/tf", "/estimator/world", "/camera/image", "/strategy/decisions"] {
+        assert!(v["channels"].as_array().unwrap().iter().any(|t| t == c), "{c} advertised: {}", v["channels"]);
+    }
+    // A client that keeps up gets every frame from when it subscribed on:
+    // one scene each 30 ms of match time, each with robot 0's box.
+    assert!(times.len() >= 40, "{} scenes of 100 frames", times.len());
+    assert!(times.windows(2).all(|w| w[1] - w[0] == 30_000_000), "gaps: {times:?}");
+    assert_eq!(v["decoded"].as_u64(), Some(times.len() as u64));
+    assert!(rest.contains("foxglove: ") && rest.contains("0 dropped for Foxglove"), "{rest}");
+}
+
+#[test]
+fn a_stalled_foxglove_client_does_not_slow_the_match() {
+    use std::io::{BufRead as _, Read as _};
+    let dir = tmp();
+    let log = in_dir(&dir, "m.mcap");
+    let (mut child, mut out, url) = serving(&["record", "--realtime", "--duration", "3", "--foxglove", "127.0.0.1:0", "-o", path_str(&log)]);
+    // Subscribed to every channel, camera images too, and never reading.
+    let mut stalled = foxglove_client(&url, "/camera/image", "stall").stdout(std::process::Stdio::piped()).spawn().unwrap();
+    let mut said = String::new();
+    std::io::BufReader::new(stalled.stdout.as_mut().unwrap()).read_line(&mut said).unwrap();
+    assert_eq!(said.trim(), "subscribed");
+    let mut rest = String::new();
+    out.read_to_string(&mut rest).unwrap();
+    let status = child.wait().unwrap();
+    let _ = stalled.kill();
+    let _ = stalled.wait();
+    assert!(status.success(), "{rest}");
+    // The frames kept their 30 ms slots (a few may run late on a loaded
+    // test machine, with or without Foxglove) and every one was recorded.
+    let paced = rest.lines().find(|l| l.starts_with("paced:")).unwrap_or_else(|| panic!("{rest}"));
+    let late: u64 = paced.split_whitespace().nth(1).unwrap().parse().unwrap();
+    assert!(late <= 5, "{paced}");
+    let frames = messages(&log).iter().filter(|m| m.channel == "/camera/frame").count();
+    assert_eq!(frames, 100, "{rest}");
+    assert!(rest.contains("dropped for Foxglove (none from the log)"), "{rest}");
+}
+
+#[test]
+fn play_serves_a_log_at_its_own_pace_from_its_first_frame() {
+    use std::io::Read as _;
+    let demo = concat!(env!("CARGO_MANIFEST_DIR"), "/logs/demo-seed7.mcap");
+    // The demo has no display channels (it predates them): play draws them.
+    let (mut child, mut out, url) = serving(&["play", demo, "--foxglove", "127.0.0.1:0", "--speed", "25"]);
+    let client = foxglove_client(&url, "/scene/field", "read").output().unwrap();
+    let mut rest = String::new();
+    out.read_to_string(&mut rest).unwrap();
+    assert!(child.wait().unwrap().success(), "{rest}");
+    let (_, times) = received(&client);
+    let frames: Vec<u64> = messages(Path::new(demo)).iter().filter(|m| m.channel == "/camera/frame").map(|m| m.log_time_ns).collect();
+    assert_eq!(times, frames, "one scene per frame of the demo, none missed");
+    let o = run(&["play", demo, "--foxglove", "256.0.0.1:1"]);
+    assert_eq!(o.status.code(), Some(2), "a bad address is a usage error: {}", stderr(&o));
+    assert!(stderr(&o).contains("256.0.0.1:1"), "{}", stderr(&o));
 }
 
 #[test]

@@ -141,3 +141,33 @@ fn rows_of(tables: &str, entity: &str) -> usize {
         .filter_map(|line| line.split(" with ").nth(1)?.split(' ').next()?.parse::<usize>().ok())
         .sum()
 }
+
+#[test]
+fn rerun_s_own_mcap_import_draws_the_robots_the_ball_and_the_log_lines() {
+    // Without mi20: `rerun mcap convert` on a recorded log. Rerun 0.36 turns
+    // the point clouds into Points3D, /tf into Transform3D and /log into a
+    // TextLog; SceneUpdate and ImageAnnotations stay undecoded message
+    // trees (README, "Foxglove and other viewers").
+    let dir = tmp();
+    let log = common::record(&dir, "m.mcap", &["--duration", "2"]);
+    let rrd = in_dir(&dir, "m.rrd");
+    let o = rerun_cli(&["mcap", "convert", path_str(&log), "-o", path_str(&rrd)]);
+    assert!(o.status.success(), "rerun mcap convert: {}", String::from_utf8_lossy(&o.stderr));
+    let print = printed(&rrd);
+    let columns = |entity: &str| -> String {
+        print
+            .lines()
+            .filter(|l| l.starts_with("Chunk(") && l.split(" - ").nth(1) == Some(entity))
+            .filter_map(|l| l.split("data columns: ").nth(1))
+            .filter(|c| !c.contains("McapChannel:"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    for entity in ["/scene/points", "/scene/lines"] {
+        let c = columns(entity);
+        assert!(c.contains("Points3D:positions") && c.contains("Points3D:colors"), "{entity}: {c}");
+    }
+    assert!(columns("/log").contains("TextLog:text"), "{}", columns("/log"));
+    assert!(columns("/tf").contains("Transform3D:parent_frame"), "{}", columns("/tf"));
+    assert!(columns("/camera/image").contains("EncodedImage:blob"), "{}", columns("/camera/image"));
+}

@@ -23,6 +23,10 @@ pub struct ChannelSummary {
     /// skips it.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub foreign: bool,
+    /// One of mi20's display channels for Foxglove ([`crate::display`]):
+    /// mi20's commands skip it, a replay draws it afresh.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub display: bool,
     /// Empty when mi20 can decode the channel; otherwise why not.
     #[serde(skip_serializing_if = "String::is_empty")]
     pub problem: String,
@@ -100,8 +104,9 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
     for (id, channel) in &report.channels {
         let (count, first, last) = counts.get(id).copied().unwrap_or((0, 0, 0));
         let topic = Topic::from_channel(&channel.topic).map(|(_, t)| t);
-        let foreign = topic.is_none();
-        let problem = if foreign || topic.is_some_and(|t| channel.decodes_as(t)) {
+        let display = topic.is_none() && crate::display::is_display_channel(&channel.topic);
+        let foreign = topic.is_none() && !display;
+        let problem = if topic.is_none() || topic.is_some_and(|t| channel.decodes_as(t)) {
             String::new()
         } else {
             format!(
@@ -118,6 +123,7 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
             message_count: count,
             rate_hz: rate_hz(count, last.saturating_sub(first)),
             foreign,
+            display,
             problem,
         });
     }
@@ -205,6 +211,8 @@ fn print_table(s: &LogSummary) {
                 "  (cannot decode)"
             } else if c.foreign {
                 "  (not mi20's: skipped)"
+            } else if c.display {
+                "  (display, for Foxglove)"
             } else {
                 ""
             },

@@ -91,11 +91,16 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
         .collect();
     let out = super::output::Output::recording(&output, &inputs, args.force)?;
     let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
-    let mut log = LogSink::new(writer);
+    let mut log = LogSink::new(writer, crate::pipeline::camera_mapping(&run));
     if args.rerun || args.rerun_target.is_set() {
         let id = format!("mi20-live-{}", file_stamp());
         let rrd = super::view::RrdDefault { path: output.with_extension("rrd"), inputs: &inputs, force: args.force };
         log.rerun = Some(super::view::LiveRerun::start(&args.rerun_target, &id, &rrd, super::view::setup_of(&run))?);
+    }
+    if let Some(addr) = args.foxglove {
+        let f = super::foxglove::LiveFoxglove::start(addr, "mi20 live")?;
+        eprintln!("foxglove: serving the match at ws://{}", f.addr);
+        log.foxglove = Some(f);
     }
     if std::io::stderr().is_terminal() {
         eprintln!("live: camera {} -> radio {}; Ctrl-C halts the robots", args.camera, args.serial);
@@ -159,10 +164,13 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     link.shutdown();
     let messages = log.writer.messages_written();
     let rerun = log.rerun.take();
-    log.writer.finish().with_context(|| format!("finishing {}", out.partial().display()))?;
+    let foxglove = log.finish().with_context(|| format!("finishing {}", out.partial().display()))?;
     let output = out.commit()?;
     if let Some(rerun) = rerun {
         rerun.finish()?;
+    }
+    if let Some(f) = foxglove {
+        f.finish()?;
     }
     println!("robots halted; {frame} frames, {sent} radio packets ({errors} write errors), {messages} messages recorded to {}", output.display());
     match outcome {

@@ -49,11 +49,17 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         [&args.home, &args.away].into_iter().map(std::path::Path::new).chain(args.estimator_config.as_deref()).collect();
     let out = super::output::Output::recording(&output, &inputs, args.force)?;
     let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
-    let mut sink = LogSink::new(writer);
+    let mut sink = LogSink::new(writer, crate::pipeline::camera_mapping(&run));
     if args.rerun || args.rerun_target.is_set() {
         let id = format!("mi20-record-seed{}-{}", args.seed, file_stamp());
         let rrd = super::view::RrdDefault { path: output.with_extension("rrd"), inputs: &inputs, force: args.force };
         sink.rerun = Some(super::view::LiveRerun::start(&args.rerun_target, &id, &rrd, super::view::setup_of(&run))?);
+    }
+    if let Some(addr) = args.foxglove {
+        let f = super::foxglove::LiveFoxglove::start(addr, "mi20 record")?;
+        println!("foxglove: serving the match at ws://{} (open it in Foxglove: Open connection)", f.addr);
+        std::io::Write::flush(&mut std::io::stdout())?;
+        sink.foxglove = Some(f);
     }
     let progress = if std::io::stderr().is_terminal() {
         let bar = indicatif::ProgressBar::new(frames);
@@ -104,7 +110,8 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let messages = sink.writer.messages_written();
     let channels = sink.channels();
     let rerun = sink.rerun.take();
-    sink.writer.finish().with_context(|| format!("finishing {}", out.partial().display()))?;
+    let score = sink.score;
+    let foxglove = sink.finish().with_context(|| format!("finishing {}", out.partial().display()))?;
     let output = out.commit()?;
 
     let seconds = frames_run as f64 * period_ns as f64 * 1e-9;
@@ -112,7 +119,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         println!("interrupted after {seconds:.2} s; the log is finished and valid");
     }
     println!("match:    {seconds:.2} s, {frames_run} frames, seed {}, vision {vision}", args.seed);
-    println!("score:    home {} - {} away", sink.score.home, sink.score.away);
+    println!("score:    home {} - {} away", score.home, score.away);
     println!("messages: {messages} on {channels} channels");
     if args.realtime {
         println!("paced:    {late_frames} of {frames_run} frames finished after their {:.1} ms slot", period_ns as f64 * 1e-6);
@@ -120,6 +127,9 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     println!("written:  {}", output.display());
     if let Some(rerun) = rerun {
         rerun.finish()?;
+    }
+    if let Some(f) = foxglove {
+        f.finish()?;
     }
     println!();
     if frames_run == 0 {

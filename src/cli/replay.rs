@@ -128,7 +128,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let out = super::output::Output::create(&output, &inputs, args.force)?;
     let writer = LogWriter::create(out.partial(), &out_meta, WriterOptions::default())?;
     let foreign_topics: BTreeSet<String> = foreign.iter().map(|m| m.channel.topic.clone()).collect();
-    let mut sink = PassThrough { sink: LogSink::new(writer), foreign: foreign.into_iter().peekable(), copied: 0 };
+    let mut sink = PassThrough { sink: LogSink::new(writer, crate::pipeline::camera_mapping(&run)), foreign: foreign.into_iter().peekable(), copied: 0 };
     let mut runner = Runner::new(pipeline, REPLAY_PREFIX);
     // Only mi20's unprefixed channels are inputs: the /replay channels of an
     // earlier replay are not fed again, and channels another program added
@@ -137,7 +137,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let summary = replay(&mut runner, log.stream(&inputs).map(|m| m.map(|m| (m.log_time_ns, m.msg))), &mut sink)?;
     sink.copy_until(u64::MAX).map_err(anyhow::Error::msg)?;
     let PassThrough { sink, copied, .. } = sink;
-    sink.writer.finish()?;
+    let counts = sink.counts.clone();
+    let _ = sink.finish()?;
     out.commit()?;
     println!("replayed {} frames ({} messages in) from {}", summary.frames, summary.messages_in, args.from);
     if copied > 0 {
@@ -153,7 +154,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     for o in &overrides {
         println!("  override: {}", o.what);
     }
-    for (topic, count) in sink.counts.get(REPLAY_PREFIX).into_iter().flatten() {
+    for (topic, count) in counts.get(REPLAY_PREFIX).into_iter().flatten() {
         println!("  {:<32} {count}", format!("{REPLAY_PREFIX}{}", topic.name()));
     }
     println!("written:  {}", output.display());

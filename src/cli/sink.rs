@@ -5,7 +5,8 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 
-use crate::log::LogWriter;
+use crate::display::{Display, DisplayMsg};
+use crate::log::{LogError, LogWriter};
 use crate::msg::v1::Score;
 use crate::msg::{Msg, Topic};
 use crate::runtime::Sink;
@@ -20,11 +21,46 @@ pub struct LogSink {
     pub match_ended: bool,
     /// The same messages, streamed to Rerun off this thread.
     pub rerun: Option<super::view::LiveRerun>,
+    /// The same messages and the display, served to Foxglove off this thread.
+    pub foxglove: Option<super::foxglove::LiveFoxglove>,
+    /// The Foxglove display channels, written in among the messages.
+    display: Display,
+    shown: Vec<DisplayMsg>,
 }
 
 impl LogSink {
-    pub fn new(writer: LogWriter<BufWriter<File>>) -> LogSink {
-        LogSink { writer, counts: BTreeMap::new(), score: Score::default(), match_ended: false, rerun: None }
+    /// A sink writing to `writer`, with the display channels drawn
+    /// through `mapping` (the run's camera geometry, when it has one).
+    pub fn new(writer: LogWriter<BufWriter<File>>, mapping: Option<crate::vision::geometry::Mapping>) -> LogSink {
+        LogSink {
+            writer,
+            counts: BTreeMap::new(),
+            score: Score::default(),
+            match_ended: false,
+            rerun: None,
+            foxglove: None,
+            display: Display::new(mapping),
+            shown: Vec::new(),
+        }
+    }
+
+    fn write_shown(&mut self) -> Result<(), LogError> {
+        for d in self.shown.drain(..) {
+            self.writer.write_encoded(d.channel, d.schema_name, d.log_time_ns, &d.data)?;
+            if let Some(f) = &mut self.foxglove {
+                f.offer_display(&d);
+            }
+        }
+        Ok(())
+    }
+
+    /// Write the last frame's display and finish the log. Hands back the
+    /// Foxglove server, if there is one, for its caller to finish.
+    pub fn finish(mut self) -> Result<Option<super::foxglove::LiveFoxglove>, LogError> {
+        self.display.finish(&mut self.shown);
+        self.write_shown()?;
+        self.writer.finish()?;
+        Ok(self.foxglove)
     }
 
     /// Channels that received messages.
@@ -35,9 +71,15 @@ impl LogSink {
 
 impl Sink for LogSink {
     fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), String> {
+        // The display of a frame goes out when its last message is in.
+        self.display.offer(prefix, log_time_ns, msg, &mut self.shown);
+        self.write_shown().map_err(|e| e.to_string())?;
         self.writer.write_on(prefix, log_time_ns, msg).map_err(|e| e.to_string())?;
         if let Some(rerun) = &mut self.rerun {
             rerun.offer(prefix, log_time_ns, msg);
+        }
+        if let Some(f) = &mut self.foxglove {
+            f.offer(prefix, log_time_ns, msg);
         }
         let per_topic = match self.counts.get_mut(prefix) {
             Some(m) => m,

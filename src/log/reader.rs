@@ -47,9 +47,11 @@ pub struct ChannelInfo {
 
 impl ChannelInfo {
     /// Not one of mi20's topics: a channel another program added, which
-    /// every reader skips and `mi20 replay` copies through.
+    /// every reader skips and `mi20 replay` copies through. mi20's own
+    /// display channels ([`crate::display`]) are not foreign: every reader
+    /// skips them too, but a replay draws them afresh.
     pub fn is_foreign(&self) -> bool {
-        Topic::from_channel(&self.topic).is_none()
+        Topic::from_channel(&self.topic).is_none() && !crate::display::is_display_channel(&self.topic)
     }
 
     /// Whether mi20 can decode this channel as `topic`: protobuf messages of

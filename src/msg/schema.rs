@@ -16,7 +16,7 @@ static DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/descrip
 /// The schema set could not serve a message name.
 #[derive(Debug, thiserror::Error)]
 pub enum SchemaError {
-    #[error("no .proto file in schemas/ defines message {name:?}")]
+    #[error("neither a .proto file in schemas/ nor Foxglove's schemas define message {name:?}")]
     UnknownMessage { name: String },
 }
 
@@ -60,8 +60,9 @@ pub fn schema_data(full_name: &str) -> Result<Vec<u8>, SchemaError> {
     {
         return Ok(data.clone());
     }
-    let root = file_defining(full_name)
-        .ok_or_else(|| SchemaError::UnknownMessage { name: full_name.to_owned() })?;
+    let Some(root) = file_defining(full_name) else {
+        return foxglove_schema(full_name).ok_or_else(|| SchemaError::UnknownMessage { name: full_name.to_owned() });
+    };
     let mut ordered = Vec::new();
     let mut seen = BTreeSet::new();
     push_with_deps(root, &mut seen, &mut ordered);
@@ -86,4 +87,20 @@ fn push_with_deps(
         }
     }
     out.push(file.clone());
+}
+
+/// The display schemas ([`crate::display`]), as the official `foxglove`
+/// crate ships them: Foxglove's own descriptor sets, not copies.
+fn foxglove_schema(name: &str) -> Option<Vec<u8>> {
+    use foxglove::messages::{FrameTransforms, ImageAnnotations, Log, PointCloud, SceneUpdate};
+    use foxglove::Encode;
+    let schema = match name {
+        "foxglove.SceneUpdate" => SceneUpdate::get_schema(),
+        "foxglove.FrameTransforms" => FrameTransforms::get_schema(),
+        "foxglove.ImageAnnotations" => ImageAnnotations::get_schema(),
+        "foxglove.Log" => Log::get_schema(),
+        "foxglove.PointCloud" => PointCloud::get_schema(),
+        _ => None,
+    };
+    schema.map(|s| s.data.into_owned())
 }

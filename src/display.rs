@@ -1,0 +1,600 @@
+//! The display channels: what a match looks like in Foxglove, or in any
+//! MCAP client that knows Foxglove's well-known schemas, derived from the
+//! pipeline's own messages. Pure conversion: messages in, encoded Foxglove
+//! messages out; the log sink and the live server write them.
+//!
+//! | channel | schema | what |
+//! |---|---|---|
+//! | `/scene/field` | `foxglove.SceneUpdate` | the field's lines, every robot the estimator tracks as an oriented box labelled with id, role, state and plan, the ball, targets and planned paths, and the simulator's truth as pale boxes when the log has it |
+//! | `/tf` | `foxglove.FrameTransforms` | the `field` frame (metres, +x towards the opponent's goal, z up) under `world` |
+//! | `/camera/annotations` | `foxglove.ImageAnnotations` | vision's blobs as boxes and the identified robots and the ball as rings, in the camera's pixels |
+//! | `/log` | `foxglove.Log` | game events, stuck detection and recovery, and each transition that changed a robot's state or plan |
+//! | `/scene/points` | `foxglove.PointCloud` | the tracked robots (outline and heading) and the ball as coloured points |
+//! | `/scene/lines` | `foxglove.PointCloud` | the field's lines as points, once, at the first frame |
+//!
+//! The two point clouds are for Rerun's own MCAP import (`rerun LOG.mcap`,
+//! `rerun mcap convert`): Rerun 0.36 draws `foxglove.PointCloud`,
+//! `foxglove.FrameTransforms`, `foxglove.Log` and the camera image, but not
+//! `foxglove.SceneUpdate` or `foxglove.ImageAnnotations`.
+//!
+//! A frame's display goes out when the frame is complete: at the first
+//! message of a later log time, or at [`Display::finish`]. Everything is
+//! taken from the messages, so the same log gives the same display bytes.
+
+use std::collections::BTreeMap;
+
+use foxglove::messages::{
+    line_primitive, log, packed_element_field, points_annotation, scene_entity_deletion, ArrowPrimitive, CircleAnnotation, Color,
+    CubePrimitive, FrameTransform, FrameTransforms, ImageAnnotations, KeyValuePair, LinePrimitive, Log,
+    PackedElementField, Point2, Point3, PointCloud, PointsAnnotation, Pose, Quaternion, SceneEntity, SceneEntityDeletion, SceneUpdate, SpherePrimitive,
+    TextAnnotation, TextPrimitive, Timestamp, Vector3,
+};
+use prost::Message as _;
+
+use crate::field::{BALL_DIAMETER_MM, ROBOT_SIZE_MM};
+use crate::msg::v1::{
+    Blobs, ColourClass, GameEvent, GameEventKind, MotionEvent, MotionEventKind, MotionPaths, SimTruth, Snapshot,
+    StrategyDecisions, Team, TeamColour, WorldData,
+};
+use crate::msg::Msg;
+use crate::vision::geometry::Mapping;
+
+/// The scene of the field.
+pub const SCENE_CHANNEL: &str = "/scene/field";
+/// The transform that places the `field` frame.
+pub const TF_CHANNEL: &str = "/tf";
+/// Vision's overlays on `/camera/image`.
+pub const ANNOTATIONS_CHANNEL: &str = "/camera/annotations";
+/// Decisions and events as log lines.
+pub const LOG_CHANNEL: &str = "/log";
+/// The robots and the ball as points, for viewers without SceneUpdate.
+pub const POINTS_CHANNEL: &str = "/scene/points";
+/// The field's lines as points, once.
+pub const LINES_CHANNEL: &str = "/scene/lines";
+/// Every display channel, with its schema.
+pub const CHANNELS: [(&str, &str); 6] = [
+    (SCENE_CHANNEL, "foxglove.SceneUpdate"),
+    (TF_CHANNEL, "foxglove.FrameTransforms"),
+    (ANNOTATIONS_CHANNEL, "foxglove.ImageAnnotations"),
+    (LOG_CHANNEL, "foxglove.Log"),
+    (POINTS_CHANNEL, "foxglove.PointCloud"),
+    (LINES_CHANNEL, "foxglove.PointCloud"),
+];
+/// The frame every scene entity is in.
+pub const FIELD_FRAME: &str = "field";
+
+/// Whether `channel` is one of the display channels (which a replay
+/// writes afresh rather than copying).
+pub fn is_display_channel(channel: &str) -> bool {
+    CHANNELS.iter().any(|(c, _)| *c == channel)
+}
+
+/// One encoded display message.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DisplayMsg {
+    pub channel: &'static str,
+    pub schema_name: &'static str,
+    pub log_time_ns: u64,
+    pub data: Vec<u8>,
+}
+
+fn schema_of(channel: &'static str) -> &'static str {
+    CHANNELS.iter().find(|(c, _)| *c == channel).map_or("", |(_, s)| *s)
+}
+
+/// What one frame's messages said.
+#[derive(Default)]
+struct FrameMsgs {
+    world: Option<WorldData>,
+    snapshot: Option<Snapshot>,
+    blobs: Option<Blobs>,
+    paths: Option<MotionPaths>,
+    truth: Option<SimTruth>,
+    decisions: Option<StrategyDecisions>,
+    events: Vec<GameEvent>,
+    motion: Vec<MotionEvent>,
+}
+
+/// The running conversion of one log's (unprefixed) messages.
+pub struct Display {
+    mapping: Option<Mapping>,
+    home_colour: TeamColour,
+    /// Log time of the frame being gathered.
+    t_ns: Option<u64>,
+    frame: FrameMsgs,
+    /// Role, state and plan per robot, from the last decisions.
+    labels: BTreeMap<u32, (String, String, String)>,
+    /// The field's lines, made once.
+    field_lines: Vec<LinePrimitive>,
+    /// `/scene/lines` has been written.
+    lines_sent: bool,
+}
+
+impl Display {
+    /// A display; `mapping` places field points in the camera's pixels.
+    /// Without one (vision finds the field itself), the default framing of
+    /// the camera's picture size stands in, as `export video` draws it.
+    pub fn new(mapping: Option<Mapping>) -> Display {
+        Display {
+            mapping,
+            home_colour: TeamColour::Yellow,
+            t_ns: None,
+            frame: FrameMsgs::default(),
+            labels: BTreeMap::new(),
+            field_lines: crate::field::markings()
+                .iter()
+                .map(|strip| LinePrimitive {
+                    r#type: line_primitive::Type::LineStrip as i32,
+                    pose: Some(pose(0.0, 0.0, 1.0, 0.0)),
+                    thickness: 0.01,
+                    scale_invariant: false,
+                    points: strip.iter().map(|&(x, y)| Point3 { x: m(x), y: m(y), z: 0.0 }).collect(),
+                    color: Some(rgba(0xe6e6e6ff)),
+                    ..LinePrimitive::default()
+                })
+                .collect(),
+            lines_sent: false,
+        }
+    }
+
+    /// Take in one message of the log's own channels (a replay's
+    /// `/replay` outputs are not shown). Appends to `out` the display of
+    /// the previous frame when `msg` starts a new one.
+    pub fn offer(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg, out: &mut Vec<DisplayMsg>) {
+        if !prefix.is_empty() {
+            return;
+        }
+        if self.t_ns.is_some_and(|t| t != log_time_ns) {
+            self.flush(out);
+        }
+        self.t_ns = Some(log_time_ns);
+        let f = &mut self.frame;
+        match msg {
+            Msg::WorldData(m) => f.world = Some(m.clone()),
+            Msg::Snapshot(m) => f.snapshot = Some(m.clone()),
+            Msg::Blobs(m) => f.blobs = Some(m.clone()),
+            Msg::MotionPaths(m) => f.paths = Some(m.clone()),
+            Msg::SimTruth(m) => f.truth = Some(m.clone()),
+            Msg::StrategyDecisions(m) => f.decisions = Some(m.clone()),
+            Msg::GameEvent(m) => f.events.push(m.clone()),
+            Msg::CameraFrame(c) if self.mapping.is_none() => {
+                self.mapping = crate::vision::geometry::FieldCalibration::default_for(c.width_px, c.height_px).mapping().ok();
+            }
+            Msg::MotionEvent(m) => f.motion.push(m.clone()),
+            _ => {}
+        }
+    }
+
+    /// The display of the last frame.
+    pub fn finish(&mut self, out: &mut Vec<DisplayMsg>) {
+        self.flush(out);
+    }
+
+    fn push(&self, out: &mut Vec<DisplayMsg>, channel: &'static str, t_ns: u64, data: Vec<u8>) {
+        out.push(DisplayMsg { channel, schema_name: schema_of(channel), log_time_ns: t_ns, data });
+    }
+
+    fn flush(&mut self, out: &mut Vec<DisplayMsg>) {
+        let Some(t) = self.t_ns.take() else { return };
+        let f = std::mem::take(&mut self.frame);
+        if let Some(s) = &f.snapshot {
+            self.home_colour = TeamColour::try_from(s.our_colour).unwrap_or(TeamColour::Yellow);
+        }
+        let lines = self.log_lines(t, &f);
+        for p in f.decisions.iter().flat_map(|d| &d.players) {
+            self.labels.insert(p.robot_id, (p.role.clone(), p.next_state.clone(), plan_of(p).to_owned()));
+        }
+        let shows_field = f.world.is_some() || f.truth.is_some() || f.snapshot.is_some();
+        if shows_field {
+            let tf = FrameTransforms {
+                transforms: vec![FrameTransform {
+                    timestamp: Some(stamp(t)),
+                    parent_frame_id: "world".to_owned(),
+                    child_frame_id: FIELD_FRAME.to_owned(),
+                    translation: Some(Vector3 { x: 0.0, y: 0.0, z: 0.0 }),
+                    rotation: Some(yaw(0.0)),
+                }],
+            };
+            self.push(out, TF_CHANNEL, t, tf.encode_to_vec());
+            let scene = self.scene(t, &f);
+            self.push(out, SCENE_CHANNEL, t, scene.encode_to_vec());
+            if !self.lines_sent {
+                self.lines_sent = true;
+                let mut cloud = Cloud::default();
+                for strip in crate::field::markings() {
+                    for pair in strip.windows(2) {
+                        cloud.segment(pair[0], pair[1], 0.0, 0xe6e6e6ff);
+                    }
+                }
+                self.push(out, LINES_CHANNEL, t, cloud.into_message(t).encode_to_vec());
+            }
+            let points = self.points(&f);
+            self.push(out, POINTS_CHANNEL, t, points.into_message(t).encode_to_vec());
+        }
+        if f.blobs.is_some() || f.snapshot.is_some() {
+            let annotations = self.annotations(t, &f);
+            self.push(out, ANNOTATIONS_CHANNEL, t, annotations.encode_to_vec());
+        }
+        for line in lines {
+            self.push(out, LOG_CHANNEL, t, line.encode_to_vec());
+        }
+    }
+
+    fn team_color(&self, team: Team) -> Color {
+        rgba(self.team_rgba(team))
+    }
+
+    fn scene(&self, t: u64, f: &FrameMsgs) -> SceneUpdate {
+        let ts = Some(stamp(t));
+        let entity = |id: String, metadata: Vec<KeyValuePair>| SceneEntity {
+            timestamp: ts,
+            frame_id: FIELD_FRAME.to_owned(),
+            id,
+            metadata,
+            ..SceneEntity::default()
+        };
+        let mut entities = Vec::new();
+        let mut field = entity("field".to_owned(), Vec::new());
+        field.cubes.push(CubePrimitive {
+            pose: Some(pose(0.0, 0.0, -0.0025, 0.0)),
+            size: Some(Vector3 { x: 2.6, y: 2.2, z: 0.005 }),
+            color: Some(rgba(0x101010ff)),
+        });
+        field.lines = self.field_lines.clone();
+        entities.push(field);
+        let size = m(ROBOT_SIZE_MM);
+        if let Some(w) = &f.world {
+            for r in w.robots.iter().chain(&w.opponents) {
+                let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
+                let Some(p) = r.observed else { continue };
+                let side = crate::stats::events::team_name(team);
+                let mut meta = vec![kv("robot_id", r.robot_id.to_string()), kv("team", side.to_owned())];
+                let mut label = format!("{side} {}", r.robot_id);
+                if team == Team::Home
+                    && let Some((role, state, plan)) = self.labels.get(&r.robot_id)
+                {
+                    label = format!("{} {role} · {state} · {plan}", r.robot_id);
+                    meta.extend([kv("role", role.clone()), kv("state", state.clone()), kv("plan", plan.clone())]);
+                }
+                let mut e = entity(format!("robot/{side}/{}", r.robot_id), meta);
+                e.cubes.push(CubePrimitive {
+                    pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM / 2.0, p.theta_rad)),
+                    size: Some(Vector3 { x: size, y: size, z: size }),
+                    color: Some(self.team_color(team)),
+                });
+                e.arrows.push(ArrowPrimitive {
+                    pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM + 5.0, p.theta_rad)),
+                    shaft_length: 0.05,
+                    shaft_diameter: 0.008,
+                    head_length: 0.025,
+                    head_diameter: 0.02,
+                    color: Some(rgba(0xffffffff)),
+                });
+                e.texts.push(TextPrimitive {
+                    pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM + 60.0, 0.0)),
+                    billboard: true,
+                    font_size: 14.0,
+                    scale_invariant: true,
+                    color: Some(rgba(0xffffffff)),
+                    text: label,
+                });
+                entities.push(e);
+            }
+            if let Some(b) = w.ball.as_ref().and_then(|b| b.observed) {
+                let mut e = entity("ball".to_owned(), Vec::new());
+                let d = m(BALL_DIAMETER_MM);
+                e.spheres.push(SpherePrimitive {
+                    pose: Some(pose(b.x_mm, b.y_mm, BALL_DIAMETER_MM / 2.0, 0.0)),
+                    size: Some(Vector3 { x: d, y: d, z: d }),
+                    color: Some(rgba(0xff8200ff)),
+                });
+                entities.push(e);
+            }
+        }
+        if let Some(paths) = &f.paths {
+            let from: BTreeMap<u32, (f64, f64)> = f
+                .world
+                .iter()
+                .flat_map(|w| &w.robots)
+                .filter_map(|r| r.observed.map(|p| (r.robot_id, (p.x_mm, p.y_mm))))
+                .collect();
+            for path in &paths.paths {
+                let Some(target) = path.target else { continue };
+                let mut e = entity(format!("target/{}", path.robot_id), vec![kv("robot_id", path.robot_id.to_string()), kv("avoidance", path.avoidance.clone())]);
+                let d = 0.03;
+                e.spheres.push(SpherePrimitive {
+                    pose: Some(pose(target.x_mm, target.y_mm, 15.0, 0.0)),
+                    size: Some(Vector3 { x: d, y: d, z: d }),
+                    color: Some(rgba(0x78e678ff)),
+                });
+                let points: Vec<Point3> = from
+                    .get(&path.robot_id)
+                    .copied()
+                    .into_iter()
+                    .chain(path.waypoints.iter().map(|w| (w.x_mm, w.y_mm)))
+                    .chain(path.sub_goal.map(|s| (s.x_mm, s.y_mm)))
+                    .chain([(target.x_mm, target.y_mm)])
+                    .map(|(x, y)| Point3 { x: m(x), y: m(y), z: 0.005 })
+                    .collect();
+                if points.len() >= 2 {
+                    e.lines.push(LinePrimitive {
+                        r#type: line_primitive::Type::LineStrip as i32,
+                        pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+                        thickness: 0.006,
+                        points,
+                        color: Some(rgba(0x78e678a0)),
+                        ..LinePrimitive::default()
+                    });
+                }
+                entities.push(e);
+            }
+        }
+        if let Some(truth) = &f.truth {
+            for r in &truth.robots {
+                let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
+                let Some(p) = r.pose else { continue };
+                let side = crate::stats::events::team_name(team);
+                let mut e = entity(format!("truth/robot/{side}/{}", r.robot_id), vec![kv("robot_id", r.robot_id.to_string()), kv("team", side.to_owned())]);
+                e.cubes.push(CubePrimitive {
+                    pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM / 2.0, p.theta_rad)),
+                    size: Some(Vector3 { x: size, y: size, z: size }),
+                    color: Some(rgba(0xb4b4b450)),
+                });
+                entities.push(e);
+            }
+            if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
+                let mut e = entity("truth/ball".to_owned(), Vec::new());
+                let d = m(BALL_DIAMETER_MM);
+                e.spheres.push(SpherePrimitive {
+                    pose: Some(pose(b.x_mm, b.y_mm, BALL_DIAMETER_MM / 2.0, 0.0)),
+                    size: Some(Vector3 { x: d, y: d, z: d }),
+                    color: Some(rgba(0xb4b4b450)),
+                });
+                entities.push(e);
+            }
+        }
+        // Each frame replaces the whole scene: a robot no longer tracked
+        // leaves it.
+        SceneUpdate {
+            deletions: vec![SceneEntityDeletion { timestamp: ts, r#type: scene_entity_deletion::Type::All as i32, id: String::new() }],
+            entities,
+        }
+    }
+
+    /// The tracked robots as outlines with a tick to the front, and the
+    /// ball as a ring, in points.
+    fn points(&self, f: &FrameMsgs) -> Cloud {
+        let mut cloud = Cloud::default();
+        let Some(w) = &f.world else { return cloud };
+        let h = ROBOT_SIZE_MM / 2.0;
+        for r in w.robots.iter().chain(&w.opponents) {
+            let Some(p) = r.observed else { continue };
+            let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
+            let colour = self.team_rgba(team);
+            let (s, c) = p.theta_rad.sin_cos();
+            let at = |u: f64, v: f64| (p.x_mm + c * u - s * v, p.y_mm + s * u + c * v);
+            let corners = [at(h, h), at(-h, h), at(-h, -h), at(h, -h), at(h, h)];
+            for pair in corners.windows(2) {
+                cloud.segment(pair[0], pair[1], ROBOT_SIZE_MM, colour);
+            }
+            cloud.segment(at(0.0, 0.0), at(h, 0.0), ROBOT_SIZE_MM, 0xffffffff);
+        }
+        if let Some(b) = w.ball.as_ref().and_then(|b| b.observed) {
+            for k in 0..12 {
+                let a = f64::from(k) / 12.0 * std::f64::consts::TAU;
+                let r = BALL_DIAMETER_MM / 2.0;
+                cloud.point(b.x_mm + r * a.cos(), b.y_mm + r * a.sin(), BALL_DIAMETER_MM / 2.0, 0xff8200ff);
+            }
+        }
+        cloud
+    }
+
+    fn team_rgba(&self, team: Team) -> u32 {
+        let home_yellow = self.home_colour != TeamColour::Blue;
+        if (team == Team::Home) == home_yellow { 0xfad214ff } else { 0x286efaff }
+    }
+
+    fn annotations(&self, t: u64, f: &FrameMsgs) -> ImageAnnotations {
+        let ts = Some(stamp(t));
+        let mut a = ImageAnnotations { timestamp: ts, ..ImageAnnotations::default() };
+        for b in f.blobs.iter().flat_map(|b| &b.blobs) {
+            let (x0, y0, x1, y1) = (f64::from(b.min_x_px), f64::from(b.min_y_px), f64::from(b.max_x_px) + 1.0, f64::from(b.max_y_px) + 1.0);
+            let class = if b.class_name.is_empty() {
+                ColourClass::try_from(b.colour).map_or("?".to_owned(), |c| c.as_str_name().trim_start_matches("COLOUR_CLASS_").to_lowercase())
+            } else {
+                b.class_name.clone()
+            };
+            a.points.push(PointsAnnotation {
+                timestamp: ts,
+                r#type: points_annotation::Type::LineLoop as i32,
+                points: vec![Point2 { x: x0, y: y0 }, Point2 { x: x1, y: y0 }, Point2 { x: x1, y: y1 }, Point2 { x: x0, y: y1 }],
+                outline_color: Some(blob_color(b.colour)),
+                thickness: 1.0,
+                metadata: vec![kv("class", class), kv("area_px", b.area_px.to_string())],
+                ..PointsAnnotation::default()
+            });
+        }
+        let (Some(s), Some(mapping)) = (&f.snapshot, &self.mapping) else { return a };
+        for r in s.robots.iter().filter(|r| r.seen) {
+            let Some(p) = r.pose else { continue };
+            let (u, v) = mapping.to_pixel(p.x_mm, p.y_mm);
+            a.circles.push(CircleAnnotation {
+                timestamp: ts,
+                position: Some(Point2 { x: u, y: v }),
+                diameter: 24.0,
+                thickness: 2.0,
+                outline_color: Some(self.team_color(Team::Home)),
+                metadata: vec![kv("robot_id", r.robot_id.to_string())],
+                ..CircleAnnotation::default()
+            });
+            a.texts.push(TextAnnotation {
+                timestamp: ts,
+                position: Some(Point2 { x: u + 12.0, y: v - 12.0 }),
+                text: r.robot_id.to_string(),
+                font_size: 12.0,
+                text_color: Some(rgba(0xffffffff)),
+                background_color: Some(rgba(0x00000080)),
+                ..TextAnnotation::default()
+            });
+        }
+        if let Some(b) = s.ball.as_ref().filter(|b| b.seen).and_then(|b| b.position) {
+            let (u, v) = mapping.to_pixel(b.x_mm, b.y_mm);
+            a.circles.push(CircleAnnotation {
+                timestamp: ts,
+                position: Some(Point2 { x: u, y: v }),
+                diameter: 18.0,
+                thickness: 2.0,
+                outline_color: Some(rgba(0xff8200ff)),
+                ..CircleAnnotation::default()
+            });
+        }
+        a
+    }
+
+    /// Log lines of this frame: game events, motion events, and the
+    /// transitions that changed a robot's state or plan.
+    fn log_lines(&self, t: u64, f: &FrameMsgs) -> Vec<Log> {
+        let line = |level: log::Level, name: String, message: String| Log {
+            timestamp: Some(stamp(t)),
+            level: level as i32,
+            message,
+            name,
+            ..Log::default()
+        };
+        let mut lines = Vec::new();
+        for e in &f.events {
+            let kind = GameEventKind::try_from(e.kind).unwrap_or(GameEventKind::Unspecified);
+            let mut text = kind.as_str_name().trim_start_matches("GAME_EVENT_KIND_").to_lowercase().replace('_', " ");
+            let team = Team::try_from(e.team).unwrap_or(Team::Unspecified);
+            if team != Team::Unspecified {
+                text.push_str(&format!(" ({})", crate::stats::events::team_name(team)));
+            }
+            if let Some(s) = e.score {
+                text.push_str(&format!(", score {}-{}", s.home, s.away));
+            }
+            if !e.detail.is_empty() && !text.starts_with(&e.detail) {
+                text.push_str(&format!(": {}", e.detail));
+            }
+            lines.push(line(log::Level::Info, "referee".to_owned(), text));
+        }
+        for e in &f.motion {
+            let kind = MotionEventKind::try_from(e.kind).unwrap_or(MotionEventKind::Unspecified);
+            let at = e.position.map(|p| format!(" at ({:.0}, {:.0}) mm", p.x_mm, p.y_mm)).unwrap_or_default();
+            let (level, text) = match kind {
+                MotionEventKind::StuckDetected => (log::Level::Warning, format!("robot {} stuck ({}){at}", e.robot_id, e.cause)),
+                MotionEventKind::RecoveryStarted => (log::Level::Info, format!("robot {} recovery started{at}", e.robot_id)),
+                MotionEventKind::RecoveryEnded => (log::Level::Info, format!("robot {} recovery ended ({}){at}", e.robot_id, e.outcome().as_str_name().trim_start_matches("RECOVERY_OUTCOME_").to_lowercase())),
+                MotionEventKind::Unspecified => continue,
+            };
+            lines.push(line(level, format!("motion/{}", e.robot_id), text));
+        }
+        for p in f.decisions.iter().flat_map(|d| &d.players) {
+            if p.transition_fired.is_empty() {
+                continue;
+            }
+            let plan = plan_of(p);
+            let changed = self.labels.get(&p.robot_id).is_none_or(|(_, state, last_plan)| *state != p.next_state || last_plan != plan);
+            if p.state != p.next_state || changed {
+                lines.push(line(
+                    log::Level::Info,
+                    format!("strategy/{}", p.robot_id),
+                    format!("robot {} {}: {} fired, {} -> {} (plan {plan})", p.robot_id, p.role, p.transition_fired, p.state, p.next_state),
+                ));
+            }
+        }
+        lines
+    }
+}
+
+/// Points of a `foxglove.PointCloud`: x, y, z as f32 metres, then red,
+/// green, blue and alpha bytes.
+#[derive(Default)]
+struct Cloud {
+    data: Vec<u8>,
+}
+
+impl Cloud {
+    const STRIDE: u32 = 16;
+    /// Spacing of the points along a segment, mm.
+    const STEP_MM: f64 = 10.0;
+
+    fn point(&mut self, x_mm: f64, y_mm: f64, z_mm: f64, rgba: u32) {
+        for v in [m(x_mm), m(y_mm), m(z_mm)] {
+            self.data.extend_from_slice(&(v as f32).to_le_bytes());
+        }
+        self.data.extend_from_slice(&rgba.to_be_bytes());
+    }
+
+    /// Points along a segment, its end left to the next one.
+    fn segment(&mut self, (x0, y0): (f64, f64), (x1, y1): (f64, f64), z_mm: f64, rgba: u32) {
+        let n = ((x1 - x0).hypot(y1 - y0) / Self::STEP_MM).ceil().max(1.0) as u32;
+        for k in 0..n {
+            let a = f64::from(k) / f64::from(n);
+            self.point(x0 + a * (x1 - x0), y0 + a * (y1 - y0), z_mm, rgba);
+        }
+    }
+
+    fn into_message(self, t: u64) -> PointCloud {
+        use packed_element_field::NumericType;
+        let field = |name: &str, offset: u32, ty: NumericType| PackedElementField { name: name.to_owned(), offset, r#type: ty as i32 };
+        PointCloud {
+            timestamp: Some(stamp(t)),
+            frame_id: FIELD_FRAME.to_owned(),
+            pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+            point_stride: Self::STRIDE,
+            fields: vec![
+                field("x", 0, NumericType::Float32),
+                field("y", 4, NumericType::Float32),
+                field("z", 8, NumericType::Float32),
+                field("red", 12, NumericType::Uint8),
+                field("green", 13, NumericType::Uint8),
+                field("blue", 14, NumericType::Uint8),
+                field("alpha", 15, NumericType::Uint8),
+            ],
+            data: self.data.into(),
+        }
+    }
+}
+
+fn plan_of(p: &crate::msg::v1::PlayerDecision) -> &'static str {
+    p.plan.as_ref().and_then(|pl| crate::msg::v1::PlanType::try_from(pl.r#type).ok()).map_or("?", crate::msg::plan_name)
+}
+
+/// Millimetres to metres.
+fn m(mm: f64) -> f64 {
+    mm * 1e-3
+}
+
+fn stamp(t_ns: u64) -> Timestamp {
+    Timestamp::new((t_ns / 1_000_000_000) as u32, (t_ns % 1_000_000_000) as u32)
+}
+
+fn yaw(theta: f64) -> Quaternion {
+    let (s, c) = (theta / 2.0).sin_cos();
+    Quaternion { x: 0.0, y: 0.0, z: s, w: c }
+}
+
+/// A pose at field millimetres `x`, `y`, `z`, turned by `theta` about z.
+fn pose(x: f64, y: f64, z: f64, theta: f64) -> Pose {
+    Pose { position: Some(Vector3 { x: m(x), y: m(y), z: m(z) }), orientation: Some(yaw(theta)) }
+}
+
+fn rgba(c: u32) -> Color {
+    let [r, g, b, a] = c.to_be_bytes().map(|v| f64::from(v) / 255.0);
+    Color { r, g, b, a }
+}
+
+fn blob_color(class: i32) -> Color {
+    match ColourClass::try_from(class).unwrap_or(ColourClass::Unspecified) {
+        ColourClass::Ball => rgba(0xff8200ff),
+        ColourClass::Yellow => rgba(0xfad214ff),
+        ColourClass::Blue => rgba(0x286efaff),
+        ColourClass::Green => rgba(0x3cdc3cff),
+        ColourClass::Pink => rgba(0xff50dcff),
+        _ => rgba(0xe6e6e6ff),
+    }
+}
+
+fn kv(key: &str, value: String) -> KeyValuePair {
+    KeyValuePair { key: key.to_owned(), value }
+}
