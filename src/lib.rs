@@ -21,11 +21,14 @@
 //! * [`msg`]: typed messages generated from `schemas/*.proto`, and the topics.
 //! * [`log`]: MCAP writer, streaming reader and recovery. The only file format code.
 //! * [`stats`], [`viz`]: statistics as tables, and the Rerun viewer.
+//! * [`display`]: the Foxglove display channels, derived from the messages.
+//! * [`report`]: the HTML match report, from the statistics and their tables.
 //! * [`cli`], [`edge`]: the `mi20` command line and the devices: the edge where
 //!   files are opened, signals handled and exit codes decided.
 
 pub mod cli;
 pub mod config;
+pub mod display;
 pub mod edge;
 pub mod estimator;
 pub mod field;
@@ -34,6 +37,7 @@ pub mod log;
 pub mod motion;
 pub mod msg;
 pub mod pipeline;
+pub mod report;
 pub mod radio;
 pub mod rules;
 pub mod runtime;

@@ -379,4 +379,106 @@ for path in sys.argv[1:]:
     println!("{read}");
     assert_eq!(read.lines().count(), files.len());
     assert!(read.lines().any(|l| l.starts_with("decisions.parquet 3335 ")), "{read}");
+
+    // Typed columns, nulls, the match key and the frames table, as pyarrow
+    // 12 and DuckDB see them.
+    let worlds = mi20::log::LogFile::open(&demo()).unwrap().read(&mi20::log::Filter::topics(&[mi20::msg::Topic::EstimatorWorld])).unwrap().0;
+    // One row per frame and robot the estimator tracks.
+    let tracked: usize = worlds.iter().map(|m| match &m.msg {
+        mi20::msg::Msg::WorldData(w) => w.robots.len() + w.opponents.len(),
+        _ => 0,
+    }).sum();
+    let worlds = worlds.len();
+    let copy = in_dir(&dir, "copy.mcap");
+    let o = run(&["filter", path_str(&demo()), "--exclude", "/camera/image", "-o", path_str(&copy)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let copied = in_dir(&dir, "copied");
+    let o = run(&["stats", path_str(&copy), "--export", path_str(&copied)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let script = r#"
+import sys, pyarrow as pa, pyarrow.parquet as pq, duckdb
+export, copied, worlds, tracked = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+m = pq.read_table(f"{export}/matches.parquet")
+assert m.schema.field("duration").type == pa.duration("ns"), m.schema
+assert m.schema.field("recorded_at_utc").type == pa.timestamp("ns"), m.schema
+row = m.to_pylist()[0]
+assert row["seed"] == 7 and row["home_strategy"] == "one-three-rotational" and row["away_strategy"] == "ball-chaser", row
+assert (row["home_goals"], row["away_goals"]) is not None and row["match_start_utc"] is None, row
+assert row["match_key"].startswith("mi20-"), row
+# The key is the log's, not the file's: a filtered copy under another name has it too.
+c = pq.read_table(f"{copied}/matches.parquet").to_pylist()[0]
+assert c["match_key"] == row["match_key"] and c["log"] != row["log"], (c, row)
+for table in ["shots", "stuck", "decisions", "possession_changes", "frames"]:
+    t = pq.read_table(f"{export}/{table}.parquet")
+    assert t.schema.field("t").type == pa.duration("ns"), (table, t.schema)
+    assert t.schema.field("match_key").type in (pa.string(), pa.large_string()), (table, t.schema)
+shots = pq.read_table(f"{export}/shots.parquet")
+assert shots.schema.field("robot_id").nullable
+frames = f"read_parquet('{export}/frames.parquet')"
+n_frames, per_frame = duckdb.sql(f"select count(distinct frame), max(n) from (select frame, count(*) n from {frames} group by frame)").fetchone()
+assert n_frames == worlds, (n_frames, worlds)
+rows = duckdb.sql(f"select count(*) from {frames}").fetchone()[0]
+assert rows == tracked and per_frame == 10, (rows, tracked, per_frame)
+# Commands on our robots' rows, none on the opponents'.
+home_cmd, away_cmd = duckdb.sql(f"select count(cmd_left_mm_s) filter (where team = 'home'), count(cmd_left_mm_s) filter (where team = 'away') from {frames}").fetchone()
+assert home_cmd > 0.95 * worlds * 5 and away_cmd == 0, (home_cmd, away_cmd)
+print("typed", rows)
+"#;
+    let o = Command::new(&python).arg("-c").arg(script).args([path_str(&export), path_str(&copied), &worlds.to_string(), &tracked.to_string()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("typed "));
+}
+
+#[test]
+fn the_report_of_the_demo_opens_in_headless_chromium_and_asks_for_nothing() {
+    let dir = tmp();
+    let html = in_dir(&dir, "demo.html");
+    let o = run(&["report", path_str(&demo()), "-o", path_str(&html)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).starts_with("written:"), "{}", stdout(&o));
+    let page = std::fs::read_to_string(&html).unwrap();
+    // Nothing to fetch: the only URL is SVG's namespace.
+    let urls: Vec<&str> = page
+        .match_indices("://")
+        .map(|(i, _)| {
+            let scheme = page[..i].rfind(|c: char| !c.is_ascii_alphabetic()).map_or(0, |j| j + 1);
+            &page[scheme..(i + 25).min(page.len())]
+        })
+        .collect();
+    assert!(urls.iter().all(|u| u.starts_with("http://www.w3.org/2000/svg")), "{urls:?}");
+    assert!(!urls.is_empty());
+
+    let shot = in_dir(&dir, "demo.png");
+    let node_path = std::env::var("MI20_NODE_PATH")
+        .unwrap_or_else(|_| format!("{}/.cache/mi20/node/node_modules", std::env::var("HOME").unwrap()));
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/js/report_check.cjs");
+    let o = Command::new("node").arg(script).arg(&html).arg(&shot).env("NODE_PATH", &node_path).output().expect("node runs");
+    assert!(o.status.success(), "headless Chromium (run .ci/install): {}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // The page itself is the one request, and nothing failed or complained.
+    assert_eq!(v["requests"], serde_json::json!([format!("file://{}", html.display())]), "{v}");
+    assert_eq!(v["failed"], serde_json::json!([]));
+    assert_eq!(v["errors"], serde_json::json!([]));
+    assert_eq!(v["title"], format!("mi20: {}", demo().display()));
+    // Shot map, stuck map, possession, ten heat maps, plans.
+    assert!(v["svgs"].as_u64() >= Some(14), "{}", v["svgs"]);
+    assert!(v["field_box"]["width"].as_f64() > Some(400.0), "{}", v["field_box"]);
+    let stats: serde_json::Value = serde_json::from_slice(&run(&["stats", path_str(&demo()), "--format", "json"]).stdout).unwrap();
+    let score = format!("{} – {}", stats["teams"]["home"]["goals"], stats["teams"]["away"]["goals"]);
+    assert!(v["score"].as_str().is_some_and(|s| s.contains(&score)), "{} against {score}", v["score"]);
+    assert!(std::fs::read(&shot).unwrap().starts_with(b"\x89PNG"));
+
+    // A tournament: a summary of every match, then each.
+    let cut = in_dir(&dir, "cut.mcap");
+    assert!(run(&["cut", path_str(&demo()), "--from", "5", "--to", "10", "-o", path_str(&cut)]).status.success());
+    let both = in_dir(&dir, "both.html");
+    let o = run(&["report", path_str(&demo()), path_str(&cut), "-o", path_str(&both)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let page = std::fs::read_to_string(&both).unwrap();
+    assert!(page.contains("<title>mi20: 2 matches</title>") && page.contains("home won "), "a summary");
+    assert_eq!(page.matches("<section>").count(), 2);
+    // An existing page is not written over without --force.
+    let o = run(&["report", path_str(&demo()), "-o", path_str(&both)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("both.html") && stderr(&o).contains("--force"), "{}", stderr(&o));
 }

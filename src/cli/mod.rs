@@ -8,6 +8,7 @@ mod analyze;
 mod diff;
 mod explain;
 mod export;
+mod foxglove;
 mod fsm;
 mod import;
 mod info;
@@ -18,6 +19,7 @@ mod vision;
 mod record;
 mod recover;
 mod replay;
+mod report;
 mod stats;
 mod sink;
 mod tournament;
@@ -80,6 +82,10 @@ pub enum Command {
     /// its channel's own schema, as one JSON object.
     #[command(after_help = "Examples:\n  mi20 cat logs/demo-seed7.mcap --topic /game/events --json\n  mi20 cat logs/demo-seed7.mcap --exclude '/camera/*' --json | jq -c .message.header")]
     Cat(CatArgs),
+    /// Serve a recorded log to Foxglove at its own pace, with the display
+    /// channels drawn from its messages.
+    #[command(after_help = "Examples:\n  mi20 play logs/demo-seed7.mcap --foxglove\n  mi20 play logs/demo-seed7.mcap --foxglove 127.0.0.1:8766 --speed 4")]
+    Play(PlayArgs),
     /// Re-run a recorded match from a stage on, through swapped-in components.
     #[command(after_help = "Examples:\n  mi20 replay logs/demo.mcap --from estimator --dry-run\n  mi20 replay logs/demo.mcap --from estimator --estimator smoothed -o out.mcap")]
     Replay(ReplayArgs),
@@ -111,12 +117,31 @@ pub enum Command {
     /// Match statistics: goals, shots per second, possession, stuck events, plans, vision health.
     #[command(after_help = "Examples:\n  mi20 stats logs/match.mcap\n  mi20 stats logs/*.mcap --format csv -o season.csv\n  mi20 stats logs/match.mcap --format json | jq .teams")]
     Stats(StatsArgs),
+    /// One self-contained HTML page of a match or a tournament: score, shot
+    /// map, possession, heat maps, stuck events, plans, vision health.
+    #[command(after_help = "Examples:\n  mi20 report logs/demo-seed7.mcap -o demo.html\n  mi20 report logs/tournament/*.mcap -o tournament.html --title 'Spring league'")]
+    Report(ReportArgs),
     /// Compare two logs, or the original and replayed channels of one replay output.
     #[command(after_help = "Examples:\n  mi20 replay logs/demo.mcap --from strategy --strategy two-two-wings -o wings.mcap\n  mi20 diff wings.mcap\n  mi20 diff logs/a.mcap logs/b.mcap --json")]
     Diff(DiffArgs),
     /// Run a SQL analysis over the statistics tables of one or more logs.
     #[command(after_help = "Tables: matches, shots, stuck, decisions, possession_changes (see README).\nExamples:\n  mi20 analyze logs/*.mcap analyses/shots_per_second_by_formation.sql\n  mi20 analyze logs/match.mcap analyses/stuck_events_by_zone.sql --format csv")]
     Analyze(AnalyzeArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PlayArgs {
+    /// The log to play.
+    pub log: PathBuf,
+    /// Where to serve it [default: 127.0.0.1:8765].
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_value = foxglove::DEFAULT_ADDR, default_missing_value = foxglove::DEFAULT_ADDR, value_parser = foxglove::parse_addr)]
+    pub foxglove: std::net::SocketAddr,
+    /// Play this many times faster than the match ran.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// First second of match time to play.
+    #[arg(long, value_name = "T")]
+    pub from: Option<f64>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -229,9 +254,27 @@ pub struct StatsArgs {
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// Also write the event tables (matches, shots, stuck, decisions,
-    /// possession_changes) as Parquet files into this directory.
+    /// possession_changes) and the per-frame table (frames) as Parquet
+    /// files into this directory.
     #[arg(long)]
     pub export: Option<PathBuf>,
+    #[command(flatten)]
+    pub field: FieldArg,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// One log (a match) or several (a tournament).
+    #[arg(required = true)]
+    pub logs: Vec<PathBuf>,
+    /// The HTML page to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// The page's title [default: the log's name, or the number of matches].
+    #[arg(long)]
+    pub title: Option<String>,
     #[command(flatten)]
     pub field: FieldArg,
     #[command(flatten)]
@@ -297,6 +340,9 @@ pub struct LiveArgs {
     pub rerun: bool,
     #[command(flatten)]
     pub rerun_target: RerunTarget,
+    /// Serve the match live to Foxglove (see `mi20 record --foxglove`).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = foxglove::DEFAULT_ADDR, value_parser = foxglove::parse_addr)]
+    pub foxglove: Option<std::net::SocketAddr>,
     #[command(flatten)]
     pub force: ForceArg,
 }
@@ -561,6 +607,12 @@ pub struct RecordArgs {
     pub rerun: bool,
     #[command(flatten)]
     pub rerun_target: RerunTarget,
+    /// Serve the match live to Foxglove's WebSocket protocol on ADDR
+    /// [default: 127.0.0.1:8765; 0.0.0.0:8765 serves every network]: every
+    /// channel of the log and the display channels. A slow client loses
+    /// messages, counted; the match never waits for it.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = foxglove::DEFAULT_ADDR, value_parser = foxglove::parse_addr)]
+    pub foxglove: Option<std::net::SocketAddr>,
     /// Fault injection for crash tests: kill this process with SIGKILL right
     /// after the frame at this log time (seconds) is written.
     #[arg(long, hide = true)]
@@ -904,6 +956,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Filter(args) => cut::filter(args),
         Command::Cat(args) => cut::cat(args),
         Command::Replay(args) => replay::run(args),
+        Command::Play(args) => foxglove::play(args),
         Command::Radio(args) => radio::run(args),
         Command::Explain(args) => explain::run(args),
         Command::Fsm(args) => fsm::run(args),
@@ -915,6 +968,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Export(ExportCommand::Video(args)) => export::video(args),
         Command::Live(args) => live::run(args),
         Command::Stats(args) => stats::run(args),
+        Command::Report(args) => report::run(args),
         Command::Diff(args) => diff::run(args),
         Command::Analyze(args) => analyze::run(args),
     }

@@ -1,0 +1,406 @@
+//! `mi20 report`: one self-contained HTML page for a match or a tournament,
+//! to hand round after it. Pure: statistics and table rows in, a string
+//! out. The page loads nothing: its style is inline and every plot is an
+//! SVG drawn here, in the field's own millimetres.
+//!
+//! The plots are rectangles, circles, polylines and text on the field, so
+//! they are drawn by hand rather than through a plotting crate, which would
+//! bring axes and backends the field does not need into the build.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use polars::prelude::*;
+
+use crate::field::{GOAL_DEPTH_MM, HALF_LENGTH_MM, HALF_WIDTH_MM};
+use crate::stats::MatchStats;
+
+const HOME: &str = "#e0b800";
+const AWAY: &str = "#286efa";
+const NEUTRAL: &str = "#9a9a9a";
+/// Heat map cells, mm.
+const CELL_MM: f64 = 100.0;
+
+/// One match, as the report shows it.
+pub struct MatchPage {
+    pub name: String,
+    pub stats: MatchStats,
+    /// Shots of the statistics' source: (team, x, y, on goal).
+    pub shots: Vec<(String, f64, f64, bool)>,
+    /// Possession changes of the source: (t_s, team that gained it).
+    pub possession: Vec<(f64, String)>,
+    /// Motion events: (t_s, robot, kind, outcome, x, y).
+    pub stuck: Vec<(f64, i64, String, String, f64, f64)>,
+    /// Tracked positions per (team, robot).
+    pub positions: BTreeMap<(String, i64), Vec<(f64, f64)>>,
+    /// `matches` row: seed, strategies, recorded date.
+    pub seed: Option<u64>,
+    pub home_strategy: Option<String>,
+    pub away_strategy: Option<String>,
+    pub recorded: Option<String>,
+}
+
+fn strings(df: &DataFrame, name: &str) -> PolarsResult<Vec<String>> {
+    let c = df.column(name)?.str()?;
+    Ok((0..c.len()).map(|i| c.get(i).unwrap_or_default().to_owned()).collect())
+}
+
+fn floats(df: &DataFrame, name: &str) -> PolarsResult<Vec<Option<f64>>> {
+    let c = df.column(name)?.cast(&DataType::Float64)?;
+    let c = c.f64()?;
+    Ok((0..c.len()).map(|i| c.get(i)).collect())
+}
+
+impl MatchPage {
+    /// A page from a log's statistics and its tables
+    /// ([`crate::stats::tables::Tables::into_frames`], with `frames`).
+    pub fn new(name: &str, stats: MatchStats, tables: &[(&'static str, DataFrame)]) -> PolarsResult<MatchPage> {
+        let table = |n: &str| tables.iter().find(|(t, _)| *t == n).map(|(_, df)| df);
+        let mut page = MatchPage {
+            name: name.to_owned(),
+            shots: Vec::new(),
+            possession: Vec::new(),
+            stuck: Vec::new(),
+            positions: BTreeMap::new(),
+            seed: None,
+            home_strategy: None,
+            away_strategy: None,
+            recorded: None,
+            stats,
+        };
+        let source = page.stats.source.clone();
+        if let Some(m) = table("matches").filter(|m| m.height() > 0) {
+            page.seed = m.column("seed")?.cast(&DataType::UInt64)?.u64()?.get(0);
+            page.home_strategy = m.column("home_strategy")?.str()?.get(0).map(str::to_owned);
+            page.away_strategy = m.column("away_strategy")?.str()?.get(0).map(str::to_owned);
+            let recorded = m.column("recorded_at_utc")?.cast(&DataType::Int64)?;
+            page.recorded = recorded.i64()?.get(0).and_then(|ns| chrono::DateTime::from_timestamp_nanos(ns).format("%Y-%m-%d %H:%M UTC").to_string().into());
+        }
+        if let Some(s) = table("shots") {
+            let (team, src) = (strings(s, "team")?, strings(s, "source")?);
+            let (x, y) = (floats(s, "x_mm")?, floats(s, "y_mm")?);
+            let on_goal = s.column("on_goal")?.bool()?;
+            let on_goal: Vec<bool> = (0..on_goal.len()).map(|i| on_goal.get(i).unwrap_or(false)).collect();
+            for i in 0..s.height() {
+                if src[i] == source {
+                    page.shots.push((team[i].clone(), x[i].unwrap_or(0.0), y[i].unwrap_or(0.0), on_goal[i]));
+                }
+            }
+        }
+        if let Some(p) = table("possession_changes") {
+            let (t, gained, src) = (floats(p, "t_s")?, strings(p, "gained_by")?, strings(p, "source")?);
+            for i in 0..p.height() {
+                if src[i] == source {
+                    page.possession.push((t[i].unwrap_or(0.0), gained[i].clone()));
+                }
+            }
+        }
+        if let Some(k) = table("stuck") {
+            let (t, id, kind, outcome) = (floats(k, "t_s")?, k.column("robot_id")?.cast(&DataType::Int64)?, strings(k, "kind")?, strings(k, "outcome")?);
+            let (x, y) = (floats(k, "x_mm")?, floats(k, "y_mm")?);
+            let id = id.i64()?;
+            for i in 0..k.height() {
+                page.stuck.push((t[i].unwrap_or(0.0), id.get(i).unwrap_or(-1), kind[i].clone(), outcome[i].clone(), x[i].unwrap_or(0.0), y[i].unwrap_or(0.0)));
+            }
+        }
+        if let Some(f) = table(crate::stats::tables::FRAMES_TABLE) {
+            let (team, id) = (strings(f, "team")?, f.column("robot_id")?.cast(&DataType::Int64)?);
+            let id = id.i64()?;
+            let (x, y) = (floats(f, "x_mm")?, floats(f, "y_mm")?);
+            for i in 0..f.height() {
+                if let (Some(x), Some(y), Some(id)) = (x[i], y[i], id.get(i)) {
+                    page.positions.entry((team[i].clone(), id)).or_default().push((x, y));
+                }
+            }
+        }
+        Ok(page)
+    }
+
+    fn goals(&self, team: &str) -> u32 {
+        self.stats.teams.get(team).map_or(0, |t| t.goals)
+    }
+}
+
+/// Escape text for HTML.
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+fn team_colour(team: &str) -> &'static str {
+    match team {
+        "home" => HOME,
+        "away" => AWAY,
+        _ => NEUTRAL,
+    }
+}
+
+/// An SVG of the field with `inner` drawn on it (field mm, +y up), `width`
+/// pixels wide.
+fn field_svg(width: u32, inner: &str) -> String {
+    let (hx, hy) = (HALF_LENGTH_MM + GOAL_DEPTH_MM + 50.0, HALF_WIDTH_MM + 50.0);
+    let mut lines = String::new();
+    for strip in crate::field::markings() {
+        let pts: Vec<String> = strip.iter().map(|(x, y)| format!("{x:.0},{y:.0}")).collect();
+        let _ = write!(lines, r##"<polyline points="{}" fill="none" stroke="#d8d8d8" stroke-width="8"/>"##, pts.join(" "));
+    }
+    format!(
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" viewBox="{} {} {} {}"><rect x="{}" y="{}" width="{}" height="{}" fill="#141414"/><g transform="scale(1,-1)">{lines}{inner}</g></svg>"##,
+        -hx,
+        -hy,
+        2.0 * hx,
+        2.0 * hy,
+        -hx,
+        -hy,
+        2.0 * hx,
+        2.0 * hy
+    )
+}
+
+fn shot_map(page: &MatchPage) -> String {
+    let mut inner = String::new();
+    for (team, x, y, on_goal) in &page.shots {
+        let c = team_colour(team);
+        let fill = if *on_goal { c } else { "none" };
+        let _ = write!(inner, r#"<circle cx="{x:.0}" cy="{y:.0}" r="30" fill="{fill}" stroke="{c}" stroke-width="12"/>"#);
+    }
+    field_svg(440, &inner)
+}
+
+fn stuck_map(page: &MatchPage) -> String {
+    let mut inner = String::new();
+    for (_, _, _, _, x, y) in page.stuck.iter().filter(|s| s.2 == "STUCK_DETECTED") {
+        let _ = write!(inner, r##"<path d="M{} {} l60 60 m0 -60 l-60 60" stroke="#ff5050" stroke-width="14"/>"##, x - 30.0, y - 30.0);
+    }
+    field_svg(440, &inner)
+}
+
+fn heat_map(cells: &BTreeMap<(i64, i64), u32>, colour: &str) -> String {
+    let max = cells.values().copied().max().unwrap_or(1).max(1);
+    let mut inner = String::new();
+    for (&(i, j), &n) in cells {
+        let opacity = 0.2 + 0.8 * (f64::from(n) / f64::from(max)).sqrt();
+        let _ = write!(
+            inner,
+            r#"<rect x="{:.0}" y="{:.0}" width="{CELL_MM:.0}" height="{CELL_MM:.0}" fill="{colour}" fill-opacity="{opacity:.3}"/>"#,
+            i as f64 * CELL_MM,
+            j as f64 * CELL_MM
+        );
+    }
+    field_svg(260, &inner)
+}
+
+fn cells_of(points: &[(f64, f64)]) -> BTreeMap<(i64, i64), u32> {
+    let mut cells = BTreeMap::new();
+    for (x, y) in points {
+        *cells.entry(((x / CELL_MM).floor() as i64, (y / CELL_MM).floor() as i64)).or_insert(0) += 1;
+    }
+    cells
+}
+
+/// Who held the ball over the match, as a bar along match time.
+fn possession_timeline(page: &MatchPage) -> String {
+    let (w, h) = (880.0, 28.0);
+    let end = page.stats.duration_s.max(1e-9);
+    let mut svg = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{}" viewBox="0 0 {w} {}">"#, h + 18.0, h + 18.0);
+    let mut spans: Vec<(f64, f64, &str)> = Vec::new();
+    let (mut from, mut holder) = (0.0, "none");
+    for (t, gained) in &page.possession {
+        spans.push((from, *t, holder));
+        from = *t;
+        holder = gained.as_str();
+    }
+    spans.push((from, end, holder));
+    for (a, b, team) in spans.iter().filter(|(a, b, _)| b > a) {
+        let _ = write!(svg, r#"<rect x="{:.2}" y="0" width="{:.2}" height="{h}" fill="{}"/>"#, a / end * w, (b - a) / end * w, team_colour(team));
+    }
+    let step = if end > 120.0 { 60.0 } else if end > 30.0 { 10.0 } else { 5.0 };
+    let mut t = 0.0;
+    while t <= end {
+        let _ = write!(svg, r##"<text x="{:.1}" y="{}" font-size="11" fill="#555">{t:.0} s</text>"##, t / end * (w - 24.0), h + 14.0);
+        t += step;
+    }
+    svg.push_str("</svg>");
+    svg
+}
+
+/// Each robot's share of frames per plan, as stacked bars.
+fn plan_bars(page: &MatchPage) -> String {
+    const PALETTE: [&str; 10] = ["#4e79a7", "#f28e2b", "#e15759", "#76b7b2", "#59a14f", "#edc948", "#b07aa1", "#ff9da7", "#9c755f", "#bab0ac"];
+    let plans: Vec<&String> = {
+        let mut all: Vec<&String> = page.stats.plan_shares.values().flat_map(|m| m.keys()).collect();
+        all.sort();
+        all.dedup();
+        all
+    };
+    let colour = |p: &String| PALETTE[plans.iter().position(|q| *q == p).unwrap_or(0) % PALETTE.len()];
+    let (w, row) = (560.0, 24.0);
+    let height = row * page.stats.plan_shares.len() as f64 + 4.0;
+    let mut svg = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{height}">"#, w + 60.0);
+    for (k, (robot, shares)) in page.stats.plan_shares.iter().enumerate() {
+        let y = k as f64 * row;
+        let _ = write!(svg, r##"<text x="0" y="{:.0}" font-size="12" fill="#333">robot {robot}</text>"##, y + 16.0);
+        let mut x = 60.0;
+        for (plan, share) in shares {
+            let _ = write!(svg, r#"<rect x="{x:.1}" y="{y:.0}" width="{:.1}" height="{:.0}" fill="{}"><title>{} {:.1} %</title></rect>"#, share * w, row - 4.0, colour(plan), esc(plan), share * 100.0);
+            x += share * w;
+        }
+    }
+    svg.push_str("</svg>");
+    let legend: Vec<String> = plans.iter().map(|p| format!(r#"<span class="key" style="background:{}"></span>{}"#, colour(p), esc(p))).collect();
+    format!("{svg}<p class=\"legend\">{}</p>", legend.join(" "))
+}
+
+fn vision_table(page: &MatchPage) -> String {
+    let Some(v) = &page.stats.vision else { return "<p>The log has no vision channel.</p>".to_owned() };
+    let mut rows = String::new();
+    for (id, rate) in &v.detection_rate_by_robot {
+        let _ = write!(rows, "<tr><td>robot {id}</td><td>{:.1} %</td></tr>", rate * 100.0);
+    }
+    let _ = write!(rows, "<tr><td>ball</td><td>{:.1} %</td></tr>", v.ball_detection_rate * 100.0);
+    let _ = write!(rows, "<tr><td>opponents a frame</td><td>{:.2}{}</td></tr>", v.mean_opponents, v.expected_opponents.map_or(String::new(), |e| format!(" of {e}")));
+    let _ = write!(rows, "<tr><td>frames dropped</td><td>{}</td></tr>", v.frames_dropped);
+    if let Some(t) = &v.against_truth {
+        let _ = write!(rows, "<tr><td>right id, against the truth</td><td>{:.1} % of {} robot frames</td></tr>", t.identified_share * 100.0, t.robot_frames);
+    }
+    format!("<table><tr><th>seen in</th><th>share of {} frames</th></tr>{rows}</table>", v.frames)
+}
+
+fn stuck_table(page: &MatchPage) -> String {
+    let s = &page.stats.stuck_events;
+    let mut out = format!(
+        "<p>{} stuck events ({:.1} a minute), {:.2} s to recover on average, {:.0} % recovered.{}</p>",
+        s.count,
+        s.per_minute,
+        s.mean_duration_s,
+        s.recovered_share * 100.0,
+        s.against_truth.as_ref().map_or(String::new(), |a| format!(" Against the truth's stalls: precision {:.1} %, recall {:.1} %.", a.precision * 100.0, a.recall * 100.0))
+    );
+    let detected: Vec<_> = page.stuck.iter().filter(|s| s.2 == "STUCK_DETECTED").collect();
+    if !detected.is_empty() {
+        out.push_str("<table><tr><th>time</th><th>robot</th><th>where</th></tr>");
+        for (t, id, _, _, x, y) in detected.iter().take(40) {
+            let _ = write!(out, "<tr><td>{t:.2} s</td><td>{id}</td><td>({x:.0}, {y:.0}) mm</td></tr>");
+        }
+        if detected.len() > 40 {
+            let _ = write!(out, "<tr><td colspan=3>and {} more</td></tr>", detected.len() - 40);
+        }
+        out.push_str("</table>");
+    }
+    out
+}
+
+fn match_section(page: &MatchPage) -> String {
+    let s = &page.stats;
+    let team = |t: &str| s.teams.get(t).cloned().unwrap_or_default();
+    let (h, a) = (team("home"), team("away"));
+    let mut out = String::new();
+    let _ = write!(out, r#"<section><h2>{}</h2>"#, esc(&page.name));
+    let mut facts = vec![format!("{:.1} s", s.duration_s)];
+    if let Some(seed) = page.seed {
+        facts.push(format!("seed {seed}"));
+    }
+    if let Some(r) = &page.recorded {
+        facts.push(format!("recorded {r}"));
+    }
+    facts.push(format!("counted from {}", s.source));
+    let _ = write!(
+        out,
+        r#"<p class="score"><span style="color:{HOME}">{}</span> {} – {} <span style="color:{AWAY}">{}</span></p><p class="facts">{}</p>"#,
+        esc(page.home_strategy.as_deref().unwrap_or("home")),
+        page.goals("home"),
+        page.goals("away"),
+        esc(page.away_strategy.as_deref().unwrap_or("away")),
+        esc(&facts.join(" · "))
+    );
+    let _ = write!(
+        out,
+        "<table><tr><th></th><th>home</th><th>away</th></tr><tr><td>shots (on goal)</td><td>{} ({})</td><td>{} ({})</td></tr><tr><td>shots a second</td><td>{:.3}</td><td>{:.3}</td></tr><tr><td>possession</td><td>{:.0} %</td><td>{:.0} %</td></tr></table>",
+        h.shots, h.shots_on_goal, a.shots, a.shots_on_goal, h.shots_per_second, a.shots_per_second, h.possession * 100.0, a.possession * 100.0
+    );
+    let _ = write!(out, r#"<div class="row"><figure>{}<figcaption>Shots (filled: on goal). Home attacks +x, to the right.</figcaption></figure><figure>{}<figcaption>Where robots were detected stuck.</figcaption></figure></div>"#, shot_map(page), stuck_map(page));
+    let _ = write!(out, "<h3>Possession</h3>{}<p class=\"legend\"><span class=\"key\" style=\"background:{HOME}\"></span>home <span class=\"key\" style=\"background:{AWAY}\"></span>away <span class=\"key\" style=\"background:{NEUTRAL}\"></span>nobody</p>", possession_timeline(page));
+    out.push_str("<h3>Where each robot was</h3><div class=\"row\">");
+    let ours_first = page.positions.iter().filter(|((t, _), _)| t == "home").chain(page.positions.iter().filter(|((t, _), _)| t != "home"));
+    for ((team, id), points) in ours_first {
+        let _ = write!(out, "<figure>{}<figcaption>{team} {id}</figcaption></figure>", heat_map(&cells_of(points), team_colour(team)));
+    }
+    if page.positions.is_empty() {
+        out.push_str("<p>The log has no tracked positions (/estimator/world).</p>");
+    }
+    out.push_str("</div>");
+    let _ = write!(out, "<h3>Stuck events</h3>{}", stuck_table(page));
+    let _ = write!(out, "<h3>Plans</h3>{}", plan_bars(page));
+    let _ = write!(out, "<h3>Vision</h3>{}</section>", vision_table(page));
+    out
+}
+
+/// The whole page: a summary of every match, then each match.
+pub fn html(title: &str, pages: &[MatchPage]) -> String {
+    let mut out = format!(
+        r#"<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width"><meta http-equiv="Content-Security-Policy" content="default-src 'none'; style-src 'unsafe-inline'; img-src data:"><title>{}</title><style>
+body{{font:14px/1.4 system-ui,sans-serif;margin:24px auto;max-width:940px;color:#222}}
+h1{{font-size:22px}} h2{{font-size:18px;border-top:1px solid #ccc;padding-top:14px}} h3{{font-size:15px;margin-bottom:4px}}
+.score{{font-size:26px;font-weight:600;margin:4px 0}} .facts,figcaption,.legend{{color:#555;font-size:12px}}
+table{{border-collapse:collapse;margin:6px 0}} td,th{{border:1px solid #ddd;padding:2px 8px;text-align:left}}
+.row{{display:flex;flex-wrap:wrap;gap:10px}} figure{{margin:0}} .key{{display:inline-block;width:10px;height:10px;margin:0 3px 0 8px}}
+</style></head><body><h1>{}</h1>"#,
+        esc(title),
+        esc(title)
+    );
+    if pages.len() > 1 {
+        let (mut won, mut drawn, mut lost) = (0, 0, 0);
+        out.push_str("<table><tr><th>match</th><th>home</th><th>away</th><th>score</th></tr>");
+        for p in pages {
+            let (h, a) = (p.goals("home"), p.goals("away"));
+            match h.cmp(&a) {
+                std::cmp::Ordering::Greater => won += 1,
+                std::cmp::Ordering::Equal => drawn += 1,
+                std::cmp::Ordering::Less => lost += 1,
+            }
+            let _ = write!(
+                out,
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{h} – {a}</td></tr>",
+                esc(&p.name),
+                esc(p.home_strategy.as_deref().unwrap_or("?")),
+                esc(p.away_strategy.as_deref().unwrap_or("?"))
+            );
+        }
+        let _ = write!(out, "</table><p class=\"score\">home won {won}, drew {drawn}, lost {lost}</p>");
+    }
+    for p in pages {
+        out.push_str(&match_section(p));
+    }
+    out.push_str("</body></html>\n");
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_possession_bar_covers_the_match_in_the_holders_colours() {
+        let page = MatchPage {
+            name: "m".to_owned(),
+            stats: MatchStats { duration_s: 10.0, ..MatchStats::default() },
+            shots: Vec::new(),
+            possession: vec![(2.0, "home".to_owned()), (6.0, "away".to_owned())],
+            stuck: Vec::new(),
+            positions: BTreeMap::new(),
+            seed: None,
+            home_strategy: None,
+            away_strategy: None,
+            recorded: None,
+        };
+        let svg = possession_timeline(&page);
+        // Nobody for 2 s, home for 4 s, away for 4 s, of an 880 px bar.
+        assert!(svg.contains(&format!(r#"width="176.00" height="28" fill="{NEUTRAL}""#)), "{svg}");
+        assert!(svg.contains(&format!(r#"x="176.00" y="0" width="352.00" height="28" fill="{HOME}""#)), "{svg}");
+        assert!(svg.contains(&format!(r#"x="528.00" y="0" width="352.00" height="28" fill="{AWAY}""#)), "{svg}");
+    }
+
+    #[test]
+    fn text_from_a_log_is_escaped() {
+        assert_eq!(esc(r#"<b>"x" & y</b>"#), "&lt;b&gt;&quot;x&quot; &amp; y&lt;/b&gt;");
+    }
+}
