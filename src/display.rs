@@ -5,12 +5,17 @@
 //!
 //! | channel | schema | what |
 //! |---|---|---|
-//! | `/scene/field` | `foxglove.SceneUpdate` | the field's lines, every robot the estimator tracks as an oriented box labelled with id, role, state and plan, the ball, targets and planned paths, and the simulator's truth as pale boxes when the log has it |
+//! | `/scene/layout` | `foxglove.SceneUpdate` | the field: its surface and lines, once, at the first frame |
+//! | `/scene/field` | `foxglove.SceneUpdate` | each frame: every robot the estimator tracks as an oriented box labelled with id, role, state and plan, the ball, targets and planned paths, and the simulator's truth as pale boxes when the log has it |
 //! | `/tf` | `foxglove.FrameTransforms` | the `field` frame (metres, +x towards the opponent's goal, z up) under `world` |
 //! | `/camera/annotations` | `foxglove.ImageAnnotations` | vision's blobs as boxes and the identified robots and the ball as rings, in the camera's pixels |
 //! | `/log` | `foxglove.Log` | game events, stuck detection and recovery, and each transition that changed a robot's state or plan |
 //! | `/scene/points` | `foxglove.PointCloud` | the tracked robots (outline and heading) and the ball as coloured points |
 //! | `/scene/lines` | `foxglove.PointCloud` | the field's lines as points, once, at the first frame |
+//!
+//! The field is a topic of its own, written once: it is a quarter of a
+//! frame's scene, and Foxglove, after a seek, shows each topic's latest
+//! message, which on `/scene/layout` is always the field.
 //!
 //! The two point clouds are for Rerun's own MCAP import (`rerun LOG.mcap`,
 //! `rerun mcap convert`): Rerun 0.36 draws `foxglove.PointCloud`,
@@ -39,8 +44,10 @@ use crate::msg::v1::{
 use crate::msg::Msg;
 use crate::vision::geometry::Mapping;
 
-/// The scene of the field.
+/// The scene of the field: robots, ball, targets, truth.
 pub const SCENE_CHANNEL: &str = "/scene/field";
+/// The field itself.
+pub const LAYOUT_CHANNEL: &str = "/scene/layout";
 /// The transform that places the `field` frame.
 pub const TF_CHANNEL: &str = "/tf";
 /// Vision's overlays on `/camera/image`.
@@ -52,8 +59,9 @@ pub const POINTS_CHANNEL: &str = "/scene/points";
 /// The field's lines as points, once.
 pub const LINES_CHANNEL: &str = "/scene/lines";
 /// Every display channel, with its schema.
-pub const CHANNELS: [(&str, &str); 6] = [
+pub const CHANNELS: [(&str, &str); 7] = [
     (SCENE_CHANNEL, "foxglove.SceneUpdate"),
+    (LAYOUT_CHANNEL, "foxglove.SceneUpdate"),
     (TF_CHANNEL, "foxglove.FrameTransforms"),
     (ANNOTATIONS_CHANNEL, "foxglove.ImageAnnotations"),
     (LOG_CHANNEL, "foxglove.Log"),
@@ -104,10 +112,8 @@ pub struct Display {
     frame: FrameMsgs,
     /// Role, state and plan per robot, from the last decisions.
     labels: BTreeMap<u32, (String, String, String)>,
-    /// The field's lines, made once.
-    field_lines: Vec<LinePrimitive>,
-    /// `/scene/lines` has been written.
-    lines_sent: bool,
+    /// `/scene/layout` and `/scene/lines` have been written.
+    layout_sent: bool,
 }
 
 impl Display {
@@ -121,19 +127,7 @@ impl Display {
             t_ns: None,
             frame: FrameMsgs::default(),
             labels: BTreeMap::new(),
-            field_lines: crate::field::markings()
-                .iter()
-                .map(|strip| LinePrimitive {
-                    r#type: line_primitive::Type::LineStrip as i32,
-                    pose: Some(pose(0.0, 0.0, 1.0, 0.0)),
-                    thickness: 0.01,
-                    scale_invariant: false,
-                    points: strip.iter().map(|&(x, y)| Point3 { x: m(x), y: m(y), z: 0.0 }).collect(),
-                    color: Some(rgba(0xe6e6e6ff)),
-                    ..LinePrimitive::default()
-                })
-                .collect(),
-            lines_sent: false,
+            layout_sent: false,
         }
     }
 
@@ -198,8 +192,9 @@ impl Display {
             self.push(out, TF_CHANNEL, t, tf.encode_to_vec());
             let scene = self.scene(t, &f);
             self.push(out, SCENE_CHANNEL, t, scene.encode_to_vec());
-            if !self.lines_sent {
-                self.lines_sent = true;
+            if !self.layout_sent {
+                self.layout_sent = true;
+                self.push(out, LAYOUT_CHANNEL, t, layout(t).encode_to_vec());
                 let mut cloud = Cloud::default();
                 for strip in crate::field::markings() {
                     for pair in strip.windows(2) {
@@ -234,14 +229,6 @@ impl Display {
             ..SceneEntity::default()
         };
         let mut entities = Vec::new();
-        let mut field = entity("field".to_owned(), Vec::new());
-        field.cubes.push(CubePrimitive {
-            pose: Some(pose(0.0, 0.0, -0.0025, 0.0)),
-            size: Some(Vector3 { x: 2.6, y: 2.2, z: 0.005 }),
-            color: Some(rgba(0x101010ff)),
-        });
-        field.lines = self.field_lines.clone();
-        entities.push(field);
         let size = m(ROBOT_SIZE_MM);
         if let Some(w) = &f.world {
             for r in w.robots.iter().chain(&w.opponents) {
@@ -506,6 +493,38 @@ impl Display {
     }
 }
 
+/// The field: a dark surface and its white lines.
+fn layout(t: u64) -> SceneUpdate {
+    let lines = crate::field::markings()
+        .iter()
+        .map(|strip| LinePrimitive {
+            r#type: line_primitive::Type::LineStrip as i32,
+            pose: Some(pose(0.0, 0.0, 1.0, 0.0)),
+            thickness: 0.01,
+            scale_invariant: false,
+            points: strip.iter().map(|&(x, y)| Point3 { x: m(x), y: m(y), z: 0.0 }).collect(),
+            color: Some(rgba(0xe6e6e6ff)),
+            ..LinePrimitive::default()
+        })
+        .collect();
+    let surface = CubePrimitive {
+        pose: Some(pose(0.0, 0.0, -2.5, 0.0)),
+        size: Some(Vector3 { x: 2.6, y: 2.2, z: 0.005 }),
+        color: Some(rgba(0x101010ff)),
+    };
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![SceneEntity {
+            timestamp: Some(stamp(t)),
+            frame_id: FIELD_FRAME.to_owned(),
+            id: "field".to_owned(),
+            cubes: vec![surface],
+            lines,
+            ..SceneEntity::default()
+        }],
+    }
+}
+
 /// Points of a `foxglove.PointCloud`: x, y, z as f32 metres, then red,
 /// green, blue and alpha bytes.
 #[derive(Default)]
@@ -515,8 +534,9 @@ struct Cloud {
 
 impl Cloud {
     const STRIDE: u32 = 16;
-    /// Spacing of the points along a segment, mm.
-    const STEP_MM: f64 = 10.0;
+    /// Spacing of the points along a segment, mm: the robots' outlines get
+    /// three points a side.
+    const STEP_MM: f64 = 25.0;
 
     fn point(&mut self, x_mm: f64, y_mm: f64, z_mm: f64, rgba: u32) {
         for v in [m(x_mm), m(y_mm), m(z_mm)] {

@@ -373,15 +373,17 @@ fn foxglove_display_channels_decode_with_foxglove_s_own_python_classes() {
     headings.sort_by(f64::total_cmp);
     assert!(headings[headings.len() / 2] < 0.1, "heading: median {:.3} rad", headings[headings.len() / 2]);
     let ids: Vec<&str> = v["entity_ids"].as_array().unwrap().iter().filter_map(|e| e.as_str()).collect();
-    for id in ["field", "ball", "robot/home/0", "robot/home/4", "robot/away/0", "target/0", "truth/robot/home/0", "truth/ball"] {
+    assert_eq!(v["layout_ids"], serde_json::json!(["field"]), "the field's lines, on a topic of their own");
+    assert_eq!(v["counts"]["/scene/layout"].as_u64(), Some(1));
+    for id in ["ball", "robot/home/0", "robot/home/4", "robot/away/0", "target/0", "truth/robot/home/0", "truth/ball"] {
         assert!(ids.contains(&id), "{id} in {ids:?}");
     }
     assert_eq!(v["transforms"], serde_json::json!(["world->field"]));
     // The field's lines once, the robots and the ball in every frame.
     assert_eq!(v["counts"]["/scene/lines"].as_u64(), Some(1));
     assert_eq!(v["counts"]["/scene/points"].as_u64(), Some(frames));
-    assert!(v["cloud_points"]["/scene/lines"].as_u64() > Some(1000), "{}", v["cloud_points"]);
-    assert!(v["cloud_points"]["/scene/points"].as_u64() > Some(frames * 10 * 30), "ten robots' outlines: {}", v["cloud_points"]);
+    assert!(v["cloud_points"]["/scene/lines"].as_u64() > Some(500), "{}", v["cloud_points"]);
+    assert!(v["cloud_points"]["/scene/points"].as_u64() > Some(frames * 10 * 14), "ten robots' outlines: {}", v["cloud_points"]);
     assert!(v["annotated_blobs"].as_u64() > Some(frames) && v["annotated_circles"].as_u64() > Some(frames), "blobs and robots over the image");
     let lines = v["log_lines"].as_array().unwrap();
     assert!(lines.iter().any(|l| l["name"] == "referee" && l["message"].as_str().is_some_and(|m| m.starts_with("kick off"))), "{lines:?}");

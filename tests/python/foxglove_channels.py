@@ -29,6 +29,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 CLASSES = {
     "/scene/field": SceneUpdate,
+    "/scene/layout": SceneUpdate,
     "/tf": FrameTransforms,
     "/camera/annotations": ImageAnnotations,
     "/log": Log,
@@ -44,7 +45,7 @@ def yaw(q) -> float:
 def main(path: str) -> int:
     counts, schemas = {}, {}
     boxes, truth = {}, {}
-    entity_ids, log_lines, transforms = set(), [], set()
+    entity_ids, layout_ids, log_lines, transforms = set(), set(), [], set()
     blobs = circles = 0
     cloud_points = {}
     decode_truth = DecoderFactory()
@@ -77,6 +78,8 @@ def main(path: str) -> int:
                     if e.id == "robot/home/0" and e.cubes:
                         c = e.cubes[0]
                         boxes[message.log_time] = (c.pose.position.x, c.pose.position.y, yaw(c.pose.orientation), c.size.x)
+            elif topic == "/scene/layout":
+                layout_ids.update(e.id for e in msg.entities if e.lines and e.frame_id == "field")
             elif topic == "/log":
                 log_lines.append({"name": msg.name, "level": msg.level, "message": msg.message})
             elif topic == "/camera/annotations":
@@ -106,6 +109,7 @@ def main(path: str) -> int:
             "heading_errors_rad": headings,
             "box_sizes_m": sizes,
             "entity_ids": sorted(entity_ids),
+            "layout_ids": sorted(layout_ids),
             "frames": len(boxes),
             "log_lines": log_lines,
             "annotated_blobs": blobs,
