@@ -12,7 +12,7 @@
 //!   file format, no stage and no configuration.
 //! * [`vision`], [`estimator`], [`strategy`], [`motion`], [`radio`]: the
 //!   stages. Pure code, no I/O; they share only [`msg`], [`field`], [`geom`]
-//!   and [`rules`] (`tests/layering.rs` checks it).
+//!   and [`rules`] (`tests/it/layering.rs` checks it).
 //! * [`sim`]: the simulated world and its synthetic camera.
 //! * [`config`]: the [`config::RunConfig`], every setting of a run, stored
 //!   whole in every log so a replay rebuilds what really ran.

@@ -2,11 +2,9 @@
 //! `rerun` CLI (pip rerun-sdk of the pinned version, installed by
 //! `.ci/install`).
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
-use common::{in_dir, path_str, rerun_cli, run, stderr, stdout, tmp};
+use crate::common::{in_dir, path_str, rerun_cli, run, stderr, stdout, tmp};
 
 fn demo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/demo-seed7.mcap")
@@ -112,7 +110,7 @@ fn record_streams_to_rerun_while_the_match_runs_and_bad_input_is_named() {
 #[test]
 fn a_log_without_ground_truth_still_shows_its_robots_and_ball() {
     let dir = tmp();
-    let log = common::without_channels(&demo(), &in_dir(&dir, "no-truth.mcap"), &["/sim/truth"]);
+    let log = crate::common::without_channels(&demo(), &in_dir(&dir, "no-truth.mcap"), &["/sim/truth"]);
     let rrd = in_dir(&dir, "no-truth.rrd");
     let o = run(&["view", path_str(&log), "--save", path_str(&rrd)]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -149,7 +147,7 @@ fn rerun_s_own_mcap_import_draws_the_robots_the_ball_and_the_log_lines() {
     // TextLog; SceneUpdate and ImageAnnotations stay undecoded message
     // trees (README, "Foxglove and other viewers").
     let dir = tmp();
-    let log = common::record(&dir, "m.mcap", &["--duration", "2"]);
+    let log = crate::common::record(&dir, "m.mcap", &["--duration", "2"]);
     let rrd = in_dir(&dir, "m.rrd");
     let o = rerun_cli(&["mcap", "convert", path_str(&log), "-o", path_str(&rrd)]);
     assert!(o.status.success(), "rerun mcap convert: {}", String::from_utf8_lossy(&o.stderr));

@@ -2,13 +2,11 @@
 //! clean stops on SIGTERM, bad input, replay determinism, and a third-party
 //! reader decoding every channel.
 
-mod common;
-
 use std::io::Cursor;
 use std::os::unix::process::ExitStatusExt as _;
 use std::path::Path;
 
-use common::{in_dir, path_str, record, run, stderr, stdout, tmp};
+use crate::common::{in_dir, path_str, record, run, stderr, stdout, tmp};
 use mi20::log::{Filter, LogFile, LogWriter, LoggedMsg, RecordingMeta, ScanEnd, WriterOptions};
 use mi20::config::{RunConfig, StrategySource, WorldSetup};
 
@@ -152,7 +150,7 @@ fn sigkill_mid_write_loses_at_most_one_second_and_recover_keeps_the_rest() {
 fn sigterm_finishes_the_file_cleanly() {
     let dir = tmp();
     let out = in_dir(&dir, "term.mcap");
-    let child = common::mi20()
+    let child = crate::common::mi20()
         .args(["record", "--realtime", "--duration", "600", "-o", path_str(&out)])
         .stdout(std::process::Stdio::piped())
         .spawn()
@@ -271,7 +269,7 @@ fn replay_refuses_a_log_that_lacks_a_needed_channel_and_names_it() {
     setup.estimator.implementation = "differences".to_owned();
     let meta = setup.finish().recording_meta("test", "record");
     let mut w = LogWriter::create(&path, &meta, WriterOptions::default()).unwrap();
-    for (prefix, msg) in common::one_of_each() {
+    for (prefix, msg) in crate::common::one_of_each() {
         if prefix.is_empty() && msg.topic() != mi20::msg::Topic::SimTruth {
             w.write(0, &msg).unwrap();
         }
@@ -306,7 +304,7 @@ fn the_official_python_reader_decodes_every_channel() {
     // One message of every schema...
     let fixture = in_dir(&dir, "every-schema.mcap");
     let mut w = LogWriter::create(&fixture, &RecordingMeta::new("test"), WriterOptions::default()).unwrap();
-    let samples = common::one_of_each();
+    let samples = crate::common::one_of_each();
     for (prefix, msg) in &samples {
         w.write_on(prefix, 1, msg).unwrap();
     }
@@ -394,7 +392,7 @@ fn foxglove_display_channels_decode_with_foxglove_s_own_python_classes() {
 /// that names the Foxglove server's address.
 fn serving(args: &[&str]) -> (std::process::Child, std::io::BufReader<std::process::ChildStdout>, String) {
     use std::io::BufRead as _;
-    let mut child = common::mi20().args(args).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let mut child = crate::common::mi20().args(args).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
     let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
     let mut line = String::new();
     loop {
@@ -506,7 +504,7 @@ fn radio_halts_on(signal: nix::sys::signal::Signal) {
     let pty = nix::pty::openpty(None, None).unwrap();
     let slave = nix::unistd::ttyname(&pty.slave).unwrap();
     let slave = slave.to_str().unwrap();
-    let child = common::mi20()
+    let child = crate::common::mi20()
         .args(["radio", "--serial", slave, "--left", "250", "--right", "-125.5", "--robot", "2"])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -514,7 +512,7 @@ fn radio_halts_on(signal: nix::sys::signal::Signal) {
         .unwrap();
     let mut deframer = mi20::radio::packet::Deframer::default();
     let mut packets = Vec::new();
-    common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 5);
+    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 5);
     for (i, p) in packets.iter().enumerate() {
         assert!(!p.halt);
         assert_eq!(p.wheels[2].left_mm_s, 250.0);
@@ -524,7 +522,7 @@ fn radio_halts_on(signal: nix::sys::signal::Signal) {
     }
     assert_eq!(deframer.skipped_bytes, 0);
     nix::sys::signal::kill(nix::unistd::Pid::from_raw(child.id() as i32), signal).unwrap();
-    common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
+    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
     let halt = packets.last().unwrap();
     assert!(halt.wheels.iter().all(|w| w.left_mm_s == 0.0 && w.right_mm_s == 0.0));
     let o = child.wait_with_output().unwrap();
@@ -564,7 +562,7 @@ fn calibrate_dead_time_names_the_missing_control_history() {
     let dir = tmp();
     let path = in_dir(&dir, "no-control.mcap");
     let mut w = LogWriter::create(&path, &RecordingMeta::new("test"), WriterOptions::default()).unwrap();
-    for (prefix, msg) in common::one_of_each() {
+    for (prefix, msg) in crate::common::one_of_each() {
         if prefix.is_empty() && msg.topic() != mi20::msg::Topic::MotionVelocities {
             w.write(0, &msg).unwrap();
         }
@@ -662,7 +660,7 @@ fn stats_refuses_a_log_with_no_usable_channels() {
     let dir = tmp();
     let path = in_dir(&dir, "images-only.mcap");
     let mut w = LogWriter::create(&path, &RecordingMeta::new("test"), WriterOptions::default()).unwrap();
-    w.write(0, &common::one_of_each()[2].1).unwrap(); // a CameraFrame only
+    w.write(0, &crate::common::one_of_each()[2].1).unwrap(); // a CameraFrame only
     w.finish().unwrap();
     let o = run(&["stats", path_str(&path)]);
     assert_eq!(o.status.code(), Some(1));
@@ -769,7 +767,7 @@ fn a_reader_that_goes_away_ends_the_output_quietly_and_errors_are_said_once() {
     for args in [vec!["info", demo.as_str()], vec!["diff", demo.as_str(), demo.as_str()]] {
         for _ in 0..20 {
             // `mi20 ... | head -1`
-            let mut child = common::mi20().args(&args).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+            let mut child = crate::common::mi20().args(&args).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
             let mut first = String::new();
             std::io::BufReader::new(child.stdout.take().unwrap()).read_line(&mut first).unwrap();
             assert!(!first.is_empty(), "{args:?}: no first line");

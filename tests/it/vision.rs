@@ -1,9 +1,7 @@
 //! Vision on rendered frames: the synthetic camera paints random scenes,
 //! the real OpenCV pipeline reads them back, and ground truth grades it.
 
-mod common;
-
-use common::run as mi20;
+use crate::common::run as mi20;
 use mi20::msg::v1::{Point2, Pose2, SimTruth, Team, TruthBall, TruthRobot};
 use mi20::sim::camera::{CameraConfig, SyntheticCamera};
 use mi20::runtime::Ctx;
@@ -452,7 +450,7 @@ fn live_plays_footage_through_every_stage_to_the_radio_and_halts_when_it_ends() 
     let (child, pty, log) = live_on_footage(&dir, 15);
     let mut deframer = mi20::radio::packet::Deframer::default();
     let mut packets = Vec::new();
-    common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
+    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
     let o = child.wait_with_output().unwrap();
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -494,7 +492,7 @@ fn live_plays_footage_through_every_stage_to_the_radio_and_halts_when_it_ends() 
     let rrd = dir.path().join("live.rrd");
     let o = mi20(&["view", log.to_str().unwrap(), "--save", rrd.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let times = common::rrd_log_times(&rrd, "/field/ball");
+    let times = crate::common::rrd_log_times(&rrd, "/field/ball");
     assert_eq!(times.len(), 15, "{times:?}");
     assert!(times.iter().all(|t| t.starts_with("PT") && t.ends_with('S') && !t.contains('H') && !t.contains('D')), "{times:?}");
 }
@@ -506,10 +504,10 @@ fn a_dropped_terminal_halts_live_within_a_frame() {
     let (child, pty, log) = live_on_footage(&dir, 165);
     let mut deframer = mi20::radio::packet::Deframer::default();
     let mut packets = Vec::new();
-    common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 5);
+    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 5);
     let before = packets.len();
     nix::sys::signal::kill(nix::unistd::Pid::from_raw(child.id() as i32), nix::sys::signal::Signal::SIGHUP).unwrap();
-    common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
+    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
     let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stdout).contains("live ended: interrupted"), "{}", String::from_utf8_lossy(&o.stdout));

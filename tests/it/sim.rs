@@ -2,11 +2,9 @@
 //! rendered pixels, determinism, the run-ahead world thread, the camera's
 //! realism knobs, the referee and the options.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
-use common::{in_dir, path_str, record, run, stderr, stdout, tmp};
+use crate::common::{in_dir, path_str, record, run, stderr, stdout, tmp};
 use mi20::config::{RunConfig, StrategySource, WorldSetup};
 use mi20::field::FRAME_PERIOD_NS;
 use mi20::sim::kinematic::{HomeDriver, KinematicConfig};

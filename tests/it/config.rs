@@ -3,12 +3,10 @@
 //! changes only what it names; derived settings follow the dead time and the
 //! frame rate; old logs still replay.
 
-mod common;
-
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
-use common::{in_dir, path_str, record, run, stderr, stdout, tmp};
+use crate::common::{in_dir, path_str, record, run, stderr, stdout, tmp};
 use mi20::config::{RunConfig, StrategySource, METADATA_KEY};
 use mi20::log::{Filter, LogFile, LogWriter, RecordingMeta, WriterOptions, METADATA_NAME};
 

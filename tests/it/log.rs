@@ -2,8 +2,6 @@
 //! files are read up to the damage, and bad input is refused with an error
 //! that names the file and the problem.
 
-mod common;
-
 use std::io::Cursor;
 use std::path::Path;
 
@@ -22,7 +20,7 @@ fn write_all(msgs: &[(&str, Msg)], options: WriterOptions) -> Vec<u8> {
 
 /// A longer log: `frames` frames of every schema, one frame every 30 ms.
 fn long_log(frames: u64) -> (Vec<u8>, Vec<(String, u64, Msg)>) {
-    let samples = common::one_of_each();
+    let samples = crate::common::one_of_each();
     let meta = RecordingMeta::new("mi20 test").with("seed", "7");
     let mut w = LogWriter::new(Path::new("mem.mcap"), Cursor::new(Vec::new()), &meta, WriterOptions::default()).unwrap();
     let mut written = Vec::new();
@@ -38,7 +36,7 @@ fn long_log(frames: u64) -> (Vec<u8>, Vec<(String, u64, Msg)>) {
 
 #[test]
 fn a_message_of_every_schema_round_trips() {
-    let msgs = common::one_of_each();
+    let msgs = crate::common::one_of_each();
     // Every Msg variant is covered.
     let schemas: std::collections::BTreeSet<String> = msgs.iter().map(|(_, m)| m.schema_name()).collect();
     assert_eq!(schemas.len(), Msg::all_schema_names().len());
@@ -60,7 +58,7 @@ fn a_message_of_every_schema_round_trips() {
 #[test]
 fn schema_records_are_protobuf_descriptor_sets_naming_the_message() {
     use prost::Message as _;
-    let bytes = write_all(&common::one_of_each(), WriterOptions::default());
+    let bytes = write_all(&crate::common::one_of_each(), WriterOptions::default());
     let log = LogFile::from_bytes(Path::new("mem.mcap"), bytes).unwrap();
     let report = log.scan(|_| Ok(())).unwrap();
     for channel in report.channels.values() {
@@ -139,19 +137,19 @@ fn a_file_without_summary_is_read_by_scanning_up_to_its_last_whole_record() {
 
 #[test]
 fn bad_input_is_refused_with_the_file_and_the_problem() {
-    let dir = common::tmp();
-    let empty = common::in_dir(&dir, "empty.mcap");
+    let dir = crate::common::tmp();
+    let empty = crate::common::in_dir(&dir, "empty.mcap");
     std::fs::write(&empty, b"").unwrap();
     let err = LogFile::open(&empty).err().unwrap();
     assert!(matches!(err, LogError::Empty { .. }));
     assert!(err.to_string().contains("empty.mcap") && err.to_string().contains("empty"));
 
-    let random = common::in_dir(&dir, "random.mcap");
+    let random = crate::common::in_dir(&dir, "random.mcap");
     std::fs::write(&random, b"\x00\x01garbage that is not a log at all").unwrap();
     let err = LogFile::open(&random).err().unwrap().to_string();
     assert!(err.contains("random.mcap") && err.contains("not an MCAP log"), "{err}");
 
-    let missing = common::in_dir(&dir, "missing.mcap");
+    let missing = crate::common::in_dir(&dir, "missing.mcap");
     let err = LogFile::open(&missing).err().unwrap().to_string();
     assert!(err.contains("missing.mcap") && err.contains("cannot open"), "{err}");
 }

@@ -1,12 +1,10 @@
 //! Analysis on old footage and on many matches: replaying the committed demo
 //! log, statistics of a log written by another program, and tournaments.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{in_dir, path_str, run, stderr, stdout, tmp};
+use crate::common::{in_dir, path_str, run, stderr, stdout, tmp};
 
 fn demo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/demo-seed7.mcap")
@@ -114,7 +112,7 @@ fn four_slurm_shards_merged_give_the_json_of_one_run() {
     // (an array of 1-4, as `sbatch --array=1-4` sets them).
     let children: Vec<_> = (1..=4)
         .map(|task| {
-            common::mi20()
+            crate::common::mi20()
                 .args(base)
                 .args(["--shard-from-env", "--export", path_str(&shards)])
                 .env("SLURM_ARRAY_TASK_ID", task.to_string())
@@ -175,7 +173,7 @@ fn replay_swaps_the_motion_and_the_vision_calibration_and_names_bad_ones() {
 #[test]
 fn shots_seen_by_vision_agree_with_the_truth_over_ten_minutes() {
     let dir = tmp();
-    let log = common::record(&dir, "ten.mcap", &["--duration", "600", "--seed", "7"]);
+    let log = crate::common::record(&dir, "ten.mcap", &["--duration", "600", "--seed", "7"]);
     let s = json(&run(&["stats", path_str(&log), "--format", "json"]));
     let truth: u64 = ["home", "away"].iter().map(|t| s["teams"][t]["shots"].as_u64().unwrap()).sum();
     let vision: u64 = ["home", "away"].iter().map(|t| s["vision_shots"][t].as_u64().unwrap()).sum();
@@ -199,7 +197,7 @@ fn analysis_rows(log: &Path, sql: &str) -> Vec<serde_json::Value> {
 #[test]
 fn a_log_without_ground_truth_is_measured_from_vision_by_stats_and_every_shipped_analysis() {
     let dir = tmp();
-    let log = common::without_channels(&demo(), &in_dir(&dir, "no-truth.mcap"), &["/sim/truth"]);
+    let log = crate::common::without_channels(&demo(), &in_dir(&dir, "no-truth.mcap"), &["/sim/truth"]);
     let stats = json(&run(&["stats", path_str(&log), "--format", "json"]));
     assert_eq!((stats["source"].as_str(), stats["goals_from"].as_str()), (Some("vision"), Some("referee")), "{stats}");
     let home_shots = stats["teams"]["home"]["shots"].as_u64().unwrap();
@@ -213,7 +211,7 @@ fn a_log_without_ground_truth_is_measured_from_vision_by_stats_and_every_shipped
     let after_loss = analysis_rows(&log, "time_from_losing_the_ball_to_the_next_shot.sql");
     assert!(after_loss.iter().all(|r| r["seconds_to_next_shot"].as_f64().is_some_and(|s| s > 0.0)), "{after_loss:?}");
     // A log with poses only on /estimator/world is counted from it.
-    let tracked = common::without_channels(&demo(), &in_dir(&dir, "tracked.mcap"), &["/sim/truth", "/vision/snapshot"]);
+    let tracked = crate::common::without_channels(&demo(), &in_dir(&dir, "tracked.mcap"), &["/sim/truth", "/vision/snapshot"]);
     let t = json(&run(&["stats", path_str(&tracked), "--format", "json"]));
     assert_eq!(t["source"], "estimator", "{t}");
     assert!(t["duration_s"].as_f64().unwrap() > 19.0 && t["positions"].as_u64().unwrap() > 0, "{t}");
@@ -257,7 +255,7 @@ fn a_channel_another_program_added_is_listed_and_skipped_by_every_command() {
 }
 
 /// RoboCup SSL division A's size, as a field file for `--field`.
-const BIG_FIELD: &str = include_str!("python/big_field.toml");
+const BIG_FIELD: &str = include_str!("../python/big_field.toml");
 
 #[test]
 fn a_tracked_match_on_a_bigger_field_follows_the_definitions_with_its_field_file() {

@@ -3,11 +3,9 @@
 //! viewer that cannot run leaves an `.rrd` behind. The README's reliability
 //! section lists each promise with its test here.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
-use common::{in_dir, path_str, rerun_cli, run, stderr, stdout, tmp};
+use crate::common::{in_dir, path_str, rerun_cli, run, stderr, stdout, tmp};
 use rand::{Rng, SeedableRng};
 
 fn demo() -> PathBuf {
@@ -143,7 +141,7 @@ fn recover_steps_over_damaged_chunks_and_names_every_lost_span() {
 fn a_record_of_unknown_kind_is_damage_with_the_counts_not_a_complete_log() {
     let dir = tmp();
     let mut bytes = std::fs::read(demo()).unwrap();
-    let chunk = common::mcap_records(&bytes).into_iter().filter(|r| r.1 == 0x06).nth(2).expect("a third chunk").0;
+    let chunk = crate::common::mcap_records(&bytes).into_iter().filter(|r| r.1 == 0x06).nth(2).expect("a third chunk").0;
     bytes[chunk] = 0x80;
     let log = in_dir(&dir, "unknown.mcap");
     std::fs::write(&log, &bytes).unwrap();
@@ -191,7 +189,7 @@ fn with_no_display_view_saves_the_rrd_instead_of_waiting_on_a_viewer() {
     let _port = VIEWER_PORT.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tmp();
     let log = demo_copy(&dir);
-    let o = common::mi20().args(["view", path_str(&log)]).env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().unwrap();
+    let o = crate::common::mi20().args(["view", path_str(&log)]).env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rrd = in_dir(&dir, "match.rrd");
     assert!(String::from_utf8_lossy(&o.stderr).contains("no display for the Rerun viewer"), "{}", String::from_utf8_lossy(&o.stderr));
@@ -199,10 +197,10 @@ fn with_no_display_view_saves_the_rrd_instead_of_waiting_on_a_viewer() {
     assert!(rerun_cli(&["rrd", "verify", path_str(&rrd)]).status.success());
     // Asked for a window where none can open: the same, and the existing
     // .rrd is replaced only with --force.
-    let o = common::mi20().args(["view", path_str(&log), "--spawn"]).env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().unwrap();
+    let o = crate::common::mi20().args(["view", path_str(&log), "--spawn"]).env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("no display") && stderr(&o).contains("match.rrd: exists; pass --force"), "{}", stderr(&o));
-    let o = common::mi20().args(["view", path_str(&log), "--spawn", "--force"]).env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().unwrap();
+    let o = crate::common::mi20().args(["view", path_str(&log), "--spawn", "--force"]).env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
@@ -212,7 +210,7 @@ fn a_viewer_that_dies_at_start_is_noticed_and_the_rrd_saved() {
     let dir = tmp();
     let log = demo_copy(&dir);
     // A display nobody serves: the real viewer starts and exits at once.
-    let o = common::mi20().args(["view", path_str(&log)]).env("DISPLAY", ":193").env_remove("WAYLAND_DISPLAY").output().unwrap();
+    let o = crate::common::mi20().args(["view", path_str(&log)]).env("DISPLAY", ":193").env_remove("WAYLAND_DISPLAY").output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("the rerun viewer exited at once with status") || err.contains("did not listen"), "{err}");
@@ -274,7 +272,7 @@ fn the_spawned_viewer_listens_on_loopback_only() {
     // The viewer inherits mi20's standard output: to files, so that
     // waiting on mi20 does not wait on the viewer.
     let (out, err) = (in_dir(&dir, "out.txt"), in_dir(&dir, "err.txt"));
-    let status = common::mi20()
+    let status = crate::common::mi20()
         .args(["view", path_str(&log), "--spawn"])
         .env("DISPLAY", &display)
         .env("WGPU_BACKEND", "vulkan")
@@ -296,7 +294,7 @@ fn the_spawned_viewer_listens_on_loopback_only() {
     while !listening_on(9876).is_empty() {
         std::thread::yield_now(); // the killed viewer's socket closing
     }
-    let mut serve = common::mi20()
+    let mut serve = crate::common::mi20()
         .args(["view", path_str(&log), "--serve"])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
@@ -332,7 +330,7 @@ fn every_numeric_option_is_refused_outside_its_range_by_name() {
         (&["tournament", "--home", "ball-chaser", "--away", "ball-chaser", "--duration", "0.5"], "--duration"),
     ];
     for (args, option) in cases {
-        let o = common::mi20().current_dir(env!("CARGO_MANIFEST_DIR")).args(args).output().unwrap();
+        let o = crate::common::mi20().current_dir(env!("CARGO_MANIFEST_DIR")).args(args).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
         assert!(err.contains(option) && err.contains("must be"), "{args:?}: {err}");
@@ -370,7 +368,7 @@ fn the_smaller_defects_each_get_a_clear_answer() {
     let dir = tmp();
     let log = demo_copy(&dir);
     // A log with no messages is nothing to compare with.
-    let empty = common::record(&dir, "empty.mcap", &["--duration", "0.01"]);
+    let empty = crate::common::record(&dir, "empty.mcap", &["--duration", "0.01"]);
     let o = run(&["diff", path_str(&empty), path_str(&log)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("empty.mcap: holds no messages"), "{}", stderr(&o));

@@ -1,0 +1,18 @@
+//! mi20's integration tests, in one binary: each of these modules was a
+//! binary of its own, and every one linked the whole dependency set, about
+//! 7 s of a build apiece. `bounded.rs` (a counting allocator) and
+//! `memory.rs` (the peak memory of its children) stay binaries of their own,
+//! as what they measure is the whole process.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod analysis;
+mod cli;
+mod config;
+mod layering;
+mod log;
+mod reliability;
+mod sim;
+mod vision;
+mod viz;
