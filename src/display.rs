@@ -229,7 +229,6 @@ impl Display {
             ..SceneEntity::default()
         };
         let mut entities = Vec::new();
-        let size = m(ROBOT_SIZE_MM);
         if let Some(w) = &f.world {
             for r in w.robots.iter().chain(&w.opponents) {
                 let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
@@ -244,11 +243,7 @@ impl Display {
                     meta.extend([kv("role", role.clone()), kv("state", state.clone()), kv("plan", plan.clone())]);
                 }
                 let mut e = entity(format!("robot/{side}/{}", r.robot_id), meta);
-                e.cubes.push(CubePrimitive {
-                    pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM / 2.0, p.theta_rad)),
-                    size: Some(Vector3 { x: size, y: size, z: size }),
-                    color: Some(self.team_color(team)),
-                });
+                e.cubes.push(robot_box(p, self.team_color(team)));
                 e.arrows.push(ArrowPrimitive {
                     pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM + 5.0, p.theta_rad)),
                     shaft_length: 0.05,
@@ -269,12 +264,7 @@ impl Display {
             }
             if let Some(b) = w.ball.as_ref().and_then(|b| b.observed) {
                 let mut e = entity("ball".to_owned(), Vec::new());
-                let d = m(BALL_DIAMETER_MM);
-                e.spheres.push(SpherePrimitive {
-                    pose: Some(pose(b.x_mm, b.y_mm, BALL_DIAMETER_MM / 2.0, 0.0)),
-                    size: Some(Vector3 { x: d, y: d, z: d }),
-                    color: Some(rgba(0xff8200ff)),
-                });
+                e.spheres.push(ball_sphere(b.x_mm, b.y_mm, rgba(0xff8200ff)));
                 entities.push(e);
             }
         }
@@ -322,21 +312,12 @@ impl Display {
                 let Some(p) = r.pose else { continue };
                 let side = crate::stats::events::team_name(team);
                 let mut e = entity(format!("truth/robot/{side}/{}", r.robot_id), vec![kv("robot_id", r.robot_id.to_string()), kv("team", side.to_owned())]);
-                e.cubes.push(CubePrimitive {
-                    pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM / 2.0, p.theta_rad)),
-                    size: Some(Vector3 { x: size, y: size, z: size }),
-                    color: Some(rgba(0xb4b4b450)),
-                });
+                e.cubes.push(robot_box(p, rgba(0xb4b4b450)));
                 entities.push(e);
             }
             if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
                 let mut e = entity("truth/ball".to_owned(), Vec::new());
-                let d = m(BALL_DIAMETER_MM);
-                e.spheres.push(SpherePrimitive {
-                    pose: Some(pose(b.x_mm, b.y_mm, BALL_DIAMETER_MM / 2.0, 0.0)),
-                    size: Some(Vector3 { x: d, y: d, z: d }),
-                    color: Some(rgba(0xb4b4b450)),
-                });
+                e.spheres.push(ball_sphere(b.x_mm, b.y_mm, rgba(0xb4b4b450)));
                 entities.push(e);
             }
         }
@@ -491,6 +472,18 @@ impl Display {
         }
         lines
     }
+}
+
+/// A robot's 75 mm box at its pose.
+fn robot_box(p: crate::msg::v1::Pose2, color: Color) -> CubePrimitive {
+    let size = m(ROBOT_SIZE_MM);
+    CubePrimitive { pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM / 2.0, p.theta_rad)), size: Some(Vector3 { x: size, y: size, z: size }), color: Some(color) }
+}
+
+/// The ball, on the field at `x`, `y`.
+fn ball_sphere(x_mm: f64, y_mm: f64, color: Color) -> SpherePrimitive {
+    let d = m(BALL_DIAMETER_MM);
+    SpherePrimitive { pose: Some(pose(x_mm, y_mm, BALL_DIAMETER_MM / 2.0, 0.0)), size: Some(Vector3 { x: d, y: d, z: d }), color: Some(color) }
 }
 
 /// The field: a dark surface and its white lines.

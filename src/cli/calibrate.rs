@@ -25,10 +25,7 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
     }
     let log = LogFile::open(&args.log)?;
     let (messages, report) = log.read(&Filter::topics(&[Topic::MotionVelocities, Topic::VisionSnapshot]))?;
-    log.require_readable(&report)?;
-    if let Some(w) = report.unfinished_warning(log.path()) {
-        eprintln!("warning: {w}");
-    }
+    super::readable(&log, &report)?;
     for topic in [Topic::MotionVelocities, Topic::VisionSnapshot] {
         if !report.channels.values().any(|c| c.topic == topic.name()) {
             let what = if topic == Topic::MotionVelocities { "the control history" } else { "the observed poses" };

@@ -25,10 +25,7 @@ fn filter() -> Filter {
 fn read(path: &std::path::Path) -> anyhow::Result<(Vec<LoggedMsg>, (FieldGeometry, Thresholds))> {
     let log = LogFile::open(path)?;
     let (messages, report) = log.read(&filter())?;
-    log.require_readable(&report)?;
-    if let Some(w) = report.unfinished_warning(log.path()) {
-        eprintln!("warning: {w}");
-    }
+    super::readable(&log, &report)?;
     if messages.is_empty() {
         anyhow::bail!("{}: holds no messages to compare", path.display());
     }

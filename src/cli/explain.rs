@@ -16,10 +16,7 @@ pub fn run(args: ExplainArgs) -> anyhow::Result<ExitCode> {
     let mut filter = Filter::topics(&[Topic::StrategyDecisions]);
     filter.end_ns = Some(at_ns.saturating_add(1));
     let (messages, report) = log.read(&filter)?;
-    log.require_readable(&report)?;
-    if let Some(w) = report.unfinished_warning(log.path()) {
-        eprintln!("warning: {w}");
-    }
+    super::readable(&log, &report)?;
     if !report.channels.values().any(|c| c.topic == Topic::StrategyDecisions.name()) {
         anyhow::bail!("{}: has no {} channel, so there is nothing to explain", args.log.display(), Topic::StrategyDecisions.name());
     }

@@ -37,10 +37,7 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
     let origin = args.log.display().to_string();
     let log = LogFile::open(&args.log)?;
     let report = log.scan(|_| Ok(()))?;
-    log.require_readable(&report)?;
-    if let Some(w) = report.unfinished_warning(log.path()) {
-        eprintln!("warning: {w}");
-    }
+    super::readable(&log, &report)?;
     let meta = report.metadata.get(METADATA_NAME).cloned().unwrap_or_default();
     let run = RunConfig::from_metadata(&origin, &meta).ok();
     let period_ns = run.as_ref().map_or(crate::field::FRAME_PERIOD_NS, |r| r.timing.frame_period_ns).max(1);

@@ -213,10 +213,7 @@ pub fn play(args: super::PlayArgs) -> anyhow::Result<std::process::ExitCode> {
     let origin = args.log.display().to_string();
     let log = LogFile::open(&args.log)?;
     let report = log.scan(|_| Ok(()))?;
-    log.require_readable(&report)?;
-    if let Some(w) = report.unfinished_warning(log.path()) {
-        eprintln!("warning: {w}");
-    }
+    super::readable(&log, &report)?;
     let meta = report.metadata.get(METADATA_NAME).cloned().unwrap_or_default();
     let mapping = crate::config::RunConfig::from_metadata(&origin, &meta).ok().as_ref().and_then(crate::pipeline::camera_mapping);
     let mut display = crate::display::Display::new(mapping);

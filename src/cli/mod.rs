@@ -264,6 +264,16 @@ pub struct StatsArgs {
     pub force: ForceArg,
 }
 
+/// A log a command reads whole: refused, naming it, when it cannot be
+/// read; a warning when its writer was stopped before it finished.
+fn readable(log: &crate::log::LogFile, report: &crate::log::ScanReport) -> anyhow::Result<()> {
+    log.require_readable(report)?;
+    if let Some(w) = report.unfinished_warning(log.path()) {
+        eprintln!("warning: {w}");
+    }
+    Ok(())
+}
+
 #[derive(Debug, Args)]
 pub struct ReportArgs {
     /// One log (a match) or several (a tournament).

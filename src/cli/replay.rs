@@ -69,10 +69,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         }
         Ok(())
     })?;
-    log.require_readable(&report)?;
-    if let Some(w) = report.unfinished_warning(log.path()) {
-        eprintln!("warning: {w}");
-    }
+    super::readable(&log, &report)?;
     foreign.sort_by_key(|m| m.match_time_ns);
     let meta = report.metadata.get(METADATA_NAME).cloned().unwrap_or_default();
     let recorded = RunConfig::from_metadata(&origin, &meta)?;
