@@ -10,7 +10,7 @@
 //! | `/tf` | `foxglove.FrameTransforms` | the `field` frame (metres, +x towards the opponent's goal, z up) under `world` |
 //! | `/camera/annotations` | `foxglove.ImageAnnotations` | vision's blobs as boxes and the identified robots and the ball as rings, in the camera's pixels |
 //! | `/log` | `foxglove.Log` | game events, stuck detection and recovery, and each transition that changed a robot's state or plan |
-//! | `/scene/points` | `foxglove.PointCloud` | the tracked robots (outline and heading) and the ball as coloured points |
+//! | `/scene/points` | `foxglove.PointCloud` | the tracked robots (corners and front) and the ball as coloured points |
 //! | `/scene/lines` | `foxglove.PointCloud` | the field's lines as points, once, at the first frame |
 //!
 //! The field is a topic of its own, written once: it is a quarter of a
@@ -329,8 +329,9 @@ impl Display {
         }
     }
 
-    /// The tracked robots as outlines with a tick to the front, and the
-    /// ball as a ring, in points.
+    /// The tracked robots as their four corners and a white point at the
+    /// front, and the ball as four points: few bytes a frame, as every
+    /// frame writes them.
     fn points(&self, f: &FrameMsgs) -> Cloud {
         let mut cloud = Cloud::default();
         let Some(w) = &f.world else { return cloud };
@@ -341,15 +342,16 @@ impl Display {
             let colour = self.team_rgba(team);
             let (s, c) = p.theta_rad.sin_cos();
             let at = |u: f64, v: f64| (p.x_mm + c * u - s * v, p.y_mm + s * u + c * v);
-            let corners = [at(h, h), at(-h, h), at(-h, -h), at(h, -h), at(h, h)];
-            for pair in corners.windows(2) {
-                cloud.segment(pair[0], pair[1], ROBOT_SIZE_MM, colour);
+            for (u, v) in [(h, h), (-h, h), (-h, -h), (h, -h)] {
+                let (x, y) = at(u, v);
+                cloud.point(x, y, ROBOT_SIZE_MM, colour);
             }
-            cloud.segment(at(0.0, 0.0), at(h, 0.0), ROBOT_SIZE_MM, 0xffffffff);
+            let (x, y) = at(h, 0.0);
+            cloud.point(x, y, ROBOT_SIZE_MM, 0xffffffff);
         }
         if let Some(b) = w.ball.as_ref().and_then(|b| b.observed) {
-            for k in 0..12 {
-                let a = f64::from(k) / 12.0 * std::f64::consts::TAU;
+            for k in 0..4 {
+                let a = f64::from(k) / 4.0 * std::f64::consts::TAU;
                 let r = BALL_DIAMETER_MM / 2.0;
                 cloud.point(b.x_mm + r * a.cos(), b.y_mm + r * a.sin(), BALL_DIAMETER_MM / 2.0, 0xff8200ff);
             }
@@ -527,8 +529,7 @@ struct Cloud {
 
 impl Cloud {
     const STRIDE: u32 = 16;
-    /// Spacing of the points along a segment, mm: the robots' outlines get
-    /// three points a side.
+    /// Spacing of the points along a segment of the field's lines, mm.
     const STEP_MM: f64 = 25.0;
 
     fn point(&mut self, x_mm: f64, y_mm: f64, z_mm: f64, rgba: u32) {

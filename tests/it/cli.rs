@@ -381,7 +381,9 @@ fn foxglove_display_channels_decode_with_foxglove_s_own_python_classes() {
     assert_eq!(v["counts"]["/scene/lines"].as_u64(), Some(1));
     assert_eq!(v["counts"]["/scene/points"].as_u64(), Some(frames));
     assert!(v["cloud_points"]["/scene/lines"].as_u64() > Some(500), "{}", v["cloud_points"]);
-    assert!(v["cloud_points"]["/scene/points"].as_u64() > Some(frames * 10 * 14), "ten robots' outlines: {}", v["cloud_points"]);
+    // Ten robots' corners and fronts and the ball, in the frames that track them all.
+    let points = v["cloud_points"]["/scene/points"].as_u64().unwrap_or(0);
+    assert!(points <= frames * (10 * 5 + 4) && points * 100 >= frames * (10 * 5 + 4) * 95, "{points} points in {frames} frames");
     assert!(v["annotated_blobs"].as_u64() > Some(frames) && v["annotated_circles"].as_u64() > Some(frames), "blobs and robots over the image");
     let lines = v["log_lines"].as_array().unwrap();
     assert!(lines.iter().any(|l| l["name"] == "referee" && l["message"].as_str().is_some_and(|m| m.starts_with("kick off"))), "{lines:?}");
