@@ -107,7 +107,9 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if let Some(bar) = progress {
         bar.finish_and_clear();
     }
-    let messages = sink.writer.messages_written();
+    sink.end_display().with_context(|| format!("finishing {}", out.partial().display()))?;
+    let (shown, shown_on) = (sink.display_counts.values().sum::<u64>(), sink.display_counts.len());
+    let messages = sink.writer.messages_written() - shown;
     let channels = sink.channels();
     let rerun = sink.rerun.take();
     let score = sink.score;
@@ -120,7 +122,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     }
     println!("match:    {seconds:.2} s, {frames_run} frames, seed {}, vision {vision}", args.seed);
     println!("score:    home {} - {} away", score.home, score.away);
-    println!("messages: {messages} on {channels} channels");
+    println!("messages: {messages} on {channels} channels, and {shown} on {shown_on} display channels for Foxglove");
     if args.realtime {
         println!("paced:    {late_frames} of {frames_run} frames finished after their {:.1} ms slot", period_ns as f64 * 1e-6);
     }

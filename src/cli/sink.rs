@@ -26,6 +26,8 @@ pub struct LogSink {
     /// The Foxglove display channels, written in among the messages.
     display: Display,
     shown: Vec<DisplayMsg>,
+    /// Display messages written, by channel.
+    pub display_counts: BTreeMap<&'static str, u64>,
 }
 
 impl LogSink {
@@ -41,12 +43,14 @@ impl LogSink {
             foxglove: None,
             display: Display::new(mapping),
             shown: Vec::new(),
+            display_counts: BTreeMap::new(),
         }
     }
 
     fn write_shown(&mut self) -> Result<(), LogError> {
         for d in self.shown.drain(..) {
             self.writer.write_encoded(d.channel, d.schema_name, d.log_time_ns, &d.data)?;
+            *self.display_counts.entry(d.channel).or_default() += 1;
             if let Some(f) = &mut self.foxglove {
                 f.offer_display(&d);
             }
@@ -54,11 +58,16 @@ impl LogSink {
         Ok(())
     }
 
+    /// Write the last frame's display (once the match is over).
+    pub fn end_display(&mut self) -> Result<(), LogError> {
+        self.display.finish(&mut self.shown);
+        self.write_shown()
+    }
+
     /// Write the last frame's display and finish the log. Hands back the
     /// Foxglove server, if there is one, for its caller to finish.
     pub fn finish(mut self) -> Result<Option<super::foxglove::LiveFoxglove>, LogError> {
-        self.display.finish(&mut self.shown);
-        self.write_shown()?;
+        self.end_display()?;
         self.writer.finish()?;
         Ok(self.foxglove)
     }
