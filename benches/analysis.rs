@@ -32,7 +32,7 @@ fn ten_minute_log() -> Vec<u8> {
 
 /// What `mi20 stats` does: the statistics' channels only, every core.
 fn stats_of(paths: &[PathBuf]) -> usize {
-    let rows: Vec<_> = mi20::stats::files::of_files(paths, false, None).expect("stats").into_iter().map(|(n, s, _)| (n, s)).collect();
+    let rows: Vec<_> = mi20::stats::files::of_files(paths, false, false, None).expect("stats").into_iter().map(|(n, s, _)| (n, s)).collect();
     mi20::stats::summary_table(&rows).expect("table").height()
 }
 

@@ -388,15 +388,7 @@ impl Display {
         for r in s.robots.iter().filter(|r| r.seen) {
             let Some(p) = r.pose else { continue };
             let (u, v) = mapping.to_pixel(p.x_mm, p.y_mm);
-            a.circles.push(CircleAnnotation {
-                timestamp: ts,
-                position: Some(Point2 { x: u, y: v }),
-                diameter: 24.0,
-                thickness: 2.0,
-                outline_color: Some(self.team_color(Team::Home)),
-                metadata: vec![kv("robot_id", r.robot_id.to_string())],
-                ..CircleAnnotation::default()
-            });
+            a.circles.push(CircleAnnotation { metadata: vec![kv("robot_id", r.robot_id.to_string())], ..ring(t, u, v, 24.0, self.team_color(Team::Home)) });
             a.texts.push(TextAnnotation {
                 timestamp: ts,
                 position: Some(Point2 { x: u + 12.0, y: v - 12.0 }),
@@ -409,14 +401,7 @@ impl Display {
         }
         if let Some(b) = s.ball.as_ref().filter(|b| b.seen).and_then(|b| b.position) {
             let (u, v) = mapping.to_pixel(b.x_mm, b.y_mm);
-            a.circles.push(CircleAnnotation {
-                timestamp: ts,
-                position: Some(Point2 { x: u, y: v }),
-                diameter: 18.0,
-                thickness: 2.0,
-                outline_color: Some(rgba(0xff8200ff)),
-                ..CircleAnnotation::default()
-            });
+            a.circles.push(ring(t, u, v, 18.0, rgba(0xff8200ff)));
         }
         a
     }
@@ -473,6 +458,18 @@ impl Display {
             }
         }
         lines
+    }
+}
+
+/// A ring of `diameter` pixels around `u`, `v` on the image.
+fn ring(t: u64, u: f64, v: f64, diameter: f64, color: Color) -> CircleAnnotation {
+    CircleAnnotation {
+        timestamp: Some(stamp(t)),
+        position: Some(Point2 { x: u, y: v }),
+        diameter,
+        thickness: 2.0,
+        outline_color: Some(color),
+        ..CircleAnnotation::default()
     }
 }
 

@@ -52,12 +52,11 @@ fn floats(df: &DataFrame, name: &str) -> PolarsResult<Vec<Option<f64>>> {
 }
 
 impl MatchPage {
-    /// A page from a log's statistics and its tables
-    /// ([`crate::stats::tables::Tables::into_frames`], with `frames`).
-    pub fn new(name: &str, stats: MatchStats, tables: &[(&'static str, DataFrame)]) -> PolarsResult<MatchPage> {
-        let table = |n: &str| tables.iter().find(|(t, _)| *t == n).map(|(_, df)| df);
-        let mut page = MatchPage {
+    /// A page of the statistics alone, with no events yet.
+    pub fn of_stats(name: &str, stats: MatchStats) -> MatchPage {
+        MatchPage {
             name: name.to_owned(),
+            stats,
             shots: Vec::new(),
             possession: Vec::new(),
             stuck: Vec::new(),
@@ -66,8 +65,14 @@ impl MatchPage {
             home_strategy: None,
             away_strategy: None,
             recorded: None,
-            stats,
-        };
+        }
+    }
+
+    /// A page from a log's statistics and its tables
+    /// ([`crate::stats::tables::Tables::into_frames`], with `frames`).
+    pub fn new(name: &str, stats: MatchStats, tables: &[(&'static str, DataFrame)]) -> PolarsResult<MatchPage> {
+        let table = |n: &str| tables.iter().find(|(t, _)| *t == n).map(|(_, df)| df);
+        let mut page = MatchPage::of_stats(name, stats);
         let source = page.stats.source.clone();
         if let Some(m) = table("matches").filter(|m| m.height() > 0) {
             page.seed = m.column("seed")?.cast(&DataType::UInt64)?.u64()?.get(0);
@@ -380,18 +385,8 @@ mod tests {
 
     #[test]
     fn the_possession_bar_covers_the_match_in_the_holders_colours() {
-        let page = MatchPage {
-            name: "m".to_owned(),
-            stats: MatchStats { duration_s: 10.0, ..MatchStats::default() },
-            shots: Vec::new(),
-            possession: vec![(2.0, "home".to_owned()), (6.0, "away".to_owned())],
-            stuck: Vec::new(),
-            positions: BTreeMap::new(),
-            seed: None,
-            home_strategy: None,
-            away_strategy: None,
-            recorded: None,
-        };
+        let mut page = MatchPage::of_stats("m", MatchStats { duration_s: 10.0, ..MatchStats::default() });
+        page.possession = vec![(2.0, "home".to_owned()), (6.0, "away".to_owned())];
         let svg = possession_timeline(&page);
         // Nobody for 2 s, home for 4 s, away for 4 s, of an 880 px bar.
         assert!(svg.contains(&format!(r#"width="176.00" height="28" fill="{NEUTRAL}""#)), "{svg}");
