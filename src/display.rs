@@ -39,7 +39,7 @@ use prost::Message as _;
 use crate::field::{BALL_DIAMETER_MM, ROBOT_SIZE_MM};
 use crate::msg::v1::{
     Blobs, ColourClass, GameEvent, GameEventKind, MotionEvent, MotionEventKind, MotionPaths, SimTruth, Snapshot,
-    StrategyDecisions, Team, TeamColour, WorldData,
+    Team, TeamColour, WorldData,
 };
 use crate::msg::Msg;
 use crate::vision::geometry::Mapping;
@@ -98,7 +98,8 @@ struct FrameMsgs {
     blobs: Option<Blobs>,
     paths: Option<MotionPaths>,
     truth: Option<SimTruth>,
-    decisions: Option<StrategyDecisions>,
+    /// This frame's decisions, without their transition traces.
+    players: Vec<Player>,
     events: Vec<GameEvent>,
     motion: Vec<MotionEvent>,
 }
@@ -110,8 +111,8 @@ pub struct Display {
     /// Log time of the frame being gathered.
     t_ns: Option<u64>,
     frame: FrameMsgs,
-    /// Role, state and plan per robot, from the last decisions.
-    labels: BTreeMap<u32, (String, String, String)>,
+    /// The last decision of each robot, for its label.
+    labels: BTreeMap<u32, Player>,
     /// `/scene/layout` and `/scene/lines` have been written.
     layout_sent: bool,
 }
@@ -149,7 +150,7 @@ impl Display {
             Msg::Blobs(m) => f.blobs = Some(m.clone()),
             Msg::MotionPaths(m) => f.paths = Some(m.clone()),
             Msg::SimTruth(m) => f.truth = Some(m.clone()),
-            Msg::StrategyDecisions(m) => f.decisions = Some(m.clone()),
+            Msg::StrategyDecisions(m) => f.players = m.players.iter().map(Player::of).collect(),
             Msg::GameEvent(m) => f.events.push(m.clone()),
             Msg::CameraFrame(c) if self.mapping.is_none() => {
                 self.mapping = crate::vision::geometry::FieldCalibration::default_for(c.width_px, c.height_px).mapping().ok();
@@ -170,13 +171,13 @@ impl Display {
 
     fn flush(&mut self, out: &mut Vec<DisplayMsg>) {
         let Some(t) = self.t_ns.take() else { return };
-        let f = std::mem::take(&mut self.frame);
+        let mut f = std::mem::take(&mut self.frame);
         if let Some(s) = &f.snapshot {
             self.home_colour = TeamColour::try_from(s.our_colour).unwrap_or(TeamColour::Yellow);
         }
         let lines = self.log_lines(t, &f);
-        for p in f.decisions.iter().flat_map(|d| &d.players) {
-            self.labels.insert(p.robot_id, (p.role.clone(), p.next_state.clone(), plan_of(p).to_owned()));
+        for p in std::mem::take(&mut f.players) {
+            self.labels.insert(p.robot_id, p);
         }
         let shows_field = f.world.is_some() || f.truth.is_some() || f.snapshot.is_some();
         if shows_field {
@@ -237,10 +238,10 @@ impl Display {
                 let mut meta = vec![kv("robot_id", r.robot_id.to_string()), kv("team", side.to_owned())];
                 let mut label = format!("{side} {}", r.robot_id);
                 if team == Team::Home
-                    && let Some((role, state, plan)) = self.labels.get(&r.robot_id)
+                    && let Some(d) = self.labels.get(&r.robot_id)
                 {
-                    label = format!("{} {role} · {state} · {plan}", r.robot_id);
-                    meta.extend([kv("role", role.clone()), kv("state", state.clone()), kv("plan", plan.clone())]);
+                    label = format!("{} {} · {} · {}", r.robot_id, d.role, d.next_state, d.plan);
+                    meta.extend([kv("role", d.role.clone()), kv("state", d.next_state.clone()), kv("plan", d.plan.to_owned())]);
                 }
                 let mut e = entity(format!("robot/{side}/{}", r.robot_id), meta);
                 e.cubes.push(robot_box(p, self.team_color(team)));
@@ -443,17 +444,16 @@ impl Display {
             };
             lines.push(line(level, format!("motion/{}", e.robot_id), text));
         }
-        for p in f.decisions.iter().flat_map(|d| &d.players) {
-            if p.transition_fired.is_empty() {
+        for p in &f.players {
+            if p.fired.is_empty() {
                 continue;
             }
-            let plan = plan_of(p);
-            let changed = self.labels.get(&p.robot_id).is_none_or(|(_, state, last_plan)| *state != p.next_state || last_plan != plan);
+            let changed = self.labels.get(&p.robot_id).is_none_or(|last| last.next_state != p.next_state || last.plan != p.plan);
             if p.state != p.next_state || changed {
                 lines.push(line(
                     log::Level::Info,
                     format!("strategy/{}", p.robot_id),
-                    format!("robot {} {}: {} fired, {} -> {} (plan {plan})", p.robot_id, p.role, p.transition_fired, p.state, p.next_state),
+                    format!("robot {} {}: {} fired, {} -> {} (plan {})", p.robot_id, p.role, p.fired, p.state, p.next_state, p.plan),
                 ));
             }
         }
@@ -567,8 +567,28 @@ impl Cloud {
     }
 }
 
-fn plan_of(p: &crate::msg::v1::PlayerDecision) -> &'static str {
-    p.plan.as_ref().and_then(|pl| crate::msg::v1::PlanType::try_from(pl.r#type).ok()).map_or("?", crate::msg::plan_name)
+/// What the display shows of one robot's decision.
+struct Player {
+    robot_id: u32,
+    role: String,
+    state: String,
+    next_state: String,
+    /// The transition that fired, empty when none did.
+    fired: String,
+    plan: &'static str,
+}
+
+impl Player {
+    fn of(p: &crate::msg::v1::PlayerDecision) -> Player {
+        Player {
+            robot_id: p.robot_id,
+            role: p.role.clone(),
+            state: p.state.clone(),
+            next_state: p.next_state.clone(),
+            fired: p.transition_fired.clone(),
+            plan: p.plan.as_ref().and_then(|pl| crate::msg::v1::PlanType::try_from(pl.r#type).ok()).map_or("?", crate::msg::plan_name),
+        }
+    }
 }
 
 /// Millimetres to metres.

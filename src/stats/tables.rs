@@ -128,8 +128,6 @@ pub struct Tables {
     possession: Vec<PossessionRow>,
     /// `None` unless [`Tables::with_frames`].
     frames: Option<Vec<FrameRow>>,
-    /// The match key of each log, by name.
-    keys: std::collections::BTreeMap<String, String>,
 }
 
 impl Tables {
@@ -159,7 +157,6 @@ impl Tables {
         let (mut strategy, mut formation) = (String::new(), String::new());
         // When each formation began, to name the formation of each shot.
         let mut formation_at: Vec<(u64, String)> = Vec::new();
-        self.keys.insert(name.to_owned(), info.key.clone());
         // Where this frame's rows of `frames` begin, and its number.
         let mut frame_rows = (0usize, None::<u64>);
         for m in messages {
@@ -295,7 +292,6 @@ impl Tables {
         self.stuck.extend(other.stuck);
         self.decisions.extend(other.decisions);
         self.possession.extend(other.possession);
-        self.keys.extend(other.keys);
         if let (Some(mine), Some(theirs)) = (&mut self.frames, other.frames) {
             mine.extend(theirs);
         }
@@ -307,8 +303,9 @@ impl Tables {
         fn col<R, T>(rows: &[R], f: impl Fn(&R) -> T) -> Vec<T> {
             rows.iter().map(f).collect()
         }
-        let keys = &self.keys;
-        let key_of = |log: &String| keys.get(log).cloned().unwrap_or_default();
+        // Each log's key, from its row of `matches`.
+        let keys: std::collections::BTreeMap<&str, &str> = self.matches.iter().map(|r| (r.log.as_str(), r.info.key.as_str())).collect();
+        let key_of = |log: &String| keys.get(log.as_str()).map_or(String::new(), |k| (*k).to_owned());
         // `log` and `match_key` first, then the table's own columns, then
         // `t`, the duration from the match start, after `t_s`.
         let finish = |mut df: DataFrame, logs: Vec<String>, t_s: Option<Vec<f64>>| -> PolarsResult<DataFrame> {
