@@ -62,7 +62,12 @@ fn play_with(world: &str, images: bool, seconds: f64, display: bool) -> usize {
     let frames = (seconds * 1e9 / FRAME_PERIOD_NS as f64) as u64;
     let mut game = mi20::pipeline::SimMatch::new(&registry, &run, frames).expect("match");
     let meta = run.recording_meta("bench", "record");
-    let writer = LogWriter::new(Path::new("bench.mcap"), Cursor::new(Vec::new()), &meta, WriterOptions::default()).expect("writer");
+    // Room for the whole log up front, as a file has: a growing Vec would
+    // copy the log again at every doubling, which writing a file never does.
+    // A headless log is about 97 KB a second (58 MB for 600 s), one with
+    // images about 1.5 MB.
+    let capacity = (seconds * if images { 2.0e6 } else { 1.3e5 }) as usize;
+    let writer = LogWriter::new(Path::new("bench.mcap"), Cursor::new(Vec::with_capacity(capacity)), &meta, WriterOptions::default()).expect("writer");
     let mut sink = MemorySink { log: writer, display: display.then(|| (Display::new(mi20::pipeline::camera_mapping(&run)), Vec::new())) };
     for f in 0..frames {
         game.step(f, &mut sink).expect("step");
