@@ -42,6 +42,7 @@ use crate::msg::v1::{
     Team, TeamColour, WorldData,
 };
 use crate::msg::Msg;
+use crate::palette::{self, ORANGE, TARGET, WHITE};
 use crate::vision::geometry::Mapping;
 
 /// The scene of the field: robots, ball, targets, truth.
@@ -199,7 +200,7 @@ impl Display {
                 let mut cloud = Cloud::default();
                 for strip in crate::field::markings() {
                     for pair in strip.windows(2) {
-                        cloud.segment(pair[0], pair[1], 0.0, 0xe6e6e6ff);
+                        cloud.segment(pair[0], pair[1], 0.0, WHITE);
                     }
                 }
                 self.push(out, LINES_CHANNEL, t, cloud.into_message(t).encode_to_vec());
@@ -217,7 +218,7 @@ impl Display {
     }
 
     fn team_color(&self, team: Team) -> Color {
-        rgba(self.team_rgba(team))
+        rgba(palette::team(team, self.home_colour))
     }
 
     fn scene(&self, t: u64, f: &FrameMsgs) -> SceneUpdate {
@@ -265,7 +266,7 @@ impl Display {
             }
             if let Some(b) = w.ball.as_ref().and_then(|b| b.observed) {
                 let mut e = entity("ball".to_owned(), Vec::new());
-                e.spheres.push(ball_sphere(b.x_mm, b.y_mm, rgba(0xff8200ff)));
+                e.spheres.push(ball_sphere(b.x_mm, b.y_mm, rgba(ORANGE)));
                 entities.push(e);
             }
         }
@@ -283,7 +284,7 @@ impl Display {
                 e.spheres.push(SpherePrimitive {
                     pose: Some(pose(target.x_mm, target.y_mm, 15.0, 0.0)),
                     size: Some(Vector3 { x: d, y: d, z: d }),
-                    color: Some(rgba(0x78e678ff)),
+                    color: Some(rgba(TARGET)),
                 });
                 let points: Vec<Point3> = from
                     .get(&path.robot_id)
@@ -340,7 +341,7 @@ impl Display {
         for r in w.robots.iter().chain(&w.opponents) {
             let Some(p) = r.observed else { continue };
             let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
-            let colour = self.team_rgba(team);
+            let colour = palette::team(team, self.home_colour);
             let (s, c) = p.theta_rad.sin_cos();
             let at = |u: f64, v: f64| (p.x_mm + c * u - s * v, p.y_mm + s * u + c * v);
             for (u, v) in [(h, h), (-h, h), (-h, -h), (h, -h)] {
@@ -354,15 +355,10 @@ impl Display {
             for k in 0..4 {
                 let a = f64::from(k) / 4.0 * std::f64::consts::TAU;
                 let r = BALL_DIAMETER_MM / 2.0;
-                cloud.point(b.x_mm + r * a.cos(), b.y_mm + r * a.sin(), BALL_DIAMETER_MM / 2.0, 0xff8200ff);
+                cloud.point(b.x_mm + r * a.cos(), b.y_mm + r * a.sin(), BALL_DIAMETER_MM / 2.0, ORANGE);
             }
         }
         cloud
-    }
-
-    fn team_rgba(&self, team: Team) -> u32 {
-        let home_yellow = self.home_colour != TeamColour::Blue;
-        if (team == Team::Home) == home_yellow { 0xfad214ff } else { 0x286efaff }
     }
 
     fn annotations(&self, t: u64, f: &FrameMsgs) -> ImageAnnotations {
@@ -379,7 +375,7 @@ impl Display {
                 timestamp: ts,
                 r#type: points_annotation::Type::LineLoop as i32,
                 points: vec![Point2 { x: x0, y: y0 }, Point2 { x: x1, y: y0 }, Point2 { x: x1, y: y1 }, Point2 { x: x0, y: y1 }],
-                outline_color: Some(blob_color(b.colour)),
+                outline_color: Some(rgba(palette::colour_class(b.colour))),
                 thickness: 1.0,
                 metadata: vec![kv("class", class), kv("area_px", b.area_px.to_string())],
                 ..PointsAnnotation::default()
@@ -402,7 +398,7 @@ impl Display {
         }
         if let Some(b) = s.ball.as_ref().filter(|b| b.seen).and_then(|b| b.position) {
             let (u, v) = mapping.to_pixel(b.x_mm, b.y_mm);
-            a.circles.push(ring(t, u, v, 18.0, rgba(0xff8200ff)));
+            a.circles.push(ring(t, u, v, 18.0, rgba(ORANGE)));
         }
         a
     }
@@ -495,7 +491,7 @@ fn layout(t: u64) -> SceneUpdate {
             thickness: 0.01,
             scale_invariant: false,
             points: strip.iter().map(|&(x, y)| Point3 { x: m(x), y: m(y), z: 0.0 }).collect(),
-            color: Some(rgba(0xe6e6e6ff)),
+            color: Some(rgba(WHITE)),
             ..LinePrimitive::default()
         })
         .collect();
@@ -613,17 +609,6 @@ fn pose(x: f64, y: f64, z: f64, theta: f64) -> Pose {
 fn rgba(c: u32) -> Color {
     let [r, g, b, a] = c.to_be_bytes().map(|v| f64::from(v) / 255.0);
     Color { r, g, b, a }
-}
-
-fn blob_color(class: i32) -> Color {
-    match ColourClass::try_from(class).unwrap_or(ColourClass::Unspecified) {
-        ColourClass::Ball => rgba(0xff8200ff),
-        ColourClass::Yellow => rgba(0xfad214ff),
-        ColourClass::Blue => rgba(0x286efaff),
-        ColourClass::Green => rgba(0x3cdc3cff),
-        ColourClass::Pink => rgba(0xff50dcff),
-        _ => rgba(0xe6e6e6ff),
-    }
 }
 
 fn kv(key: &str, value: String) -> KeyValuePair {

@@ -36,6 +36,7 @@ pub mod geom;
 pub mod log;
 pub mod motion;
 pub mod msg;
+pub mod palette;
 pub mod pipeline;
 pub mod report;
 pub mod radio;

@@ -13,11 +13,7 @@ pub(super) fn screen(x_mm: f64, y_mm: f64) -> [f32; 2] {
     [x_mm as f32, -y_mm as f32]
 }
 
-pub(super) const YELLOW: u32 = 0xfad214ff;
-pub(super) const BLUE: u32 = 0x286efaff;
-pub(super) const ORANGE: u32 = 0xff8200ff;
-pub(super) const WHITE: u32 = 0xe6e6e6ff;
-pub(super) const TARGET: u32 = 0x78e678ff;
+pub(super) use crate::palette::{ORANGE, TARGET, WHITE};
 /// The ground-truth layer: a pale grey, under the estimate's colours.
 pub(super) const TRUTH: u32 = 0xb4b4b4a0;
 
@@ -34,8 +30,7 @@ impl Faded for Color {
 }
 
 pub(super) fn team_colour(team: Team, home_colour: TeamColour) -> Color {
-    let home_yellow = home_colour != TeamColour::Blue;
-    if (team == Team::Home) == home_yellow { Color::from_u32(YELLOW) } else { Color::from_u32(BLUE) }
+    Color::from_u32(crate::palette::team(team, home_colour))
 }
 
 /// The field's lines, as strips in screen coordinates.

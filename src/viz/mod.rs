@@ -40,7 +40,7 @@ use crate::msg::v1::{
 use crate::msg::Msg;
 use crate::stats::events::{team_name, Scene, ShotDetector, TimedShot};
 use crate::stats::Thresholds;
-use layout::{robot_outline, screen, team_colour, Faded as _, BLUE, ORANGE, TARGET, TRUTH, WHITE, YELLOW};
+use layout::{robot_outline, screen, team_colour, Faded as _, ORANGE, TARGET, TRUTH};
 pub use layout::{blueprint, field_lines, log_static};
 use rows::Rows;
 
@@ -338,19 +338,11 @@ impl Converter {
     }
 
     fn blobs(&mut self, key: (i64, i64), prefix: &str, blobs: &crate::msg::v1::Blobs) {
-        use crate::msg::v1::ColourClass;
         let (mut mins, mut sizes, mut colours) = (Vec::new(), Vec::new(), Vec::new());
         for b in &blobs.blobs {
             mins.push([b.min_x_px as f32, b.min_y_px as f32]);
             sizes.push([(b.max_x_px - b.min_x_px + 1) as f32, (b.max_y_px - b.min_y_px + 1) as f32]);
-            colours.push(match ColourClass::try_from(b.colour).unwrap_or(ColourClass::Unspecified) {
-                ColourClass::Ball => Color::from_u32(ORANGE),
-                ColourClass::Yellow => Color::from_u32(YELLOW),
-                ColourClass::Blue => Color::from_u32(BLUE),
-                ColourClass::Green => Color::from_rgb(60, 220, 60),
-                ColourClass::Pink => Color::from_rgb(255, 80, 220),
-                _ => Color::from_u32(WHITE),
-            });
+            colours.push(Color::from_u32(crate::palette::colour_class(b.colour)));
         }
         if !mins.is_empty() {
             self.rows.boxes.entry(format!("{prefix}camera/blobs")).or_default().push((key, mins, sizes, colours));
