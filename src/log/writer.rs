@@ -15,7 +15,7 @@ use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions};
 
 use super::LogError;
-use crate::msg::{schema_data, Msg, PROTOBUF_ENCODING};
+use crate::msg::{schema_data, Msg, Topic, PROTOBUF_ENCODING};
 
 /// Name of the metadata record that describes a recording.
 pub const METADATA_NAME: &str = "mi20";
@@ -76,8 +76,14 @@ pub struct LogWriter<W: Write + Seek> {
     path: PathBuf,
     writer: mcap::Writer<W>,
     options: WriterOptions,
-    /// channel name -> (channel id, next sequence number)
-    channels: BTreeMap<String, (u16, u32)>,
+    /// channel name -> channel id
+    channels: BTreeMap<String, u16>,
+    /// The sequence number of each channel's last message, by channel id.
+    sequences: Vec<u32>,
+    /// The channel ids of `write_on`'s prefixes and topics, so that a
+    /// message finds its channel without its name and schema name being
+    /// built anew (they were a tenth of the writer's work).
+    topic_channels: Vec<(String, BTreeMap<Topic, u16>)>,
     /// schema name -> schema id
     schemas: BTreeMap<String, u16>,
     chunk_started_ns: Option<u64>,
@@ -128,6 +134,8 @@ impl<W: Write + Seek> LogWriter<W> {
             writer,
             options,
             channels: BTreeMap::new(),
+            sequences: Vec::new(),
+            topic_channels: Vec::new(),
             schemas: BTreeMap::new(),
             chunk_started_ns: None,
             messages_written: 0,
@@ -140,8 +148,8 @@ impl<W: Write + Seek> LogWriter<W> {
     }
 
     fn channel_id(&mut self, channel: &str, schema_name: &str) -> Result<u16, LogError> {
-        if let Some((id, _)) = self.channels.get(channel) {
-            return Ok(*id);
+        if let Some(&id) = self.channels.get(channel) {
+            return Ok(id);
         }
         let schema_id = match self.schemas.get(schema_name) {
             Some(id) => *id,
@@ -162,8 +170,15 @@ impl<W: Write + Seek> LogWriter<W> {
             .writer
             .add_channel(schema_id, channel, PROTOBUF_ENCODING, &BTreeMap::new())
             .map_err(|source| LogError::Write { path: self.path.clone(), source })?;
-        self.channels.insert(channel.to_owned(), (id, 0));
+        self.add_known(channel, id);
         Ok(id)
+    }
+
+    fn add_known(&mut self, channel: &str, id: u16) {
+        self.channels.insert(channel.to_owned(), id);
+        if self.sequences.len() <= usize::from(id) {
+            self.sequences.resize(usize::from(id) + 1, 0);
+        }
     }
 
     /// Write `msg` on its own topic.
@@ -173,8 +188,23 @@ impl<W: Write + Seek> LogWriter<W> {
 
     /// Write `msg` on its topic under `prefix` (for example `/replay`).
     pub fn write_on(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), LogError> {
-        let channel = format!("{prefix}{}", msg.topic().name());
-        self.write_encoded(&channel, &msg.schema_name(), log_time_ns, &msg.encode())
+        let topic = msg.topic();
+        let known = self.topic_channels.iter().find(|(p, _)| p == prefix).and_then(|(_, ids)| ids.get(&topic)).copied();
+        if let Some(id) = known {
+            let log_time_ns = log_time_ns.saturating_add(self.origin_ns);
+            self.close_chunk_if_old(log_time_ns)?;
+            return self.write_message(id, log_time_ns, &msg.encode());
+        }
+        let channel = format!("{prefix}{}", topic.name());
+        self.write_encoded(&channel, &msg.schema_name(), log_time_ns, &msg.encode())?;
+        let id = self.channels[&channel];
+        match self.topic_channels.iter_mut().find(|(p, _)| p == prefix) {
+            Some((_, ids)) => {
+                ids.insert(topic, id);
+            }
+            None => self.topic_channels.push((prefix.to_owned(), BTreeMap::from([(topic, id)]))),
+        }
+        Ok(())
     }
 
     /// Write already-encoded bytes of schema `schema_name` on `channel`.
@@ -188,8 +218,15 @@ impl<W: Write + Seek> LogWriter<W> {
         let log_time_ns = log_time_ns.saturating_add(self.origin_ns);
         self.close_chunk_if_old(log_time_ns)?;
         let channel_id = self.channel_id(channel, schema_name)?;
-        let sequence = match self.channels.get_mut(channel) {
-            Some((_, seq)) => {
+        self.write_message(channel_id, log_time_ns, data)
+    }
+
+    /// Write `data` on a channel already added, at a log time that already
+    /// includes the origin, in a chunk already checked for age.
+    fn write_message(&mut self, channel_id: u16, log_time_ns: u64, data: &[u8]) -> Result<(), LogError> {
+        // Sequence numbers start at 1 on each channel.
+        let sequence = match self.sequences.get_mut(usize::from(channel_id)) {
+            Some(seq) => {
                 *seq += 1;
                 *seq
             }
@@ -212,7 +249,7 @@ impl<W: Write + Seek> LogWriter<W> {
     pub fn write_foreign(&mut self, m: &super::ForeignMsg) -> Result<(), LogError> {
         self.close_chunk_if_old(m.log_time_ns)?;
         let channel_id = match self.channels.get(&m.channel.topic) {
-            Some((id, _)) => *id,
+            Some(&id) => id,
             None => {
                 let err = |source| LogError::Write { path: self.path.clone(), source };
                 let key = format!("{}\u{0}{}", m.channel.schema_name, m.channel.schema_encoding);
@@ -226,7 +263,7 @@ impl<W: Write + Seek> LogWriter<W> {
                     }
                 };
                 let id = self.writer.add_channel(schema_id, &m.channel.topic, &m.channel.message_encoding, &BTreeMap::new()).map_err(err)?;
-                self.channels.insert(m.channel.topic.clone(), (id, 0));
+                self.add_known(&m.channel.topic, id);
                 id
             }
         };
@@ -313,6 +350,27 @@ mod tests {
             })
             .unwrap();
         assert_eq!((report.match_start_utc_ns, latest), (None, 60_000_000));
+    }
+
+    #[test]
+    fn each_channel_counts_its_own_messages_whichever_way_they_are_written() {
+        let mut w = LogWriter::new(Path::new("t.mcap"), std::io::Cursor::new(Vec::new()), &RecordingMeta::new("test"), WriterOptions::default()).unwrap();
+        for n in 0..3 {
+            w.write_on("", n * 30_000_000, &frame(n)).unwrap();
+            w.write_on("/replay", n * 30_000_000, &frame(n)).unwrap();
+        }
+        // Bytes already encoded, on the channel `write_on` made.
+        w.write_encoded("/camera/frame", "mi20.v1.CameraFrame", 90_000_000, &frame(3).encode()).unwrap();
+        let bytes = w.finish().unwrap().into_inner();
+        let written: Vec<(String, u32, String)> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .map(|m| (m.channel.topic.clone(), m.sequence, m.channel.schema.as_ref().map_or(String::new(), |s| s.name.clone())))
+            .collect();
+        let on = |topic: &str| written.iter().filter(|(t, _, _)| t == topic).map(|(_, seq, _)| *seq).collect::<Vec<_>>();
+        assert_eq!(on("/camera/frame"), [1, 2, 3, 4]);
+        assert_eq!(on("/replay/camera/frame"), [1, 2, 3]);
+        assert!(written.iter().all(|(_, _, schema)| schema == "mi20.v1.CameraFrame"), "{written:?}");
     }
 
     #[test]
