@@ -6,7 +6,7 @@
 //! | channel | schema | what |
 //! |---|---|---|
 //! | `/scene/layout` | `foxglove.SceneUpdate` | the field: its surface and lines, once, at the first frame |
-//! | `/scene/field` | `foxglove.SceneUpdate` | each frame: every robot the estimator tracks as an oriented box labelled with id, role, state and plan, the ball, targets and planned paths, and the simulator's truth as pale boxes when the log has it |
+//! | `/scene/field` | `foxglove.SceneUpdate` | each frame: every robot the estimator tracks as an oriented box labelled with id, role, state and plan, the ball, targets and planned paths, and the simulator's truth as pale boxes when the log has it, where it differs from what is tracked |
 //! | `/tf` | `foxglove.FrameTransforms` | the `field` frame (metres, +x towards the opponent's goal, z up) under `world` |
 //! | `/camera/annotations` | `foxglove.ImageAnnotations` | vision's blobs as boxes and the identified robots and the ball as rings, in the camera's pixels |
 //! | `/log` | `foxglove.Log` | game events, stuck detection and recovery, and each transition that changed a robot's state or plan |
@@ -16,6 +16,12 @@
 //! The field is a topic of its own, written once: it is a quarter of a
 //! frame's scene, and Foxglove, after a seek, shows each topic's latest
 //! message, which on `/scene/layout` is always the field.
+//!
+//! A pale truth box is drawn only where it would show something: where the
+//! truth is more than [`TRUTH_SHOWN_MM`] or [`TRUTH_SHOWN_RAD`] from the
+//! tracked pose, or the robot is not tracked. Where vision reads the truth
+//! (a headless match) the box would lie exactly under the tracked one, and
+//! the truth was a quarter of every scene's bytes.
 //!
 //! The two point clouds are for Rerun's own MCAP import (`rerun LOG.mcap`,
 //! `rerun mcap convert`): Rerun 0.36 draws `foxglove.PointCloud`,
@@ -71,6 +77,11 @@ pub const CHANNELS: [(&str, &str); 7] = [
 ];
 /// The frame every scene entity is in.
 pub const FIELD_FRAME: &str = "field";
+/// The truth is drawn where it is further than this from the tracked
+/// position, mm...
+pub const TRUTH_SHOWN_MM: f64 = 1.0;
+/// ...or its heading further than this from the tracked heading, rad.
+pub const TRUTH_SHOWN_RAD: f64 = 0.01;
 
 /// Whether `channel` is one of the display channels (which a replay
 /// writes afresh rather than copying).
@@ -112,8 +123,10 @@ pub struct Display {
     /// Log time of the frame being gathered.
     t_ns: Option<u64>,
     frame: FrameMsgs,
-    /// The last decision of each robot, for its label.
-    labels: BTreeMap<u32, Player>,
+    /// The last decision of each robot, and the label drawn from it.
+    labels: BTreeMap<u32, (Player, String)>,
+    /// Each robot's entity ids and its id as text, made once.
+    names: BTreeMap<(i32, u32), Names>,
     /// `/scene/layout` and `/scene/lines` have been written.
     layout_sent: bool,
 }
@@ -129,6 +142,7 @@ impl Display {
             t_ns: None,
             frame: FrameMsgs::default(),
             labels: BTreeMap::new(),
+            names: BTreeMap::new(),
             layout_sent: false,
         }
     }
@@ -178,8 +192,14 @@ impl Display {
         }
         let lines = self.log_lines(t, &f);
         for p in std::mem::take(&mut f.players) {
-            self.labels.insert(p.robot_id, p);
+            // The label is made again only when what it says changes.
+            let label = match self.labels.remove(&p.robot_id) {
+                Some((last, label)) if last.role == p.role && last.next_state == p.next_state && last.plan == p.plan => label,
+                _ => format!("{} {} · {} · {}", p.robot_id, p.role, p.next_state, p.plan),
+            };
+            self.labels.insert(p.robot_id, (p, label));
         }
+        self.name_robots(&f);
         let shows_field = f.world.is_some() || f.truth.is_some() || f.snapshot.is_some();
         if shows_field {
             let tf = FrameTransforms {
@@ -217,6 +237,23 @@ impl Display {
         }
     }
 
+    /// Names for every robot this frame shows that has none yet.
+    fn name_robots(&mut self, f: &FrameMsgs) {
+        let world = f.world.iter().flat_map(|w| w.robots.iter().chain(&w.opponents)).map(|r| (r.team, r.robot_id));
+        let truth = f.truth.iter().flat_map(|t| &t.robots).map(|r| (r.team, r.robot_id));
+        let paths = f.paths.iter().flat_map(|p| &p.paths).map(|p| (Team::Home as i32, p.robot_id));
+        for key in world.chain(truth).chain(paths) {
+            self.names.entry(key).or_insert_with(|| Names::of(key.0, key.1));
+        }
+    }
+
+    fn names(&self, team: i32, robot_id: u32) -> std::borrow::Cow<'_, Names> {
+        match self.names.get(&(team, robot_id)) {
+            Some(n) => std::borrow::Cow::Borrowed(n),
+            None => std::borrow::Cow::Owned(Names::of(team, robot_id)),
+        }
+    }
+
     fn team_color(&self, team: Team) -> Color {
         rgba(palette::team(team, self.home_colour))
     }
@@ -235,16 +272,17 @@ impl Display {
             for r in w.robots.iter().chain(&w.opponents) {
                 let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
                 let Some(p) = r.observed else { continue };
+                let names = self.names(r.team, r.robot_id);
                 let side = crate::stats::events::team_name(team);
-                let mut meta = vec![kv("robot_id", r.robot_id.to_string()), kv("team", side.to_owned())];
-                let mut label = format!("{side} {}", r.robot_id);
+                let mut meta = vec![kv("robot_id", names.robot_id.clone()), kv("team", side.to_owned())];
+                let mut label = names.label.clone();
                 if team == Team::Home
-                    && let Some(d) = self.labels.get(&r.robot_id)
+                    && let Some((d, decided)) = self.labels.get(&r.robot_id)
                 {
-                    label = format!("{} {} · {} · {}", r.robot_id, d.role, d.next_state, d.plan);
+                    label.clone_from(decided);
                     meta.extend([kv("role", d.role.clone()), kv("state", d.next_state.clone()), kv("plan", d.plan.to_owned())]);
                 }
-                let mut e = entity(format!("robot/{side}/{}", r.robot_id), meta);
+                let mut e = entity(names.robot.clone(), meta);
                 e.cubes.push(robot_box(p, self.team_color(team)));
                 e.arrows.push(ArrowPrimitive {
                     pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM + 5.0, p.theta_rad)),
@@ -279,7 +317,8 @@ impl Display {
                 .collect();
             for path in &paths.paths {
                 let Some(target) = path.target else { continue };
-                let mut e = entity(format!("target/{}", path.robot_id), vec![kv("robot_id", path.robot_id.to_string()), kv("avoidance", path.avoidance.clone())]);
+                let names = self.names(Team::Home as i32, path.robot_id);
+                let mut e = entity(names.target.clone(), vec![kv("robot_id", names.robot_id.clone()), kv("avoidance", path.avoidance.clone())]);
                 let d = 0.03;
                 e.spheres.push(SpherePrimitive {
                     pose: Some(pose(target.x_mm, target.y_mm, 15.0, 0.0)),
@@ -309,15 +348,27 @@ impl Display {
             }
         }
         if let Some(truth) = &f.truth {
+            let tracked = |team: i32, id: u32| {
+                f.world.iter().flat_map(|w| w.robots.iter().chain(&w.opponents)).find(|r| r.team == team && r.robot_id == id).and_then(|r| r.observed)
+            };
             for r in &truth.robots {
                 let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
                 let Some(p) = r.pose else { continue };
+                if tracked(r.team, r.robot_id).is_some_and(|o| {
+                    (o.x_mm - p.x_mm).hypot(o.y_mm - p.y_mm) <= TRUTH_SHOWN_MM && crate::geom::wrap_angle(o.theta_rad - p.theta_rad).abs() <= TRUTH_SHOWN_RAD
+                }) {
+                    continue;
+                }
+                let names = self.names(r.team, r.robot_id);
                 let side = crate::stats::events::team_name(team);
-                let mut e = entity(format!("truth/robot/{side}/{}", r.robot_id), vec![kv("robot_id", r.robot_id.to_string()), kv("team", side.to_owned())]);
+                let mut e = entity(names.truth.clone(), vec![kv("robot_id", names.robot_id.clone()), kv("team", side.to_owned())]);
                 e.cubes.push(robot_box(p, rgba(0xb4b4b450)));
                 entities.push(e);
             }
-            if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
+            let tracked_ball = f.world.as_ref().and_then(|w| w.ball.as_ref()).and_then(|b| b.observed);
+            if let Some(b) = truth.ball.as_ref().and_then(|b| b.position)
+                && !tracked_ball.is_some_and(|o| (o.x_mm - b.x_mm).hypot(o.y_mm - b.y_mm) <= TRUTH_SHOWN_MM)
+            {
                 let mut e = entity("truth/ball".to_owned(), Vec::new());
                 e.spheres.push(ball_sphere(b.x_mm, b.y_mm, rgba(0xb4b4b450)));
                 entities.push(e);
@@ -444,7 +495,7 @@ impl Display {
             if p.fired.is_empty() {
                 continue;
             }
-            let changed = self.labels.get(&p.robot_id).is_none_or(|last| last.next_state != p.next_state || last.plan != p.plan);
+            let changed = self.labels.get(&p.robot_id).is_none_or(|(last, _)| last.next_state != p.next_state || last.plan != p.plan);
             if p.state != p.next_state || changed {
                 lines.push(line(
                     log::Level::Info,
@@ -563,6 +614,30 @@ impl Cloud {
     }
 }
 
+/// A robot's entity ids, its id as text and its label when it has no
+/// decision, made once rather than every frame.
+#[derive(Clone)]
+struct Names {
+    robot: String,
+    target: String,
+    truth: String,
+    robot_id: String,
+    label: String,
+}
+
+impl Names {
+    fn of(team: i32, robot_id: u32) -> Names {
+        let side = crate::stats::events::team_name(Team::try_from(team).unwrap_or(Team::Unspecified));
+        Names {
+            robot: format!("robot/{side}/{robot_id}"),
+            target: format!("target/{robot_id}"),
+            truth: format!("truth/robot/{side}/{robot_id}"),
+            robot_id: robot_id.to_string(),
+            label: format!("{side} {robot_id}"),
+        }
+    }
+}
+
 /// What the display shows of one robot's decision.
 struct Player {
     robot_id: u32,
@@ -613,4 +688,84 @@ fn rgba(c: u32) -> Color {
 
 fn kv(key: &str, value: String) -> KeyValuePair {
     KeyValuePair { key: key.to_owned(), value }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::v1::{BallState, Point2 as P2, Pose2, RobotState, TruthBall, TruthRobot};
+
+    fn tracked(id: u32, x: f64) -> RobotState {
+        RobotState { robot_id: id, team: Team::Home as i32, observed: Some(Pose2 { x_mm: x, y_mm: 0.0, theta_rad: 0.5 }), ..RobotState::default() }
+    }
+
+    fn truth_robot(id: u32, x: f64, theta: f64) -> TruthRobot {
+        TruthRobot { robot_id: id, team: Team::Home as i32, pose: Some(Pose2 { x_mm: x, y_mm: 0.0, theta_rad: theta }), ..TruthRobot::default() }
+    }
+
+    /// The entity ids of the one scene a frame of `world` and `truth` gives.
+    fn scene_ids(world: WorldData, truth: SimTruth) -> Vec<String> {
+        let mut display = Display::new(None);
+        let mut out = Vec::new();
+        display.offer("", 0, &Msg::WorldData(world), &mut out);
+        display.offer("", 0, &Msg::SimTruth(truth), &mut out);
+        display.finish(&mut out);
+        let scene = out.iter().find(|d| d.channel == SCENE_CHANNEL).expect("a scene");
+        SceneUpdate::decode(scene.data.as_slice()).expect("decodes").entities.into_iter().map(|e| e.id).collect()
+    }
+
+    #[test]
+    fn truth_is_drawn_only_where_it_differs_from_what_is_tracked() {
+        let world = WorldData {
+            robots: vec![tracked(0, 100.0), tracked(1, 200.0), tracked(2, 300.0)],
+            ball: Some(BallState { observed: Some(P2 { x_mm: 10.0, y_mm: 20.0 }), ..BallState::default() }),
+            ..WorldData::default()
+        };
+        let truth = SimTruth {
+            // 0 where it is tracked, 1 five millimetres off, 2 turned by
+            // 0.05 rad, 3 not tracked at all.
+            robots: vec![truth_robot(0, 100.0, 0.5), truth_robot(1, 205.0, 0.5), truth_robot(2, 300.0, 0.55), truth_robot(3, 400.0, 0.0)],
+            ball: Some(TruthBall { position: Some(P2 { x_mm: 10.0, y_mm: 20.0 }), velocity: None }),
+            ..SimTruth::default()
+        };
+        let ids = scene_ids(world.clone(), truth.clone());
+        for id in ["robot/home/0", "robot/home/1", "robot/home/2", "ball", "truth/robot/home/1", "truth/robot/home/2", "truth/robot/home/3"] {
+            assert!(ids.iter().any(|i| i == id), "{id} in {ids:?}");
+        }
+        assert!(!ids.iter().any(|i| i == "truth/robot/home/0" || i == "truth/ball"), "truth under what is tracked: {ids:?}");
+        // A ball that vision lost shows where the truth has it.
+        let lost = WorldData { ball: None, ..world };
+        assert!(scene_ids(lost, truth).iter().any(|i| i == "truth/ball"));
+    }
+
+    #[test]
+    fn a_robot_s_label_follows_its_decisions() {
+        use crate::msg::v1::{Plan, PlanType, PlayerDecision, StrategyDecisions};
+        let decide = |state: &str, plan: PlanType| StrategyDecisions {
+            players: vec![PlayerDecision {
+                robot_id: 0,
+                role: "keeper".to_owned(),
+                state: "keep".to_owned(),
+                next_state: state.to_owned(),
+                plan: Some(Plan { r#type: plan as i32, ..Plan::default() }),
+                ..PlayerDecision::default()
+            }],
+            ..StrategyDecisions::default()
+        };
+        let world = WorldData { robots: vec![tracked(0, 0.0)], ..WorldData::default() };
+        let mut display = Display::new(None);
+        let mut out = Vec::new();
+        let mut labels = Vec::new();
+        for (t, (state, plan)) in [("keep", PlanType::Keeper), ("keep", PlanType::Keeper), ("clear", PlanType::ScoreDirect)].into_iter().enumerate() {
+            display.offer("", t as u64, &Msg::StrategyDecisions(decide(state, plan)), &mut out);
+            display.offer("", t as u64, &Msg::WorldData(world.clone()), &mut out);
+        }
+        display.finish(&mut out);
+        for d in out.iter().filter(|d| d.channel == SCENE_CHANNEL) {
+            let scene = SceneUpdate::decode(d.data.as_slice()).expect("decodes");
+            let robot = scene.entities.iter().find(|e| e.id == "robot/home/0").expect("robot 0");
+            labels.push(robot.texts[0].text.clone());
+        }
+        assert_eq!(labels, ["0 keeper · keep · KEEPER", "0 keeper · keep · KEEPER", "0 keeper · clear · SCORE_DIRECT"]);
+    }
 }
