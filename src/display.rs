@@ -28,11 +28,19 @@
 //! `foxglove.FrameTransforms`, `foxglove.Log` and the camera image, but not
 //! `foxglove.SceneUpdate` or `foxglove.ImageAnnotations`.
 //!
+//! A replay's display: [`Display::replay`] shows a replay's own outputs
+//! (the `/replay` channels) where they replace the recorded ones, and the
+//! recorded messages of every topic the replay does not recompute, on the
+//! per-frame channels under the same prefix ([`REPLAY_CHANNELS`]). Open
+//! `/replay/scene/field` beside `/scene/field` to see what the changed
+//! strategy would have decided and where it would have driven, over the
+//! recorded match.
+//!
 //! A frame's display goes out when the frame is complete: at the first
 //! message of a later log time, or at [`Display::finish`]. Everything is
 //! taken from the messages, so the same log gives the same display bytes.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 use foxglove::messages::{
     line_primitive, log, packed_element_field, points_annotation, scene_entity_deletion, ArrowPrimitive, CircleAnnotation, Color,
@@ -47,7 +55,7 @@ use crate::msg::v1::{
     Blobs, ColourClass, GameEvent, GameEventKind, MotionEvent, MotionEventKind, MotionPaths, SimTruth, Snapshot,
     Team, TeamColour, WorldData,
 };
-use crate::msg::Msg;
+use crate::msg::{Msg, Topic};
 use crate::palette::{self, ORANGE, TARGET, WHITE};
 use crate::vision::geometry::Mapping;
 
@@ -75,6 +83,16 @@ pub const CHANNELS: [(&str, &str); 7] = [
     (POINTS_CHANNEL, "foxglove.PointCloud"),
     (LINES_CHANNEL, "foxglove.PointCloud"),
 ];
+/// The channel prefix of a replay's recomputed outputs.
+pub const REPLAY_PREFIX: &str = "/replay";
+/// The per-frame display channels of a replay's own outputs, beside the
+/// recorded match's: (recorded channel, replay channel).
+pub const REPLAY_CHANNELS: [(&str, &str); 4] = [
+    (SCENE_CHANNEL, "/replay/scene/field"),
+    (POINTS_CHANNEL, "/replay/scene/points"),
+    (ANNOTATIONS_CHANNEL, "/replay/camera/annotations"),
+    (LOG_CHANNEL, "/replay/log"),
+];
 /// The frame every scene entity is in.
 pub const FIELD_FRAME: &str = "field";
 /// The truth is drawn where it is further than this from the tracked
@@ -86,7 +104,7 @@ pub const TRUTH_SHOWN_RAD: f64 = 0.01;
 /// Whether `channel` is one of the display channels (which a replay
 /// writes afresh rather than copying).
 pub fn is_display_channel(channel: &str) -> bool {
-    CHANNELS.iter().any(|(c, _)| *c == channel)
+    CHANNELS.iter().any(|(c, _)| *c == channel) || REPLAY_CHANNELS.iter().any(|(_, r)| *r == channel)
 }
 
 /// One encoded display message.
@@ -99,7 +117,8 @@ pub struct DisplayMsg {
 }
 
 fn schema_of(channel: &'static str) -> &'static str {
-    CHANNELS.iter().find(|(c, _)| *c == channel).map_or("", |(_, s)| *s)
+    let recorded = REPLAY_CHANNELS.iter().find(|(_, r)| *r == channel).map_or(channel, |(c, _)| *c);
+    CHANNELS.iter().find(|(c, _)| *c == recorded).map_or("", |(_, s)| *s)
 }
 
 /// What one frame's messages said.
@@ -129,6 +148,9 @@ pub struct Display {
     names: BTreeMap<(i32, u32), Names>,
     /// `/scene/layout` and `/scene/lines` have been written.
     layout_sent: bool,
+    /// For a replay's display, the topics the replay recomputes: their
+    /// recorded messages are not shown. `None` shows the log's own channels.
+    recomputed: Option<BTreeSet<Topic>>,
 }
 
 impl Display {
@@ -144,14 +166,54 @@ impl Display {
             labels: BTreeMap::new(),
             names: BTreeMap::new(),
             layout_sent: false,
+            recomputed: None,
         }
     }
 
-    /// Take in one message of the log's own channels (a replay's
-    /// `/replay` outputs are not shown). Appends to `out` the display of
-    /// the previous frame when `msg` starts a new one.
+    /// The display of a replay that recomputes `recomputed`: its outputs on
+    /// [`REPLAY_PREFIX`] in place of the recorded messages of those topics,
+    /// over the recorded rest, written to [`REPLAY_CHANNELS`]. The field,
+    /// its lines and the transform are the recorded display's.
+    pub fn replay(mapping: Option<Mapping>, recomputed: BTreeSet<Topic>) -> Display {
+        Display { recomputed: Some(recomputed), ..Display::new(mapping) }
+    }
+
+    /// Whether this display shows a message of `topic` on `prefix`. A
+    /// replay's display leaves the referee's events to the recorded `/log`.
+    fn shows(&self, prefix: &str, topic: Topic) -> bool {
+        match &self.recomputed {
+            None => prefix.is_empty(),
+            Some(_) if topic == Topic::GameEvents => false,
+            Some(recomputed) if prefix.is_empty() => !recomputed.contains(&topic),
+            Some(_) => prefix == REPLAY_PREFIX,
+        }
+    }
+
+    /// The channel this display writes `channel`'s messages on, if it
+    /// writes them: a replay's display writes a channel only when the
+    /// replay recomputes something it draws, so it never repeats the
+    /// recorded display.
+    fn channel(&self, channel: &'static str) -> Option<&'static str> {
+        let Some(recomputed) = &self.recomputed else { return Some(channel) };
+        let drawn_from: &[Topic] = match channel {
+            SCENE_CHANNEL => &[Topic::EstimatorWorld, Topic::StrategyDecisions, Topic::MotionPaths],
+            POINTS_CHANNEL => &[Topic::EstimatorWorld],
+            ANNOTATIONS_CHANNEL => &[Topic::VisionBlobs, Topic::VisionSnapshot],
+            LOG_CHANNEL => &[Topic::StrategyDecisions, Topic::MotionEvents],
+            _ => &[],
+        };
+        if !drawn_from.iter().any(|t| recomputed.contains(t)) {
+            return None;
+        }
+        REPLAY_CHANNELS.iter().find(|(c, _)| *c == channel).map(|(_, r)| *r)
+    }
+
+    /// Take in one message: of the log's own channels, or for a replay's
+    /// display of the replay's outputs and the recorded rest (see
+    /// [`Display::replay`]); others are not shown. Appends to `out` the
+    /// display of the previous frame when `msg` starts a new one.
     pub fn offer(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg, out: &mut Vec<DisplayMsg>) {
-        if !prefix.is_empty() {
+        if !self.shows(prefix, msg.topic()) {
             return;
         }
         if self.t_ns.is_some_and(|t| t != log_time_ns) {
@@ -181,7 +243,9 @@ impl Display {
     }
 
     fn push(&self, out: &mut Vec<DisplayMsg>, channel: &'static str, t_ns: u64, data: Vec<u8>) {
-        out.push(DisplayMsg { channel, schema_name: schema_of(channel), log_time_ns: t_ns, data });
+        if let Some(channel) = self.channel(channel) {
+            out.push(DisplayMsg { channel, schema_name: schema_of(channel), log_time_ns: t_ns, data });
+        }
     }
 
     fn flush(&mut self, out: &mut Vec<DisplayMsg>) {
@@ -201,7 +265,9 @@ impl Display {
         }
         self.name_robots(&f);
         let shows_field = f.world.is_some() || f.truth.is_some() || f.snapshot.is_some();
-        if shows_field {
+        // The transform and the field are the recorded display's alone.
+        let recorded = self.recomputed.is_none();
+        if shows_field && recorded {
             let tf = FrameTransforms {
                 transforms: vec![FrameTransform {
                     timestamp: Some(stamp(t)),
@@ -212,9 +278,13 @@ impl Display {
                 }],
             };
             self.push(out, TF_CHANNEL, t, tf.encode_to_vec());
-            let scene = self.scene(t, &f);
-            self.push(out, SCENE_CHANNEL, t, scene.encode_to_vec());
-            if !self.layout_sent {
+        }
+        if shows_field {
+            if self.channel(SCENE_CHANNEL).is_some() {
+                let scene = self.scene(t, &f);
+                self.push(out, SCENE_CHANNEL, t, scene.encode_to_vec());
+            }
+            if recorded && !self.layout_sent {
                 self.layout_sent = true;
                 self.push(out, LAYOUT_CHANNEL, t, layout(t).encode_to_vec());
                 let mut cloud = Cloud::default();
@@ -225,10 +295,12 @@ impl Display {
                 }
                 self.push(out, LINES_CHANNEL, t, cloud.into_message(t).encode_to_vec());
             }
-            let points = self.points(&f);
-            self.push(out, POINTS_CHANNEL, t, points.into_message(t).encode_to_vec());
+            if self.channel(POINTS_CHANNEL).is_some() {
+                let points = self.points(&f);
+                self.push(out, POINTS_CHANNEL, t, points.into_message(t).encode_to_vec());
+            }
         }
-        if f.blobs.is_some() || f.snapshot.is_some() {
+        if (f.blobs.is_some() || f.snapshot.is_some()) && self.channel(ANNOTATIONS_CHANNEL).is_some() {
             let annotations = self.annotations(t, &f);
             self.push(out, ANNOTATIONS_CHANNEL, t, annotations.encode_to_vec());
         }
@@ -736,6 +808,40 @@ mod tests {
         // A ball that vision lost shows where the truth has it.
         let lost = WorldData { ball: None, ..world };
         assert!(scene_ids(lost, truth).iter().any(|i| i == "truth/ball"));
+    }
+
+    #[test]
+    fn a_replay_s_display_draws_its_own_decisions_over_the_recorded_world_on_its_own_channels() {
+        use crate::msg::v1::{Plan, PlanType, PlayerDecision, StrategyDecisions};
+        let decision = |role: &str| {
+            Msg::StrategyDecisions(StrategyDecisions {
+                players: vec![PlayerDecision {
+                    robot_id: 0,
+                    role: role.to_owned(),
+                    state: "s".to_owned(),
+                    next_state: "s".to_owned(),
+                    plan: Some(Plan { r#type: PlanType::Keeper as i32, ..Plan::default() }),
+                    ..PlayerDecision::default()
+                }],
+                ..StrategyDecisions::default()
+            })
+        };
+        let world = Msg::WorldData(WorldData { robots: vec![tracked(0, 0.0)], ..WorldData::default() });
+        let mut display = Display::replay(None, BTreeSet::from([Topic::StrategyDecisions]));
+        let mut out = Vec::new();
+        // As a replay's runner emits a frame: the recorded messages, then
+        // the recomputed ones under the prefix.
+        display.offer("", 0, &world, &mut out);
+        display.offer("", 0, &decision("recorded"), &mut out);
+        display.offer(REPLAY_PREFIX, 0, &decision("replayed"), &mut out);
+        display.finish(&mut out);
+        let channels: Vec<&str> = out.iter().map(|d| d.channel).collect();
+        assert_eq!(channels, ["/replay/scene/field"], "only what the replay changes, and no field or transform");
+        assert_eq!(out[0].schema_name, "foxglove.SceneUpdate");
+        let scene = SceneUpdate::decode(out[0].data.as_slice()).expect("decodes");
+        let robot = scene.entities.iter().find(|e| e.id == "robot/home/0").expect("robot 0");
+        assert_eq!(robot.texts[0].text, "0 replayed · s · KEEPER");
+        assert!(REPLAY_CHANNELS.iter().all(|(c, r)| *r == format!("{REPLAY_PREFIX}{c}") && is_display_channel(r)));
     }
 
     #[test]

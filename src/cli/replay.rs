@@ -16,7 +16,7 @@ use crate::runtime::replay::replay;
 use crate::runtime::{Runner, Sink};
 
 /// Channel prefix of recomputed outputs.
-pub const REPLAY_PREFIX: &str = "/replay";
+pub use crate::display::REPLAY_PREFIX;
 
 /// How many bytes of other programs' channels a replay copies through
 /// (they are held in memory until their time comes); beyond this it says
@@ -127,14 +127,18 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let foreign_topics: BTreeSet<String> = foreign.iter().map(|m| m.channel.topic.clone()).collect();
     let mut sink = PassThrough { sink: LogSink::new(writer, crate::pipeline::camera_mapping(&run)), foreign: foreign.into_iter().peekable(), copied: 0 };
     let mut runner = Runner::new(pipeline, REPLAY_PREFIX);
+    // What the replay decided, drawn over the recorded match.
+    sink.sink.show_replay(crate::pipeline::camera_mapping(&run), runner.pipeline().computed_topics());
     // Only mi20's unprefixed channels are inputs: the /replay channels of an
     // earlier replay are not fed again, and channels another program added
     // are left out.
     let inputs = Filter { channels: Some(present.iter().map(|t| t.name().to_owned()).collect()), ..Filter::default() };
     let summary = replay(&mut runner, log.stream(&inputs).map(|m| m.map(|m| (m.log_time_ns, m.msg))), &mut sink)?;
     sink.copy_until(u64::MAX).map_err(anyhow::Error::msg)?;
-    let PassThrough { sink, copied, .. } = sink;
+    let PassThrough { mut sink, copied, .. } = sink;
+    sink.end_display()?;
     let counts = sink.counts.clone();
+    let display_counts = sink.display_counts.clone();
     let _ = sink.finish()?;
     out.commit()?;
     println!("replayed {} frames ({} messages in) from {}", summary.frames, summary.messages_in, args.from);
@@ -153,6 +157,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     }
     for (topic, count) in counts.get(REPLAY_PREFIX).into_iter().flatten() {
         println!("  {:<32} {count}", format!("{REPLAY_PREFIX}{}", topic.name()));
+    }
+    for (channel, count) in display_counts.iter().filter(|(c, _)| c.starts_with(REPLAY_PREFIX)) {
+        println!("  {channel:<32} {count} (display)");
     }
     println!("written:  {}", output.display());
     Ok(ExitCode::SUCCESS)

@@ -25,6 +25,8 @@ pub struct LogSink {
     pub foxglove: Option<super::foxglove::LiveFoxglove>,
     /// The Foxglove display channels, written in among the messages.
     display: Display,
+    /// A replay's display of its own outputs (see [`Display::replay`]).
+    replay_display: Option<Display>,
     shown: Vec<DisplayMsg>,
     /// Display messages written, by channel.
     pub display_counts: BTreeMap<&'static str, u64>,
@@ -41,10 +43,17 @@ impl LogSink {
             match_ended: false,
             rerun: None,
             foxglove: None,
-            display: Display::new(mapping),
+            display: Display::new(mapping.clone()),
+            replay_display: None,
             shown: Vec::new(),
             display_counts: BTreeMap::new(),
         }
+    }
+
+    /// Also write the display of a replay that recomputes `recomputed`,
+    /// on the `/replay` display channels.
+    pub fn show_replay(&mut self, mapping: Option<crate::vision::geometry::Mapping>, recomputed: std::collections::BTreeSet<Topic>) {
+        self.replay_display = Some(Display::replay(mapping, recomputed));
     }
 
     fn write_shown(&mut self) -> Result<(), LogError> {
@@ -61,6 +70,9 @@ impl LogSink {
     /// Write the last frame's display (once the match is over).
     pub fn end_display(&mut self) -> Result<(), LogError> {
         self.display.finish(&mut self.shown);
+        if let Some(d) = &mut self.replay_display {
+            d.finish(&mut self.shown);
+        }
         self.write_shown()
     }
 
@@ -82,6 +94,9 @@ impl Sink for LogSink {
     fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), String> {
         // The display of a frame goes out when its last message is in.
         self.display.offer(prefix, log_time_ns, msg, &mut self.shown);
+        if let Some(d) = &mut self.replay_display {
+            d.offer(prefix, log_time_ns, msg, &mut self.shown);
+        }
         self.write_shown().map_err(|e| e.to_string())?;
         self.writer.write_on(prefix, log_time_ns, msg).map_err(|e| e.to_string())?;
         if let Some(rerun) = &mut self.rerun {

@@ -14,6 +14,18 @@ fn messages(path: &Path) -> Vec<LoggedMsg> {
     LogFile::open(path).unwrap().read_complete(&Filter::default()).unwrap()
 }
 
+/// Every message of `path` as (channel, log time, bytes), through the mcap
+/// crate: the display channels too, which mi20's reader does not decode.
+fn raw_messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap()).map(|m| (m.channel.topic.clone(), m.log_time, m.data.into_owned())).collect()
+}
+
+/// The (log time, bytes) of `channel`'s messages.
+fn on(raw: &[(String, u64, Vec<u8>)], channel: &str) -> Vec<(u64, Vec<u8>)> {
+    raw.iter().filter(|(c, _, _)| c == channel).map(|(_, t, d)| (*t, d.clone())).collect()
+}
+
 #[test]
 fn help_lists_the_subcommands_with_examples() {
     let o = run(&["--help"]);
@@ -244,6 +256,21 @@ fn replay_with_the_same_components_reproduces_the_logged_channels_byte_for_byte(
         assert_eq!(original.len(), 133);
         assert_eq!(original, replayed, "{topic}");
     }
+    // The replay's own display draws what the recorded one drew: the same
+    // components gave the same scene, points and overlays, frame for frame.
+    let raw = raw_messages(&out1);
+    for channel in ["/scene/field", "/scene/points", "/camera/annotations"] {
+        let replayed = on(&raw, &format!("/replay{channel}"));
+        assert_eq!(replayed.len(), 133, "{channel}");
+        assert!(replayed == on(&raw, channel), "/replay{channel} differs from {channel}");
+    }
+    // Its log has the recorded log's lines but the referee's, which stay on /log.
+    use prost::Message as _;
+    let lines = |c: &str| on(&raw, c).into_iter().map(|(t, d)| (t, foxglove::messages::Log::decode(d.as_slice()).unwrap())).collect::<Vec<_>>();
+    let recorded: Vec<_> = lines("/log").into_iter().filter(|(_, l)| l.name != "referee").collect();
+    assert!(!recorded.is_empty());
+    assert_eq!(lines("/replay/log"), recorded);
+
     let o = run(&["info", path_str(&out1), "--json"]);
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(v["metadata"]["mi20"]["open_loop"], "true");
@@ -258,6 +285,25 @@ fn replay_with_the_same_components_reproduces_the_logged_channels_byte_for_byte(
     assert_eq!(world("/replay/estimator/world").len(), 133);
     assert_ne!(world("/estimator/world"), world("/replay/estimator/world"));
     assert!(world("/replay/vision/snapshot").is_empty());
+    // Its scene shows the swapped estimator's robots; vision was not
+    // recomputed, so there are no overlays of the replay's own.
+    let raw = raw_messages(&swapped);
+    assert_eq!(on(&raw, "/replay/scene/field").len(), 133);
+    assert_ne!(on(&raw, "/replay/scene/field"), on(&raw, "/scene/field"));
+    assert!(on(&raw, "/replay/camera/annotations").is_empty());
+
+    // A replay of that replay writes the display afresh, each channel once.
+    let again = in_dir(&dir, "again.mcap");
+    let o = run(&["replay", path_str(&swapped), "--from", "motion", "-o", path_str(&again)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bytes = std::fs::read(&again).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut names: Vec<&str> = summary.channels.values().map(|c| c.topic.as_str()).collect();
+    let all = names.len();
+    names.sort_unstable();
+    names.dedup();
+    assert_eq!(names.len(), all, "a channel written twice: {names:?}");
+    assert_eq!(on(&raw_messages(&again), "/replay/scene/field").len(), 133);
 }
 
 #[test]
