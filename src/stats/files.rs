@@ -167,9 +167,20 @@ fn match_info(log: &LogFile, origin: &str, meta: &std::collections::BTreeMap<Str
         seed,
         home_strategy: run.as_ref().map(|r| r.strategy.home.name.clone()),
         away_strategy: away,
+        our_colour: our_colour(&head),
         recorded_at_utc_ns: utc("recorded_at_utc"),
         match_start_utc_ns: meta.get(crate::log::MATCH_START_KEY).and_then(|t| t.parse::<i64>().ok()).filter(|&t| t > 0),
     })
+}
+
+/// Our team's colour, from the first snapshot vision made.
+fn our_colour(head: &[LoggedMsg]) -> Option<String> {
+    head.iter().find_map(|m| match &m.msg {
+        crate::msg::Msg::Snapshot(s) => crate::msg::v1::TeamColour::try_from(s.our_colour).ok(),
+        _ => None,
+    })
+    .filter(|c| *c != crate::msg::v1::TeamColour::Unspecified)
+    .map(|c| c.as_str_name().trim_start_matches("TEAM_COLOUR_").to_lowercase())
 }
 
 /// A damaged file, or one with none of the channels statistics are made

@@ -34,6 +34,8 @@ pub struct MatchInfo {
     pub home_strategy: Option<String>,
     /// The simulated opponent's strategy.
     pub away_strategy: Option<String>,
+    /// Our team's colour (`yellow` or `blue`), as vision was told it.
+    pub our_colour: Option<String>,
     /// When the log was recorded, ns since the Unix epoch (UTC).
     pub recorded_at_utc_ns: Option<i64>,
     /// The match start of a live or imported log, ns since the Unix epoch.
@@ -323,7 +325,7 @@ impl Tables {
                 "matches",
                 finish(
                     df!("log" => col(m, |r| r.log.clone()), "seed" => col(m, |r| r.info.seed), "home_strategy" => col(m, |r| r.info.home_strategy.clone()),
-                        "away_strategy" => col(m, |r| r.info.away_strategy.clone()), "home_goals" => col(m, |r| r.home_goals), "away_goals" => col(m, |r| r.away_goals),
+                        "away_strategy" => col(m, |r| r.info.away_strategy.clone()), "our_colour" => col(m, |r| r.info.our_colour.clone()), "home_goals" => col(m, |r| r.home_goals), "away_goals" => col(m, |r| r.away_goals),
                         "duration_s" => col(m, |r| r.duration_s), "source" => col(m, |r| r.source.clone()), "strategy" => col(m, |r| r.strategy.clone()),
                         "formation" => col(m, |r| r.formation.clone()))?
                     .hstack(&[

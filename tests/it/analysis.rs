@@ -401,6 +401,7 @@ assert m.schema.field("duration").type == pa.duration("ns"), m.schema
 assert m.schema.field("recorded_at_utc").type == pa.timestamp("ns"), m.schema
 row = m.to_pylist()[0]
 assert row["seed"] == 7 and row["home_strategy"] == "one-three-rotational" and row["away_strategy"] == "ball-chaser", row
+assert row["our_colour"] == "yellow", row
 assert (row["home_goals"], row["away_goals"]) is not None and row["match_start_utc"] is None, row
 assert row["match_key"].startswith("mi20-"), row
 # The key is the log's, not the file's: a filtered copy under another name has it too.
