@@ -17,11 +17,11 @@
 //! frame's scene, and Foxglove, after a seek, shows each topic's latest
 //! message, which on `/scene/layout` is always the field.
 //!
-//! A pale truth box is drawn only where it would show something: where the
-//! truth is more than [`TRUTH_SHOWN_MM`] or [`TRUTH_SHOWN_RAD`] from the
-//! tracked pose, or the robot is not tracked. Where vision reads the truth
-//! (a headless match) the box would lie exactly under the tracked one, and
-//! the truth was a quarter of every scene's bytes.
+//! A pale truth box is drawn only where it would show something: where no
+//! tracked robot of its team lies within [`TRUTH_SHOWN_MM`] and
+//! [`TRUTH_SHOWN_RAD`] of it. Where vision reads the truth (a headless
+//! match), our robots' and the ball's boxes would lie exactly under the
+//! tracked ones: 13 % of every scene's bytes (8.4 against 7.3 KB).
 //!
 //! The two point clouds are for Rerun's own MCAP import (`rerun LOG.mcap`,
 //! `rerun mcap convert`): Rerun 0.36 draws `foxglove.PointCloud`,
@@ -420,15 +420,18 @@ impl Display {
             }
         }
         if let Some(truth) = &f.truth {
-            let tracked = |team: i32, id: u32| {
-                f.world.iter().flat_map(|w| w.robots.iter().chain(&w.opponents)).find(|r| r.team == team && r.robot_id == id).and_then(|r| r.observed)
+            // Matched by pose, not id: the estimator numbers the opponents
+            // it tracks itself, and knows no heading for them, so their
+            // truth shows where they face.
+            let under_tracked = |team: i32, p: &crate::msg::v1::Pose2| {
+                f.world.iter().flat_map(|w| w.robots.iter().chain(&w.opponents)).filter(|r| r.team == team).filter_map(|r| r.observed).any(|o| {
+                    (o.x_mm - p.x_mm).hypot(o.y_mm - p.y_mm) <= TRUTH_SHOWN_MM && crate::geom::wrap_angle(o.theta_rad - p.theta_rad).abs() <= TRUTH_SHOWN_RAD
+                })
             };
             for r in &truth.robots {
                 let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
                 let Some(p) = r.pose else { continue };
-                if tracked(r.team, r.robot_id).is_some_and(|o| {
-                    (o.x_mm - p.x_mm).hypot(o.y_mm - p.y_mm) <= TRUTH_SHOWN_MM && crate::geom::wrap_angle(o.theta_rad - p.theta_rad).abs() <= TRUTH_SHOWN_RAD
-                }) {
+                if under_tracked(r.team, &p) {
                     continue;
                 }
                 let names = self.names(r.team, r.robot_id);
@@ -801,6 +804,7 @@ mod tests {
             ..SimTruth::default()
         };
         let ids = scene_ids(world.clone(), truth.clone());
+        assert_eq!(ids.iter().filter(|i| i.starts_with("truth/")).count(), 3, "{ids:?}");
         for id in ["robot/home/0", "robot/home/1", "robot/home/2", "ball", "truth/robot/home/1", "truth/robot/home/2", "truth/robot/home/3"] {
             assert!(ids.iter().any(|i| i == id), "{id} in {ids:?}");
         }
