@@ -178,6 +178,11 @@ impl Display {
         Display { recomputed: Some(recomputed), ..Display::new(mapping) }
     }
 
+    /// The channels this display writes, with their schemas.
+    pub fn channels(&self) -> Vec<(&'static str, &'static str)> {
+        CHANNELS.iter().filter_map(|&(c, _)| self.channel(c)).map(|c| (c, schema_of(c))).collect()
+    }
+
     /// Whether this display shows a message of `topic` on `prefix`. A
     /// replay's display leaves the referee's events to the recorded `/log`.
     fn shows(&self, prefix: &str, topic: Topic) -> bool {

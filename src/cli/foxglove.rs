@@ -216,7 +216,16 @@ pub fn play(args: super::PlayArgs) -> anyhow::Result<std::process::ExitCode> {
     super::readable(&log, &report)?;
     let meta = report.metadata.get(METADATA_NAME).cloned().unwrap_or_default();
     let mapping = crate::config::RunConfig::from_metadata(&origin, &meta).ok().as_ref().and_then(crate::pipeline::camera_mapping);
-    let mut display = crate::display::Display::new(mapping);
+    let mut display = crate::display::Display::new(mapping.clone());
+    // A replay's log: its own outputs drawn too, as `mi20 replay` writes them.
+    let recomputed: std::collections::BTreeSet<crate::msg::Topic> = report
+        .channels
+        .values()
+        .filter_map(|c| crate::msg::Topic::from_channel(&c.topic))
+        .filter(|(prefix, _)| *prefix == crate::display::REPLAY_PREFIX)
+        .map(|(_, topic)| topic)
+        .collect();
+    let mut replay_display = (!recomputed.is_empty()).then(|| crate::display::Display::replay(mapping, recomputed));
     let subscribed = Arc::new(Subscriptions::default());
     let mut server = LiveFoxglove::start_with(args.foxglove, "mi20 play", Some(subscribed.clone()))?;
     server.wait = true;
@@ -225,7 +234,7 @@ pub fn play(args: super::PlayArgs) -> anyhow::Result<std::process::ExitCode> {
     for c in report.channels.values().filter(|c| crate::msg::Topic::from_channel(&c.topic).is_some()) {
         server.declare(&c.topic, &c.schema_name);
     }
-    for (channel, schema) in crate::display::CHANNELS {
+    for (channel, schema) in display.channels().into_iter().chain(replay_display.iter().flat_map(|d| d.channels())) {
         server.declare(channel, schema);
     }
     println!("foxglove: serving {origin} at ws://{} (waiting for a client to subscribe)", server.addr);
@@ -239,6 +248,9 @@ pub fn play(args: super::PlayArgs) -> anyhow::Result<std::process::ExitCode> {
         let m = m.with_context(|| origin.clone())?;
         let prefix = crate::msg::Topic::from_channel(&m.channel).map_or("", |(p, _)| p);
         display.offer(prefix, m.log_time_ns, &m.msg, &mut shown);
+        if let Some(d) = &mut replay_display {
+            d.offer(prefix, m.log_time_ns, &m.msg, &mut shown);
+        }
         if m.log_time_ns < from_ns {
             shown.clear();
             continue;
@@ -263,6 +275,9 @@ pub fn play(args: super::PlayArgs) -> anyhow::Result<std::process::ExitCode> {
         server.offer(prefix, m.log_time_ns, &m.msg);
     }
     display.finish(&mut shown);
+    if let Some(d) = &mut replay_display {
+        d.finish(&mut shown);
+    }
     for d in shown.drain(..) {
         server.offer_display(&d);
     }
