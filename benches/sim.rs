@@ -1,5 +1,6 @@
 //! Simulator speed. Issue targets: a headless 10-minute match runs at least
-//! 100 times faster than real time; with images and pixel vision on, at
+//! 250 times faster than real time with the stall flag and the Table 14
+//! measures (#17; first 100 times); with images and pixel vision on, at
 //! least 10 times. Each match runs the whole recording pipeline (world,
 //! vision, estimator, strategy, motion, radio) and writes every message to
 //! an in-memory MCAP log with the Foxglove display channels, as `mi20
