@@ -495,8 +495,8 @@ fn a_foxglove_client_sees_a_recorded_match_live_at_the_frame_rate() {
 /// The match thread only offers Foxglove a message (a full queue drops it
 /// for Foxglove), so a client that stops reading cannot hold the match up.
 /// How late frames run against the wall clock depends on the machine's
-/// load (nine of a hundred on a loaded two-core CI machine, with or without
-/// a client), so this asserts what does not: the log is the one a match
+/// load (nine of a hundred in one full test run on a loaded two-core
+/// machine), so this asserts what does not: the log is the one a match
 /// without Foxglove writes, every frame of it.
 #[test]
 fn a_stalled_foxglove_client_takes_nothing_from_the_match_s_log() {
