@@ -268,28 +268,26 @@ impl Display {
             };
             self.labels.insert(p.robot_id, (p, label));
         }
-        self.name_robots(&f);
         let shows_field = f.world.is_some() || f.truth.is_some() || f.snapshot.is_some();
-        // The transform and the field are the recorded display's alone.
-        let recorded = self.recomputed.is_none();
-        if shows_field && recorded {
-            let tf = FrameTransforms {
-                transforms: vec![FrameTransform {
-                    timestamp: Some(stamp(t)),
-                    parent_frame_id: "world".to_owned(),
-                    child_frame_id: FIELD_FRAME.to_owned(),
-                    translation: Some(Vector3 { x: 0.0, y: 0.0, z: 0.0 }),
-                    rotation: Some(yaw(0.0)),
-                }],
-            };
-            self.push(out, TF_CHANNEL, t, tf.encode_to_vec());
-        }
+        // Each message is made only for a channel this display writes.
         if shows_field {
+            if self.channel(TF_CHANNEL).is_some() {
+                let tf = FrameTransforms {
+                    transforms: vec![FrameTransform {
+                        timestamp: Some(stamp(t)),
+                        parent_frame_id: "world".to_owned(),
+                        child_frame_id: FIELD_FRAME.to_owned(),
+                        translation: Some(Vector3 { x: 0.0, y: 0.0, z: 0.0 }),
+                        rotation: Some(yaw(0.0)),
+                    }],
+                };
+                self.push(out, TF_CHANNEL, t, tf.encode_to_vec());
+            }
             if self.channel(SCENE_CHANNEL).is_some() {
                 let scene = self.scene(t, &f);
                 self.push(out, SCENE_CHANNEL, t, scene.encode_to_vec());
             }
-            if recorded && !self.layout_sent {
+            if !self.layout_sent && self.channel(LAYOUT_CHANNEL).is_some() {
                 self.layout_sent = true;
                 self.push(out, LAYOUT_CHANNEL, t, layout(t).encode_to_vec());
                 let mut cloud = Cloud::default();
@@ -314,28 +312,11 @@ impl Display {
         }
     }
 
-    /// Names for every robot this frame shows that has none yet.
-    fn name_robots(&mut self, f: &FrameMsgs) {
-        let world = f.world.iter().flat_map(|w| w.robots.iter().chain(&w.opponents)).map(|r| (r.team, r.robot_id));
-        let truth = f.truth.iter().flat_map(|t| &t.robots).map(|r| (r.team, r.robot_id));
-        let paths = f.paths.iter().flat_map(|p| &p.paths).map(|p| (Team::Home as i32, p.robot_id));
-        for key in world.chain(truth).chain(paths) {
-            self.names.entry(key).or_insert_with(|| Names::of(key.0, key.1));
-        }
-    }
-
-    fn names(&self, team: i32, robot_id: u32) -> std::borrow::Cow<'_, Names> {
-        match self.names.get(&(team, robot_id)) {
-            Some(n) => std::borrow::Cow::Borrowed(n),
-            None => std::borrow::Cow::Owned(Names::of(team, robot_id)),
-        }
-    }
-
     fn team_color(&self, team: Team) -> Color {
         rgba(palette::team(team, self.home_colour))
     }
 
-    fn scene(&self, t: u64, f: &FrameMsgs) -> SceneUpdate {
+    fn scene(&mut self, t: u64, f: &FrameMsgs) -> SceneUpdate {
         let ts = Some(stamp(t));
         let entity = |id: String, metadata: Vec<KeyValuePair>| SceneEntity {
             timestamp: ts,
@@ -349,17 +330,17 @@ impl Display {
             for r in w.robots.iter().chain(&w.opponents) {
                 let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
                 let Some(p) = r.observed else { continue };
-                let names = self.names(r.team, r.robot_id);
+                let names = Names::made(&mut self.names, r.team, r.robot_id);
+                let (id, robot_id, mut label) = (names.robot.clone(), names.robot_id.clone(), names.label.clone());
                 let side = crate::stats::events::team_name(team);
-                let mut meta = vec![kv("robot_id", names.robot_id.clone()), kv("team", side.to_owned())];
-                let mut label = names.label.clone();
+                let mut meta = vec![kv("robot_id", robot_id), kv("team", side.to_owned())];
                 if team == Team::Home
                     && let Some((d, decided)) = self.labels.get(&r.robot_id)
                 {
                     label.clone_from(decided);
                     meta.extend([kv("role", d.role.clone()), kv("state", d.next_state.clone()), kv("plan", d.plan.to_owned())]);
                 }
-                let mut e = entity(names.robot.clone(), meta);
+                let mut e = entity(id, meta);
                 e.cubes.push(robot_box(p, self.team_color(team)));
                 e.arrows.push(ArrowPrimitive {
                     pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM + 5.0, p.theta_rad)),
@@ -394,7 +375,7 @@ impl Display {
                 .collect();
             for path in &paths.paths {
                 let Some(target) = path.target else { continue };
-                let names = self.names(Team::Home as i32, path.robot_id);
+                let names = Names::made(&mut self.names, Team::Home as i32, path.robot_id);
                 let mut e = entity(names.target.clone(), vec![kv("robot_id", names.robot_id.clone()), kv("avoidance", path.avoidance.clone())]);
                 let d = 0.03;
                 e.spheres.push(SpherePrimitive {
@@ -439,7 +420,7 @@ impl Display {
                 if under_tracked(r.team, &p) {
                     continue;
                 }
-                let names = self.names(r.team, r.robot_id);
+                let names = Names::made(&mut self.names, r.team, r.robot_id);
                 let side = crate::stats::events::team_name(team);
                 let mut e = entity(names.truth.clone(), vec![kv("robot_id", names.robot_id.clone()), kv("team", side.to_owned())]);
                 e.cubes.push(robot_box(p, rgba(0xb4b4b450)));
@@ -696,7 +677,6 @@ impl Cloud {
 
 /// A robot's entity ids, its id as text and its label when it has no
 /// decision, made once rather than every frame.
-#[derive(Clone)]
 struct Names {
     robot: String,
     target: String,
@@ -706,6 +686,12 @@ struct Names {
 }
 
 impl Names {
+    /// The names of `team`'s robot `robot_id` in `made`, made the first
+    /// time they are asked for.
+    fn made(made: &mut BTreeMap<(i32, u32), Names>, team: i32, robot_id: u32) -> &Names {
+        made.entry((team, robot_id)).or_insert_with(|| Names::of(team, robot_id))
+    }
+
     fn of(team: i32, robot_id: u32) -> Names {
         let side = crate::stats::events::team_name(Team::try_from(team).unwrap_or(Team::Unspecified));
         Names {
