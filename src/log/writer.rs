@@ -190,23 +190,23 @@ impl<W: Write + Seek> LogWriter<W> {
     /// Write `msg` on its topic under `prefix` (for example `/replay`).
     pub fn write_on(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), LogError> {
         let topic = msg.topic();
+        let log_time_ns = log_time_ns.saturating_add(self.origin_ns);
+        self.close_chunk_if_old(log_time_ns)?;
         let known = self.topic_channels.iter().find(|(p, _)| p == prefix).and_then(|(_, ids)| ids.get(&topic)).copied();
-        if let Some(id) = known {
-            let log_time_ns = log_time_ns.saturating_add(self.origin_ns);
-            self.close_chunk_if_old(log_time_ns)?;
-            return self.write_message(id, log_time_ns, &msg.encode());
-        }
-        let channel = format!("{prefix}{}", topic.name());
-        self.write_encoded(&channel, &msg.schema_name(), log_time_ns, &msg.encode())?;
-        if let Some(&id) = self.channels.get(&channel) {
-            match self.topic_channels.iter_mut().find(|(p, _)| p == prefix) {
-                Some((_, ids)) => {
-                    ids.insert(topic, id);
+        let channel_id = match known {
+            Some(id) => id,
+            None => {
+                let id = self.channel_id(&format!("{prefix}{}", topic.name()), &msg.schema_name())?;
+                match self.topic_channels.iter_mut().find(|(p, _)| p == prefix) {
+                    Some((_, ids)) => {
+                        ids.insert(topic, id);
+                    }
+                    None => self.topic_channels.push((prefix.to_owned(), BTreeMap::from([(topic, id)]))),
                 }
-                None => self.topic_channels.push((prefix.to_owned(), BTreeMap::from([(topic, id)]))),
+                id
             }
-        }
-        Ok(())
+        };
+        self.write_message(channel_id, log_time_ns, &msg.encode())
     }
 
     /// Write already-encoded bytes of schema `schema_name` on `channel`.
