@@ -43,7 +43,7 @@ impl LogSink {
             match_ended: false,
             rerun: None,
             foxglove: None,
-            display: Display::new(mapping.clone()),
+            display: Display::new(mapping),
             replay_display: None,
             shown: Vec::new(),
             display_counts: BTreeMap::new(),
