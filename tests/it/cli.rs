@@ -14,11 +14,18 @@ fn messages(path: &Path) -> Vec<LoggedMsg> {
     LogFile::open(path).unwrap().read_complete(&Filter::default()).unwrap()
 }
 
-/// Every message of `path` as (channel, log time, bytes), through the mcap
-/// crate: the display channels too, which mi20's reader does not decode.
+/// Every message of `path` as (channel, log time, bytes), undecoded: the
+/// display channels too, which mi20's typed reader leaves out.
 fn raw_messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
-    let bytes = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap()).map(|m| (m.channel.topic.clone(), m.log_time, m.data.into_owned())).collect()
+    let mut raw = Vec::new();
+    LogFile::open(path)
+        .unwrap()
+        .scan(|m| {
+            raw.push((m.channel.topic.clone(), m.match_time_ns(), m.data.to_vec()));
+            Ok(())
+        })
+        .unwrap();
+    raw
 }
 
 /// The (log time, bytes) of `channel`'s messages.
