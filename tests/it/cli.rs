@@ -480,7 +480,10 @@ fn a_foxglove_client_sees_a_recorded_match_live_at_the_frame_rate() {
     use std::io::Read as _;
     let dir = tmp();
     let log = in_dir(&dir, "m.mcap");
-    let (mut child, mut out, url) = serving(&["record", "--realtime", "--duration", "3", "--foxglove", "127.0.0.1:0", "-o", path_str(&log)]);
+    // Six seconds, so a client that a loaded machine starts late (the
+    // Python client subscribed after 2.5 s of a 3 s match in one CI run)
+    // still sees 40 frames or more.
+    let (mut child, mut out, url) = serving(&["record", "--realtime", "--duration", "6", "--foxglove", "127.0.0.1:0", "-o", path_str(&log)]);
     assert!(url.starts_with("ws://127.0.0.1:"), "{url}");
     let client = foxglove_client(&url, "/scene/field", "read").output().unwrap();
     let mut rest = String::new();
@@ -493,7 +496,7 @@ fn a_foxglove_client_sees_a_recorded_match_live_at_the_frame_rate() {
     }
     // A client that keeps up gets every frame from when it subscribed on:
     // one scene each 30 ms of match time, each with robot 0's box.
-    assert!(times.len() >= 40, "{} scenes of 100 frames", times.len());
+    assert!(times.len() >= 40, "{} scenes of 200 frames", times.len());
     assert!(times.windows(2).all(|w| w[1] - w[0] == 30_000_000), "gaps: {times:?}");
     assert_eq!(v["decoded"].as_u64(), Some(times.len() as u64));
     assert!(rest.contains("foxglove: ") && rest.contains("0 dropped for Foxglove"), "{rest}");
