@@ -10,8 +10,15 @@ use nalgebra::Vector2;
 pub type V2 = Vector2<f64>;
 
 /// Wrap an angle to (-pi, pi].
+///
+/// The value is `(a + pi).rem_euclid(2 pi) - pi`, bit for bit. An angle
+/// already near the interval, as nearly every angle the stages wrap is,
+/// skips the remainder: for `0 <= a + pi < 2 pi` it is `a + pi` itself.
+/// The float remainder (compiler-builtins' `fmod`, a loop) was 0.9 % of the
+/// world thread's instructions in a headless match, and is 0.1 % now.
 pub fn wrap_angle(a: f64) -> f64 {
-    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    let shifted = a + PI;
+    let w = if (0.0..2.0 * PI).contains(&shifted) { shifted - PI } else { shifted.rem_euclid(2.0 * PI) - PI };
     if w <= -PI { w + 2.0 * PI } else { w }
 }
 
@@ -59,6 +66,29 @@ mod tests {
             assert!((turns - turns.round()).abs() < 1e-9, "{a} -> {w}");
         }
         assert_eq!(wrap_angle(-PI), PI);
+    }
+
+    /// The definition the stages were tuned with, which the fast path must
+    /// give bit for bit.
+    fn wrap_by_remainder(a: f64) -> f64 {
+        let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+        if w <= -PI { w + 2.0 * PI } else { w }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn wrap_gives_the_remainder_s_bits(a in -20.0f64..20.0) {
+            proptest::prop_assert_eq!(wrap_angle(a).to_bits(), wrap_by_remainder(a).to_bits());
+        }
+    }
+
+    #[test]
+    fn wrap_gives_the_remainder_s_bits_at_the_edges() {
+        let edges = [-PI, PI, -PI - 1e-15, PI + 1e-15, 0.0, -0.0, PI - 1e-16, -PI + 1e-16, 2.0 * PI, -2.0 * PI, 3.0 * PI, 1e-300, -1e-300];
+        let near = edges.iter().flat_map(|&e: &f64| [e, f64::from_bits(e.to_bits() + 1), f64::from_bits(e.to_bits().saturating_sub(1))]);
+        for a in near.chain([f64::INFINITY, f64::NEG_INFINITY, f64::NAN]) {
+            assert_eq!(wrap_angle(a).to_bits(), wrap_by_remainder(a).to_bits(), "{a:e}");
+        }
     }
 
     #[test]
