@@ -507,9 +507,11 @@ fn median_corners(found: &[[[f64; 2]; 4]]) -> [[f64; 2]; 4] {
     std::array::from_fn(|i| std::array::from_fn(|k| median(found.iter().map(|c| c[i][k]).collect())))
 }
 
-/// The picture with the fitted field drawn over it: walls with their
-/// corner triangles, goals, the halfway line, the centre circle, the goal
-/// and penalty areas, and the four corners marked.
+/// The picture with the fitted field drawn over it: the field's markings
+/// as the viewers draw them ([`crate::field::markings`]: walls with their
+/// corner triangles and goal pockets, the halfway line, the centre circle,
+/// the goal and penalty areas), each goal picked out, and the four corners
+/// marked.
 fn draw_field(image: &Mat, mapping: &crate::vision::geometry::Mapping) -> anyhow::Result<Mat> {
     use crate::field::*;
     use opencv::prelude::*;
@@ -530,18 +532,12 @@ fn draw_field(image: &Mat, mapping: &crate::vision::geometry::Mapping) -> anyhow
         }
         Ok(())
     };
-    let (l, w, c) = (HALF_LENGTH_MM, HALF_WIDTH_MM, CORNER_TRIANGLE_MM);
-    let outline = [(-l + c, w), (l - c, w), (l, w - c), (l, -w + c), (l - c, -w), (-l + c, -w), (-l, -w + c), (-l, w - c), (-l + c, w)];
-    polyline(&mut out, &outline, green)?;
-    polyline(&mut out, &[(0.0, w), (0.0, -w)], green)?;
-    let circle: Vec<(f64, f64)> = (0..=64).map(|k| f64::from(k) * std::f64::consts::TAU / 64.0).map(|a| (CENTRE_CIRCLE_RADIUS_MM * a.cos(), CENTRE_CIRCLE_RADIUS_MM * a.sin())).collect();
-    polyline(&mut out, &circle, green)?;
+    for strip in markings() {
+        polyline(&mut out, &strip, green)?;
+    }
+    let (l, w) = (HALF_LENGTH_MM, HALF_WIDTH_MM);
     for side in [-1.0, 1.0] {
         let gx = side * l;
-        for (depth, width) in [(GOAL_AREA_DEPTH_MM, GOAL_AREA_WIDTH_MM), (PENALTY_AREA_DEPTH_MM, PENALTY_AREA_WIDTH_MM)] {
-            let (ix, hw) = (gx - side * depth, width / 2.0);
-            polyline(&mut out, &[(gx, hw), (ix, hw), (ix, -hw), (gx, -hw)], green)?;
-        }
         let (hw, back) = (GOAL_WIDTH_MM / 2.0, gx + side * GOAL_DEPTH_MM);
         polyline(&mut out, &[(gx, hw), (back, hw), (back, -hw), (gx, -hw)], magenta)?;
     }
