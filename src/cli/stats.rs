@@ -89,6 +89,9 @@ pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> an
     writeln!(out, "{name}: {:.1} s", s.duration_s)?;
     let unknown = s.teams.get("unknown").map_or(String::new(), |u| format!(" ({} to a team the referee did not name)", u.goals));
     writeln!(out, "  score       home {} - {} away{unknown}, goals from {}", h.goals, a.goals, s.goals_from)?;
+    if h.own_goals + a.own_goals > 0 {
+        writeln!(out, "  own goals   home {}   away {} (put into their own net)", h.own_goals, a.own_goals)?;
+    }
     writeln!(out, "  counted     from {} (shots, possession)", s.source)?;
     if s.positions_off_field > 0 {
         writeln!(

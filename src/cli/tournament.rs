@@ -134,6 +134,7 @@ fn report(t: &Tournament, seeds: &str, json: bool) -> anyhow::Result<ExitCode> {
     println!("{:<24} {:>26} {:>26}", "", t.home.strategy, t.away.strategy);
     println!("{:<24} {:>26} {:>26}", "goals for", show(&t.home.goals_for), show(&t.away.goals_for));
     println!("{:<24} {:>26} {:>26}", "goals against", show(&t.home.goals_against), show(&t.away.goals_against));
+    println!("{:<24} {:>26} {:>26}", "  own goals", show(&t.home.own_goals), show(&t.away.own_goals));
     let wdl = |s: &crate::stats::tournament::Side| format!("{}-{}-{}", s.wins, s.draws, s.losses);
     println!("{:<24} {:>26} {:>26}", "won-drawn-lost", wdl(&t.home), wdl(&t.away));
     println!("{:<24} {:>26} {:>26}", "shots per second", show(&t.home.shots_per_second), show(&t.away.shots_per_second));

@@ -246,6 +246,88 @@ impl GoalLineCrossings {
     }
 }
 
+/// A robot at the ball in one frame: the nearest robot of a known team
+/// within `contact_mm` of it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Touch {
+    pub t_ns: u64,
+    pub team: Team,
+    pub robot_id: Option<u32>,
+    /// Whether the ball was on its way into home's and away's goal when
+    /// this team's spell at the ball began (its course over the two frames
+    /// before), `None` when those frames did not see it.
+    pub on_target_before: Option<[bool; 2]>,
+}
+
+/// The last touch of the ball, for own goals (see the definition in
+/// [`super`]). A referee's goal arrives after the frame in which it put the
+/// ball back on the centre spot, where a kick-off robot may stand at it, so
+/// a goal at time t takes the last touch of a frame before t. A stoppage
+/// forgets every touch.
+#[derive(Debug)]
+pub(crate) struct LastTouch {
+    field: FieldGeometry,
+    contact_mm: f64,
+    last: Option<Touch>,
+    before_last: Option<Touch>,
+    /// The ball in the two scenes before this one, oldest first.
+    balls: [Option<(u64, f64, f64)>; 2],
+}
+
+impl LastTouch {
+    pub fn new(field: FieldGeometry, th: Thresholds) -> LastTouch {
+        LastTouch { field, contact_mm: th.contact_mm, last: None, before_last: None, balls: [None, None] }
+    }
+
+    /// Whether the ball's course from `a` to `b` runs into home's goal
+    /// (at -x) and away's goal (at +x), inside the mouth.
+    fn on_target(&self, a: (u64, f64, f64), b: (u64, f64, f64)) -> Option<[bool; 2]> {
+        let dt = b.0.checked_sub(a.0).filter(|&d| d > 0)? as f64 * 1e-9;
+        let (vx, vy) = ((b.1 - a.1) / dt, (b.2 - a.2) / dt);
+        let l = self.field.half_length_mm();
+        let into = |goal_x: f64| (goal_x - b.1) * vx > 0.0 && (b.2 + vy * (goal_x - b.1) / vx).abs() <= self.field.goal_width_mm / 2.0;
+        Some([into(-l), into(l)])
+    }
+
+    pub fn push(&mut self, s: &Scene) {
+        let seen = self.balls;
+        self.balls = [seen[1], s.ball.map(|(x, y)| (s.t_ns, x, y))];
+        let Some((bx, by)) = s.ball else { return };
+        let nearest = s
+            .robots
+            .iter()
+            .filter(|r| r.0 != Team::Unspecified)
+            .map(|r| ((r.2 - bx).hypot(r.3 - by), r))
+            .filter(|(d, _)| *d <= self.contact_mm)
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        let Some((_, &(team, robot_id, _, _))) = nearest else { return };
+        // A team's spell at the ball goes on while it touches it frame
+        // after frame; its course into a goal is the one it came in on.
+        let previous = seen[1].map(|b| b.0);
+        let on_target_before = match self.last {
+            Some(l) if l.team == team && Some(l.t_ns) == previous => l.on_target_before,
+            _ => seen[0].zip(seen[1]).and_then(|(a, b)| self.on_target(a, b)),
+        };
+        let touch = Touch { t_ns: s.t_ns, team, robot_id, on_target_before };
+        if self.last.is_some_and(|l| l.t_ns == s.t_ns) {
+            self.last = Some(touch);
+        } else {
+            self.before_last = self.last.replace(touch);
+        }
+    }
+
+    /// The last touch in a frame before `t_ns`.
+    pub fn before(&self, t_ns: u64) -> Option<Touch> {
+        [self.last, self.before_last].into_iter().flatten().find(|t| t.t_ns < t_ns)
+    }
+
+    pub fn stoppage(&mut self) {
+        self.last = None;
+        self.before_last = None;
+        self.balls = [None, None];
+    }
+}
+
 /// "home", "away" or "unknown", as the statistics and tables name teams.
 pub(crate) fn team_name(t: Team) -> &'static str {
     match t {
@@ -349,5 +431,28 @@ mod tests {
         g.push(&scene(0, (1090.0, 0.0), vec![]));
         g.push(&scene(1, (1110.0, 0.0), vec![]));
         assert_eq!(g.goals, [0, 0]);
+    }
+
+    #[test]
+    fn the_last_touch_before_a_goal_is_of_a_frame_before_it() {
+        let th = Thresholds::default();
+        let mut touch = LastTouch::new(FieldGeometry::MIROSOT, th);
+        // Our robot 3 at the ball, then nobody, then (in the goal's frame)
+        // the away kicker beside the ball the referee put back.
+        touch.push(&scene(0, (-900.0, 0.0), vec![(Team::Home, Some(3), -850.0, 0.0), (Team::Away, None, -700.0, 0.0)]));
+        touch.push(&scene(1, (-1000.0, 0.0), vec![(Team::Home, Some(3), -850.0, 0.0)]));
+        touch.push(&scene(2, (0.0, 0.0), vec![(Team::Away, Some(0), 50.0, 0.0)]));
+        let last = touch.before(2 * 30_000_000).expect("a touch");
+        assert_eq!((last.team, last.robot_id, last.t_ns), (Team::Home, Some(3), 0));
+        // The first frame has no course into it.
+        assert_eq!(last.on_target_before, None);
+        // Within contact_mm of the ball's centre only, and never a robot of
+        // no known team.
+        let mut far = LastTouch::new(FieldGeometry::MIROSOT, th);
+        far.push(&scene(0, (0.0, 0.0), vec![(Team::Home, Some(1), th.contact_mm + 1.0, 0.0), (Team::Unspecified, None, 10.0, 0.0)]));
+        assert_eq!(far.before(u64::MAX), None);
+        // A stoppage forgets the touches.
+        touch.stoppage();
+        assert_eq!(touch.before(u64::MAX), None);
     }
 }

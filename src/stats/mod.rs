@@ -13,6 +13,16 @@
 //! * **Goals**: GOAL events when the log has a referee (`/game/events`),
 //!   even if it gave none; only a log without one counts the ball crossing
 //!   a goal line inside the mouth. `goals_from` says which.
+//! * **Own goals**: goals whose last touch was the conceding team's, on a
+//!   ball that was not on its way into that team's goal when the touch
+//!   began. A touch is a frame in which a robot of a known team is the
+//!   nearest within `contact_mm` of the ball; a team's spell at the ball
+//!   runs over consecutive frames, and the ball's course into it is the
+//!   line through its last two positions before the spell, which meets
+//!   the goal line inside the mouth or not. As in football, a deflected
+//!   shot that was going in anyway is the shooter's goal. Touches before
+//!   the last stoppage do not count; a goal with no known course into the
+//!   last touch is no own goal.
 //! * **Possession**: a team gains the ball when its nearest robot is within
 //!   `possession_near_mm` of it while the other team's nearest is beyond
 //!   `possession_far_mm`, and keeps it until the other team gains it
@@ -112,6 +122,8 @@ impl Thresholds {
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct TeamStats {
     pub goals: u32,
+    /// Goals this team put into its own net (see the definition above).
+    pub own_goals: u32,
     pub shots: u32,
     pub shots_on_goal: u32,
     pub shots_per_second: f64,

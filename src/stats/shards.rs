@@ -82,8 +82,9 @@ enum Figure {
 
 /// Every per-team figure, by column name (`home_` or `away_` in front), in
 /// table order: the one list both [`to_frame`] and [`from_frame`] follow.
-const TEAM_FIGURES: [(&str, Figure); 13] = [
+const TEAM_FIGURES: [(&str, Figure); 14] = [
     ("goals", Figure::Count(|s| s.goals, |s, v| s.goals = v)),
+    ("own_goals", Figure::Count(|s| s.own_goals, |s, v| s.own_goals = v)),
     ("shots", Figure::Count(|s| s.shots, |s, v| s.shots = v)),
     ("shots_per_second", Figure::Value(|s| s.shots_per_second, |s, v| s.shots_per_second = v)),
     ("possession", Figure::Value(|s| s.possession, |s, v| s.possession = v)),
@@ -228,7 +229,7 @@ mod tests {
         stats.stuck_events.per_minute = 61.5;
         let thesis = ThesisMeasures { shot_attempts: 9, shot_attempts_per_second: 0.075, recovery_after_failed_shot_s: Some(4.25), ..ThesisMeasures::default() };
         stats.teams.insert("home".to_owned(), TeamStats { goals: 2, shots: 4, shots_per_second: 1.0 / 30.0, possession: 0.4, thesis, ..TeamStats::default() });
-        stats.teams.insert("away".to_owned(), TeamStats { goals: 1, ..TeamStats::default() });
+        stats.teams.insert("away".to_owned(), TeamStats { goals: 1, own_goals: 1, ..TeamStats::default() });
         let row = MatchRow { seed: 7, home: "a".to_owned(), away: "b".to_owned(), stats };
         let back = from_frame("t", &to_frame(std::slice::from_ref(&row)).expect("frame")).expect("rows");
         assert_eq!(back, vec![row.clone()]);

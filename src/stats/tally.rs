@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use super::events::{team_name, GoalLineCrossings, Possession, PossessionChange, Scene, ShotDetector, TimedShot};
+use super::events::{team_name, GoalLineCrossings, LastTouch, Possession, PossessionChange, Scene, ShotDetector, TimedShot};
 use super::stalls::StallTally;
 use super::thesis::ThesisTally;
 use super::vision::VisionTally;
@@ -35,6 +35,12 @@ struct Source {
     possession: Possession,
     crossings: GoalLineCrossings,
     thesis: ThesisTally,
+    touch: LastTouch,
+    /// Goals home and away put into their own net: of the referee's goals,
+    /// and of the goal-line crossings (which count only in a log without a
+    /// referee).
+    own_goals: [u32; 2],
+    own_goals_crossed: [u32; 2],
 }
 
 impl Source {
@@ -49,7 +55,33 @@ impl Source {
             possession: Possession::new(th),
             crossings: GoalLineCrossings::new(field),
             thesis: ThesisTally::new(field, th),
+            touch: LastTouch::new(field, th),
+            own_goals: [0, 0],
+            own_goals_crossed: [0, 0],
         }
+    }
+
+    /// A goal for `team` at `t_ns`, from the referee or a crossing: an own
+    /// goal when the conceding team touched the ball last, and the ball was
+    /// not on its way into that team's goal when the touch began.
+    fn goal(&mut self, team: Team, t_ns: u64, crossed: bool) {
+        self.thesis.goal(team, t_ns);
+        let conceding = match team {
+            Team::Home => Team::Away,
+            Team::Away => Team::Home,
+            Team::Unspecified => return,
+        };
+        let goal = usize::from(conceding == Team::Away);
+        if self.touch.before(t_ns).is_some_and(|touch| touch.team == conceding && touch.on_target_before.is_some_and(|into| !into[goal])) {
+            let tally = if crossed { &mut self.own_goals_crossed } else { &mut self.own_goals };
+            tally[goal] += 1;
+        }
+    }
+
+    fn stoppage(&mut self, t_ns: u64) {
+        self.possession.stoppage(t_ns);
+        self.thesis.stoppage(t_ns);
+        self.touch.stoppage();
     }
 
     fn push(&mut self, scene: Scene) {
@@ -69,9 +101,10 @@ impl Source {
         // Without a referee, a crossing is the goal a pending shot scored.
         for (i, team) in [Team::Home, Team::Away].into_iter().enumerate() {
             if self.crossings.goals[i] > before[i] {
-                self.thesis.goal(team, scene.t_ns);
+                self.goal(team, scene.t_ns, true);
             }
         }
+        self.touch.push(&scene);
         if let Some(shot) = self.shot_detector.push(scene) {
             self.thesis.shot(&shot);
             self.shots.push(shot);
@@ -173,11 +206,10 @@ impl MatchTally {
                 }
                 for source in [&mut self.truth, &mut self.vision_scenes, &mut self.world_scenes] {
                     if kind == GameEventKind::Goal {
-                        source.thesis.goal(team, t);
+                        source.goal(team, t, false);
                     }
                     if is_stoppage(kind) {
-                        source.possession.stoppage(t);
-                        source.thesis.stoppage(t);
+                        source.stoppage(t);
                     }
                 }
             }
@@ -242,7 +274,13 @@ impl MatchTally {
                 Some(events) => events.get(name).copied().unwrap_or(0),
                 None => main.crossings.goals[usize::from(team == Team::Away)],
             };
-            let mut t = TeamStats { goals, possession: main.possession.share(team), thesis: thesis.next().unwrap_or_default(), ..TeamStats::default() };
+            let mut t = TeamStats {
+                goals,
+                own_goals: if self.goal_events.is_some() { main.own_goals } else { main.own_goals_crossed }[usize::from(team == Team::Away)],
+                possession: main.possession.share(team),
+                thesis: thesis.next().unwrap_or_default(),
+                ..TeamStats::default()
+            };
             for shot in main.shots.iter().filter(|s| s.team == team) {
                 t.shots += 1;
                 t.shots_on_goal += u32::from(shot.on_goal);
@@ -306,5 +344,64 @@ impl MatchTally {
             field: self.field,
         };
         (stats, events)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::v1::{GameEvent, Point2, Pose2, SimTruth, TruthBall, TruthRobot};
+
+    const FRAME_NS: u64 = 30_000_000;
+
+    fn truth(frame: u64, ball: (f64, f64), robots: &[(Team, u32, f64, f64)]) -> LoggedMsg {
+        let robots = robots
+            .iter()
+            .map(|&(team, id, x, y)| TruthRobot { team: team as i32, robot_id: id, pose: Some(Pose2 { x_mm: x, y_mm: y, theta_rad: 0.0 }), ..Default::default() })
+            .collect();
+        let ball = Some(TruthBall { position: Some(Point2 { x_mm: ball.0, y_mm: ball.1 }), velocity: None });
+        LoggedMsg { channel: "/sim/truth".to_owned(), log_time_ns: frame * FRAME_NS, msg: Msg::SimTruth(SimTruth { robots, ball, ..Default::default() }) }
+    }
+
+    fn event(frame: u64, kind: GameEventKind, team: Team) -> LoggedMsg {
+        let e = GameEvent { kind: kind as i32, team: team as i32, ..Default::default() };
+        LoggedMsg { channel: "/game/events".to_owned(), log_time_ns: frame * FRAME_NS, msg: Msg::GameEvent(e) }
+    }
+
+    fn own_goals(msgs: &[LoggedMsg]) -> (u32, u32, String) {
+        let mut tally = MatchTally::new(FieldGeometry::MIROSOT, Thresholds::default());
+        for m in msgs {
+            tally.push(m);
+        }
+        let stats = tally.finish().0;
+        (stats.teams["home"].own_goals, stats.teams["away"].own_goals, stats.goals_from)
+    }
+
+    /// Our robot 2 steers a ball that was rolling across the field into our
+    /// own goal; the referee gives the goal to away after the frame in which
+    /// it put the ball back on the centre spot, beside our kicker.
+    #[test]
+    fn a_goal_off_the_conceding_team_s_touch_of_a_ball_not_going_in_is_its_own_goal() {
+        let away = (Team::Away, 0, 300.0, 600.0);
+        let steered: Vec<LoggedMsg> = [(-900.0, -150.0, None), (-900.0, -140.0, None), (-950.0, -100.0, Some(-895.0)), (-1040.0, -50.0, Some(-985.0)), (-1105.0, 0.0, Some(-1050.0))]
+            .into_iter()
+            .enumerate()
+            .map(|(f, (x, y, robot))| truth(f as u64, (x, y), &[robot.map_or(away, |rx| (Team::Home, 2, rx, y)), away]))
+            .collect();
+        let mut refereed = steered.clone();
+        refereed.push(truth(5, (0.0, 0.0), &[(Team::Home, 2, -50.0, 0.0), away]));
+        refereed.push(event(5, GameEventKind::Goal, Team::Away));
+        refereed.push(event(5, GameEventKind::KickOff, Team::Home));
+        assert_eq!(own_goals(&refereed), (1, 0, "referee".to_owned()));
+        // Without a referee the crossing is the goal, counted once.
+        assert_eq!(own_goals(&steered), (1, 0, "truth crossings".to_owned()));
+        // A shot that was going in, deflected by our robot on the way, is
+        // away's goal, not ours.
+        let deflected: Vec<LoggedMsg> = [(-700.0, None), (-800.0, None), (-900.0, Some((-955.0, 30.0))), (-1000.0, None), (-1105.0, None)]
+            .into_iter()
+            .enumerate()
+            .map(|(f, (x, robot))| truth(f as u64, (x, 0.0), &[robot.map_or(away, |(rx, ry)| (Team::Home, 2, rx, ry)), away]))
+            .collect();
+        assert_eq!(own_goals(&deflected), (0, 0, "truth crossings".to_owned()));
     }
 }

@@ -50,6 +50,8 @@ pub struct Side {
     pub strategy: String,
     pub goals_for: Estimate,
     pub goals_against: Estimate,
+    /// Goals this side put into its own net (see [`super`]).
+    pub own_goals: Estimate,
     pub wins: usize,
     pub draws: usize,
     pub losses: usize,
@@ -101,6 +103,7 @@ fn side(strategy: &str, stats: &[MatchStats], us: &str, them: &str, stuck: bool)
         losses: gf.iter().zip(&ga).filter(|(f, a)| f < a).count(),
         goals_for: estimate(&gf),
         goals_against: estimate(&ga),
+        own_goals: estimate(&stats.iter().map(|s| figure(s, us, |t| f64::from(t.own_goals))).collect::<Vec<_>>()),
         shots_per_second: estimate(&stats.iter().map(|s| figure(s, us, |t| t.shots_per_second)).collect::<Vec<_>>()),
         possession: estimate(&stats.iter().map(|s| figure(s, us, |t| t.possession)).collect::<Vec<_>>()),
         stuck_per_minute: stuck.then(|| estimate(&stats.iter().map(|s| s.stuck_events.per_minute).collect::<Vec<_>>())),
