@@ -319,8 +319,8 @@ fn match_section(page: &MatchPage) -> String {
     );
     let _ = write!(
         out,
-        "<table><tr><th></th><th>home</th><th>away</th></tr><tr><td>shots (on goal)</td><td>{} ({})</td><td>{} ({})</td></tr><tr><td>shots a second</td><td>{:.3}</td><td>{:.3}</td></tr><tr><td>possession</td><td>{:.0} %</td><td>{:.0} %</td></tr></table>",
-        h.shots, h.shots_on_goal, a.shots, a.shots_on_goal, h.shots_per_second, a.shots_per_second, h.possession * 100.0, a.possession * 100.0
+        "<table><tr><th></th><th>home</th><th>away</th></tr><tr><td>shots (on goal)</td><td>{} ({})</td><td>{} ({})</td></tr><tr><td>shots a second</td><td>{:.3}</td><td>{:.3}</td></tr><tr><td>possession</td><td>{:.0} %</td><td>{:.0} %</td></tr><tr><td>own goals (into its own net)</td><td>{}</td><td>{}</td></tr></table>",
+        h.shots, h.shots_on_goal, a.shots, a.shots_on_goal, h.shots_per_second, a.shots_per_second, h.possession * 100.0, a.possession * 100.0, h.own_goals, a.own_goals
     );
     let _ = write!(out, r#"<div class="row"><figure>{}<figcaption>Shots (filled: on goal). Home attacks +x, to the right.</figcaption></figure><figure>{}<figcaption>Where robots were detected stuck.</figcaption></figure></div>"#, shot_map(page), stuck_map(page));
     let _ = write!(out, "<h3>Possession</h3>{}<p class=\"legend\"><span class=\"key\" style=\"background:{HOME}\"></span>home <span class=\"key\" style=\"background:{AWAY}\"></span>away <span class=\"key\" style=\"background:{NEUTRAL}\"></span>nobody</p>", possession_timeline(page));
@@ -392,6 +392,15 @@ mod tests {
         assert!(svg.contains(&format!(r#"width="176.00" height="28" fill="{NEUTRAL}""#)), "{svg}");
         assert!(svg.contains(&format!(r#"x="176.00" y="0" width="352.00" height="28" fill="{HOME}""#)), "{svg}");
         assert!(svg.contains(&format!(r#"x="528.00" y="0" width="352.00" height="28" fill="{AWAY}""#)), "{svg}");
+    }
+
+    #[test]
+    fn the_match_table_has_each_team_s_own_goals() {
+        let mut stats = MatchStats::default();
+        stats.teams.insert("home".to_owned(), crate::stats::TeamStats { goals: 3, own_goals: 0, ..Default::default() });
+        stats.teams.insert("away".to_owned(), crate::stats::TeamStats { goals: 1, own_goals: 2, ..Default::default() });
+        let section = match_section(&MatchPage::of_stats("m", stats));
+        assert!(section.contains("<tr><td>own goals (into its own net)</td><td>0</td><td>2</td></tr>"), "{section}");
     }
 
     #[test]
