@@ -125,7 +125,7 @@ pub enum Command {
     #[command(after_help = "Examples:\n  mi20 replay logs/demo.mcap --from strategy --strategy two-two-wings -o wings.mcap\n  mi20 diff wings.mcap\n  mi20 diff logs/a.mcap logs/b.mcap --json")]
     Diff(DiffArgs),
     /// Run a SQL analysis over the statistics tables of one or more logs.
-    #[command(after_help = "Tables: matches, shots, stuck, decisions, possession_changes (see README).\nExamples:\n  mi20 analyze logs/*.mcap analyses/shots_per_second_by_formation.sql\n  mi20 analyze logs/match.mcap analyses/stuck_events_by_zone.sql --format csv")]
+    #[command(after_help = "Tables: matches, shots, goals, stuck, decisions, possession_changes (see README).\nExamples:\n  mi20 analyze logs/*.mcap analyses/shots_per_second_by_formation.sql\n  mi20 analyze logs/match.mcap analyses/stuck_events_by_zone.sql --format csv")]
     Analyze(AnalyzeArgs),
 }
 
@@ -253,7 +253,7 @@ pub struct StatsArgs {
     /// Write to this file instead of standard output (required for parquet).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// Also write the event tables (matches, shots, stuck, decisions,
+    /// Also write the event tables (matches, shots, goals, stuck, decisions,
     /// possession_changes) and the per-frame table (frames) as Parquet
     /// files into this directory.
     #[arg(long)]

@@ -54,7 +54,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 pub use tables::summary_table;
-pub use tally::{MatchEvents, MatchTally};
+pub use tally::{Goal, MatchEvents, MatchTally};
 pub use vision::{VisionAccuracy, VisionHealth, TRUTH_MATCH_MM};
 use crate::field::{FieldGeometry, BALL_RADIUS_MM, ROBOT_SIZE_MM};
 use crate::log::LoggedMsg;

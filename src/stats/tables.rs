@@ -1,5 +1,5 @@
 //! The statistics as tables, one row per event, for SQL analyses and for
-//! Parquet export: `matches`, `shots`, `stuck`, `decisions` and
+//! Parquet export: `matches`, `shots`, `goals`, `stuck`, `decisions` and
 //! `possession_changes`, optionally `frames` (one row per frame and robot);
 //! and the one-row-per-log summary. Rows are added one message at a time;
 //! DataFrames come out at the end. No file I/O.
@@ -19,7 +19,7 @@ use crate::msg::v1::{MotionEventKind, PlanType, RecoveryOutcome};
 use crate::msg::Msg;
 
 /// The table names, in the order [`Tables::into_frames`] returns them.
-pub const TABLES: [&str; 5] = ["matches", "shots", "stuck", "decisions", "possession_changes"];
+pub const TABLES: [&str; 6] = ["matches", "shots", "goals", "stuck", "decisions", "possession_changes"];
 /// The per-frame table, when asked for.
 pub const FRAMES_TABLE: &str = "frames";
 
@@ -65,6 +65,21 @@ struct ShotRow {
     formation: String,
     x_mm: f64,
     y_mm: f64,
+}
+
+struct GoalRow {
+    log: String,
+    t_s: f64,
+    /// The team the goal counts for.
+    team: &'static str,
+    own_goal: bool,
+    /// The last touch before the goal (see own goals in [`super`]).
+    last_touch_team: Option<&'static str>,
+    last_touch_robot_id: Option<i64>,
+    last_touch_t_s: Option<f64>,
+    /// Where the touches were seen: `truth`, `vision` or `estimator`.
+    source: String,
+    formation: String,
 }
 
 struct StuckRow {
@@ -125,6 +140,7 @@ struct FrameRow {
 pub struct Tables {
     matches: Vec<MatchRow>,
     shots: Vec<ShotRow>,
+    goals: Vec<GoalRow>,
     stuck: Vec<StuckRow>,
     decisions: Vec<DecisionRow>,
     possession: Vec<PossessionRow>,
@@ -270,6 +286,19 @@ impl Tables {
                 y_mm: shot.y_mm,
             });
         }
+        for goal in &events.goals {
+            self.goals.push(GoalRow {
+                log: name.to_owned(),
+                t_s: since(goal.t_ns),
+                team: team_name(goal.team),
+                own_goal: goal.own_goal,
+                last_touch_team: goal.last_touch.map(|t| team_name(t.team)),
+                last_touch_robot_id: goal.last_touch.and_then(|t| t.robot_id).map(i64::from),
+                last_touch_t_s: goal.last_touch.map(|t| since(t.t_ns)),
+                source: stats.source.clone(),
+                formation: formation_of(goal.t_ns),
+            });
+        }
         for &(t_ns, lost_by, gained_by) in &events.possession_changes {
             self.possession.push(PossessionRow { log: name.to_owned(), t_s: since(t_ns), source: stats.source.clone(), lost_by, gained_by });
         }
@@ -291,6 +320,7 @@ impl Tables {
     pub fn append(&mut self, other: Tables) {
         self.matches.extend(other.matches);
         self.shots.extend(other.shots);
+        self.goals.extend(other.goals);
         self.stuck.extend(other.stuck);
         self.decisions.extend(other.decisions);
         self.possession.extend(other.possession);
@@ -319,7 +349,7 @@ impl Tables {
             }
             Ok(df)
         };
-        let (m, s, k, d, p) = (&self.matches, &self.shots, &self.stuck, &self.decisions, &self.possession);
+        let (m, s, g, k, d, p) = (&self.matches, &self.shots, &self.goals, &self.stuck, &self.decisions, &self.possession);
         let mut out = vec![
             (
                 "matches",
@@ -345,6 +375,16 @@ impl Tables {
                         "x_mm" => col(s, |r| r.x_mm), "y_mm" => col(s, |r| r.y_mm))?,
                     col(s, |r| r.log.clone()),
                     Some(col(s, |r| r.t_s)),
+                )?,
+            ),
+            (
+                "goals",
+                finish(
+                    df!("log" => col(g, |r| r.log.clone()), "t_s" => col(g, |r| r.t_s), "team" => col(g, |r| r.team), "own_goal" => col(g, |r| r.own_goal),
+                        "last_touch_team" => col(g, |r| r.last_touch_team), "last_touch_robot_id" => col(g, |r| r.last_touch_robot_id),
+                        "last_touch_t_s" => col(g, |r| r.last_touch_t_s), "source" => col(g, |r| r.source.clone()), "formation" => col(g, |r| r.formation.clone()))?,
+                    col(g, |r| r.log.clone()),
+                    Some(col(g, |r| r.t_s)),
                 )?,
             ),
             (

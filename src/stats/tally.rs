@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use super::events::{team_name, GoalLineCrossings, LastTouch, Possession, PossessionChange, Scene, ShotDetector, TimedShot};
+use super::events::{team_name, GoalLineCrossings, LastTouch, Possession, PossessionChange, Scene, ShotDetector, TimedShot, Touch};
 use super::stalls::StallTally;
 use super::thesis::ThesisTally;
 use super::vision::VisionTally;
@@ -15,12 +15,23 @@ use crate::msg::v1::{GameEventKind, MotionEventKind, PlanType, RecoveryOutcome, 
 use crate::msg::Msg;
 
 /// The events behind the numbers, for the tables: every shot by source
-/// ("truth", "vision" or "estimator"), and the possession changes of the
-/// source the numbers come from.
+/// ("truth", "vision" or "estimator"), and the goals and possession changes
+/// of the source the numbers come from.
 #[derive(Clone, Debug, Default)]
 pub struct MatchEvents {
     pub shots: Vec<(&'static str, TimedShot)>,
+    pub goals: Vec<Goal>,
     pub possession_changes: Vec<PossessionChange>,
+}
+
+/// A goal, with the touch before it (see own goals in [`super`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Goal {
+    pub t_ns: u64,
+    /// The team the goal counts for.
+    pub team: Team,
+    pub last_touch: Option<Touch>,
+    pub own_goal: bool,
 }
 
 /// Shots, possession and goal-line crossings seen by one source.
@@ -36,11 +47,10 @@ struct Source {
     crossings: GoalLineCrossings,
     thesis: ThesisTally,
     touch: LastTouch,
-    /// Goals home and away put into their own net: of the referee's goals,
-    /// and of the goal-line crossings (which count only in a log without a
-    /// referee).
-    own_goals: [u32; 2],
-    own_goals_crossed: [u32; 2],
+    /// The referee's goals, and the goal-line crossings (which count only
+    /// in a log without a referee).
+    goals: Vec<Goal>,
+    crossed: Vec<Goal>,
 }
 
 impl Source {
@@ -56,8 +66,8 @@ impl Source {
             crossings: GoalLineCrossings::new(field),
             thesis: ThesisTally::new(field, th),
             touch: LastTouch::new(field, th),
-            own_goals: [0, 0],
-            own_goals_crossed: [0, 0],
+            goals: Vec::new(),
+            crossed: Vec::new(),
         }
     }
 
@@ -66,16 +76,23 @@ impl Source {
     /// not on its way into that team's goal when the touch began.
     fn goal(&mut self, team: Team, t_ns: u64, crossed: bool) {
         self.thesis.goal(team, t_ns);
+        let last_touch = self.touch.before(t_ns);
         let conceding = match team {
-            Team::Home => Team::Away,
-            Team::Away => Team::Home,
-            Team::Unspecified => return,
+            Team::Home => Some(Team::Away),
+            Team::Away => Some(Team::Home),
+            Team::Unspecified => None,
         };
-        let goal = usize::from(conceding == Team::Away);
-        if self.touch.before(t_ns).is_some_and(|touch| touch.team == conceding && touch.on_target_before.is_some_and(|into| !into[goal])) {
-            let tally = if crossed { &mut self.own_goals_crossed } else { &mut self.own_goals };
-            tally[goal] += 1;
-        }
+        // Home's goal is at -x (index 0), away's at +x.
+        let own_goal = conceding.is_some_and(|c| {
+            last_touch.is_some_and(|touch| touch.team == c && touch.on_target_before.is_some_and(|into| !into[usize::from(c == Team::Away)]))
+        });
+        let goal = Goal { t_ns, team, last_touch, own_goal };
+        if crossed { self.crossed.push(goal) } else { self.goals.push(goal) }
+    }
+
+    /// The goals the numbers count: the referee's when the log has one.
+    fn counted_goals(&self, refereed: bool) -> &[Goal] {
+        if refereed { &self.goals } else { &self.crossed }
     }
 
     fn stoppage(&mut self, t_ns: u64) {
@@ -267,6 +284,7 @@ impl MatchTally {
         };
         let mut thesis = main.thesis.measures(duration_s).into_iter();
         let goals_from = if self.goal_events.is_some() { "referee".to_owned() } else { format!("{source} crossings") };
+        let counted = main.counted_goals(self.goal_events.is_some());
         let mut teams = BTreeMap::new();
         for team in [Team::Home, Team::Away] {
             let name = team_name(team);
@@ -276,7 +294,7 @@ impl MatchTally {
             };
             let mut t = TeamStats {
                 goals,
-                own_goals: if self.goal_events.is_some() { main.own_goals } else { main.own_goals_crossed }[usize::from(team == Team::Away)],
+                own_goals: counted.iter().filter(|g| g.own_goal && g.last_touch.is_some_and(|t| t.team == team)).count() as u32,
                 possession: main.possession.share(team),
                 thesis: thesis.next().unwrap_or_default(),
                 ..TeamStats::default()
@@ -325,6 +343,7 @@ impl MatchTally {
                 .into_iter()
                 .flat_map(|(name, source)| source.shots.iter().map(move |s| (name, *s)))
                 .collect(),
+            goals: counted.to_vec(),
             possession_changes: main.possession.changes.clone(),
         };
         let stats = MatchStats {
@@ -393,6 +412,15 @@ mod tests {
         refereed.push(event(5, GameEventKind::Goal, Team::Away));
         refereed.push(event(5, GameEventKind::KickOff, Team::Home));
         assert_eq!(own_goals(&refereed), (1, 0, "referee".to_owned()));
+        // The goal, for the `goals` table: away's, off our robot 2's touch
+        // in the frame before the referee's reset.
+        let mut tally = MatchTally::new(FieldGeometry::MIROSOT, Thresholds::default());
+        refereed.iter().for_each(|m| tally.push(m));
+        let goals = tally.finish().1.goals;
+        assert_eq!(goals.len(), 1, "{goals:?}");
+        let (g, touch) = (goals[0], goals[0].last_touch.expect("a touch"));
+        assert_eq!((g.team, g.own_goal, g.t_ns), (Team::Away, true, 5 * FRAME_NS));
+        assert_eq!((touch.team, touch.robot_id, touch.t_ns), (Team::Home, Some(2), 4 * FRAME_NS));
         // Without a referee the crossing is the goal, counted once.
         assert_eq!(own_goals(&steered), (1, 0, "truth crossings".to_owned()));
         // A shot that was going in, deflected by our robot on the way, is

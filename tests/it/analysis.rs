@@ -407,12 +407,15 @@ assert row["match_key"].startswith("mi20-"), row
 # The key is the log's, not the file's: a filtered copy under another name has it too.
 c = pq.read_table(f"{copied}/matches.parquet").to_pylist()[0]
 assert c["match_key"] == row["match_key"] and c["log"] != row["log"], (c, row)
-for table in ["shots", "stuck", "decisions", "possession_changes", "frames"]:
+for table in ["shots", "goals", "stuck", "decisions", "possession_changes", "frames"]:
     t = pq.read_table(f"{export}/{table}.parquet")
     assert t.schema.field("t").type == pa.duration("ns"), (table, t.schema)
     assert t.schema.field("match_key").type in (pa.string(), pa.large_string()), (table, t.schema)
 shots = pq.read_table(f"{export}/shots.parquet")
 assert shots.schema.field("robot_id").nullable
+goals = pq.read_table(f"{export}/goals.parquet")
+assert goals.schema.field("own_goal").type == pa.bool_() and goals.schema.field("last_touch_robot_id").nullable, goals.schema
+assert goals.num_rows == row["home_goals"] + row["away_goals"], (goals.num_rows, row)
 frames = f"read_parquet('{export}/frames.parquet')"
 n_frames, per_frame = duckdb.sql(f"select count(distinct frame), max(n) from (select frame, count(*) n from {frames} group by frame)").fetchone()
 assert n_frames == worlds, (n_frames, worlds)

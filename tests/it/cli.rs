@@ -824,7 +824,7 @@ fn analyze_runs_the_shipped_sql_and_names_bad_sql_and_missing_tables() {
     let export = in_dir(&dir, "tables");
     let o = run(&["stats", path_str(&log), "--export", path_str(&export)]);
     assert!(o.status.success(), "{}", stderr(&o));
-    for table in ["matches", "shots", "stuck", "decisions", "possession_changes"] {
+    for table in ["matches", "shots", "goals", "stuck", "decisions", "possession_changes"] {
         let bytes = std::fs::read(export.join(format!("{table}.parquet"))).unwrap();
         assert_eq!(&bytes[..4], b"PAR1", "{table}");
     }
