@@ -484,3 +484,18 @@ fn the_report_of_the_demo_opens_in_headless_chromium_and_asks_for_nothing() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("both.html") && stderr(&o).contains("--force"), "{}", stderr(&o));
 }
+
+/// Seed 1's two minutes hold own goals of ours (on the tuning seeds, so
+/// nothing is measured here that a held-out figure rests on): the shipped
+/// analysis names the plan behind each, and its rows add up to `stats`.
+#[test]
+fn own_goals_by_plan_accounts_for_every_own_goal_stats_counts() {
+    let dir = tmp();
+    let log = crate::common::record(&dir, "own.mcap", &["--duration", "120", "--seed", "1", "--no-images"]);
+    let stats = json(&run(&["stats", path_str(&log), "--format", "json"]));
+    let ours = stats["teams"]["home"]["own_goals"].as_u64().expect("own goals");
+    assert!(ours > 0, "seed 1 has an own goal of ours: {stats}");
+    let rows = analysis_rows(&log, "own_goals_by_plan.sql");
+    assert_eq!(rows.iter().map(|r| r["own_goals"].as_u64().unwrap()).sum::<u64>(), ours, "{rows:?}");
+    assert!(rows.iter().all(|r| r["plan"].as_str().is_some_and(|p| !p.is_empty() && p != "?")), "{rows:?}");
+}

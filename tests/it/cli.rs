@@ -799,6 +799,7 @@ fn analyze_runs_the_shipped_sql_and_names_bad_sql_and_missing_tables() {
         ("shots_per_second_by_formation.sql", "shots_per_second"),
         ("stuck_events_by_zone.sql", "stuck_events"),
         ("time_from_losing_the_ball_to_the_next_shot.sql", "seconds_to_next_shot"),
+        ("own_goals_by_plan.sql", "own_goals"),
     ] {
         let o = run(&["analyze", path_str(&log), &format!("{analyses}/{file}"), "--format", "csv"]);
         assert!(o.status.success(), "{file}: {}", stderr(&o));
