@@ -56,6 +56,8 @@ pub fn run(args: StatsArgs) -> anyhow::Result<ExitCode> {
                         "duration_s": table.column("duration_s")?.f64()?.get(total),
                         "home_goals": table.column("home_goals")?.u32()?.get(total),
                         "away_goals": table.column("away_goals")?.u32()?.get(total),
+                        "home_own_goals": table.column("home_own_goals")?.u32()?.get(total),
+                        "away_own_goals": table.column("away_own_goals")?.u32()?.get(total),
                         "home_shots": table.column("home_shots")?.u32()?.get(total),
                         "away_shots": table.column("away_shots")?.u32()?.get(total),
                         "stuck_events": table.column("stuck_events")?.u32()?.get(total),

@@ -486,6 +486,7 @@ pub fn summary_table(logs: &[(String, MatchStats)]) -> PolarsResult<DataFrame> {
             for (name, t) in &s.teams {
                 let e = total.teams.entry(name.clone()).or_default();
                 e.goals += t.goals;
+                e.own_goals += t.own_goals;
                 e.shots += t.shots;
                 e.shots_on_goal += t.shots_on_goal;
                 e.possession += t.possession * s.duration_s;
@@ -505,6 +506,8 @@ pub fn summary_table(logs: &[(String, MatchStats)]) -> PolarsResult<DataFrame> {
         "duration_s" => rows.iter().map(|(_, s)| s.duration_s).collect::<Vec<_>>(),
         "home_goals" => rows.iter().map(|(_, s)| team(s, "home").goals).collect::<Vec<_>>(),
         "away_goals" => rows.iter().map(|(_, s)| team(s, "away").goals).collect::<Vec<_>>(),
+        "home_own_goals" => rows.iter().map(|(_, s)| team(s, "home").own_goals).collect::<Vec<_>>(),
+        "away_own_goals" => rows.iter().map(|(_, s)| team(s, "away").own_goals).collect::<Vec<_>>(),
         "home_shots" => rows.iter().map(|(_, s)| team(s, "home").shots).collect::<Vec<_>>(),
         "away_shots" => rows.iter().map(|(_, s)| team(s, "away").shots).collect::<Vec<_>>(),
         "home_shots_per_s" => rows.iter().map(|(_, s)| team(s, "home").shots_per_second).collect::<Vec<_>>(),

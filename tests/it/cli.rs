@@ -707,7 +707,7 @@ fn stats_reports_the_documented_json_csv_parquet_and_totals() {
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert!(v["duration_s"].as_f64().unwrap() > 7.9);
     for team in ["home", "away"] {
-        for key in ["goals", "shots", "shots_per_second", "possession"] {
+        for key in ["goals", "own_goals", "shots", "shots_per_second", "possession"] {
             assert!(v["teams"][team][key].is_number(), "teams.{team}.{key}: {v}");
         }
     }
@@ -736,6 +736,7 @@ fn stats_reports_the_documented_json_csv_parquet_and_totals() {
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(v["logs"].as_array().unwrap().len(), 2);
     assert!(v["totals"]["duration_s"].as_f64().unwrap() > 15.9);
+    assert!(v["totals"]["home_own_goals"].is_number() && v["totals"]["away_own_goals"].is_number(), "{v}");
     let o = run(&["stats", path_str(&a)]);
     assert!(stdout(&o).contains("shots") && stdout(&o).contains("possession") && stdout(&o).contains("thresholds"));
 }
