@@ -1,6 +1,7 @@
 //! Match events found in what was seen, frame by frame: the one definition
 //! of a shot (which `mi20 stats` counts and `mi20 view` marks), possession
-//! with hysteresis, and the ball crossing a goal line. Each is a small
+//! with hysteresis, the ball crossing a goal line, and the last touch before
+//! a goal (which says whether it was an own goal). Each is a small
 //! detector fed one scene at a time, so a log of any length is measured in
 //! constant memory. Pure: scenes in, events out.
 

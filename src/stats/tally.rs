@@ -34,7 +34,8 @@ pub struct Goal {
     pub own_goal: bool,
 }
 
-/// Shots, possession and goal-line crossings seen by one source.
+/// Shots, possession, goal-line crossings and the goals with their last
+/// touches, seen by one source.
 struct Source {
     field: FieldGeometry,
     scenes: u64,
