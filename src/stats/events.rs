@@ -8,7 +8,7 @@
 use super::Thresholds;
 use crate::field::FieldGeometry;
 use crate::geom::{segment_distance, V2};
-use crate::msg::v1::{RobotState, SimTruth, Snapshot, Team, WorldData};
+use crate::msg::v1::{GameEventKind, RobotState, SimTruth, Snapshot, Team, WorldData};
 
 /// Ball and robots in one frame.
 #[derive(Clone, Debug, Default)]
@@ -327,6 +327,29 @@ impl LastTouch {
         self.before_last = None;
         self.balls = [None, None];
     }
+}
+
+/// Whether a goal for `scoring`, with `touch` the last before it, is an own
+/// goal (see the definition in [`super`]): the conceding team touched the
+/// ball last, and the ball was not on its way into that team's goal when
+/// the touch began.
+pub fn is_own_goal(scoring: Team, touch: Option<Touch>) -> bool {
+    let conceding = match scoring {
+        Team::Home => Team::Away,
+        Team::Away => Team::Home,
+        Team::Unspecified => return false,
+    };
+    // Home's goal is at -x (index 0), away's at +x.
+    touch.is_some_and(|t| t.team == conceding && t.on_target_before.is_some_and(|into| !into[usize::from(conceding == Team::Away)]))
+}
+
+/// Whether play stops at this event: nobody holds the ball, and touches
+/// before it no longer count.
+pub fn is_stoppage(kind: GameEventKind) -> bool {
+    matches!(
+        kind,
+        GameEventKind::KickOff | GameEventKind::Goal | GameEventKind::FreeBall | GameEventKind::HalfStart | GameEventKind::HalfEnd | GameEventKind::MatchEnd
+    )
 }
 
 /// "home", "away" or "unknown", as the statistics and tables name teams.

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use super::events::{team_name, GoalLineCrossings, LastTouch, Possession, PossessionChange, Scene, ShotDetector, TimedShot, Touch};
+use super::events::{is_own_goal, is_stoppage, team_name, GoalLineCrossings, LastTouch, Possession, PossessionChange, Scene, ShotDetector, TimedShot, Touch};
 use super::stalls::StallTally;
 use super::thesis::ThesisTally;
 use super::vision::VisionTally;
@@ -78,16 +78,7 @@ impl Source {
     fn goal(&mut self, team: Team, t_ns: u64, crossed: bool) {
         self.thesis.goal(team, t_ns);
         let last_touch = self.touch.before(t_ns);
-        let conceding = match team {
-            Team::Home => Some(Team::Away),
-            Team::Away => Some(Team::Home),
-            Team::Unspecified => None,
-        };
-        // Home's goal is at -x (index 0), away's at +x.
-        let own_goal = conceding.is_some_and(|c| {
-            last_touch.is_some_and(|touch| touch.team == c && touch.on_target_before.is_some_and(|into| !into[usize::from(c == Team::Away)]))
-        });
-        let goal = Goal { t_ns, team, last_touch, own_goal };
+        let goal = Goal { t_ns, team, last_touch, own_goal: is_own_goal(team, last_touch) };
         if crossed { self.crossed.push(goal) } else { self.goals.push(goal) }
     }
 
@@ -147,14 +138,6 @@ struct Stuck {
     durations_s: Vec<f64>,
     ended: u32,
     progress: u32,
-}
-
-/// Whether play stops at this event, so nobody holds the ball.
-fn is_stoppage(kind: GameEventKind) -> bool {
-    matches!(
-        kind,
-        GameEventKind::KickOff | GameEventKind::Goal | GameEventKind::FreeBall | GameEventKind::HalfStart | GameEventKind::HalfEnd | GameEventKind::MatchEnd
-    )
 }
 
 /// Every figure of [`MatchStats`], fed message by message in log-time

@@ -24,7 +24,7 @@
 //! | `plots/observations/{id}/{NAME}` | the observations the fired transition tested |
 //! | `fsm/{id}` | the FSM state, as a state timeline |
 //! | `decisions` | the decision trace: transitions that changed state or plan |
-//! | `events` | goals, kick-offs, free balls, halves, shots, stuck and recovery |
+//! | `events` | goals (each with its last touch, and own goals as `mi20 stats` counts them), kick-offs, free balls, halves, shots, stuck and recovery |
 //!
 //! Timelines: `log_time` (from the log) and `frame` (the camera frame).
 
@@ -38,7 +38,7 @@ use crate::msg::v1::{
     GameEventKind, MotionEventKind, Snapshot, StrategyDecisions, Team, TeamColour, WorldData,
 };
 use crate::msg::Msg;
-use crate::stats::events::{team_name, Scene, ShotDetector, TimedShot};
+use crate::stats::events::{is_own_goal, is_stoppage, team_name, LastTouch, Scene, ShotDetector, TimedShot, Touch};
 use crate::stats::Thresholds;
 use layout::{robot_outline, screen, team_colour, Faded as _, ORANGE, TARGET, TRUTH};
 pub use layout::{blueprint, field_lines, log_static};
@@ -129,6 +129,10 @@ pub struct Converter {
     shots: ShotDetector,
     vision_shots: ShotDetector,
     world_shots: ShotDetector,
+    /// The last touch of the ball in the truth, vision and the estimator's
+    /// tracks, for each goal's line in the events log (own goals as `mi20
+    /// stats` counts them, from the same source as the shots).
+    touches: [LastTouch; 3],
     seen_truth: bool,
     seen_vision: bool,
     pub frames: u64,
@@ -151,6 +155,7 @@ impl Converter {
             shots: ShotDetector::new(field, th),
             vision_shots: ShotDetector::new(field, th),
             world_shots: ShotDetector::new(field, th),
+            touches: [LastTouch::new(field, th), LastTouch::new(field, th), LastTouch::new(field, th)],
             seen_truth: false,
             seen_vision: false,
             frames: 0,
@@ -195,14 +200,18 @@ impl Converter {
                         BALL_RADIUS_MM as f32,
                     ));
                 }
-                if let Some(shot) = self.shots.push(Scene::of_truth(t, truth)) {
+                let scene = Scene::of_truth(t, truth);
+                self.touches[0].push(&scene);
+                if let Some(shot) = self.shots.push(scene) {
                     self.mark_shot(key, &shot);
                 }
             }
             Msg::Snapshot(s) => {
                 if prefix.is_empty() {
                     self.seen_vision = true;
-                    let shot = self.vision_shots.push(Scene::of_snapshot(t, s));
+                    let scene = Scene::of_snapshot(t, s);
+                    self.touches[1].push(&scene);
+                    let shot = self.vision_shots.push(scene);
                     if let Some(shot) = shot.filter(|_| !self.seen_truth) {
                         self.mark_shot(key, &shot);
                     }
@@ -212,7 +221,9 @@ impl Converter {
             Msg::Blobs(b) => self.blobs(key, prefix, b),
             Msg::WorldData(w) => {
                 if prefix.is_empty() {
-                    let shot = self.world_shots.push(Scene::of_world(t, w));
+                    let scene = Scene::of_world(t, w);
+                    self.touches[2].push(&scene);
+                    let shot = self.world_shots.push(scene);
                     if let Some(shot) = shot.filter(|_| !self.seen_truth && !self.seen_vision) {
                         self.mark_shot(key, &shot);
                     }
@@ -247,7 +258,15 @@ impl Converter {
                 let score = e.score.map_or(String::new(), |s| format!(" ({}:{})", s.home, s.away));
                 let level = if kind == GameEventKind::Goal { "WARN" } else { "INFO" };
                 let name = kind.as_str_name().trim_start_matches("GAME_EVENT_KIND_");
-                self.rows.texts.entry("events".to_owned()).or_default().push((key, format!("{name}: {}{score}", e.detail), level));
+                let mut text = format!("{name}: {}{score}", e.detail);
+                if kind == GameEventKind::Goal {
+                    let source = if self.seen_truth { 0 } else if self.seen_vision { 1 } else { 2 };
+                    text.push_str(&last_touch_text(Team::try_from(e.team).unwrap_or(Team::Unspecified), self.touches[source].before(t)));
+                }
+                if is_stoppage(kind) {
+                    self.touches.iter_mut().for_each(LastTouch::stoppage);
+                }
+                self.rows.texts.entry("events".to_owned()).or_default().push((key, text, level));
             }
             Msg::MotionEvent(e) if self.sel.keeps_robot(e.robot_id) => {
                 let kind = MotionEventKind::try_from(e.kind).unwrap_or(MotionEventKind::Unspecified);
@@ -516,6 +535,15 @@ impl Frame {
     }
 }
 
+/// What a goal's line in the events log adds: the last touch before it,
+/// and whether that made it an own goal.
+fn last_touch_text(scoring: Team, touch: Option<Touch>) -> String {
+    let Some(t) = touch else { return String::new() };
+    let robot = t.robot_id.map_or(String::new(), |id| format!(" robot {id}"));
+    let own = if is_own_goal(scoring, touch) { ", OWN GOAL" } else { "" };
+    format!("; last touch {}{robot}{own}", team_name(t.team))
+}
+
 /// A shot as the events log states it.
 fn shot_text(shot: &TimedShot) -> String {
     let side = team_name(shot.team);
@@ -565,6 +593,35 @@ mod tests {
         let (counted, marked) = counted_and_marked(&tracked, "estimator");
         assert!(!counted.is_empty(), "the estimator's tracks should show shots in the demo");
         assert_eq!(marked, counted, "from the estimator, the viewer's SHOT events are not the statistics' shots");
+    }
+
+    /// Seed 1's two minutes (a tuning seed) hold own goals of ours: the
+    /// viewer's goal lines name each one, as many as `mi20 stats` counts.
+    #[test]
+    fn the_viewer_marks_exactly_the_own_goals_mi20_stats_counts() {
+        let registry = crate::pipeline::registry();
+        let run = crate::config::RunConfig::headless(1, crate::config::StrategySource::builtin("one-three-rotational"), crate::config::StrategySource::builtin("ball-chaser")).finish();
+        let frames = 4000;
+        let mut game = crate::pipeline::SimMatch::new(&registry, &run, frames).expect("match");
+        let mut sink = crate::runtime::VecSink::default();
+        for f in 0..frames {
+            game.step(f, &mut sink).expect("step");
+        }
+        let msgs: Vec<LoggedMsg> = sink.messages.into_iter().map(|(channel, log_time_ns, msg)| LoggedMsg { channel, log_time_ns, msg }).collect();
+        let setup = LogSetup::mirosot();
+        let mut tally = crate::stats::MatchTally::new(setup.field, setup.thresholds);
+        let mut conv = Converter::new(Selection::default(), &setup);
+        for m in &msgs {
+            tally.push(m);
+            conv.add(m.msg.header().map_or(0, |h| h.frame), m);
+        }
+        let stats = tally.finish().0;
+        let counted: u32 = stats.teams.values().map(|t| t.own_goals).sum();
+        assert!(counted > 0, "seed 1 has own goals: {:?}", stats.teams);
+        let goals: Vec<&String> = conv.rows.texts["events"].iter().filter(|(_, text, _)| text.starts_with("GOAL")).map(|(_, text, _)| text).collect();
+        assert_eq!(goals.len() as u32, stats.teams.values().map(|t| t.goals).sum::<u32>(), "{goals:?}");
+        assert_eq!(goals.iter().filter(|t| t.ends_with("OWN GOAL")).count() as u32, counted, "{goals:?}");
+        assert!(goals.iter().all(|t| t.contains("; last touch ")), "{goals:?}");
     }
 
     #[test]
