@@ -343,6 +343,51 @@ pub fn is_own_goal(scoring: Team, touch: Option<Touch>) -> bool {
     touch.is_some_and(|t| t.team == conceding && t.on_target_before.is_some_and(|into| !into[usize::from(conceding == Team::Away)]))
 }
 
+/// The last touch for a viewer that draws a log as it streams (`mi20 view`,
+/// the Foxglove display): a [`LastTouch`] per source, and a goal takes the
+/// touches of the first source the log has shown so far, in the order
+/// `mi20 stats` prefers them: the truth, vision, the estimator's tracks.
+#[derive(Debug)]
+pub(crate) struct StreamTouches {
+    touches: [LastTouch; 3],
+    seen: [bool; 3],
+}
+
+/// Where a [`StreamTouches`] scene comes from, in the order the statistics
+/// prefer them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Seen {
+    Truth = 0,
+    Vision = 1,
+    Estimator = 2,
+}
+
+impl StreamTouches {
+    pub fn new(field: FieldGeometry, th: Thresholds) -> StreamTouches {
+        StreamTouches { touches: [LastTouch::new(field, th), LastTouch::new(field, th), LastTouch::new(field, th)], seen: [false; 3] }
+    }
+
+    pub fn push(&mut self, source: Seen, scene: &Scene) {
+        self.seen[source as usize] = true;
+        self.touches[source as usize].push(scene);
+    }
+
+    /// What a goal for `scoring` at `t_ns` adds to its line: the last touch
+    /// before it, and whether that made it an own goal.
+    pub fn goal_text(&self, scoring: Team, t_ns: u64) -> String {
+        let source = self.seen.iter().position(|&s| s).unwrap_or(Seen::Truth as usize);
+        let touch = self.touches[source].before(t_ns);
+        let Some(t) = touch else { return String::new() };
+        let robot = t.robot_id.map_or(String::new(), |id| format!(" robot {id}"));
+        let own = if is_own_goal(scoring, touch) { ", OWN GOAL" } else { "" };
+        format!("; last touch {}{robot}{own}", team_name(t.team))
+    }
+
+    pub fn stoppage(&mut self) {
+        self.touches.iter_mut().for_each(LastTouch::stoppage);
+    }
+}
+
 /// Whether play stops at this event: nobody holds the ball, and touches
 /// before it no longer count.
 pub fn is_stoppage(kind: GameEventKind) -> bool {

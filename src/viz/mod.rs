@@ -38,7 +38,7 @@ use crate::msg::v1::{
     GameEventKind, MotionEventKind, Snapshot, StrategyDecisions, Team, TeamColour, WorldData,
 };
 use crate::msg::Msg;
-use crate::stats::events::{is_own_goal, is_stoppage, team_name, LastTouch, Scene, ShotDetector, TimedShot, Touch};
+use crate::stats::events::{is_stoppage, team_name, Scene, Seen, ShotDetector, StreamTouches, TimedShot};
 use crate::stats::Thresholds;
 use layout::{robot_outline, screen, team_colour, Faded as _, ORANGE, TARGET, TRUTH};
 pub use layout::{blueprint, field_lines, log_static};
@@ -129,10 +129,10 @@ pub struct Converter {
     shots: ShotDetector,
     vision_shots: ShotDetector,
     world_shots: ShotDetector,
-    /// The last touch of the ball in the truth, vision and the estimator's
-    /// tracks, for each goal's line in the events log (own goals as `mi20
-    /// stats` counts them, from the same source as the shots).
-    touches: [LastTouch; 3],
+    /// The last touch of the ball, for each goal's line in the events log
+    /// (own goals as `mi20 stats` counts them, from the same source as the
+    /// shots).
+    touches: StreamTouches,
     seen_truth: bool,
     seen_vision: bool,
     pub frames: u64,
@@ -155,7 +155,7 @@ impl Converter {
             shots: ShotDetector::new(field, th),
             vision_shots: ShotDetector::new(field, th),
             world_shots: ShotDetector::new(field, th),
-            touches: [LastTouch::new(field, th), LastTouch::new(field, th), LastTouch::new(field, th)],
+            touches: StreamTouches::new(field, th),
             seen_truth: false,
             seen_vision: false,
             frames: 0,
@@ -201,7 +201,7 @@ impl Converter {
                     ));
                 }
                 let scene = Scene::of_truth(t, truth);
-                self.touches[0].push(&scene);
+                self.touches.push(Seen::Truth, &scene);
                 if let Some(shot) = self.shots.push(scene) {
                     self.mark_shot(key, &shot);
                 }
@@ -210,7 +210,7 @@ impl Converter {
                 if prefix.is_empty() {
                     self.seen_vision = true;
                     let scene = Scene::of_snapshot(t, s);
-                    self.touches[1].push(&scene);
+                    self.touches.push(Seen::Vision, &scene);
                     let shot = self.vision_shots.push(scene);
                     if let Some(shot) = shot.filter(|_| !self.seen_truth) {
                         self.mark_shot(key, &shot);
@@ -222,7 +222,7 @@ impl Converter {
             Msg::WorldData(w) => {
                 if prefix.is_empty() {
                     let scene = Scene::of_world(t, w);
-                    self.touches[2].push(&scene);
+                    self.touches.push(Seen::Estimator, &scene);
                     let shot = self.world_shots.push(scene);
                     if let Some(shot) = shot.filter(|_| !self.seen_truth && !self.seen_vision) {
                         self.mark_shot(key, &shot);
@@ -260,11 +260,10 @@ impl Converter {
                 let name = kind.as_str_name().trim_start_matches("GAME_EVENT_KIND_");
                 let mut text = format!("{name}: {}{score}", e.detail);
                 if kind == GameEventKind::Goal {
-                    let source = if self.seen_truth { 0 } else if self.seen_vision { 1 } else { 2 };
-                    text.push_str(&last_touch_text(Team::try_from(e.team).unwrap_or(Team::Unspecified), self.touches[source].before(t)));
+                    text.push_str(&self.touches.goal_text(Team::try_from(e.team).unwrap_or(Team::Unspecified), t));
                 }
                 if is_stoppage(kind) {
-                    self.touches.iter_mut().for_each(LastTouch::stoppage);
+                    self.touches.stoppage();
                 }
                 self.rows.texts.entry("events".to_owned()).or_default().push((key, text, level));
             }
@@ -533,15 +532,6 @@ impl Frame {
         self.conv.end_frame(rec)?;
         self.conv.finish(rec)
     }
-}
-
-/// What a goal's line in the events log adds: the last touch before it,
-/// and whether that made it an own goal.
-fn last_touch_text(scoring: Team, touch: Option<Touch>) -> String {
-    let Some(t) = touch else { return String::new() };
-    let robot = t.robot_id.map_or(String::new(), |id| format!(" robot {id}"));
-    let own = if is_own_goal(scoring, touch) { ", OWN GOAL" } else { "" };
-    format!("; last touch {}{robot}{own}", team_name(t.team))
 }
 
 /// A shot as the events log states it.
