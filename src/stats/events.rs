@@ -343,10 +343,11 @@ pub fn is_own_goal(scoring: Team, touch: Option<Touch>) -> bool {
     touch.is_some_and(|t| t.team == conceding && t.on_target_before.is_some_and(|into| !into[usize::from(conceding == Team::Away)]))
 }
 
-/// The last touch for a viewer that draws a log as it streams (`mi20 view`,
-/// the Foxglove display): a [`LastTouch`] per source, and a goal takes the
-/// touches of the first source the log has shown so far, in the order
-/// `mi20 stats` prefers them: the truth, vision, the estimator's tracks.
+/// The last touch for a viewer that draws a log as it streams (`mi20
+/// view`): a [`LastTouch`] per source, and a goal takes the touches of the
+/// first source the log has shown so far, in the order `mi20 stats` prefers
+/// them: the truth, vision, the estimator's tracks ([`Self::first_seen`],
+/// which also says whose shots the viewer marks).
 #[derive(Debug)]
 pub(crate) struct StreamTouches {
     touches: [LastTouch; 3],
@@ -372,11 +373,17 @@ impl StreamTouches {
         self.touches[source as usize].push(scene);
     }
 
+    /// The first source, in the statistics' order, that the log has shown
+    /// a scene of so far.
+    pub fn first_seen(&self) -> Option<Seen> {
+        [Seen::Truth, Seen::Vision, Seen::Estimator].into_iter().find(|&s| self.seen[s as usize])
+    }
+
     /// What a goal for `scoring` at `t_ns` adds to its line: the last touch
     /// before it, and whether that made it an own goal.
     pub fn goal_text(&self, scoring: Team, t_ns: u64) -> String {
-        let source = self.seen.iter().position(|&s| s).unwrap_or(Seen::Truth as usize);
-        let touch = self.touches[source].before(t_ns);
+        let Some(source) = self.first_seen() else { return String::new() };
+        let touch = self.touches[source as usize].before(t_ns);
         let Some(t) = touch else { return String::new() };
         let robot = t.robot_id.map_or(String::new(), |id| format!(" robot {id}"));
         let own = if is_own_goal(scoring, touch) { ", OWN GOAL" } else { "" };

@@ -129,12 +129,10 @@ pub struct Converter {
     shots: ShotDetector,
     vision_shots: ShotDetector,
     world_shots: ShotDetector,
-    /// The last touch of the ball, for each goal's line in the events log
-    /// (own goals as `mi20 stats` counts them, from the same source as the
-    /// shots).
+    /// The last touch of the ball in each source, and which source the log
+    /// has shown first: whose shots are marked, and whose touch each goal's
+    /// line in the events log names (own goals as `mi20 stats` counts them).
     touches: StreamTouches,
-    seen_truth: bool,
-    seen_vision: bool,
     pub frames: u64,
 }
 
@@ -156,8 +154,6 @@ impl Converter {
             vision_shots: ShotDetector::new(field, th),
             world_shots: ShotDetector::new(field, th),
             touches: StreamTouches::new(field, th),
-            seen_truth: false,
-            seen_vision: false,
             frames: 0,
         }
     }
@@ -180,7 +176,6 @@ impl Converter {
                 self.mapping = crate::vision::geometry::FieldCalibration::default_for(f.width_px, f.height_px).mapping().ok();
             }
             Msg::SimTruth(truth) if prefix.is_empty() => {
-                self.seen_truth = true;
                 for r in &truth.robots {
                     let Some(p) = r.pose else { continue };
                     let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
@@ -208,11 +203,10 @@ impl Converter {
             }
             Msg::Snapshot(s) => {
                 if prefix.is_empty() {
-                    self.seen_vision = true;
                     let scene = Scene::of_snapshot(t, s);
                     self.touches.push(Seen::Vision, &scene);
                     let shot = self.vision_shots.push(scene);
-                    if let Some(shot) = shot.filter(|_| !self.seen_truth) {
+                    if let Some(shot) = shot.filter(|_| self.touches.first_seen() == Some(Seen::Vision)) {
                         self.mark_shot(key, &shot);
                     }
                 }
@@ -224,7 +218,7 @@ impl Converter {
                     let scene = Scene::of_world(t, w);
                     self.touches.push(Seen::Estimator, &scene);
                     let shot = self.world_shots.push(scene);
-                    if let Some(shot) = shot.filter(|_| !self.seen_truth && !self.seen_vision) {
+                    if let Some(shot) = shot.filter(|_| self.touches.first_seen() == Some(Seen::Estimator)) {
                         self.mark_shot(key, &shot);
                     }
                 }
