@@ -27,6 +27,7 @@ fn snapshot(frame: u64) -> Snapshot {
         ball: Some(BallDetection { seen: true, position: Some(Point2 { x_mm: 500.0 * t.sin(), y_mm: 100.0 }) }),
         opponents: (0..5).map(|i| OpponentDetection { position: Some(Point2 { x_mm: -400.0 + 150.0 * f64::from(i) + t, y_mm: 300.0 }), area_px: 100.0 }).collect(),
         our_colour: 1,
+        expected_opponents: 5,
     }
 }
 

@@ -125,16 +125,16 @@ fn bench(c: &mut Criterion) {
             black_box(buf)
         })
     });
-    group.bench_function("JPEG decode, TurboJPEG (what vision uses)", |b| b.iter(|| black_box(mi20::vision::decode_image(&jpeg).expect("decode"))));
+    group.bench_function("JPEG decode, TurboJPEG (what vision uses)", |b| b.iter(|| black_box(mi20::camera::image::decode_image(&jpeg).expect("decode"))));
     group.bench_function("baseline: JPEG decode, OpenCV imdecode", |b| {
         b.iter(|| {
             let buf = opencv::core::Vector::<u8>::from_slice(&jpeg);
-            black_box(opencv::imgcodecs::imdecode(&buf, mi20::vision::IMREAD_FLAGS).expect("decode"))
+            black_box(opencv::imgcodecs::imdecode(&buf, mi20::camera::image::IMREAD_FLAGS).expect("decode"))
         })
     });
     group.bench_function("JPEG decode + vision", |b| {
         b.iter(|| {
-            let decoded = mi20::vision::decode_image(&jpeg).expect("decode");
+            let decoded = mi20::camera::image::decode_image(&jpeg).expect("decode");
             black_box(vision.process(&decoded, &Ctx::default()).expect("vision"))
         })
     });

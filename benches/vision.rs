@@ -1,9 +1,11 @@
 //! Vision speed. Issue targets: a 640x480 frame with ten robots and a ball
 //! in under 1 ms with the field mask and a layout described as data (mi20's
-//! own, and the held-out VSS-style file with circles and extra colours),
-//! and faster than a plain OpenCV baseline timed in the same run: convert
-//! to HSV, then one inRange and one connectedComponentsWithStats per colour
-//! class.
+//! own, and the held-out VSS-style file with circles and extra colours);
+//! a real hall's tops (a black border, the team colour over half the
+//! square, two quarter-square triangles of id colours) under its light in
+//! under 1.5 ms; all faster than a plain OpenCV baseline timed in the same
+//! run: convert to HSV, then one inRange and one connectedComponentsWithStats
+//! per colour class.
 
 use std::hint::black_box;
 
@@ -14,6 +16,10 @@ use mi20::runtime::Ctx;
 use mi20::vision::{Vision, VisionConfig};
 use opencv::core::{Mat, Scalar};
 use opencv::imgproc;
+
+#[path = "../tests/common/hall.rs"]
+#[allow(dead_code)] // the footage's frames and seeds are the tests'
+mod hall;
 
 fn scene() -> SimTruth {
     let mut robots = Vec::new();
@@ -77,8 +83,64 @@ fn bench(c: &mut Criterion) {
     group.bench_function("mi20, VSS-style layout from a file (circles, cyan and red)", |b| {
         b.iter(|| black_box(vss_vision.process(black_box(&vss_img), &Ctx::default()).expect("process")))
     });
+    // A real hall's tops, as the tuning set paints them under all its
+    // lamps and daylight, with colours sampled from the frame where the
+    // patches are, as a user clicks them.
+    let (hall_vision, hall_img) = hall_frame();
+    let hall_seen = hall_vision.process(&hall_img, &Ctx::default()).expect("process");
+    assert_eq!(hall_seen.snapshot.robots.iter().filter(|r| r.seen).count(), 5, "the hall bench frame must be a real one");
+    assert_eq!(hall_seen.snapshot.opponents.len(), 5, "the hall bench frame must be a real one");
+    group.bench_function("mi20, a real hall's tops (border, team half, two id triangles) under lamps and daylight", |b| {
+        b.iter(|| black_box(hall_vision.process(black_box(&hall_img), &Ctx::default()).expect("process")))
+    });
     group.bench_function("synthetic camera render", |b| b.iter(|| black_box(camera.render(&scene(), 1).expect("render"))));
     group.finish();
+}
+
+/// Vision set up for the tuning hall (`tests/common/hall.rs`) and a frame of
+/// it with ten robots and the ball.
+fn hall_frame() -> (Vision, Mat) {
+    use mi20::camera::tops::Tops;
+    use opencv::prelude::*;
+    let tops = Tops::parse("the hall's tops", &hall::tops_text(hall::Set::Tuning)).expect("tops");
+    let (_, light) = hall::lights(hall::Set::Tuning)[2];
+    let camera = SyntheticCamera::with_paints(light, tops.clone(), &hall::PAINTS).expect("camera");
+    let mut truth = scene();
+    for r in &mut truth.robots {
+        r.robot_id %= 5;
+    }
+    let img = camera.render(&truth, 0).expect("render");
+    let mut hsv = Mat::default();
+    imgproc::cvt_color(&img, &mut hsv, imgproc::COLOR_BGR2HSV, 0).expect("hsv");
+    let m = camera.field().mapping().expect("mapping");
+    let mut samples: std::collections::BTreeMap<String, Vec<Vec<[u8; 3]>>> = Default::default();
+    let mut take = |class: &str, (x, y): (f64, f64), height: f64| {
+        let (gx, gy) = m.ground(x, y, height);
+        let (u, v) = m.to_pixel(gx, gy);
+        for (du, dv) in [(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)] {
+            let p = hsv.at_2d::<opencv::core::Vec3b>(v.round() as i32 + dv, u.round() as i32 + du).expect("pixel");
+            samples.entry(class.to_owned()).or_insert_with(|| vec![Vec::new()])[0].push([p[0], p[1], p[2]]);
+        }
+    };
+    if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
+        take("ball", (b.x_mm, b.y_mm), 21.35);
+    }
+    for r in &truth.robots {
+        let p = r.pose.expect("pose");
+        let (s, c) = p.theta_rad.sin_cos();
+        let at = |(x, y): (f64, f64)| (p.x_mm + c * x - s * y, p.y_mm + s * x + c * y);
+        if r.team == Team::Home as i32 {
+            take("yellow", at(tops.ours.team_patch.centre()), 75.0);
+            for patch in tops.ours.patches_of(r.robot_id) {
+                take(&patch.colour, at(patch.centre()), 75.0);
+            }
+        } else {
+            take("blue", at(tops.theirs.team_patch.centre()), 75.0);
+        }
+    }
+    let colours = mi20::vision::colour::ColourCalibration::from_samples(&samples).expect("colours");
+    let cfg = VisionConfig { colours, field: camera.field(), tops, ..VisionConfig::default_for(640, 480) };
+    (Vision::new(cfg).expect("vision"), img)
 }
 
 criterion_group!(benches, bench);

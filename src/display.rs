@@ -57,7 +57,7 @@ use crate::msg::v1::{
 };
 use crate::msg::{Msg, Topic};
 use crate::palette::{self, ORANGE, TARGET, WHITE};
-use crate::vision::geometry::Mapping;
+use crate::camera::geometry::Mapping;
 
 /// The scene of the field: robots, ball, targets, truth.
 pub const SCENE_CHANNEL: &str = "/scene/field";
@@ -235,7 +235,7 @@ impl Display {
             Msg::StrategyDecisions(m) => f.players = m.players.iter().map(Player::of).collect(),
             Msg::GameEvent(m) => f.events.push(m.clone()),
             Msg::CameraFrame(c) if self.mapping.is_none() => {
-                self.mapping = crate::vision::geometry::FieldCalibration::default_for(c.width_px, c.height_px).mapping().ok();
+                self.mapping = crate::camera::geometry::FieldCalibration::default_for(c.width_px, c.height_px).mapping().ok();
             }
             Msg::MotionEvent(m) => f.motion.push(m.clone()),
             _ => {}

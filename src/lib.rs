@@ -26,6 +26,7 @@
 //! * [`cli`], [`edge`]: the `mi20` command line and the devices: the edge where
 //!   files are opened, signals handled and exit codes decided.
 
+pub mod camera;
 pub mod cli;
 pub mod config;
 pub mod display;

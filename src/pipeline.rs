@@ -151,7 +151,7 @@ fn physics_world(run: &RunConfig) -> Result<PhysicsWorld, StageError> {
 
 /// The robot tops `run`'s vision file describes, if it describes any: the
 /// simulator's camera paints them.
-fn described_tops(run: &RunConfig) -> Result<Option<crate::vision::tops::Tops>, crate::vision::VisionError> {
+fn described_tops(run: &RunConfig) -> Result<Option<crate::camera::tops::Tops>, crate::vision::VisionError> {
     match &run.vision.calibration {
         Some(file) => Ok(VisionCalibration::parse(&file.origin, &file.text)?.tops),
         None => Ok(None),
@@ -257,7 +257,7 @@ fn pixel_vision(run: &RunConfig) -> Result<PixelVision, StageError> {
 /// calibrated field, a simulated lens): what the viewer's camera overlays
 /// must project through. `None` for other vision, or the default geometry
 /// of each image size.
-pub fn camera_mapping(run: &RunConfig) -> Option<crate::vision::geometry::Mapping> {
+pub fn camera_mapping(run: &RunConfig) -> Option<crate::camera::geometry::Mapping> {
     if run.vision.implementation != "pixels" {
         return None;
     }

@@ -1,4 +1,5 @@
-//! `mi20 calibrate`: dead time from a log.
+//! `mi20 calibrate`: dead time from a log; colours, field and lens from
+//! pictures.
 
 use std::collections::BTreeMap;
 use std::process::ExitCode;
@@ -235,36 +236,63 @@ fn parse_sample(text: &str) -> anyhow::Result<(String, i32, i32, i32, usize)> {
     Ok((class.to_owned(), x, y, r, image))
 }
 
+/// The vision file of `--field` or `--base`, parsed, with where it came from.
+fn field_of(path: Option<&std::path::Path>) -> anyhow::Result<Option<crate::camera::geometry::FieldCalibration>> {
+    let Some(path) = path else { return Ok(None) };
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    Ok(crate::vision::calibration::VisionCalibration::parse_draft(&path.display().to_string(), &text)?.field)
+}
+
 pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
     use opencv::core::Vec3b;
     use opencv::prelude::*;
     if !(args.warn_share.is_finite() && (0.0..=100.0).contains(&args.warn_share)) {
         anyhow::bail!("--warn-share must be a percentage from 0 to 100, got {}", args.warn_share);
     }
-    let inputs: Vec<&std::path::Path> = args.images.iter().map(std::path::PathBuf::as_path).chain(args.mask.as_deref()).collect();
+    let inputs: Vec<&std::path::Path> =
+        args.images.iter().map(std::path::PathBuf::as_path).chain(args.mask.as_deref()).chain(args.field.as_deref()).chain(args.base.as_deref()).collect();
     super::output::Output::check(&args.output, &inputs, args.force)?;
     if let Some(p) = &args.preview {
         super::output::Output::check(p, &inputs, args.force)?;
     }
+    let mut base = match &args.base {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+            crate::vision::calibration::VisionCalibration::parse_draft(&path.display().to_string(), &text)?;
+            text.parse::<toml::Table>().with_context(|| format!("{}: not TOML", path.display()))?
+        }
+        None => toml::Table::new(),
+    };
+    let field = match field_of(args.field.as_deref())? {
+        Some(f) => Some(f),
+        None => field_of(args.base.as_deref())?,
+    };
     let mut images = Vec::new();
     let mut hsv_images = Vec::new();
     for path in &args.images {
         let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-        let bgr = crate::vision::decode_image(&bytes).with_context(|| format!("{}: not a picture", path.display()))?;
+        let bgr = crate::camera::image::decode_image(&bytes).with_context(|| format!("{}: not a picture", path.display()))?;
+        if let Some(f) = &field
+            && (bgr.cols() as u32, bgr.rows() as u32) != (f.width_px, f.height_px)
+        {
+            anyhow::bail!("{}: the picture is {}x{}, the field given is for {}x{} pictures", path.display(), bgr.cols(), bgr.rows(), f.width_px, f.height_px);
+        }
         let mut hsv = Mat::default();
         imgproc::cvt_color(&bgr, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
         hsv_images.push(hsv);
         images.push(bgr);
     }
-    // Samples per class, one group per picture.
+    // Samples per class, one group per picture; each click's outliers
+    // dropped.
     let mut samples: BTreeMap<String, Vec<Vec<[u8; 3]>>> = BTreeMap::new();
-    let mut add = |class: &str, image: usize, v: Vec3b| {
+    let mut add = |class: &str, image: usize, px: &[[u8; 3]]| {
         let groups = samples.entry(class.to_owned()).or_default();
         if groups.len() <= image {
             groups.resize(image + 1, Vec::new());
         }
-        groups[image].push([v[0], v[1], v[2]]);
+        groups[image].extend_from_slice(px);
     };
+    let mut taken = Vec::new();
     for text in &args.samples {
         let (class, x, y, r, image) = parse_sample(text)?;
         let hsv = hsv_images.get(image).ok_or_else(|| anyhow::anyhow!("--sample {text:?}: there is no picture {image} (0 to {})", hsv_images.len() - 1))?;
@@ -272,13 +300,37 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
         if x < 0 || y < 0 || x >= w || y >= h {
             anyhow::bail!("--sample {text:?}: {x},{y} lies outside the {w}x{h} picture {}", args.images[image].display());
         }
+        let mut disc = Vec::new();
         for dy in -r..=r {
             for dx in -r..=r {
                 let (px, py) = (x + dx, y + dy);
                 if px >= 0 && py >= 0 && px < w && py < h && dx * dx + dy * dy <= r * r {
-                    add(&class, image, *hsv.at_2d::<Vec3b>(py, px)?);
+                    let v: Vec3b = *hsv.at_2d::<Vec3b>(py, px)?;
+                    disc.push([v[0], v[1], v[2]]);
                 }
             }
+        }
+        let sample = crate::vision::colour::clean_sample(&disc);
+        taken.push((text.clone(), class, image, sample));
+    }
+    // A click unlike the class's other clicks on its picture is dropped,
+    // and named.
+    let mut odd = vec![false; taken.len()];
+    for (i, (_, class, image, _)) in taken.iter().enumerate() {
+        let group: Vec<usize> = (0..taken.len()).filter(|&k| taken[k].1 == *class && taken[k].2 == *image).collect();
+        if group.first() != Some(&i) {
+            continue;
+        }
+        let samples: Vec<&crate::vision::colour::Sample> = group.iter().map(|&k| &taken[k].3).collect();
+        for k in crate::vision::colour::odd_samples(&samples) {
+            odd[group[k]] = true;
+        }
+    }
+    for ((text, class, image, sample), odd) in taken.iter().zip(&odd) {
+        if *odd {
+            eprintln!("warning: --sample {text}: its colour is unlike the other {class} samples on picture {image}; left out (did it hit a neighbouring patch?)");
+        } else {
+            add(class, *image, &sample.kept);
         }
     }
     if let Some(mask_path) = &args.mask {
@@ -291,31 +343,54 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
             for x in 0..mask.cols() {
                 let label = *mask.at_2d::<u8>(y, x)?;
                 if let Some((name, _)) = crate::vision::colour::KNOWN.get(usize::from(label).wrapping_sub(1)) {
-                    add(name, 0, *hsv.at_2d::<Vec3b>(y, x)?);
+                    let v = *hsv.at_2d::<Vec3b>(y, x)?;
+                    add(name, 0, &[[v[0], v[1], v[2]]]);
                 }
             }
         }
     }
-    let cal = crate::vision::colour::ColourCalibration::from_samples(&samples)?;
-    let mut text = format!(
-        "# Written by `mi20 calibrate colours` from {} picture(s), {} sampled pixels.\nour_colour = {:?}\n\n",
-        args.images.len(),
-        samples.values().flatten().map(Vec::len).sum::<usize>(),
-        args.our_colour.name()
-    );
-    let mut colours = toml::Table::new();
-    colours.insert("colours".to_owned(), toml::Value::try_from(&cal)?);
-    text.push_str(&toml::to_string(&colours)?);
-    // How much of each picture's field each class covers.
-    let lut = cal.lut()?;
-    let mut shares: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    // The field mask of each picture size, built once.
+    let mut cal = crate::vision::colour::ColourCalibration::from_samples(&samples)?;
+    // The field of each picture: its pixels, in HSV, inside the field mask
+    // of the given field (or the synthetic camera's framing).
     let mut masks: BTreeMap<(u32, u32), crate::vision::Vision> = BTreeMap::new();
-    for (i, img) in images.iter().enumerate() {
+    let mut fields_hsv = Vec::new();
+    for (img, hsv) in images.iter().zip(&hsv_images) {
         let (w, h) = (img.cols() as u32, img.rows() as u32);
         if !masks.contains_key(&(w, h)) {
-            masks.insert((w, h), crate::vision::Vision::new(crate::vision::VisionConfig::default_for(w, h))?);
+            let mut cfg = crate::vision::VisionConfig::default_for(w, h);
+            if let Some(f) = &field {
+                cfg.field = f.clone();
+            }
+            masks.insert((w, h), crate::vision::Vision::new(cfg)?);
         }
+        let spans = masks[&(w, h)].field_spans();
+        let data = hsv.data_bytes()?;
+        let step = hsv.step1(0)? * hsv.elem_size1();
+        let mut px = Vec::new();
+        for (y, &(a, b)) in spans.iter().enumerate() {
+            for x in a..b {
+                let i = y * step + 3 * x as usize;
+                px.push([data[i], data[i + 1], data[i + 2]]);
+            }
+        }
+        fields_hsv.push(px);
+    }
+    let trimmed = cal.keep_off_floor(&samples, &fields_hsv, args.warn_share / 100.0);
+    let lut = cal.lut()?;
+    base.insert("our_colour".to_owned(), toml::Value::String(args.our_colour.name().to_owned()));
+    base.insert("colours".to_owned(), toml::Value::try_from(&cal)?);
+    let text = format!(
+        "# Written by `mi20 calibrate colours` from {} picture(s), {} sampled pixels{}.\n{}",
+        args.images.len(),
+        samples.values().flatten().map(Vec::len).sum::<usize>(),
+        args.base.as_ref().map_or(String::new(), |b| format!(", over {}", b.display())),
+        toml::to_string(&base)?
+    );
+    crate::vision::calibration::VisionCalibration::parse(&args.output.display().to_string(), &text)?;
+    // How much of each picture's field each class covers.
+    let mut shares: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for (i, img) in images.iter().enumerate() {
+        let (w, h) = (img.cols() as u32, img.rows() as u32);
         let spans = masks[&(w, h)].field_spans();
         let inside: u64 = spans.iter().map(|(a, b)| u64::from(b - a)).sum();
         let blobs = crate::vision::blobs::find_blobs(img.data_bytes()?, w as usize, h as usize, img.step1(0)? * img.elem_size1(), &lut, Some(spans));
@@ -333,17 +408,31 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
         let painted = preview(&images[0], &lut)?;
         super::output::write_picture(path, &inputs, args.force, &painted, "the preview")?;
     }
+    for ((text, _, _, sample), _) in taken.iter().zip(&odd).filter(|(_, odd)| !**odd) {
+        let range = |k: usize| {
+            let v: Vec<u8> = sample.kept.iter().map(|p| p[k]).collect();
+            (v.iter().copied().min().unwrap_or(0), v.iter().copied().max().unwrap_or(0))
+        };
+        let ((h0, h1), (s0, s1), (v0, v1)) = (range(0), range(1), range(2));
+        let dropped = if sample.dropped > 0 { format!(", {} dropped as unlike the rest", sample.dropped) } else { String::new() };
+        println!("sample {text}: {} px{dropped}; h {h0}..{h1} s {s0}..{s1} v {v0}..{v1}", sample.kept.len());
+    }
+    use crate::vision::colour::{MARGIN_HUE, MARGIN_SATURATION, MARGIN_VALUE};
+    println!("boxes: the samples' range, widened by h {MARGIN_HUE} s {MARGIN_SATURATION} v {:.0} %", MARGIN_VALUE * 100.0);
     for (name, ranges) in &cal.classes {
         let covers = shares.get(name).map_or(String::new(), |s| s.iter().map(|v| format!("{v:.2} %")).collect::<Vec<_>>().join(", "));
         for r in ranges {
-            println!("{name:<7} h {:>3}..{:<3} s {:>3}..255 v {:>3}..255", r.h[0], r.h[1], r.s[0], r.v[0]);
+            println!("{name:<7} h {:>3}..{:<3} s {:>3}..{:<3} v {:>3}..{:<3}", r.h[0], r.h[1], r.s[0], r.s[1], r.v[0], r.v[1]);
         }
         println!("        {} pixels sampled; covers {covers} of the field", samples[name].iter().map(Vec::len).sum::<usize>());
+        if let Some((before, after)) = trimmed.get(name) {
+            println!("        narrowed to keep off the floor: it covered {:.1} % of a picture's field, now {:.1} %", before * 100.0, after * 100.0);
+        }
         if let Some((i, worst)) = shares.get(name).and_then(|s| s.iter().copied().enumerate().max_by(|a, b| a.1.total_cmp(&b.1)))
             && worst > args.warn_share
         {
             eprintln!(
-                "warning: class {name} covers {worst:.1} % of the field in {} (more than --warn-share {} %): its boxes take in more than its patches; \
+                "warning: class {name} covers {worst:.1} % of the field in {} (more than --warn-share {} %): its boxes take in the floor even narrowed; \
                  sample more pixels of it, or look at --preview",
                 args.images[i].display(),
                 args.warn_share
@@ -389,7 +478,7 @@ fn preview(image: &Mat, lut: &crate::vision::colour::Lut) -> anyhow::Result<Mat>
 }
 
 pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
-    use crate::vision::geometry::FieldCalibration;
+    use crate::camera::geometry::FieldCalibration;
     use opencv::prelude::*;
     if let Some(h) = args.camera_height_mm
         && !(h.is_finite() && (500.0..=20000.0).contains(&h))
@@ -404,7 +493,7 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
     let mut base = match &args.base {
         Some(path) => {
             let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-            crate::vision::calibration::VisionCalibration::parse(&path.display().to_string(), &text)?;
+            crate::vision::calibration::VisionCalibration::parse_draft(&path.display().to_string(), &text)?;
             text.parse::<toml::Table>().with_context(|| format!("{}: not TOML", path.display()))?
         }
         None => toml::Table::new(),
@@ -412,7 +501,7 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
     let mut pictures = Vec::new();
     for path in &args.images {
         let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-        let image = crate::vision::decode_image(&bytes).with_context(|| format!("{}: not a picture", path.display()))?;
+        let image = crate::camera::image::decode_image(&bytes).with_context(|| format!("{}: not a picture", path.display()))?;
         if let Some((_, first)) = pictures.first() {
             let first: &opencv::core::Mat = first;
             if (image.cols(), image.rows()) != (first.cols(), first.rows()) {
@@ -431,22 +520,45 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
     }
     let (w, h) = (pictures[0].1.cols() as u32, pictures[0].1.rows() as u32);
     let mut lens = None;
+    // The pictures the field was found in, for the check pictures.
+    let mut used: Vec<usize> = (0..pictures.len()).collect();
     let corners = match &args.corners {
         Some(text) => parse_corners(text, w, h)?,
         None => {
             let mut found = Vec::new();
-            for (path, image) in &pictures {
-                let f = crate::vision::walls::find_field(image, args.fit_lens).with_context(|| format!("{}: cannot find the field's walls (give --corners instead)", path.display()))?;
+            used.clear();
+            for (i, (path, image)) in pictures.iter().enumerate() {
+                let f = match crate::vision::walls::find_field(image, args.fit_lens) {
+                    Ok(f) => f,
+                    Err(e) => {
+                        eprintln!("warning: {}: skipped, its walls were not found: {e}", path.display());
+                        continue;
+                    }
+                };
+                if let Err(why) = f.judge(w, h) {
+                    eprintln!("warning: {}: skipped: {why}", path.display());
+                    continue;
+                }
                 let fits: Vec<String> =
                     crate::vision::walls::WALLS.iter().zip(f.walls).map(|(name, (n, rms))| format!("{name} {n} points, {rms:.2} px")).collect();
                 println!("{}: walls {}", path.display(), fits.join("; "));
-                if args.fit_lens {
+                if let Some(k1) = f.lens_at_edge {
+                    eprintln!(
+                        "warning: {}: the lens fit ran to the end of its range (k1 {k1:+.2}), so it is not the walls that bend; no lens taken from this picture",
+                        path.display()
+                    );
+                } else if args.fit_lens {
                     println!("{}: lens k1 {:.3}", path.display(), f.lens.map_or(0.0, |l| l.k1));
                 }
-                found.push((f.corners_px, f.lens.map_or(0.0, |l| l.k1)));
+                found.push((f.corners_px, f.lens.map_or(0.0, |l| l.k1), f.lens_at_edge.is_none()));
+                used.push(i);
             }
-            let k1s: Vec<f64> = found.iter().map(|f| f.1).collect();
-            lens = args.fit_lens.then(|| crate::vision::walls::lens_of(median(k1s), w as i32, h as i32)).filter(|l| l.k1.abs() >= 0.005);
+            if found.is_empty() {
+                let names: Vec<String> = pictures.iter().map(|(p, _)| p.display().to_string()).collect();
+                anyhow::bail!("the field was found in none of {}; give --corners TLX,TLY,... instead", names.join(", "));
+            }
+            let k1s: Vec<f64> = found.iter().filter(|f| f.2).map(|f| f.1).collect();
+            lens = (args.fit_lens && !k1s.is_empty()).then(|| crate::vision::walls::lens_of(median(k1s), w as i32, h as i32)).filter(|l| l.k1.abs() >= 0.005);
             median_corners(&found.iter().map(|f| f.0).collect::<Vec<_>>())
         }
     };
@@ -463,7 +575,10 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
     base.insert("field".to_owned(), toml::Value::try_from(&field)?);
     let text = format!("# [field] written by `mi20 calibrate field` from {}.\n{}", args.images.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "), toml::to_string(&base)?);
     // The file must read back as a vision file.
-    crate::vision::calibration::VisionCalibration::parse(&args.output.display().to_string(), &text)?;
+    crate::vision::calibration::VisionCalibration::parse_draft(&args.output.display().to_string(), &text).with_context(|| {
+        let from: Vec<String> = used.iter().map(|&i| pictures[i].0.display().to_string()).collect();
+        format!("the field found in {} does not make a vision file", from.join(", "))
+    })?;
     super::output::write_file(&args.output, &inputs, args.force, |partial| {
         std::fs::write(partial, &text).with_context(|| format!("{}: cannot write", partial.display()))
     })?;
@@ -471,12 +586,31 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
         println!("{name:<12} {:>7.1}, {:>6.1} px", c[0], c[1]);
     }
     if let Some(path) = &args.check {
-        let drawn = draw_field(&pictures[0].1, &mapping)?;
-        super::output::write_picture(path, &inputs, args.force, &drawn, "the check picture")?;
-        println!("check:       {}", path.display());
+        // One check picture per picture the field was found in: the name
+        // given for one, the name with each picture's own name added for
+        // several.
+        for &i in &used {
+            let out = check_name(path, &pictures[i].0, used.len());
+            let drawn = draw_field(&pictures[i].1, &mapping)?;
+            super::output::write_picture(&out, &inputs, args.force, &drawn, "the check picture")?;
+            println!("check:       {}", out.display());
+        }
     }
     println!("written: {}", args.output.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// The check picture of `picture`: `check` itself when there is one, else
+/// `check`'s name with the picture's added (`fitted.png` and `hall-a.png`
+/// give `fitted-hall-a.png`).
+fn check_name(check: &std::path::Path, picture: &std::path::Path, pictures: usize) -> std::path::PathBuf {
+    if pictures <= 1 {
+        return check.to_path_buf();
+    }
+    let stem = check.file_stem().map_or(String::new(), |s| s.to_string_lossy().into_owned());
+    let ext = check.extension().map_or("png".to_owned(), |e| e.to_string_lossy().into_owned());
+    let own = picture.file_stem().map_or(String::new(), |s| s.to_string_lossy().into_owned());
+    check.with_file_name(format!("{stem}-{own}.{ext}"))
 }
 
 /// `--corners TLX,TLY,TRX,TRY,BRX,BRY,BLX,BLY`.
@@ -512,7 +646,7 @@ fn median_corners(found: &[[[f64; 2]; 4]]) -> [[f64; 2]; 4] {
 /// corner triangles and goal pockets, the halfway line, the centre circle,
 /// the goal and penalty areas), each goal picked out, and the four corners
 /// marked.
-fn draw_field(image: &Mat, mapping: &crate::vision::geometry::Mapping) -> anyhow::Result<Mat> {
+fn draw_field(image: &Mat, mapping: &crate::camera::geometry::Mapping) -> anyhow::Result<Mat> {
     use crate::field::*;
     use opencv::prelude::*;
     let mut out = image.try_clone()?;

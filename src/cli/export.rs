@@ -17,7 +17,7 @@ use crate::log::{Filter, LogFile, METADATA_NAME};
 use crate::msg::v1::{Point2, Pose2, SimTruth, Snapshot, Team, TruthBall, TruthRobot};
 use crate::msg::{Msg, Topic};
 use crate::sim::camera::{CameraConfig, SyntheticCamera};
-use crate::vision::geometry::{FieldCalibration, Mapping};
+use crate::camera::geometry::{FieldCalibration, Mapping};
 
 /// One frame's messages.
 #[derive(Default)]
@@ -67,7 +67,7 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
     let mut written = 0u64;
     let mut write = |frame: Frame| -> anyhow::Result<()> {
         let picture = match (&frame.image, &painter) {
-            (Some(bytes), _) => crate::vision::decode_image(bytes).with_context(|| format!("{origin}: the image at {:.3} s", frame.t_ns as f64 * 1e-9))?,
+            (Some(bytes), _) => crate::camera::image::decode_image(bytes).with_context(|| format!("{origin}: the image at {:.3} s", frame.t_ns as f64 * 1e-9))?,
             (None, Some(p)) => match frame.truth.clone().or_else(|| frame.snapshot.as_ref().map(truth_of_snapshot)) {
                 Some(t) => p.render(&t, 0)?,
                 None => return Ok(()),

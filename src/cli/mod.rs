@@ -410,7 +410,10 @@ pub enum CalibrateCommand {
 #[derive(Debug, Args)]
 pub struct FieldArgs {
     /// Pictures of the whole field from the camera as it will play; with
-    /// several, each corner is the median of what each picture gives.
+    /// several, each corner is the median of what each picture gives. A
+    /// picture whose walls are not found, whose field covers less than a
+    /// third of it, or whose walls do not fit straight lines (2.5 px RMS at
+    /// 640 px wide) is skipped with a warning.
     #[arg(required = true)]
     pub images: Vec<PathBuf>,
     /// The field corners as pixels instead, TLX,TLY,TRX,TRY,BRX,BRY,BLX,BLY:
@@ -431,7 +434,9 @@ pub struct FieldArgs {
     /// comments are not), its [field] replaced.
     #[arg(long, value_name = "VISION.toml")]
     pub base: Option<PathBuf>,
-    /// Write the first picture with the fitted field drawn over it.
+    /// Write each picture the field was found in with the fitted field
+    /// drawn over it: OUT.png for one picture, OUT-PICTURE.png (the
+    /// picture's own name added) for several.
     #[arg(long, value_name = "OUT.png")]
     pub check: Option<PathBuf>,
     /// The vision file to write.
@@ -462,9 +467,21 @@ pub struct ColoursArgs {
     /// Write the first picture with each class's pixels painted over it.
     #[arg(long, value_name = "OUT.png")]
     pub preview: Option<PathBuf>,
-    /// Warn when a class covers more than this percentage of the field in a picture.
+    /// No class may cover more than this percentage of the field in any
+    /// picture: a box that takes in the floor is narrowed (its saturation
+    /// and value floors raised while it keeps 95 % of its samples), and a
+    /// warning says so when that is not enough.
     #[arg(long, default_value_t = 1.0, value_name = "PERCENT")]
     pub warn_share: f64,
+    /// A vision file whose [field] says where the field is in these
+    /// pictures, so coverage is measured over your field [default: the
+    /// --base file's, else the synthetic camera's framing].
+    #[arg(long, value_name = "VISION.toml")]
+    pub field: Option<PathBuf>,
+    /// A vision file to start from: its other sections are kept (its
+    /// comments are not), its [colours] and our_colour replaced.
+    #[arg(long, value_name = "VISION.toml")]
+    pub base: Option<PathBuf>,
     /// The calibration file to write.
     #[arg(short, long)]
     pub output: PathBuf,

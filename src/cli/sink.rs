@@ -35,7 +35,7 @@ pub struct LogSink {
 impl LogSink {
     /// A sink writing to `writer`, with the display channels drawn
     /// through `mapping` (the run's camera geometry, when it has one).
-    pub fn new(writer: LogWriter<BufWriter<File>>, mapping: Option<crate::vision::geometry::Mapping>) -> LogSink {
+    pub fn new(writer: LogWriter<BufWriter<File>>, mapping: Option<crate::camera::geometry::Mapping>) -> LogSink {
         LogSink {
             writer,
             counts: BTreeMap::new(),
@@ -52,7 +52,7 @@ impl LogSink {
 
     /// Also write the display of a replay that recomputes `recomputed`,
     /// on the `/replay` display channels.
-    pub fn show_replay(&mut self, mapping: Option<crate::vision::geometry::Mapping>, recomputed: std::collections::BTreeSet<Topic>) {
+    pub fn show_replay(&mut self, mapping: Option<crate::camera::geometry::Mapping>, recomputed: std::collections::BTreeSet<Topic>) {
         self.replay_display = Some(Display::replay(mapping, recomputed));
     }
 

@@ -9,7 +9,8 @@ use serde_json::json;
 use super::VisionArgs;
 use crate::runtime::Ctx;
 use crate::vision::calibration::VisionCalibration;
-use crate::vision::{debug, decode_image, Vision};
+use crate::camera::image::decode_image;
+use crate::vision::{debug, Vision};
 
 pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
     let name = args.image.display().to_string();
@@ -47,6 +48,14 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
                 "ball_found": s.ball.as_ref().is_some_and(|b| b.seen),
                 "rejected_blobs": seen.rejected,
             },
+            "missing": seen.missing.iter().map(|m| json!({ "robot_id": m.robot_id, "reason": m.reason })).collect::<Vec<_>>(),
+            "rejected_tops": seen.rejected_tops.iter().map(|t| json!({
+                "team": t.team,
+                "x_mm": t.position.map(|p| p.x_mm),
+                "y_mm": t.position.map(|p| p.y_mm),
+                "score": t.score,
+                "reason": t.reason,
+            })).collect::<Vec<_>>(),
             "blobs": seen.blobs.iter().map(|b| json!({ "class": b.class_name, "area_px": b.area_px, "centre_x_px": b.centre_x_px, "centre_y_px": b.centre_y_px })).collect::<Vec<_>>(),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -59,10 +68,13 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
         for r in &s.robots {
             match r.pose.filter(|_| r.seen) {
                 Some(p) => println!(
-                    "robot {}:   ({:.1}, {:.1}) mm, heading {:.1} deg, confidence {:.2}",
+                    "robot {}:   ({:.1}, {:.1}) mm, heading {:.1} deg, score {:.2}",
                     r.robot_id, p.x_mm, p.y_mm, p.theta_rad.to_degrees(), r.confidence
                 ),
-                None => println!("robot {}:   not seen", r.robot_id),
+                None => {
+                    let why = seen.missing.iter().find(|m| m.robot_id == r.robot_id).map_or("", |m| m.reason.as_str());
+                    println!("robot {}:   not seen: {why}", r.robot_id);
+                }
             }
         }
         println!("opponents: {} ({} expected)", s.opponents.len(), seen.expected_opponents);
@@ -73,6 +85,10 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
             seen.rejected.too_large,
             seen.rejected.unused_class
         );
+        for t in &seen.rejected_tops {
+            let (x, y) = t.position.map_or((0.0, 0.0), |p| (p.x_mm, p.y_mm));
+            println!("turned down: {} top at ({x:.0}, {y:.0}) mm, score {:.2}: {}", t.team, t.score, t.reason);
+        }
         if let Some(out) = &args.debug_image {
             println!("drawn:     {}", out.display());
         }

@@ -130,7 +130,7 @@ impl Camera {
             Kind::Pictures(files) => {
                 let Some(file) = files.get(frame as usize) else { return Ok(None) };
                 let bytes = std::fs::read(file).map_err(|e| read_err(format!("{}: {e}", file.display())))?;
-                crate::vision::decode_image(&bytes).map_err(|e| read_err(format!("{}: {e}", file.display())))?
+                crate::camera::image::decode_image(&bytes).map_err(|e| read_err(format!("{}: {e}", file.display())))?
             }
         };
         self.frame += 1;

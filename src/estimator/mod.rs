@@ -123,44 +123,63 @@ pub struct OpponentTrack {
     pub seen_ns: u64,
 }
 
-/// Nearest-neighbour association of the opponents vision saw to the
-/// existing tracks (greedy by distance, gated), with smoothed velocities.
+/// The opponents vision saw, associated with the tracks: first each
+/// detection with the nearest track within the gate (greedy by distance);
+/// then, where there would be more tracks than the opponents vision
+/// expects (`Snapshot::expected_opponents`), each detection left with the
+/// nearest track left, however far (a kick-off, a free ball, any jump of
+/// the world: the robot is the same one, somewhere else); then new tracks
+/// for the rest, up to the expected count, with the lowest free ids. So an
+/// opponent keeps its id through a kick-off and no old track lingers
+/// beside the new one. A log from before the expectation was stated (0)
+/// keeps every detection a track. Velocities are smoothed, and restart at
+/// a jump.
 pub fn track_opponents(tracks: &mut Vec<OpponentTrack>, snapshot: &Snapshot, now: u64, cfg: &EstimatorConfig) -> Vec<RobotState> {
     let detections: Vec<(f64, f64)> = snapshot.opponents.iter().filter_map(|o| o.position).map(|p| (p.x_mm, p.y_mm)).collect();
-    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-    for (ti, t) in tracks.iter().enumerate() {
-        for (di, d) in detections.iter().enumerate() {
-            let dist = (t.x - d.0).hypot(t.y - d.1);
-            if dist < cfg.opponent_gate_mm {
-                pairs.push((dist, ti, di));
-            }
-        }
-    }
-    pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let limit = if snapshot.expected_opponents > 0 { snapshot.expected_opponents as usize } else { usize::MAX };
     let (mut used_t, mut used_d) = (vec![false; tracks.len()], vec![false; detections.len()]);
     let a = cfg.smoothing;
-    for (_, ti, di) in pairs {
-        if used_t[ti] || used_d[di] {
-            continue;
+    let associate = |gate: f64, used_t: &mut [bool], used_d: &mut [bool], tracks: &mut [OpponentTrack]| {
+        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+        for (ti, t) in tracks.iter().enumerate().filter(|(ti, _)| !used_t[*ti]) {
+            for (di, d) in detections.iter().enumerate().filter(|(di, _)| !used_d[*di]) {
+                let dist = (t.x - d.0).hypot(t.y - d.1);
+                if dist < gate {
+                    pairs.push((dist, ti, di));
+                }
+            }
         }
-        used_t[ti] = true;
-        used_d[di] = true;
-        let t = &mut tracks[ti];
-        let (x, y) = detections[di];
-        if now > t.seen_ns {
-            let dt = (now - t.seen_ns) as f64 * 1e-9;
-            t.vx = a * (x - t.x) / dt + (1.0 - a) * t.vx;
-            t.vy = a * (y - t.y) / dt + (1.0 - a) * t.vy;
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        for (dist, ti, di) in pairs {
+            if used_t[ti] || used_d[di] {
+                continue;
+            }
+            used_t[ti] = true;
+            used_d[di] = true;
+            let t = &mut tracks[ti];
+            let (x, y) = detections[di];
+            if dist >= cfg.opponent_gate_mm {
+                // A jump: the same robot elsewhere, at rest as far as we know.
+                (t.vx, t.vy) = (0.0, 0.0);
+            } else if now > t.seen_ns {
+                let dt = (now - t.seen_ns) as f64 * 1e-9;
+                t.vx = a * (x - t.x) / dt + (1.0 - a) * t.vx;
+                t.vy = a * (y - t.y) / dt + (1.0 - a) * t.vy;
+            }
+            t.x = x;
+            t.y = y;
+            t.seen_ns = now;
         }
-        t.x = x;
-        t.y = y;
-        t.seen_ns = now;
+    };
+    associate(cfg.opponent_gate_mm, &mut used_t, &mut used_d, tracks);
+    let free_detections = used_d.iter().filter(|u| !**u).count();
+    if tracks.len() + free_detections > limit {
+        associate(f64::INFINITY, &mut used_t, &mut used_d, tracks);
     }
-    let mut next_id = tracks.iter().map(|t| t.id + 1).max().unwrap_or(0);
     for (di, d) in detections.iter().enumerate() {
-        if !used_d[di] {
-            tracks.push(OpponentTrack { id: next_id, x: d.0, y: d.1, vx: 0.0, vy: 0.0, seen_ns: now });
-            next_id += 1;
+        if !used_d[di] && tracks.len() < limit {
+            let id = (0..).find(|id| !tracks.iter().any(|t| t.id == *id)).unwrap_or(0);
+            tracks.push(OpponentTrack { id, x: d.0, y: d.1, vx: 0.0, vy: 0.0, seen_ns: now });
         }
     }
     tracks.retain(|t| now.saturating_sub(t.seen_ns) <= cfg.max_missing_ns());
@@ -218,6 +237,36 @@ mod tests {
         assert!(w.robots[0].speed_mm_s.abs() < 1.0, "robot after the jump {}", w.robots[0].speed_mm_s);
         assert!(ball_vx(&w).abs() < 1.0, "ball after the jump {}", ball_vx(&w));
         assert_eq!(w.robots[0].observed.unwrap().x_mm, -1000.0);
+    }
+
+    #[test]
+    fn opponents_keep_their_ids_through_a_kick_off_and_never_outnumber_the_expected() {
+        let cfg = EstimatorConfig::default();
+        let at = |xs: &[(f64, f64)], expected: u32| Snapshot {
+            opponents: xs.iter().map(|&(x, y)| crate::msg::v1::OpponentDetection { position: Some(Point2 { x_mm: x, y_mm: y }), area_px: 0.0 }).collect(),
+            expected_opponents: expected,
+            ..Default::default()
+        };
+        let mut tracks = Vec::new();
+        let before = [(-800.0, 0.0), (-400.0, 300.0), (0.0, -300.0), (400.0, 500.0), (800.0, -600.0)];
+        for f in 0..5u64 {
+            track_opponents(&mut tracks, &at(&before, 5), f * 30_000_000, &cfg);
+        }
+        let ids = |tracks: &[OpponentTrack]| tracks.iter().map(|t| (t.id, t.x.round() as i64)).collect::<Vec<_>>();
+        assert_eq!(ids(&tracks), vec![(0, -800), (1, -400), (2, 0), (3, 400), (4, 800)]);
+        // The kick-off: four of them put down far away, one where it was.
+        let after = [(-790.0, 0.0), (300.0, 100.0), (300.0, -100.0), (600.0, 200.0), (600.0, -200.0)];
+        let out = track_opponents(&mut tracks, &at(&after, 5), 5 * 30_000_000, &cfg);
+        assert_eq!(out.len(), 5, "no old track lingers beside the new ones");
+        assert!(out.iter().all(|r| r.robot_id < 5), "{out:?}");
+        assert_eq!(tracks[0].x, -790.0, "the robot that stayed keeps its id");
+        assert!(out.iter().all(|r| r.velocity.unwrap().vx_mm_s.abs() < 500.0), "a jump is no speed: {out:?}");
+        // A sixth detection (a false one) makes no sixth track.
+        let six = [(-790.0, 0.0), (300.0, 100.0), (300.0, -100.0), (600.0, 200.0), (600.0, -200.0), (0.0, 800.0)];
+        assert_eq!(track_opponents(&mut tracks, &at(&six, 5), 6 * 30_000_000, &cfg).len(), 5);
+        // A log from before the expectation was stated keeps each detection.
+        let mut old = Vec::new();
+        assert_eq!(track_opponents(&mut old, &at(&six, 0), 0, &cfg).len(), 6);
     }
 
     #[test]

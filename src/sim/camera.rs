@@ -18,9 +18,9 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::field::*;
 use crate::msg::v1::{SimTruth, Team};
-use crate::vision::geometry::{FieldCalibration, Lens, Mapping};
-use crate::vision::tops::{Patch, Tops};
-use crate::vision::VisionError;
+use crate::camera::geometry::{FieldCalibration, Lens, Mapping};
+use crate::camera::tops::{Layer, Paint, TeamTops, Tops};
+use crate::camera::CameraError;
 
 /// What lies around the field, beyond the walls.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
@@ -73,7 +73,71 @@ pub struct CameraConfig {
     /// height in the tops) and the ball appear pushed away from the centre
     /// by parallax. 0 is a camera infinitely far away, with no parallax.
     pub height_mm: f64,
+    /// The field's own colour, BGR, before any light: a matte black.
+    #[serde(skip_serializing_if = "is_default_floor")]
+    pub floor_bgr: [f64; 3],
+    /// Blotches across the floor: the standard deviation, in grey levels,
+    /// of a smooth variation of its colour (0 = an even floor).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub floor_texture: f64,
+    /// Ceiling lamps mirrored in the floor, at seeded places: each lights a
+    /// round area more brightly (everything under it) and gives the floor a
+    /// sheen in its own colour.
+    #[serde(skip_serializing_if = "is_zero_u32")]
+    pub lamps: u32,
+    /// A lamp's extra light at its centre, as a multiple of the base light.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub lamp_gain: f64,
+    /// A lamp's radius (where its light falls to 1/e), as a share of the
+    /// image width.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub lamp_radius: f64,
+    /// A lamp's colour: its light's gain per channel, blue, green, red.
+    #[serde(skip_serializing_if = "is_white")]
+    pub lamp_bgr: [f64; 3],
+    /// The floor's sheen at a lamp's centre, grey levels, in the lamp's
+    /// colour: how a matte black floor takes the light's hue.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub lamp_sheen: f64,
+    /// Daylight through windows on the left: extra light at the image's left
+    /// edge, as a multiple of the base light, falling off to 1/e over
+    /// `window_reach` of the width, in the colour `window_bgr`. A negative
+    /// reach puts the windows on the right.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub window_gain: f64,
+    #[serde(skip_serializing_if = "is_zero")]
+    pub window_reach: f64,
+    #[serde(skip_serializing_if = "is_white")]
+    pub window_bgr: [f64; 3],
+    /// The robots' sides, BGR, seen past the top from a camera at a height
+    /// (`height_mm`); none: not drawn.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub side_bgr: Option<[f64; 3]>,
+    /// Specks on every top, each a pixel or two of one of the robot's own
+    /// patch colours or the ball's, where the top is black: the stray edge
+    /// pixels real tops show.
+    #[serde(skip_serializing_if = "is_zero_u32")]
+    pub specks: u32,
 }
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+fn is_zero_u32(v: &u32) -> bool {
+    *v == 0
+}
+
+fn is_white(v: &[f64; 3]) -> bool {
+    *v == [1.0, 1.0, 1.0]
+}
+
+fn is_default_floor(v: &[f64; 3]) -> bool {
+    *v == FLOOR_BGR
+}
+
+/// The field's colour of the default camera, BGR.
+pub const FLOOR_BGR: [f64; 3] = [18.0, 18.0, 18.0];
 
 impl Default for CameraConfig {
     fn default() -> Self {
@@ -95,6 +159,18 @@ impl Default for CameraConfig {
             surround: Surround::Black,
             orange_things: 0,
             height_mm: 0.0,
+            floor_bgr: FLOOR_BGR,
+            floor_texture: 0.0,
+            lamps: 0,
+            lamp_gain: 0.0,
+            lamp_radius: 0.0,
+            lamp_bgr: [1.0, 1.0, 1.0],
+            lamp_sheen: 0.0,
+            window_gain: 0.0,
+            window_reach: 0.0,
+            window_bgr: [1.0, 1.0, 1.0],
+            side_bgr: None,
+            specks: 0,
         }
     }
 }
@@ -112,11 +188,12 @@ pub const PAINTS: [(&str, [f64; 3]); 9] = [
     ("white", [235.0, 235.0, 235.0]),
 ];
 
-fn paint(name: &str) -> Result<Scalar, VisionError> {
-    PAINTS.iter().find(|(n, _)| *n == name).map(|(_, c)| Scalar::new(c[0], c[1], c[2], 0.0)).ok_or_else(|| {
-        VisionError::Geometry(format!(
+/// The paint of colour class `name` in `paints`.
+fn paint_in(paints: &[(String, [f64; 3])], name: &str) -> Result<Scalar, CameraError> {
+    paints.iter().find(|(n, _)| n == name).map(|(_, c)| Scalar::new(c[0], c[1], c[2], 0.0)).ok_or_else(|| {
+        CameraError::Geometry(format!(
             "the synthetic camera has no paint for colour class {name:?}; it paints {}",
-            PAINTS.map(|(n, _)| n).join(", ")
+            paints.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
         ))
     })
 }
@@ -157,48 +234,82 @@ pub struct SyntheticCamera {
     history: VecDeque<SimTruth>,
     /// The robot tops it paints: home as ours, away as theirs.
     tops: Tops,
+    /// The paint of every colour class it knows, BGR.
+    paints: Vec<(String, [f64; 3])>,
 }
 
 impl SyntheticCamera {
     /// A camera that paints mi20's own robot tops.
-    pub fn new(cfg: CameraConfig) -> Result<SyntheticCamera, VisionError> {
+    pub fn new(cfg: CameraConfig) -> Result<SyntheticCamera, CameraError> {
         SyntheticCamera::with_tops(cfg, Tops::default())
     }
 
     /// A camera that paints the home team's robots as `tops.ours` and the
     /// away team's as `tops.theirs`.
-    pub fn with_tops(cfg: CameraConfig, tops: Tops) -> Result<SyntheticCamera, VisionError> {
+    pub fn with_tops(cfg: CameraConfig, tops: Tops) -> Result<SyntheticCamera, CameraError> {
+        SyntheticCamera::with_paints(cfg, tops, &PAINTS)
+    }
+
+    /// A camera that paints `tops` with its own paints (BGR per colour
+    /// class), as robots of another team are painted.
+    pub fn with_paints(cfg: CameraConfig, tops: Tops, paints: &[(&str, [f64; 3])]) -> Result<SyntheticCamera, CameraError> {
+        let paints: Vec<(String, [f64; 3])> = paints.iter().map(|(n, c)| ((*n).to_owned(), *c)).collect();
         if !(cfg.framing.is_finite() && (0.3..=1.5).contains(&cfg.framing)) {
-            return Err(VisionError::Geometry(format!("camera framing must be between 0.3 and 1.5, got {}", cfg.framing)));
+            return Err(CameraError::Geometry(format!("camera framing must be between 0.3 and 1.5, got {}", cfg.framing)));
         }
         if !(cfg.height_mm == 0.0 || (cfg.height_mm.is_finite() && (500.0..=20000.0).contains(&cfg.height_mm))) {
-            return Err(VisionError::Geometry(format!("camera height_mm must be 0 (no parallax) or 500 to 20000, got {}", cfg.height_mm)));
+            return Err(CameraError::Geometry(format!("camera height_mm must be 0 (no parallax) or 500 to 20000, got {}", cfg.height_mm)));
         }
         if !cfg.cast_bgr.iter().all(|g| g.is_finite() && (0.0..=3.0).contains(g)) {
-            return Err(VisionError::Geometry(format!("camera cast_bgr gains must be between 0 and 3, got {:?}", cfg.cast_bgr)));
+            return Err(CameraError::Geometry(format!("camera cast_bgr gains must be between 0 and 3, got {:?}", cfg.cast_bgr)));
         }
         let (home, away) = if cfg.home_is_blue { ("blue", "yellow") } else { ("yellow", "blue") };
         for (name, _) in tops.ours.all_patches(home).chain(tops.theirs.all_patches(away)) {
-            paint(name)?;
+            paint_in(&paints, name)?;
         }
         let mapping = field_for(&cfg).mapping()?;
         for (name, v) in [("motion_blur_ms", cfg.motion_blur_ms), ("latency_ms", cfg.latency_ms)] {
             if !(v.is_finite() && (0.0..=1000.0).contains(&v)) {
-                return Err(VisionError::Geometry(format!("camera {name} must be between 0 and 1000, got {v}")));
+                return Err(CameraError::Geometry(format!("camera {name} must be between 0 and 1000, got {v}")));
             }
         }
+        let gain_ok = |g: &f64| g.is_finite() && (0.0..=3.0).contains(g);
+        let level_ok = |v: &f64| v.is_finite() && (0.0..=255.0).contains(v);
+        if !(cfg.lamp_bgr.iter().all(gain_ok) && cfg.window_bgr.iter().all(gain_ok) && cfg.floor_bgr.iter().all(level_ok) && cfg.side_bgr.iter().flatten().all(level_ok)) {
+            return Err(CameraError::Geometry("camera lamp_bgr and window_bgr gains must be 0 to 3, floor_bgr and side_bgr 0 to 255".to_owned()));
+        }
+        for (name, v, max) in [
+            ("floor_texture", cfg.floor_texture, 100.0),
+            ("lamp_gain", cfg.lamp_gain, 10.0),
+            ("lamp_radius", cfg.lamp_radius, 2.0),
+            ("lamp_sheen", cfg.lamp_sheen, 255.0),
+            ("window_gain", cfg.window_gain, 10.0),
+            ("window_reach", cfg.window_reach.abs(), 5.0),
+        ] {
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return Err(CameraError::Geometry(format!("camera {name} must be between 0 and {max}, got {v}")));
+            }
+        }
+        if cfg.lamps > 64 || cfg.specks > 64 {
+            return Err(CameraError::Geometry(format!("camera lamps and specks must be at most 64, got {} and {}", cfg.lamps, cfg.specks)));
+        }
         if !(cfg.lens_k1.is_finite() && (-0.5..=0.5).contains(&cfg.lens_k1)) {
-            return Err(VisionError::Geometry(format!("camera lens_k1 must be between -0.5 and 0.5, got {}", cfg.lens_k1)));
+            return Err(CameraError::Geometry(format!("camera lens_k1 must be between -0.5 and 0.5, got {}", cfg.lens_k1)));
         }
         let mut cam =
-            SyntheticCamera { cfg, mapping, background: Mat::default(), gain: Vec::new(), noise: Vec::new(), distortion: None, history: VecDeque::new(), tops };
+            SyntheticCamera { cfg, mapping, background: Mat::default(), gain: Vec::new(), noise: Vec::new(), distortion: None, history: VecDeque::new(), tops, paints };
         cam.background = cam.draw_field()?;
         let (w, h) = (cfg.width_px as usize, cfg.height_px as usize);
+        let lamps = cam.lamp_places();
         cam.gain = (0..w * h)
             .flat_map(|i| {
                 let (x, y) = ((i % w) as f64 / w as f64 - 0.5, (i / w) as f64 / h as f64 - 0.5);
                 let g = cfg.brightness * (1.0 - cfg.vignetting * (x * x + y * y) * 2.0) * (1.0 - cfg.gradient * (x + 0.5));
-                cfg.cast_bgr.map(|c| ((g * c).clamp(0.05, 2.5) * 256.0) as u16)
+                let (lamp, window) = cam.extra_light(&lamps, x + 0.5, y + 0.5);
+                std::array::from_fn::<u16, 3, _>(|k| {
+                    let extra = cfg.brightness * (lamp * cfg.lamp_bgr[k] + window * cfg.window_bgr[k]);
+                    ((g * cfg.cast_bgr[k] + extra).clamp(0.05, 4.0) * 256.0) as u16
+                })
             })
             .collect();
         cam.noise = noise_table(cfg.noise_sigma, cfg.seed, 2 * w * h * 3);
@@ -206,6 +317,69 @@ impl SyntheticCamera {
             cam.distortion = Some(distortion_maps(&lens, cfg.width_px, cfg.height_px)?);
         }
         Ok(cam)
+    }
+
+    /// Where the lamps are mirrored in the floor, as shares of the image's
+    /// width and height: seeded, within its middle 80 %.
+    fn lamp_places(&self) -> Vec<(f64, f64)> {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ 0x1A4D_5EED);
+        let mut unit = || 0.1 + 0.8 * f64::from(rng.next_u32() % 10_000) / 10_000.0;
+        (0..self.cfg.lamps).map(|_| (unit(), unit())).collect()
+    }
+
+    /// The lamps' and the window's extra light at a point given as shares
+    /// of the image's width and height.
+    fn extra_light(&self, lamps: &[(f64, f64)], x: f64, y: f64) -> (f64, f64) {
+        let aspect = f64::from(self.cfg.height_px) / f64::from(self.cfg.width_px);
+        let lamp = if lamps.is_empty() || self.cfg.lamp_radius <= 0.0 {
+            0.0
+        } else {
+            let r2 = self.cfg.lamp_radius * self.cfg.lamp_radius;
+            self.cfg.lamp_gain * lamps.iter().map(|&(u, v)| (-((x - u).powi(2) + ((y - v) * aspect).powi(2)) / r2).exp()).sum::<f64>()
+        };
+        let reach = self.cfg.window_reach;
+        let window = match reach {
+            r if self.cfg.window_gain > 0.0 && r > 0.0 => self.cfg.window_gain * (-x / r).exp(),
+            r if self.cfg.window_gain > 0.0 && r < 0.0 => self.cfg.window_gain * (-(1.0 - x) / -r).exp(),
+            _ => 0.0,
+        };
+        (lamp, window)
+    }
+
+    /// The floor as drawn before the light: its colour, its blotches and
+    /// the lamps' sheen; `None` for the default camera's even black.
+    fn floor(&self) -> Result<Option<Mat>, CameraError> {
+        let c = &self.cfg;
+        if c.floor_bgr == FLOOR_BGR && c.floor_texture == 0.0 && (c.lamps == 0 || c.lamp_sheen == 0.0) {
+            return Ok(None);
+        }
+        let (w, h) = (c.width_px as usize, c.height_px as usize);
+        // Blotches: a coarse seeded grid, smoothly enlarged; one grey value
+        // and a smaller one per channel in each cell.
+        let (gw, gh) = (16usize, 12usize);
+        let mut rng = ChaCha8Rng::seed_from_u64(c.seed ^ 0xF100_125E);
+        let mut uniform = || f64::from(rng.next_u32() % 20_001) / 10_000.0 - 1.0;
+        let mut coarse = Mat::new_rows_cols_with_default(gh as i32, gw as i32, opencv::core::CV_32FC3, Scalar::all(0.0))?;
+        for px in coarse.data_typed_mut::<opencv::core::Vec3f>()? {
+            let grey = uniform();
+            *px = opencv::core::Vec3f::from(std::array::from_fn(|_| (c.floor_texture * 1.7 * (grey + 0.4 * uniform())) as f32));
+        }
+        let mut blotches = Mat::default();
+        imgproc::resize(&coarse, &mut blotches, Size::new(w as i32, h as i32), 0.0, 0.0, imgproc::INTER_CUBIC)?;
+        let blotch = blotches.data_typed::<opencv::core::Vec3f>()?;
+        let lamps = self.lamp_places();
+        let mut img = Mat::new_rows_cols_with_default(h as i32, w as i32, CV_8UC3, Scalar::all(0.0))?;
+        let data = img.data_bytes_mut()?;
+        for i in 0..w * h {
+            let (x, y) = ((i % w) as f64 / w as f64, (i / w) as f64 / h as f64);
+            let (lamp, _) = self.extra_light(&lamps, x, y);
+            let sheen = if c.lamp_gain > 0.0 { c.lamp_sheen * lamp / c.lamp_gain } else { 0.0 };
+            for k in 0..3 {
+                let v = c.floor_bgr[k] + f64::from(blotch[i][k]) + sheen * c.lamp_bgr[k];
+                data[3 * i + k] = v.round().clamp(0.0, 255.0) as u8;
+            }
+        }
+        Ok(Some(img))
     }
 
     /// The lens this camera has, as a team would calibrate it; `None` for a
@@ -226,7 +400,7 @@ impl SyntheticCamera {
 
     /// Take the frame of the world at `truth`: the image shows the world one
     /// latency ago, smeared over the exposure when motion blur is on.
-    pub fn capture(&mut self, truth: &SimTruth, frame: u64) -> Result<Mat, VisionError> {
+    pub fn capture(&mut self, truth: &SimTruth, frame: u64) -> Result<Mat, CameraError> {
         let now = truth.header.map_or(0, |h| h.log_time_ns);
         self.history.push_back(truth.clone());
         let keep_ns = self.latency_ns() + (self.cfg.motion_blur_ms * 1e6) as u64;
@@ -277,8 +451,9 @@ impl SyntheticCamera {
     }
 
     /// Paint `tops` from now on.
-    pub fn set_tops(&mut self, tops: Tops) -> Result<(), VisionError> {
-        *self = SyntheticCamera::with_tops(self.cfg, tops)?;
+    pub fn set_tops(&mut self, tops: Tops) -> Result<(), CameraError> {
+        let paints: Vec<(&str, [f64; 3])> = self.paints.iter().map(|(n, c)| (n.as_str(), *c)).collect();
+        *self = SyntheticCamera::with_paints(self.cfg, tops, &paints)?;
         Ok(())
     }
 
@@ -294,24 +469,28 @@ impl SyntheticCamera {
         Point::new((u * f64::from(1 << SHIFT)).round() as i32, (v * f64::from(1 << SHIFT)).round() as i32)
     }
 
-    fn line(&self, img: &mut Mat, a: (f64, f64), b: (f64, f64)) -> Result<(), VisionError> {
+    fn line(&self, img: &mut Mat, a: (f64, f64), b: (f64, f64)) -> Result<(), CameraError> {
         imgproc::line(img, self.px(a.0, a.1), self.px(b.0, b.1), WHITE, 2, LINE_AA, SHIFT)?;
         Ok(())
     }
 
-    fn polygon(&self, img: &mut Mat, corners: &[(f64, f64)], colour: Scalar) -> Result<(), VisionError> {
+    fn polygon(&self, img: &mut Mat, corners: &[(f64, f64)], colour: Scalar) -> Result<(), CameraError> {
         let pts: Vector<Point> = corners.iter().map(|&(x, y)| self.px(x, y)).collect();
         imgproc::fill_convex_poly(img, &pts, colour, LINE_AA, SHIFT)?;
         Ok(())
     }
 
-    fn draw_field(&self) -> Result<Mat, VisionError> {
+    fn draw_field(&self) -> Result<Mat, CameraError> {
         let (w, h) = (self.cfg.width_px as i32, self.cfg.height_px as i32);
-        let mut img = Mat::new_rows_cols_with_default(h, w, CV_8UC3, FIELD)?;
+        let floor = self.floor()?;
+        let mut img = match &floor {
+            Some(f) => f.try_clone()?,
+            None => Mat::new_rows_cols_with_default(h, w, CV_8UC3, FIELD)?,
+        };
         let (l, wd) = (HALF_LENGTH_MM, HALF_WIDTH_MM);
         let c = CORNER_TRIANGLE_MM;
         if self.cfg.surround == Surround::Wood {
-            self.draw_surround(&mut img)?;
+            self.draw_surround(&mut img, floor.as_ref())?;
         }
         // Walls, with the corners cut by the triangles.
         let outline = [(-l + c, wd), (l - c, wd), (l, wd - c), (l, -wd + c), (l - c, -wd), (-l + c, -wd), (-l, -wd + c), (-l, wd - c)];
@@ -345,7 +524,7 @@ impl SyntheticCamera {
 
     /// A wooden floor beyond the walls (planks in the ball's hue, with
     /// grain), the field's black inside them, and orange things on the wood.
-    fn draw_surround(&self, img: &mut Mat) -> Result<(), VisionError> {
+    fn draw_surround(&self, img: &mut Mat, floor: Option<&Mat>) -> Result<(), CameraError> {
         let (w, h) = (self.cfg.width_px as usize, self.cfg.height_px as usize);
         let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ 0x5EED_0F_0A4E);
         let plank_px = 14.0 * f64::from(self.cfg.width_px) / 640.0;
@@ -374,7 +553,15 @@ impl SyntheticCamera {
                 self.px(x, y)
             })
             .collect();
-        imgproc::fill_poly(img, &Vector::<Vector<Point>>::from_iter([pts]), FIELD, LINE_AA, SHIFT, Point::new(0, 0))?;
+        let polygons = Vector::<Vector<Point>>::from_iter([pts]);
+        match floor {
+            None => imgproc::fill_poly(img, &polygons, FIELD, LINE_AA, SHIFT, Point::new(0, 0))?,
+            Some(floor) => {
+                let mut mask = Mat::new_rows_cols_with_default(img.rows(), img.cols(), opencv::core::CV_8UC1, Scalar::all(0.0))?;
+                imgproc::fill_poly(&mut mask, &polygons, Scalar::all(255.0), imgproc::LINE_8, SHIFT, Point::new(0, 0))?;
+                floor.copy_to_masked(img, &mask)?;
+            }
+        }
         // Orange things on the wood: at least 150 mm beyond the walls, from
         // ball-sized up to three times its diameter, some elongated.
         let mut placed = 0;
@@ -400,38 +587,87 @@ impl SyntheticCamera {
         Ok(())
     }
 
-    /// A patch's outline for a robot at (x, y, theta), where the camera
-    /// sees it on the floor from a top `height_mm` high.
-    fn patch_at(&self, x: f64, y: f64, theta: f64, p: &Patch, height_mm: f64) -> Vec<(f64, f64)> {
-        let (s, c) = theta.sin_cos();
-        p.outline().into_iter().map(|(px, py)| self.mapping.ground(x + c * px - s * py, y + s * px + c * py, height_mm)).collect()
+    /// A top's specks: each a pixel or two of one of the robot's patch
+    /// colours or the ball's, where the top is black, seeded by the frame
+    /// and the robot.
+    fn draw_specks(
+        &self,
+        img: &mut Mat,
+        layers: &[Layer],
+        tops: &TeamTops,
+        robot_id: u32,
+        at: &dyn Fn((f64, f64), f64) -> (f64, f64),
+        (frame, index): (u64, usize),
+    ) -> Result<(), CameraError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ frame.wrapping_mul(0x5BEC_C0FF) ^ (index as u64).wrapping_mul(0x9E37_79B9));
+        let mut colours: Vec<&str> = tops.patches_of(robot_id).iter().map(|p| p.colour.as_str()).collect();
+        colours.push("ball");
+        let half = tops.size_mm / 2.0;
+        for _ in 0..self.cfg.specks {
+            for _ in 0..8 {
+                let mut unit = || f64::from(rng.next_u32() % 10_000) / 10_000.0 * 2.0 - 1.0;
+                let q = (unit() * half, unit() * half);
+                if TeamTops::paint_at(layers, q.0, q.1) != Some(&Paint::Dark) {
+                    continue;
+                }
+                let colour = paint_in(&self.paints, colours[rng.next_u32() as usize % colours.len()])?;
+                let (x, y) = at(q, tops.height_mm);
+                let radius = 8 + (rng.next_u32() % 8) as i32;
+                imgproc::circle(img, self.px(x, y), radius, colour, -1, LINE_AA, SHIFT)?;
+                break;
+            }
+        }
+        Ok(())
     }
 
     /// Render one frame of `truth` with no latency or motion blur; `frame`
     /// seeds its noise.
-    pub fn render(&self, truth: &SimTruth, frame: u64) -> Result<Mat, VisionError> {
+    pub fn render(&self, truth: &SimTruth, frame: u64) -> Result<Mat, CameraError> {
         let mut img = self.draw(truth)?;
         self.finish(&mut img, frame)?;
         Ok(img)
     }
 
     /// The scene as drawn: field, robots, ball; no optics or sensor yet.
-    fn draw(&self, truth: &SimTruth) -> Result<Mat, VisionError> {
+    fn draw(&self, truth: &SimTruth) -> Result<Mat, CameraError> {
         let mut img = self.background.try_clone()?;
         let (home, away) = if self.cfg.home_is_blue { ("blue", "yellow") } else { ("yellow", "blue") };
-        for r in &truth.robots {
+        let frame = truth.header.map_or(0, |h| h.frame);
+        // The robots' sides first: a top hides its neighbour's side.
+        if let Some(side) = self.cfg.side_bgr.filter(|_| self.cfg.height_mm > 0.0) {
+            for r in &truth.robots {
+                let Some(p) = r.pose else { continue };
+                let tops = if r.team == Team::Home as i32 { &self.tops.ours } else { &self.tops.theirs };
+                let (s, c) = p.theta_rad.sin_cos();
+                let half = tops.size_mm / 2.0;
+                let square = [(-half, -half), (half, -half), (half, half), (-half, half)];
+                let at = |(px, py): (f64, f64), height: f64| self.mapping.ground(p.x_mm + c * px - s * py, p.y_mm + s * px + c * py, height);
+                let corners: Vec<(f64, f64)> = square.iter().map(|&q| at(q, 0.0)).chain(square.iter().map(|&q| at(q, tops.height_mm))).collect();
+                self.polygon(&mut img, &convex_hull(&corners), Scalar::new(side[0], side[1], side[2], 0.0))?;
+            }
+        }
+        for (index, r) in truth.robots.iter().enumerate() {
             let Some(p) = r.pose else { continue };
-            let (x, y, t) = (p.x_mm, p.y_mm, p.theta_rad);
             let (tops, team) = if r.team == Team::Home as i32 { (&self.tops.ours, home) } else { (&self.tops.theirs, away) };
-            let half = tops.size_mm / 2.0;
-            let (s, c) = t.sin_cos();
+            let (s, c) = p.theta_rad.sin_cos();
             let h = tops.height_mm;
-            let body = [(-half, -half), (half, -half), (half, half), (-half, half)]
-                .map(|(px, py)| self.mapping.ground(x + c * px - s * py, y + s * px + c * py, h));
-            self.polygon(&mut img, &body, BODY)?;
-            self.polygon(&mut img, &self.patch_at(x, y, t, &tops.team_patch, h), paint(tops.team_colour(team))?)?;
-            for patch in tops.patches_of(r.robot_id) {
-                self.polygon(&mut img, &self.patch_at(x, y, t, patch, h), paint(&patch.colour)?)?;
+            let at = |(px, py): (f64, f64), height: f64| self.mapping.ground(p.x_mm + c * px - s * py, p.y_mm + s * px + c * py, height);
+            let layers = tops.layers(r.robot_id, team);
+            for layer in &layers {
+                let colour = match &layer.paint {
+                    Paint::Dark => BODY,
+                    Paint::Class(name) => paint_in(&self.paints, name)?,
+                };
+                let outline: Vec<(f64, f64)> = layer.outline.iter().map(|&q| at(q, h)).collect();
+                if is_convex(&outline) {
+                    self.polygon(&mut img, &outline, colour)?;
+                } else {
+                    let pts: Vector<Point> = outline.iter().map(|&(x, y)| self.px(x, y)).collect();
+                    imgproc::fill_poly(&mut img, &Vector::<Vector<Point>>::from_iter([pts]), colour, LINE_AA, SHIFT, Point::new(0, 0))?;
+                }
+            }
+            if self.cfg.specks > 0 {
+                self.draw_specks(&mut img, &layers, tops, r.robot_id, &at, (frame, index))?;
             }
         }
         if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
@@ -445,7 +681,7 @@ impl SyntheticCamera {
     }
 
     /// Optics and sensor: focus blur, lens distortion, light and noise.
-    fn finish(&self, img: &mut Mat, frame: u64) -> Result<(), VisionError> {
+    fn finish(&self, img: &mut Mat, frame: u64) -> Result<(), CameraError> {
         if self.cfg.blur_sigma_px > 0.0 {
             let mut blurred = Mat::default();
             // A kernel of about three sigmas each side, at least 3x3.
@@ -462,7 +698,7 @@ impl SyntheticCamera {
     }
 
     /// Uneven light and sensor noise, seeded by the camera seed and frame.
-    fn expose(&self, img: &mut Mat, frame: u64) -> Result<(), VisionError> {
+    fn expose(&self, img: &mut Mat, frame: u64) -> Result<(), CameraError> {
         let data = img.data_bytes_mut()?;
         let n = data.len();
         let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ frame.wrapping_mul(0x9E37_79B9_7F4A_7C15));
@@ -490,7 +726,7 @@ impl SyntheticCamera {
         ctx: &crate::runtime::Ctx,
         jpeg_quality: i32,
         source_without_camera: &str,
-    ) -> Result<(Option<crate::msg::foxglove::CompressedImage>, crate::msg::v1::CameraFrame), VisionError> {
+    ) -> Result<(Option<crate::msg::foxglove::CompressedImage>, crate::msg::v1::CameraFrame), CameraError> {
         let (image, width_px, height_px, latency_ns, source) = match camera {
             Some(camera) => {
                 let img = camera.capture(truth, ctx.frame)?;
@@ -512,9 +748,40 @@ impl SyntheticCamera {
     }
 
     /// Encode a frame as JPEG for `/camera/image`.
-    pub fn encode_jpeg(img: &Mat, quality: i32) -> Result<Vec<u8>, VisionError> {
-        crate::vision::jpeg::encode(img, quality)
+    pub fn encode_jpeg(img: &Mat, quality: i32) -> Result<Vec<u8>, CameraError> {
+        crate::camera::jpeg::encode(img, quality)
     }
+}
+
+/// Whether a polygon is convex (its turns all one way).
+fn is_convex(pts: &[(f64, f64)]) -> bool {
+    let n = pts.len();
+    let turn = |i: usize| {
+        let (a, b, c) = (pts[i], pts[(i + 1) % n], pts[(i + 2) % n]);
+        (b.0 - a.0) * (c.1 - b.1) - (b.1 - a.1) * (c.0 - b.0)
+    };
+    let turns: Vec<f64> = (0..n).map(turn).filter(|t| t.abs() > 1e-9).collect();
+    turns.iter().all(|t| *t > 0.0) || turns.iter().all(|t| *t < 0.0)
+}
+
+/// The convex hull of points (Andrew's monotone chain), counter-clockwise.
+fn convex_hull(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut pts = points.to_vec();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0);
+    let mut hull: Vec<(f64, f64)> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &(f64, f64)>> = if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
+        for &p in iter {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
 }
 
 /// `len` samples of triangular noise (the sum of two uniforms) with
@@ -557,7 +824,7 @@ pub fn lens_for(cfg: &CameraConfig) -> Option<Lens> {
 /// Remap tables that turn the drawn (ideal) image into what the lens makes
 /// of it: each distorted pixel looks up where the ideal lens would have put
 /// it, which is exactly what `undistortPoints` computes.
-fn distortion_maps(lens: &Lens, width_px: u32, height_px: u32) -> Result<(Mat, Mat), VisionError> {
+fn distortion_maps(lens: &Lens, width_px: u32, height_px: u32) -> Result<(Mat, Mat), CameraError> {
     use opencv::core::CV_32F;
     let (w, h) = (width_px as i32, height_px as i32);
     let mut map_x = Mat::new_rows_cols_with_default(h, w, CV_32F, Scalar::all(0.0))?;

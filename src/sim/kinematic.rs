@@ -102,14 +102,14 @@ pub struct KinematicWorld {
 
 impl KinematicWorld {
     /// The synthetic camera paints `tops` (the run's vision description).
-    pub fn paint_tops(&mut self, tops: crate::vision::tops::Tops) -> Result<(), crate::vision::VisionError> {
+    pub fn paint_tops(&mut self, tops: crate::camera::tops::Tops) -> Result<(), crate::camera::CameraError> {
         match &mut self.camera {
             Some(c) => c.set_tops(tops),
             None => Ok(()),
         }
     }
 
-    pub fn new(config: KinematicConfig) -> Result<KinematicWorld, crate::vision::VisionError> {
+    pub fn new(config: KinematicConfig) -> Result<KinematicWorld, crate::camera::CameraError> {
         let camera = match config.camera {
             Some(mut c) => {
                 // The camera's noise follows the match seed.

@@ -117,9 +117,11 @@ pub fn find_blobs(bgr: &[u8], width: usize, height: usize, step: usize, lut: &Lu
         .map(|(class, a)| PixelBlob {
             class,
             area: a.area as u32,
-            // Pixel centres sit at +0.5.
-            cx: a.sx as f64 / (2.0 * a.area as f64) + 0.5,
-            cy: a.sy as f64 / (2.0 * a.area as f64) + 0.5,
+            // Pixel centres sit at whole coordinates, as OpenCV draws and
+            // measures them (and as the wall finder and the synthetic
+            // camera place points).
+            cx: a.sx as f64 / (2.0 * a.area as f64),
+            cy: a.sy as f64 / (2.0 * a.area as f64),
             min_x: a.min_x,
             min_y: a.min_y,
             max_x: a.max_x,
@@ -155,7 +157,7 @@ mod tests {
         assert_eq!(blobs.len(), 3);
         let ball = blobs[0];
         assert_eq!((ball.class, ball.area), (ColourClass::Ball as u8, 12));
-        assert_eq!((ball.cx, ball.cy), (4.0, 3.5));
+        assert_eq!((ball.cx, ball.cy), (3.5, 3.0));
         assert_eq!((ball.min_x, ball.min_y, ball.max_x, ball.max_y), (2, 2, 6, 5));
         let green = blobs[1];
         assert_eq!((green.class, green.area), (ColourClass::Green as u8, 16 + 8));

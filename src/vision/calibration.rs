@@ -1,7 +1,7 @@
 //! The vision file: colour classes, where the field is in the image, our
 //! team colour, and what both teams' robot tops look like. Every part is
 //! optional; what is missing falls back to the synthetic camera's values
-//! for the image's size and mi20's own robots (`src/vision/tops.toml`).
+//! for the image's size and mi20's own robots (`src/camera/tops.toml`).
 //!
 //! ```toml
 //! our_colour = "yellow"            # or "blue"
@@ -32,8 +32,8 @@
 use std::path::Path;
 
 use super::colour::ColourCalibration;
-use super::geometry::FieldCalibration;
-use super::tops::{TeamTops, Tops};
+use crate::camera::geometry::FieldCalibration;
+use crate::camera::tops::{TeamTops, Tops};
 use super::{VisionConfig, VisionError};
 use crate::msg::v1::TeamColour;
 
@@ -45,6 +45,8 @@ struct File {
     field: Option<FieldCalibration>,
     ours: Option<TeamTops>,
     theirs: Option<TeamTops>,
+    matching: Option<super::MatchConfig>,
+    sizes: Option<super::SizeLimits>,
 }
 
 /// A parsed calibration file.
@@ -56,10 +58,28 @@ pub struct VisionCalibration {
     /// Both teams' tops; a file describing one team takes the other's from
     /// the shipped default.
     pub tops: Option<Tops>,
+    /// The thresholds of the match (`[matching]`).
+    pub matching: Option<super::MatchConfig>,
+    /// The blob size limits (`[sizes]`).
+    pub sizes: Option<super::SizeLimits>,
 }
 
 impl VisionCalibration {
+    /// Parse and check a vision file, every colour class its tops name
+    /// calibrated.
     pub fn parse(file: &str, text: &str) -> Result<VisionCalibration, VisionError> {
+        let cal = VisionCalibration::parse_draft(file, text)?;
+        // Every class the tops name must be calibrated.
+        let cfg = cal.config_unchecked(VisionConfig::default_for(640, 480));
+        cfg.colours.require(file, cfg.needed_classes())?;
+        Ok(cal)
+    }
+
+    /// Parse and check a vision file that is being set up: as
+    /// [`VisionCalibration::parse`], but the colour classes its tops name
+    /// may not be calibrated yet (the `--base` of `calibrate colours` and
+    /// `calibrate field`).
+    pub fn parse_draft(file: &str, text: &str) -> Result<VisionCalibration, VisionError> {
         let raw: File = toml::from_str(text).map_err(|e| VisionError::Calibration { file: file.to_owned(), reason: e.to_string() })?;
         let our_colour = match raw.our_colour.as_deref() {
             None => None,
@@ -88,11 +108,18 @@ impl VisionCalibration {
         if let Some(f) = &raw.field {
             check_field(file, f)?;
         }
-        let cal = VisionCalibration { our_colour, colours, field: raw.field, tops };
-        // Every class the tops name must be calibrated.
-        let cfg = cal.config_unchecked(VisionConfig::default_for(640, 480));
-        cfg.colours.require(file, cfg.needed_classes())?;
-        Ok(cal)
+        if let Some(m) = &raw.matching {
+            m.check().map_err(|reason| VisionError::Calibration { file: file.to_owned(), reason })?;
+        }
+        if let Some(z) = &raw.sizes
+            && !(z.min_share.is_finite() && z.max_share.is_finite() && 0.0 <= z.min_share && z.min_share < 1.0 && 1.0 < z.max_share && z.max_share <= 20.0)
+        {
+            return Err(VisionError::Calibration {
+                file: file.to_owned(),
+                reason: format!("sizes: min_share must be 0 to below 1 and max_share above 1 to 20, got {} and {}", z.min_share, z.max_share),
+            });
+        }
+        Ok(VisionCalibration { our_colour, colours, field: raw.field, tops, matching: raw.matching, sizes: raw.sizes })
     }
 
     fn config_unchecked(&self, mut cfg: VisionConfig) -> VisionConfig {
@@ -104,6 +131,12 @@ impl VisionCalibration {
         }
         if let Some(t) = &self.tops {
             cfg.tops = t.clone();
+        }
+        if let Some(m) = self.matching {
+            cfg.matching = m;
+        }
+        if let Some(z) = self.sizes {
+            cfg.sizes = z;
         }
         cfg
     }

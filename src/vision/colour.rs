@@ -3,7 +3,6 @@
 //! table read per pixel.
 
 use std::collections::BTreeMap;
-use std::path::Path;
 
 use opencv::core::{Mat, Vec3b, CV_8UC3};
 use opencv::imgproc;
@@ -45,7 +44,7 @@ pub const KNOWN: [(&str, ColourClass); 5] = [
 pub const FIRST_EXTRA: u8 = ColourClass::Background as u8 + 1;
 
 /// [`Lut::forms_blobs`] of every class index.
-const FORMS_BLOBS: [bool; 256] = {
+pub const FORMS_BLOBS: [bool; 256] = {
     let mut t = [false; 256];
     let mut i = 0;
     while i < 256 {
@@ -131,12 +130,6 @@ impl ColourCalibration {
         Err(VisionError::Calibration { file: file.to_owned(), reason: format!("missing colour classes: {}", missing.join(", ")) })
     }
 
-    pub fn load(path: &Path) -> Result<ColourCalibration, VisionError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| VisionError::Calibration { file: path.display().to_string(), reason: format!("cannot read: {e}") })?;
-        ColourCalibration::parse(&path.display().to_string(), &text)
-    }
-
     /// Compile the lookup table.
     pub fn lut(&self) -> Result<Lut, VisionError> {
         // The HSV value of every cell centre, converted by OpenCV itself.
@@ -178,23 +171,103 @@ impl ColourCalibration {
                 table[i] = *class;
             }
         }
-        Ok(Lut { table, names })
+        let hsv: Vec<[u8; 3]> = hsv.iter().map(|p| [p[0], p[1], p[2]]).collect();
+        Ok(Lut { table, names, hsv, boxes: self.classes.clone(), nearest: Vec::new() })
     }
 }
 
-/// Percentile `q` (0..1) of sorted values.
-fn percentile(sorted: &[u8], q: f64) -> u8 {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+/// How far a box reaches beyond the samples it came from: hue and
+/// saturation in OpenCV's units, value as a share (a light 30 % dimmer or
+/// brighter than where the samples were taken). A box is the samples'
+/// range widened by this, so a corner a little dimmer still classifies,
+/// and the floor does not.
+pub const MARGIN_HUE: u8 = 4;
+pub const MARGIN_SATURATION: u8 = 30;
+pub const MARGIN_VALUE: f64 = 0.3;
+
+/// One sample's pixels (a click's disc), with the outliers dropped.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Sample {
+    pub kept: Vec<[u8; 3]>,
+    /// Pixels unlike the sample's middle: an edge pixel of the patch next
+    /// to it, a speck, the black around a patch.
+    pub dropped: usize,
+}
+
+/// The circular difference of two hues (0 to 90).
+fn hue_apart(a: u8, b: u8) -> i32 {
+    let d = (i32::from(a) - i32::from(b)).abs();
+    d.min(180 - d)
+}
+
+/// Drop a sample's outliers: pixels whose hue, saturation or value lies
+/// far from the sample's median (more than 3 median deviations, and more
+/// than 8 hue or 40 saturation or value levels). One stray pixel in a
+/// small disc then cannot widen a class.
+pub fn clean_sample(px: &[[u8; 3]]) -> Sample {
+    if px.len() < 3 {
+        return Sample { kept: px.to_vec(), dropped: 0 };
+    }
+    let median = |mut v: Vec<i32>| {
+        v.sort_unstable();
+        v[v.len() / 2]
+    };
+    // The hue's middle: the median of the hues unwrapped around the first
+    // pixel's, so a sample of red across 0 is not split.
+    let h0 = i32::from(px[0][0].min(179));
+    let unwrapped: Vec<i32> = px.iter().map(|p| h0 + (i32::from(p[0].min(179)) - h0 + 90).rem_euclid(180) - 90).collect();
+    let mh = median(unwrapped.clone()).rem_euclid(180) as u8;
+    let ms = median(px.iter().map(|p| i32::from(p[1])).collect());
+    let mv = median(px.iter().map(|p| i32::from(p[2])).collect());
+    let dev = |d: Vec<i32>| median(d);
+    let dh = dev(px.iter().map(|p| hue_apart(p[0].min(179), mh)).collect());
+    let ds = dev(px.iter().map(|p| (i32::from(p[1]) - ms).abs()).collect());
+    let dv = dev(px.iter().map(|p| (i32::from(p[2]) - mv).abs()).collect());
+    let (th, ts, tv) = ((3 * dh).max(8), (3 * ds).max(40), (3 * dv).max(40));
+    let kept: Vec<[u8; 3]> = px
+        .iter()
+        .copied()
+        .filter(|p| hue_apart(p[0].min(179), mh) <= th && (i32::from(p[1]) - ms).abs() <= ts && (i32::from(p[2]) - mv).abs() <= tv)
+        .collect();
+    Sample { dropped: px.len() - kept.len(), kept }
+}
+
+/// The samples of one class on one picture that are unlike the others, by
+/// index: a click whose median hue lies more than 15 from the median of
+/// the other clicks' medians (a click on a neighbouring patch, or on the
+/// black). Needs three clicks or more to say.
+pub fn odd_samples(group: &[&Sample]) -> Vec<usize> {
+    let medians: Vec<Option<u8>> = group
+        .iter()
+        .map(|s| {
+            let mut h: Vec<u8> = s.kept.iter().map(|p| p[0].min(179)).collect();
+            h.sort_unstable();
+            h.get(h.len() / 2).copied()
+        })
+        .collect();
+    if medians.iter().flatten().count() < 3 {
+        return Vec::new();
+    }
+    (0..group.len())
+        .filter(|&i| {
+            let Some(mine) = medians[i] else { return false };
+            // The middle of the others, on the circle: the one with the
+            // least total distance to the rest.
+            let others: Vec<u8> = medians.iter().enumerate().filter(|(k, _)| *k != i).filter_map(|(_, m)| *m).collect();
+            let middle = others.iter().copied().min_by_key(|&c| others.iter().map(|&o| hue_apart(c, o)).sum::<i32>()).unwrap_or(mine);
+            hue_apart(mine, middle) > 15
+        })
+        .collect()
 }
 
 impl ColourCalibration {
     /// Ranges from sampled HSV pixels: for each class, one HSV box per group
     /// of samples (a group is one picture's samples, so each lighting gets
-    /// its own box rather than one box stretched over all of them). Hue
-    /// takes the shortest arc of the hue circle that holds 98 % of a group,
-    /// plus 4; saturation and value reach down to 70 % and 60 % of the
-    /// group's 2nd percentile (a dimmer corner than the samples still
-    /// classifies), never below [`FLOOR`]. A box that another of its class
+    /// its own box rather than one box stretched over all of them). A box
+    /// is the group's range, the hue as the shortest arc of the hue circle
+    /// that holds it, widened by the margins ([`MARGIN_HUE`] and the
+    /// others), never reaching below
+    /// [`FLOOR`] in saturation or value. A box that another of its class
     /// holds is dropped.
     pub fn from_samples(samples: &BTreeMap<String, Vec<Vec<[u8; 3]>>>) -> Result<ColourCalibration, VisionError> {
         let count = |n: &str| samples.get(n).map_or(0, |g| g.iter().map(Vec::len).sum::<usize>());
@@ -209,7 +282,7 @@ impl ColourCalibration {
         for (name, groups) in samples {
             let mut boxes: Vec<HsvRange> = Vec::new();
             for px in groups.iter().filter(|g| g.len() >= 5) {
-                let b = tight_box(px);
+                let b = sample_box(px);
                 if !boxes.iter().any(|o| o.holds(&b)) {
                     boxes.retain(|o| !b.holds(o));
                     boxes.push(b);
@@ -219,6 +292,53 @@ impl ColourCalibration {
         }
         Ok(ColourCalibration { classes })
     }
+
+    /// Keep every class off the floor: where a class's boxes take in more
+    /// than `limit` (a share) of the field's pixels in some picture
+    /// (`field[i]`: the HSV pixels inside the field of picture `i`, robots
+    /// and all), raise the boxes' saturation and value floors step by step
+    /// until they do not, as long as each box keeps 95 % of its own
+    /// samples. Returns, per class trimmed, its share before and after.
+    pub fn keep_off_floor(&mut self, samples: &BTreeMap<String, Vec<Vec<[u8; 3]>>>, field: &[Vec<[u8; 3]>], limit: f64) -> BTreeMap<String, (f64, f64)> {
+        let share = |boxes: &[HsvRange]| -> f64 {
+            field
+                .iter()
+                .filter(|f| !f.is_empty())
+                .map(|f| f.iter().filter(|p| boxes.iter().any(|b| b.contains(p[0], p[1], p[2]))).count() as f64 / f.len() as f64)
+                .fold(0.0, f64::max)
+        };
+        let mut out = BTreeMap::new();
+        for (name, boxes) in &mut self.classes {
+            let before = share(boxes);
+            if before <= limit {
+                continue;
+            }
+            let own: Vec<[u8; 3]> = samples.get(name).map(|g| g.iter().flatten().copied().collect()).unwrap_or_default();
+            let kept = |b: &HsvRange| own.iter().filter(|p| b.contains(p[0], p[1], p[2])).count();
+            // Each box that claims the floor by itself, narrowed by itself.
+            for b in boxes.iter_mut() {
+                let start = kept(b);
+                while share(std::slice::from_ref(b)) > limit {
+                    let mut best: Option<HsvRange> = None;
+                    for k in [1usize, 2] {
+                        let mut t = *b;
+                        let floor = if k == 1 { &mut t.s[0] } else { &mut t.v[0] };
+                        *floor = floor.saturating_add(5).min(250);
+                        let fits = kept(&t) as f64 >= 0.95 * start.max(1) as f64 && t.s[0] <= t.s[1] && t.v[0] <= t.v[1] && t != *b;
+                        if fits && best.is_none_or(|o| share(std::slice::from_ref(&t)) < share(std::slice::from_ref(&o))) {
+                            best = Some(t);
+                        }
+                    }
+                    match best {
+                        Some(t) => *b = t,
+                        None => break,
+                    }
+                }
+            }
+            out.insert(name.clone(), (before, share(boxes)));
+        }
+        out
+    }
 }
 
 /// No box reaches below this saturation or value: a black field's noise,
@@ -226,13 +346,16 @@ impl ColourCalibration {
 /// of 30 and 25, real black fields gave 86 to 458 noise blobs a frame).
 const FLOOR: u8 = 40;
 
-/// The box of one group of HSV samples.
-fn tight_box(px: &[[u8; 3]]) -> HsvRange {
+/// The box of one group of HSV samples: their range widened by
+/// [`MARGIN_HUE`], [`MARGIN_SATURATION`] and [`MARGIN_VALUE`].
+fn sample_box(px: &[[u8; 3]]) -> HsvRange {
     let mut hues: Vec<u8> = px.iter().map(|p| p[0].min(179)).collect();
     hues.sort_unstable();
-    // Drop 1 % at either end of the arc: find the largest gap on the circle.
+    hues.dedup();
+    // The shortest arc that holds every hue: it starts after the largest
+    // gap on the circle.
     let n = hues.len();
-    let (mut gap, mut after) = (0i32, 0usize);
+    let (mut gap, mut after) = (-1i32, 0usize);
     for i in 0..n {
         let next = if i + 1 < n { i32::from(hues[i + 1]) } else { i32::from(hues[0]) + 180 };
         if next - i32::from(hues[i]) > gap {
@@ -240,18 +363,16 @@ fn tight_box(px: &[[u8; 3]]) -> HsvRange {
             after = (i + 1) % n;
         }
     }
-    let trim = n / 100;
-    let lo = hues[(after + trim) % n];
-    let hi = hues[(after + n - 1 - trim) % n];
-    let margin = 4;
-    let h = [((i32::from(lo) - margin).rem_euclid(180)) as u8, ((i32::from(hi) + margin).rem_euclid(180)) as u8];
-    let mut sat: Vec<u8> = px.iter().map(|p| p[1]).collect();
-    let mut val: Vec<u8> = px.iter().map(|p| p[2]).collect();
-    sat.sort_unstable();
-    val.sort_unstable();
-    let s_min = (f64::from(percentile(&sat, 0.02)) * 0.7) as u8;
-    let v_min = (f64::from(percentile(&val, 0.02)) * 0.6) as u8;
-    HsvRange { h, s: [s_min.max(FLOOR), 255], v: [v_min.max(FLOOR), 255] }
+    let lo = hues[after];
+    let hi = hues[(after + n - 1) % n];
+    let mh = i32::from(MARGIN_HUE);
+    let h = [((i32::from(lo) - mh).rem_euclid(180)) as u8, ((i32::from(hi) + mh).rem_euclid(180)) as u8];
+    let range = |k: usize| (px.iter().map(|p| p[k]).min().unwrap_or(0), px.iter().map(|p| p[k]).max().unwrap_or(255));
+    let ((s0, s1), (v0, v1)) = (range(1), range(2));
+    let m = MARGIN_SATURATION;
+    let s = [s0.saturating_sub(m).max(FLOOR), s1.saturating_add(m)];
+    let v = [((f64::from(v0) * (1.0 - MARGIN_VALUE)) as u8).max(FLOOR), (f64::from(v1) * (1.0 + MARGIN_VALUE)).min(255.0) as u8];
+    HsvRange { h, s, v }
 }
 
 impl HsvRange {
@@ -273,9 +394,68 @@ impl HsvRange {
 pub struct Lut {
     table: Vec<u8>,
     names: Vec<String>,
+    /// The HSV value of every cell's centre.
+    hsv: Vec<[u8; 3]>,
+    /// The boxes the table was compiled from.
+    boxes: BTreeMap<String, Vec<HsvRange>>,
+    /// Per cell, the nearest of a chosen set of classes ([`Lut::with_nearest`]).
+    nearest: Vec<u8>,
+}
+
+/// How far an HSV value lies outside a box, in units of about a box's
+/// margin (0 inside), and how far from its middle, as a share of its
+/// half-width, for ties among boxes that hold it.
+fn outside(b: &HsvRange, [h, s, v]: [u8; 3]) -> (f64, f64) {
+    let (h0, h1) = (i32::from(b.h[0]), i32::from(if b.h[1] >= b.h[0] { b.h[1] } else { b.h[1] + 180 }));
+    let mut hh = i32::from(h.min(179));
+    if hh < h0 {
+        hh += 180;
+    }
+    let dh = if hh <= h1 { 0 } else { (hh - h1).min(h0 + 180 - hh) };
+    let off = |x: u8, r: [u8; 2]| f64::from((i32::from(r[0]) - i32::from(x)).max(i32::from(x) - i32::from(r[1])).max(0));
+    let d = f64::from(dh) / 6.0 + off(s, b.s) / 30.0 + off(v, b.v) / 40.0;
+    let mid = f64::from(h0 + h1) / 2.0;
+    let centre = ((f64::from(hh) - mid).abs() / (f64::from(h1 - h0) / 2.0 + 1.0)).min(2.0);
+    (d, centre)
 }
 
 impl Lut {
+    /// This table, with every cell also given the nearest of `classes` (by
+    /// index): the one whose box holds it, the one with the nearest middle
+    /// where several do, or the one it lies nearest outside of, up to
+    /// about a margin away; else background. A pixel inside a
+    /// robot's top that must be one of its identification colours is read
+    /// with it: a dull colour just outside its box, or in the overlap of
+    /// two, goes to the nearer.
+    pub fn with_nearest(mut self, classes: &[u8]) -> Lut {
+        let boxes: Vec<(u8, &HsvRange)> =
+            classes.iter().filter_map(|&c| self.boxes.get(self.name_of(c)).map(|bs| (c, bs))).flat_map(|(c, bs)| bs.iter().map(move |b| (c, b))).collect();
+        self.nearest = self
+            .hsv
+            .iter()
+            .map(|&p| {
+                if p[1] < FLOOR || p[2] < FLOOR {
+                    return ColourClass::Background as u8;
+                }
+                boxes
+                    .iter()
+                    .map(|(c, b)| (outside(b, p), *c))
+                    .filter(|((d, _), _)| *d <= 1.0)
+                    .min_by(|a, b| a.0.0.total_cmp(&b.0.0).then(a.0.1.total_cmp(&b.0.1)).then(a.1.cmp(&b.1)))
+                    .map_or(ColourClass::Background as u8, |(_, c)| c)
+            })
+            .collect();
+        self
+    }
+
+    /// The class of a pixel, and the nearest of the classes
+    /// [`Lut::with_nearest`] chose (background without them).
+    #[inline]
+    pub fn classes_of(&self, b: u8, g: u8, r: u8) -> (u8, u8) {
+        let i = ((b as usize >> 3) << 10) | ((g as usize >> 3) << 5) | (r as usize >> 3);
+        (self.table[i], self.nearest.get(i).copied().unwrap_or(ColourClass::Background as u8))
+    }
+
     /// The index of a class by name.
     pub fn index_of(&self, name: &str) -> Option<u8> {
         self.names.iter().position(|n| n == name).map(|i| i as u8)

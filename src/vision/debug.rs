@@ -4,7 +4,7 @@ use opencv::core::{Mat, Point, Rect, Scalar};
 use opencv::imgproc::{self, LINE_AA};
 use opencv::prelude::*;
 
-use super::geometry::Mapping;
+use crate::camera::geometry::Mapping;
 use super::{Seen, VisionError};
 use crate::msg::v1::{ColourClass, Snapshot};
 
@@ -28,7 +28,29 @@ pub fn overlay(image: &Mat, seen: &Seen, mapping: &Mapping) -> Result<Mat, Visio
         imgproc::rectangle(&mut out, r, colour(b.colour), 1, imgproc::LINE_8, 0)?;
     }
     draw_snapshot(&mut out, &seen.snapshot, mapping)?;
+    draw_reasons(&mut out, seen, mapping)?;
     Ok(out)
+}
+
+/// Every candidate top turned down, as a red ring with the first words of
+/// its reason, and every robot not seen, listed with its reason in the
+/// picture's top left corner.
+fn draw_reasons(img: &mut Mat, seen: &Seen, mapping: &Mapping) -> Result<(), VisionError> {
+    let red = Scalar::new(40.0, 40.0, 255.0, 0.0);
+    let font = imgproc::FONT_HERSHEY_SIMPLEX;
+    for t in &seen.rejected_tops {
+        let Some(p) = t.position else { continue };
+        let (u, v) = mapping.to_pixel(p.x_mm, p.y_mm);
+        let c = Point::new(u.round() as i32, v.round() as i32);
+        imgproc::circle(img, c, 7, red, 1, LINE_AA, 0)?;
+        let short: String = t.reason.split(':').next().unwrap_or("").chars().take(24).collect();
+        imgproc::put_text(img, &short, Point::new(c.x + 8, c.y + 12), font, 0.3, red, 1, LINE_AA, false)?;
+    }
+    for (k, m) in seen.missing.iter().enumerate() {
+        let line: String = format!("{} not seen: {}", m.robot_id, m.reason).chars().take(110).collect();
+        imgproc::put_text(img, &line, Point::new(4, 12 + 11 * k as i32), font, 0.32, red, 1, LINE_AA, false)?;
+    }
+    Ok(())
 }
 
 /// A snapshot drawn on an image through `mapping` (lens included): each of

@@ -1,13 +1,13 @@
 //! The vision stage: pixels in, Snapshot out, on OpenCV. Pure code: images
-//! arrive as messages, calibrations as values.
+//! arrive as messages, calibrations as values; the camera model (where the
+//! field is, what tops look like) comes from [`crate::camera`].
 //!
 //! * [`colour`]: named HSV colour classes compiled into a BGR lookup table.
 //! * [`blobs`]: one-pass segmentation inside the field mask and connected
 //!   regions.
-//! * [`geometry`]: pixels to field millimetres (homography, lens).
-//! * [`tops`]: what each team's robots look like from above, as data.
-//! * [`identify`]: the match function with the black-space check, over
-//!   whatever tops are described.
+//! * [`template`]: identification by each described top as a whole, with
+//!   the black-space check, and the reasons for every top turned down.
+//! * [`identify`]: the rigid fit of patch barycentres that refines a pose.
 //! * [`walls`]: the field corners from the white walls of a picture.
 //! * [`truth`]: a Snapshot from the simulator's ground truth instead.
 
@@ -15,10 +15,8 @@ pub mod blobs;
 pub mod calibration;
 pub mod colour;
 pub mod debug;
-pub mod geometry;
 pub mod identify;
-pub mod jpeg;
-pub mod tops;
+pub mod template;
 pub mod truth;
 pub mod walls;
 
@@ -27,18 +25,22 @@ use opencv::prelude::*;
 
 use crate::field::BALL_RADIUS_MM;
 use crate::msg::foxglove::{CompressedImage, RawImage};
-use crate::msg::v1::{Blob, Blobs, BallDetection, OpponentDetection, Point2, Pose2, RobotDetection, Snapshot, TeamColour};
+use crate::msg::v1::{Blob, Blobs, BallDetection, ColourClass, MissingRobot, OpponentDetection, Point2, Pose2, RejectedTop, RobotDetection, Snapshot, TeamColour};
 use crate::runtime::{Ctx, Current, Stage, StageError};
 use colour::{ColourCalibration, Lut};
-use geometry::{FieldCalibration, Mapping};
-use identify::{identify, FieldBlob, MatchConfig, TeamModel};
-use tops::Tops;
+use crate::camera::geometry::{FieldCalibration, Mapping};
+use crate::camera::image::{decode_image, raw_to_mat};
+use template::{Matched, Reader, TeamTemplate};
+pub use template::MatchConfig;
+use crate::camera::tops::Tops;
 
 /// What can go wrong in vision.
 #[derive(Debug, thiserror::Error)]
 pub enum VisionError {
-    #[error("{file}: colour calibration: {reason}")]
+    #[error("{file}: {reason}")]
     Calibration { file: String, reason: String },
+    #[error(transparent)]
+    Camera(#[from] crate::camera::CameraError),
     #[error("field calibration: {0}")]
     Geometry(String),
     #[error("image: {0}")]
@@ -114,15 +116,14 @@ impl VisionConfig {
 /// pixel off, so that the floor beyond the walls stays out.
 pub const MASK_MARGIN_MM: f64 = 30.0;
 
-/// Compiled vision: the lookup table, the mapping, our robots' model, the
-/// blob size limits and the field mask.
+/// Compiled vision: the lookup table, the mapping, both teams' templates,
+/// the blob size limits and the field mask.
 pub struct Vision {
     cfg: VisionConfig,
     lut: Lut,
     mapping: Mapping,
-    ours: TeamModel,
-    /// Their team patch's class.
-    theirs: u8,
+    ours: TeamTemplate,
+    theirs: TeamTemplate,
     ball: u8,
     /// The ball's expected area, px.
     ball_px: f64,
@@ -131,8 +132,6 @@ pub struct Vision {
     limits: Vec<Option<(f64, f64)>>,
     /// Per image row, the pixels inside the field mask.
     spans: Vec<(u32, u32)>,
-    /// Our patches all lie within this of the robot's centre, mm.
-    own_top_mm: f64,
     /// Height above the floor per class index, mm: a top's for patch
     /// classes, the ball's centre for the ball.
     heights: Vec<f64>,
@@ -146,6 +145,10 @@ pub struct Seen {
     pub rejected: Rejected,
     /// The opponents the vision description expects.
     pub expected_opponents: u32,
+    /// Candidate tops turned down, and why.
+    pub rejected_tops: Vec<RejectedTop>,
+    /// Our robots not seen, and why.
+    pub missing: Vec<MissingRobot>,
 }
 
 /// Blobs inside the field mask that vision dropped, by reason.
@@ -167,8 +170,30 @@ impl Seen {
             rejected_large: self.rejected.too_large,
             rejected_unused_class: self.rejected.unused_class,
             expected_opponents: self.expected_opponents,
+            rejected_tops: self.rejected_tops.clone(),
+            missing_robots: self.missing.clone(),
         }
     }
+}
+
+/// A candidate top: a blob of a team's colour, where its team patch's
+/// barycentre is on the field, and the template's verdict.
+struct Candidate {
+    blob: usize,
+    field: (f64, f64),
+    matched: Option<Matched>,
+    verdict: Result<(), String>,
+    /// Tried away from its blob's barycentre (a blob of two team
+    /// patches): its blob's own size says nothing of its patch's.
+    shifted: bool,
+}
+
+/// The probe spacing and edge clearance of the templates at a field scale
+/// of `px_per_mm`: a probe about every 0.8 px, each 0.9 px from any edge
+/// (at most 3.5 mm, so that small patches keep probes on a fine camera).
+fn probe_spacing(px_per_mm: f64) -> (f64, f64) {
+    let px = 1.0 / px_per_mm.max(1e-6);
+    ((0.8 * px).clamp(1.5, 4.0), (0.9 * px).clamp(1.0, 3.5))
 }
 
 impl Vision {
@@ -176,6 +201,7 @@ impl Vision {
         let lut = cfg.colours.lut()?;
         let mapping = cfg.field.mapping()?;
         cfg.tops.check("the vision description")?;
+        cfg.matching.check().map_err(|reason| VisionError::Calibration { file: "the vision description".to_owned(), reason })?;
         // A class's index, if the calibration gives it boxes.
         let class = |n: &str| lut.index_of(n).filter(|_| cfg.colours.classes.contains_key(n));
         for (name, by) in cfg.needed_classes() {
@@ -186,31 +212,46 @@ impl Vision {
         // Every needed class is there now.
         let (our_team, their_team) = cfg.team_classes();
         let index = |n: &str| class(n).unwrap_or_default();
-        let ours = TeamModel::compile(&cfg.tops.ours, index(our_team), class).map_err(|e| VisionError::Geometry(format!("ours: {e}")))?;
-        let (theirs, ball) = (index(their_team), index("ball"));
-        // Per class index: the expected areas in pixels at the scale of the
-        // field centre (of the ball, and of every patch either team's tops
-        // describe), and the height above the floor.
         let s = mapping.scale_at(0.0, 0.0);
+        let (probe_mm, clearance_mm) = probe_spacing(s);
+        let ours = TeamTemplate::compile(&cfg.tops.ours, index(our_team), class, false, probe_mm, clearance_mm)
+            .map_err(|e| VisionError::Geometry(format!("ours: {e}")))?;
+        // Their identification colours need not be calibrated: their
+        // template matches their team patch's shape alone.
+        let theirs = TeamTemplate::compile(&cfg.tops.theirs, index(their_team), |n| Some(class(n).unwrap_or(template::NOT_TEAM)), true, probe_mm, clearance_mm)
+            .map_err(|e| VisionError::Geometry(format!("theirs: {e}")))?;
+        let ball = index("ball");
+        // Inside a top, a pixel where an identification patch lies is read
+        // as the nearest of our identification colours.
+        let mut id_classes: Vec<u8> = ours.robots.iter().flat_map(|r| r.slots.iter().map(|s| s.0)).collect();
+        id_classes.sort_unstable();
+        id_classes.dedup();
+        let lut = lut.with_nearest(&id_classes);
+        // Per class index: the expected areas in pixels at the scale of the
+        // field centre (of the ball, of both team patches and of every
+        // identification patch as the templates show them), and the height
+        // above the floor.
         let px = |mm2: f64| mm2 * s * s;
         let ball_px = px(std::f64::consts::PI * BALL_RADIUS_MM * BALL_RADIUS_MM);
         let mut areas: Vec<Option<(f64, f64)>> = vec![None; 256];
         let mut heights = vec![0.0; 256];
-        for (tops, team) in [(&cfg.tops.theirs, their_team), (&cfg.tops.ours, our_team)] {
-            for (name, p) in tops.all_patches(team) {
-                if let Some(c) = class(name).map(usize::from) {
-                    let a = px(p.area_mm2());
-                    areas[c] = Some(areas[c].map_or((a, a), |(lo, hi)| (lo.min(a), hi.max(a))));
-                    heights[c] = tops.height_mm;
-                }
+        let mut grow = |c: u8, a: f64, height: f64| {
+            let c = usize::from(c);
+            areas[c] = Some(areas[c].map_or((a, a), |(lo, hi)| (lo.min(a), hi.max(a))));
+            heights[c] = height;
+        };
+        grow(theirs.team, px(theirs.team_area_mm2), cfg.tops.theirs.height_mm);
+        for r in &ours.robots {
+            for (c, _, area) in &r.slots {
+                grow(*c, px(*area), cfg.tops.ours.height_mm);
             }
         }
+        grow(ours.team, px(ours.team_area_mm2), cfg.tops.ours.height_mm);
         areas[usize::from(ball)] = Some((ball_px, ball_px));
         heights[usize::from(ball)] = BALL_RADIUS_MM;
         let limits = areas.into_iter().map(|a| a.map(|(lo, hi)| (cfg.sizes.min_share * lo, cfg.sizes.max_share * hi))).collect();
         let spans = field_spans(&mapping, &cfg.field, cfg.tops.ours.height_mm.max(cfg.tops.theirs.height_mm))?;
-        let own_top_mm = cfg.tops.ours.all_patches(our_team).map(|(_, p)| p.centre().0.hypot(p.centre().1)).fold(0.0, f64::max) + 10.0;
-        Ok(Vision { cfg, lut, mapping, ours, theirs, ball, ball_px, limits, spans, own_top_mm, heights })
+        Ok(Vision { cfg, lut, mapping, ours, theirs, ball, ball_px, limits, spans, heights })
     }
 
     pub fn mapping(&self) -> &Mapping {
@@ -220,6 +261,11 @@ impl Vision {
     /// Per image row, the pixels `[x0, x1)` vision reads.
     pub fn field_spans(&self) -> &[(u32, u32)] {
         &self.spans
+    }
+
+    /// The colour lookup table.
+    pub fn lut(&self) -> &Lut {
+        &self.lut
     }
 
     /// Run vision on a BGR image.
@@ -246,14 +292,26 @@ impl Vision {
         let found = blobs::find_blobs(bytes, w, h, step, &self.lut, Some(&self.spans));
 
         let mut rejected = Rejected::default();
+        let mut dropped_team = [(0u32, 0u32); 2];
         let sized: Vec<&blobs::PixelBlob> = found
             .iter()
             .filter(|b| {
                 let area = f64::from(b.area);
+                let team = [self.ours.team, self.theirs.team].iter().position(|&c| c == b.class);
                 match self.limits.get(usize::from(b.class)).copied().flatten() {
                     None => rejected.unused_class += 1,
-                    Some((lo, _)) if area < lo => rejected.too_small += 1,
-                    Some((_, hi)) if area > hi => rejected.too_large += 1,
+                    Some((lo, _)) if area < lo => {
+                        rejected.too_small += 1;
+                        if let Some(t) = team {
+                            dropped_team[t].0 += 1;
+                        }
+                    }
+                    Some((_, hi)) if area > hi => {
+                        rejected.too_large += 1;
+                        if let Some(t) = team {
+                            dropped_team[t].1 += 1;
+                        }
+                    }
                     Some(_) => return true,
                 }
                 false
@@ -265,13 +323,56 @@ impl Vision {
             let h = self.heights.get(usize::from(b.class)).copied().unwrap_or(0.0);
             *f = self.mapping.lift(f.0, f.1, h);
         }
-        let field_blobs: Vec<FieldBlob> = sized
-            .iter()
-            .zip(&field)
-            .map(|(b, f)| FieldBlob { class: b.class, x_mm: f.0, y_mm: f.1, area_px: b.area })
-            .collect();
-        let identified = identify(&field_blobs, &self.ours, &self.cfg.matching);
-        let robots = self
+        let class_at = |u: i32, v: i32| -> (u8, u8) {
+            if u < 0 || v < 0 || u as usize >= w || v as usize >= h {
+                return (ColourClass::Background as u8, ColourClass::Background as u8);
+            }
+            let i = v as usize * step + 3 * u as usize;
+            self.lut.classes_of(bytes[i], bytes[i + 1], bytes[i + 2])
+        };
+        let mut ours: Vec<Candidate> = Vec::new();
+        let mut theirs: Vec<Candidate> = Vec::new();
+        for (i, b) in sized.iter().enumerate() {
+            let (template, out, opponent, height) = if b.class == self.ours.team {
+                (&self.ours, &mut ours, false, self.cfg.tops.ours.height_mm)
+            } else if b.class == self.theirs.team {
+                (&self.theirs, &mut theirs, true, self.cfg.tops.theirs.height_mm)
+            } else {
+                continue;
+            };
+            let jacobian = self.jacobian(field[i], height);
+            // A blob of two team patches grown together (two robots back
+            // to back) is tried at eight more places around its middle,
+            // half a team patch apart: each robot's own patch lies under
+            // one of them.
+            let px_per_mm2 = (jacobian[0][0] * jacobian[1][1] - jacobian[0][1] * jacobian[1][0]).abs();
+            let expected_px = template.team_area_mm2 * px_per_mm2;
+            let a = 0.5 * expected_px.sqrt();
+            let anchors: &[(f64, f64)] = if f64::from(b.area) > 1.6 * expected_px {
+                &[(0.0, 0.0), (-1.0, -1.0), (0.0, -1.0), (1.0, -1.0), (-1.0, 0.0), (1.0, 0.0), (-1.0, 1.0), (0.0, 1.0), (1.0, 1.0)]
+            } else {
+                &[(0.0, 0.0)]
+            };
+            for &(du, dv) in anchors {
+                let origin = (b.cx + a * du, b.cy + a * dv);
+                let at = if (du, dv) == (0.0, 0.0) {
+                    field[i]
+                } else {
+                    let f = self.mapping.to_field(&[origin])?[0];
+                    self.mapping.lift(f.0, f.1, height)
+                };
+                let reader = Reader { origin_px: origin, jacobian, class_at: &class_at };
+                let matched = template::match_top(template, &reader, &colour::FORMS_BLOBS, !opponent, &self.cfg.matching);
+                let verdict = match &matched {
+                    Some(m) => template::verdict(template, m, &self.cfg.matching, opponent, &|c| self.lut.name_of(c).to_owned()),
+                    None => Err("the template has no probes".to_owned()),
+                };
+                out.push(Candidate { blob: i, field: at, matched, verdict, shifted: (du, dv) != (0.0, 0.0) });
+            }
+        }
+        let mut rejected_tops = Vec::new();
+        let identified = self.assign_ours(&mut ours, &sized, &field, &mut rejected_tops);
+        let robots: Vec<RobotDetection> = self
             .ours
             .robots
             .iter()
@@ -281,19 +382,16 @@ impl Vision {
                     robot_id: id,
                     seen: true,
                     pose: Some(Pose2 { x_mm: r.x_mm, y_mm: r.y_mm, theta_rad: r.theta_rad }),
-                    confidence: (-r.error_mm / 3.0).exp(),
+                    confidence: r.score.clamp(0.0, 1.0),
                     match_error_mm: r.error_mm,
                 },
                 None => RobotDetection { robot_id: id, seen: false, ..Default::default() },
             })
             .collect();
-        let skip = [self.ball, self.ours.team, self.theirs];
-        let reach = 0.8 * self.cfg.tops.theirs.size_mm;
-        let opponents = opponent_tops(&field_blobs, self.theirs, &skip, &identified, reach, self.own_top_mm)
-            .into_iter()
-            .map(|(x, y, area)| OpponentDetection { position: Some(Point2 { x_mm: x, y_mm: y }), area_px: area })
-            .collect();
-        let ball = self.choose_ball(&sized, &field, ball_near).map(|i| Point2 { x_mm: field[i].0, y_mm: field[i].1 });
+        let missing = self.missing_reasons(&robots, &ours, dropped_team[0]);
+        let opponents = self.assign_theirs(&theirs, &sized, &mut rejected_tops);
+        let main_class = |u: i32, v: i32| class_at(u, v).0;
+        let ball = self.choose_ball(&sized, &field, ball_near, &main_class, bytes, step, w, h).map(|i| Point2 { x_mm: field[i].0, y_mm: field[i].1 });
         let blobs = sized
             .iter()
             .zip(&field)
@@ -318,10 +416,195 @@ impl Vision {
                 ball: Some(BallDetection { seen: ball.is_some(), position: ball }),
                 opponents,
                 our_colour: self.cfg.our_colour as i32,
+                expected_opponents: self.expected_opponents(),
             },
             rejected,
             expected_opponents: self.expected_opponents(),
+            rejected_tops,
+            missing,
         })
+    }
+
+    /// d(pixel) / d(field mm) near `at` for a point `height_mm` above the
+    /// floor, lens and parallax included.
+    fn jacobian(&self, at: (f64, f64), height_mm: f64) -> [[f64; 2]; 2] {
+        let pixel = |x: f64, y: f64| {
+            let (gx, gy) = self.mapping.ground(x, y, height_mm);
+            self.mapping.to_pixel(gx, gy)
+        };
+        let o = pixel(at.0, at.1);
+        let dx = pixel(at.0 + 1.0, at.1);
+        let dy = pixel(at.0, at.1 + 1.0);
+        [[dx.0 - o.0, dy.0 - o.0], [dx.1 - o.1, dy.1 - o.1]]
+    }
+
+    /// Our robots from the candidates: the best scores first, each id and
+    /// each blob once; the poses refined by a rigid fit of the
+    /// identification blobs where they fit.
+    fn assign_ours(&self, candidates: &mut [Candidate], blobs: &[&blobs::PixelBlob], field: &[(f64, f64)], rejected: &mut Vec<RejectedTop>) -> Vec<Identified> {
+        let mut order: Vec<usize> = (0..candidates.len()).collect();
+        let score = |c: &Candidate| c.matched.as_ref().map_or(f64::NEG_INFINITY, |m| m.score);
+        order.sort_by(|&a, &b| score(&candidates[b]).total_cmp(&score(&candidates[a])).then(candidates[a].blob.cmp(&candidates[b].blob)));
+        let mut taken: Vec<Option<f64>> = vec![None; self.ours.robots.len()];
+        let mut out = Vec::new();
+        for i in order {
+            let c = &mut candidates[i];
+            if let (Ok(()), Some(m)) = (&c.verdict, &c.matched)
+                && let Some(better) = taken[m.robot]
+            {
+                c.verdict = Err(format!("id {} already taken by a better match (scoring {better:.2})", self.ours.robots[m.robot].id));
+            }
+            let (Ok(()), Some(m)) = (&c.verdict, &c.matched) else {
+                rejected.push(RejectedTop {
+                    team: "ours".to_owned(),
+                    position: Some(Point2 { x_mm: c.field.0, y_mm: c.field.1 }),
+                    reason: c.verdict.clone().err().unwrap_or_default(),
+                    score: score(c).max(-9.99),
+                });
+                continue;
+            };
+            let pose = if c.shifted { self.pose_of_template(c.field, m) } else { self.pose_of(c.field, m, blobs, field, c.blob) };
+            if out.iter().any(|o: &Identified| (o.x_mm - pose.x_mm).hypot(o.y_mm - pose.y_mm) < 0.6 * self.ours.size_mm) {
+                rejected.push(RejectedTop {
+                    team: "ours".to_owned(),
+                    position: Some(Point2 { x_mm: c.field.0, y_mm: c.field.1 }),
+                    reason: "part of a better-matching robot's top".to_owned(),
+                    score: score(c).max(-9.99),
+                });
+                continue;
+            }
+            taken[m.robot] = Some(m.score);
+            out.push(pose);
+        }
+        out.sort_by_key(|r| r.robot_id);
+        out
+    }
+
+    /// A matched robot's pose: where the template put it, refined by a
+    /// rigid fit of the team blob and the identification blobs that lie
+    /// where the template expects them, when that fit is close.
+    /// A matched robot's pose where the template put it.
+    fn pose_of_template(&self, team_at: (f64, f64), m: &Matched) -> Identified {
+        let (tx, ty) = self.ours.team_centre;
+        let (s, c) = m.theta_rad.sin_cos();
+        Identified {
+            robot_id: self.ours.robots[m.robot].id,
+            x_mm: team_at.0 - (c * tx - s * ty),
+            y_mm: team_at.1 - (s * tx + c * ty),
+            theta_rad: m.theta_rad,
+            error_mm: 0.0,
+            score: m.score,
+        }
+    }
+
+    fn pose_of(&self, team_at: (f64, f64), m: &Matched, blobs: &[&blobs::PixelBlob], field: &[(f64, f64)], team_blob: usize) -> Identified {
+        let r = &self.ours.robots[m.robot];
+        let (tx, ty) = self.ours.team_centre;
+        // The template's pose, refined by a rigid fit of the patches'
+        // barycentres where every blob it takes is its patch's size against
+        // the team blob's: the barycentres of clean blobs place a top to a
+        // fraction of a pixel, but a blob that a neighbouring colour bled
+        // into (a patch with no black around it, a robot's coloured side)
+        // or that lost its dim edge is out of proportion, and its barycentre
+        // would turn the whole top.
+        let team_px = f64::from(blobs[team_blob].area);
+        let clean = |area_px: u32, area_mm2: f64| {
+            let ratio = (f64::from(area_px) / team_px) / (area_mm2 / self.ours.team_area_mm2).max(1e-9);
+            (0.75..=1.33).contains(&ratio)
+        };
+        let template = self.pose_of_template(team_at, m);
+        let (s, c) = m.theta_rad.sin_cos();
+        let mut model = vec![(0.0, 0.0)];
+        let mut observed = vec![team_at];
+        for (class, (sx, sy), area) in &r.slots {
+            let want = (team_at.0 + c * sx - s * sy, team_at.1 + s * sx + c * sy);
+            let reach = (0.5 * area.sqrt()).max(6.0);
+            let near = (0..blobs.len())
+                .filter(|&i| blobs[i].class == *class)
+                .map(|i| ((field[i].0 - want.0).hypot(field[i].1 - want.1), i))
+                .filter(|(d, _)| *d < reach)
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            match near {
+                Some((_, i)) if clean(blobs[i].area, *area) => {
+                    model.push((*sx, *sy));
+                    observed.push(field[i]);
+                }
+                _ => return template,
+            }
+        }
+        if model.len() < 2 {
+            return template;
+        }
+        let (theta, (ox, oy), error) = identify::rigid_fit(&model, &observed);
+        if error > self.cfg.matching.max_error_mm || crate::geom::wrap_angle(theta - m.theta_rad).abs() > 0.15 {
+            return template;
+        }
+        // The fit maps the team barycentre's frame onto the field.
+        let (s, c) = theta.sin_cos();
+        let at = (ox - (c * tx - s * ty), oy - (s * tx + c * ty));
+        Identified { robot_id: r.id, x_mm: at.0, y_mm: at.1, theta_rad: crate::geom::wrap_angle(theta), error_mm: error, score: m.score }
+    }
+
+    /// Why each of our robots not seen was not: the reason its best
+    /// candidate was turned down, or that there was no team patch.
+    fn missing_reasons(&self, robots: &[RobotDetection], candidates: &[Candidate], (small, large): (u32, u32)) -> Vec<MissingRobot> {
+        let team = self.lut.name_of(self.ours.team);
+        robots
+            .iter()
+            .filter(|r| !r.seen)
+            .map(|r| {
+                let k = self.ours.robots.iter().position(|t| t.id == r.robot_id).unwrap_or(0);
+                let best = candidates
+                    .iter()
+                    .filter(|c| c.verdict.is_err())
+                    .filter_map(|c| c.matched.as_ref().map(|m| (m.scores.get(k).copied().unwrap_or(f64::NEG_INFINITY), c)))
+                    .filter(|(s, _)| *s > 0.2)
+                    .max_by(|a, b| a.0.total_cmp(&b.0));
+                let reason = match best {
+                    Some((_, c)) => format!("its best candidate, at ({:.0}, {:.0}) mm: {}", c.field.0, c.field.1, c.verdict.clone().err().unwrap_or_default()),
+                    None if small + large > 0 => format!("no team patch: {small} blobs of class {team} too small and {large} too large for one"),
+                    None => format!("no team patch (class {team}) inside the field that is not another robot's"),
+                };
+                MissingRobot { robot_id: r.robot_id, reason }
+            })
+            .collect()
+    }
+
+    /// The opponents: candidates whose team patch's shape matched, the best
+    /// first, none within a robot's size of a better one, at most as many
+    /// as described.
+    fn assign_theirs(&self, candidates: &[Candidate], blobs: &[&blobs::PixelBlob], rejected: &mut Vec<RejectedTop>) -> Vec<OpponentDetection> {
+        let score = |c: &Candidate| c.matched.as_ref().map_or(f64::NEG_INFINITY, |m| m.score);
+        let mut order: Vec<usize> = (0..candidates.len()).collect();
+        order.sort_by(|&a, &b| score(&candidates[b]).total_cmp(&score(&candidates[a])).then(candidates[a].blob.cmp(&candidates[b].blob)));
+        let limit = self.expected_opponents() as usize;
+        let (tx, ty) = self.theirs.team_centre;
+        let mut out: Vec<(f64, f64, f64)> = Vec::new();
+        for i in order {
+            let c = &candidates[i];
+            let centre = c.matched.as_ref().map_or(c.field, |m| {
+                let (s, k) = m.theta_rad.sin_cos();
+                (c.field.0 - (k * tx - s * ty), c.field.1 - (s * tx + k * ty))
+            });
+            let reason = match &c.verdict {
+                Err(e) => Some(e.clone()),
+                Ok(()) if out.iter().any(|o| (o.0 - centre.0).hypot(o.1 - centre.1) < 0.7 * self.theirs.size_mm) => {
+                    Some("part of a better-matching opponent's top".to_owned())
+                }
+                Ok(()) if out.len() >= limit => Some(format!("more than the {limit} opponents described; the better-matching ones are kept")),
+                Ok(()) => None,
+            };
+            match reason {
+                Some(reason) => rejected.push(RejectedTop {
+                    team: "theirs".to_owned(),
+                    position: Some(Point2 { x_mm: c.field.0, y_mm: c.field.1 }),
+                    reason,
+                    score: score(c).max(-9.99),
+                }),
+                None => out.push((centre.0, centre.1, f64::from(blobs[c.blob].area))),
+            }
+        }
+        out.into_iter().map(|(x, y, area)| OpponentDetection { position: Some(Point2 { x_mm: x, y_mm: y }), area_px: area }).collect()
     }
 
     /// The opponents the description expects: as many as it lists, or as
@@ -333,8 +616,20 @@ impl Vision {
 
     /// The ball among the ball-coloured blobs: the one closest to the
     /// ball's expected size and round shape, and near where it was last
-    /// seen. Returns its index in `blobs`.
-    fn choose_ball(&self, blobs: &[&blobs::PixelBlob], field: &[(f64, f64)], near: Option<(f64, f64)>) -> Option<usize> {
+    /// seen, that stands out from the floor around it. Returns its index in
+    /// `blobs`.
+    #[allow(clippy::too_many_arguments)]
+    fn choose_ball(
+        &self,
+        blobs: &[&blobs::PixelBlob],
+        field: &[(f64, f64)],
+        near: Option<(f64, f64)>,
+        class_at: &dyn Fn(i32, i32) -> u8,
+        bytes: &[u8],
+        step: usize,
+        w: usize,
+        h: usize,
+    ) -> Option<usize> {
         /// Distance from the last position that costs as much as being
         /// twice the expected size.
         const NEAR_MM: f64 = 400.0;
@@ -352,12 +647,86 @@ impl Vision {
             let distance = near.map_or(0.0, |(x, y)| (field[i].0 - x).hypot(field[i].1 - y) / NEAR_MM * std::f64::consts::LN_2);
             (aspect >= MIN_ASPECT).then_some(size + shape + distance)
         };
+        let pixel = |u: i32, v: i32| -> Option<[u8; 3]> {
+            (u >= 0 && v >= 0 && (u as usize) < w && (v as usize) < h).then(|| {
+                let i = v as usize * step + 3 * u as usize;
+                [bytes[i], bytes[i + 1], bytes[i + 2]]
+            })
+        };
+        let stands_out = |i: usize| {
+            let b = blobs[i];
+            let r = (self.ball_px / std::f64::consts::PI).sqrt();
+            stands_out(b, r, &pixel, class_at, self.ball)
+        };
         (0..blobs.len())
             .filter(|&i| blobs[i].class == self.ball)
             .filter_map(|i| cost(i).map(|c| (c, i)))
+            .filter(|&(_, i)| stands_out(i))
             .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
             .map(|(_, i)| i)
     }
+}
+
+/// One of our robots, found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Identified {
+    pub robot_id: u32,
+    pub x_mm: f64,
+    pub y_mm: f64,
+    pub theta_rad: f64,
+    /// RMS residual of the blob fit that refined the pose, mm (0 when the
+    /// template's pose stands).
+    pub error_mm: f64,
+    /// The template's score.
+    pub score: f64,
+}
+
+/// HSV of a BGR pixel in OpenCV's units (h 0-179, s and v 0-255).
+pub fn hsv_of([b, g, r]: [u8; 3]) -> (f64, f64, f64) {
+    let (b, g, r) = (f64::from(b), f64::from(g), f64::from(r));
+    let v = b.max(g).max(r);
+    let min = b.min(g).min(r);
+    let s = if v > 0.0 { 255.0 * (v - min) / v } else { 0.0 };
+    let d = (v - min).max(1e-9);
+    let h = if v == r {
+        60.0 * (g - b) / d
+    } else if v == g {
+        120.0 + 60.0 * (b - r) / d
+    } else {
+        240.0 + 60.0 * (r - g) / d
+    };
+    (h.rem_euclid(360.0) / 2.0, s, v)
+}
+
+/// Whether a ball-coloured blob stands out from what lies around it, as a
+/// ball on a floor does and a patch of lit floor does not: the ring of
+/// pixels at 1.8 ball radii (`radius_px`) around it is mostly not of the
+/// ball's class, and is darker, less saturated or of another hue than the
+/// blob's middle.
+fn stands_out(b: &blobs::PixelBlob, radius_px: f64, pixel: &dyn Fn(i32, i32) -> Option<[u8; 3]>, class_at: &dyn Fn(i32, i32) -> u8, ball: u8) -> bool {
+    let (cx, cy) = (b.cx, b.cy);
+    let Some(centre) = pixel(cx.round() as i32, cy.round() as i32) else { return false };
+    let (hc, sc, vc) = hsv_of(centre);
+    let reach = 1.8 * radius_px.max(f64::from(b.max_x - b.min_x).max(f64::from(b.max_y - b.min_y)) / 2.0);
+    let (mut ball_like, mut contrast, mut n) = (0, 0, 0);
+    for k in 0..16 {
+        let a = f64::from(k) * std::f64::consts::TAU / 16.0;
+        let (u, v) = ((cx + reach * a.cos()).round() as i32, (cy + reach * a.sin()).round() as i32);
+        let Some(p) = pixel(u, v) else { continue };
+        n += 1;
+        if class_at(u, v) == ball {
+            ball_like += 1;
+        }
+        let (hr, sr, vr) = hsv_of(p);
+        let hue_apart = {
+            let d = (hr - hc).abs();
+            d.min(180.0 - d)
+        };
+        if vr < 0.7 * vc || sr < 0.6 * sc || hue_apart > 12.0 {
+            contrast += 1;
+        }
+    }
+    n > 0 && ball_like * 4 <= n && contrast * 4 >= n * 3
 }
 
 /// The field mask: per image row, the pixels inside the walls and goals
@@ -394,76 +763,6 @@ fn field_spans(mapping: &Mapping, field: &FieldCalibration, top_mm: f64) -> Resu
             }
         })
         .collect())
-}
-
-/// Opponents, found by their team patch. Where their team patch sits on
-/// their top we may not know, so each one is placed at the area-weighted
-/// centroid of its whole coloured top: its team patch and every other patch
-/// within `reach_mm` of it (not of a class in `skip`), nearer to it than to
-/// another opponent's, and not within `own_top_mm` of one of our identified
-/// robots. Returns (x, y, area in pixels) per opponent.
-pub fn opponent_tops(blobs: &[FieldBlob], opponent: u8, skip: &[u8], ours: &[identify::Identified], reach_mm: f64, own_top_mm: f64) -> Vec<(f64, f64, f64)> {
-    let teams: Vec<&FieldBlob> = blobs.iter().filter(|b| b.class == opponent).collect();
-    let mut sums: Vec<(f64, f64, f64)> =
-        teams.iter().map(|b| (b.x_mm * f64::from(b.area_px), b.y_mm * f64::from(b.area_px), f64::from(b.area_px))).collect();
-    let dist = |a: &FieldBlob, b: &FieldBlob| (a.x_mm - b.x_mm).hypot(a.y_mm - b.y_mm);
-    for b in blobs.iter().filter(|b| b.class != opponent && !skip.contains(&b.class)) {
-        if ours.iter().any(|r| (r.x_mm - b.x_mm).hypot(r.y_mm - b.y_mm) < own_top_mm) {
-            continue;
-        }
-        let nearest = teams.iter().enumerate().map(|(i, t)| (dist(t, b), i)).min_by(|x, y| x.0.total_cmp(&y.0));
-        if let Some((d, i)) = nearest
-            && d < reach_mm
-        {
-            let w = f64::from(b.area_px);
-            sums[i].0 += b.x_mm * w;
-            sums[i].1 += b.y_mm * w;
-            sums[i].2 += w;
-        }
-    }
-    teams.iter().zip(sums).map(|(t, (x, y, w))| (x / w, y / w, f64::from(t.area_px))).collect()
-}
-
-/// Colour, and no EXIF orientation: camera frames are never rotated.
-pub const IMREAD_FLAGS: i32 = opencv::imgcodecs::IMREAD_COLOR | opencv::imgcodecs::IMREAD_IGNORE_ORIENTATION;
-
-/// Decode an encoded image to BGR: JPEG through TurboJPEG, anything else
-/// (PNG, ...) through OpenCV.
-pub fn decode_image(data: &[u8]) -> Result<Mat, VisionError> {
-    if data.is_empty() {
-        return Err(VisionError::Image("the file is empty (0 bytes)".to_owned()));
-    }
-    if data.starts_with(&[0xFF, 0xD8]) {
-        return jpeg::decode(data).map_err(|e| VisionError::Image(format!("{} bytes do not decode as an image: {e}", data.len())));
-    }
-    // A PNG states its size in its IHDR chunk: refuse a huge one before
-    // OpenCV allocates it.
-    if data.starts_with(b"\x89PNG\r\n\x1a\n")
-        && let Some(ihdr) = data.get(16..24)
-    {
-        let side = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]) as usize;
-        jpeg::check_size(side(&ihdr[..4]), side(&ihdr[4..]))?;
-    }
-    let buf = Vector::<u8>::from_slice(data);
-    let mat = opencv::imgcodecs::imdecode(&buf, IMREAD_FLAGS)?;
-    if mat.empty() {
-        return Err(VisionError::Image(format!("{} bytes do not decode as an image", data.len())));
-    }
-    Ok(mat)
-}
-
-/// A raw image message as a BGR Mat.
-pub fn raw_to_mat(raw: &RawImage) -> Result<Mat, VisionError> {
-    let (w, h) = (raw.width as i32, raw.height as i32);
-    if raw.encoding != "bgr8" || raw.data.len() != (raw.step as usize) * (raw.height as usize) || (raw.step as usize) < 3 * raw.width as usize {
-        return Err(VisionError::Image(format!(
-            "raw image {}x{} {:?} with {} bytes (step {}) is not a bgr8 image",
-            raw.width, raw.height, raw.encoding, raw.data.len(), raw.step
-        )));
-    }
-    let flat = Mat::from_slice(&raw.data)?;
-    let shaped = flat.reshape_nd(3, &[h, w])?;
-    Ok(shaped.try_clone()?)
 }
 
 /// The stage: `/camera/image` in, `/vision/blobs` and `/vision/snapshot` out.

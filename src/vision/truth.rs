@@ -29,7 +29,7 @@ impl Stage for TruthVision {
             })
             .collect();
         robots.sort_by_key(|r| r.robot_id);
-        let opponents = truth
+        let opponents: Vec<OpponentDetection> = truth
             .robots
             .iter()
             .filter(|r| r.team != self.team as i32)
@@ -41,6 +41,7 @@ impl Stage for TruthVision {
             header: ctx.header(),
             robots,
             ball: Some(BallDetection { seen: ball.is_some(), position: ball }),
+            expected_opponents: truth.robots.iter().filter(|r| r.team != self.team as i32).count() as u32,
             opponents,
             our_colour: self.colour as i32,
         })

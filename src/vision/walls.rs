@@ -4,9 +4,11 @@
 //! short walls, so the corners are not in the picture: each long stretch of
 //! wall is fitted with a line, and the corners are where the lines meet.
 //!
-//! 1. White is low saturation and high value: above 55 % of the 99th
-//!    percentile of the value of the picture's grey pixels, so a dim hall
-//!    still has white walls.
+//! 1. White is low saturation and bright against its surroundings: a
+//!    morphological top-hat of the value, so a dim hall, daylight on one
+//!    side and lamps mirrored in the floor still leave white walls white;
+//!    the saturation bound follows the walls' own (beige under yellow
+//!    lamps).
 //! 2. The walls, with the lines that touch them, are the white region whose
 //!    bounding box is largest; the floor beyond the walls (wood, clothes)
 //!    is not white, and white things beyond the walls are smaller.
@@ -25,20 +27,52 @@ use opencv::core::{Mat, Point2f, Vec4f, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::geometry::Lens;
+use crate::camera::geometry::Lens;
 use super::VisionError;
 
 /// The field found in a picture.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FoundField {
     /// Top left, top right, bottom right, bottom left, as
-    /// [`super::geometry::FieldCalibration::corners_px`] has them.
+    /// [`crate::camera::geometry::FieldCalibration::corners_px`] has them.
     pub corners_px: [[f64; 2]; 4],
     /// Per wall (top, right, bottom, left): points fitted and their RMS
     /// distance from the line, px.
     pub walls: [(usize, f64); 4],
     /// The fitted lens, when asked for and the walls bend.
     pub lens: Option<Lens>,
+    /// The lens fit ran to an end of its search range (k1 from -0.5 to
+    /// +0.2): the walls were not what bent, and the lens was not taken.
+    pub lens_at_edge: Option<f64>,
+}
+
+/// A wall's line may miss its points by this much (RMS, pixels) in a
+/// 640-pixel-wide picture, in proportion at other widths; a worse fit is
+/// not a wall.
+pub const MAX_WALL_RMS_PX_AT_640: f64 = 2.5;
+
+/// The least share of the picture the field may cover: a field smaller is
+/// something else found (a dim picture's lines, one wall).
+pub const MIN_FIELD_SHARE: f64 = 1.0 / 3.0;
+
+impl FoundField {
+    /// Whether this is a field a calibration may take, for a `w` x `h`
+    /// picture: large enough and with walls that fit their lines.
+    pub fn judge(&self, w: u32, h: u32) -> Result<(), String> {
+        let c = &self.corners_px;
+        let area = (0..4).map(|i| c[i][0] * c[(i + 1) % 4][1] - c[(i + 1) % 4][0] * c[i][1]).sum::<f64>().abs() / 2.0;
+        let share = area / (f64::from(w) * f64::from(h));
+        if share < MIN_FIELD_SHARE {
+            return Err(format!("the field found covers {:.0} % of the picture, less than a third; is the whole field in view and lit?", share * 100.0));
+        }
+        let bound = MAX_WALL_RMS_PX_AT_640 * f64::from(w) / 640.0;
+        for (name, (n, rms)) in WALLS.iter().zip(self.walls) {
+            if rms > bound {
+                return Err(format!("the {name} wall's {n} points miss their line by {rms:.1} px (RMS), more than {bound:.1} px: that is not a straight wall"));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// The names of the walls, in [`FoundField::walls`] order.
@@ -84,6 +118,47 @@ fn fit_walls(walls: &[Vec<(f64, f64, i32)>; 4], lens: Option<&Lens>) -> Result<(
     Ok((lines, fitted))
 }
 
+/// The walls' and lines' pixels: thin bright structures of low
+/// saturation. Brightness is measured against the pixel's surroundings (a
+/// morphological top-hat of the value channel, wider than a wall), so a
+/// window's daylight on one side and lamps mirrored in the floor do not
+/// move the threshold; and "low saturation" follows the light, as white
+/// walls under yellow lamps turn beige.
+fn white_mask(hsv: &Mat) -> Result<(Vec<bool>, Vec<u8>, Vec<u8>), VisionError> {
+    let (w, h) = (hsv.cols(), hsv.rows());
+    let data = hsv.data_bytes()?;
+    let mut value = Mat::new_rows_cols_with_default(h, w, opencv::core::CV_8UC1, opencv::core::Scalar::all(0.0))?;
+    for (v, px) in value.data_bytes_mut()?.iter_mut().zip(data.chunks_exact(3)) {
+        *v = px[2];
+    }
+    let k = ((w / 32) | 1).max(9);
+    let kernel = imgproc::get_structuring_element(imgproc::MORPH_ELLIPSE, opencv::core::Size::new(k, k), opencv::core::Point::new(-1, -1))?;
+    let mut tophat = Mat::default();
+    imgproc::morphology_ex(&value, &mut tophat, imgproc::MORPH_TOPHAT, &kernel, opencv::core::Point::new(-1, -1), 1, opencv::core::BORDER_REPLICATE, imgproc::morphology_default_border_value()?)?;
+    let lift = tophat.data_bytes()?;
+    /// Saturation below which a pixel may be white at all.
+    const MAX_SATURATION: u8 = 120;
+    let percentile = |values: &mut Vec<u8>, q: f64| -> u8 {
+        values.sort_unstable();
+        values.get(((values.len().max(1) - 1) as f64 * q) as usize).copied().unwrap_or(0)
+    };
+    // The threshold: 55 % of the brightest lift nearby (a tenth of the
+    // picture's width around), so a wall in the dim half of a hall lit
+    // from one side is as white as one in daylight; never below 30.
+    let k = ((w / 10) | 1).max(15);
+    let box_kernel = imgproc::get_structuring_element(imgproc::MORPH_RECT, opencv::core::Size::new(k, k), opencv::core::Point::new(-1, -1))?;
+    let mut near = Mat::default();
+    imgproc::dilate(&tophat, &mut near, &box_kernel, opencv::core::Point::new(-1, -1), 1, opencv::core::BORDER_REPLICATE, imgproc::morphology_default_border_value()?)?;
+    let local: Vec<u8> = near.data_bytes()?.iter().map(|&m| (f64::from(m) * 0.55).max(30.0) as u8).collect();
+    // The walls' own saturation: the median of the bright pixels, plus a
+    // margin, at least 70 (a white light) and at most MAX_SATURATION.
+    let mut sats: Vec<u8> =
+        lift.iter().zip(&local).zip(data.chunks_exact(3)).filter(|((l, t), p)| **l >= **t && p[1] <= MAX_SATURATION).map(|(_, p)| p[1]).collect();
+    let max_s = (u16::from(percentile(&mut sats, 0.5)) + 30).clamp(70, u16::from(MAX_SATURATION)) as u8;
+    let white = lift.iter().zip(&local).zip(data.chunks_exact(3)).map(|((l, t), p)| *l >= *t && p[1] <= max_s).collect();
+    Ok((white, lift.to_vec(), local))
+}
+
 /// Find the field in a BGR picture; with `fit_lens`, the lens too.
 pub fn find_field(image: &Mat, fit_lens: bool) -> Result<FoundField, VisionError> {
     let (w, h) = (image.cols(), image.rows());
@@ -92,21 +167,8 @@ pub fn find_field(image: &Mat, fit_lens: bool) -> Result<FoundField, VisionError
     }
     let mut hsv = Mat::default();
     imgproc::cvt_color(image, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
-    let data = hsv.data_bytes()?;
     let wu = w as usize;
-    const MAX_WHITE_SATURATION: u8 = 70;
-    let mut histogram = [0u64; 256];
-    for px in data.chunks_exact(3).filter(|p| p[1] <= MAX_WHITE_SATURATION) {
-        histogram[usize::from(px[2])] += 1;
-    }
-    let total: u64 = histogram.iter().sum();
-    let mut seen = 0;
-    let p99 = (0..256).find(|&v| {
-        seen += histogram[v];
-        seen * 100 >= total * 99
-    });
-    let threshold = (p99.unwrap_or(255) as f64 * 0.55).max(50.0) as u8;
-    let white: Vec<bool> = data.chunks_exact(3).map(|p| p[1] <= MAX_WHITE_SATURATION && p[2] >= threshold).collect();
+    let (white, lift, thresholds) = white_mask(&hsv)?;
     let mut mask = Mat::new_rows_cols_with_default(h, w, opencv::core::CV_8UC1, opencv::core::Scalar::all(0.0))?;
     for (m, &is) in mask.data_bytes_mut()?.iter_mut().zip(&white) {
         *m = if is { 255 } else { 0 };
@@ -155,7 +217,16 @@ pub fn find_field(image: &Mat, fit_lens: bool) -> Result<FoundField, VisionError
             (x, y) = (x + dx, y + dy);
         }
         let run = (x - first.0).abs() + (y - first.1).abs();
-        (run > 0 && inside(x, y)).then(|| (f64::from(x) - 0.5 * f64::from(dx), f64::from(y) - 0.5 * f64::from(dy), run))
+        if run == 0 || !inside(x, y) {
+            return None;
+        }
+        // Where the brightness crosses the threshold, between the last
+        // white pixel and the next.
+        let at = |x: i32, y: i32| f64::from(lift[y as usize * wu + x as usize]);
+        let (a, b) = (at(x - dx, y - dy), at(x, y));
+        let threshold = f64::from(thresholds[(y - dy) as usize * wu + (x - dx) as usize]);
+        let t = if a > b { ((a - threshold) / (a - b)).clamp(0.0, 1.0) } else { 0.5 };
+        Some((f64::from(x - dx) + t * f64::from(dx), f64::from(y - dy) + t * f64::from(dy), run))
     };
     let mut walls: [Vec<(f64, f64, i32)>; 4] = Default::default();
     // Top and bottom: each column scanned inwards.
@@ -182,6 +253,7 @@ pub fn find_field(image: &Mat, fit_lens: bool) -> Result<FoundField, VisionError
             )));
         }
     }
+    let mut lens_at_edge = None;
     let lens = if fit_lens {
         // The straightest walls over k1: a coarse scan, then a fine one.
         let cost = |k1: f64| -> Result<f64, VisionError> {
@@ -205,7 +277,12 @@ pub fn find_field(image: &Mat, fit_lens: bool) -> Result<FoundField, VisionError
                 best = (c, k1);
             }
         }
-        (best.1.abs() >= 0.005).then(|| lens_of(best.1, w, h))
+        if best.1 <= -0.49 || best.1 >= 0.19 {
+            lens_at_edge = Some(best.1);
+            None
+        } else {
+            (best.1.abs() >= 0.005).then(|| lens_of(best.1, w, h))
+        }
     } else {
         None
     };
@@ -215,5 +292,5 @@ pub fn find_field(image: &Mat, fit_lens: bool) -> Result<FoundField, VisionError
             .map(|(x, y)| [x, y])
             .ok_or_else(|| VisionError::Image(format!("the {} and {} walls are parallel", WALLS[a], WALLS[b])))
     };
-    Ok(FoundField { corners_px: [corner(0, 3)?, corner(0, 1)?, corner(2, 1)?, corner(2, 3)?], walls: fitted, lens })
+    Ok(FoundField { corners_px: [corner(0, 3)?, corner(0, 1)?, corner(2, 1)?, corner(2, 3)?], walls: fitted, lens, lens_at_edge })
 }

@@ -95,7 +95,7 @@ impl Selection {
 pub struct LogSetup {
     pub field: FieldGeometry,
     pub thresholds: Thresholds,
-    pub camera: Option<crate::vision::geometry::Mapping>,
+    pub camera: Option<crate::camera::geometry::Mapping>,
 }
 
 impl LogSetup {
@@ -119,7 +119,7 @@ pub struct Converter {
     labels: BTreeMap<u32, String>,
     home_colour: TeamColour,
     /// Image size, for the overlays.
-    mapping: Option<crate::vision::geometry::Mapping>,
+    mapping: Option<crate::camera::geometry::Mapping>,
     /// The last ball position, for its speed.
     ball: VecDeque<(u64, (f64, f64))>,
     /// Shots by the statistics' own rule, on the source `mi20 stats` counts
@@ -173,7 +173,7 @@ impl Converter {
                 self.rows.images.push((key, img.data.clone()));
             }
             Msg::CameraFrame(f) if self.mapping.as_ref().is_none() && f.width_px > 0 => {
-                self.mapping = crate::vision::geometry::FieldCalibration::default_for(f.width_px, f.height_px).mapping().ok();
+                self.mapping = crate::camera::geometry::FieldCalibration::default_for(f.width_px, f.height_px).mapping().ok();
             }
             Msg::SimTruth(truth) if prefix.is_empty() => {
                 for r in &truth.robots {
@@ -611,7 +611,7 @@ mod tests {
     #[test]
     fn camera_overlays_project_through_the_logs_own_calibration() {
         use crate::msg::v1::{CameraFrame, Pose2, RobotDetection};
-        use crate::vision::geometry::FieldCalibration;
+        use crate::camera::geometry::FieldCalibration;
         // A camera that sees the field shifted and smaller than the default.
         let mut calibrated = FieldCalibration::default_for(640, 480);
         for c in &mut calibrated.corners_px {

@@ -181,6 +181,28 @@ fn logs_of_the_previous_metadata_layout_replay_without_divergence() {
             assert!(divergence(&dir, &log, from, &[]).is_null(), "{} --from {from} diverged", log.display());
         }
     }
-    // The demo has images: vision re-run on its footage agrees too.
-    assert!(divergence(&dir, &demo(), "vision", &[]).is_null(), "the demo --from vision diverged");
+    // The demo has images, recorded by the vision of its day: today's
+    // vision, re-run on its footage, reads it as well against the truth.
+    let out = in_dir(&dir, "replay-vision.mcap");
+    let o = run(&["replay", path_str(&demo()), "--from", "vision", "-o", path_str(&out), "--force"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let msgs = LogFile::open(&out).unwrap().read_complete(&mi20::log::Filter::default()).unwrap();
+    let truth: std::collections::BTreeMap<u64, mi20::msg::v1::SimTruth> = msgs
+        .iter()
+        .filter_map(|m| match &m.msg {
+            mi20::msg::Msg::SimTruth(t) => Some((m.log_time_ns, t.clone())),
+            _ => None,
+        })
+        .collect();
+    let (mut robots, mut right) = (0, 0);
+    for m in msgs.iter().filter(|m| m.channel == "/replay/vision/snapshot") {
+        let (mi20::msg::Msg::Snapshot(s), Some(t)) = (&m.msg, truth.get(&m.log_time_ns)) else { continue };
+        for r in t.robots.iter().filter(|r| r.team == mi20::msg::v1::Team::Home as i32) {
+            robots += 1;
+            let p = r.pose.unwrap();
+            right += u32::from(s.robots.iter().any(|d| d.robot_id == r.robot_id && d.seen && d.pose.is_some_and(|q| (q.x_mm - p.x_mm).hypot(q.y_mm - p.y_mm) < 40.0)));
+        }
+    }
+    assert_eq!(robots, 5 * 667);
+    assert!(f64::from(right) >= 0.99 * f64::from(robots), "today's vision on the demo's footage: {right} of {robots}");
 }

@@ -3,24 +3,23 @@
 //! layer may use.
 //!
 //! * The stages (vision, estimator, strategy, motion, radio) use only the
-//!   runtime (`runtime`), the messages, the field, the shared geometry and the
-//!   FIRA rules: no log format, viewer, edge, command line, configuration,
-//!   pipeline assembly, statistics, simulator, nor another stage.
+//!   runtime (`runtime`), the messages, the field, the shared geometry, the
+//!   FIRA rules and the camera model: no log format, viewer, edge, command
+//!   line, configuration, pipeline assembly, statistics, simulator, nor
+//!   another stage.
 //! * The runtime uses only the messages: it knows no file format, no stage
 //!   and no configuration.
 //! * The simulated world stands in for reality, so besides what a stage may
-//!   use it shares reality's physical descriptions: the robots' radio wire
-//!   format (`radio::packet`) and the robot tops, camera geometry and
-//!   image codec the camera is seen through (`vision::{tops, geometry,
-//!   jpeg}` and their error). It plays an opponent, but the pipeline builds
-//!   that one.
+//!   use (the camera model among it) it shares reality's radio wire format
+//!   (`radio::packet`). It plays an opponent, but the pipeline builds that
+//!   one.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 const STAGES: [&str; 5] = ["vision", "estimator", "strategy", "motion", "radio"];
-const SHARED: [&str; 5] = ["runtime", "msg", "field", "geom", "rules"];
-const SIM_SHARES: [&str; 5] = ["radio::packet", "vision::tops", "vision::geometry", "vision::jpeg", "vision::VisionError"];
+const SHARED: [&str; 6] = ["runtime", "msg", "field", "geom", "rules", "camera"];
+const SIM_SHARES: [&str; 1] = ["radio::packet"];
 
 /// Every `.rs` file under `dir`.
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {

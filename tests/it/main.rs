@@ -10,9 +10,12 @@ mod common;
 mod analysis;
 mod cli;
 mod config;
+mod hall;
 mod layering;
 mod log;
 mod reliability;
 mod sim;
 mod vision;
 mod viz;
+
+

@@ -5,8 +5,9 @@ use crate::common::run as mi20;
 use mi20::msg::v1::{Point2, Pose2, SimTruth, Team, TruthBall, TruthRobot};
 use mi20::sim::camera::{CameraConfig, SyntheticCamera};
 use mi20::runtime::Ctx;
-use mi20::vision::identify::MatchConfig;
-use mi20::vision::{decode_image, Vision, VisionConfig};
+use mi20::vision::MatchConfig;
+use mi20::camera::image::decode_image;
+use mi20::vision::{Vision, VisionConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -98,9 +99,10 @@ fn rendered_patches_are_identified_with_the_right_id_position_and_heading() {
 }
 
 /// Pairs of our robots touching side by side, at random headings: count
-/// the identities the plain match function and the black-space check get wrong.
+/// the identities vision gets wrong, with the black-space check and
+/// without.
 #[test]
-fn the_black_space_check_makes_fewer_wrong_identities_when_robots_touch() {
+fn touching_robots_are_told_apart() {
     let camera = SyntheticCamera::new(CameraConfig::default()).unwrap();
     let plain = Vision::new(VisionConfig { matching: MatchConfig { black_space_check: false, ..MatchConfig::default() }, ..VisionConfig::default_for(640, 480) }).unwrap();
     let checked = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
@@ -135,7 +137,10 @@ fn the_black_space_check_makes_fewer_wrong_identities_when_robots_touch() {
         }
     }
     println!("touching robots: {wrong_plain} wrong identities with the plain match, {wrong_checked} with the black-space check, of {robots}");
-    assert!(wrong_checked < wrong_plain, "plain {wrong_plain}, checked {wrong_checked}");
+    // Matching whole tops, a neighbour's patches never make a robot of
+    // their own; the check costs nothing here.
+    assert_eq!(wrong_checked, 0, "plain {wrong_plain}, checked {wrong_checked}");
+    assert!(wrong_plain <= 2, "plain {wrong_plain}");
 }
 
 #[test]
@@ -333,10 +338,15 @@ fn imported_footage_holds_utc_times_and_the_field_it_shows() {
     assert_eq!(info["run_config"]["field"]["length_mm"], 1500.0);
     let o = mi20(&["replay", log.to_str().unwrap(), "--from", "vision", "-o", out.to_str().unwrap(), "--force"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    // The corner pixels are the field's corners: every robot seen lies on
-    // the 1500 x 1300 mm field.
-    let seen: Vec<_> = snapshots_of(&out, "/replay/vision/snapshot").into_iter().flat_map(|s| s.robots).filter(|r| r.seen).collect();
-    assert!(!seen.is_empty());
+    // The corner pixels are the field's corners: every ball and robot seen
+    // lies on the 1500 x 1300 mm field. (The robots, MiroSot's 75 mm tops
+    // drawn on a field called 1500 mm long, measure 51 mm there, so their
+    // templates rightly find none.)
+    let snaps = snapshots_of(&out, "/replay/vision/snapshot");
+    let balls: Vec<_> = snaps.iter().filter_map(|s| s.ball.and_then(|b| b.position)).collect();
+    assert_eq!(balls.len(), 4, "a ball in every frame");
+    assert!(balls.iter().all(|b| b.x_mm.abs() <= 750.0 && b.y_mm.abs() <= 650.0), "{balls:?}");
+    let seen: Vec<_> = snaps.into_iter().flat_map(|s| s.robots).filter(|r| r.seen).collect();
     assert!(seen.iter().all(|r| r.pose.as_ref().is_some_and(|p| p.x_mm.abs() <= 750.0 && p.y_mm.abs() <= 650.0)));
     // The simulator plays on MiroSot only, and says so.
     let o = mi20(&["record", "--duration", "0.1", "--field", "vss", "-o", dir.path().join("r.mcap").to_str().unwrap()]);
@@ -360,7 +370,7 @@ fn an_unreadable_video_is_a_clear_error() {
 
 #[test]
 fn colours_calibrated_from_samples_read_a_dim_unevenly_lit_hall() {
-    let tops = mi20::vision::tops::Tops::default();
+    let tops = mi20::camera::tops::Tops::default();
     let dim = CameraConfig { brightness: 0.5, vignetting: 0.6, gradient: 0.4, noise_sigma: 5.0, ..CameraConfig::default() };
     let camera = SyntheticCamera::new(dim).unwrap();
     let vision = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
@@ -759,7 +769,7 @@ fn held_out_lights() -> [CameraConfig; 3] {
 #[test]
 fn colours_calibrated_on_three_frames_hold_under_dim_and_warm_lights() {
     let dir = tempfile::tempdir().unwrap();
-    let tops = mi20::vision::tops::Tops::default();
+    let tops = mi20::camera::tops::Tops::default();
     let mapping = Vision::new(VisionConfig::default_for(640, 480)).unwrap().mapping().clone();
     let lights = held_out_lights();
     // Stronger than the recorder's default of 80. At 60, chroma
@@ -864,8 +874,16 @@ fn calibrate_field_finds_the_corners_through_a_wooden_surround_within_3_px() {
         let worst = field.corners_px.iter().zip(&want).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max);
         println!("{name} picture(s): corners within {worst:.2} px\n{}", String::from_utf8_lossy(&o.stdout));
         assert!(worst <= 3.0, "{name}: a corner is {worst} px off: {:?} vs {want:?}", field.corners_px);
-        let drawn = opencv::imgcodecs::imread(check.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
-        assert_eq!(opencv::prelude::MatTraitConst::cols(&drawn), 640);
+        // A check picture per picture: the name given for one, with each
+        // picture's own name added for several.
+        let checks: Vec<std::path::PathBuf> = match images.len() {
+            1 => vec![check.clone()],
+            _ => (0..images.len()).map(|i| dir.path().join(format!("{name}-hall{i}.png"))).collect(),
+        };
+        for c in &checks {
+            let drawn = opencv::imgcodecs::imread(c.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
+            assert_eq!(opencv::prelude::MatTraitConst::cols(&drawn), 640, "{}", c.display());
+        }
     }
     // A lens that bends the walls, fitted.
     let bent = SyntheticCamera::new(CameraConfig { noise_sigma: 4.0, lens_k1: -0.12, ..surroundings() }).unwrap();

@@ -193,7 +193,7 @@ pub struct PhysicsWorld {
 
 impl PhysicsWorld {
     /// The synthetic camera paints `tops` (the run's vision description).
-    pub fn paint_tops(&mut self, tops: crate::vision::tops::Tops) -> Result<(), crate::vision::VisionError> {
+    pub fn paint_tops(&mut self, tops: crate::camera::tops::Tops) -> Result<(), crate::camera::CameraError> {
         match &mut self.camera {
             Some(c) => c.set_tops(tops),
             None => Ok(()),

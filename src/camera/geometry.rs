@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
-use super::VisionError;
+use super::CameraError;
 use crate::field::{HALF_LENGTH_MM, HALF_WIDTH_MM};
 
 /// Lens intrinsics and distortion (OpenCV's model).
@@ -73,11 +73,11 @@ impl FieldCalibration {
     }
 
     /// Compile into a pixel-to-field mapping.
-    pub fn mapping(&self) -> Result<Mapping, VisionError> {
+    pub fn mapping(&self) -> Result<Mapping, CameraError> {
         let corners = self.size_mm.map_or(CORNERS_MM, |(l, w)| corners_mm(l / 2.0, w / 2.0));
         let h = homography(&self.corners_px, &corners)
-            .ok_or_else(|| VisionError::Geometry("the four field corners do not span an area".to_owned()))?;
-        let inverse = h.try_inverse().ok_or_else(|| VisionError::Geometry("the homography is singular".to_owned()))?;
+            .ok_or_else(|| CameraError::Geometry("the four field corners do not span an area".to_owned()))?;
+        let inverse = h.try_inverse().ok_or_else(|| CameraError::Geometry("the homography is singular".to_owned()))?;
         let parallax = self.camera_height_mm.map(|h| {
             let [x, y] = self.camera_over_mm.unwrap_or([0.0, 0.0]);
             (h, (x, y))
@@ -120,7 +120,7 @@ fn apply(m: &Matrix3<f64>, x: f64, y: f64) -> (f64, f64) {
 impl Mapping {
     /// Field millimetres of pixel positions (undistorted first when the
     /// calibration has a lens).
-    pub fn to_field(&self, points: &[(f64, f64)]) -> Result<Vec<(f64, f64)>, VisionError> {
+    pub fn to_field(&self, points: &[(f64, f64)]) -> Result<Vec<(f64, f64)>, CameraError> {
         let undistorted = match &self.lens {
             None => points.to_vec(),
             Some(lens) => undistort(lens, points)?,
@@ -175,7 +175,7 @@ impl Mapping {
     }
 }
 
-fn undistort(lens: &Lens, points: &[(f64, f64)]) -> Result<Vec<(f64, f64)>, VisionError> {
+fn undistort(lens: &Lens, points: &[(f64, f64)]) -> Result<Vec<(f64, f64)>, CameraError> {
     Ok(points.iter().map(|&(u, v)| lens.undistort_point(u, v)).collect())
 }
 

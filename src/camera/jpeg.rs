@@ -7,16 +7,16 @@ use opencv::core::{Mat, Scalar, CV_8UC3};
 use opencv::prelude::*;
 use turbojpeg::{Image, PixelFormat, Subsamp};
 
-use super::VisionError;
+use super::CameraError;
 
-fn tj(e: turbojpeg::Error) -> VisionError {
-    VisionError::Image(format!("JPEG: {e}"))
+fn tj(e: turbojpeg::Error) -> CameraError {
+    CameraError::Image(format!("JPEG: {e}"))
 }
 
 /// Encode an 8-bit BGR frame at `quality` (1-100).
-pub fn encode(img: &Mat, quality: i32) -> Result<Vec<u8>, VisionError> {
+pub fn encode(img: &Mat, quality: i32) -> Result<Vec<u8>, CameraError> {
     if img.typ() != CV_8UC3 || !img.is_continuous() {
-        return Err(VisionError::Image(format!("JPEG: expected a continuous 8-bit BGR image, got OpenCV type {}", img.typ())));
+        return Err(CameraError::Image(format!("JPEG: expected a continuous 8-bit BGR image, got OpenCV type {}", img.typ())));
     }
     let (w, h) = (img.cols() as usize, img.rows() as usize);
     let image = Image { pixels: img.data_bytes()?, width: w, pitch: 3 * w, height: h, format: PixelFormat::BGR };
@@ -33,15 +33,15 @@ pub fn encode(img: &Mat, quality: i32) -> Result<Vec<u8>, VisionError> {
 pub const MAX_SIDE_PX: usize = 4096;
 
 /// Whether a decoder may allocate a `w` x `h` frame.
-pub fn check_size(w: usize, h: usize) -> Result<(), VisionError> {
+pub fn check_size(w: usize, h: usize) -> Result<(), CameraError> {
     if w == 0 || h == 0 || w > MAX_SIDE_PX || h > MAX_SIDE_PX {
-        return Err(VisionError::Image(format!("the image header says {w}x{h}; mi20 decodes frames of 1 to {MAX_SIDE_PX} pixels a side")));
+        return Err(CameraError::Image(format!("the image header says {w}x{h}; mi20 decodes frames of 1 to {MAX_SIDE_PX} pixels a side")));
     }
     Ok(())
 }
 
 /// Decode a JPEG into an 8-bit BGR frame.
-pub fn decode(data: &[u8]) -> Result<Mat, VisionError> {
+pub fn decode(data: &[u8]) -> Result<Mat, CameraError> {
     let mut decompressor = turbojpeg::Decompressor::new().map_err(tj)?;
     let header = decompressor.read_header(data).map_err(tj)?;
     let (w, h) = (header.width, header.height);
