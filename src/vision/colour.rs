@@ -413,7 +413,10 @@ fn outside(b: &HsvRange, [h, s, v]: [u8; 3]) -> (f64, f64) {
     }
     let dh = if hh <= h1 { 0 } else { (hh - h1).min(h0 + 180 - hh) };
     let off = |x: u8, r: [u8; 2]| f64::from((i32::from(r[0]) - i32::from(x)).max(i32::from(x) - i32::from(r[1])).max(0));
-    let d = f64::from(dh) / 6.0 + off(s, b.s) / 30.0 + off(v, b.v) / 40.0;
+    // Value as a share of the box's own (a light 30 % dimmer is a margin),
+    // hue and saturation in levels.
+    let dv = if v < b.v[0] { off(v, b.v) / (MARGIN_VALUE * f64::from(b.v[0])).max(1.0) } else { off(v, b.v) / 40.0 };
+    let d = f64::from(dh) / 6.0 + off(s, b.s) / 30.0 + dv;
     let mid = f64::from(h0 + h1) / 2.0;
     let centre = ((f64::from(hh) - mid).abs() / (f64::from(h1 - h0) / 2.0 + 1.0)).min(2.0);
     (d, centre)

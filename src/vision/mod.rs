@@ -179,13 +179,29 @@ impl Seen {
 /// A candidate top: a blob of a team's colour, where its team patch's
 /// barycentre is on the field, and the template's verdict.
 struct Candidate {
-    blob: usize,
+    /// The blob (in the sized blobs) whose barycentre it was tried at;
+    /// none for a group of fragments, or a place away from a blob's
+    /// barycentre (a blob of two team patches), whose size then says
+    /// nothing of its patch's.
+    blob: Option<usize>,
+    area_px: u32,
+    /// Its seed's place in the seeds, for a stable order among equals.
+    order: usize,
     field: (f64, f64),
     matched: Option<Matched>,
     verdict: Result<(), String>,
-    /// Tried away from its blob's barycentre (a blob of two team
-    /// patches): its blob's own size says nothing of its patch's.
-    shifted: bool,
+}
+
+/// Where a candidate top is tried: a team blob's barycentre, or that of a
+/// group of small team blobs.
+struct Seed {
+    class: u8,
+    blob: Option<usize>,
+    cx: f64,
+    cy: f64,
+    area: u32,
+    field: (f64, f64),
+    order: usize,
 }
 
 /// The probe spacing and edge clearance of the templates at a field scale
@@ -293,8 +309,9 @@ impl Vision {
 
         let mut rejected = Rejected::default();
         let mut dropped_team = [(0u32, 0u32); 2];
-        let sized: Vec<&blobs::PixelBlob> = found
+        let sized: Vec<blobs::PixelBlob> = found
             .iter()
+            .copied()
             .filter(|b| {
                 let area = f64::from(b.area);
                 let team = [self.ours.team, self.theirs.team].iter().position(|&c| c == b.class);
@@ -332,15 +349,13 @@ impl Vision {
         };
         let mut ours: Vec<Candidate> = Vec::new();
         let mut theirs: Vec<Candidate> = Vec::new();
-        for (i, b) in sized.iter().enumerate() {
-            let (template, out, opponent, height) = if b.class == self.ours.team {
+        for seed in self.seeds(&found, &sized, &field)? {
+            let (template, out, opponent, height) = if seed.class == self.ours.team {
                 (&self.ours, &mut ours, false, self.cfg.tops.ours.height_mm)
-            } else if b.class == self.theirs.team {
-                (&self.theirs, &mut theirs, true, self.cfg.tops.theirs.height_mm)
             } else {
-                continue;
+                (&self.theirs, &mut theirs, true, self.cfg.tops.theirs.height_mm)
             };
-            let jacobian = self.jacobian(field[i], height);
+            let jacobian = self.jacobian(seed.field, height);
             // A blob of two team patches grown together (two robots back
             // to back) is tried at eight more places around its middle,
             // half a team patch apart: each robot's own patch lies under
@@ -348,15 +363,15 @@ impl Vision {
             let px_per_mm2 = (jacobian[0][0] * jacobian[1][1] - jacobian[0][1] * jacobian[1][0]).abs();
             let expected_px = template.team_area_mm2 * px_per_mm2;
             let a = 0.5 * expected_px.sqrt();
-            let anchors: &[(f64, f64)] = if f64::from(b.area) > 1.6 * expected_px {
+            let anchors: &[(f64, f64)] = if f64::from(seed.area) > 1.6 * expected_px {
                 &[(0.0, 0.0), (-1.0, -1.0), (0.0, -1.0), (1.0, -1.0), (-1.0, 0.0), (1.0, 0.0), (-1.0, 1.0), (0.0, 1.0), (1.0, 1.0)]
             } else {
                 &[(0.0, 0.0)]
             };
             for &(du, dv) in anchors {
-                let origin = (b.cx + a * du, b.cy + a * dv);
+                let origin = (seed.cx + a * du, seed.cy + a * dv);
                 let at = if (du, dv) == (0.0, 0.0) {
-                    field[i]
+                    seed.field
                 } else {
                     let f = self.mapping.to_field(&[origin])?[0];
                     self.mapping.lift(f.0, f.1, height)
@@ -367,7 +382,8 @@ impl Vision {
                     Some(m) => template::verdict(template, m, &self.cfg.matching, opponent, &|c| self.lut.name_of(c).to_owned()),
                     None => Err("the template has no probes".to_owned()),
                 };
-                out.push(Candidate { blob: i, field: at, matched, verdict, shifted: (du, dv) != (0.0, 0.0) });
+                let blob = seed.blob.filter(|_| (du, dv) == (0.0, 0.0));
+                out.push(Candidate { blob, area_px: seed.area, order: seed.order, field: at, matched, verdict });
             }
         }
         let mut rejected_tops = Vec::new();
@@ -389,7 +405,7 @@ impl Vision {
             })
             .collect();
         let missing = self.missing_reasons(&robots, &ours, dropped_team[0]);
-        let opponents = self.assign_theirs(&theirs, &sized, &mut rejected_tops);
+        let opponents = self.assign_theirs(&theirs, &mut rejected_tops);
         let main_class = |u: i32, v: i32| class_at(u, v).0;
         let ball = self.choose_ball(&sized, &field, ball_near, &main_class, bytes, step, w, h).map(|i| Point2 { x_mm: field[i].0, y_mm: field[i].1 });
         let blobs = sized
@@ -425,6 +441,62 @@ impl Vision {
         })
     }
 
+    /// The seeds of candidate tops: every team blob of a team patch's size
+    /// (`sized`, whose field places are `field`); and, among the blobs too
+    /// small or too large for one (`found`), a team blob up to twice too
+    /// large (a patch grown into lit floor or a neighbour's) and groups of
+    /// two or more small team blobs within a third of a top of each other
+    /// that together are a patch's size (a patch broken up by dim light or
+    /// glare). The template decides what each is.
+    fn seeds(&self, found: &[blobs::PixelBlob], sized: &[blobs::PixelBlob], field: &[(f64, f64)]) -> Result<Vec<Seed>, VisionError> {
+        let team_of = |c: u8| (c == self.ours.team || c == self.theirs.team).then_some(c);
+        let mut seeds: Vec<Seed> = Vec::new();
+        for (i, b) in sized.iter().enumerate() {
+            if team_of(b.class).is_some() {
+                seeds.push(Seed { class: b.class, blob: Some(i), cx: b.cx, cy: b.cy, area: b.area, field: field[i], order: seeds.len() });
+            }
+        }
+        let mut extra: Vec<(u8, f64, f64, u32)> = Vec::new();
+        for class in [self.ours.team, self.theirs.team] {
+            let Some((lo, hi)) = self.limits.get(usize::from(class)).copied().flatten() else { continue };
+            for b in found.iter().filter(|b| b.class == class && f64::from(b.area) > hi && f64::from(b.area) <= 2.0 * hi) {
+                extra.push((class, b.cx, b.cy, b.area));
+            }
+            // Small ones, grouped greedily around the largest; none near a
+            // team blob of a patch's size (the crumbs of its edge).
+            let reach = self.mapping.scale_at(0.0, 0.0) * self.ours.size_mm / 3.0;
+            let near_whole = |b: &blobs::PixelBlob| sized.iter().any(|w| w.class == class && (w.cx - b.cx).hypot(w.cy - b.cy) < 1.5 * reach);
+            let mut small: Vec<&blobs::PixelBlob> =
+                found.iter().filter(|b| b.class == class && f64::from(b.area) < lo && f64::from(b.area) >= 0.15 * lo && !near_whole(b)).collect();
+            small.sort_by(|a, b| b.area.cmp(&a.area).then(a.min_y.cmp(&b.min_y)).then(a.min_x.cmp(&b.min_x)));
+            let mut used = vec![false; small.len()];
+            for i in 0..small.len() {
+                if used[i] {
+                    continue;
+                }
+                used[i] = true;
+                let mut group = vec![small[i]];
+                for k in i + 1..small.len() {
+                    if !used[k] && group.iter().any(|g| (g.cx - small[k].cx).hypot(g.cy - small[k].cy) < reach) {
+                        used[k] = true;
+                        group.push(small[k]);
+                    }
+                }
+                let area: u32 = group.iter().map(|g| g.area).sum();
+                if group.len() >= 2 && f64::from(area) >= lo && f64::from(area) <= hi {
+                    let weight = |f: &dyn Fn(&blobs::PixelBlob) -> f64| group.iter().map(|g| f(g) * f64::from(g.area)).sum::<f64>() / f64::from(area);
+                    extra.push((class, weight(&|g| g.cx), weight(&|g| g.cy), area));
+                }
+            }
+        }
+        let places = self.mapping.to_field(&extra.iter().map(|e| (e.1, e.2)).collect::<Vec<_>>())?;
+        for ((class, cx, cy, area), f) in extra.into_iter().zip(places) {
+            let height = if class == self.ours.team { self.cfg.tops.ours.height_mm } else { self.cfg.tops.theirs.height_mm };
+            seeds.push(Seed { class, blob: None, cx, cy, area, field: self.mapping.lift(f.0, f.1, height), order: seeds.len() });
+        }
+        Ok(seeds)
+    }
+
     /// d(pixel) / d(field mm) near `at` for a point `height_mm` above the
     /// floor, lens and parallax included.
     fn jacobian(&self, at: (f64, f64), height_mm: f64) -> [[f64; 2]; 2] {
@@ -441,10 +513,10 @@ impl Vision {
     /// Our robots from the candidates: the best scores first, each id and
     /// each blob once; the poses refined by a rigid fit of the
     /// identification blobs where they fit.
-    fn assign_ours(&self, candidates: &mut [Candidate], blobs: &[&blobs::PixelBlob], field: &[(f64, f64)], rejected: &mut Vec<RejectedTop>) -> Vec<Identified> {
+    fn assign_ours(&self, candidates: &mut [Candidate], blobs: &[blobs::PixelBlob], field: &[(f64, f64)], rejected: &mut Vec<RejectedTop>) -> Vec<Identified> {
         let mut order: Vec<usize> = (0..candidates.len()).collect();
         let score = |c: &Candidate| c.matched.as_ref().map_or(f64::NEG_INFINITY, |m| m.score);
-        order.sort_by(|&a, &b| score(&candidates[b]).total_cmp(&score(&candidates[a])).then(candidates[a].blob.cmp(&candidates[b].blob)));
+        order.sort_by(|&a, &b| score(&candidates[b]).total_cmp(&score(&candidates[a])).then(candidates[a].order.cmp(&candidates[b].order)));
         let mut taken: Vec<Option<f64>> = vec![None; self.ours.robots.len()];
         let mut out = Vec::new();
         for i in order {
@@ -463,7 +535,10 @@ impl Vision {
                 });
                 continue;
             };
-            let pose = if c.shifted { self.pose_of_template(c.field, m) } else { self.pose_of(c.field, m, blobs, field, c.blob) };
+            let pose = match c.blob {
+                Some(b) => self.pose_of(c.field, m, blobs, field, b),
+                None => self.pose_of_template(c.field, m),
+            };
             if out.iter().any(|o: &Identified| (o.x_mm - pose.x_mm).hypot(o.y_mm - pose.y_mm) < 0.6 * self.ours.size_mm) {
                 rejected.push(RejectedTop {
                     team: "ours".to_owned(),
@@ -497,7 +572,7 @@ impl Vision {
         }
     }
 
-    fn pose_of(&self, team_at: (f64, f64), m: &Matched, blobs: &[&blobs::PixelBlob], field: &[(f64, f64)], team_blob: usize) -> Identified {
+    fn pose_of(&self, team_at: (f64, f64), m: &Matched, blobs: &[blobs::PixelBlob], field: &[(f64, f64)], team_blob: usize) -> Identified {
         let r = &self.ours.robots[m.robot];
         let (tx, ty) = self.ours.team_centre;
         // The template's pose, refined by a rigid fit of the patches'
@@ -554,14 +629,21 @@ impl Vision {
             .filter(|r| !r.seen)
             .map(|r| {
                 let k = self.ours.robots.iter().position(|t| t.id == r.robot_id).unwrap_or(0);
+                // The candidate turned down that this robot's template
+                // scored best on.
                 let best = candidates
                     .iter()
                     .filter(|c| c.verdict.is_err())
                     .filter_map(|c| c.matched.as_ref().map(|m| (m.scores.get(k).copied().unwrap_or(f64::NEG_INFINITY), c)))
-                    .filter(|(s, _)| *s > 0.2)
                     .max_by(|a, b| a.0.total_cmp(&b.0));
                 let reason = match best {
-                    Some((_, c)) => format!("its best candidate, at ({:.0}, {:.0}) mm: {}", c.field.0, c.field.1, c.verdict.clone().err().unwrap_or_default()),
+                    Some((s, c)) => format!(
+                        "its best candidate, at ({:.0}, {:.0}) mm, where it scores {:.2}: {}",
+                        c.field.0,
+                        c.field.1,
+                        s.max(-9.99),
+                        c.verdict.clone().err().unwrap_or_default()
+                    ),
                     None if small + large > 0 => format!("no team patch: {small} blobs of class {team} too small and {large} too large for one"),
                     None => format!("no team patch (class {team}) inside the field that is not another robot's"),
                 };
@@ -573,10 +655,10 @@ impl Vision {
     /// The opponents: candidates whose team patch's shape matched, the best
     /// first, none within a robot's size of a better one, at most as many
     /// as described.
-    fn assign_theirs(&self, candidates: &[Candidate], blobs: &[&blobs::PixelBlob], rejected: &mut Vec<RejectedTop>) -> Vec<OpponentDetection> {
+    fn assign_theirs(&self, candidates: &[Candidate], rejected: &mut Vec<RejectedTop>) -> Vec<OpponentDetection> {
         let score = |c: &Candidate| c.matched.as_ref().map_or(f64::NEG_INFINITY, |m| m.score);
         let mut order: Vec<usize> = (0..candidates.len()).collect();
-        order.sort_by(|&a, &b| score(&candidates[b]).total_cmp(&score(&candidates[a])).then(candidates[a].blob.cmp(&candidates[b].blob)));
+        order.sort_by(|&a, &b| score(&candidates[b]).total_cmp(&score(&candidates[a])).then(candidates[a].order.cmp(&candidates[b].order)));
         let limit = self.expected_opponents() as usize;
         let (tx, ty) = self.theirs.team_centre;
         let mut out: Vec<(f64, f64, f64)> = Vec::new();
@@ -601,7 +683,7 @@ impl Vision {
                     reason,
                     score: score(c).max(-9.99),
                 }),
-                None => out.push((centre.0, centre.1, f64::from(blobs[c.blob].area))),
+                None => out.push((centre.0, centre.1, f64::from(c.area_px))),
             }
         }
         out.into_iter().map(|(x, y, area)| OpponentDetection { position: Some(Point2 { x_mm: x, y_mm: y }), area_px: area }).collect()
@@ -621,7 +703,7 @@ impl Vision {
     #[allow(clippy::too_many_arguments)]
     fn choose_ball(
         &self,
-        blobs: &[&blobs::PixelBlob],
+        blobs: &[blobs::PixelBlob],
         field: &[(f64, f64)],
         near: Option<(f64, f64)>,
         class_at: &dyn Fn(i32, i32) -> u8,
@@ -637,7 +719,7 @@ impl Vision {
         /// sliver of orange along a wall is not.
         const MIN_ASPECT: f64 = 0.4;
         let cost = |i: usize| {
-            let b = blobs[i];
+            let b = &blobs[i];
             let size = (f64::from(b.area) / self.ball_px).ln().abs();
             let (bw, bh) = (f64::from(b.max_x - b.min_x), f64::from(b.max_y - b.min_y));
             // A disc fills pi/4 of its box, and its box is square.
@@ -654,7 +736,7 @@ impl Vision {
             })
         };
         let stands_out = |i: usize| {
-            let b = blobs[i];
+            let b = &blobs[i];
             let r = (self.ball_px / std::f64::consts::PI).sqrt();
             stands_out(b, r, &pixel, class_at, self.ball)
         };

@@ -35,9 +35,12 @@ pub const NOT_TEAM: u8 = 254;
 /// out of a patch by a pixel or two (focus blur, JPEG's chroma), so black
 /// within twice the clearance of a patch is not read.
 pub const NEAR_PATCH: u8 = 253;
-/// The probe label of an opponent's identification patch: any patch
-/// colour but the team's.
+/// The probe label of an identification patch of some robot or other:
+/// any patch colour but the team's, or a pixel nearest to one of ours.
 pub const ANY_PATCH: u8 = 252;
+/// The class of a pixel of no colour class (what the lookup table and its
+/// nearest identification colour give for black).
+const BACKGROUND: u8 = crate::msg::v1::ColourClass::Background as u8;
 
 /// Thresholds of the match, settable in a vision file's `[matching]`.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -132,10 +135,8 @@ pub struct TeamTemplate {
     /// The probes of the coarse search.
     coarse: Vec<usize>,
     pub robots: Vec<RobotTemplate>,
-    /// Every robot's layout at once, for the coarse heading search: the
-    /// team patch where all have it, any patch colour but the team's where
-    /// any has one, black where all are black.
-    union: RobotTemplate,
+    /// The coarse search's probes that some robot counts.
+    read_coarse: Vec<(u16, u8)>,
 }
 
 /// The region of a top at a point: the index of the topmost layer there.
@@ -262,24 +263,9 @@ impl TeamTemplate {
             }
             robots.push(RobotTemplate::new(*id, expect, &coarse, slots, team));
         }
-        // The union of every layout.
-        let union_expect: Vec<u8> = (0..probes.len())
-            .map(|i| {
-                let all: Vec<u8> = robots.iter().map(|r| r.expect[i]).collect();
-                if all.iter().all(|&e| e == team) {
-                    team
-                } else if all.iter().all(|&e| e == DARK || e == NOT_TEAM) {
-                    all[0]
-                } else if all.iter().any(|&e| e != team && e <= ANY_PATCH) && all.iter().all(|&e| e != team) {
-                    ANY_PATCH
-                } else {
-                    NEAR_PATCH
-                }
-            })
-            .collect();
-        let union = RobotTemplate::new(u32::MAX, union_expect, &coarse, Vec::new(), team);
+        let read_coarse = coarse.iter().copied().filter(|&i| robots.iter().any(|r| r.expect[i] != NEAR_PATCH)).map(|i| (i as u16, 0)).collect();
         let probes = probes.into_iter().map(|(x, y)| (x - tx, y - ty)).collect();
-        Ok(TeamTemplate { team, team_centre: (tx, ty), team_area_mm2: team_area, size_mm: tops.size_mm, probes, coarse, robots, union })
+        Ok(TeamTemplate { team, team_centre: (tx, ty), team_area_mm2: team_area, size_mm: tops.size_mm, probes, coarse, robots, read_coarse })
     }
 
     /// The probes the coarse search reads, and all of them.
@@ -361,7 +347,7 @@ fn probe_fits(expect: u8, (seen, nearest): (u8, u8), team: u8, blob: impl Fn(u8)
         DARK => !blob(seen),
         NOT_TEAM => seen != team,
         NEAR_PATCH => true,
-        ANY_PATCH => seen != team && blob(seen),
+        ANY_PATCH => seen != team && (blob(seen) || nearest != BACKGROUND),
         e if e == team => seen == team,
         e => seen != team && nearest == e,
     }
@@ -376,7 +362,7 @@ fn probe_score(expect: u8, (seen, nearest): (u8, u8), team: u8, blob: impl Fn(u8
         NOT_TEAM => -f64::from(u8::from(seen == team)),
         NEAR_PATCH => 0.0,
         ANY_PATCH if seen == team => -1.0,
-        ANY_PATCH if blob(seen) => 1.0,
+        ANY_PATCH if blob(seen) || nearest != BACKGROUND => 1.0,
         ANY_PATCH => -UNSEEN,
         e if e == team && seen == team => 1.0,
         e if e == team && blob(seen) => -1.0,
@@ -423,9 +409,8 @@ fn plateau(values: &[f64]) -> (f64, f64) {
 /// Match a candidate against `t`, the team patch's barycentre where
 /// `reader` is centred, searching every heading:
 ///
-/// 1. every 10 degrees, every robot's layout at once, a quarter of the
-///    probes: the best heading, and another far from it that scores near
-///    it (a round team patch leaves the heading to the other patches);
+/// 1. every 10 degrees, a quarter of the probes, each robot's best
+///    heading;
 /// 2. around those, every 2 degrees, each robot;
 /// 3. for the best robot, and the second where it came near, every
 ///    degree, all probes (with `fine`: an opponent's heading matters only
@@ -446,21 +431,31 @@ pub fn match_top<F: Fn(i32, i32) -> (u8, u8)>(t: &TeamTemplate, reader: &Reader<
             seen[usize::from(i)] = reader.read(c * x - s * y, s * x + c * y);
         }
     };
-    // 1. Every robot at once.
-    let coarse: Vec<f64> = (0..36)
-        .map(|k| {
-            let theta = f64::from(k) * 10f64.to_radians();
-            read(theta, &t.union.coarse, &mut seen);
-            score_list(&t.union.coarse, &seen, t.team, blob, black)
-        })
-        .collect();
-    let best = (0..36).max_by(|&a, &b| coarse[a].total_cmp(&coarse[b]).then(b.cmp(&a)))?;
-    let mut starts = vec![best];
-    let far = |k: usize| (k as i32 - best as i32).rem_euclid(36).min((best as i32 - k as i32).rem_euclid(36)) >= 3;
-    if let Some(other) = (0..36).filter(|&k| far(k)).max_by(|&a, &b| coarse[a].total_cmp(&coarse[b]).then(b.cmp(&a)))
-        && coarse[other] >= coarse[best] - 0.2 * coarse[best].abs().max(0.1)
-    {
-        starts.push(other);
+    // 1. Every 10 degrees, a quarter of the probes: each robot's best.
+    let mut best_coarse = vec![(f64::NEG_INFINITY, 0usize); t.robots.len()];
+    for k in 0..36usize {
+        read(k as f64 * 10f64.to_radians(), &t.read_coarse, &mut seen);
+        for (r, best) in t.robots.iter().zip(best_coarse.iter_mut()) {
+            let s = score_list(&r.coarse, &seen, t.team, blob, black);
+            if s > best.0 {
+                *best = (s, k);
+            }
+        }
+    }
+    // The starts: the best robot's heading, and the headings of robots near
+    // as good that lie 15 degrees or more from every start before (a
+    // symmetric team patch leaves the heading to the other patches, so
+    // robots may differ), three at most.
+    let mut order: Vec<usize> = (0..t.robots.len()).collect();
+    order.sort_by(|&a, &b| best_coarse[b].0.total_cmp(&best_coarse[a].0).then(a.cmp(&b)));
+    let top = best_coarse[order[0]].0;
+    let mut starts: Vec<usize> = Vec::new();
+    for &i in &order {
+        let (s, k) = best_coarse[i];
+        let apart = |a: usize| (k as i32 - a as i32).rem_euclid(36).min((a as i32 - k as i32).rem_euclid(36)) >= 2;
+        if s >= top - 0.35 && starts.iter().all(|&a| apart(a)) && starts.len() < 3 {
+            starts.push(k);
+        }
     }
     // 2. Each robot, every 2 degrees around the starts.
     let step2 = 2f64.to_radians();
@@ -470,7 +465,7 @@ pub fn match_top<F: Fn(i32, i32) -> (u8, u8)>(t: &TeamTemplate, reader: &Reader<
         let start = f64::from(k as u32) * 10f64.to_radians();
         let rows: Vec<Vec<f64>> = (-4..=4)
             .map(|j| {
-                read(start + f64::from(j) * step2, &t.union.coarse, &mut seen);
+                read(start + f64::from(j) * step2, &t.read_coarse, &mut seen);
                 t.robots.iter().map(|r| score_list(&r.coarse, &seen, t.team, blob, black)).collect()
             })
             .collect();
@@ -490,7 +485,8 @@ pub fn match_top<F: Fn(i32, i32) -> (u8, u8)>(t: &TeamTemplate, reader: &Reader<
     let close = order.len() > 1 && scores[order[1]] >= scores[order[0]] - 0.15;
     let finalists = if !fine { &order[..0] } else if close { &order[..2] } else { &order[..1] };
     let step3 = 1f64.to_radians();
-    let mut fine_scores: Vec<(usize, f64)> = Vec::new();
+    // (robot, score, probes on a patch that show it) of each finalist.
+    let mut fine_scores: Vec<(usize, f64, usize)> = Vec::new();
     for &i in finalists {
         let r = &t.robots[i];
         let mut score_at = |j: i32| {
@@ -521,9 +517,20 @@ pub fn match_top<F: Fn(i32, i32) -> (u8, u8)>(t: &TeamTemplate, reader: &Reader<
         let (middle, max) = plateau(&values);
         headings[i] += (middle + f64::from(lo)) * step3;
         scores[i] = max;
-        fine_scores.push((i, max));
+        read(headings[i], &r.all, &mut seen);
+        let shown = r.all.iter().filter(|&&(p, e)| e <= ANY_PATCH && probe_fits(e, seen[usize::from(p)], t.team, |c| blob[usize::from(c)])).count();
+        fine_scores.push((i, max, shown));
     }
-    let robot = fine_scores.iter().max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0))).map_or(order[0], |f| f.0);
+    // The best score wins; where two finalists score alike (within 0.02),
+    // the one whose patches more of the top shows: a robot with a black
+    // slot, turned, can fit a team-mate's top as well as its own layout
+    // when a neighbour's patch lies where its own would be, but it shows
+    // fewer patches.
+    let alike = |a: &(usize, f64, usize), b: &(usize, f64, usize)| (a.1 - b.1).abs() <= 0.02;
+    let robot = fine_scores
+        .iter()
+        .max_by(|a, b| if alike(a, b) { a.2.cmp(&b.2) } else { a.1.total_cmp(&b.1) }.then(b.0.cmp(&a.0)))
+        .map_or(order[0], |f| f.0);
     let r = &t.robots[robot];
     let theta = crate::geom::wrap_angle(headings[robot]);
     read(theta, &r.all, &mut seen);
@@ -560,7 +567,14 @@ pub fn match_top<F: Fn(i32, i32) -> (u8, u8)>(t: &TeamTemplate, reader: &Reader<
             if n > 0.0 { sum / n } else { f64::INFINITY }
         })
         .collect();
-    let runner_up = fine_scores.iter().find(|f| f.0 != robot).copied();
+    let winner = fine_scores.iter().find(|f| f.0 == robot).copied();
+    // The runner-up counts against the winner only where it is as good a
+    // fit and shows about as many patches.
+    let runner_up = fine_scores
+        .iter()
+        .find(|f| f.0 != robot)
+        .filter(|f| winner.is_none_or(|w| (f.2 as f64) * 1.2 >= w.2 as f64))
+        .map(|f| (f.0, f.1));
     Some(Matched { robot, theta_rad: theta, score, scores, evidence, runner_up, black_broken: (broken, r.id_painted as usize, worst) })
 }
 

@@ -8,12 +8,15 @@
 //! floor; the robots' red sides seen past their tops; stray pixels of the
 //! id colours on the tops; a camera 2.5 m up with a wide-angle lens.
 //!
-//! Two sets, each of a layout, three lights and seeds of its own:
-//! `Set::Tuning` is what vision was developed against, and
-//! `Set::HeldOut` is measured only, never tuned on (its layout cuts the
-//! other diagonal, its border is thinner, two of its robots carry one
-//! colour twice, its lamps stand elsewhere in other colours, its window is
-//! on the other side and its seeds are used nowhere else).
+//! Three sets, each of a layout, three lights and seeds of its own.
+//! `Set::Tuning` is what vision was developed against. `Set::HeldOutA`
+//! was meant to be measured only; it was measured once before vision was
+//! done, so its failures (opponents and the ball) were known while vision
+//! was finished on the tuning set. `Set::HeldOutB`, made then, was
+//! measured only when vision was done. Each held-out set cuts its top
+//! another way, with another border, robots carrying one colour twice,
+//! lamps elsewhere in other colours, the windows elsewhere, another lens
+//! and camera height, and seeds used nowhere else.
 
 use mi20::msg::v1::{Point2, Pose2, SimTruth, Team, TruthBall, TruthRobot};
 use mi20::sim::camera::CameraConfig;
@@ -23,7 +26,8 @@ use rand_chacha::ChaCha8Rng;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Set {
     Tuning,
-    HeldOut,
+    HeldOutA,
+    HeldOutB,
 }
 
 /// The paints of the hall's robots and ball, BGR as a camera sees them
@@ -59,12 +63,22 @@ pub fn tops_text(set: Set) -> String {
             5.0,
             [("green", "violet"), ("violet", "green"), ("red", "green"), ("green", "red"), ("violet", "red")],
         ),
-        Set::HeldOut => (
+        Set::HeldOutA | Set::HeldOutB => (
             [FL, BL, BR],
             [[FL, FR, [0.0, 0.0]], [FR, BR, [0.0, 0.0]]],
             4.0,
             [("red", "violet"), ("green", "green"), ("violet", "green"), ("red", "red"), ("green", "violet")],
         ),
+    };
+    let (team, quarters, border, pairs) = match set {
+        // The front-left half, cut along the other diagonal from A's.
+        Set::HeldOutB => (
+            [BL, FL, FR],
+            [[BL, BR, [0.0, 0.0]], [BR, FR, [0.0, 0.0]]],
+            6.0,
+            [("violet", "red"), ("green", "violet"), ("red", "green"), ("violet", "violet"), ("green", "red")],
+        ),
+        _ => (team, quarters, border, pairs),
     };
     let mut out = String::new();
     for (section, colours) in [("ours", Some(pairs)), ("theirs", None)] {
@@ -99,8 +113,12 @@ pub fn tops_text(set: Set) -> String {
 /// robots' red sides and stray pixels on their tops.
 fn camera(set: Set) -> CameraConfig {
     CameraConfig {
-        height_mm: 2500.0,
-        lens_k1: if set == Set::Tuning { -0.06 } else { -0.09 },
+        height_mm: if set == Set::HeldOutB { 2700.0 } else { 2500.0 },
+        lens_k1: match set {
+            Set::Tuning => -0.06,
+            Set::HeldOutA => -0.09,
+            Set::HeldOutB => -0.04,
+        },
         side_bgr: Some([48.0, 40.0, 150.0]),
         specks: 3,
         noise_sigma: 4.0,
@@ -128,6 +146,7 @@ pub fn lights(set: Set) -> [(&'static str, CameraConfig); 3] {
                     lamp_bgr: [1.15, 1.0, 0.85],
                     lamp_sheen: 32.0,
                     brightness: 0.85,
+                    vignetting: 0.4,
                     ..base
                 },
             ),
@@ -161,13 +180,13 @@ pub fn lights(set: Set) -> [(&'static str, CameraConfig); 3] {
                     window_gain: 1.6,
                     window_reach: 0.35,
                     window_bgr: [1.1, 1.0, 0.9],
-                    gradient: 0.0,
-                    brightness: 0.65,
+                    gradient: 0.35,
+                    brightness: 0.6,
                     ..base
                 },
             ),
         ],
-        Set::HeldOut => [
+        Set::HeldOutA => [
             (
                 "white",
                 CameraConfig {
@@ -223,6 +242,59 @@ pub fn lights(set: Set) -> [(&'static str, CameraConfig); 3] {
                 },
             ),
         ],
+        Set::HeldOutB => [
+            (
+                "white",
+                CameraConfig {
+                    seed: 8401,
+                    floor_bgr: [64.0, 55.0, 43.0],
+                    floor_texture: 5.0,
+                    lamps: 5,
+                    lamp_gain: 0.45,
+                    lamp_radius: 0.1,
+                    lamp_bgr: [1.1, 1.0, 0.88],
+                    lamp_sheen: 36.0,
+                    brightness: 0.82,
+                    vignetting: 0.3,
+                    ..base
+                },
+            ),
+            (
+                "yellow",
+                CameraConfig {
+                    seed: 8402,
+                    floor_bgr: [18.0, 32.0, 54.0],
+                    floor_texture: 7.0,
+                    cast_bgr: [0.87, 0.95, 1.02],
+                    lamps: 6,
+                    lamp_gain: 0.28,
+                    lamp_radius: 0.14,
+                    lamp_bgr: [0.74, 0.95, 1.1],
+                    lamp_sheen: 32.0,
+                    brightness: 0.82,
+                    ..base
+                },
+            ),
+            (
+                "all lights and windows",
+                CameraConfig {
+                    seed: 8403,
+                    floor_bgr: [50.0, 62.0, 66.0],
+                    floor_texture: 6.0,
+                    lamps: 4,
+                    lamp_gain: 0.3,
+                    lamp_radius: 0.12,
+                    lamp_bgr: [0.95, 1.0, 1.05],
+                    lamp_sheen: 26.0,
+                    window_gain: 1.4,
+                    window_reach: 0.25,
+                    window_bgr: [1.12, 1.0, 0.9],
+                    gradient: 0.2,
+                    brightness: 0.65,
+                    ..base
+                },
+            ),
+        ],
     }
 }
 
@@ -230,7 +302,8 @@ pub fn lights(set: Set) -> [(&'static str, CameraConfig); 3] {
 pub fn first_seed(set: Set) -> u64 {
     match set {
         Set::Tuning => 6100,
-        Set::HeldOut => 7310,
+        Set::HeldOutA => 7310,
+        Set::HeldOutB => 8410,
     }
 }
 

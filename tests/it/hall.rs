@@ -115,6 +115,9 @@ pub fn trial(set: Set, per_light: u64) -> (Figures, std::path::PathBuf, tempfile
     let out = String::from_utf8_lossy(&o.stdout);
     println!("calibrate colours:\n{}{}", out, String::from_utf8_lossy(&o.stderr));
     let cal = VisionCalibration::load(&vision_file).unwrap();
+    if let Ok(keep) = std::env::var("HALL_KEEP") {
+        std::fs::copy(&vision_file, &keep).unwrap();
+    }
     let vision = Vision::new(cal.config_for(640, 480).unwrap()).unwrap();
     // 4. Frames nothing was calibrated on, under each light.
     let mut f = Figures::default();
@@ -168,7 +171,12 @@ pub fn trial(set: Set, per_light: u64) -> (Figures, std::path::PathBuf, tempfile
             match truth.ball.and_then(|b| b.position) {
                 Some(b) => {
                     f.ball_frames += 1;
-                    f.ball_right += u32::from(found.is_some_and(|q| (q.x_mm - b.x_mm).hypot(q.y_mm - b.y_mm) <= 20.0));
+                    let right = found.is_some_and(|q| (q.x_mm - b.x_mm).hypot(q.y_mm - b.y_mm) <= 20.0);
+                    if !right && std::env::var("HALL_DEBUG").is_ok() {
+                        let blobs: Vec<_> = seen.blobs.iter().filter(|x| x.class_name == "ball").map(|x| (x.area_px, x.field.map(|p| (p.x_mm.round(), p.y_mm.round())))).collect();
+                        println!("BALL light {light} frame {n} at ({:.0},{:.0}): found {found:?}; ball blobs {blobs:?}", b.x_mm, b.y_mm);
+                    }
+                    f.ball_right += u32::from(right);
                 }
                 None => {
                     f.no_ball_frames += 1;
@@ -219,17 +227,16 @@ fn a_hall_set_up_through_the_commands_finds_every_robot_under_real_light_tuning_
     holds("tuning set", &f);
 }
 
-#[test]
-#[ignore = "held out: run once the work is done"]
-fn a_hall_set_up_through_the_commands_finds_every_robot_under_real_light_held_out_set() {
-    let (f, file, dir) = trial(Set::HeldOut, 40);
-    holds("held-out set", &f);
-    // What `mi20 vision --json` says of a frame of it: every robot not
-    // seen with its reason.
-    let tops = Tops::parse("the hall's tops", &hall::tops_text(Set::HeldOut)).unwrap();
-    let (_, light) = hall::lights(Set::HeldOut)[0];
+/// A held-out set's acceptance, and what `mi20 vision --json` says of a
+/// frame of it with one of our robots gone: every robot not seen with its
+/// reason.
+fn held_out(set: Set) {
+    let (f, file, dir) = trial(set, 40);
+    holds(&format!("{set:?}"), &f);
+    let tops = Tops::parse("the hall's tops", &hall::tops_text(set)).unwrap();
+    let (_, light) = hall::lights(set)[0];
     let camera = SyntheticCamera::with_paints(light, tops, &hall::PAINTS).unwrap();
-    let mut truth = hall::scene(&mut hall::rng(Set::HeldOut, 5000), true);
+    let mut truth = hall::scene(&mut hall::rng(set, 5000), true);
     // Robot 2 has left the field.
     truth.robots.retain(|r| !(r.team == Team::Home as i32 && r.robot_id == 2));
     let picture = dir.path().join("frame.png");
@@ -242,6 +249,18 @@ fn a_hall_set_up_through_the_commands_finds_every_robot_under_real_light_held_ou
     assert!(missing.iter().any(|m| m["robot_id"] == 2 && m["reason"].as_str().is_some_and(|r| r.starts_with("no team patch") || r.contains("candidate"))), "{v}");
     let seen = v["robots"].as_array().unwrap().iter().filter(|r| r["seen"] == true).count();
     assert_eq!(missing.len(), 5 - seen, "every robot not seen has a reason: {v}");
+}
+
+#[test]
+#[ignore = "held out: run once the work is done"]
+fn a_hall_set_up_through_the_commands_finds_every_robot_under_real_light_held_out_set_a() {
+    held_out(Set::HeldOutA);
+}
+
+#[test]
+#[ignore = "held out: run once the work is done"]
+fn a_hall_set_up_through_the_commands_finds_every_robot_under_real_light_held_out_set_b() {
+    held_out(Set::HeldOutB);
 }
 
 /// The real halls' medians (real-halls.md): per light, per colour, OpenCV
@@ -326,7 +345,7 @@ fn footage_colours(set: Set, light: usize) -> (std::collections::BTreeMap<String
 
 #[test]
 fn the_footage_looks_like_the_real_halls() {
-    for set in [Set::Tuning, Set::HeldOut] {
+    for set in [Set::Tuning, Set::HeldOutA, Set::HeldOutB] {
         for (light, (name, real)) in REAL.iter().enumerate() {
             assert_eq!(hall::lights(set)[light].0, *name);
             let (medians, field, (left, right)) = footage_colours(set, light);

@@ -19,3 +19,4 @@ mod vision;
 mod viz;
 
 
+
