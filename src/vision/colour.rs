@@ -451,26 +451,6 @@ impl Lut {
         self
     }
 
-    /// A table of one class alone, `class`, widened to every cell within
-    /// about a margin of one of its boxes (as [`Lut::with_nearest`]
-    /// measures it) that no other class holds: where the ball is looked for
-    /// again when the table proper finds none (a ball in a dim corner, or
-    /// clipped by glare).
-    pub fn widened(&self, class: u8) -> Lut {
-        let boxes: Vec<&HsvRange> = self.boxes.get(self.name_of(class)).map(|bs| bs.iter().collect()).unwrap_or_default();
-        let background = ColourClass::Background as u8;
-        let table = self
-            .hsv
-            .iter()
-            .zip(&self.table)
-            .map(|(&p, &own)| {
-                let near = p[1] >= FLOOR && p[2] >= FLOOR && boxes.iter().any(|b| outside(b, p).0 <= 1.0);
-                if own == class || (near && !Lut::forms_blobs(own)) { class } else { background }
-            })
-            .collect();
-        Lut { table, names: self.names.clone(), hsv: Vec::new(), boxes: BTreeMap::new(), nearest: Vec::new() }
-    }
-
     /// The class of a pixel, and the nearest of the classes
     /// [`Lut::with_nearest`] chose (background without them).
     #[inline]

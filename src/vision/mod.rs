@@ -121,9 +121,6 @@ pub const MASK_MARGIN_MM: f64 = 30.0;
 pub struct Vision {
     cfg: VisionConfig,
     lut: Lut,
-    /// The ball's class alone, widened by a margin: where the ball is
-    /// looked for again when the table finds none.
-    ball_lut: Lut,
     mapping: Mapping,
     ours: TeamTemplate,
     theirs: TeamTemplate,
@@ -246,7 +243,6 @@ impl Vision {
         id_classes.sort_unstable();
         id_classes.dedup();
         let lut = lut.with_nearest(&id_classes);
-        let ball_lut = lut.widened(ball);
         // Per class index: the expected areas in pixels at the scale of the
         // field centre (of the ball, of both team patches and of every
         // identification patch as the templates show them), and the height
@@ -271,7 +267,7 @@ impl Vision {
         heights[usize::from(ball)] = BALL_RADIUS_MM;
         let limits = areas.into_iter().map(|a| a.map(|(lo, hi)| (cfg.sizes.min_share * lo, cfg.sizes.max_share * hi))).collect();
         let spans = field_spans(&mapping, &cfg.field, cfg.tops.ours.height_mm.max(cfg.tops.theirs.height_mm))?;
-        Ok(Vision { cfg, lut, ball_lut, mapping, ours, theirs, ball, ball_px, limits, spans, heights })
+        Ok(Vision { cfg, lut, mapping, ours, theirs, ball, ball_px, limits, spans, heights })
     }
 
     pub fn mapping(&self) -> &Mapping {
@@ -411,10 +407,7 @@ impl Vision {
         let missing = self.missing_reasons(&robots, &ours, dropped_team[0]);
         let opponents = self.assign_theirs(&theirs, &mut rejected_tops);
         let main_class = |u: i32, v: i32| class_at(u, v).0;
-        let mut ball = self.choose_ball(&sized, &field, ball_near, &main_class, bytes, step, w, h).map(|i| Point2 { x_mm: field[i].0, y_mm: field[i].1 });
-        if ball.is_none() {
-            ball = self.ball_again(bytes, w, h, step, ball_near)?;
-        }
+        let ball = self.choose_ball(&sized, &field, ball_near, &main_class, bytes, step, w, h).map(|i| Point2 { x_mm: field[i].0, y_mm: field[i].1 });
         let blobs = sized
             .iter()
             .zip(&field)
@@ -694,27 +687,6 @@ impl Vision {
             }
         }
         out.into_iter().map(|(x, y, area)| OpponentDetection { position: Some(Point2 { x_mm: x, y_mm: y }), area_px: area }).collect()
-    }
-
-    /// The ball looked for again, where the colour table found none: with
-    /// the ball's boxes widened by a margin ([`Lut::widened`]), and the
-    /// same tests of size, roundness and standing out from the floor.
-    fn ball_again(&self, bytes: &[u8], w: usize, h: usize, step: usize, near: Option<(f64, f64)>) -> Result<Option<Point2>, VisionError> {
-        let found = blobs::find_blobs(bytes, w, h, step, &self.ball_lut, Some(&self.spans));
-        let Some((lo, hi)) = self.limits.get(usize::from(self.ball)).copied().flatten() else { return Ok(None) };
-        let sized: Vec<blobs::PixelBlob> = found.into_iter().filter(|b| b.class == self.ball && (lo..=hi).contains(&f64::from(b.area))).collect();
-        let mut field = self.mapping.to_field(&sized.iter().map(|b| (b.cx, b.cy)).collect::<Vec<_>>())?;
-        for f in &mut field {
-            *f = self.mapping.lift(f.0, f.1, BALL_RADIUS_MM);
-        }
-        let class_at = |u: i32, v: i32| -> u8 {
-            if u < 0 || v < 0 || u as usize >= w || v as usize >= h {
-                return ColourClass::Background as u8;
-            }
-            let i = v as usize * step + 3 * u as usize;
-            self.ball_lut.class_of(bytes[i], bytes[i + 1], bytes[i + 2])
-        };
-        Ok(self.choose_ball(&sized, &field, near, &class_at, bytes, step, w, h).map(|i| Point2 { x_mm: field[i].0, y_mm: field[i].1 }))
     }
 
     /// The opponents the description expects: as many as it lists, or as
