@@ -587,10 +587,10 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(path) = &args.check {
         // One check picture per picture the field was found in: the name
-        // given for one, the name with each picture's own name added for
-        // several.
+        // given when one picture was given, the name with each picture's
+        // own name added when several were.
         for &i in &used {
-            let out = check_name(path, &pictures[i].0, used.len());
+            let out = check_name(path, &pictures[i].0, pictures.len());
             let drawn = draw_field(&pictures[i].1, &mapping)?;
             super::output::write_picture(&out, &inputs, args.force, &drawn, "the check picture")?;
             println!("check:       {}", out.display());

@@ -532,6 +532,49 @@ mod tests {
     }
 
     #[test]
+    fn a_box_is_its_samples_range_and_a_stray_pixel_does_not_widen_it() {
+        // The ball samples: h 8 to 20, s from 204, v from 231, and
+        // one stray pixel of the black around it in a small disc.
+        let mut disc: Vec<[u8; 3]> = vec![[8, 204, 231], [14, 230, 240], [20, 250, 255], [12, 220, 236], [16, 240, 250]];
+        disc.push([90, 40, 30]);
+        let clean = clean_sample(&disc);
+        assert_eq!((clean.kept.len(), clean.dropped), (5, 1));
+        let samples: BTreeMap<String, Vec<Vec<[u8; 3]>>> = [("ball".to_owned(), vec![clean.kept.clone(), clean.kept])].into_iter().collect();
+        let cal = ColourCalibration::from_samples(&samples).unwrap();
+        let b = cal.classes["ball"][0];
+        assert_eq!(b.h, [8 - MARGIN_HUE, 20 + MARGIN_HUE]);
+        assert_eq!(b.s, [204 - MARGIN_SATURATION, 255]);
+        assert_eq!(b.v, [(231.0 * (1.0 - MARGIN_VALUE)) as u8, 255]);
+        // One box for the two pictures' identical samples.
+        assert_eq!(cal.classes["ball"].len(), 1);
+    }
+
+    #[test]
+    fn a_click_unlike_its_class_s_other_clicks_is_found() {
+        let click = |h: u8| Sample { kept: vec![[h, 150, 150]; 5], dropped: 0 };
+        let (a, b, c, odd) = (click(60), click(62), click(58), click(2));
+        assert_eq!(odd_samples(&[&a, &b, &odd, &c]), vec![2]);
+        assert!(odd_samples(&[&a, &odd]).is_empty(), "two clicks cannot say which is odd");
+    }
+
+    #[test]
+    fn a_box_that_claims_the_floor_is_narrowed_while_it_keeps_its_samples() {
+        // Blue patches at s 150-200, v 150-200; a bluish floor at s 100-130,
+        // v 100-135 that a wide box would take.
+        let patch: Vec<[u8; 3]> = (0..50).map(|i| [100, 150 + i, 150 + i]).collect();
+        let floor: Vec<[u8; 3]> = (0..1000).map(|i| [100, 100 + (i % 31) as u8, 100 + (i % 36) as u8]).chain(patch.iter().copied()).collect();
+        let samples: BTreeMap<String, Vec<Vec<[u8; 3]>>> = [("ball".to_owned(), vec![vec![[15, 240, 240]; 5]]), ("blue".to_owned(), vec![patch.clone()])].into_iter().collect();
+        let mut cal = ColourCalibration::from_samples(&samples).unwrap();
+        cal.classes.get_mut("blue").unwrap()[0].s[0] = 90;
+        cal.classes.get_mut("blue").unwrap()[0].v[0] = 90;
+        let trimmed = cal.keep_off_floor(&samples, &[floor.clone()], 0.06);
+        let (before, after) = trimmed["blue"];
+        assert!(before > 0.9 && after <= 0.06, "{before} {after}");
+        let b = cal.classes["blue"][0];
+        assert!(patch.iter().filter(|p| b.contains(p[0], p[1], p[2])).count() >= 48, "{b:?}");
+    }
+
+    #[test]
     fn hue_ranges_may_wrap_through_red() {
         let r = HsvRange { h: [170, 10], s: [0, 255], v: [0, 255] };
         assert!(r.contains(175, 100, 100) && r.contains(5, 100, 100) && !r.contains(90, 100, 100));

@@ -996,3 +996,36 @@ fn a_vss_three_a_side_team_is_described_and_read_as_three_robots() {
     }
     assert_eq!((right, opponents_right), (60, 20), "three robots a side over 20 frames");
 }
+
+#[test]
+fn calibrate_field_skips_pictures_it_cannot_use_and_names_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, img: &opencv::core::Mat| {
+        let p = dir.path().join(name);
+        assert!(opencv::imgcodecs::imwrite(p.to_str().unwrap(), img, &opencv::core::Vector::new()).unwrap());
+        p.to_str().unwrap().to_owned()
+    };
+    let good = write("good.png", &SyntheticCamera::new(CameraConfig::default()).unwrap().render(&random_scene(&mut ChaCha8Rng::seed_from_u64(5100)), 0).unwrap());
+    let black = write("black.png", &opencv::core::Mat::new_rows_cols_with_default(480, 640, opencv::core::CV_8UC3, opencv::core::Scalar::all(10.0)).unwrap());
+    // The camera zoomed far out: the field covers a quarter of the picture.
+    let far = write("far.png", &SyntheticCamera::new(CameraConfig { framing: 0.5, ..CameraConfig::default() }).unwrap().render(&SimTruth::default(), 0).unwrap());
+    let out = dir.path().join("field.toml");
+    let check = dir.path().join("fitted.png");
+    let o = mi20(&["calibrate", "field", &good, &black, &far, "--check", check.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{stderr}");
+    assert!(stderr.contains("black.png: skipped, its walls were not found"), "{stderr}");
+    assert!(stderr.contains("far.png: skipped: the field found covers") && stderr.contains("less than a third"), "{stderr}");
+    // The field is the good picture's, with its check picture alone.
+    let field = mi20::vision::calibration::VisionCalibration::load(&out).unwrap().field.unwrap();
+    let want = SyntheticCamera::new(CameraConfig::default()).unwrap().field().corners_px;
+    let worst = field.corners_px.iter().zip(&want).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max);
+    assert!(worst <= 3.0, "{worst} px");
+    assert!(stdout.contains("fitted-good.png") && dir.path().join("fitted-good.png").exists() && !dir.path().join("fitted-black.png").exists(), "{stdout}");
+    // No usable picture at all: an error that names them.
+    let o = mi20(&["calibrate", "field", &black, &far, "-o", dir.path().join("none.toml").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("the field was found in none of") && err.contains("black.png") && err.contains("far.png") && err.contains("--corners"), "{err}");
+    assert!(!dir.path().join("none.toml").exists());
+}
