@@ -91,9 +91,9 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
                 "robot_id": id, "dead_time_ms": f.dead_time_ms, "fit_r2": f.fit_r2, "frames": f.frames,
             })).collect::<Vec<_>>(),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        say!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!(
+        say!(
             "dead time: {:.1} ms ± {:.1} ms ({:.2} frames at {:.1} fps, a frame every {:.2} ms {}), fit R² {:.3} over {} frames",
             e.dead_time_ms,
             e.uncertainty_ms,
@@ -105,19 +105,19 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
             e.frames
         );
         if e.acceleration_mm_s2.is_finite() {
-            println!("  best fit with the motors accelerating at {:.0} mm/s²", e.acceleration_mm_s2);
+            say!("  best fit with the motors accelerating at {:.0} mm/s²", e.acceleration_mm_s2);
         }
         if stamped_at_frames {
-            println!("  warning: {stamp_warning}");
+            say!("  warning: {stamp_warning}");
         }
         for (id, f) in &e.per_robot {
-            println!("  robot {id}: {:.1} ms, R² {:.3}, {} frames", f.dead_time_ms, f.fit_r2, f.frames);
+            say!("  robot {id}: {:.1} ms, R² {:.3}, {} frames", f.dead_time_ms, f.fit_r2, f.frames);
         }
         if let Some(p) = &args.write_config {
-            println!("written: {}", p.display());
+            say!("written: {}", p.display());
         }
         if let Some(p) = &args.chart {
-            println!("chart:   {}", p.display());
+            say!("chart:   {}", p.display());
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -415,18 +415,18 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
         };
         let ((h0, h1), (s0, s1), (v0, v1)) = (range(0), range(1), range(2));
         let dropped = if sample.dropped > 0 { format!(", {} dropped as unlike the rest", sample.dropped) } else { String::new() };
-        println!("sample {text}: {} px{dropped}; h {h0}..{h1} s {s0}..{s1} v {v0}..{v1}", sample.kept.len());
+        say!("sample {text}: {} px{dropped}; h {h0}..{h1} s {s0}..{s1} v {v0}..{v1}", sample.kept.len());
     }
     use crate::vision::colour::{MARGIN_HUE, MARGIN_SATURATION, MARGIN_VALUE};
-    println!("boxes: the samples' range, widened by h {MARGIN_HUE} s {MARGIN_SATURATION} v {:.0} %", MARGIN_VALUE * 100.0);
+    say!("boxes: the samples' range, widened by h {MARGIN_HUE} s {MARGIN_SATURATION} v {:.0} %", MARGIN_VALUE * 100.0);
     for (name, ranges) in &cal.classes {
         let covers = shares.get(name).map_or(String::new(), |s| s.iter().map(|v| format!("{v:.2} %")).collect::<Vec<_>>().join(", "));
         for r in ranges {
-            println!("{name:<7} h {:>3}..{:<3} s {:>3}..{:<3} v {:>3}..{:<3}", r.h[0], r.h[1], r.s[0], r.s[1], r.v[0], r.v[1]);
+            say!("{name:<7} h {:>3}..{:<3} s {:>3}..{:<3} v {:>3}..{:<3}", r.h[0], r.h[1], r.s[0], r.s[1], r.v[0], r.v[1]);
         }
-        println!("        {} pixels sampled; covers {covers} of the field", samples[name].iter().map(Vec::len).sum::<usize>());
+        say!("        {} pixels sampled; covers {covers} of the field", samples[name].iter().map(Vec::len).sum::<usize>());
         if let Some((before, after)) = trimmed.get(name) {
-            println!("        narrowed to keep off the floor: it covered {:.1} % of a picture's field, now {:.1} %", before * 100.0, after * 100.0);
+            say!("        narrowed to keep off the floor: it covered {:.1} % of a picture's field, now {:.1} %", before * 100.0, after * 100.0);
         }
         if let Some((i, worst)) = shares.get(name).and_then(|s| s.iter().copied().enumerate().max_by(|a, b| a.1.total_cmp(&b.1)))
             && worst > args.warn_share
@@ -439,9 +439,9 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
             );
         }
     }
-    println!("written: {}", args.output.display());
+    say!("written: {}", args.output.display());
     if let Some(p) = &args.preview {
-        println!("preview: {}", p.display());
+        say!("preview: {}", p.display());
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -541,14 +541,14 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
                 }
                 let fits: Vec<String> =
                     crate::vision::walls::WALLS.iter().zip(f.walls).map(|(name, (n, rms))| format!("{name} {n} points, {rms:.2} px")).collect();
-                println!("{}: walls {}", path.display(), fits.join("; "));
+                say!("{}: walls {}", path.display(), fits.join("; "));
                 if let Some(k1) = f.lens_at_edge {
                     eprintln!(
                         "warning: {}: the lens fit ran to the end of its range (k1 {k1:+.2}), so it is not the walls that bend; no lens taken from this picture",
                         path.display()
                     );
                 } else if args.fit_lens {
-                    println!("{}: lens k1 {:.3}", path.display(), f.lens.map_or(0.0, |l| l.k1));
+                    say!("{}: lens k1 {:.3}", path.display(), f.lens.map_or(0.0, |l| l.k1));
                 }
                 found.push((f.corners_px, f.lens.map_or(0.0, |l| l.k1), f.lens_at_edge.is_none()));
                 used.push(i);
@@ -583,7 +583,7 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
         std::fs::write(partial, &text).with_context(|| format!("{}: cannot write", partial.display()))
     })?;
     for (name, c) in ["top left", "top right", "bottom right", "bottom left"].iter().zip(corners) {
-        println!("{name:<12} {:>7.1}, {:>6.1} px", c[0], c[1]);
+        say!("{name:<12} {:>7.1}, {:>6.1} px", c[0], c[1]);
     }
     if let Some(path) = &args.check {
         // One check picture per picture the field was found in: the name
@@ -593,10 +593,10 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
             let out = check_name(path, &pictures[i].0, pictures.len());
             let drawn = draw_field(&pictures[i].1, &mapping)?;
             super::output::write_picture(&out, &inputs, args.force, &drawn, "the check picture")?;
-            println!("check:       {}", out.display());
+            say!("check:       {}", out.display());
         }
     }
-    println!("written: {}", args.output.display());
+    say!("written: {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }
 

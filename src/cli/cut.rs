@@ -62,7 +62,7 @@ pub fn filter(args: FilterArgs) -> anyhow::Result<ExitCode> {
     report("filter", &args.input, &r, &args.output);
     let mut kept = r.topics.clone();
     kept.sort();
-    println!("channels: {}", kept.join(", "));
+    say!("channels: {}", kept.join(", "));
     Ok(ExitCode::SUCCESS)
 }
 
@@ -132,7 +132,7 @@ fn record<const N: usize>(name: &str, input: &Path, entries: [(&str, String); N]
 
 fn report(tool: &str, input: &Path, r: &RecoveryReport, output: &Path) {
     let span = super::recover::span(r);
-    println!("{tool}: kept {} messages on {} channels ({span}), left out {}", r.messages_recovered, r.topics.len(), r.messages_left_out);
+    say!("{tool}: kept {} messages on {} channels ({span}), left out {}", r.messages_recovered, r.topics.len(), r.messages_left_out);
     if r.bytes_lost > 0 {
         eprintln!(
             "warning: {}: {} bytes of the input could not be read (run `mi20 recover` on it to see what was lost); the output holds what could",
@@ -140,7 +140,7 @@ fn report(tool: &str, input: &Path, r: &RecoveryReport, output: &Path) {
             r.bytes_lost
         );
     }
-    println!("written:  {}", output.display());
+    say!("written:  {}", output.display());
 }
 
 impl super::ChannelArgs {

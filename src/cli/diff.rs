@@ -54,27 +54,27 @@ pub fn run(args: DiffArgs) -> anyhow::Result<ExitCode> {
     let (sa, sb) = (compute(&a, &da.0, &da.1), compute(&b, &db.0, &db.1));
     if args.json {
         let v = serde_json::json!({ "a": names.0, "b": names.1, "diff": d, "stats": { "a": sa, "b": sb } });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        say!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(ExitCode::SUCCESS);
     }
-    println!("a: {}\nb: {}", names.0, names.1);
+    say!("a: {}\nb: {}", names.0, names.1);
     match &d.first_divergence {
-        Some(f) => println!(
+        Some(f) => say!(
             "first divergence: {:.3} s on {}{}",
             f.time_s,
             f.channel,
             f.robot_id.map(|r| format!(", robot {r}")).unwrap_or_default()
         ),
-        None => println!("no divergence: every compared channel is identical"),
+        None => say!("no divergence: every compared channel is identical"),
     }
-    println!("{:<24} {:>9} {:>9}", "channel", "compared", "differ");
+    say!("{:<24} {:>9} {:>9}", "channel", "compared", "differ");
     for (c, (n, k)) in &d.channels {
-        println!("{c:<24} {n:>9} {k:>9}");
+        say!("{c:<24} {n:>9} {k:>9}");
     }
     if !d.robots.is_empty() {
-        println!("{:<6} {:>10} {:>16} {:>22}", "robot", "same plan", "target apart", "plan switches/min a b");
+        say!("{:<6} {:>10} {:>16} {:>22}", "robot", "same plan", "target apart", "plan switches/min a b");
         for (id, r) in &d.robots {
-            println!(
+            say!(
                 "{id:<6} {:>9.1}% {:>13.1} mm {:>14.1} {:>6.1}",
                 r.same_plan_share * 100.0,
                 r.mean_target_distance_mm,
@@ -83,14 +83,14 @@ pub fn run(args: DiffArgs) -> anyhow::Result<ExitCode> {
             );
         }
     }
-    println!("state changes: a {}, b {}", d.transitions_fired[0], d.transitions_fired[1]);
+    say!("state changes: a {}, b {}", d.transitions_fired[0], d.transitions_fired[1]);
     let team = |s: &crate::stats::MatchStats, t: &str| s.teams.get(t).cloned().unwrap_or_default();
-    println!("{:<24} {:>10} {:>10}", "statistics", "a", "b");
+    say!("{:<24} {:>10} {:>10}", "statistics", "a", "b");
     for t in ["home", "away"] {
-        println!("{:<24} {:>10} {:>10}", format!("{t} goals"), team(&sa, t).goals, team(&sb, t).goals);
-        println!("{:<24} {:>10.3} {:>10.3}", format!("{t} shots/s"), team(&sa, t).shots_per_second, team(&sb, t).shots_per_second);
-        println!("{:<24} {:>9.0}% {:>9.0}%", format!("{t} possession"), team(&sa, t).possession * 100.0, team(&sb, t).possession * 100.0);
+        say!("{:<24} {:>10} {:>10}", format!("{t} goals"), team(&sa, t).goals, team(&sb, t).goals);
+        say!("{:<24} {:>10.3} {:>10.3}", format!("{t} shots/s"), team(&sa, t).shots_per_second, team(&sb, t).shots_per_second);
+        say!("{:<24} {:>9.0}% {:>9.0}%", format!("{t} possession"), team(&sa, t).possession * 100.0, team(&sb, t).possession * 100.0);
     }
-    println!("{:<24} {:>10} {:>10}", "stuck events", sa.stuck_events.count, sb.stuck_events.count);
+    say!("{:<24} {:>10} {:>10}", "stuck events", sa.stuck_events.count, sb.stuck_events.count);
     Ok(ExitCode::SUCCESS)
 }

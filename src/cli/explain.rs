@@ -37,7 +37,7 @@ pub fn run(args: ExplainArgs) -> anyhow::Result<ExitCode> {
         let ids: Vec<String> = decisions.players.iter().map(|p| p.robot_id.to_string()).collect();
         anyhow::bail!("{}: robot {} made no decision at {:.3} s; robots: {}", args.log.display(), args.robot, time_ns as f64 * 1e-9, ids.join(", "));
     };
-    println!("strategy {} ({}, {})", decisions.strategy, decisions.formation, decisions.tactic);
-    print!("{}", explain(player, time_ns as f64 * 1e-9));
+    say!("strategy {} ({}, {})", decisions.strategy, decisions.formation, decisions.tactic);
+    say_text!("{}", explain(player, time_ns as f64 * 1e-9));
     Ok(ExitCode::SUCCESS)
 }

@@ -125,7 +125,7 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
     };
     w.release()?;
     out.commit()?;
-    println!(
+    say!(
         "written:  {} frames of {}x{} at {fps:.1} fps ({}{}) to {}",
         written,
         size.0,

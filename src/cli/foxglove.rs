@@ -194,7 +194,7 @@ impl LiveFoxglove {
             Some(Ok(result)) => result?,
             _ => anyhow::bail!("the Foxglove thread failed"),
         };
-        println!(
+        say!(
             "foxglove: {} of {} messages on {} channels served at ws://{}; {} dropped for Foxglove (none from the log)",
             served.logged, self.offered, served.channels, self.addr, self.dropped
         );
@@ -237,9 +237,8 @@ pub fn play(args: super::PlayArgs) -> anyhow::Result<std::process::ExitCode> {
     for (channel, schema) in display.channels().into_iter().chain(replay_display.iter().flat_map(|d| d.channels())) {
         server.declare(channel, schema);
     }
-    println!("foxglove: serving {origin} at ws://{} (waiting for a client to subscribe)", server.addr);
-    use std::io::Write as _;
-    std::io::stdout().flush()?;
+    say!("foxglove: serving {origin} at ws://{} (waiting for a client to subscribe)", server.addr);
+    super::say::flush();
     let from_ns = args.from.map_or(0, |s| (s.max(0.0) * 1e9) as u64);
     let mut shown = Vec::new();
     let mut clock: Option<(std::time::Instant, u64)> = None;

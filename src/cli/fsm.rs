@@ -12,6 +12,6 @@ pub fn run(args: FsmArgs) -> anyhow::Result<ExitCode> {
         eprintln!("warning: {w}");
     }
     let text = draw(&loaded.strategy, args.role.as_deref(), args.format.into()).map_err(anyhow::Error::msg)?;
-    print!("{text}");
+    say_text!("{text}");
     Ok(ExitCode::SUCCESS)
 }

@@ -69,8 +69,8 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
     }
     out.commit()?;
     let (w, h) = size.unwrap_or((0, 0));
-    println!("imported {frames} frames ({w}x{h}) at {fps:.2} fps from {}", args.source);
-    println!("started {} (from {start_from})", crate::log::time::utc_string(start_ns));
-    println!("written: {}", args.output.display());
+    say!("imported {frames} frames ({w}x{h}) at {fps:.2} fps from {}", args.source);
+    say!("started {} (from {start_from})", crate::log::time::utc_string(start_ns));
+    say!("written: {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }

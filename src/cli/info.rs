@@ -172,7 +172,7 @@ pub fn run(args: InfoArgs) -> anyhow::Result<ExitCode> {
     let log = LogFile::open(&args.file)?;
     let summary = summarize(&log)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        say!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print_table(&summary);
     }
@@ -189,19 +189,19 @@ pub fn run(args: InfoArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn print_table(s: &LogSummary) {
-    println!("file:      {}", s.file);
-    println!("status:    {}", s.status);
-    println!("duration:  {:.3} s ({:.3} s to {:.3} s from the match start)", s.duration_s, s.start_s, s.end_s);
+    say!("file:      {}", s.file);
+    say!("status:    {}", s.status);
+    say!("duration:  {:.3} s ({:.3} s to {:.3} s from the match start)", s.duration_s, s.start_s, s.end_s);
     match &s.match_start_utc {
-        Some(utc) => println!("started:   {utc} (log times are UTC)"),
-        None => println!("started:   log times count from 0 at the match start"),
+        Some(utc) => say!("started:   {utc} (log times are UTC)"),
+        None => say!("started:   log times count from 0 at the match start"),
     }
-    println!("messages:  {}", s.message_count);
-    println!("channels:");
+    say!("messages:  {}", s.message_count);
+    say!("channels:");
     let width = s.channels.iter().map(|c| c.topic.len()).max().unwrap_or(0);
     let schema_width = s.channels.iter().map(|c| c.schema.len()).max().unwrap_or(0);
     for c in &s.channels {
-        println!(
+        say!(
             "  {:<width$}  {:<schema_width$}  {:>7} msgs  {:>6.1} Hz{}",
             c.topic,
             c.schema,
@@ -219,24 +219,24 @@ fn print_table(s: &LogSummary) {
         );
     }
     if let Some(run) = &s.run_config {
-        println!("run configuration:");
+        say!("run configuration:");
         print_run(run);
     }
     if let Some(run) = &s.replay_run_config {
-        println!("replayed with:");
+        say!("replayed with:");
         for o in &s.replay_overrides {
-            println!("  override: {o}");
+            say!("  override: {o}");
         }
         print_run(run);
     }
-    println!("metadata:");
+    say!("metadata:");
     for (name, entries) in &s.metadata {
-        println!("  {name}:");
+        say!("  {name}:");
         for (k, v) in entries {
             if k == METADATA_KEY || k == "replay_run_config" {
-                println!("    {k}: ({} bytes of JSON, shown above; `mi20 info --json` gives it whole)", v.len());
+                say!("    {k}: ({} bytes of JSON, shown above; `mi20 info --json` gives it whole)", v.len());
             } else {
-                println!("    {k}: {v}");
+                say!("    {k}: {v}");
             }
         }
     }
@@ -244,7 +244,7 @@ fn print_table(s: &LogSummary) {
 
 /// The parts of a run configuration a person looks for first.
 fn print_run(run: &RunConfig) {
-    println!("  seed {}, a frame every {:.2} ms ({:.1} fps), dead time {:.1} ms", run.seed, run.timing.frame_period_ms(), run.timing.fps(), run.timing.dead_time_ms);
+    say!("  seed {}, a frame every {:.2} ms ({:.1} fps), dead time {:.1} ms", run.seed, run.timing.frame_period_ms(), run.timing.fps(), run.timing.dead_time_ms);
     for slot in Slot::ALL {
         let what = match slot {
             Slot::Strategy => {
@@ -258,15 +258,15 @@ fn print_run(run: &RunConfig) {
             },
             _ => String::new(),
         };
-        println!("  {:<10} {}{what}", slot.name(), slot.implementation(run));
+        say!("  {:<10} {}{what}", slot.name(), slot.implementation(run));
     }
     if let Some(c) = &run.vision.calibration {
-        println!("  vision calibration from {} ({} bytes, stored)", c.origin, c.text.len());
+        say!("  vision calibration from {} ({} bytes, stored)", c.origin, c.text.len());
     }
     let (f, th) = (&run.field, &run.stats);
     let league = if *f == crate::field::FieldGeometry::MIROSOT { "MiroSot 5v5" } else { "not MiroSot" };
-    println!("  field      {} x {} mm, goal {} mm wide ({league})", f.length_mm, f.width_mm, f.goal_width_mm);
-    println!(
+    say!("  field      {} x {} mm, goal {} mm wide ({league})", f.length_mm, f.width_mm, f.goal_width_mm);
+    say!(
         "  stats      shot above {} mm/s (placed above {}), contact {:.1} mm, possession {}/{} mm",
         th.shot_speed_mm_s, th.placed_speed_mm_s, th.contact_mm, th.possession_near_mm, th.possession_far_mm
     );

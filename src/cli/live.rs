@@ -172,10 +172,10 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     if let Some(f) = foxglove {
         f.finish()?;
     }
-    println!("robots halted; {frame} frames, {sent} radio packets ({errors} write errors), {messages} messages recorded to {}", output.display());
+    say!("robots halted; {frame} frames, {sent} radio packets ({errors} write errors), {messages} messages recorded to {}", output.display());
     match outcome {
         Ok(why) => {
-            println!("live ended: {why}");
+            say!("live ended: {why}");
             Ok(ExitCode::SUCCESS)
         }
         Err(e) => {

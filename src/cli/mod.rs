@@ -2,6 +2,8 @@
 //! own file. This layer is the edge: it opens files, handles signals, reads
 //! the wall clock where a command needs it, and prints.
 
+#[macro_use]
+mod say;
 mod calibrate;
 mod cut;
 mod analyze;
@@ -38,7 +40,8 @@ pub const EXIT_CODES: &str = "Exit status:
   1    an error: bad input (the file, channel or field is named), a damaged or unfinished
        log where a whole one is needed, a failed write, or `info` finding a log unreadable
   2    the command line is wrong (unknown option, missing argument)
-  141  a report command (info, cat, stats, ...) whose reader went away (SIGPIPE)";
+  141  the reader of the output went away (SIGPIPE, as `| head` makes it); a command that
+       writes files finishes them first";
 
 /// Run a FIRA MiroSot robot-soccer team and record every step it takes.
 #[derive(Debug, Parser)]
@@ -133,7 +136,7 @@ pub enum Command {
 pub struct PlayArgs {
     /// The log to play.
     pub log: PathBuf,
-    /// Where to serve it [default: 127.0.0.1:8765].
+    /// Where to serve it.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_value = foxglove::DEFAULT_ADDR, default_missing_value = foxglove::DEFAULT_ADDR, value_parser = foxglove::parse_addr)]
     pub foxglove: std::net::SocketAddr,
     /// Play this many times faster than the match ran.
@@ -824,13 +827,37 @@ pub struct CatArgs {
     pub json: bool,
 }
 
+/// The slots a replay can start from: `Slot::REPLAYABLE`, as the command
+/// line offers them (so `--help` and the completions offer nothing replay
+/// refuses).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReplayFrom {
+    Vision,
+    Estimator,
+    Strategy,
+    Motion,
+}
+
+impl ReplayFrom {
+    pub fn slot(self) -> crate::pipeline::Slot {
+        use crate::pipeline::Slot;
+        match self {
+            ReplayFrom::Vision => Slot::Vision,
+            ReplayFrom::Estimator => Slot::Estimator,
+            ReplayFrom::Strategy => Slot::Strategy,
+            ReplayFrom::Motion => Slot::Motion,
+        }
+    }
+}
+
 #[derive(Debug, Args)]
 pub struct ReplayArgs {
     /// The recorded log.
     pub log: PathBuf,
-    /// First slot to recompute: vision, estimator, strategy or motion.
+    /// First slot to recompute (the world stays as recorded, and the radio
+    /// only encodes what motion decided).
     #[arg(long, value_enum)]
-    pub from: crate::pipeline::Slot,
+    pub from: ReplayFrom,
     /// Estimator implementation to run instead of the recorded one.
     #[arg(long)]
     pub estimator: Option<String>,
@@ -954,7 +981,7 @@ impl Command {
 
 /// `mi20 info LOG | head`: when the reader of our output goes away, end
 /// quietly as Unix tools do (killed by SIGPIPE, 141 in the shell) instead
-/// of panicking in `println!`. Only for commands that report: a recorder
+/// of printing into the closed pipe. Only for commands that report: a recorder
 /// keeps Rust's default (the signal ignored, the write an error), so a
 /// viewer that disconnects never costs it the log it is writing.
 fn quiet_on_closed_pipe() {
@@ -963,10 +990,22 @@ fn quiet_on_closed_pipe() {
     let _ = unsafe { nix::sys::signal::signal(nix::sys::signal::Signal::SIGPIPE, nix::sys::signal::SigHandler::SigDfl) };
 }
 
+/// The reader of standard output went away (as a command killed by SIGPIPE).
+const EXIT_READER_GONE: u8 = 141;
+
+/// Run the command; a closed standard output ends it with 141 (see `say`).
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     if cli.command.reports_only() {
         quiet_on_closed_pipe();
     }
+    match run_command(cli) {
+        Err(err) if say::is_closed_pipe(&err) => Ok(ExitCode::from(EXIT_READER_GONE)),
+        Ok(_) if say::reader_gone() => Ok(ExitCode::from(EXIT_READER_GONE)),
+        other => other,
+    }
+}
+
+fn run_command(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Record(args) => record::run(args),
         Command::Completions(args) => {
@@ -1027,6 +1066,6 @@ fn man(args: ManArgs) -> anyhow::Result<ExitCode> {
         let text = render(page)?;
         output::write_file(&path, &[], args.force, |partial| std::fs::write(partial, &text).map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", partial.display())))?;
     }
-    println!("written:  {} pages to {}", cmd.get_subcommands().count() + 1, dir.display());
+    say!("written:  {} pages to {}", cmd.get_subcommands().count() + 1, dir.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -40,7 +40,7 @@ pub fn run(args: RadioArgs) -> anyhow::Result<ExitCode> {
             *w = WheelSpeeds { left_mm_s: args.left, right_mm_s: args.right };
         }
     }
-    println!("sending on {} at {} baud; Ctrl-C halts the robots", args.serial, args.baud);
+    say!("sending on {} at {} baud; Ctrl-C halts the robots", args.serial, args.baud);
     #[allow(clippy::disallowed_methods)] // the edge: packets go out at the camera rate on the wall clock
     let started = std::time::Instant::now();
     let mut frame = 0u64;
@@ -65,6 +65,6 @@ pub fn run(args: RadioArgs) -> anyhow::Result<ExitCode> {
         stats.dropped.load(Ordering::Relaxed),
     );
     link.shutdown();
-    println!("halted; {sent} packets sent before the halt, {errors} write errors, {dropped} dropped");
+    say!("halted; {sent} packets sent before the halt, {errors} write errors, {dropped} dropped");
     Ok(if errors == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }

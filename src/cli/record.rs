@@ -57,8 +57,8 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(addr) = args.foxglove {
         let f = super::foxglove::LiveFoxglove::start(addr, "mi20 record")?;
-        println!("foxglove: serving the match at ws://{} (open it in Foxglove: Open connection)", f.addr);
-        std::io::Write::flush(&mut std::io::stdout())?;
+        say!("foxglove: serving the match at ws://{} (open it in Foxglove: Open connection)", f.addr);
+        super::say::flush();
         sink.foxglove = Some(f);
     }
     let progress = if std::io::stderr().is_terminal() {
@@ -118,25 +118,25 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
 
     let seconds = frames_run as f64 * period_ns as f64 * 1e-9;
     if interrupted {
-        println!("interrupted after {seconds:.2} s; the log is finished and valid");
+        say!("interrupted after {seconds:.2} s; the log is finished and valid");
     }
-    println!("match:    {seconds:.2} s, {frames_run} frames, seed {}, vision {vision}", args.seed);
-    println!("score:    home {} - {} away", score.home, score.away);
-    println!("messages: {messages} on {channels} channels, and {shown} on {shown_on} display channels for Foxglove");
+    say!("match:    {seconds:.2} s, {frames_run} frames, seed {}, vision {vision}", args.seed);
+    say!("score:    home {} - {} away", score.home, score.away);
+    say!("messages: {messages} on {channels} channels, and {shown} on {shown_on} display channels for Foxglove");
     if args.realtime {
-        println!("paced:    {late_frames} of {frames_run} frames finished after their {:.1} ms slot", period_ns as f64 * 1e-6);
+        say!("paced:    {late_frames} of {frames_run} frames finished after their {:.1} ms slot", period_ns as f64 * 1e-6);
     }
-    println!("written:  {}", output.display());
+    say!("written:  {}", output.display());
     if let Some(rerun) = rerun {
         rerun.finish()?;
     }
     if let Some(f) = foxglove {
         f.finish()?;
     }
-    println!();
+    say!();
     if frames_run == 0 {
         // Stopped before the first frame: a valid, empty log, and no match to describe.
-        println!("no frames were played, so there are no statistics");
+        say!("no frames were played, so there are no statistics");
         return Ok(ExitCode::SUCCESS);
     }
     let stats = super::stats::of_file(&output)?;

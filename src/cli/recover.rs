@@ -10,7 +10,7 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
     let r = recover(&args.input, out.partial())?;
     out.commit()?;
     let of = r.promised.map_or(String::new(), |p| format!(" of the {p} its summary promises"));
-    println!("recovered {} messages{of} on {} channels ({})", r.messages_recovered, r.topics.len(), span(&r));
+    say!("recovered {} messages{of} on {} channels ({})", r.messages_recovered, r.topics.len(), span(&r));
     for l in &r.lost {
         let when = match (l.start_ns, l.end_ns) {
             (Some(a), Some(b)) => format!(", log time {:.3} s to {:.3} s", a as f64 * 1e-9, b as f64 * 1e-9),
@@ -23,22 +23,22 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
             let on: Vec<String> = l.messages.iter().map(|(c, n)| format!("{n} on {c}")).collect();
             format!(", {total} messages ({})", on.join(", "))
         };
-        println!("lost:     {} bytes at byte {}{when}{held}: {}", l.bytes, l.offset, l.reason);
+        say!("lost:     {} bytes at byte {}{when}{held}: {}", l.bytes, l.offset, l.reason);
     }
     match &r.end {
-        ScanEnd::Complete => println!("the input was complete: nothing was lost"),
-        ScanEnd::Unfinished { offset } => println!(
+        ScanEnd::Complete => say!("the input was complete: nothing was lost"),
+        ScanEnd::Unfinished { offset } => say!(
             "the input's writer was stopped at byte {offset}, before its summary: {} bytes of a record it was writing are lost; \
              messages it had not yet flushed were never in the file",
             r.bytes_lost
         ),
-        ScanEnd::Truncated { offset, reason } => println!(
+        ScanEnd::Truncated { offset, reason } => say!(
             "lost {} bytes ({:.1} % of the input) after byte {offset}: {reason}",
             r.bytes_lost,
             100.0 * r.lost_fraction()
         ),
     }
-    println!("written:  {}", args.output.display());
+    say!("written:  {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }
 

@@ -76,19 +76,19 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let (run, overrides) = apply_overrides(&args, recorded.clone())?;
     let overridden: Vec<Slot> = overrides.iter().map(|o| o.slot).collect();
     let present: BTreeSet<Topic> = report.channels.values().filter_map(|c| Topic::from_name(&c.topic)).collect();
-    let pipeline = replay_pipeline(&registry(), args.from, &run, &overridden, &present)?;
+    let pipeline = replay_pipeline(&registry(), args.from.slot(), &run, &overridden, &present)?;
     for topic in pipeline.required_recorded_topics() {
         if !present.contains(&topic) {
-            anyhow::bail!("{origin}: replay --from {} needs channel {}, which the log does not have", args.from, topic.name());
+            anyhow::bail!("{origin}: replay --from {} needs channel {}, which the log does not have", args.from.slot(), topic.name());
         }
     }
     if args.dry_run {
-        println!("replay of {origin} from {} (open loop)", args.from);
+        say!("replay of {origin} from {} (open loop)", args.from.slot());
         for line in pipeline.plan() {
-            println!("  {line}");
+            say!("  {line}");
         }
         for o in &overrides {
-            println!("  override: {}", o.what);
+            say!("  override: {}", o.what);
         }
         return Ok(ExitCode::SUCCESS);
     }
@@ -101,7 +101,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         .with("mode", "replay")
         .with("open_loop", "true")
         .with("replay_of", origin.clone())
-        .with("replay_from", args.from.name())
+        .with("replay_from", args.from.slot().name())
         .with("replay_prefix", REPLAY_PREFIX)
         .with("replay_pipeline", serde_json::to_string(&run.implementations())?)
         .with("replay_run_config", run.to_json())
@@ -142,9 +142,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let display_counts = sink.display_counts.clone();
     let _ = sink.finish()?;
     out.commit()?;
-    println!("replayed {} frames ({} messages in) from {}", summary.frames, summary.messages_in, args.from);
+    say!("replayed {} frames ({} messages in) from {}", summary.frames, summary.messages_in, args.from.slot());
     if copied > 0 {
-        println!("  copied {copied} messages of channels mi20 does not own: {}", foreign_topics.into_iter().collect::<Vec<_>>().join(", "));
+        say!("  copied {copied} messages of channels mi20 does not own: {}", foreign_topics.into_iter().collect::<Vec<_>>().join(", "));
     }
     if foreign_dropped > 0 {
         eprintln!(
@@ -154,15 +154,15 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         );
     }
     for o in &overrides {
-        println!("  override: {}", o.what);
+        say!("  override: {}", o.what);
     }
     for (topic, count) in counts.get(REPLAY_PREFIX).into_iter().flatten() {
-        println!("  {:<32} {count}", format!("{REPLAY_PREFIX}{}", topic.name()));
+        say!("  {:<32} {count}", format!("{REPLAY_PREFIX}{}", topic.name()));
     }
     for (channel, count) in display_counts.iter().filter(|(c, _)| c.starts_with(REPLAY_PREFIX)) {
-        println!("  {channel:<32} {count} (display)");
+        say!("  {channel:<32} {count} (display)");
     }
-    println!("written:  {}", output.display());
+    say!("written:  {}", output.display());
     Ok(ExitCode::SUCCESS)
 }
 
@@ -207,8 +207,8 @@ pub fn apply_overrides(args: &ReplayArgs, mut run: RunConfig) -> anyhow::Result<
         run.motion.implementation = motion.clone();
     }
     if let Some(path) = &args.vision_calibration {
-        if args.from != Slot::Vision {
-            anyhow::bail!("--vision-calibration changes vision, so it needs --from vision (got --from {})", args.from);
+        if args.from != super::ReplayFrom::Vision {
+            anyhow::bail!("--vision-calibration changes vision, so it needs --from vision (got --from {})", args.from.slot());
         }
         let file = TextFile::read(path)?;
         // Refuse a broken calibration before any work, naming the file.

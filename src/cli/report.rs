@@ -22,6 +22,6 @@ pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
     super::output::write_file(&args.output, &inputs, args.force, |partial| {
         std::fs::write(partial, &page).map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", args.output.display()))
     })?;
-    println!("written:  {} ({} match{}, {} KiB)", args.output.display(), pages.len(), if pages.len() == 1 { "" } else { "es" }, page.len() / 1024);
+    say!("written:  {} ({} match{}, {} KiB)", args.output.display(), pages.len(), if pages.len() == 1 { "" } else { "es" }, page.len() / 1024);
     Ok(ExitCode::SUCCESS)
 }

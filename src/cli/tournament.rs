@@ -127,22 +127,22 @@ fn read_shards(dir: &std::path::Path) -> anyhow::Result<Vec<MatchRow>> {
 /// The summary as a table with verdicts, or as JSON.
 fn report(t: &Tournament, seeds: &str, json: bool) -> anyhow::Result<ExitCode> {
     if json {
-        println!("{}", serde_json::to_string_pretty(t)?);
+        say!("{}", serde_json::to_string_pretty(t)?);
         return Ok(ExitCode::SUCCESS);
     }
-    println!("{} matches of {:.0} s, seeds {seeds}, ground-truth vision; means with 95 % confidence intervals", t.matches, t.duration_s);
-    println!("{:<24} {:>26} {:>26}", "", t.home.strategy, t.away.strategy);
-    println!("{:<24} {:>26} {:>26}", "goals for", show(&t.home.goals_for), show(&t.away.goals_for));
-    println!("{:<24} {:>26} {:>26}", "goals against", show(&t.home.goals_against), show(&t.away.goals_against));
-    println!("{:<24} {:>26} {:>26}", "  own goals", show(&t.home.own_goals), show(&t.away.own_goals));
+    say!("{} matches of {:.0} s, seeds {seeds}, ground-truth vision; means with 95 % confidence intervals", t.matches, t.duration_s);
+    say!("{:<24} {:>26} {:>26}", "", t.home.strategy, t.away.strategy);
+    say!("{:<24} {:>26} {:>26}", "goals for", show(&t.home.goals_for), show(&t.away.goals_for));
+    say!("{:<24} {:>26} {:>26}", "goals against", show(&t.home.goals_against), show(&t.away.goals_against));
+    say!("{:<24} {:>26} {:>26}", "  own goals", show(&t.home.own_goals), show(&t.away.own_goals));
     let wdl = |s: &crate::stats::tournament::Side| format!("{}-{}-{}", s.wins, s.draws, s.losses);
-    println!("{:<24} {:>26} {:>26}", "won-drawn-lost", wdl(&t.home), wdl(&t.away));
-    println!("{:<24} {:>26} {:>26}", "shots per second", show(&t.home.shots_per_second), show(&t.away.shots_per_second));
-    println!("{:<24} {:>26} {:>26}", "possession", show(&t.home.possession), show(&t.away.possession));
+    say!("{:<24} {:>26} {:>26}", "won-drawn-lost", wdl(&t.home), wdl(&t.away));
+    say!("{:<24} {:>26} {:>26}", "shots per second", show(&t.home.shots_per_second), show(&t.away.shots_per_second));
+    say!("{:<24} {:>26} {:>26}", "possession", show(&t.home.possession), show(&t.away.possession));
     let stuck = t.home.stuck_per_minute.as_ref().map_or("-".to_owned(), show);
-    println!("{:<24} {:>26} {:>26}", "stuck events per minute", stuck, "(not reported)");
-    println!();
-    println!("the thesis's Table 14 measures (README: Table 14 in numbers)");
+    say!("{:<24} {:>26} {:>26}", "stuck events per minute", stuck, "(not reported)");
+    say!();
+    say!("the thesis's Table 14 measures (README: Table 14 in numbers)");
     let rows: [(&str, fn(&crate::stats::tournament::Side) -> &Estimate); 6] = [
         ("shot attempts per second", |s| &s.shot_attempts_per_second),
         ("recovery after failed shot, s", |s| &s.recovery_after_failed_shot_s),
@@ -152,16 +152,16 @@ fn report(t: &Tournament, seeds: &str, json: bool) -> anyhow::Result<ExitCode> {
         ("  ending in shot or goal", |s| &s.long_dribbles_conceded_ending_in_shot),
     ];
     for (name, get) in rows {
-        println!("{:<32} {:>22} {:>22}", name, show(get(&t.home)), show(get(&t.away)));
+        say!("{:<32} {:>22} {:>22}", name, show(get(&t.home)), show(get(&t.away)));
     }
-    println!();
-    println!("verdict: {}", verdict(t, "goals per match", &t.goal_difference, ""));
-    println!("verdict: {}", verdict(t, "shots per second", &t.shots_per_second_difference, "/s"));
+    say!();
+    say!("verdict: {}", verdict(t, "goals per match", &t.goal_difference, ""));
+    say!("verdict: {}", verdict(t, "shots per second", &t.shots_per_second_difference, "/s"));
     let d = &t.thesis_difference;
-    println!("verdict: {}", verdict(t, "shot attempts per second", &d.shot_attempts_per_second, "/s"));
-    println!("verdict: {}", verdict(t, "time from a failed shot to the next attempt", &d.recovery_after_failed_shot_s, " s"));
-    println!("verdict: {}", verdict(t, "time with 3+ robots in its penalty area", &d.penalty_area_three_or_more_share, ""));
-    println!("verdict: {}", verdict(t, "time with 2 robots in its penalty area", &d.penalty_area_two_share, ""));
-    println!("verdict: {}", verdict(t, "long dribbles conceded ending in a shot or goal", &d.long_dribbles_conceded_ending_in_shot, ""));
+    say!("verdict: {}", verdict(t, "shot attempts per second", &d.shot_attempts_per_second, "/s"));
+    say!("verdict: {}", verdict(t, "time from a failed shot to the next attempt", &d.recovery_after_failed_shot_s, " s"));
+    say!("verdict: {}", verdict(t, "time with 3+ robots in its penalty area", &d.penalty_area_three_or_more_share, ""));
+    say!("verdict: {}", verdict(t, "time with 2 robots in its penalty area", &d.penalty_area_two_share, ""));
+    say!("verdict: {}", verdict(t, "long dribbles conceded ending in a shot or goal", &d.long_dribbles_conceded_ending_in_shot, ""));
     Ok(ExitCode::SUCCESS)
 }

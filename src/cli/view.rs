@@ -196,10 +196,10 @@ pub fn close(rec: rerun::RecordingStream, opened: Opened) -> anyhow::Result<()> 
     match opened {
         Opened::Saved(out) => {
             let path = out.commit()?;
-            println!("written:  {} (open it with `rerun {}`)", path.display(), path.display());
+            say!("written:  {} (open it with `rerun {}`)", path.display(), path.display());
         }
-        Opened::Viewer(to) => println!("sent to:  {to}"),
-        Opened::Served(url) => println!("serving:  {url}"),
+        Opened::Viewer(to) => say!("sent to:  {to}"),
+        Opened::Served(url) => say!("serving:  {url}"),
     }
     Ok(())
 }
@@ -262,9 +262,9 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
     let camera = crate::config::RunConfig::from_metadata(&origin, &meta).ok().and_then(|run| setup_of(&run).camera);
     let setup = viz::LogSetup { field, thresholds, camera };
     let frames = viz::stream_log(&rec, log.stream(&filter), sel, &setup).with_context(|| origin.clone())?;
-    println!("drawn:    {frames} frames of {} as recording {id}", args.log.display());
+    say!("drawn:    {frames} frames of {} as recording {id}", args.log.display());
     if matches!(opened, Opened::Served(_)) {
-        println!("serving on 127.0.0.1 only until Ctrl-C; open a browser viewer on the URL below");
+        say!("serving on 127.0.0.1 only until Ctrl-C; open a browser viewer on the URL below");
         close_served(&rec, &opened, &stop)?;
         return Ok(ExitCode::SUCCESS);
     }
@@ -275,7 +275,7 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
 /// Keep the server up until a signal (the edge may wait on the clock).
 fn close_served(rec: &rerun::RecordingStream, opened: &Opened, stop: &std::sync::atomic::AtomicBool) -> anyhow::Result<()> {
     if let Opened::Served(url) = opened {
-        println!("serving:  {url}");
+        say!("serving:  {url}");
     }
     while !stop.load(std::sync::atomic::Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(200));
@@ -356,7 +356,7 @@ impl LiveRerun {
         if let Some(Opened::Saved(out)) = self.opened.take() {
             out.commit()?;
         }
-        println!("rerun:    {frames} frames to {to}; {} messages dropped for the viewer (none from the log)", self.dropped);
+        say!("rerun:    {frames} frames to {to}; {} messages dropped for the viewer (none from the log)", self.dropped);
         Ok(())
     }
 }

@@ -58,27 +58,27 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
             })).collect::<Vec<_>>(),
             "blobs": seen.blobs.iter().map(|b| json!({ "class": b.class_name, "area_px": b.area_px, "centre_x_px": b.centre_x_px, "centre_y_px": b.centre_y_px })).collect::<Vec<_>>(),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        say!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("image:     {name} ({w}x{h})");
+        say!("image:     {name} ({w}x{h})");
         match s.ball.as_ref().and_then(|b| b.position) {
-            Some(p) => println!("ball:      ({:.1}, {:.1}) mm", p.x_mm, p.y_mm),
-            None => println!("ball:      not seen"),
+            Some(p) => say!("ball:      ({:.1}, {:.1}) mm", p.x_mm, p.y_mm),
+            None => say!("ball:      not seen"),
         }
         for r in &s.robots {
             match r.pose.filter(|_| r.seen) {
-                Some(p) => println!(
+                Some(p) => say!(
                     "robot {}:   ({:.1}, {:.1}) mm, heading {:.1} deg, score {:.2}",
                     r.robot_id, p.x_mm, p.y_mm, p.theta_rad.to_degrees(), r.confidence
                 ),
                 None => {
                     let why = seen.missing.iter().find(|m| m.robot_id == r.robot_id).map_or("", |m| m.reason.as_str());
-                    println!("robot {}:   not seen: {why}", r.robot_id);
+                    say!("robot {}:   not seen: {why}", r.robot_id);
                 }
             }
         }
-        println!("opponents: {} ({} expected)", s.opponents.len(), seen.expected_opponents);
-        println!(
+        say!("opponents: {} ({} expected)", s.opponents.len(), seen.expected_opponents);
+        say!(
             "blobs:     {} (dropped: {} too small, {} too large, {} of unused classes)",
             seen.blobs.len(),
             seen.rejected.too_small,
@@ -87,10 +87,10 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
         );
         for t in &seen.rejected_tops {
             let (x, y) = t.position.map_or((0.0, 0.0), |p| (p.x_mm, p.y_mm));
-            println!("turned down: {} top at ({x:.0}, {y:.0}) mm, score {:.2}: {}", t.team, t.score, t.reason);
+            say!("turned down: {} top at ({x:.0}, {y:.0}) mm, score {:.2}: {}", t.team, t.score, t.reason);
         }
         if let Some(out) = &args.debug_image {
-            println!("drawn:     {}", out.display());
+            say!("drawn:     {}", out.display());
         }
     }
     Ok(ExitCode::SUCCESS)

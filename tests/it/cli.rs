@@ -1025,6 +1025,11 @@ fn every_option_has_help_and_completions_and_man_pages_cover_every_command() {
             if id != "help" && id != "version" && arg.get_help().is_none() && arg.get_long_help().is_none() {
                 missing.push(format!("{path} {id}"));
             }
+            // clap prints a default it knows itself; the text must not say it again.
+            let says_default = arg.get_help().is_some_and(|h| h.to_string().contains("[default:"));
+            if says_default && !arg.get_default_values().is_empty() {
+                missing.push(format!("{path} {id}: [default: ...] said twice"));
+            }
         }
         for sub in cmd.get_subcommands() {
             walk(sub, &format!("{path} {}", sub.get_name()), missing);
@@ -1054,4 +1059,86 @@ fn every_option_has_help_and_completions_and_man_pages_cover_every_command() {
     }
     let o = run(&["--help"]);
     assert!(stdout(&o).contains("Exit status:") && stdout(&o).contains("141"), "{}", stdout(&o));
+    let o = run(&["play", "--help"]);
+    assert_eq!(stdout(&o).matches("[default: 127.0.0.1:8765]").count(), 1, "{}", stdout(&o));
+}
+
+#[test]
+fn replay_offers_only_the_slots_it_can_start_from() {
+    use clap::CommandFactory as _;
+    let cmd = mi20::cli::Cli::command();
+    let replay = cmd.find_subcommand("replay").unwrap();
+    let from = replay.get_arguments().find(|a| a.get_id() == "from").unwrap();
+    let offered: Vec<String> = from.get_possible_values().iter().map(|v| v.get_name().to_owned()).collect();
+    assert_eq!(offered, ["vision", "estimator", "strategy", "motion"]);
+    let o = run(&["completions", "bash"]);
+    let script = stdout(&o);
+    let line = script.lines().find(|l| l.contains("vision estimator strategy motion")).expect("replay --from in the completions");
+    assert!(!line.contains("world") && !line.contains("radio"), "{line}");
+    let demo = concat!(env!("CARGO_MANIFEST_DIR"), "/logs/demo-seed7.mcap");
+    for slot in ["world", "radio"] {
+        let o = run(&["replay", demo, "--from", slot, "--dry-run"]);
+        assert_eq!(o.status.code(), Some(2), "--from {slot}: {}", stderr(&o));
+        assert!(stderr(&o).contains("possible values: vision, estimator, strategy, motion"), "{}", stderr(&o));
+    }
+}
+
+/// `mi20 COMMAND > closed pipe`: the pipe's reader is gone before the
+/// command starts, so its first line already meets a closed pipe.
+fn into_a_closed_pipe(args: &[&str]) -> std::process::Output {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    crate::common::mi20().args(args).stdout(writer).stderr(std::process::Stdio::piped()).output().unwrap()
+}
+
+#[test]
+fn every_command_that_prints_ends_with_141_into_a_closed_pipe_and_finishes_its_files_first() {
+    use mi20::sim::camera::{CameraConfig, SyntheticCamera};
+    let dir = tmp();
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/demo-seed7.mcap");
+    let demo = path_str(&demo).to_owned();
+    let sql = concat!(env!("CARGO_MANIFEST_DIR"), "/analyses/own_goals_by_plan.sql");
+    let img = SyntheticCamera::new(CameraConfig::default()).unwrap().render(&mi20::msg::v1::SimTruth::default(), 0).unwrap();
+    let frame = in_dir(&dir, "frame.png");
+    assert!(opencv::imgcodecs::imwrite(path_str(&frame), &img, &opencv::core::Vector::new()).unwrap());
+    let out = |name: &str| path_str(&in_dir(&dir, name)).to_owned();
+    let (rec, rep, cut, filt, rrd, html, fixed) =
+        (out("rec.mcap"), out("rep.mcap"), out("cut.mcap"), out("filt.mcap"), out("v.rrd"), out("r.html"), out("fixed.mcap"));
+    let commands: Vec<Vec<&str>> = vec![
+        vec!["completions", "bash"],
+        vec!["man"],
+        vec!["info", &demo],
+        vec!["cat", &demo],
+        vec!["stats", &demo, &demo],
+        vec!["diff", &demo, &demo],
+        vec!["explain", &demo, "--robot", "1", "--at", "5"],
+        vec!["fsm", "one-three-thesis"],
+        vec!["analyze", &demo, sql],
+        vec!["tournament", "--home", "ball-chaser", "--away", "ball-chaser", "--matches", "2", "--duration", "1"],
+        vec!["vision", path_str(&frame)],
+        vec!["calibrate", "dead-time", &demo],
+        vec!["replay", &demo, "--from", "strategy", "--dry-run"],
+        vec!["replay", &demo, "--from", "strategy", "--strategy", "ball-chaser", "-o", &rep],
+        vec!["record", "--duration", "0.5", "-o", &rec],
+        vec!["cut", &demo, "--from", "1", "--to", "2", "-o", &cut],
+        vec!["filter", &demo, "--topic", "/sim/truth", "-o", &filt],
+        vec!["view", &demo, "--save", &rrd],
+        vec!["report", &demo, "-o", &html],
+        vec!["recover", &demo, "-o", &fixed],
+    ];
+    for args in &commands {
+        let o = into_a_closed_pipe(args);
+        let err = stderr(&o);
+        assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{args:?}: {err}");
+        assert!(o.status.code() == Some(141) || o.status.signal() == Some(13), "{args:?}: {:?} {err}", o.status);
+    }
+    for log in [&rec, &rep, &cut, &filt, &fixed] {
+        let o = run(&["info", log, "--json"]);
+        assert!(o.status.success(), "{log}: {}", stderr(&o));
+        let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(info["status"], "complete", "{log}: {info}");
+    }
+    for file in [&rrd, &html] {
+        assert!(std::fs::metadata(file).map(|m| m.len() > 1000).unwrap_or(false), "{file} was not written");
+    }
 }
