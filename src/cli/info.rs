@@ -65,13 +65,12 @@ pub struct LogSummary {
 
 /// Compute the summary of an open log. Never prints.
 pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
-    // Per channel: messages, first and last log time.
-    let mut counts: BTreeMap<u16, (u64, u64, u64)> = BTreeMap::new();
+    // Per channel: messages; for the log: its first and last time.
+    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
     let (mut start, mut end) = (u64::MAX, 0u64);
     let report: ScanReport = log.scan(|raw| {
         let t = raw.match_time_ns();
-        let c = counts.entry(raw.channel.id).or_insert((0, t, t));
-        *c = (c.0 + 1, c.1.min(t), c.2.max(t));
+        *counts.entry(raw.channel.id).or_insert(0) += 1;
         start = start.min(t);
         end = end.max(t);
         Ok(())
@@ -102,7 +101,7 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
     };
     let mut channels = Vec::new();
     for (id, channel) in &report.channels {
-        let (count, first, last) = counts.get(id).copied().unwrap_or((0, 0, 0));
+        let count = counts.get(id).copied().unwrap_or(0);
         let topic = Topic::from_channel(&channel.topic).map(|(_, t)| t);
         let display = topic.is_none() && crate::display::is_display_channel(&channel.topic);
         let foreign = topic.is_none() && !display;
@@ -121,7 +120,7 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
             topic: channel.topic.clone(),
             schema: channel.schema_name.clone(),
             message_count: count,
-            rate_hz: rate_hz(count, last.saturating_sub(first)),
+            rate_hz: rate_hz(count, end.saturating_sub(start)),
             foreign,
             display,
             problem,
@@ -163,9 +162,12 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
     })
 }
 
-/// `count` messages spread over `span_ns`: the gaps between them per second.
+/// A channel's rate over the whole log's span (`span_ns`), not its own: 5
+/// events in a 20 s match are 0.2 a second, however close together they
+/// came. A channel that runs the whole log reads its exact rate (the gaps
+/// between its messages per second); a single message counts as one gap.
 fn rate_hz(count: u64, span_ns: u64) -> f64 {
-    if span_ns == 0 { 0.0 } else { count.saturating_sub(1) as f64 / (span_ns as f64 * 1e-9) }
+    if span_ns == 0 { 0.0 } else { count.saturating_sub(1).max(count.min(1)) as f64 / (span_ns as f64 * 1e-9) }
 }
 
 pub fn run(args: InfoArgs) -> anyhow::Result<ExitCode> {

@@ -25,18 +25,29 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
         };
         say!("lost:     {} bytes at byte {}{when}{held}: {}", l.bytes, l.offset, l.reason);
     }
+    // The end of the walk is a loss of its own only when it came before the
+    // file's end; a walk that reached the footer only sums up what the
+    // damaged stretches above already said.
+    let places = r.lost.len();
+    let reached_the_end = |offset: u64| offset + mcap::MAGIC.len() as u64 >= r.input_len;
     match &r.end {
-        ScanEnd::Complete => say!("the input was complete: nothing was lost"),
+        ScanEnd::Complete if places == 0 => say!("the input was complete: nothing was lost"),
+        ScanEnd::Complete => {}
         ScanEnd::Unfinished { offset } => say!(
-            "the input's writer was stopped at byte {offset}, before its summary: {} bytes of a record it was writing are lost; \
-             messages it had not yet flushed were never in the file",
-            r.bytes_lost
+            "the input's writer was stopped at byte {offset}, before its summary: a record it was writing is lost; \
+             messages it had not yet flushed were never in the file"
         ),
-        ScanEnd::Truncated { offset, reason } => say!(
-            "lost {} bytes ({:.1} % of the input) after byte {offset}: {reason}",
-            r.bytes_lost,
-            100.0 * r.lost_fraction()
-        ),
+        ScanEnd::Truncated { offset, reason } if reached_the_end(*offset) => say!("the file ends whole after that: {reason}"),
+        ScanEnd::Truncated { offset, reason } => say!("lost:     the rest of the file after byte {offset}: {reason}"),
+    }
+    if r.bytes_lost > 0 {
+        let stretches = if places == 1 { "the stretch above".to_owned() } else { format!("{places} stretches") };
+        let tail = if matches!(&r.end, ScanEnd::Truncated { offset, .. } if !reached_the_end(*offset)) || matches!(r.end, ScanEnd::Unfinished { .. }) {
+            if places == 0 { "the end of the file".to_owned() } else { format!("{stretches} and the end of the file") }
+        } else {
+            stretches
+        };
+        say!("in all:   {} bytes lost ({:.1} % of the input), in {tail}", r.bytes_lost, 100.0 * r.lost_fraction());
     }
     say!("written:  {}", args.output.display());
     Ok(ExitCode::SUCCESS)

@@ -40,7 +40,7 @@ pub fn play(home: &StrategySource, away: &StrategySource, seed: u64, duration_s:
 }
 
 fn show(e: &Estimate) -> String {
-    format!("{:.3} [{:.3}, {:.3}]", e.mean, e.low, e.high)
+    e.show()
 }
 
 pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
@@ -80,9 +80,17 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
         None => None,
     };
     let seeds = shard.seeds(args.first_seed, args.matches);
+    let progress = progress_bar(seeds.len() as u64);
     let results = crate::stats::files::in_parallel(&seeds, args.jobs.clamp(1, 64), |&seed| {
-        play(&home, &away, seed, args.duration).with_context(|| format!("seed {seed}"))
+        let played = play(&home, &away, seed, args.duration).with_context(|| format!("seed {seed}"));
+        if let Some(bar) = &progress {
+            bar.inc(1);
+        }
+        played
     });
+    if let Some(bar) = progress {
+        bar.finish_and_clear();
+    }
     let stats = results.into_iter().collect::<anyhow::Result<Vec<MatchStats>>>()?;
     if let Some(path) = &export {
         let rows: Vec<MatchRow> =
@@ -101,6 +109,21 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
         range += &format!(" (shard {} of {}: every {}th)", shard.index, shard.count, shard.count);
     }
     report(&summarise(&home_name, &away_name, &stats), &range, args.json)
+}
+
+/// Matches played so far, on standard error when it is a terminal (a
+/// script or a scheduler's log gets only the result).
+fn progress_bar(matches: u64) -> Option<indicatif::ProgressBar> {
+    use std::io::IsTerminal as _;
+    if !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new(matches);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} matches, {elapsed} ({eta} left)")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    Some(bar)
 }
 
 /// Every shard table in `dir`, merged in seed order.

@@ -44,6 +44,36 @@ pub fn estimate(xs: &[f64]) -> Estimate {
     Estimate { mean, low: mean - half, high: mean + half, n }
 }
 
+/// Mean and 95 % interval of `xs`, a measure that cannot leave `[lo, hi]`
+/// (a count is never below 0, a share never above 1): the t interval is
+/// clamped to those bounds, and with fewer than two values it is the
+/// bounds themselves.
+pub fn estimate_in(xs: &[f64], lo: f64, hi: f64) -> Estimate {
+    let e = estimate(xs);
+    Estimate { low: e.low.max(lo), high: e.high.min(hi), ..e }
+}
+
+/// A count or a rate: never below 0.
+fn counted(xs: &[f64]) -> Estimate {
+    estimate_in(xs, 0.0, f64::INFINITY)
+}
+
+/// A share of the match: between 0 and 1.
+fn share(xs: &[f64]) -> Estimate {
+    estimate_in(xs, 0.0, 1.0)
+}
+
+impl Estimate {
+    /// `0.512 [0.311, 0.713]`; with one value, no interval; with none, "no data".
+    pub fn show(&self) -> String {
+        match self.n {
+            0 => "no data".to_owned(),
+            1 => format!("{:.3} (1 match, no interval)", self.mean),
+            _ => format!("{:.3} [{:.3}, {:.3}]", self.mean, self.low, self.high),
+        }
+    }
+}
+
 /// One side's record over the tournament.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Side {
@@ -101,18 +131,18 @@ fn side(strategy: &str, stats: &[MatchStats], us: &str, them: &str, stuck: bool)
         wins: gf.iter().zip(&ga).filter(|(f, a)| f > a).count(),
         draws: gf.iter().zip(&ga).filter(|(f, a)| f == a).count(),
         losses: gf.iter().zip(&ga).filter(|(f, a)| f < a).count(),
-        goals_for: estimate(&gf),
-        goals_against: estimate(&ga),
-        own_goals: estimate(&stats.iter().map(|s| figure(s, us, |t| f64::from(t.own_goals))).collect::<Vec<_>>()),
-        shots_per_second: estimate(&stats.iter().map(|s| figure(s, us, |t| t.shots_per_second)).collect::<Vec<_>>()),
-        possession: estimate(&stats.iter().map(|s| figure(s, us, |t| t.possession)).collect::<Vec<_>>()),
-        stuck_per_minute: stuck.then(|| estimate(&stats.iter().map(|s| s.stuck_events.per_minute).collect::<Vec<_>>())),
-        shot_attempts_per_second: estimate(&of(stats, us, |m| m.shot_attempts_per_second)),
-        recovery_after_failed_shot_s: estimate(&stats.iter().filter_map(|s| recovery_s(s, us)).collect::<Vec<_>>()),
-        penalty_area_three_or_more_share: estimate(&of(stats, us, |m| m.penalty_area_three_or_more_share)),
-        penalty_area_two_share: estimate(&of(stats, us, |m| m.penalty_area_two_share)),
-        long_dribbles_conceded: estimate(&of(stats, us, |m| f64::from(m.long_dribbles_conceded))),
-        long_dribbles_conceded_ending_in_shot: estimate(&of(stats, us, |m| f64::from(m.long_dribbles_conceded_ending_in_shot))),
+        goals_for: counted(&gf),
+        goals_against: counted(&ga),
+        own_goals: counted(&stats.iter().map(|s| figure(s, us, |t| f64::from(t.own_goals))).collect::<Vec<_>>()),
+        shots_per_second: counted(&stats.iter().map(|s| figure(s, us, |t| t.shots_per_second)).collect::<Vec<_>>()),
+        possession: share(&stats.iter().map(|s| figure(s, us, |t| t.possession)).collect::<Vec<_>>()),
+        stuck_per_minute: stuck.then(|| counted(&stats.iter().map(|s| s.stuck_events.per_minute).collect::<Vec<_>>())),
+        shot_attempts_per_second: counted(&of(stats, us, |m| m.shot_attempts_per_second)),
+        recovery_after_failed_shot_s: counted(&stats.iter().filter_map(|s| recovery_s(s, us)).collect::<Vec<_>>()),
+        penalty_area_three_or_more_share: share(&of(stats, us, |m| m.penalty_area_three_or_more_share)),
+        penalty_area_two_share: share(&of(stats, us, |m| m.penalty_area_two_share)),
+        long_dribbles_conceded: counted(&of(stats, us, |m| f64::from(m.long_dribbles_conceded))),
+        long_dribbles_conceded_ending_in_shot: counted(&of(stats, us, |m| f64::from(m.long_dribbles_conceded_ending_in_shot))),
     }
 }
 
@@ -165,6 +195,9 @@ pub fn summarise(home: &str, away: &str, stats: &[MatchStats]) -> Tournament {
 /// A verdict in words, with its interval: which side is ahead on `what`,
 /// or that the interval cannot tell them apart.
 pub fn verdict(t: &Tournament, what: &str, diff: &Estimate, unit: &str) -> String {
+    if diff.n < 2 {
+        return format!("{what}: {} paired match(es), too few to compare {} and {}", diff.n, t.home.strategy, t.away.strategy);
+    }
     let interval = format!("{:+.3}{unit} (95 % CI {:+.3} to {:+.3}, {} matches)", diff.mean, diff.low, diff.high, diff.n);
     if diff.low > 0.0 {
         format!("{} has more {what} than {}: {interval}", t.home.strategy, t.away.strategy)
@@ -188,6 +221,20 @@ mod tests {
         assert_eq!(estimate(&[2.0]).n, 1);
         assert!(estimate(&[2.0]).high.is_infinite());
         assert!((t975(1000) - 1.96).abs() < 1e-9);
+    }
+
+    #[test]
+    fn intervals_keep_to_what_the_measure_can_be_and_say_when_there_is_no_data() {
+        // Mostly 0 with one 2: the t interval reaches below zero, a count cannot.
+        let goals = counted(&[0.0, 0.0, 0.0, 2.0, 0.0]);
+        assert_eq!(goals.low, 0.0);
+        assert!(goals.high > goals.mean);
+        let possession = share(&[0.9, 1.0, 1.0, 0.95]);
+        assert!(possession.high <= 1.0 && possession.low < possession.mean, "{possession:?}");
+        assert_eq!(counted(&[]).show(), "no data");
+        assert_eq!(share(&[0.5]).show(), "0.500 (1 match, no interval)");
+        assert_eq!((share(&[0.5]).low, share(&[0.5]).high), (0.0, 1.0));
+        assert!(!counted(&[0.0, 1.0]).show().contains("inf"));
     }
 
     #[test]

@@ -104,6 +104,13 @@ fn info_json_reports_channels_counts_span_and_metadata() {
     let truth = channels.iter().find(|c| c["topic"] == "/sim/truth").unwrap();
     assert_eq!(truth["schema"], "mi20.v1.SimTruth");
     assert_eq!(truth["message_count"], 100);
+    assert!((truth["rate_hz"].as_f64().unwrap() - 33.333).abs() < 0.01, "{truth}");
+    // Rates are over the log's span: the few events of a match (a kick-off
+    // and an end, close together) are well under one a second.
+    let events = channels.iter().find(|c| c["topic"] == "/game/events").unwrap();
+    let n = events["message_count"].as_f64().unwrap();
+    assert!(n >= 2.0, "{events}");
+    assert!((events["rate_hz"].as_f64().unwrap() - (n - 1.0) / 2.97).abs() < 1e-6, "{events}");
     assert_eq!(v["metadata"]["mi20"]["seed"], "7");
     assert_eq!(v["metadata"]["mi20"]["tool_version"], env!("CARGO_PKG_VERSION"));
     assert!(v["metadata"]["mi20"]["command_line"].as_str().unwrap().contains("record"));
@@ -1141,4 +1148,38 @@ fn every_command_that_prints_ends_with_141_into_a_closed_pipe_and_finishes_its_f
     for file in [&rrd, &html] {
         assert!(std::fs::metadata(file).map(|m| m.len() > 1000).unwrap_or(false), "{file} was not written");
     }
+}
+
+#[test]
+fn tournament_shows_progress_on_a_terminal_and_keeps_intervals_to_what_a_measure_can_be() {
+    use std::io::Read as _;
+    // stderr on a terminal: the matches played so far are shown.
+    let pty = nix::pty::openpty(None, None).unwrap();
+    let o = crate::common::mi20()
+        .args(["tournament", "--home", "ball-chaser", "--away", "one-three-thesis", "--matches", "4", "--duration", "2", "--json"])
+        .stderr(std::process::Stdio::from(std::os::fd::OwnedFd::from(pty.slave)))
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let mut master = std::fs::File::from(pty.master);
+    nix::fcntl::fcntl(&master, nix::fcntl::FcntlArg::F_SETFL(nix::fcntl::OFlag::O_NONBLOCK)).unwrap();
+    let mut seen = Vec::new();
+    let _ = master.read_to_end(&mut seen);
+    let seen = String::from_utf8_lossy(&seen);
+    assert!(seen.contains("/4 matches"), "no progress on the terminal: {seen:?}");
+    // Counts never below 0, shares never above 1, whatever the t interval says.
+    let t: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for side in ["home", "away"] {
+        for count in ["goals_for", "goals_against", "own_goals", "shots_per_second", "long_dribbles_conceded"] {
+            assert!(t[side][count]["low"].as_f64().unwrap() >= 0.0, "{side} {count}: {}", t[side][count]);
+        }
+        for share in ["possession", "penalty_area_two_share", "penalty_area_three_or_more_share"] {
+            let e = &t[side][share];
+            assert!(e["low"].as_f64().unwrap() >= 0.0 && e["high"].as_f64().unwrap() <= 1.0, "{side} {share}: {e}");
+        }
+    }
+    // A script gets no progress, only the result.
+    let o = run(&["tournament", "--home", "ball-chaser", "--away", "one-three-thesis", "--matches", "2", "--duration", "1"]);
+    assert!(o.status.success() && !stderr(&o).contains("matches,"), "{}", stderr(&o));
+    assert!(!stdout(&o).contains("inf") && !stdout(&o).contains("-0.000"), "{}", stdout(&o));
 }

@@ -107,6 +107,24 @@ fn an_existing_output_is_replaced_only_with_force_and_never_half_written() {
 }
 
 #[test]
+fn recover_names_one_lost_chunk_once_and_sums_up_apart() {
+    let dir = tmp();
+    let mut b = std::fs::read(demo()).unwrap();
+    b[2_000_000] ^= 0xff;
+    let damaged = in_dir(&dir, "flipped.mcap");
+    std::fs::write(&damaged, &b).unwrap();
+    let o = run(&["recover", path_str(&damaged), "-o", path_str(&in_dir(&dir, "fixed.mcap"))]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    // One chunk lost: one line says where, and one line sums up; no second
+    // "lost ... after byte" reads like another loss.
+    assert_eq!(text.matches("lost:").count(), 1, "{text}");
+    assert!(!text.contains("after byte"), "{text}");
+    let all = text.lines().find(|l| l.starts_with("in all:")).unwrap_or_else(|| panic!("{text}"));
+    assert!(all.contains("in the stretch above"), "{all}");
+}
+
+#[test]
 fn recover_steps_over_damaged_chunks_and_names_every_lost_span() {
     let dir = tmp();
     let bytes = std::fs::read(demo()).unwrap();
