@@ -33,12 +33,28 @@ fn read(path: &std::path::Path) -> anyhow::Result<(Vec<LoggedMsg>, (FieldGeometr
     Ok((messages, definitions))
 }
 
+/// Only the channels a log recorded itself (none of a replay's).
+fn originals(msgs: Vec<LoggedMsg>) -> Vec<LoggedMsg> {
+    msgs.into_iter().filter(|m| Topic::from_name(&m.channel).is_some()).collect()
+}
+
 pub fn run(args: DiffArgs) -> anyhow::Result<ExitCode> {
-    let (a, b, names, (da, db)) = match &args.b {
+    let (a, b, names, (da, db), compared) = match &args.b {
         Some(b) => {
-            let keep = |v: Vec<LoggedMsg>| v.into_iter().filter(|m| Topic::from_name(&m.channel).is_some()).collect::<Vec<_>>();
             let ((msgs_a, da), (msgs_b, db)) = (read(&args.a)?, read(b)?);
-            (keep(msgs_a), keep(msgs_b), (args.a.display().to_string(), b.display().to_string()), (da, db))
+            let names = (args.a.display().to_string(), b.display().to_string());
+            // `diff ORIGINAL REPLAY`: the replay's own channels are what a
+            // user means, not the original ones it carries along.
+            let b_replayed = msgs_b.iter().any(|m| m.channel.starts_with("/replay/"));
+            let a_replayed = msgs_a.iter().any(|m| m.channel.starts_with("/replay/"));
+            let side = |msgs: Vec<LoggedMsg>, replayed: bool| if replayed { split_replay(&msgs).1 } else { originals(msgs) };
+            let compared = match (a_replayed, b_replayed) {
+                (false, false) => "the recorded channels of both".to_owned(),
+                (false, true) => "a's recorded channels against b's replayed ones (/replay/...)".to_owned(),
+                (true, false) => "a's replayed channels (/replay/...) against b's recorded ones".to_owned(),
+                (true, true) => "the replayed channels (/replay/...) of both".to_owned(),
+            };
+            (side(msgs_a, a_replayed), side(msgs_b, b_replayed), names, (da, db), compared)
         }
         None => {
             let (all, d) = read(&args.a)?;
@@ -46,18 +62,18 @@ pub fn run(args: DiffArgs) -> anyhow::Result<ExitCode> {
                 anyhow::bail!("{}: has no /replay/... channels to compare with; give a second log", args.a.display());
             }
             let (orig, replayed) = split_replay(&all);
-            (orig, replayed, ("original".to_owned(), "replayed".to_owned()), (d, d))
+            (orig, replayed, ("original".to_owned(), "replayed".to_owned()), (d, d), "the recorded channels with the replayed ones (/replay/...)".to_owned())
         }
     };
     let (ra, rb): (Vec<&LoggedMsg>, Vec<&LoggedMsg>) = (a.iter().collect(), b.iter().collect());
     let d = diff(&ra, &rb);
     let (sa, sb) = (compute(&a, &da.0, &da.1), compute(&b, &db.0, &db.1));
     if args.json {
-        let v = serde_json::json!({ "a": names.0, "b": names.1, "diff": d, "stats": { "a": sa, "b": sb } });
+        let v = serde_json::json!({ "a": names.0, "b": names.1, "compared": compared, "diff": d, "stats": { "a": sa, "b": sb } });
         say!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(ExitCode::SUCCESS);
     }
-    say!("a: {}\nb: {}", names.0, names.1);
+    say!("a: {}\nb: {}\ncomparing {compared}", names.0, names.1);
     match &d.first_divergence {
         Some(f) => say!(
             "first divergence: {:.3} s on {}{}",

@@ -790,6 +790,15 @@ fn diff_shows_no_divergence_for_the_same_strategy_and_where_another_one_differs(
     // Two separate logs compare too, and a log without a replay asks for a second one.
     let o = run(&["diff", path_str(&log), path_str(&log)]);
     assert!(stdout(&o).contains("no divergence"), "{}", stdout(&o));
+    // `diff ORIGINAL REPLAY` compares the replay's own channels, and says so.
+    let o = run(&["diff", path_str(&log), path_str(&wings)]);
+    let text = stdout(&o);
+    assert!(text.contains("first divergence: 0.000 s on /strategy/decisions"), "{text}");
+    assert!(text.contains("comparing a's recorded channels against b's replayed ones (/replay/...)"), "{text}");
+    let o = run(&["diff", path_str(&log), path_str(&same), "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v["diff"]["first_divergence"].is_null(), "{}", v["diff"]);
+    assert!(v["compared"].as_str().unwrap().contains("b's replayed"), "{v}");
     let o = run(&["diff", path_str(&log)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("/replay"), "{}", stderr(&o));
