@@ -71,8 +71,7 @@ pub fn run(args: StatsArgs) -> anyhow::Result<ExitCode> {
                 print_one(&mut out, name, s)?;
             }
             if all.len() > 1 {
-                let table = summary_table(&all)?;
-                writeln!(out, "{table}")?;
+                write!(out, "{}", side_by_side(&summary_table(&all)?)?)?;
             }
         }
         StatsFormat::Csv => {
@@ -83,6 +82,54 @@ pub fn run(args: StatsArgs) -> anyhow::Result<ExitCode> {
     }
     out.finish()?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The logs side by side, one row each and a total, every column shown
+/// in full with its unit, whatever the terminal's width (polars' own
+/// display hides columns and wraps numbers to fit one).
+fn side_by_side(table: &DataFrame) -> PolarsResult<String> {
+    let text = |name: &str| -> PolarsResult<Vec<String>> {
+        let c = table.column(name)?;
+        Ok(match c.dtype() {
+            DataType::String => c.str()?.iter().map(|v| v.unwrap_or("").to_owned()).collect(),
+            DataType::Float64 => c.f64()?.iter().map(|v| v.map_or("-".to_owned(), |v| format!("{v:.3}"))).collect(),
+            _ => c.cast(&DataType::String)?.str()?.iter().map(|v| v.unwrap_or("-").to_owned()).collect(),
+        })
+    };
+    let pair = |home: &str, away: &str, sep: &str| -> PolarsResult<Vec<String>> {
+        Ok(text(home)?.into_iter().zip(text(away)?).map(|(h, a)| format!("{h}{sep}{a}")).collect())
+    };
+    let percent = |name: &str| -> PolarsResult<Vec<String>> {
+        Ok(table.column(name)?.f64()?.iter().map(|v| v.map_or("-".to_owned(), |v| format!("{:.0} %", v * 100.0))).collect())
+    };
+    let columns: Vec<(&str, Vec<String>, bool)> = vec![
+        ("log", text("log")?, false),
+        ("duration s", table.column("duration_s")?.f64()?.iter().map(|v| v.map_or("-".to_owned(), |v| format!("{v:.1}"))).collect(), true),
+        ("score h-a", pair("home_goals", "away_goals", "-")?, true),
+        ("own goals h-a", pair("home_own_goals", "away_own_goals", "-")?, true),
+        ("shots h-a", pair("home_shots", "away_shots", "-")?, true),
+        ("shots/s home", text("home_shots_per_s")?, true),
+        ("shots/s away", text("away_shots_per_s")?, true),
+        ("possession home", percent("home_possession")?, true),
+        ("stuck", text("stuck_events")?, true),
+        ("stuck/min", table.column("stuck_per_minute")?.f64()?.iter().map(|v| v.map_or("-".to_owned(), |v| format!("{v:.1}"))).collect(), true),
+    ];
+    let widths: Vec<usize> = columns.iter().map(|(head, cells, _)| cells.iter().map(|c| c.chars().count()).chain([head.len()]).max().unwrap_or(0)).collect();
+    let line = |cells: Vec<&str>| -> String {
+        let parts: Vec<String> = cells
+            .iter()
+            .zip(&columns)
+            .zip(&widths)
+            .map(|((cell, (_, _, right)), &w)| if *right { format!("{cell:>w$}") } else { format!("{cell:<w$}") })
+            .collect();
+        parts.join("  ").trim_end().to_owned() + "\n"
+    };
+    let mut out = String::from("\n");
+    out += &line(columns.iter().map(|(head, _, _)| *head).collect());
+    for row in 0..table.height() {
+        out += &line(columns.iter().map(|(_, cells, _)| cells.get(row).map_or("", String::as_str)).collect());
+    }
+    Ok(out)
 }
 
 /// The human summary of one log (also what `mi20 record` prints).

@@ -1192,3 +1192,23 @@ fn tournament_shows_progress_on_a_terminal_and_keeps_intervals_to_what_a_measure
     assert!(o.status.success() && !stderr(&o).contains("matches,"), "{}", stderr(&o));
     assert!(!stdout(&o).contains("inf") && !stdout(&o).contains("-0.000"), "{}", stdout(&o));
 }
+
+#[test]
+fn stats_of_several_logs_prints_one_readable_row_each_whatever_the_terminal_width() {
+    let demo = concat!(env!("CARGO_MANIFEST_DIR"), "/logs/demo-seed7.mcap");
+    let legacy = concat!(env!("CARGO_MANIFEST_DIR"), "/logs/legacy-layout-seed3.mcap");
+    for columns in ["40", "300"] {
+        let o = crate::common::mi20().args(["stats", demo, legacy]).env("COLUMNS", columns).output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        let text = stdout(&o);
+        let header = text.lines().find(|l| l.starts_with("log ")).unwrap_or_else(|| panic!("no table: {text}"));
+        for column in ["duration s", "score h-a", "own goals h-a", "shots h-a", "shots/s home", "possession home", "stuck/min"] {
+            assert!(header.contains(column), "{column} missing: {header}");
+        }
+        assert!(!text.contains('…') && !text.contains('┆'), "{text}");
+        let rows: Vec<&str> = text.lines().skip_while(|l| !l.starts_with("log ")).skip(1).collect();
+        assert_eq!(rows.len(), 3, "{text}");
+        assert!(rows[0].starts_with(demo) && rows[1].starts_with(legacy) && rows[2].starts_with("total"), "{text}");
+        assert!(rows[0].contains("20.0") && rows[2].contains("25.0"), "{text}");
+    }
+}
