@@ -83,6 +83,10 @@ pub const CHANNELS: [(&str, &str); 7] = [
     (POINTS_CHANNEL, "foxglove.PointCloud"),
     (LINES_CHANNEL, "foxglove.PointCloud"),
 ];
+/// The channels written once, at the first frame, and meant to hold from
+/// then on (Foxglove's latched topics): a part of a log carries the last
+/// one before it.
+pub const LATCHED_CHANNELS: [&str; 2] = [LAYOUT_CHANNEL, LINES_CHANNEL];
 /// The channel prefix of a replay's recomputed outputs.
 pub const REPLAY_PREFIX: &str = "/replay";
 /// The per-frame display channels of a replay's own outputs, beside the

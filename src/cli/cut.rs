@@ -12,7 +12,7 @@ use anyhow::bail;
 use mcap::records::Metadata;
 
 use super::{CutArgs, FilterArgs};
-use crate::log::{rewrite, LogFile, RecoveryReport};
+use crate::log::{rewrite, LogFile, RecoveryReport, Take};
 
 pub fn cut(args: CutArgs) -> anyhow::Result<ExitCode> {
     let (from, to) = (args.from, args.to.unwrap_or(f64::INFINITY));
@@ -25,13 +25,49 @@ pub fn cut(args: CutArgs) -> anyhow::Result<ExitCode> {
     let (from_ns, to_ns) = ((from * 1e9).round() as u64, if to.is_finite() { (to * 1e9).round() as u64 } else { u64::MAX });
     let note = record("mi20.cut", &args.input, [("from_s", format!("{from}")), ("to_s", if to.is_finite() { format!("{to}") } else { "end".to_owned() })]);
     let out = super::output::Output::create(&args.output, &[args.input.as_path()], args.force)?;
-    let r = rewrite(&LogFile::open(&args.input)?, out.partial(), "cut", |_| true, |m| (from_ns..=to_ns).contains(&m.match_time_ns()), Some(note))?;
-    if r.messages_recovered == 0 {
+    let log = LogFile::open(&args.input)?;
+    let latched = latched_before(&log, from_ns)?;
+    let mut seen: BTreeMap<u16, u64> = BTreeMap::new();
+    let mut in_window = 0u64;
+    let take = |m: &crate::log::RawMessage<'_>| {
+        let t = m.match_time_ns();
+        if (from_ns..=to_ns).contains(&t) {
+            in_window += 1;
+            return Take::AsIs;
+        }
+        if t < from_ns && let Some(&count) = latched.get(&m.channel.id) {
+            let n = seen.entry(m.channel.id).or_insert(0);
+            *n += 1;
+            if *n == count {
+                return Take::At { log_time_ns: m.log_time_ns + (from_ns - t) };
+            }
+        }
+        Take::Leave
+    };
+    let r = rewrite(&log, out.partial(), "cut", |_| true, take, Some(note))?;
+    if in_window == 0 {
         bail!("{}: no message lies between {from} s and {} of the match; nothing was written", args.input.display(), describe(to));
     }
     out.commit()?;
     report("cut", &args.input, &r, &args.output);
     Ok(ExitCode::SUCCESS)
+}
+
+/// For each channel drawn once and meant to hold (the field), how many of
+/// its messages come before `from_ns`: the last of them is carried into
+/// the cut at its start, so the cut still shows the field.
+fn latched_before(log: &LogFile, from_ns: u64) -> Result<BTreeMap<u16, u64>, crate::log::LogError> {
+    let mut before = BTreeMap::new();
+    if from_ns == 0 {
+        return Ok(before);
+    }
+    log.salvage(|raw| {
+        if raw.match_time_ns() < from_ns && crate::display::LATCHED_CHANNELS.contains(&raw.channel.topic.as_str()) {
+            *before.entry(raw.channel.id).or_insert(0) += 1;
+        }
+        Ok(())
+    })?;
+    Ok(before)
 }
 
 pub fn filter(args: FilterArgs) -> anyhow::Result<ExitCode> {
@@ -54,7 +90,7 @@ pub fn filter(args: FilterArgs) -> anyhow::Result<ExitCode> {
     }
     let note = record("mi20.filter", &args.input, [("topics", args.channels.topic.join(" ")), ("excluded", args.channels.exclude.join(" "))]);
     let out = super::output::Output::create(&args.output, &[args.input.as_path()], args.force)?;
-    let r = rewrite(&log, out.partial(), "filter", |c| args.channels.keeps(&c.topic), |_| true, Some(note))?;
+    let r = rewrite(&log, out.partial(), "filter", |c| args.channels.keeps(&c.topic), |_| Take::AsIs, Some(note))?;
     if r.messages_recovered == 0 {
         bail!("{}: the filter keeps no message; nothing was written", args.input.display());
     }

@@ -48,9 +48,27 @@ impl RecoveryReport {
     }
 }
 
+/// What a rewrite does with one message.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Take {
+    /// Leave it out.
+    Leave,
+    /// Copy it as it is.
+    AsIs,
+    /// Copy it with this log time (a cut moves the field drawn once before
+    /// its window to the window's start).
+    At { log_time_ns: u64 },
+}
+
+impl From<bool> for Take {
+    fn from(keep: bool) -> Take {
+        if keep { Take::AsIs } else { Take::Leave }
+    }
+}
+
 /// Read what `input` still holds and write it to `output` as a finished file.
 pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> {
-    rewrite(&LogFile::open(input)?, output, "recover", |_| true, |_| true, None)
+    rewrite(&LogFile::open(input)?, output, "recover", |_| true, |_| Take::AsIs, None)
 }
 
 /// Copy `log` to `output` as a finished, indexed file with the input's
@@ -65,7 +83,7 @@ pub fn rewrite(
     output: &Path,
     tool: &str,
     channel: impl Fn(&ChannelInfo) -> bool,
-    mut message: impl FnMut(&RawMessage<'_>) -> bool,
+    mut message: impl FnMut(&RawMessage<'_>) -> Take,
     note: Option<Metadata>,
 ) -> Result<RecoveryReport, LogError> {
     let out_err = |source| LogError::Write { path: output.to_owned(), source };
@@ -122,12 +140,16 @@ pub fn rewrite(
                 id
             }
         };
-        if !message(&raw) {
-            left_out += 1;
-            return Ok(());
-        }
+        let log_time = match message(&raw) {
+            Take::Leave => {
+                left_out += 1;
+                return Ok(());
+            }
+            Take::AsIs => raw.log_time_ns,
+            Take::At { log_time_ns } => log_time_ns,
+        };
         written += 1;
-        let t = raw.match_time_ns();
+        let t = log_time.saturating_sub(raw.origin_ns);
         first.get_or_insert(t);
         last = Some(last.map_or(t, |l: u64| l.max(t)));
         writer
@@ -135,7 +157,7 @@ pub fn rewrite(
                 &MessageHeader {
                     channel_id: out_id,
                     sequence: raw.sequence,
-                    log_time: raw.log_time_ns,
+                    log_time,
                     publish_time: raw.publish_time_ns,
                 },
                 raw.data,

@@ -1212,3 +1212,24 @@ fn stats_of_several_logs_prints_one_readable_row_each_whatever_the_terminal_widt
         assert!(rows[0].contains("20.0") && rows[2].contains("25.0"), "{text}");
     }
 }
+
+#[test]
+fn a_cut_carries_the_field_drawn_once_before_its_window_to_its_start() {
+    let dir = tmp();
+    let log = record(&dir, "m.mcap", &["--duration", "3", "--vision", "truth"]);
+    let cut = in_dir(&dir, "cut.mcap");
+    let o = run(&["cut", path_str(&log), "--from", "1", "--to", "2", "-o", path_str(&cut)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let raw = raw_messages(&cut);
+    for latched in mi20::display::LATCHED_CHANNELS {
+        let original = on(&raw_messages(&log), latched);
+        assert_eq!(original.len(), 1, "{latched} in the recording");
+        let carried = on(&raw, latched);
+        assert_eq!(carried.len(), 1, "{latched} in the cut");
+        assert_eq!(carried[0].0, 1_000_000_000, "{latched} moved to the cut's start");
+        assert_eq!(carried[0].1, original[0].1, "{latched}: the same bytes");
+    }
+    // Nothing else from before the window comes along.
+    assert!(raw.iter().all(|(_, t, _)| (1_000_000_000..=2_000_000_000).contains(t)), "a message outside the window");
+    assert_eq!(on(&raw, "/sim/truth").len(), on(&raw_messages(&log), "/sim/truth").iter().filter(|(t, _)| (1_000_000_000..=2_000_000_000).contains(t)).count());
+}
