@@ -58,7 +58,16 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     // Messages of channels another program added are kept, to be copied
     // through in time order, up to FOREIGN_LIMIT_BYTES.
     let (mut foreign, mut foreign_bytes, mut foreign_dropped) = (Vec::new(), 0usize, 0u64);
+    // The frame times of the first channels a replay reads, for a log that
+    // states no frame rate of its own (bounded: the first 4096 frames).
+    let mut frame_times: std::collections::BTreeMap<String, Vec<u64>> = std::collections::BTreeMap::new();
     let report = log.scan(|raw| {
+        if matches!(raw.channel.topic.as_str(), "/vision/snapshot" | "/estimator/world") {
+            let times = frame_times.entry(raw.channel.topic.clone()).or_default();
+            if times.len() < 4096 {
+                times.push(raw.match_time_ns());
+            }
+        }
         if raw.channel.is_foreign() {
             if foreign_bytes + raw.data.len() > FOREIGN_LIMIT_BYTES {
                 foreign_dropped += 1;
@@ -72,7 +81,12 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     super::readable(&log, &report)?;
     foreign.sort_by_key(|m| m.match_time_ns);
     let meta = report.metadata.get(METADATA_NAME).cloned().unwrap_or_default();
-    let recorded = RunConfig::from_metadata(&origin, &meta)?;
+    let (recorded, defaults) = if meta.contains_key(METADATA_KEY) || meta.contains_key("pipeline") {
+        (RunConfig::from_metadata(&origin, &meta)?, None)
+    } else {
+        let (config, defaults) = foreign_run(&args, &origin, &frame_times)?;
+        (config, Some(defaults))
+    };
     let (run, overrides) = apply_overrides(&args, recorded.clone())?;
     let overridden: Vec<Slot> = overrides.iter().map(|o| o.slot).collect();
     let present: BTreeSet<Topic> = report.channels.values().filter_map(|c| Topic::from_name(&c.topic)).collect();
@@ -81,6 +95,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         if !present.contains(&topic) {
             anyhow::bail!("{origin}: replay --from {} needs channel {}, which the log does not have", args.from.slot(), topic.name());
         }
+    }
+    if let Some(defaults) = &defaults {
+        say!("{origin} states no run configuration (another program wrote it); what was not named runs with defaults: {defaults}");
     }
     if args.dry_run {
         say!("replay of {origin} from {} (open loop)", args.from.slot());
@@ -106,8 +123,12 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         .with("replay_pipeline", serde_json::to_string(&run.implementations())?)
         .with("replay_run_config", run.to_json())
         .with("replay_overrides", serde_json::to_string(&overrides.iter().map(|o| &o.what).collect::<Vec<_>>())?);
+    if let Some(defaults) = &defaults {
+        out_meta = out_meta.with("replay_defaults", defaults.clone());
+    }
     if !meta.contains_key(METADATA_KEY) {
-        // A log of the previous layout: its run configuration as read now.
+        // A log of the previous layout, or another program's: its run
+        // configuration as read now (for another program's, the defaults).
         out_meta = out_meta.with(METADATA_KEY, recorded.to_json());
     }
     out_meta.entries.remove("recorded_at_utc");
@@ -164,6 +185,71 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     }
     say!("written:  {}", output.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// The run of a log another program wrote (no mi20 run configuration):
+/// the slot the replay starts from must be named, since nothing says what
+/// ran there; every other slot runs mi20's default, and the frame period
+/// is the log's own (the median gap of its snapshots or estimates). Gives
+/// the configuration and, in words, the defaults it took.
+fn foreign_run(
+    args: &ReplayArgs,
+    origin: &str,
+    frame_times: &std::collections::BTreeMap<String, Vec<u64>>,
+) -> anyhow::Result<(RunConfig, String)> {
+    use super::ReplayFrom;
+    let named = match args.from {
+        ReplayFrom::Vision => args.vision_calibration.is_some(),
+        ReplayFrom::Estimator => args.estimator.is_some(),
+        ReplayFrom::Strategy => args.strategy.is_some(),
+        ReplayFrom::Motion => args.motion.is_some() || args.avoidance.is_some(),
+    };
+    if !named {
+        let option = match args.from {
+            ReplayFrom::Vision => "--vision-calibration FILE",
+            ReplayFrom::Estimator => "--estimator NAME",
+            ReplayFrom::Strategy => "--strategy NAME|FILE",
+            ReplayFrom::Motion => "--motion NAME (or --avoidance)",
+        };
+        anyhow::bail!(
+            "{origin}: has no mi20 run configuration (another program wrote it), so what ran is unknown; \
+             name what replays with {option}, and the other slots run mi20's defaults"
+        );
+    }
+    let period = ["/vision/snapshot", "/estimator/world"].iter().find_map(|c| median_gap_ns(frame_times.get(*c)?));
+    let timing = period.map_or_else(crate::config::Timing::default, |frame_period_ns| crate::config::Timing { frame_period_ns, ..Default::default() });
+    let run = RunConfig::footage(&format!("replay of {origin}"), timing, crate::config::StrategySource::builtin("one-three-rotational"));
+    let frame = match period {
+        Some(_) => format!("a frame every {:.2} ms (the log's own)", timing.frame_period_ms()),
+        None => format!("a frame every {:.2} ms (mi20's default; the log has no snapshots or estimates to measure)", timing.frame_period_ms()),
+    };
+    // Only the slots that run (from --from on) and were not named.
+    let runs = |from: ReplayFrom| from as u8 >= args.from as u8;
+    let mut taken = Vec::new();
+    if runs(ReplayFrom::Vision) && args.vision_calibration.is_none() {
+        taken.push(format!("vision {}", run.vision.implementation));
+    }
+    if runs(ReplayFrom::Estimator) && args.estimator.is_none() {
+        taken.push(format!("estimator {}", run.estimator.implementation));
+    }
+    if runs(ReplayFrom::Strategy) && args.strategy.is_none() {
+        taken.push(format!("strategy {}", run.strategy.home.name));
+    }
+    if args.motion.is_none() && args.avoidance.is_none() {
+        taken.push(format!("motion {}", run.motion.implementation));
+    }
+    taken.push(frame);
+    taken.push(format!("dead time {:.0} ms", timing.dead_time_ms));
+    taken.push(format!("a {:.0} x {:.0} mm field", run.field.length_mm, run.field.width_mm));
+    let defaults = taken.join(", ");
+    Ok((run, defaults))
+}
+
+/// The median gap between sorted times, where there are any.
+fn median_gap_ns(times: &[u64]) -> Option<u64> {
+    let mut gaps: Vec<u64> = times.windows(2).map(|w| w[1].saturating_sub(w[0])).filter(|&g| g > 0).collect();
+    gaps.sort_unstable();
+    gaps.get(gaps.len() / 2).copied()
 }
 
 /// One change a replay makes to the recorded run, in words.

@@ -10,6 +10,10 @@ use crate::field::FieldGeometry;
 use crate::geom::{segment_distance, V2};
 use crate::msg::v1::{GameEventKind, RobotState, SimTruth, Snapshot, Team, WorldData};
 
+/// How far an opponent's track may be from the robot it names (a frame
+/// late at a robot's top speed is about 75 mm).
+pub const TRACK_GATE_MM: f64 = 150.0;
+
 /// Ball and robots in one frame.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Scene {
@@ -41,6 +45,38 @@ impl Scene {
         let mut robots: Vec<_> = w.robots.iter().filter_map(|r| r.observed.map(|p| (team(r), Some(r.robot_id), p.x_mm, p.y_mm))).collect();
         robots.extend(w.opponents.iter().filter_map(|r| r.observed.map(|p| (team(r), None, p.x_mm, p.y_mm))));
         Scene { t_ns, ball, robots }
+    }
+
+    /// Name the truth's robots of the team the estimator tracks as
+    /// opponents by the estimator's track ids (`tracks`: id, x, y), so
+    /// that a shot, a touch and a frame name one opponent robot alike: the
+    /// simulator's own numbering of the other team is known to nothing
+    /// else in the log. Each track names the nearest robot within
+    /// [`TRACK_GATE_MM`], nearest pairs first; a robot no track is near
+    /// has no id.
+    pub fn name_as_tracked(&mut self, team: Team, tracks: &[(u32, f64, f64)]) {
+        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+        for (i, r) in self.robots.iter().enumerate().filter(|(_, r)| r.0 == team) {
+            for (j, &(_, x, y)) in tracks.iter().enumerate() {
+                let d = (r.2 - x).hypot(r.3 - y);
+                if d <= TRACK_GATE_MM {
+                    pairs.push((d, i, j));
+                }
+            }
+        }
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (mut named, mut used) = (vec![None; self.robots.len()], vec![false; tracks.len()]);
+        for (_, i, j) in pairs {
+            if named[i].is_none() && !used[j] {
+                named[i] = Some(tracks[j].0);
+                used[j] = true;
+            }
+        }
+        for (r, id) in self.robots.iter_mut().zip(named) {
+            if r.0 == team {
+                r.1 = id;
+            }
+        }
     }
 
     /// What vision saw: our robots by id, the opponents without.

@@ -155,6 +155,15 @@ pub struct MatchTally {
     stalls: StallTally,
     decisions: Decisions,
     vision: VisionTally,
+    /// The estimator's latest opponent tracks (team, then id, x, y), which
+    /// name the truth's opponents (see [`Scene::name_as_tracked`]).
+    opponent_tracks: Option<(Team, Vec<(u32, f64, f64)>)>,
+}
+
+/// The opponents' tracks of one estimate, where it has any.
+fn opponent_tracks(w: &crate::msg::v1::WorldData) -> Option<(Team, Vec<(u32, f64, f64)>)> {
+    let team = Team::try_from(w.opponents.first()?.team).unwrap_or(Team::Unspecified);
+    Some((team, w.opponents.iter().filter_map(|r| r.observed.map(|p| (r.robot_id, p.x_mm, p.y_mm))).collect()))
 }
 
 impl MatchTally {
@@ -171,6 +180,7 @@ impl MatchTally {
             stalls: StallTally::default(),
             decisions: Decisions::default(),
             vision: VisionTally::default(),
+            opponent_tracks: None,
         }
     }
 
@@ -181,9 +191,16 @@ impl MatchTally {
         let t = m.log_time_ns;
         self.span_ns = Some(self.span_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
         self.vision.advance(t);
+        if let Msg::WorldData(w) = &m.msg {
+            self.opponent_tracks = opponent_tracks(w).or(self.opponent_tracks.take());
+        }
         match &m.msg {
             Msg::SimTruth(truth) => {
-                self.truth.push(Scene::of_truth(t, truth));
+                let mut scene = Scene::of_truth(t, truth);
+                if let Some((team, tracks)) = &self.opponent_tracks {
+                    scene.name_as_tracked(*team, tracks);
+                }
+                self.truth.push(scene);
                 self.vision.truth(t, truth);
                 self.stalls.truth(truth);
             }

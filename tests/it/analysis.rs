@@ -499,3 +499,30 @@ fn own_goals_by_plan_accounts_for_every_own_goal_stats_counts() {
     assert_eq!(rows.iter().map(|r| r["own_goals"].as_u64().unwrap()).sum::<u64>(), ours, "{rows:?}");
     assert!(rows.iter().all(|r| r["plan"].as_str().is_some_and(|p| !p.is_empty() && p != "?")), "{rows:?}");
 }
+
+#[test]
+fn a_log_another_program_wrote_replays_from_the_slots_the_user_names_with_defaults_said() {
+    let dir = tmp();
+    let (log, expected) = (in_dir(&dir, "tracked.mcap"), in_dir(&dir, "expected.json"));
+    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/tracked_match.py");
+    let o = Command::new(&python).arg(&script).arg(demo()).arg(&log).arg(&expected).output().expect("python runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Nothing named: refused, saying what to name.
+    let o = run(&["replay", path_str(&log), "--from", "strategy", "--dry-run"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("has no mi20 run configuration") && stderr(&o).contains("--strategy NAME|FILE"), "{}", stderr(&o));
+    // Named: it replays, and says which defaults it took (the frame rate is the log's own 60 Hz).
+    let out = in_dir(&dir, "replayed.mcap");
+    let o = run(&["replay", path_str(&log), "--from", "estimator", "--estimator", "smith", "--strategy", "ball-chaser", "-o", path_str(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("what was not named runs with defaults: motion thesis, a frame every 16.67 ms (the log's own)"), "{text}");
+    let defaults = text.lines().find(|l| l.contains("runs with defaults")).unwrap();
+    assert!(!defaults.contains("vision") && !defaults.contains("estimator") && !defaults.contains("strategy"), "{defaults}");
+    let info: serde_json::Value = serde_json::from_str(&stdout(&run(&["info", path_str(&out), "--json"]))).unwrap();
+    let channels = info["channels"].as_array().unwrap();
+    let decisions = channels.iter().find(|c| c["topic"] == "/replay/strategy/decisions").expect("the replay's decisions");
+    assert_eq!(decisions["message_count"], 1800);
+    assert!(info["metadata"]["mi20"]["replay_defaults"].as_str().unwrap().contains("motion thesis"), "{}", info["metadata"]);
+}
