@@ -205,7 +205,11 @@ impl MatchTally {
                 self.stalls.truth(truth);
             }
             Msg::Snapshot(s) => {
-                self.vision_scenes.push(Scene::of_snapshot(t, s));
+                let mut scene = Scene::of_snapshot(t, s);
+                if let Some((team, tracks)) = &self.opponent_tracks {
+                    scene.name_as_tracked(*team, tracks);
+                }
+                self.vision_scenes.push(scene);
                 self.vision.snapshot(t, s);
             }
             // The estimator's tracks count only in a log with neither truth

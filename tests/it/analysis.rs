@@ -526,3 +526,44 @@ fn a_log_another_program_wrote_replays_from_the_slots_the_user_names_with_defaul
     assert_eq!(decisions["message_count"], 1800);
     assert!(info["metadata"]["mi20"]["replay_defaults"].as_str().unwrap().contains("motion thesis"), "{}", info["metadata"]);
 }
+
+#[test]
+fn opponents_keep_their_ids_through_kick_offs_and_shots_and_frames_name_them_alike() {
+    let dir = tmp();
+    // Seed 8 (not a held-out seed) has a goal each way in 40 s, so two
+    // kick-offs, and shots by the away team.
+    let log = in_dir(&dir, "m.mcap");
+    let o = run(&["record", "--seed", "8", "--duration", "40", "-o", path_str(&log)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stats = json(&run(&["stats", path_str(&log), "--format", "json"]));
+    let goals: u64 = ["home", "away"].iter().map(|t| stats["teams"][t]["goals"].as_u64().unwrap_or(0)).sum();
+    assert!(goals >= 1, "the match needs a goal and its kick-off: {}", stats["teams"]);
+    let sql = in_dir(&dir, "ids.sql");
+    std::fs::write(
+        &sql,
+        "SELECT s.t_s, s.source, s.robot_id AS shot_id, f.robot_id AS frame_id, \
+         SQRT((f.x_mm - f.ball_x_mm) * (f.x_mm - f.ball_x_mm) + (f.y_mm - f.ball_y_mm) * (f.y_mm - f.ball_y_mm)) AS d \
+         FROM shots s JOIN frames f ON f.log = s.log AND f.t_s = s.t_s \
+         WHERE s.team = 'away' AND f.team = 'away' AND f.x_mm IS NOT NULL AND f.ball_x_mm IS NOT NULL",
+    )
+    .unwrap();
+    let rows = json(&run(&["analyze", path_str(&log), path_str(&sql), "--format", "json"]));
+    let rows = rows.as_array().unwrap_or_else(|| panic!("{rows}"));
+    // Per shot, the away track nearest the ball in that frame.
+    let mut nearest: std::collections::BTreeMap<String, (f64, serde_json::Value, serde_json::Value)> = Default::default();
+    for r in rows {
+        let key = format!("{} {}", r["source"], r["t_s"]);
+        let d = r["d"].as_f64().unwrap();
+        if nearest.get(&key).is_none_or(|(best, _, _)| d < *best) {
+            nearest.insert(key, (d, r["shot_id"].clone(), r["frame_id"].clone()));
+        }
+    }
+    let agree = nearest.values().filter(|(_, shot, frame)| shot == frame).count();
+    assert!(nearest.len() >= 3, "too few away shots to judge: {nearest:?}");
+    assert!(agree * 4 >= nearest.len() * 3, "{agree} of {} away shots name the robot the frames name: {nearest:?}", nearest.len());
+    // Never more opponents' ids than the five on the field.
+    let ids = in_dir(&dir, "n.sql");
+    std::fs::write(&ids, "SELECT COUNT(DISTINCT robot_id) AS n FROM frames WHERE team = 'away'").unwrap();
+    let n = json(&run(&["analyze", path_str(&log), path_str(&ids), "--format", "json"]));
+    assert_eq!(n[0]["n"], 5, "{n}");
+}
