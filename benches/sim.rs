@@ -69,7 +69,7 @@ fn play_with(world: &str, images: bool, seconds: f64, display: bool) -> usize {
     // images about 1.5 MB.
     let capacity = (seconds * if images { 2.0e6 } else { 1.3e5 }) as usize;
     let writer = LogWriter::new(Path::new("bench.mcap"), Cursor::new(Vec::with_capacity(capacity)), &meta, WriterOptions::default()).expect("writer");
-    let mut sink = MemorySink { log: writer, display: display.then(|| (Display::new(mi20::pipeline::camera_mapping(&run)), Vec::new())) };
+    let mut sink = MemorySink { log: writer, display: display.then(|| (Display::new(mi20::pipeline::camera_mapping(&run), run.field), Vec::new())) };
     for f in 0..frames {
         game.step(f, &mut sink).expect("step");
     }

@@ -50,7 +50,7 @@ use foxglove::messages::{
 };
 use prost::Message as _;
 
-use crate::field::{BALL_DIAMETER_MM, ROBOT_SIZE_MM};
+use crate::field::{FieldGeometry, BALL_DIAMETER_MM};
 use crate::msg::v1::{
     Blobs, ColourClass, GameEvent, GameEventKind, MotionEvent, MotionEventKind, MotionPaths, SimTruth, Snapshot,
     Team, TeamColour, WorldData,
@@ -152,6 +152,8 @@ pub struct Display {
     names: BTreeMap<(i32, u32), Names>,
     /// `/scene/layout` and `/scene/lines` have been written.
     layout_sent: bool,
+    /// The field the log states: its lines and its robots' size.
+    field: FieldGeometry,
     /// For a replay's display, the topics the replay recomputes: their
     /// recorded messages are not shown. `None` shows the log's own channels.
     recomputed: Option<BTreeSet<Topic>>,
@@ -161,9 +163,10 @@ impl Display {
     /// A display; `mapping` places field points in the camera's pixels.
     /// Without one (vision finds the field itself), the default framing of
     /// the camera's picture size stands in, as `export video` draws it.
-    pub fn new(mapping: Option<Mapping>) -> Display {
+    pub fn new(mapping: Option<Mapping>, field: FieldGeometry) -> Display {
         Display {
             mapping,
+            field,
             home_colour: TeamColour::Yellow,
             t_ns: None,
             frame: FrameMsgs::default(),
@@ -178,8 +181,8 @@ impl Display {
     /// [`REPLAY_PREFIX`] in place of the recorded messages of those topics,
     /// over the recorded rest, written to [`REPLAY_CHANNELS`]. The field,
     /// its lines and the transform are the recorded display's.
-    pub fn replay(mapping: Option<Mapping>, recomputed: BTreeSet<Topic>) -> Display {
-        Display { recomputed: Some(recomputed), ..Display::new(mapping) }
+    pub fn replay(mapping: Option<Mapping>, field: FieldGeometry, recomputed: BTreeSet<Topic>) -> Display {
+        Display { recomputed: Some(recomputed), ..Display::new(mapping, field) }
     }
 
     /// The channels this display writes, with their schemas.
@@ -293,9 +296,9 @@ impl Display {
             }
             if !self.layout_sent && self.channel(LAYOUT_CHANNEL).is_some() {
                 self.layout_sent = true;
-                self.push(out, LAYOUT_CHANNEL, t, layout(t).encode_to_vec());
+                self.push(out, LAYOUT_CHANNEL, t, layout(t, &self.field).encode_to_vec());
                 let mut cloud = Cloud::default();
-                for strip in crate::field::markings() {
+                for strip in self.field.markings() {
                     for pair in strip.windows(2) {
                         cloud.segment(pair[0], pair[1], 0.0, WHITE);
                     }
@@ -345,9 +348,9 @@ impl Display {
                     meta.extend([kv("role", d.role.clone()), kv("state", d.next_state.clone()), kv("plan", d.plan.to_owned())]);
                 }
                 let mut e = entity(id, meta);
-                e.cubes.push(robot_box(p, self.team_color(team)));
+                e.cubes.push(robot_box(p, self.field.robot_size_mm, self.team_color(team)));
                 e.arrows.push(ArrowPrimitive {
-                    pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM + 5.0, p.theta_rad)),
+                    pose: Some(pose(p.x_mm, p.y_mm, self.field.robot_size_mm + 5.0, p.theta_rad)),
                     shaft_length: 0.05,
                     shaft_diameter: 0.008,
                     head_length: 0.025,
@@ -355,7 +358,7 @@ impl Display {
                     color: Some(rgba(0xffffffff)),
                 });
                 e.texts.push(TextPrimitive {
-                    pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM + 60.0, 0.0)),
+                    pose: Some(pose(p.x_mm, p.y_mm, self.field.robot_size_mm + 60.0, 0.0)),
                     billboard: true,
                     font_size: 14.0,
                     scale_invariant: true,
@@ -427,7 +430,7 @@ impl Display {
                 let names = Names::made(&mut self.names, r.team, r.robot_id);
                 let side = crate::stats::events::team_name(team);
                 let mut e = entity(names.truth.clone(), vec![kv("robot_id", names.robot_id.clone()), kv("team", side.to_owned())]);
-                e.cubes.push(robot_box(p, rgba(0xb4b4b450)));
+                e.cubes.push(robot_box(p, self.field.robot_size_mm, rgba(0xb4b4b450)));
                 entities.push(e);
             }
             let tracked_ball = f.world.as_ref().and_then(|w| w.ball.as_ref()).and_then(|b| b.observed);
@@ -453,7 +456,8 @@ impl Display {
     fn points(&self, f: &FrameMsgs) -> Cloud {
         let mut cloud = Cloud::default();
         let Some(w) = &f.world else { return cloud };
-        let h = ROBOT_SIZE_MM / 2.0;
+        let size = self.field.robot_size_mm;
+        let h = size / 2.0;
         for r in w.robots.iter().chain(&w.opponents) {
             let Some(p) = r.observed else { continue };
             let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
@@ -462,10 +466,10 @@ impl Display {
             let at = |u: f64, v: f64| (p.x_mm + c * u - s * v, p.y_mm + s * u + c * v);
             for (u, v) in [(h, h), (-h, h), (-h, -h), (h, -h)] {
                 let (x, y) = at(u, v);
-                cloud.point(x, y, ROBOT_SIZE_MM, colour);
+                cloud.point(x, y, size, colour);
             }
             let (x, y) = at(h, 0.0);
-            cloud.point(x, y, ROBOT_SIZE_MM, 0xffffffff);
+            cloud.point(x, y, size, 0xffffffff);
         }
         if let Some(b) = w.ball.as_ref().and_then(|b| b.observed) {
             for k in 0..4 {
@@ -585,10 +589,10 @@ fn ring(t: u64, u: f64, v: f64, diameter: f64, color: Color) -> CircleAnnotation
     }
 }
 
-/// A robot's 75 mm box at its pose.
-fn robot_box(p: crate::msg::v1::Pose2, color: Color) -> CubePrimitive {
-    let size = m(ROBOT_SIZE_MM);
-    CubePrimitive { pose: Some(pose(p.x_mm, p.y_mm, ROBOT_SIZE_MM / 2.0, p.theta_rad)), size: Some(Vector3 { x: size, y: size, z: size }), color: Some(color) }
+/// A robot's box (`size_mm` a side, MiroSot's 75 mm) at its pose.
+fn robot_box(p: crate::msg::v1::Pose2, size_mm: f64, color: Color) -> CubePrimitive {
+    let size = m(size_mm);
+    CubePrimitive { pose: Some(pose(p.x_mm, p.y_mm, size_mm / 2.0, p.theta_rad)), size: Some(Vector3 { x: size, y: size, z: size }), color: Some(color) }
 }
 
 /// The ball, on the field at `x`, `y`.
@@ -598,8 +602,8 @@ fn ball_sphere(x_mm: f64, y_mm: f64, color: Color) -> SpherePrimitive {
 }
 
 /// The field: a dark surface and its white lines.
-fn layout(t: u64) -> SceneUpdate {
-    let lines = crate::field::markings()
+fn layout(t: u64, field: &FieldGeometry) -> SceneUpdate {
+    let lines = field.markings()
         .iter()
         .map(|strip| LinePrimitive {
             r#type: line_primitive::Type::LineStrip as i32,
@@ -611,9 +615,10 @@ fn layout(t: u64) -> SceneUpdate {
             ..LinePrimitive::default()
         })
         .collect();
+    let (_, _, length, width) = field.extent(100.0);
     let surface = CubePrimitive {
         pose: Some(pose(0.0, 0.0, -2.5, 0.0)),
-        size: Some(Vector3 { x: 2.6, y: 2.2, z: 0.005 }),
+        size: Some(Vector3 { x: m(length), y: m(width), z: 0.005 }),
         color: Some(rgba(0x101010ff)),
     };
     SceneUpdate {
@@ -775,13 +780,27 @@ mod tests {
 
     /// The entity ids of the one scene a frame of `world` and `truth` gives.
     fn scene_ids(world: WorldData, truth: SimTruth) -> Vec<String> {
-        let mut display = Display::new(None);
+        let mut display = Display::new(None, FieldGeometry::MIROSOT);
         let mut out = Vec::new();
         display.offer("", 0, &Msg::WorldData(world), &mut out);
         display.offer("", 0, &Msg::SimTruth(truth), &mut out);
         display.finish(&mut out);
         let scene = out.iter().find(|d| d.channel == SCENE_CHANNEL).expect("a scene");
         SceneUpdate::decode(scene.data.as_slice()).expect("decodes").entities.into_iter().map(|e| e.id).collect()
+    }
+
+    #[test]
+    fn the_field_drawn_is_the_one_the_log_states() {
+        let vss = crate::stats::league::VSS_3V3;
+        let scene = layout(0, &vss);
+        let entity = &scene.entities[0];
+        let xs: Vec<f64> = entity.lines.iter().flat_map(|l| l.points.iter().map(|p| p.x.abs())).collect();
+        // VSS 3v3: 750 mm to the goal line, 100 mm goals.
+        assert!((xs.iter().copied().fold(0.0, f64::max) - 0.85).abs() < 1e-9, "{xs:?}");
+        assert!((entity.cubes[0].size.unwrap().x - 1.9).abs() < 1e-9);
+        let display = Display::new(None, crate::field::FieldGeometry { robot_size_mm: 180.0, ..vss });
+        let pose = crate::msg::v1::Pose2 { x_mm: 0.0, y_mm: 0.0, theta_rad: 0.0 };
+        assert!((robot_box(pose, display.field.robot_size_mm, rgba(0)).size.unwrap().x - 0.18).abs() < 1e-9);
     }
 
     #[test]
@@ -826,7 +845,7 @@ mod tests {
             })
         };
         let world = Msg::WorldData(WorldData { robots: vec![tracked(0, 0.0)], ..WorldData::default() });
-        let mut display = Display::replay(None, BTreeSet::from([Topic::StrategyDecisions]));
+        let mut display = Display::replay(None, FieldGeometry::MIROSOT, BTreeSet::from([Topic::StrategyDecisions]));
         let mut out = Vec::new();
         // As a replay's runner emits a frame: the recorded messages, then
         // the recomputed ones under the prefix.
@@ -858,7 +877,7 @@ mod tests {
             ..StrategyDecisions::default()
         };
         let world = WorldData { robots: vec![tracked(0, 0.0)], ..WorldData::default() };
-        let mut display = Display::new(None);
+        let mut display = Display::new(None, FieldGeometry::MIROSOT);
         let mut out = Vec::new();
         let mut labels = Vec::new();
         for (t, (state, plan)) in [("keep", PlanType::Keeper), ("keep", PlanType::Keeper), ("clear", PlanType::ScoreDirect)].into_iter().enumerate() {

@@ -34,72 +34,6 @@ pub const FRAME_PERIOD_NS: u64 = 30_000_000;
 /// Typical dead time between a command and its effect on the camera image.
 pub const DEAD_TIME_FRAMES: u32 = 3;
 
-/// The playing surface and both goals grown by `margin_mm` on every side,
-/// as one closed outline (no corner triangles): a field of half length `l`
-/// and half width `w`. What the camera's mask covers and what the
-/// synthetic camera keeps black inside a surround.
-pub fn grown_outline(l: f64, w: f64, margin_mm: f64) -> [(f64, f64); 12] {
-    let m = margin_mm;
-    let (gl, gw) = (l + GOAL_DEPTH_MM + m, GOAL_WIDTH_MM / 2.0 + m);
-    let (l, w) = (l + m, w + m);
-    [(-l, w), (l, w), (l, gw), (gl, gw), (gl, -gw), (l, -gw), (l, -w), (-l, -w), (-l, -gw), (-gl, -gw), (-gl, gw), (-l, gw)]
-}
-
-/// The field's walls as one closed outline, counter-clockwise, in mm: the
-/// corner triangles cut the corners and each goal is a pocket with a back
-/// wall.
-pub fn wall_outline() -> Vec<(f64, f64)> {
-    let (l, w, c) = (HALF_LENGTH_MM, HALF_WIDTH_MM, CORNER_TRIANGLE_MM);
-    let (gw, gd) = (GOAL_WIDTH_MM / 2.0, GOAL_DEPTH_MM);
-    vec![
-        (-l + c, -w),
-        (l - c, -w),
-        (l, -w + c),
-        (l, -gw),
-        (l + gd, -gw),
-        (l + gd, gw),
-        (l, gw),
-        (l, w - c),
-        (l - c, w),
-        (-l + c, w),
-        (-l, w - c),
-        (-l, gw),
-        (-l - gd, gw),
-        (-l - gd, -gw),
-        (-l, -gw),
-        (-l, -w + c),
-    ]
-}
-
-/// The field's markings in mm, as polylines: the wall outline (closed),
-/// the centre line, the centre circle, both goal and penalty areas and the
-/// goal lines across the mouths. The Rerun view and the Foxglove scene draw
-/// these.
-pub fn markings() -> Vec<Vec<(f64, f64)>> {
-    let mut strips = Vec::new();
-    let mut outline = wall_outline();
-    outline.push(outline[0]);
-    strips.push(outline);
-    strips.push(vec![(0.0, HALF_WIDTH_MM), (0.0, -HALF_WIDTH_MM)]);
-    strips.push(
-        (0..=64)
-            .map(|k| {
-                let a = f64::from(k) / 64.0 * std::f64::consts::TAU;
-                (CENTRE_CIRCLE_RADIUS_MM * a.cos(), CENTRE_CIRCLE_RADIUS_MM * a.sin())
-            })
-            .collect(),
-    );
-    for side in [-1.0, 1.0] {
-        let gx = side * HALF_LENGTH_MM;
-        for (depth, width) in [(GOAL_AREA_DEPTH_MM, GOAL_AREA_WIDTH_MM), (PENALTY_AREA_DEPTH_MM, PENALTY_AREA_WIDTH_MM)] {
-            let (ix, hw) = (gx - side * depth, width / 2.0);
-            strips.push(vec![(gx, hw), (ix, hw), (ix, -hw), (gx, -hw)]);
-        }
-        strips.push(vec![(gx, GOAL_WIDTH_MM / 2.0), (gx, -GOAL_WIDTH_MM / 2.0)]);
-    }
-    strips
-}
-
 /// The dimensions of a field, as a run configuration stores them and the
 /// statistics read them back from a log. mi20's stages play on
 /// [`FieldGeometry::MIROSOT`] (the constants above); a log of another
@@ -121,6 +55,18 @@ pub struct FieldGeometry {
     pub centre_circle_radius_mm: f64,
     /// Leg of the corner triangles; 0 for square corners.
     pub corner_triangle_mm: f64,
+    /// The league's robots, across (drawings size them by it); MiroSot's
+    /// 75 mm when a field file does not say.
+    #[serde(default = "mirosot_robot", skip_serializing_if = "is_mirosot_robot")]
+    pub robot_size_mm: f64,
+}
+
+fn mirosot_robot() -> f64 {
+    ROBOT_SIZE_MM
+}
+
+fn is_mirosot_robot(size: &f64) -> bool {
+    *size == ROBOT_SIZE_MM
 }
 
 impl FieldGeometry {
@@ -136,6 +82,7 @@ impl FieldGeometry {
         penalty_area_width_mm: PENALTY_AREA_WIDTH_MM,
         centre_circle_radius_mm: CENTRE_CIRCLE_RADIUS_MM,
         corner_triangle_mm: CORNER_TRIANGLE_MM,
+        robot_size_mm: ROBOT_SIZE_MM,
     };
 
     pub fn half_length_mm(&self) -> f64 {
@@ -144,6 +91,81 @@ impl FieldGeometry {
 
     pub fn half_width_mm(&self) -> f64 {
         self.width_mm / 2.0
+    }
+
+    /// The playing surface and both goals grown by `margin_mm` on every
+    /// side, as one closed outline (no corner triangles): what the camera's
+    /// mask covers and what the synthetic camera keeps black inside a
+    /// surround.
+    pub fn grown_outline(&self, margin_mm: f64) -> [(f64, f64); 12] {
+        let m = margin_mm;
+        let (gl, gw) = (self.half_length_mm() + self.goal_depth_mm + m, self.goal_width_mm / 2.0 + m);
+        let (l, w) = (self.half_length_mm() + m, self.half_width_mm() + m);
+        [(-l, w), (l, w), (l, gw), (gl, gw), (gl, -gw), (l, -gw), (l, -w), (-l, -w), (-l, -gw), (-gl, -gw), (-gl, gw), (-l, gw)]
+    }
+
+    /// The field's walls as one closed outline, counter-clockwise, in mm:
+    /// the corner triangles cut the corners and each goal is a pocket with
+    /// a back wall.
+    pub fn wall_outline(&self) -> Vec<(f64, f64)> {
+        let (l, w, c) = (self.half_length_mm(), self.half_width_mm(), self.corner_triangle_mm);
+        let (gw, gd) = (self.goal_width_mm / 2.0, self.goal_depth_mm);
+        vec![
+            (-l + c, -w),
+            (l - c, -w),
+            (l, -w + c),
+            (l, -gw),
+            (l + gd, -gw),
+            (l + gd, gw),
+            (l, gw),
+            (l, w - c),
+            (l - c, w),
+            (-l + c, w),
+            (-l, w - c),
+            (-l, gw),
+            (-l - gd, gw),
+            (-l - gd, -gw),
+            (-l, -gw),
+            (-l, -w + c),
+        ]
+    }
+
+    /// The field's markings in mm, as polylines: the wall outline (closed),
+    /// the centre line, the centre circle, both goal and penalty areas and
+    /// the goal lines across the mouths. Every drawing of the field (Rerun,
+    /// Foxglove, the report) draws these.
+    pub fn markings(&self) -> Vec<Vec<(f64, f64)>> {
+        let (l, w) = (self.half_length_mm(), self.half_width_mm());
+        let mut strips = Vec::new();
+        let mut outline = self.wall_outline();
+        outline.push(outline[0]);
+        strips.push(outline);
+        strips.push(vec![(0.0, w), (0.0, -w)]);
+        let r = self.centre_circle_radius_mm;
+        strips.push(
+            (0..=64)
+                .map(|k| {
+                    let a = f64::from(k) / 64.0 * std::f64::consts::TAU;
+                    (r * a.cos(), r * a.sin())
+                })
+                .collect(),
+        );
+        for side in [-1.0, 1.0] {
+            let gx = side * l;
+            for (depth, width) in [(self.goal_area_depth_mm, self.goal_area_width_mm), (self.penalty_area_depth_mm, self.penalty_area_width_mm)] {
+                let (ix, hw) = (gx - side * depth, width / 2.0);
+                strips.push(vec![(gx, hw), (ix, hw), (ix, -hw), (gx, -hw)]);
+            }
+            strips.push(vec![(gx, self.goal_width_mm / 2.0), (gx, -self.goal_width_mm / 2.0)]);
+        }
+        strips
+    }
+
+    /// The area a drawing of the whole field shows: (min x, min y, width,
+    /// height) in mm, the goals and `margin_mm` on every side included.
+    pub fn extent(&self, margin_mm: f64) -> (f64, f64, f64, f64) {
+        let (l, w) = (self.half_length_mm() + self.goal_depth_mm + margin_mm, self.half_width_mm() + margin_mm);
+        (-l, -w, 2.0 * l, 2.0 * w)
     }
 
     /// What a field must be: every size positive and finite (corners may be
@@ -159,6 +181,7 @@ impl FieldGeometry {
             ("penalty_area_depth_mm", self.penalty_area_depth_mm),
             ("penalty_area_width_mm", self.penalty_area_width_mm),
             ("centre_circle_radius_mm", self.centre_circle_radius_mm),
+            ("robot_size_mm", self.robot_size_mm),
         ];
         for (name, v) in sizes {
             if !(v.is_finite() && v > 0.0) {

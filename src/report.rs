@@ -12,7 +12,7 @@ use std::fmt::Write as _;
 
 use polars::prelude::*;
 
-use crate::field::{GOAL_DEPTH_MM, HALF_LENGTH_MM, HALF_WIDTH_MM};
+use crate::field::FieldGeometry;
 use crate::stats::MatchStats;
 
 const HOME: &str = "#e0b800";
@@ -139,47 +139,51 @@ fn team_colour(team: &str) -> &'static str {
     }
 }
 
-/// An SVG of the field with `inner` drawn on it (field mm, +y up), `width`
-/// pixels wide.
-fn field_svg(width: u32, inner: &str) -> String {
-    let (hx, hy) = (HALF_LENGTH_MM + GOAL_DEPTH_MM + 50.0, HALF_WIDTH_MM + 50.0);
+/// An SVG of `field` (the one the log states, or `--field`) with `inner`
+/// drawn on it (field mm, +y up), `width` pixels wide.
+fn field_svg(field: &FieldGeometry, width: u32, inner: &str) -> String {
+    let k = mark_scale(field);
+    let (x0, y0, w, h) = field.extent(50.0 * k);
     let mut lines = String::new();
-    for strip in crate::field::markings() {
+    for strip in field.markings() {
         let pts: Vec<String> = strip.iter().map(|(x, y)| format!("{x:.0},{y:.0}")).collect();
-        let _ = write!(lines, r##"<polyline points="{}" fill="none" stroke="#d8d8d8" stroke-width="8"/>"##, pts.join(" "));
+        let _ = write!(lines, r##"<polyline points="{}" fill="none" stroke="#d8d8d8" stroke-width="{:.0}"/>"##, pts.join(" "), 8.0 * k);
     }
     format!(
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" viewBox="{} {} {} {}"><rect x="{}" y="{}" width="{}" height="{}" fill="#141414"/><g transform="scale(1,-1)">{lines}{inner}</g></svg>"##,
-        -hx,
-        -hy,
-        2.0 * hx,
-        2.0 * hy,
-        -hx,
-        -hy,
-        2.0 * hx,
-        2.0 * hy
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" viewBox="{x0:.0} {y0:.0} {w:.0} {h:.0}"><rect x="{x0:.0}" y="{y0:.0}" width="{w:.0}" height="{h:.0}" fill="#141414"/><g transform="scale(1,-1)">{lines}{inner}</g></svg>"##,
     )
 }
 
+/// How much larger than on MiroSot's field a mark is drawn, so marks keep
+/// their size on the picture of a bigger or smaller field.
+fn mark_scale(field: &FieldGeometry) -> f64 {
+    field.length_mm / FieldGeometry::MIROSOT.length_mm
+}
+
 fn shot_map(page: &MatchPage) -> String {
+    let field = &page.stats.field;
+    let k = mark_scale(field);
     let mut inner = String::new();
     for (team, x, y, on_goal) in &page.shots {
         let c = team_colour(team);
         let fill = if *on_goal { c } else { "none" };
-        let _ = write!(inner, r#"<circle cx="{x:.0}" cy="{y:.0}" r="30" fill="{fill}" stroke="{c}" stroke-width="12"/>"#);
+        let _ = write!(inner, r#"<circle cx="{x:.0}" cy="{y:.0}" r="{:.0}" fill="{fill}" stroke="{c}" stroke-width="{:.0}"/>"#, 30.0 * k, 12.0 * k);
     }
-    field_svg(440, &inner)
+    field_svg(field, 440, &inner)
 }
 
 fn stuck_map(page: &MatchPage) -> String {
+    let field = &page.stats.field;
+    let k = mark_scale(field);
     let mut inner = String::new();
     for (_, _, _, _, x, y) in page.stuck.iter().filter(|s| s.2 == "STUCK_DETECTED") {
-        let _ = write!(inner, r##"<path d="M{} {} l60 60 m0 -60 l-60 60" stroke="#ff5050" stroke-width="14"/>"##, x - 30.0, y - 30.0);
+        let (a, d) = (30.0 * k, 60.0 * k);
+        let _ = write!(inner, r##"<path d="M{:.0} {:.0} l{d:.0} {d:.0} m0 -{d:.0} l-{d:.0} {d:.0}" stroke="#ff5050" stroke-width="{:.0}"/>"##, x - a, y - a, 14.0 * k);
     }
-    field_svg(440, &inner)
+    field_svg(field, 440, &inner)
 }
 
-fn heat_map(cells: &BTreeMap<(i64, i64), u32>, colour: &str) -> String {
+fn heat_map(field: &FieldGeometry, cells: &BTreeMap<(i64, i64), u32>, colour: &str) -> String {
     let max = cells.values().copied().max().unwrap_or(1).max(1);
     let mut inner = String::new();
     for (&(i, j), &n) in cells {
@@ -191,7 +195,7 @@ fn heat_map(cells: &BTreeMap<(i64, i64), u32>, colour: &str) -> String {
             j as f64 * CELL_MM
         );
     }
-    field_svg(260, &inner)
+    field_svg(field, 260, &inner)
 }
 
 fn cells_of(points: &[(f64, f64)]) -> BTreeMap<(i64, i64), u32> {
@@ -327,7 +331,7 @@ fn match_section(page: &MatchPage) -> String {
     out.push_str("<h3>Where each robot was</h3><div class=\"row\">");
     let ours_first = page.positions.iter().filter(|((t, _), _)| t == "home").chain(page.positions.iter().filter(|((t, _), _)| t != "home"));
     for ((team, id), points) in ours_first {
-        let _ = write!(out, "<figure>{}<figcaption>{team} {id}</figcaption></figure>", heat_map(&cells_of(points), team_colour(team)));
+        let _ = write!(out, "<figure>{}<figcaption>{team} {id}</figcaption></figure>", heat_map(&page.stats.field, &cells_of(points), team_colour(team)));
     }
     if page.positions.is_empty() {
         out.push_str("<p>The log has no tracked positions (/estimator/world).</p>");

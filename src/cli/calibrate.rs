@@ -642,7 +642,7 @@ fn median_corners(found: &[[[f64; 2]; 4]]) -> [[f64; 2]; 4] {
 }
 
 /// The picture with the fitted field drawn over it: the field's markings
-/// as the viewers draw them ([`crate::field::markings`]: walls with their
+/// as the viewers draw them ([`crate::field::FieldGeometry::markings`]: walls with their
 /// corner triangles and goal pockets, the halfway line, the centre circle,
 /// the goal and penalty areas), each goal picked out, and the four corners
 /// marked.
@@ -666,7 +666,7 @@ fn draw_field(image: &Mat, mapping: &crate::camera::geometry::Mapping) -> anyhow
         }
         Ok(())
     };
-    for strip in markings() {
+    for strip in crate::field::FieldGeometry::MIROSOT.markings() {
         polyline(&mut out, &strip, green)?;
     }
     let (l, w) = (HALF_LENGTH_MM, HALF_WIDTH_MM);

@@ -54,6 +54,17 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
         .and_then(|r| r.vision.calibration.as_ref())
         .and_then(|f| crate::vision::calibration::VisionCalibration::parse(&f.origin, &f.text).ok())
         .and_then(|c| c.tops);
+    let (field, _) = crate::stats::files::definitions(&origin, &meta)?;
+    if !images && field != crate::field::FieldGeometry::MIROSOT {
+        // The synthetic camera paints a MiroSot hall; another league's
+        // field would put robots off its picture without a word.
+        anyhow::bail!(
+            "{origin}: states a {:.0} x {:.0} mm field, and the top view `export video` draws for a log without images \
+             is MiroSot's 2200 x 1800 mm hall; use `mi20 view` or `mi20 report`, which draw the log's field",
+            field.length_mm,
+            field.width_mm
+        );
+    }
     let painter = if images {
         None
     } else {

@@ -216,7 +216,8 @@ pub fn play(args: super::PlayArgs) -> anyhow::Result<std::process::ExitCode> {
     super::readable(&log, &report)?;
     let meta = report.metadata.get(METADATA_NAME).cloned().unwrap_or_default();
     let mapping = crate::config::RunConfig::from_metadata(&origin, &meta).ok().as_ref().and_then(crate::pipeline::camera_mapping);
-    let mut display = crate::display::Display::new(mapping.clone());
+    let (field, _) = crate::stats::files::definitions(&origin, &meta)?;
+    let mut display = crate::display::Display::new(mapping.clone(), field);
     // A replay's log: its own outputs drawn too, as `mi20 replay` writes them.
     let recomputed: std::collections::BTreeSet<crate::msg::Topic> = report
         .channels
@@ -225,7 +226,7 @@ pub fn play(args: super::PlayArgs) -> anyhow::Result<std::process::ExitCode> {
         .filter(|(prefix, _)| *prefix == crate::display::REPLAY_PREFIX)
         .map(|(_, topic)| topic)
         .collect();
-    let mut replay_display = (!recomputed.is_empty()).then(|| crate::display::Display::replay(mapping, recomputed));
+    let mut replay_display = (!recomputed.is_empty()).then(|| crate::display::Display::replay(mapping, field, recomputed));
     let subscribed = Arc::new(Subscriptions::default());
     let mut server = LiveFoxglove::start_with(args.foxglove, "mi20 play", Some(subscribed.clone()))?;
     server.wait = true;

@@ -91,7 +91,7 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
         .collect();
     let out = super::output::Output::recording(&output, &inputs, args.force)?;
     let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
-    let mut log = LogSink::new(writer, crate::pipeline::camera_mapping(&run));
+    let mut log = LogSink::new(writer, crate::pipeline::camera_mapping(&run), run.field);
     if args.rerun || args.rerun_target.is_set() {
         let id = format!("mi20-live-{}", file_stamp());
         let rrd = super::view::RrdDefault { path: output.with_extension("rrd"), inputs: &inputs, force: args.force };

@@ -49,7 +49,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         [&args.home, &args.away].into_iter().map(std::path::Path::new).chain(args.estimator_config.as_deref()).collect();
     let out = super::output::Output::recording(&output, &inputs, args.force)?;
     let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
-    let mut sink = LogSink::new(writer, crate::pipeline::camera_mapping(&run));
+    let mut sink = LogSink::new(writer, crate::pipeline::camera_mapping(&run), run.field);
     if args.rerun || args.rerun_target.is_set() {
         let id = format!("mi20-record-seed{}-{}", args.seed, file_stamp());
         let rrd = super::view::RrdDefault { path: output.with_extension("rrd"), inputs: &inputs, force: args.force };

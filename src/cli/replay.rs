@@ -147,10 +147,10 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let writer = LogWriter::create(out.partial(), &out_meta, WriterOptions::default())?;
     let foreign_topics: BTreeSet<String> = foreign.iter().map(|m| m.channel.topic.clone()).collect();
     let mapping = crate::pipeline::camera_mapping(&run);
-    let mut sink = PassThrough { sink: LogSink::new(writer, mapping.clone()), foreign: foreign.into_iter().peekable(), copied: 0 };
+    let mut sink = PassThrough { sink: LogSink::new(writer, mapping.clone(), run.field), foreign: foreign.into_iter().peekable(), copied: 0 };
     let mut runner = Runner::new(pipeline, REPLAY_PREFIX);
     // What the replay decided, drawn over the recorded match.
-    sink.sink.show_replay(mapping, runner.pipeline().computed_topics());
+    sink.sink.show_replay(mapping, run.field, runner.pipeline().computed_topics());
     // Only mi20's unprefixed channels are inputs: the /replay channels of an
     // earlier replay are not fed again, and channels another program added
     // are left out.

@@ -34,8 +34,9 @@ pub struct LogSink {
 
 impl LogSink {
     /// A sink writing to `writer`, with the display channels drawn
-    /// through `mapping` (the run's camera geometry, when it has one).
-    pub fn new(writer: LogWriter<BufWriter<File>>, mapping: Option<crate::camera::geometry::Mapping>) -> LogSink {
+    /// through `mapping` (the run's camera geometry, when it has one) on
+    /// the run's `field`.
+    pub fn new(writer: LogWriter<BufWriter<File>>, mapping: Option<crate::camera::geometry::Mapping>, field: crate::field::FieldGeometry) -> LogSink {
         LogSink {
             writer,
             counts: BTreeMap::new(),
@@ -43,7 +44,7 @@ impl LogSink {
             match_ended: false,
             rerun: None,
             foxglove: None,
-            display: Display::new(mapping),
+            display: Display::new(mapping, field),
             replay_display: None,
             shown: Vec::new(),
             display_counts: BTreeMap::new(),
@@ -52,8 +53,8 @@ impl LogSink {
 
     /// Also write the display of a replay that recomputes `recomputed`,
     /// on the `/replay` display channels.
-    pub fn show_replay(&mut self, mapping: Option<crate::camera::geometry::Mapping>, recomputed: std::collections::BTreeSet<Topic>) {
-        self.replay_display = Some(Display::replay(mapping, recomputed));
+    pub fn show_replay(&mut self, mapping: Option<crate::camera::geometry::Mapping>, field: crate::field::FieldGeometry, recomputed: std::collections::BTreeSet<Topic>) {
+        self.replay_display = Some(Display::replay(mapping, field, recomputed));
     }
 
     fn write_shown(&mut self) -> Result<(), LogError> {

@@ -543,7 +543,7 @@ impl SyntheticCamera {
         }
         // The playing surface and the goals black, to 35 mm beyond the wall
         // lines: the 25 mm walls and their shadow.
-        let inside = grown_outline(HALF_LENGTH_MM, HALF_WIDTH_MM, 35.0);
+        let inside = crate::field::FieldGeometry::MIROSOT.grown_outline(35.0);
         // Seen from a camera at a height, the 50 mm walls hide the floor
         // just beyond them.
         let pts: Vector<Point> = inside

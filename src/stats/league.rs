@@ -58,6 +58,7 @@ pub const VSS_3V3: FieldGeometry = FieldGeometry {
     penalty_area_width_mm: 700.0,
     centre_circle_radius_mm: 200.0,
     corner_triangle_mm: 70.0,
+    robot_size_mm: 75.0,
 };
 
 /// The robot and ball of a league.
@@ -108,7 +109,9 @@ pub fn preset_names() -> String {
 pub fn parse_file(name_or_origin: &str, text: &str) -> Result<(FieldGeometry, Thresholds), String> {
     let file: FieldFile = toml::from_str(text).map_err(|e| format!("{name_or_origin}: {e}"))?;
     file.field.validate().map_err(|e| format!("{name_or_origin}: [field] {e}"))?;
-    let sizes = file.sizes.unwrap_or(Sizes { robot_mm: ROBOT_SIZE_MM, ball_diameter_mm: BALL_DIAMETER_MM });
+    let sizes = file.sizes.unwrap_or(Sizes { robot_mm: file.field.robot_size_mm, ball_diameter_mm: BALL_DIAMETER_MM });
+    let mut field = file.field;
+    field.robot_size_mm = sizes.robot_mm;
     let mut th = Thresholds::for_sizes(sizes);
     for (key, value) in file.stats.unwrap_or_default() {
         let v = value.as_float().or_else(|| value.as_integer().map(|i| i as f64)).ok_or_else(|| format!("{name_or_origin}: [stats] {key} must be a number"))?;
@@ -129,7 +132,7 @@ pub fn parse_file(name_or_origin: &str, text: &str) -> Result<(FieldGeometry, Th
         *slot = v;
     }
     th.validate().map_err(|e| format!("{name_or_origin}: [stats] {e}"))?;
-    Ok((file.field, th))
+    Ok((field, th))
 }
 
 #[cfg(test)]

@@ -815,9 +815,9 @@ fn stands_out(b: &blobs::PixelBlob, radius_px: f64, pixel: &dyn Fn(i32, i32) -> 
 /// grown by [`MASK_MARGIN_MM`], through the lens, and with a camera height
 /// grown further by where a top `top_mm` high at the walls appears.
 fn field_spans(mapping: &Mapping, field: &FieldCalibration, top_mm: f64) -> Result<Vec<(u32, u32)>, VisionError> {
-    use crate::field::{HALF_LENGTH_MM, HALF_WIDTH_MM};
-    let (l, w) = field.size_mm.map_or((HALF_LENGTH_MM, HALF_WIDTH_MM), |(l, w)| (l / 2.0, w / 2.0));
-    let corners = crate::field::grown_outline(l, w, MASK_MARGIN_MM);
+    let mirosot = crate::field::FieldGeometry::MIROSOT;
+    let stated = field.size_mm.map_or(mirosot, |(length_mm, width_mm)| crate::field::FieldGeometry { length_mm, width_mm, ..mirosot });
+    let corners = stated.grown_outline(MASK_MARGIN_MM);
     // Each edge in 10 mm steps, so a bending lens bends the outline too.
     let mut outline: Vector<opencv::core::Point> = Vector::new();
     for (i, a) in corners.iter().enumerate() {

@@ -34,12 +34,13 @@ pub(super) fn team_colour(team: Team, home_colour: TeamColour) -> Color {
 }
 
 /// The field's lines, as strips in screen coordinates.
-pub fn field_lines() -> Vec<Vec<[f32; 2]>> {
-    crate::field::markings().into_iter().map(|strip| strip.into_iter().map(|(x, y)| screen(x, y)).collect()).collect()
+pub fn field_lines(field: &FieldGeometry) -> Vec<Vec<[f32; 2]>> {
+    field.markings().into_iter().map(|strip| strip.into_iter().map(|(x, y)| screen(x, y)).collect()).collect()
 }
 
-pub(super) fn robot_outline(x: f64, y: f64, theta: f64) -> Vec<[f32; 2]> {
-    let h = ROBOT_SIZE_MM / 2.0;
+/// A robot `size_mm` across at its pose.
+pub(super) fn robot_outline(x: f64, y: f64, theta: f64, size_mm: f64) -> Vec<[f32; 2]> {
+    let h = size_mm / 2.0;
     let (s, c) = theta.sin_cos();
     let corner = |px: f64, py: f64| screen(x + c * px - s * py, y + s * px + c * py);
     // The outline, then a tick from the centre to the front.
@@ -71,7 +72,8 @@ pub fn blueprint() -> rerun::blueprint::Blueprint {
     ]))
 }
 
-/// Log the static field.
-pub fn log_static(rec: &RecordingStream) -> Result<(), VizError> {
-    rec.log_static("field/lines", &LineStrips2D::new(field_lines()).with_colors([Color::from_u32(WHITE)]).with_radii([4.0])).map_err(rr)
+/// Log the static field: the one the log states, or `--field`.
+pub fn log_static(rec: &RecordingStream, field: &FieldGeometry) -> Result<(), VizError> {
+    let k = (field.length_mm / FieldGeometry::MIROSOT.length_mm) as f32;
+    rec.log_static("field/lines", &LineStrips2D::new(field_lines(field)).with_colors([Color::from_u32(WHITE)]).with_radii([4.0 * k])).map_err(rr)
 }

@@ -134,6 +134,8 @@ pub struct Converter {
     /// line in the events log names (own goals as `mi20 stats` counts them).
     touches: StreamTouches,
     pub frames: u64,
+    /// The field the log states (or `--field`): robots drawn at its size.
+    field: FieldGeometry,
 }
 
 impl Converter {
@@ -155,6 +157,7 @@ impl Converter {
             world_shots: ShotDetector::new(field, th),
             touches: StreamTouches::new(field, th),
             frames: 0,
+            field,
         }
     }
 
@@ -181,7 +184,7 @@ impl Converter {
                     let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
                     self.rows.strips.entry(format!("field/truth/robots/{}/{}", team_name(team), r.robot_id)).or_default().push((
                         key,
-                        robot_outline(p.x_mm, p.y_mm, p.theta_rad),
+                        robot_outline(p.x_mm, p.y_mm, p.theta_rad, self.field.robot_size_mm),
                         Color::from_u32(TRUTH),
                         format!("truth {}", r.robot_id),
                     ));
@@ -317,7 +320,7 @@ impl Converter {
             labels.push(String::new());
         }
         if !pts.is_empty() {
-            self.rows.points.entry(format!("{prefix}field/vision/robots")).or_default().push((key, pts, colours, labels, (ROBOT_SIZE_MM / 4.0) as f32));
+            self.rows.points.entry(format!("{prefix}field/vision/robots")).or_default().push((key, pts, colours, labels, (self.field.robot_size_mm / 4.0) as f32));
         }
         if let Some(b) = s.ball.as_ref().filter(|b| b.seen).and_then(|b| b.position) {
             self.rows.points.entry(format!("{prefix}field/vision/ball")).or_default().push((
@@ -378,9 +381,9 @@ impl Converter {
             let entity = format!("{prefix}field/robots/{}/{}", team_name(team), r.robot_id);
             let colour = team_colour(team, self.home_colour);
             if let Some(q) = r.predicted.filter(|q| *q != p) {
-                self.rows.strips.entry(format!("{entity}/predicted")).or_default().push((key, robot_outline(q.x_mm, q.y_mm, q.theta_rad), colour.into_faded(), String::new()));
+                self.rows.strips.entry(format!("{entity}/predicted")).or_default().push((key, robot_outline(q.x_mm, q.y_mm, q.theta_rad, self.field.robot_size_mm), colour.into_faded(), String::new()));
             }
-            self.rows.strips.entry(entity).or_default().push((key, robot_outline(p.x_mm, p.y_mm, p.theta_rad), colour, label));
+            self.rows.strips.entry(entity).or_default().push((key, robot_outline(p.x_mm, p.y_mm, p.theta_rad, self.field.robot_size_mm), colour, label));
         }
         let Some(ball) = w.ball.as_ref() else { return };
         if let Some(b) = ball.observed {
@@ -486,7 +489,7 @@ pub fn stream_log<M: std::borrow::Borrow<LoggedMsg>>(
     sel: Selection,
     setup: &LogSetup,
 ) -> Result<u64, VizError> {
-    log_static(rec)?;
+    log_static(rec, &setup.field)?;
     let mut conv = Converter::new(sel, setup);
     let mut frame: Option<u64> = None;
     for m in msgs {
@@ -513,7 +516,7 @@ pub struct Frame {
 
 impl Frame {
     pub fn new(rec: &RecordingStream, setup: &LogSetup) -> Result<Frame, VizError> {
-        log_static(rec)?;
+        log_static(rec, &setup.field)?;
         Ok(Frame { conv: Converter::new(Selection::default(), setup) })
     }
 

@@ -169,3 +169,41 @@ fn rerun_s_own_mcap_import_draws_the_robots_the_ball_and_the_log_lines() {
     assert!(columns("/tf").contains("Transform3D:parent_frame"), "{}", columns("/tf"));
     assert!(columns("/camera/image").contains("EncodedImage:blob"), "{}", columns("/camera/image"));
 }
+
+#[test]
+fn every_drawing_follows_the_field_the_user_gives() {
+    let dir = tmp();
+    let (log, expected) = (in_dir(&dir, "tracked.mcap"), in_dir(&dir, "expected.json"));
+    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/tracked_match.py");
+    let o = std::process::Command::new(&python).arg(&script).arg(demo()).arg(&log).arg(&expected).output().expect("python runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let field = in_dir(&dir, "ssl.toml");
+    std::fs::write(&field, include_str!("../python/big_field.toml")).unwrap();
+
+    // Rerun: the SSL field's lines (x +-4500, goals 180 deep), robots 180 mm across.
+    let rrd = in_dir(&dir, "ssl.rrd");
+    let o = run(&["view", path_str(&log), "--field", path_str(&field), "--save", path_str(&rrd)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = rerun_cli(&["rrd", "print", "-vvv", path_str(&rrd)]);
+    let text = stdout(&o);
+    let lines = text.lines().skip_while(|l| !l.contains("- /field/lines -")).take(40).collect::<Vec<_>>().join("\n");
+    assert!(lines.contains("[-4500.0, 3000.0], [4500.0, 3000.0]") && lines.contains("4680.0"), "{lines}");
+    assert!(!lines.contains("1100.0"), "MiroSot's lines drawn: {lines}");
+    let robots = text.lines().skip_while(|l| !l.contains("- /field/vision/robots -")).take(40).collect::<Vec<_>>().join("\n");
+    assert!(robots.contains("[45.0"), "robot points keep MiroSot's size: {robots}");
+
+    // The report: a viewBox around the SSL field, with every shot inside it.
+    let html = in_dir(&dir, "r.html");
+    let o = run(&["report", path_str(&log), "--field", path_str(&field), "-o", path_str(&html)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let page = std::fs::read_to_string(&html).unwrap();
+    let view_box: Vec<f64> = page.split("viewBox=\"").nth(1).unwrap().split('"').next().unwrap().split(' ').map(|v| v.parse().unwrap()).collect();
+    assert!(view_box[0] <= -4680.0 && view_box[2] >= 9360.0 && view_box[3] >= 6000.0, "{view_box:?}");
+    for circle in page.split("<circle cx=\"").skip(1) {
+        let x: f64 = circle.split('"').next().unwrap().parse().unwrap();
+        assert!(x >= view_box[0] && x <= view_box[0] + view_box[2], "a shot at x = {x} outside {view_box:?}");
+    }
+
+}
+

@@ -235,7 +235,7 @@ impl PhysicsWorld {
             ccd: CCDSolver::new(),
         };
         let walls = engine.bodies.insert(RigidBodyBuilder::fixed());
-        let mut outline: Vec<Vector> = wall_outline().iter().map(|&(x, y)| Vector::new((x * M) as f32, (y * M) as f32)).collect();
+        let mut outline: Vec<Vector> = crate::field::FieldGeometry::MIROSOT.wall_outline().iter().map(|&(x, y)| Vector::new((x * M) as f32, (y * M) as f32)).collect();
         outline.push(outline[0]);
         let walls = engine.colliders.insert_with_parent(
             ColliderBuilder::polyline(outline, None)
