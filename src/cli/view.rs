@@ -260,7 +260,9 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
     };
     // The camera overlays go through the log's own vision geometry.
     let camera = crate::config::RunConfig::from_metadata(&origin, &meta).ok().and_then(|run| setup_of(&run).camera);
-    let setup = viz::LogSetup { field, thresholds, camera };
+    let has = |topic: crate::msg::Topic| report.channels.values().any(|c| c.topic == topic.name());
+    let tracks_from_snapshots = has(crate::msg::Topic::VisionSnapshot) && !has(crate::msg::Topic::EstimatorWorld);
+    let setup = viz::LogSetup { field, thresholds, camera, tracks_from_snapshots };
     let frames = viz::stream_log(&rec, log.stream(&filter), sel, &setup).with_context(|| origin.clone())?;
     say!("drawn:    {frames} frames of {} as recording {id}", args.log.display());
     if matches!(opened, Opened::Served(_)) {
@@ -287,7 +289,7 @@ fn close_served(rec: &rerun::RecordingStream, opened: &Opened, stop: &std::sync:
 /// What the viewer follows of a run: its field, thresholds and camera
 /// geometry.
 pub fn setup_of(run: &crate::config::RunConfig) -> viz::LogSetup {
-    viz::LogSetup { field: run.field, thresholds: run.stats, camera: crate::pipeline::camera_mapping(run) }
+    viz::LogSetup { field: run.field, thresholds: run.stats, camera: crate::pipeline::camera_mapping(run), tracks_from_snapshots: false }
 }
 
 /// A match streamed to Rerun while it runs, off the pipeline thread: the

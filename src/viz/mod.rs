@@ -96,12 +96,15 @@ pub struct LogSetup {
     pub field: FieldGeometry,
     pub thresholds: Thresholds,
     pub camera: Option<crate::camera::geometry::Mapping>,
+    /// The log has vision's snapshots but no estimates (a tracker's log, a
+    /// real robot's run): the snapshots are drawn as the tracks would be.
+    pub tracks_from_snapshots: bool,
 }
 
 impl LogSetup {
     /// MiroSot, the default thresholds and the default camera geometry.
     pub fn mirosot() -> LogSetup {
-        LogSetup { field: FieldGeometry::MIROSOT, thresholds: Thresholds::default(), camera: None }
+        LogSetup { field: FieldGeometry::MIROSOT, thresholds: Thresholds::default(), camera: None, tracks_from_snapshots: false }
     }
 }
 
@@ -136,6 +139,11 @@ pub struct Converter {
     pub frames: u64,
     /// The field the log states (or `--field`): robots drawn at its size.
     field: FieldGeometry,
+    /// See [`LogSetup::tracks_from_snapshots`].
+    tracks_from_snapshots: bool,
+    /// Each of our robots' last pose in a snapshot: (log time, x, y), for
+    /// its observed speed where no estimator gives one.
+    seen_at: BTreeMap<u32, (u64, f64, f64)>,
 }
 
 impl Converter {
@@ -158,6 +166,8 @@ impl Converter {
             touches: StreamTouches::new(field, th),
             frames: 0,
             field,
+            tracks_from_snapshots: setup.tracks_from_snapshots,
+            seen_at: BTreeMap::new(),
         }
     }
 
@@ -214,6 +224,9 @@ impl Converter {
                     }
                 }
                 self.snapshot(key, prefix, s);
+                if prefix.is_empty() && self.tracks_from_snapshots {
+                    self.snapshot_as_tracks(key, t, s);
+                }
             }
             Msg::Blobs(b) => self.blobs(key, prefix, b),
             Msg::WorldData(w) => {
@@ -300,6 +313,30 @@ impl Converter {
         self.ball.push_back((t, (x, y)));
         while self.ball.len() > 2 {
             self.ball.pop_front();
+        }
+    }
+
+    /// A log of vision's snapshots without estimates (a tracker's log, a
+    /// real robot's run): our robots drawn as outlines with their heading
+    /// and id, the ball with its trail, and each robot's observed speed
+    /// from its last two poses, as the estimator's tracks would be.
+    fn snapshot_as_tracks(&mut self, key: (i64, i64), t: u64, s: &Snapshot) {
+        for r in s.robots.iter().filter(|r| r.seen && self.sel.keeps_robot(r.robot_id)) {
+            let Some(p) = r.pose else { continue };
+            let entity = format!("field/robots/home/{}", r.robot_id);
+            let label = self.labels.get(&r.robot_id).cloned().unwrap_or_else(|| r.robot_id.to_string());
+            let outline = robot_outline(p.x_mm, p.y_mm, p.theta_rad, self.field.robot_size_mm);
+            self.rows.strips.entry(entity).or_default().push((key, outline, team_colour(Team::Home, self.home_colour), label));
+            if let Some((t0, x0, y0)) = self.seen_at.insert(r.robot_id, (t, p.x_mm, p.y_mm)) {
+                let dt = t.saturating_sub(t0) as f64 * 1e-9;
+                if dt > 0.0 && dt <= 0.2 {
+                    let speed = (p.x_mm - x0).hypot(p.y_mm - y0) / dt;
+                    self.rows.scalars.entry(format!("plots/speed/{}/observed", r.robot_id)).or_default().push((key, speed));
+                }
+            }
+        }
+        if let Some(b) = s.ball.as_ref().filter(|b| b.seen).and_then(|b| b.position) {
+            self.ball_at(key, t, b.x_mm, b.y_mm);
         }
     }
 

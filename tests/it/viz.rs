@@ -207,3 +207,23 @@ fn every_drawing_follows_the_field_the_user_gives() {
 
 }
 
+
+#[test]
+fn a_log_of_snapshots_alone_draws_outlines_a_ball_trail_and_observed_speeds() {
+    let dir = tmp();
+    let (log, expected) = (in_dir(&dir, "tracked.mcap"), in_dir(&dir, "expected.json"));
+    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/tracked_match.py");
+    let o = std::process::Command::new(&python).arg(&script).arg(demo()).arg(&log).arg(&expected).output().expect("python runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rrd = in_dir(&dir, "tracked.rrd");
+    let o = run(&["view", path_str(&log), "--save", path_str(&rrd)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let print = printed(&rrd);
+    for entity in ["/field/robots/home/0", "/field/ball", "/field/ball/trail", "/plots/speed/0/observed", "/field/vision/robots"] {
+        assert!(print.contains(entity), "{entity} missing from the view of a log of snapshots alone");
+    }
+    let o = rerun_cli(&["rrd", "print", "-vv", path_str(&rrd)]);
+    let tables = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(rows_of(&tables, "/field/robots/home/0"), 1800, "one outline a frame");
+}
