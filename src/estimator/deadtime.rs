@@ -170,12 +170,21 @@ fn refine(lags_ms: &[f64], sse: &[f64]) -> (f64, f64) {
     (lags_ms[i] + offset * step, b - 0.25 * (a - c) * offset)
 }
 
+/// The gap between a robot's neighbouring poses: its own median gap (a
+/// log holding several robots' runs interleaves their poses, so the log's
+/// gap is shorter than each robot's), else `frame_period_ns`.
+fn own_period_ns(poses: &[(u64, f64, f64, f64)], frame_period_ns: u64) -> u64 {
+    let mut gaps: Vec<u64> = poses.windows(2).map(|w| w[1].0.saturating_sub(w[0].0)).filter(|&g| g > 0).collect();
+    gaps.sort_unstable();
+    gaps.get(gaps.len() / 2).copied().unwrap_or(frame_period_ns)
+}
+
 /// Estimate the dead time from every robot's series, searching lags from 0
 /// to `max_lag_ms` in 1 ms steps and the accelerations of
-/// [`ACCELERATIONS_MM_S2`]. `frame_period_ns` is the camera's: two poses
-/// further apart than one and a half periods are not neighbours.
+/// [`ACCELERATIONS_MM_S2`]. Two poses of a robot further apart than one and
+/// a half of its own frame gaps are not neighbours; `frame_period_ns` (the
+/// camera's) stands in for a robot with too few poses to tell.
 pub fn estimate(series: &[RobotSeries], max_lag_ms: f64, frame_period_ns: u64) -> Result<DeadTimeEstimate, DeadTimeError> {
-    let max_gap_ns = frame_period_ns.saturating_mul(3) / 2;
     let lags: Vec<f64> = (0..=max_lag_ms.max(1.0) as usize).map(|l| l as f64).collect();
     let mut best: Option<(f64, DeadTimeEstimate)> = None;
     for a_max in ACCELERATIONS_MM_S2 {
@@ -183,6 +192,7 @@ pub fn estimate(series: &[RobotSeries], max_lag_ms: f64, frame_period_ns: u64) -
         let (mut sst_total, mut frames) = (0.0, 0);
         let mut per_robot = Vec::new();
         for s in series {
+            let max_gap_ns = own_period_ns(&s.poses, frame_period_ns).saturating_mul(3) / 2;
             let (sse, sst, n) = errors(s, &lags, a_max, max_gap_ns);
             if n < 30 || sst <= 0.0 {
                 continue;
@@ -252,6 +262,25 @@ mod tests {
             assert!(e.fit_r2 > 0.99);
             assert_eq!(e.per_robot.len(), 5);
         }
+    }
+
+    #[test]
+    fn robots_whose_runs_interleave_are_judged_by_their_own_frame_gaps() {
+        // Two robots seen in turn: the log's snapshots come every 15 ms,
+        // each robot's every 30 ms. Judged by the log's gap, no two of a
+        // robot's poses would be neighbours.
+        let series: Vec<RobotSeries> = (0..2)
+            .map(|r| {
+                let mut s = synthetic(99.0, r);
+                let shift = u64::from(r) * 15_000_000;
+                s.poses.iter_mut().for_each(|p| p.0 += shift);
+                s.commands.iter_mut().for_each(|c| c.0 += shift);
+                s
+            })
+            .collect();
+        let e = estimate(&series, 300.0, 15_000_000).unwrap();
+        assert!((e.dead_time_ms - 99.0).abs() < 1.0, "{e:?}");
+        assert!(e.frames > 700, "{} frames used", e.frames);
     }
 
     #[test]
