@@ -87,6 +87,7 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
             "frame_period_source": period.source,
             "commands_at_frame_times": stamped_at_frames,
             "acceleration_mm_s2": if e.acceleration_mm_s2.is_finite() { serde_json::json!(e.acceleration_mm_s2) } else { serde_json::Value::Null },
+            "top_speed_mm_s": if e.top_speed_mm_s.is_finite() { serde_json::json!(e.top_speed_mm_s) } else { serde_json::Value::Null },
             "per_robot": e.per_robot.iter().map(|(id, f)| serde_json::json!({
                 "robot_id": id, "dead_time_ms": f.dead_time_ms, "fit_r2": f.fit_r2, "frames": f.frames,
             })).collect::<Vec<_>>(),
@@ -106,6 +107,9 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
         );
         if e.acceleration_mm_s2.is_finite() {
             say!("  best fit with the motors accelerating at {:.0} mm/s²", e.acceleration_mm_s2);
+        }
+        if e.top_speed_mm_s.is_finite() {
+            say!("  and topping at {:.0} mm/s (commands beyond it are not reached)", e.top_speed_mm_s);
         }
         if stamped_at_frames {
             say!("  warning: {stamp_warning}");

@@ -49,6 +49,8 @@ pub struct DeadTimeEstimate {
     pub per_robot: Vec<(u32, LagFit)>,
     /// The motor acceleration that fitted best, mm/s² (infinite: none).
     pub acceleration_mm_s2: f64,
+    /// The top speed that fitted best, mm/s (infinite: none).
+    pub top_speed_mm_s: f64,
 }
 
 /// Residual speed beyond which the error grows linearly, mm/s.
@@ -62,6 +64,14 @@ fn huber(r: f64) -> f64 {
 
 /// Motor accelerations the fit tries, mm/s².
 pub const ACCELERATIONS_MM_S2: [f64; 7] = [f64::INFINITY, 60_000.0, 30_000.0, 20_000.0, 12_000.0, 8_000.0, 5_000.0];
+
+/// Top speeds the fit tries, mm/s: a command beyond what the motors reach
+/// is reached only up to their top. Without it, a robot braking from a
+/// command it never reached brakes, in the model, from too high a speed and
+/// too late, and the lag that fits best is too short (4 to 6 ms on the
+/// physics simulator, whose wheels top at 2000 mm/s under commands of up
+/// to 2500).
+pub const TOP_SPEEDS_MM_S: [f64; 6] = [f64::INFINITY, 3000.0, 2500.0, 2000.0, 1500.0, 1000.0];
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum DeadTimeError {
@@ -77,7 +87,7 @@ struct Response {
 }
 
 impl Response {
-    fn new(commands: &[(u64, f64)], a_max: f64) -> Response {
+    fn new(commands: &[(u64, f64)], a_max: f64, v_top: f64) -> Response {
         let (Some(first), Some(last)) = (commands.first(), commands.last()) else {
             return Response { t0_ns: 0, cumulative: vec![0.0] };
         };
@@ -91,7 +101,7 @@ impl Response {
             while i + 1 < commands.len() && commands[i + 1].0 <= t {
                 i += 1;
             }
-            let target = commands[i].1;
+            let target = commands[i].1.clamp(-v_top, v_top);
             r += (target - r).clamp(-dv, dv);
             acc += r * 1e-3;
             cumulative.push(acc);
@@ -136,8 +146,8 @@ fn observed(poses: &[(u64, f64, f64, f64)], max_gap_ns: u64) -> Vec<(f64, f64, f
 }
 
 /// Squared error of every lag on the grid, and the sum of squares about the mean.
-fn errors(series: &RobotSeries, lags_ms: &[f64], a_max: f64, max_gap_ns: u64) -> (Vec<f64>, f64, usize) {
-    let held = Response::new(&series.commands, a_max);
+fn errors(series: &RobotSeries, lags_ms: &[f64], (a_max, v_top): (f64, f64), max_gap_ns: u64) -> (Vec<f64>, f64, usize) {
+    let held = Response::new(&series.commands, a_max, v_top);
     let (first, last) = held.span();
     let max_lag_ns = lags_ms.last().copied().unwrap_or(0.0) * 1e6;
     let obs: Vec<(f64, f64, f64)> =
@@ -187,13 +197,15 @@ fn own_period_ns(poses: &[(u64, f64, f64, f64)], frame_period_ns: u64) -> u64 {
 pub fn estimate(series: &[RobotSeries], max_lag_ms: f64, frame_period_ns: u64) -> Result<DeadTimeEstimate, DeadTimeError> {
     let lags: Vec<f64> = (0..=max_lag_ms.max(1.0) as usize).map(|l| l as f64).collect();
     let mut best: Option<(f64, DeadTimeEstimate)> = None;
-    for a_max in ACCELERATIONS_MM_S2 {
+    let motors = ACCELERATIONS_MM_S2.into_iter().flat_map(|a| TOP_SPEEDS_MM_S.into_iter().map(move |v| (a, v)));
+    for motor in motors {
+        let (a_max, v_top) = motor;
         let mut total = vec![0.0; lags.len()];
         let (mut sst_total, mut frames) = (0.0, 0);
         let mut per_robot = Vec::new();
         for s in series {
             let max_gap_ns = own_period_ns(&s.poses, frame_period_ns).saturating_mul(3) / 2;
-            let (sse, sst, n) = errors(s, &lags, a_max, max_gap_ns);
+            let (sse, sst, n) = errors(s, &lags, motor, max_gap_ns);
             if n < 30 || sst <= 0.0 {
                 continue;
             }
@@ -222,6 +234,7 @@ pub fn estimate(series: &[RobotSeries], max_lag_ms: f64, frame_period_ns: u64) -
             frames,
             per_robot,
             acceleration_mm_s2: a_max,
+            top_speed_mm_s: v_top,
         };
         if best.as_ref().is_none_or(|(m, _)| min < *m) {
             best = Some((min, estimate));
@@ -241,7 +254,7 @@ mod tests {
         let commands: Vec<(u64, f64)> = (0..400u64)
             .map(|k| (k * period, 400.0 * ((k / 7) as f64 * 1.7 + f64::from(robot_id)).sin()))
             .collect();
-        let held = Response::new(&commands, f64::INFINITY);
+        let held = Response::new(&commands, f64::INFINITY, f64::INFINITY);
         let lag = lag_ms * 1e6;
         let poses = (20..390u64)
             .map(|k| {
@@ -262,6 +275,25 @@ mod tests {
             assert!(e.fit_r2 > 0.99);
             assert_eq!(e.per_robot.len(), 5);
         }
+    }
+
+    #[test]
+    fn commands_beyond_the_motors_top_speed_do_not_shorten_the_lag() {
+        // Commands swing to +-2500 mm/s; the motors ramp at 12 m/s² and top
+        // at 2000, as the physics simulator's do.
+        let period = 30_000_000u64;
+        let series: Vec<RobotSeries> = (0..5u32)
+            .map(|robot_id| {
+                let commands: Vec<(u64, f64)> =
+                    (0..400u64).map(|k| (k * period, 2500.0 * ((k / 9) as f64 * 1.3 + f64::from(robot_id)).sin().signum())).collect();
+                let motors = Response::new(&commands, 12_000.0, 2000.0);
+                let poses = (20..390u64).map(|k| (k * period, motors.integral((k * period) as f64 - 99e6), 0.0, 0.0)).collect();
+                RobotSeries { robot_id, commands, poses }
+            })
+            .collect();
+        let e = estimate(&series, 300.0, period).unwrap();
+        assert!((e.dead_time_ms - 99.0).abs() < 1.0, "{e:?}");
+        assert_eq!((e.acceleration_mm_s2, e.top_speed_mm_s), (12_000.0, 2000.0));
     }
 
     #[test]
