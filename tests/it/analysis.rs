@@ -567,3 +567,40 @@ fn opponents_keep_their_ids_through_kick_offs_and_shots_and_frames_name_them_ali
     let n = json(&run(&["analyze", path_str(&log), path_str(&ids), "--format", "json"]));
     assert_eq!(n[0]["n"], 5, "{n}");
 }
+
+#[test]
+fn the_report_lists_the_goals_marks_them_on_a_timeline_and_sums_up_each_robot() {
+    let dir = tmp();
+    let log = in_dir(&dir, "m.mcap");
+    let o = run(&["record", "--seed", "8", "--duration", "40", "--no-images", "-o", path_str(&log)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stats = json(&run(&["stats", path_str(&log), "--format", "json"]));
+    let goals: u64 = ["home", "away"].iter().map(|t| stats["teams"][t]["goals"].as_u64().unwrap()).sum();
+    let own: u64 = ["home", "away"].iter().map(|t| stats["teams"][t]["own_goals"].as_u64().unwrap()).sum();
+    assert!(goals >= 1, "{}", stats["teams"]);
+    let html = in_dir(&dir, "r.html");
+    let o = run(&["report", path_str(&log), "-o", path_str(&html)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let page = std::fs::read_to_string(&html).unwrap();
+    let section = |title: &str| page.split(&format!("<h3>{title}</h3>")).nth(1).unwrap_or_else(|| panic!("no {title} section")).split("<h3>").next().unwrap().to_owned();
+    // The goal list: one row a goal, own goals said.
+    let list = section("Goals");
+    assert_eq!(list.matches("<tr><td>").count() as u64, goals, "{list}");
+    assert_eq!(list.matches("own goal").count() as u64, own, "{list}");
+    // Goals and shots on the timeline.
+    let timeline = section("Goals and shots over time");
+    assert_eq!(timeline.matches("goal for ").count() as u64, goals, "{timeline}");
+    let shots: u64 = ["home", "away"].iter().map(|t| stats["teams"][t]["shots"].as_u64().unwrap()).sum();
+    assert_eq!(timeline.matches(" shot by ").count() as u64, shots, "{timeline}");
+    // Each robot: ten rows, with distance run; our robots' time stuck.
+    let robots = section("Each robot");
+    assert_eq!(robots.matches("<tr><td>").count(), 10, "{robots}");
+    assert!(robots.contains("<td>home 0</td>") && robots.contains(" m</td>"), "{robots}");
+    // Plans as strips over time, and the stuck events summed up per robot,
+    // not one row of coordinates each.
+    assert!(section("Plans over time").matches("<text").count() == 5, "{}", section("Plans over time"));
+    let stuck = section("Stuck events");
+    assert!(!stuck.contains(") mm</td>") && stuck.matches("<tr><td>home ").count() <= 5, "{stuck}");
+    // The shot map names its shooters.
+    assert!(page.contains("shot by robot") || shots == 0, "no shooter named");
+}

@@ -15,6 +15,9 @@ use polars::prelude::*;
 use crate::field::FieldGeometry;
 use crate::stats::MatchStats;
 
+mod coach;
+pub use coach::{GoalMark, ShotMark};
+
 const HOME: &str = "#e0b800";
 const AWAY: &str = "#286efa";
 const NEUTRAL: &str = "#9a9a9a";
@@ -25,8 +28,12 @@ const CELL_MM: f64 = 100.0;
 pub struct MatchPage {
     pub name: String,
     pub stats: MatchStats,
-    /// Shots of the statistics' source: (team, x, y, on goal).
-    pub shots: Vec<(String, f64, f64, bool)>,
+    /// Shots of the statistics' source.
+    pub shots: Vec<ShotMark>,
+    /// Goals, in order.
+    pub goals: Vec<GoalMark>,
+    /// Our robots' plans over time: per robot, (t_s, plan) where it changed.
+    pub plans: BTreeMap<i64, Vec<(f64, String)>>,
     /// Possession changes of the source: (t_s, team that gained it).
     pub possession: Vec<(f64, String)>,
     /// Motion events: (t_s, robot, kind, outcome, x, y).
@@ -58,6 +65,8 @@ impl MatchPage {
             name: name.to_owned(),
             stats,
             shots: Vec::new(),
+            goals: Vec::new(),
+            plans: BTreeMap::new(),
             possession: Vec::new(),
             stuck: Vec::new(),
             positions: BTreeMap::new(),
@@ -82,15 +91,13 @@ impl MatchPage {
             page.recorded = recorded.i64()?.get(0).and_then(|ns| chrono::DateTime::from_timestamp_nanos(ns).format("%Y-%m-%d %H:%M UTC").to_string().into());
         }
         if let Some(s) = table("shots") {
-            let (team, src) = (strings(s, "team")?, strings(s, "source")?);
-            let (x, y) = (floats(s, "x_mm")?, floats(s, "y_mm")?);
-            let on_goal = s.column("on_goal")?.bool()?;
-            let on_goal: Vec<bool> = (0..on_goal.len()).map(|i| on_goal.get(i).unwrap_or(false)).collect();
-            for i in 0..s.height() {
-                if src[i] == source {
-                    page.shots.push((team[i].clone(), x[i].unwrap_or(0.0), y[i].unwrap_or(0.0), on_goal[i]));
-                }
-            }
+            page.shots = coach::shots(s, &source)?;
+        }
+        if let Some(g) = table("goals") {
+            page.goals = coach::goals(g)?;
+        }
+        if let Some(d) = table("decisions") {
+            page.plans = coach::plans(d)?;
         }
         if let Some(p) = table("possession_changes") {
             let (t, gained, src) = (floats(p, "t_s")?, strings(p, "gained_by")?, strings(p, "source")?);
@@ -164,10 +171,15 @@ fn shot_map(page: &MatchPage) -> String {
     let field = &page.stats.field;
     let k = mark_scale(field);
     let mut inner = String::new();
-    for (team, x, y, on_goal) in &page.shots {
-        let c = team_colour(team);
-        let fill = if *on_goal { c } else { "none" };
-        let _ = write!(inner, r#"<circle cx="{x:.0}" cy="{y:.0}" r="{:.0}" fill="{fill}" stroke="{c}" stroke-width="{:.0}"/>"#, 30.0 * k, 12.0 * k);
+    for shot in &page.shots {
+        let (x, y) = (shot.x_mm, shot.y_mm);
+        let c = team_colour(&shot.team);
+        let fill = if shot.on_goal { c } else { "none" };
+        let _ = write!(inner, r#"<circle cx="{x:.0}" cy="{y:.0}" r="{:.0}" fill="{fill}" stroke="{c}" stroke-width="{:.0}"><title>{} {} at {:.1} s</title></circle>"#, 30.0 * k, 12.0 * k, shot.team, shot.robot(), shot.t_s);
+        // Who shot, beside the mark (the text is flipped back upright).
+        if let Some(id) = shot.robot_id {
+            let _ = write!(inner, r##"<text x="{:.0}" y="{:.0}" transform="scale(1,-1)" font-size="{:.0}" fill="#eee">{id}</text>"##, x + 40.0 * k, -y + 20.0 * k, 70.0 * k);
+        }
     }
     field_svg(field, 440, &inner)
 }
@@ -284,17 +296,7 @@ fn stuck_table(page: &MatchPage) -> String {
         s.recovered_share * 100.0,
         s.against_truth.as_ref().map_or(String::new(), |a| format!(" Against the truth's stalls: precision {:.1} %, recall {:.1} %.", a.precision * 100.0, a.recall * 100.0))
     );
-    let detected: Vec<_> = page.stuck.iter().filter(|s| s.2 == "STUCK_DETECTED").collect();
-    if !detected.is_empty() {
-        out.push_str("<table><tr><th>time</th><th>robot</th><th>where</th></tr>");
-        for (t, id, _, _, x, y) in detected.iter().take(40) {
-            let _ = write!(out, "<tr><td>{t:.2} s</td><td>{id}</td><td>({x:.0}, {y:.0}) mm</td></tr>");
-        }
-        if detected.len() > 40 {
-            let _ = write!(out, "<tr><td colspan=3>and {} more</td></tr>", detected.len() - 40);
-        }
-        out.push_str("</table>");
-    }
+    out.push_str(&coach::stuck_summary(page));
     out
 }
 
@@ -326,7 +328,8 @@ fn match_section(page: &MatchPage) -> String {
         "<table><tr><th></th><th>home</th><th>away</th></tr><tr><td>shots (on goal)</td><td>{} ({})</td><td>{} ({})</td></tr><tr><td>shots a second</td><td>{:.3}</td><td>{:.3}</td></tr><tr><td>possession</td><td>{:.0} %</td><td>{:.0} %</td></tr><tr><td>own goals (into its own net)</td><td>{}</td><td>{}</td></tr></table>",
         h.shots, h.shots_on_goal, a.shots, a.shots_on_goal, h.shots_per_second, a.shots_per_second, h.possession * 100.0, a.possession * 100.0, h.own_goals, a.own_goals
     );
-    let _ = write!(out, r#"<div class="row"><figure>{}<figcaption>Shots (filled: on goal). Home attacks +x, to the right.</figcaption></figure><figure>{}<figcaption>Where robots were detected stuck.</figcaption></figure></div>"#, shot_map(page), stuck_map(page));
+    let _ = write!(out, "<h3>Goals</h3>{}<h3>Goals and shots over time</h3>{}", coach::goal_table(page), coach::event_timeline(page));
+    let _ = write!(out, r#"<div class="row"><figure>{}<figcaption>Shots (filled: on goal), each with its shooter's id. Home attacks +x, to the right.</figcaption></figure><figure>{}<figcaption>Where robots were detected stuck.</figcaption></figure></div>"#, shot_map(page), stuck_map(page));
     let _ = write!(out, "<h3>Possession</h3>{}<p class=\"legend\"><span class=\"key\" style=\"background:{HOME}\"></span>home <span class=\"key\" style=\"background:{AWAY}\"></span>away <span class=\"key\" style=\"background:{NEUTRAL}\"></span>nobody</p>", possession_timeline(page));
     out.push_str("<h3>Where each robot was</h3><div class=\"row\">");
     let ours_first = page.positions.iter().filter(|((t, _), _)| t == "home").chain(page.positions.iter().filter(|((t, _), _)| t != "home"));
@@ -338,7 +341,9 @@ fn match_section(page: &MatchPage) -> String {
     }
     out.push_str("</div>");
     let _ = write!(out, "<h3>Stuck events</h3>{}", stuck_table(page));
-    let _ = write!(out, "<h3>Plans</h3>{}", plan_bars(page));
+    let _ = write!(out, "<h3>Each robot</h3>{}", coach::robot_table(page));
+    let _ = write!(out, "<h3>Plans over time</h3>{}", coach::plan_timeline(page));
+    let _ = write!(out, "<h3>Plans, share of the match</h3>{}", plan_bars(page));
     let _ = write!(out, "<h3>Vision</h3>{}</section>", vision_table(page));
     out
 }
