@@ -3,13 +3,17 @@
 
 use std::process::ExitCode;
 
-use clap::Parser as _;
 
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() -> ExitCode {
-    let cli = mi20::cli::Cli::parse();
+    let matches = <mi20::cli::Cli as clap::CommandFactory>::command().get_matches();
+    mi20::cli::output::protect_named_inputs(&matches);
+    let cli = match <mi20::cli::Cli as clap::FromArgMatches>::from_arg_matches(&matches) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
     match mi20::cli::run(cli) {
         Ok(code) => code,
         Err(err) => {

@@ -85,8 +85,8 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
         ScanEnd::Unfinished { offset } => {
             problems.push(format!(
                 "the log is unfinished: it stops at byte {offset} of {} with no summary or footer (its writer was stopped); \
-                 every command reads the {} messages before that, and `mi20 recover` finishes it",
-                report.file_len, report.messages
+                 every command reads the {} messages before that, and `{}` finishes it",
+                report.file_len, report.messages, crate::log::recover_command(log.path())
             ));
             "unfinished".to_owned()
         }

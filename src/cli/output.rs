@@ -18,6 +18,37 @@
 
 use std::os::unix::fs::MetadataExt as _;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// The options whose files a command writes. Every other value on the
+/// command line that names an existing file is one of its inputs, whatever
+/// the option (`--calibration`, `--field`, `--strategy`, ...), so a new
+/// option cannot forget to protect what it reads.
+pub const OUTPUT_OPTIONS: [&str; 9] = ["output", "export", "write_config", "save", "preview", "dir", "debug_image", "check", "chart"];
+
+/// The files named on the command line that are not outputs.
+static NAMED_INPUTS: OnceLock<Vec<PathBuf>> = OnceLock::new();
+
+/// Note every file the parsed command line names outside
+/// [`OUTPUT_OPTIONS`] as an input that no output may replace. Called once,
+/// before the command runs.
+pub fn protect_named_inputs(matches: &clap::ArgMatches) {
+    let mut m = matches;
+    while let Some((_, sub)) = m.subcommand() {
+        m = sub;
+    }
+    let mut inputs = Vec::new();
+    for id in m.ids().map(|id| id.as_str()).filter(|id| !OUTPUT_OPTIONS.contains(id)) {
+        let Ok(Some(values)) = m.try_get_raw(id) else { continue };
+        inputs.extend(values.map(PathBuf::from).filter(|p| p.is_file()));
+    }
+    let _ = NAMED_INPUTS.set(inputs);
+}
+
+/// The inputs a command passes, and those its command line names.
+fn every_input<'a>(inputs: &'a [&'a Path]) -> impl Iterator<Item = &'a Path> {
+    inputs.iter().copied().chain(NAMED_INPUTS.get().into_iter().flatten().map(PathBuf::as_path))
+}
 
 /// `--force`, on every command that writes files.
 #[derive(Clone, Copy, Debug, Default, clap::Args)]
@@ -51,15 +82,21 @@ impl Output {
     }
 
     fn begin(path: &Path, inputs: &[&Path], force: ForceArg, keep_partial: bool) -> anyhow::Result<Output> {
-        let partial = partial_name(path);
-        for input in inputs {
+        // `recover NAME.partial.mcap -o NAME.mcap`: the natural recovery of
+        // a killed recording writes under another partial name.
+        let mut partial = partial_name(path);
+        let reads_partial = every_input(inputs).any(|input| same_file(&partial, input));
+        if reads_partial {
+            partial = path.with_extension(format!("recovering.{}", path.extension().and_then(|e| e.to_str()).unwrap_or("tmp")));
+        }
+        for input in every_input(inputs) {
             for candidate in [path, partial.as_path()] {
                 if same_file(candidate, input) {
                     anyhow::bail!(
                         "{}: is the input {} (the same file{}); mi20 never writes over what it reads: choose another output",
                         candidate.display(),
                         input.display(),
-                        if candidate == *input { "" } else { ", through a link" }
+                        if candidate == input { "" } else { ", through a link" }
                     );
                 }
             }

@@ -114,12 +114,25 @@ impl ScanReport {
         let ScanEnd::Unfinished { offset } = self.end else { return None };
         Some(format!(
             "{}: unfinished (its writer was stopped at byte {offset} of {}, before the summary): reading the {} messages it holds; \
-             `mi20 recover` finishes it",
+             `{}` finishes it",
             path.display(),
             self.file_len,
-            self.messages
+            self.messages,
+            recover_command(path)
         ))
     }
+}
+
+/// The command that finishes an unfinished log: a killed recording's
+/// `NAME.partial.mcap` into the `NAME.mcap` it was to become, any other
+/// log into `NAME.recovered.mcap`.
+pub fn recover_command(path: &Path) -> String {
+    let name = path.display().to_string();
+    let out = match name.strip_suffix(".partial.mcap") {
+        Some(stem) => format!("{stem}.mcap"),
+        None => path.with_extension("recovered.mcap").display().to_string(),
+    };
+    format!("mi20 recover {name} -o {out}")
 }
 
 /// One message handed out by [`LogFile::scan`], with its times as the file

@@ -401,3 +401,48 @@ fn the_smaller_defects_each_get_a_clear_answer() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("--serve: 127.0.0.1:9876 is taken"), "{}", stderr(&o));
 }
+
+#[test]
+fn a_file_any_option_reads_is_an_input_that_force_never_replaces() {
+    let dir = tmp();
+    let vision = in_dir(&dir, "vis.toml");
+    let text = include_str!("../footage/corner-layout.toml");
+    std::fs::write(&vision, text).unwrap();
+    let o = run(&["record", "--duration", "0.3", "--calibration", path_str(&vision), "-o", path_str(&vision), "--force"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is the input") && stderr(&o).contains("vis.toml"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&vision).unwrap(), text, "the vision file was replaced");
+    let field = in_dir(&dir, "h.toml");
+    let field_text = include_str!("../python/big_field.toml");
+    std::fs::write(&field, field_text).unwrap();
+    let demo = demo();
+    for args in [
+        vec!["report", path_str(&demo), "--field", path_str(&field), "-o", path_str(&field), "--force"],
+        vec!["stats", path_str(&demo), "--field", path_str(&field), "--format", "json", "-o", path_str(&field), "--force"],
+        vec!["view", path_str(&demo), "--field", path_str(&field), "--save", path_str(&field), "--force"],
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("is the input"), "{args:?}: {}", stderr(&o));
+        assert_eq!(std::fs::read_to_string(&field).unwrap(), field_text, "{args:?} replaced the field file");
+    }
+}
+
+#[test]
+fn a_killed_recording_recovers_into_the_name_it_was_to_have_as_its_readers_suggest() {
+    let dir = tmp();
+    let bytes = std::fs::read(demo()).unwrap();
+    let partial = in_dir(&dir, "match.partial.mcap");
+    std::fs::write(&partial, &bytes[..3_000_000]).unwrap();
+    let o = run(&["info", path_str(&partial)]);
+    let whole = in_dir(&dir, "match.mcap");
+    let suggested = format!("mi20 recover {} -o {}", path_str(&partial), path_str(&whole));
+    assert!(stderr(&o).contains(&suggested), "{}", stderr(&o));
+    let o = run(&["recover", path_str(&partial), "-o", path_str(&whole)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&partial).unwrap(), &bytes[..3_000_000], "the input was touched");
+    let o = run(&["info", path_str(&whole), "--json"]);
+    let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(info["status"], "complete");
+    assert!(std::fs::read_dir(dir.path()).unwrap().count() == 2, "a partial file was left behind");
+}
