@@ -90,11 +90,32 @@ fn parse_condition(text: &str) -> Option<Condition> {
     Some(Condition { observation: observation::from_name(obs)?, comparison, threshold: value.parse().ok()? })
 }
 
+/// The largest strategy file read, bytes: the built-in ones are a few KiB.
+pub const MAX_STRATEGY_BYTES: usize = 1 << 20;
+/// The most transitions a strategy may have, over all its roles (the
+/// built-in ones have a few dozen). Loading stays linear below it, and the
+/// one check that compares transitions pairwise (equal preferability out
+/// of one state) stays well under a second.
+pub const MAX_TRANSITIONS: usize = 5000;
+
 /// Parse and validate strategy text; `file` names it in errors.
 pub fn parse(file: &str, text: &str) -> Result<Loaded, StrategyError> {
     let ctx = Ctx { file, text };
+    if text.len() > MAX_STRATEGY_BYTES {
+        return Err(StrategyError::Syntax {
+            file: file.to_owned(),
+            message: format!("is {} bytes; a strategy file may be at most {} KiB", text.len(), MAX_STRATEGY_BYTES >> 10),
+        });
+    }
     let raw: StrategyFile =
         toml::from_str(text).map_err(|e| StrategyError::Syntax { file: file.to_owned(), message: e.to_string().trim_end().to_owned() })?;
+    let count: usize = raw.roles.iter().map(|r| r.transitions.len()).sum();
+    if count > MAX_TRANSITIONS {
+        return Err(StrategyError::Syntax {
+            file: file.to_owned(),
+            message: format!("has {count} transitions; a strategy may have at most {MAX_TRANSITIONS}"),
+        });
+    }
     let mut warnings = Vec::new();
 
     // Conditions, with named expressions expanded.
@@ -253,16 +274,22 @@ pub fn parse(file: &str, text: &str) -> Result<Loaded, StrategyError> {
             }
         }
         // Equal preferability out of one state that can both be enabled: the
-        // file order decides, which is rarely what the author meant.
+        // file order decides, which is rarely what the author meant. One
+        // warning a state, however many pairs it has.
+        let mut ties: BTreeMap<usize, (usize, &Transition, &Transition)> = BTreeMap::new();
         for (i, a) in transitions.iter().enumerate() {
             for b in &transitions[i + 1..] {
                 if a.from == b.from && a.preferability == b.preferability && can_both_hold(&a.conditions, &b.conditions) {
-                    warnings.push(format!(
-                        "{file}: role {role:?}, state {:?}: transitions {:?} and {:?} have equal preferability {} and can both be enabled; {:?} wins because it is listed first",
-                        states[a.from], a.name, b.name, a.preferability, a.name
-                    ));
+                    ties.entry(a.from).or_insert((0, a, b)).0 += 1;
                 }
             }
+        }
+        for (from, (pairs, a, b)) in ties {
+            let more = if pairs > 1 { format!(" ({} more such pairs leave this state)", pairs - 1) } else { String::new() };
+            warnings.push(format!(
+                "{file}: role {role:?}, state {:?}: transitions {:?} and {:?} have equal preferability {} and can both be enabled; {:?} wins because it is listed first{more}",
+                states[from], a.name, b.name, a.preferability, a.name
+            ));
         }
         roles.push(Role {
             machine: StateMachine { role: role.to_owned(), states, initial, initial_plan, transitions },
@@ -395,6 +422,32 @@ plan = "HALT"
         assert_eq!(loaded.warnings.len(), 1, "{:?}", loaded.warnings);
         let line = text.lines().position(|l| l.starts_with("states")).unwrap() + 1;
         assert!(loaded.warnings[0].contains("state \"go\" is a dead end") && loaded.warnings[0].starts_with(&format!("dead.toml:{line}:")), "{:?}", loaded.warnings);
+    }
+
+    #[test]
+    fn many_ties_out_of_one_state_are_one_warning_and_a_huge_file_is_refused_by_name() {
+        let mut text = GOOD.to_owned();
+        let extra: String = (0..300)
+            .map(|k| format!("\n[[roles.transitions]]\nname = \"X{k}\"\nfrom = \"wait\"\nto = \"wait\"\nwhen = [\"BALL_Y < 0.9\"]\nplan = \"HALT\"\npreferability = 2\n"))
+            .collect();
+        let at = text.find("[[roles.transitions]]\nname = \"T2\"").unwrap();
+        text.insert_str(at, &extra);
+        let loaded = parse("ties.toml", &text).unwrap();
+        // 301 transitions tie out of "wait": 45 150 pairs, one warning.
+        assert_eq!(loaded.warnings.len(), 1, "{:?}", &loaded.warnings[..loaded.warnings.len().min(3)]);
+        assert!(loaded.warnings[0].contains("more such pairs leave this state"), "{}", loaded.warnings[0]);
+        let big = format!("{GOOD}\n# {}\n", "x".repeat(MAX_STRATEGY_BYTES));
+        let e = parse("big.toml", &big).unwrap_err().to_string();
+        assert!(e.starts_with("big.toml: is ") && e.contains("at most 1024 KiB"), "{e}");
+        let many: String = (0..=MAX_TRANSITIONS)
+            .map(|k| format!("\n[[roles.transitions]]\nname = \"Y{k}\"\nfrom = \"wait\"\nto = \"wait\"\nwhen = [\"BALL_Y < 0.9\"]\nplan = \"HALT\"\npreferability = {k}\n"))
+            .collect();
+        let mut text = GOOD.to_owned();
+        text.insert_str(at, &many);
+        if text.len() <= MAX_STRATEGY_BYTES {
+            let e = parse("many.toml", &text).unwrap_err().to_string();
+            assert!(e.contains("transitions; a strategy may have at most 5000"), "{e}");
+        }
     }
 
     #[test]
