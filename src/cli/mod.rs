@@ -555,7 +555,8 @@ pub struct FsmArgs {
 
 #[derive(Debug, Args)]
 pub struct RecordArgs {
-    /// Match length in seconds of log time.
+    /// Match length in seconds of log time (at most 3600: an hour's
+    /// recording is some 4.5 GB with images).
     #[arg(long, default_value_t = 20.0)]
     pub duration: f64,
     /// Seed of every random choice in the match.
@@ -581,7 +582,7 @@ pub struct RecordArgs {
     /// `kinematic` (the small scripted world, opponents ignore --away).
     #[arg(long, value_enum, default_value = "physics")]
     pub world: WorldKind,
-    /// Length of a half, s; the match ends after two.
+    /// Length of a half, s (at most 3600); the match ends after two.
     #[arg(long, default_value_t = 300.0)]
     pub half_s: f64,
     /// Dead time between a radio command and its effect on the robots, ms;
@@ -698,13 +699,14 @@ pub struct TournamentArgs {
     /// The opponent's strategy.
     #[arg(long, required_unless_present = "merge")]
     pub away: Option<String>,
-    /// Matches to play, with seeds first-seed, first-seed + 1, ...
+    /// Matches to play, with seeds first-seed, first-seed + 1, ... (2 to
+    /// 100000; shard a bigger study).
     #[arg(long, default_value_t = 10)]
     pub matches: u64,
-    /// Length of each match, s.
+    /// Length of each match, s (1 to 3600).
     #[arg(long, default_value_t = 60.0)]
     pub duration: f64,
-    /// Matches played at once.
+    /// Matches played at once (1 to 256).
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
     /// Seed of the first match.

@@ -18,9 +18,12 @@ use crate::sim::camera::CameraConfig;
 use crate::sim::kinematic::{HomeDriver, KinematicConfig};
 use crate::sim::physics::PhysicsConfig;
 
+/// The longest simulated recording, s: an hour, some 4.5 GB with images.
+pub const MAX_RECORD_S: f64 = 3600.0;
+
 pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
-    if !(args.duration.is_finite() && args.duration > 0.0) {
-        anyhow::bail!("--duration must be a positive number of seconds, got {}", args.duration);
+    if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= MAX_RECORD_S) {
+        anyhow::bail!("--duration must be a positive number of seconds, at most {MAX_RECORD_S} (an hour), got {}", args.duration);
     }
     let output = args.output.clone().unwrap_or_else(|| default_output(args.seed));
     let run = run_config(&args)?;
@@ -159,8 +162,8 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
     if !(1..=100).contains(&args.jpeg_quality) {
         anyhow::bail!("--jpeg-quality must be between 1 and 100, got {}", args.jpeg_quality);
     }
-    if !(args.half_s.is_finite() && args.half_s > 0.0) {
-        anyhow::bail!("--half-s must be a positive number of seconds, got {}", args.half_s);
+    if !(args.half_s.is_finite() && args.half_s > 0.0 && args.half_s <= MAX_RECORD_S) {
+        anyhow::bail!("--half-s must be a positive number of seconds, at most {MAX_RECORD_S}, got {}", args.half_s);
     }
     if !(args.camera_height_mm == 0.0 || (args.camera_height_mm.is_finite() && (500.0..=20000.0).contains(&args.camera_height_mm))) {
         anyhow::bail!("--camera-height-mm must be 0 (no parallax) or 500 to 20000 mm, got {}", args.camera_height_mm);

@@ -43,6 +43,10 @@ fn show(e: &Estimate) -> String {
     e.show()
 }
 
+/// The most matches one tournament (or one shard) plays: their figures are
+/// kept until the summary, about 2 KB a match.
+pub const MAX_MATCHES: u64 = 100_000;
+
 pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
     if let Some(dir) = &args.merge {
         let rows = read_shards(dir)?;
@@ -56,14 +60,25 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
     if args.matches < 2 {
         anyhow::bail!("--matches must be at least 2 for a confidence interval, got {}", args.matches);
     }
-    if !(args.duration.is_finite() && args.duration >= 1.0) {
-        anyhow::bail!("--duration must be at least 1 s, got {}", args.duration);
+    if !(args.duration.is_finite() && (1.0..=3600.0).contains(&args.duration)) {
+        anyhow::bail!("--duration must be 1 to 3600 s, got {}", args.duration);
+    }
+    if !(1..=256).contains(&args.jobs) {
+        anyhow::bail!("--jobs must be 1 to 256, got {}", args.jobs);
     }
     let shard = match (&args.shard, args.shard_from_env) {
         (Some(text), _) => Shard::parse(text).map_err(anyhow::Error::msg)?,
         (None, true) => Shard::from_env(|k| std::env::var(k).ok(), args.shard_count).map_err(anyhow::Error::msg)?,
         (None, false) => Shard::WHOLE,
     };
+    let here = args.matches / shard.count.max(1) + 1;
+    if here > MAX_MATCHES {
+        anyhow::bail!(
+            "--matches {} leaves about {here} matches to this process, and one plays at most {MAX_MATCHES} (each match's figures are kept \
+             for the intervals); shard the study with --shard K/N",
+            args.matches
+        );
+    }
     let (home_name, away_name) = (args.home.clone().unwrap_or_default(), args.away.clone().unwrap_or_default());
     // Refuse a bad strategy before any match starts; every match plays the
     // same text.
@@ -81,7 +96,7 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
     };
     let seeds = shard.seeds(args.first_seed, args.matches);
     let progress = progress_bar(seeds.len() as u64);
-    let results = crate::stats::files::in_parallel(&seeds, args.jobs.clamp(1, 64), |&seed| {
+    let results = crate::stats::files::in_parallel(&seeds, args.jobs, |&seed| {
         let played = play(&home, &away, seed, args.duration).with_context(|| format!("seed {seed}"));
         if let Some(bar) = &progress {
             bar.inc(1);

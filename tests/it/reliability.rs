@@ -446,3 +446,20 @@ fn a_killed_recording_recovers_into_the_name_it_was_to_have_as_its_readers_sugge
     assert_eq!(info["status"], "complete");
     assert!(std::fs::read_dir(dir.path()).unwrap().count() == 2, "a partial file was left behind");
 }
+
+#[test]
+fn absurd_sizes_are_refused_by_option_before_anything_runs() {
+    for (args, option) in [
+        (vec!["record", "--duration", "1e30"], "--duration"),
+        (vec!["record", "--half-s", "1e30"], "--half-s"),
+        (vec!["tournament", "--home", "ball-chaser", "--away", "ball-chaser", "--matches", "1000000000"], "--matches"),
+        (vec!["tournament", "--home", "ball-chaser", "--away", "ball-chaser", "--jobs", "100000"], "--jobs"),
+        (vec!["tournament", "--home", "ball-chaser", "--away", "ball-chaser", "--jobs", "0"], "--jobs"),
+        (vec!["tournament", "--home", "ball-chaser", "--away", "ball-chaser", "--duration", "1e9"], "--duration"),
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(option) && !stderr(&o).contains("panicked"), "{args:?}: {}", stderr(&o));
+        assert!(stdout(&o).is_empty(), "{args:?} started: {}", stdout(&o));
+    }
+}
