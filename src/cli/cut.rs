@@ -135,6 +135,9 @@ pub fn cat(args: super::CatArgs) -> anyhow::Result<ExitCode> {
     })?;
     out.flush()?;
     log.require_readable(&report)?;
+    if let Some(warning) = report.unfinished_warning(log.path()) {
+        eprintln!("warning: {warning}");
+    }
     if printed == 0 {
         bail!("{}: no message on the channels asked for ({} channels in the log)", args.input.display(), report.channels.len());
     }
@@ -171,7 +174,8 @@ fn report(tool: &str, input: &Path, r: &RecoveryReport, output: &Path) {
     say!("{tool}: kept {} messages on {} channels ({span}), left out {}", r.messages_recovered, r.topics.len(), r.messages_left_out);
     if r.bytes_lost > 0 {
         eprintln!(
-            "warning: {}: {} bytes of the input could not be read (run `mi20 recover` on it to see what was lost); the output holds what could",
+            "warning: {}: {} bytes of the input could not be read (run `mi20 recover` on it to see what was lost); the output holds what could, \
+             and its metadata (mi20.{tool}.input_status) says so",
             input.display(),
             r.bytes_lost
         );

@@ -66,6 +66,18 @@ impl From<bool> for Take {
     }
 }
 
+/// In words, how whole the input of a rewrite was.
+fn input_status(report: &super::ScanReport) -> String {
+    let lost: u64 = report.lost.iter().map(|l| l.bytes).sum();
+    let damage = if report.lost.is_empty() { String::new() } else { format!("; {} damaged stretches ({lost} bytes) stepped over", report.lost.len()) };
+    match &report.end {
+        ScanEnd::Complete if report.lost.is_empty() => "complete".to_owned(),
+        ScanEnd::Complete => format!("damaged{damage}"),
+        ScanEnd::Unfinished { offset } => format!("unfinished: its writer stopped at byte {offset} of {}{damage}", report.file_len),
+        ScanEnd::Truncated { offset, reason } => format!("damaged at byte {offset} of {}: {reason}{damage}", report.file_len),
+    }
+}
+
 /// Read what `input` still holds and write it to `output` as a finished file.
 pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> {
     rewrite(&LogFile::open(input)?, output, "recover", |_| true, |_| Take::AsIs, None)
@@ -167,8 +179,11 @@ pub fn rewrite(
     for (name, entries) in report.metadata.iter().filter(|(name, _)| !leading.contains_key(*name)) {
         writer.write_metadata(&Metadata { name: name.clone(), metadata: entries.clone() }).map_err(out_err)?;
     }
-    if let Some(note) = &note {
-        writer.write_metadata(note).map_err(out_err)?;
+    if let Some(mut note) = note {
+        // A part of an unfinished or damaged log says so, so that a reader
+        // of the part knows it is not the whole of what was asked for.
+        note.metadata.insert("input_status".to_owned(), input_status(&report));
+        writer.write_metadata(&note).map_err(out_err)?;
     }
     writer.finish().map_err(out_err)?;
     drop(writer);

@@ -463,3 +463,31 @@ fn absurd_sizes_are_refused_by_option_before_anything_runs() {
         assert!(stdout(&o).is_empty(), "{args:?} started: {}", stdout(&o));
     }
 }
+
+#[test]
+fn a_cut_short_log_is_said_to_be_by_cat_and_in_what_filter_and_cut_write() {
+    let dir = tmp();
+    let bytes = std::fs::read(demo()).unwrap();
+    let short = in_dir(&dir, "short.mcap");
+    std::fs::write(&short, &bytes[..5_349_195]).unwrap();
+    let o = run(&["cat", path_str(&short)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("short.mcap: unfinished"), "cat said nothing: {}", stderr(&o));
+    let status = |log: &Path, record: &str| {
+        let o = run(&["info", path_str(log), "--json"]);
+        let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        info["metadata"][record]["input_status"].as_str().unwrap_or_default().to_owned()
+    };
+    let filtered = in_dir(&dir, "filtered.mcap");
+    let o = run(&["filter", path_str(&short), "--topic", "/sim/truth", "-o", path_str(&filtered)]);
+    assert!(o.status.success() && stderr(&o).contains("mi20.filter.input_status"), "{}", stderr(&o));
+    assert!(status(&filtered, "mi20.filter").starts_with("unfinished: its writer stopped at byte"), "{}", status(&filtered, "mi20.filter"));
+    let cut = in_dir(&dir, "cut.mcap");
+    let o = run(&["cut", path_str(&short), "--from", "1", "--to", "3", "-o", path_str(&cut)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(status(&cut, "mi20.cut").starts_with("unfinished"), "{}", status(&cut, "mi20.cut"));
+    let whole = in_dir(&dir, "whole.mcap");
+    let o = run(&["cut", path_str(&demo()), "--from", "1", "--to", "3", "-o", path_str(&whole)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(status(&whole, "mi20.cut"), "complete");
+}
