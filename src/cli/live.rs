@@ -61,6 +61,9 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     let mut serial = SerialConfig::new(&args.serial);
     serial.baud = args.baud;
     let link = RadioLink::open(serial)?;
+    // Ctrl-Z halts the robots before the process stops; a resume halts
+    // them again before the next fresh frame's commands.
+    let _resumes = super::suspend::halt_on_suspend(link.halter())?;
     let is_footage = std::path::Path::new(&args.camera).exists();
     let period = Duration::from_secs_f64(1.0 / camera.fps().unwrap_or(1e9 / crate::field::FRAME_PERIOD_NS as f64));
 

@@ -24,6 +24,7 @@ mod replay;
 mod report;
 mod stats;
 mod sink;
+mod suspend;
 mod tournament;
 mod view;
 

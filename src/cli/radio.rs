@@ -34,6 +34,7 @@ pub fn run(args: RadioArgs) -> anyhow::Result<ExitCode> {
     cfg.baud = args.baud;
     cfg.timeout = Duration::from_millis(args.timeout_ms);
     let link = RadioLink::open(cfg)?;
+    let resumes = super::suspend::halt_on_suspend(link.halter())?;
     let mut wheels = [WheelSpeeds::default(); TEAM_SIZE];
     for (id, w) in wheels.iter_mut().enumerate() {
         if args.robot.is_none_or(|r| r as usize == id) {
@@ -43,10 +44,20 @@ pub fn run(args: RadioArgs) -> anyhow::Result<ExitCode> {
     say!("sending on {} at {} baud; Ctrl-C halts the robots", args.serial, args.baud);
     #[allow(clippy::disallowed_methods)] // the edge: packets go out at the camera rate on the wall clock
     let started = std::time::Instant::now();
-    let mut frame = 0u64;
+    // The pacing restarts after a stop: the frames missed while stopped are
+    // not sent in a burst.
+    #[allow(clippy::disallowed_methods)]
+    let (mut since, mut frame, mut resumed) = (std::time::Instant::now(), 0u64, 0u64);
     while !stop.load(Ordering::Relaxed) {
         if args.duration.is_some_and(|d| started.elapsed().as_secs_f64() >= d) {
             break;
+        }
+        let now_resumed = resumes.load(Ordering::Relaxed);
+        if now_resumed != resumed {
+            resumed = now_resumed;
+            #[allow(clippy::disallowed_methods)]
+            let now = std::time::Instant::now();
+            (since, frame) = (now, 0);
         }
         link.send(Packet { sequence: 0, halt: false, spin: false, wheels });
         if let Some(e) = link.take_error() {
@@ -54,7 +65,7 @@ pub fn run(args: RadioArgs) -> anyhow::Result<ExitCode> {
         }
         frame += 1;
         let due = Duration::from_nanos(frame * FRAME_PERIOD_NS);
-        if let Some(wait) = due.checked_sub(started.elapsed()) {
+        if let Some(wait) = due.checked_sub(since.elapsed()) {
             std::thread::sleep(wait);
         }
     }

@@ -57,8 +57,38 @@ pub struct LinkStats {
 }
 
 enum Command {
-    Send(Packet),
+    /// A packet, and when it was handed over.
+    Send(Packet, std::time::Instant),
+    /// Halt now, drop the drive packets queued before it, and say when the
+    /// halt is on the wire; with `hold`, drop every drive packet after it
+    /// too, until a `Resume`.
+    Halt { done: SyncSender<()>, hold: bool },
+    /// Halt once more and drive again on the packets that follow.
+    Resume(SyncSender<()>),
     Shutdown,
+}
+
+/// A handle that halts the robots from another thread (a signal's): the
+/// halt goes out before anything queued, and it returns once written.
+#[derive(Clone)]
+pub struct Halter {
+    tx: SyncSender<Command>,
+}
+
+impl Halter {
+    /// Halt the robots and hold them (every drive packet is dropped until
+    /// [`Halter::resume`]), waiting up to `wait` for the halt to be
+    /// written; false when the sender did not answer in time (or is gone).
+    pub fn hold(&self, wait: Duration) -> bool {
+        let (done, written) = mpsc::sync_channel(1);
+        self.tx.send(Command::Halt { done, hold: true }).is_ok() && written.recv_timeout(wait).is_ok()
+    }
+
+    /// Halt the robots once more, then let the packets that follow drive.
+    pub fn resume(&self, wait: Duration) -> bool {
+        let (done, written) = mpsc::sync_channel(1);
+        self.tx.send(Command::Resume(done)).is_ok() && written.recv_timeout(wait).is_ok()
+    }
 }
 
 /// The running link.
@@ -98,7 +128,9 @@ impl RadioLink {
     /// Hand a packet to the sender without waiting. Returns false when the
     /// link is behind and the packet was dropped.
     pub fn send(&self, packet: Packet) -> bool {
-        match self.tx.try_send(Command::Send(packet)) {
+        #[allow(clippy::disallowed_methods)] // the edge: a packet's age decides whether it is stale
+        let made = std::time::Instant::now();
+        match self.tx.try_send(Command::Send(packet, made)) {
             Ok(()) => true,
             Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
                 self.stats.dropped.fetch_add(1, Ordering::Relaxed);
@@ -109,6 +141,11 @@ impl RadioLink {
 
     pub fn stats(&self) -> &LinkStats {
         &self.stats
+    }
+
+    /// A handle to halt the robots from a signal's thread.
+    pub fn halter(&self) -> Halter {
+        Halter { tx: self.tx.clone() }
     }
 
     /// The most recent write error, if any, cleared by reading it.
@@ -136,6 +173,10 @@ impl Drop for RadioLink {
     }
 }
 
+/// Beyond the watchdog, how much longer than it a gap between writes may
+/// be before the sender takes it for a frozen process.
+const FREEZE_MARGIN: Duration = Duration::from_millis(50);
+
 fn sender(
     cfg: SerialConfig,
     port: Box<dyn serialport::SerialPort>,
@@ -145,6 +186,10 @@ fn sender(
 ) {
     let mut port = Some(port);
     let mut sequence = 0u8;
+    #[allow(clippy::disallowed_methods)] // the edge: the watchdog runs on the wall clock
+    let mut last_write = std::time::Instant::now();
+    // Stopped by Ctrl-Z: no packet drives until the resume.
+    let mut held = false;
     #[allow(clippy::disallowed_methods)] // the edge: reconnect pacing runs on the wall clock
     let mut last_reconnect = std::time::Instant::now();
     let mut write = |packet: &Packet, port: &mut Option<Box<dyn serialport::SerialPort>>| {
@@ -185,10 +230,64 @@ fn sender(
     };
     loop {
         match rx.recv_timeout(cfg.watchdog) {
-            Ok(Command::Send(mut packet)) => {
-                packet.sequence = sequence;
+            Ok(Command::Send(_, _)) if held => {
+                stats.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+            Ok(Command::Send(mut packet, made)) => {
+                #[allow(clippy::disallowed_methods)]
+                let now = std::time::Instant::now();
+                // Longer than the watchdog since the last write: the process
+                // was stopped (SIGSTOP, a debugger) and the watchdog with it.
+                // Halt before anything else, and drive only on packets made
+                // since: one older than the watchdog is stale.
+                if now.duration_since(last_write) > cfg.watchdog + FREEZE_MARGIN {
+                    write(&Packet::halt(sequence), &mut port);
+                    sequence = sequence.wrapping_add(1);
+                }
+                if now.duration_since(made) > cfg.watchdog {
+                    stats.dropped.fetch_add(1, Ordering::Relaxed);
+                } else {
+                    packet.sequence = sequence;
+                    sequence = sequence.wrapping_add(1);
+                    write(&packet, &mut port);
+                }
+                last_write = now;
+            }
+            Ok(Command::Halt { done, hold }) => {
+                write(&Packet::halt(sequence), &mut port);
                 sequence = sequence.wrapping_add(1);
-                write(&packet, &mut port);
+                #[allow(clippy::disallowed_methods)]
+                let now = std::time::Instant::now();
+                last_write = now;
+                held = hold;
+                // What was queued before the halt is stale: drive only on
+                // packets sent after it.
+                let mut shutdown = false;
+                while let Ok(queued) = rx.try_recv() {
+                    match queued {
+                        Command::Send(..) => {
+                            stats.dropped.fetch_add(1, Ordering::Relaxed);
+                        }
+                        Command::Halt { done: other, .. } | Command::Resume(other) => {
+                            let _ = other.send(());
+                        }
+                        Command::Shutdown => shutdown = true,
+                    }
+                }
+                let _ = done.send(());
+                if shutdown {
+                    write(&Packet::halt(sequence), &mut port);
+                    return;
+                }
+            }
+            Ok(Command::Resume(done)) => {
+                write(&Packet::halt(sequence), &mut port);
+                sequence = sequence.wrapping_add(1);
+                #[allow(clippy::disallowed_methods)]
+                let now = std::time::Instant::now();
+                last_write = now;
+                held = false;
+                let _ = done.send(());
             }
             Ok(Command::Shutdown) | Err(RecvTimeoutError::Disconnected) => {
                 write(&Packet::halt(sequence), &mut port);
@@ -198,6 +297,9 @@ fn sender(
                 // The pipeline stalled: stop the robots until it comes back.
                 write(&Packet::halt(sequence), &mut port);
                 sequence = sequence.wrapping_add(1);
+                #[allow(clippy::disallowed_methods)]
+                let now = std::time::Instant::now();
+                last_write = now;
             }
         }
     }

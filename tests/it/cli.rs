@@ -1233,3 +1233,70 @@ fn a_cut_carries_the_field_drawn_once_before_its_window_to_its_start() {
     assert!(raw.iter().all(|(_, t, _)| (1_000_000_000..=2_000_000_000).contains(t)), "a message outside the window");
     assert_eq!(on(&raw, "/sim/truth").len(), on(&raw_messages(&log), "/sim/truth").iter().filter(|(t, _)| (1_000_000_000..=2_000_000_000).contains(t)).count());
 }
+
+/// The process state letter of `/proc/PID/stat` (`T`: stopped).
+fn process_state(pid: u32) -> char {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    stat.rsplit(')').next().and_then(|rest| rest.trim_start().chars().next()).unwrap_or('?')
+}
+
+/// Bytes from the pty within `ms`, as a guard that the wire is silent.
+fn silent_for(master: &std::os::fd::OwnedFd, ms: u16) -> bool {
+    use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
+    use std::os::fd::AsFd as _;
+    let mut fds = [PollFd::new(master.as_fd(), PollFlags::POLLIN)];
+    poll(&mut fds, PollTimeout::from(ms)).unwrap() == 0
+}
+
+#[test]
+fn ctrl_z_halts_the_robots_before_the_process_stops_and_any_resume_halts_first() {
+    use nix::sys::signal::{kill, Signal};
+    let pty = nix::pty::openpty(None, None).unwrap();
+    let slave = nix::unistd::ttyname(&pty.slave).unwrap();
+    let child = crate::common::mi20()
+        .args(["radio", "--serial", slave.to_str().unwrap(), "--left", "100", "--right", "100"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+    let mut deframer = mi20::radio::packet::Deframer::default();
+    let mut packets = Vec::new();
+    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 3);
+    assert!(packets.iter().all(|p| !p.halt));
+    for stop in [Signal::SIGTSTP, Signal::SIGTTOU, Signal::SIGSTOP] {
+        kill(pid, stop).unwrap();
+        if stop != Signal::SIGSTOP {
+            // The last packet before the stop is a halt.
+            crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
+        }
+        for _ in 0..200 {
+            if process_state(child.id()) == 'T' {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        assert_eq!(process_state(child.id()), 'T', "{stop:?} did not stop the process");
+        // Drain what was on the wire at the stop, then it stays silent.
+        while !silent_for(&pty.master, 100) {
+            let mut buf = [0u8; 256];
+            if let Ok(n) = nix::unistd::read(&pty.master, &mut buf) {
+                packets.extend(deframer.push(&buf[..n]));
+            }
+        }
+        if stop != Signal::SIGSTOP {
+            assert!(packets.last().is_some_and(|p| p.halt), "{stop:?}: drove after the halt");
+        }
+        // Stopped for a while, as a person at a terminal would keep it.
+        std::thread::sleep(std::time::Duration::from_millis(600));
+        let before = packets.len();
+        kill(pid, Signal::SIGCONT).unwrap();
+        crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= before + 3);
+        let seq: Vec<(u8, bool)> = packets.iter().map(|p| (p.sequence, p.halt)).collect();
+        assert!(packets[before].halt, "after {stop:?} and SIGCONT the first packet drives: {seq:?} (resume at {before})");
+        crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| !p.halt));
+    }
+    kill(pid, Signal::SIGTERM).unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+}
