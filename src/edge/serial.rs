@@ -173,6 +173,16 @@ impl Drop for RadioLink {
     }
 }
 
+type Port = Option<Box<dyn serialport::SerialPort>>;
+
+/// Write a halt, counted in the sequence; gives when it was written.
+fn halt(write: &mut impl FnMut(&Packet, &mut Port), port: &mut Port, sequence: &mut u8) -> std::time::Instant {
+    write(&Packet::halt(*sequence), port);
+    *sequence = sequence.wrapping_add(1);
+    #[allow(clippy::disallowed_methods)] // the edge: the watchdog runs on the wall clock
+    std::time::Instant::now()
+}
+
 /// Beyond the watchdog, how much longer than it a gap between writes may
 /// be before the sender takes it for a frozen process.
 const FREEZE_MARGIN: Duration = Duration::from_millis(50);
@@ -241,8 +251,7 @@ fn sender(
                 // Halt before anything else, and drive only on packets made
                 // since: one older than the watchdog is stale.
                 if now.duration_since(last_write) > cfg.watchdog + FREEZE_MARGIN {
-                    write(&Packet::halt(sequence), &mut port);
-                    sequence = sequence.wrapping_add(1);
+                    halt(&mut write, &mut port, &mut sequence);
                 }
                 if now.duration_since(made) > cfg.watchdog {
                     stats.dropped.fetch_add(1, Ordering::Relaxed);
@@ -254,11 +263,7 @@ fn sender(
                 last_write = now;
             }
             Ok(Command::Halt { done, hold }) => {
-                write(&Packet::halt(sequence), &mut port);
-                sequence = sequence.wrapping_add(1);
-                #[allow(clippy::disallowed_methods)]
-                let now = std::time::Instant::now();
-                last_write = now;
+                last_write = halt(&mut write, &mut port, &mut sequence);
                 held = hold;
                 // What was queued before the halt is stale: drive only on
                 // packets sent after it.
@@ -281,11 +286,7 @@ fn sender(
                 }
             }
             Ok(Command::Resume(done)) => {
-                write(&Packet::halt(sequence), &mut port);
-                sequence = sequence.wrapping_add(1);
-                #[allow(clippy::disallowed_methods)]
-                let now = std::time::Instant::now();
-                last_write = now;
+                last_write = halt(&mut write, &mut port, &mut sequence);
                 held = false;
                 let _ = done.send(());
             }
@@ -295,11 +296,7 @@ fn sender(
             }
             Err(RecvTimeoutError::Timeout) => {
                 // The pipeline stalled: stop the robots until it comes back.
-                write(&Packet::halt(sequence), &mut port);
-                sequence = sequence.wrapping_add(1);
-                #[allow(clippy::disallowed_methods)]
-                let now = std::time::Instant::now();
-                last_write = now;
+                last_write = halt(&mut write, &mut port, &mut sequence);
             }
         }
     }

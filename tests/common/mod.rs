@@ -48,6 +48,26 @@ pub fn in_dir(dir: &tempfile::TempDir, name: &str) -> PathBuf {
     dir.path().join(name)
 }
 
+/// A tracked match as another team's tracker writes it, with the official
+/// Python MCAP writer (`tests/python/tracked_match.py`): a 9000 x 6000 mm
+/// field, snapshots alone at 60 Hz for 30 s. Gives the log and the
+/// script's own count of what happens in it.
+pub fn tracked_match(dir: &tempfile::TempDir) -> (PathBuf, serde_json::Value) {
+    let (log, expected) = (in_dir(dir, "tracked.mcap"), in_dir(dir, "expected.json"));
+    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let o = Command::new(&python)
+        .arg(root.join("tests/python/tracked_match.py"))
+        .arg(root.join("logs/demo-seed7.mcap"))
+        .arg(&log)
+        .arg(&expected)
+        .output()
+        .expect("python runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let counted = serde_json::from_str(&std::fs::read_to_string(&expected).expect("the script's count")).expect("JSON");
+    (log, counted)
+}
+
 fn h(frame: u64) -> Option<Header> {
     Some(Header { frame, log_time_ns: frame * 30_000_000 })
 }

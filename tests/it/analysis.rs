@@ -260,12 +260,7 @@ const BIG_FIELD: &str = include_str!("../python/big_field.toml");
 #[test]
 fn a_tracked_match_on_a_bigger_field_follows_the_definitions_with_its_field_file() {
     let dir = tmp();
-    let (log, expected) = (in_dir(&dir, "tracked.mcap"), in_dir(&dir, "expected.json"));
-    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/tracked_match.py");
-    let o = Command::new(&python).arg(&script).arg(demo()).arg(&log).arg(&expected).output().expect("python runs");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let want: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&expected).unwrap()).unwrap();
+    let (log, want) = crate::common::tracked_match(&dir);
     // The script's own count: one shot each, home's on goal and in.
     assert_eq!((want["shots"]["home"].as_u64(), want["shots"]["away"].as_u64(), want["goals"]["home"].as_u64()), (Some(1), Some(1), Some(1)), "{want}");
 
@@ -503,11 +498,7 @@ fn own_goals_by_plan_accounts_for_every_own_goal_stats_counts() {
 #[test]
 fn a_log_another_program_wrote_replays_from_the_slots_the_user_names_with_defaults_said() {
     let dir = tmp();
-    let (log, expected) = (in_dir(&dir, "tracked.mcap"), in_dir(&dir, "expected.json"));
-    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/tracked_match.py");
-    let o = Command::new(&python).arg(&script).arg(demo()).arg(&log).arg(&expected).output().expect("python runs");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (log, _) = crate::common::tracked_match(&dir);
     // Nothing named: refused, saying what to name.
     let o = run(&["replay", path_str(&log), "--from", "strategy", "--dry-run"]);
     assert_eq!(o.status.code(), Some(1));

@@ -428,19 +428,25 @@ fn a_file_any_option_reads_is_an_input_that_force_never_replaces() {
     }
 }
 
+/// The demo's first `len` bytes as `DIR/NAME`: a log whose writer was
+/// stopped there.
+fn demo_cut_at(dir: &tempfile::TempDir, name: &str, len: usize) -> PathBuf {
+    let path = in_dir(dir, name);
+    std::fs::write(&path, &std::fs::read(demo()).unwrap()[..len]).unwrap();
+    path
+}
+
 #[test]
 fn a_killed_recording_recovers_into_the_name_it_was_to_have_as_its_readers_suggest() {
     let dir = tmp();
-    let bytes = std::fs::read(demo()).unwrap();
-    let partial = in_dir(&dir, "match.partial.mcap");
-    std::fs::write(&partial, &bytes[..3_000_000]).unwrap();
+    let partial = demo_cut_at(&dir, "match.partial.mcap", 3_000_000);
     let o = run(&["info", path_str(&partial)]);
     let whole = in_dir(&dir, "match.mcap");
     let suggested = format!("mi20 recover {} -o {}", path_str(&partial), path_str(&whole));
     assert!(stderr(&o).contains(&suggested), "{}", stderr(&o));
     let o = run(&["recover", path_str(&partial), "-o", path_str(&whole)]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(std::fs::read(&partial).unwrap(), &bytes[..3_000_000], "the input was touched");
+    assert_eq!(std::fs::read(&partial).unwrap(), &std::fs::read(demo()).unwrap()[..3_000_000], "the input was touched");
     let o = run(&["info", path_str(&whole), "--json"]);
     let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(info["status"], "complete");
@@ -467,9 +473,7 @@ fn absurd_sizes_are_refused_by_option_before_anything_runs() {
 #[test]
 fn a_cut_short_log_is_said_to_be_by_cat_and_in_what_filter_and_cut_write() {
     let dir = tmp();
-    let bytes = std::fs::read(demo()).unwrap();
-    let short = in_dir(&dir, "short.mcap");
-    std::fs::write(&short, &bytes[..5_349_195]).unwrap();
+    let short = demo_cut_at(&dir, "short.mcap", 5_349_195);
     let o = run(&["cat", path_str(&short)]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("short.mcap: unfinished"), "cat said nothing: {}", stderr(&o));

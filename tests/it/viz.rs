@@ -173,11 +173,7 @@ fn rerun_s_own_mcap_import_draws_the_robots_the_ball_and_the_log_lines() {
 #[test]
 fn every_drawing_follows_the_field_the_user_gives() {
     let dir = tmp();
-    let (log, expected) = (in_dir(&dir, "tracked.mcap"), in_dir(&dir, "expected.json"));
-    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/tracked_match.py");
-    let o = std::process::Command::new(&python).arg(&script).arg(demo()).arg(&log).arg(&expected).output().expect("python runs");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (log, _) = crate::common::tracked_match(&dir);
     let field = in_dir(&dir, "ssl.toml");
     std::fs::write(&field, include_str!("../python/big_field.toml")).unwrap();
 
@@ -204,18 +200,12 @@ fn every_drawing_follows_the_field_the_user_gives() {
         let x: f64 = circle.split('"').next().unwrap().parse().unwrap();
         assert!(x >= view_box[0] && x <= view_box[0] + view_box[2], "a shot at x = {x} outside {view_box:?}");
     }
-
 }
-
 
 #[test]
 fn a_log_of_snapshots_alone_draws_outlines_a_ball_trail_and_observed_speeds() {
     let dir = tmp();
-    let (log, expected) = (in_dir(&dir, "tracked.mcap"), in_dir(&dir, "expected.json"));
-    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/tracked_match.py");
-    let o = std::process::Command::new(&python).arg(&script).arg(demo()).arg(&log).arg(&expected).output().expect("python runs");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (log, _) = crate::common::tracked_match(&dir);
     let rrd = in_dir(&dir, "tracked.rrd");
     let o = run(&["view", path_str(&log), "--save", path_str(&rrd)]);
     assert!(o.status.success(), "{}", stderr(&o));
