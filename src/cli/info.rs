@@ -99,6 +99,18 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
             "damaged".to_owned()
         }
     };
+    let status = match &report.summary_damage {
+        Some(why) if status == "complete" => {
+            problems.push(format!(
+                "the summary (the index after the data) is damaged: {why}; the data is whole and every command reads its {} messages, \
+                 but an indexed reader may not; `{}` rewrites the summary",
+                report.messages,
+                crate::log::recover_command(log.path())
+            ));
+            "summary damaged".to_owned()
+        }
+        _ => status,
+    };
     let mut channels = Vec::new();
     for (id, channel) in &report.channels {
         let count = counts.get(id).copied().unwrap_or(0);

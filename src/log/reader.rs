@@ -105,12 +105,23 @@ pub struct ScanReport {
     pub file_len: u64,
     /// What a salvaging scan stepped over; empty for any other scan.
     pub lost: Vec<LostSpan>,
+    /// Why the summary after the data is damaged (its CRC does not match
+    /// the footer's) although the data before it is whole.
+    pub summary_damage: Option<String>,
 }
 
 impl ScanReport {
     /// What to tell a person about a log whose writer was stopped before
     /// it finished (it is read all the same); `None` for any other log.
     pub fn unfinished_warning(&self, path: &Path) -> Option<String> {
+        if let Some(why) = &self.summary_damage {
+            return Some(format!(
+                "{}: its summary is damaged ({why}), but its data is whole: reading the {} messages it holds; `{}` rewrites the summary",
+                path.display(),
+                self.messages,
+                recover_command(path)
+            ));
+        }
         let ScanEnd::Unfinished { offset } = self.end else { return None };
         Some(format!(
             "{}: unfinished (its writer was stopped at byte {offset} of {}, before the summary): reading the {} messages it holds; \
@@ -121,6 +132,22 @@ impl ScanReport {
             recover_command(path)
         ))
     }
+}
+
+/// Whether the summary section matches the CRC the footer (at `pos`)
+/// states over it: from the summary's start through the footer's
+/// `summary_offset_start` field. `None` when it does, or when the footer
+/// states no summary or no CRC.
+fn summary_crc_error(buf: &[u8], pos: usize, footer: &mcap::records::Footer) -> Option<String> {
+    if footer.summary_crc == 0 || footer.summary_start == 0 {
+        return None;
+    }
+    let (start, end) = (footer.summary_start as usize, pos + 1 + 8 + 8 + 8);
+    if start > pos || end > buf.len() {
+        return Some(format!("the footer puts the summary at byte {start}, outside the file's {} bytes before the footer", pos));
+    }
+    let computed = crc32fast::hash(&buf[start..end]);
+    (computed != footer.summary_crc).then(|| format!("its CRC is {computed:08x}, the footer says {:08x}", footer.summary_crc))
 }
 
 /// The command that finishes an unfinished log: a killed recording's
@@ -495,6 +522,8 @@ struct Walker<'f> {
     promised: Option<u64>,
     /// Records of kinds the format does not define, by offset and opcode.
     unknown: Vec<(usize, u8)>,
+    /// See [`ScanReport::summary_damage`].
+    summary_damage: Option<String>,
 }
 
 impl<'f> Walker<'f> {
@@ -511,6 +540,7 @@ impl<'f> Walker<'f> {
             indexing: None,
             promised: None,
             unknown: Vec::new(),
+            summary_damage: None,
         }
     }
 
@@ -588,6 +618,7 @@ impl<'f> Walker<'f> {
             end,
             file_len: self.log.bytes.len() as u64,
             lost: self.lost,
+            summary_damage: self.summary_damage,
         }
     }
 
@@ -642,7 +673,12 @@ impl<'f> Walker<'f> {
             self.indexing = None;
         }
         match record {
-            Record::Footer(_) => {
+            Record::Footer(footer) => {
+                self.summary_damage = summary_crc_error(buf, pos, &footer);
+                if self.summary_damage.is_some() {
+                    // Its message count is not to be trusted either.
+                    self.promised = None;
+                }
                 self.end = Some(if buf[next..] != *mcap::MAGIC {
                     ScanEnd::Truncated { offset: next as u64, reason: "the footer is not followed by the closing magic bytes".to_owned() }
                 } else if let Some(promised) = self.promised.filter(|&p| p != self.seen.messages) {

@@ -495,3 +495,27 @@ fn a_cut_short_log_is_said_to_be_by_cat_and_in_what_filter_and_cut_write() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(status(&whole, "mi20.cut"), "complete");
 }
+
+#[test]
+fn a_flip_in_the_summary_or_footer_is_noticed_and_the_whole_data_still_reads() {
+    let dir = tmp();
+    let bytes = std::fs::read(demo()).unwrap();
+    // The footer: opcode, length, summary start, summary offset start, CRC; then the magic.
+    let footer = bytes.len() - 8 - 29;
+    assert_eq!(bytes[footer], 0x02);
+    let summary_start = u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize;
+    let flipped = in_dir(&dir, "flipped.mcap");
+    let span = bytes.len() - 8 - summary_start;
+    for k in 0..24 {
+        let at = summary_start + k * span / 24;
+        let mut b = bytes.clone();
+        b[at] ^= 0x04;
+        std::fs::write(&flipped, &b).unwrap();
+        let o = run(&["info", path_str(&flipped), "--json"]);
+        let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap_or_else(|_| panic!("flip at {at}: {}", stderr(&o)));
+        assert_ne!(info["status"], "complete", "a flip at byte {at} (summary from {summary_start}) went unnoticed");
+        assert_eq!(o.status.code(), Some(1), "flip at {at}");
+        // What is readable is read: the data before the summary is whole.
+        assert_eq!(info["message_count"], 8130, "flip at {at}: {}", info["problems"]);
+    }
+}
