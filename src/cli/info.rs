@@ -91,10 +91,16 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
             "unfinished".to_owned()
         }
         ScanEnd::Truncated { offset, reason } => {
+            // What is readable beyond the damage too: a second, salvaging
+            // walk counts what `recover` keeps.
+            let readable = log.salvage(|_| Ok(())).map_or(report.messages, |r| r.messages);
+            let beyond = if readable > report.messages { format!(", {readable} in all past the damage") } else { String::new() };
             problems.push(format!(
-                "the log is damaged at byte {offset} of {}: {reason}; {} messages before it are readable; \
-                 run `mi20 recover` to rewrite it",
-                report.file_len, report.messages
+                "the log is damaged at byte {offset} of {}: {reason}; {} messages before it are readable{beyond}; \
+                 `{}` rewrites it with every readable message",
+                report.file_len,
+                report.messages,
+                crate::log::recover_command(log.path())
             ));
             "damaged".to_owned()
         }

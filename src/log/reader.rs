@@ -652,14 +652,18 @@ impl<'f> Walker<'f> {
         let Some((opcode, body)) = record_at(buf, pos) else {
             // A write cut short ends the file, unless a salvaging walk
             // finds whole chunks after it (then the length was damage).
-            let resume = || if self.salvage { self.next_whole_chunk(pos + 1) } else { None };
+            // Whole chunks after it mean the length was damage, even for a
+            // walk that does not step over it: the file is not unfinished.
             match cut_short(buf, pos) {
-                Ok(()) => match resume() {
+                Ok(()) => match self.next_whole_chunk(pos + 1) {
                     None => {
                         self.end = Some(ScanEnd::Unfinished { offset: pos as u64 });
                         return Ok(false);
                     }
-                    Some(at) => return Ok(self.damaged(pos, Some(at), "a record's length runs past the end of the file".to_owned(), None)),
+                    Some(at) => {
+                        let reason = format!("a record's length runs past the end of the file, but a whole chunk follows at byte {at}: the length is damaged");
+                        return Ok(self.damaged(pos, Some(at), reason, None));
+                    }
                 },
                 Err(reason) => return Ok(self.damaged(pos, None, reason, None)),
             }

@@ -519,3 +519,26 @@ fn a_flip_in_the_summary_or_footer_is_noticed_and_the_whole_data_still_reads() {
         assert_eq!(info["message_count"], 8130, "flip at {at}: {}", info["problems"]);
     }
 }
+
+#[test]
+fn a_chunk_length_that_claims_a_gibibyte_is_damage_not_an_unfinished_log() {
+    let dir = tmp();
+    let mut bytes = std::fs::read(demo()).unwrap();
+    // The first chunk's length field.
+    let mut pos = 8;
+    while bytes[pos] != 0x06 {
+        pos += 9 + u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+    }
+    bytes[pos + 1..pos + 9].copy_from_slice(&(1u64 << 30).to_le_bytes());
+    let log = in_dir(&dir, "gib.mcap");
+    std::fs::write(&log, &bytes).unwrap();
+    let o = run(&["info", path_str(&log), "--json"]);
+    let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(info["status"], "damaged", "{}", info["problems"]);
+    let problem = info["problems"][0].as_str().unwrap();
+    assert!(problem.contains("the length is damaged") && problem.contains("in all past the damage"), "{problem}");
+    let o = run(&["recover", path_str(&log), "-o", path_str(&in_dir(&dir, "fixed.mcap"))]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let kept = mi20::log::LogFile::open(&in_dir(&dir, "fixed.mcap")).unwrap().read_complete(&mi20::log::Filter::default()).unwrap().len();
+    assert!(kept * 10 >= 8130 * 9, "recover kept {kept} of 8130");
+}
