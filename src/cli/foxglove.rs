@@ -67,6 +67,9 @@ struct Served {
     logged: u64,
 }
 
+/// How long the end of a run waits for Foxglove clients to take their close.
+const CLOSE_WAIT: std::time::Duration = std::time::Duration::from_millis(250);
+
 impl LiveFoxglove {
     /// Bind `addr` and start serving. Fails, naming the address, when it
     /// cannot be bound.
@@ -131,14 +134,16 @@ impl LiveFoxglove {
                 let served = Served { channels: channels.len(), logged };
                 drop(channels);
                 // Clients are closed; one that stopped reading cannot take
-                // its close frame, and is left to the process's end.
+                // its close frame, and is left to the process's end after
+                // a short wait (a stalled client must not hold up the end
+                // of a match).
                 let stopping = server.stop();
                 let (done_tx, done_rx) = std::sync::mpsc::channel();
                 std::thread::spawn(move || {
                     stopping.wait_blocking();
                     let _ = done_tx.send(());
                 });
-                let _ = done_rx.recv_timeout(std::time::Duration::from_secs(2));
+                let _ = done_rx.recv_timeout(CLOSE_WAIT);
                 Ok(served)
             })
             .context("starting the Foxglove thread")?;
@@ -194,8 +199,12 @@ impl LiveFoxglove {
             Some(Ok(result)) => result?,
             _ => anyhow::bail!("the Foxglove thread failed"),
         };
+        // What each client received is the server's and its connection's
+        // business: a client that stops reading loses what its send queue
+        // cannot hold. Say what was handed over, not what arrived.
         say!(
-            "foxglove: {} of {} messages on {} channels served at ws://{}; {} dropped for Foxglove (none from the log)",
+            "foxglove: {} of {} messages on {} channels handed to the server at ws://{} (what a slow client received may be less); \
+             {} dropped for Foxglove (none from the log)",
             served.logged, self.offered, served.channels, self.addr, self.dropped
         );
         Ok(())

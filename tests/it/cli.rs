@@ -536,6 +536,8 @@ fn a_stalled_foxglove_client_takes_nothing_from_the_match_s_log() {
     let frames = messages(&log).iter().filter(|m| m.channel == "/camera/frame").count();
     assert_eq!(frames, 100, "{rest}");
     assert!(rest.contains("dropped for Foxglove (none from the log)"), "{rest}");
+    // It says what it handed over, not that a client that read nothing was served.
+    assert!(rest.contains("handed to the server") && !rest.contains("served at"), "{rest}");
     // The same match without Foxglove: the same messages and display, at
     // the same times.
     let alone = record(&dir, "alone.mcap", &["--duration", "3"]);
