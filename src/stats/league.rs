@@ -112,24 +112,20 @@ pub fn parse_file(name_or_origin: &str, text: &str) -> Result<(FieldGeometry, Th
     let sizes = file.sizes.unwrap_or(Sizes { robot_mm: file.field.robot_size_mm, ball_diameter_mm: BALL_DIAMETER_MM });
     let mut field = file.field;
     field.robot_size_mm = sizes.robot_mm;
+    // `[stats]` overrides the thresholds for these sizes, key by key,
+    // through the thresholds' own serde names (an unknown key is refused
+    // with the names there are).
     let mut th = Thresholds::for_sizes(sizes);
-    for (key, value) in file.stats.unwrap_or_default() {
-        let v = value.as_float().or_else(|| value.as_integer().map(|i| i as f64)).ok_or_else(|| format!("{name_or_origin}: [stats] {key} must be a number"))?;
-        let slot = match key.as_str() {
-            "shot_speed_mm_s" => &mut th.shot_speed_mm_s,
-            "placed_speed_mm_s" => &mut th.placed_speed_mm_s,
-            "contact_mm" => &mut th.contact_mm,
-            "possession_near_mm" => &mut th.possession_near_mm,
-            "possession_far_mm" => &mut th.possession_far_mm,
-            "possession_lapse_s" => &mut th.possession_lapse_s,
-            other => {
-                return Err(format!(
-                    "{name_or_origin}: [stats] has no threshold {other:?}; it takes shot_speed_mm_s, placed_speed_mm_s, contact_mm, \
-                     possession_near_mm, possession_far_mm, possession_lapse_s"
-                ))
-            }
-        };
-        *slot = v;
+    if let Some(overrides) = file.stats {
+        let mut merged = toml::Table::try_from(th).map_err(|e| format!("{name_or_origin}: [stats] {e}"))?;
+        for (key, value) in overrides {
+            let value = match value {
+                toml::Value::Integer(i) => toml::Value::Float(i as f64),
+                other => other,
+            };
+            merged.insert(key, value);
+        }
+        th = merged.try_into().map_err(|e: toml::de::Error| format!("{name_or_origin}: [stats] {}", e.message()))?;
     }
     th.validate().map_err(|e| format!("{name_or_origin}: [stats] {e}"))?;
     Ok((field, th))
@@ -140,6 +136,17 @@ mod tests {
     use super::*;
 
     const SSL: &str = include_str!("../../tests/python/big_field.toml");
+
+    #[test]
+    fn stats_overrides_go_through_the_thresholds_own_names() {
+        let with = |stats: &str| parse_file("f.toml", &SSL.replace("[stats]\nshot_speed_mm_s = 1500.0", stats));
+        let (_, th) = with("[stats]\nshot_speed_mm_s = 1200\ncontact_mm = 120.5").unwrap();
+        assert_eq!((th.shot_speed_mm_s, th.contact_mm), (1200.0, 120.5));
+        let e = with("[stats]\nshot_sped_mm_s = 1200").unwrap_err();
+        assert!(e.contains("f.toml: [stats] unknown field `shot_sped_mm_s`") && e.contains("`possession_lapse_s`"), "{e}");
+        let e = with("[stats]\nshot_speed_mm_s = \"fast\"").unwrap_err();
+        assert!(e.starts_with("f.toml: [stats]"), "{e}");
+    }
 
     #[test]
     fn a_field_file_scales_the_thresholds_and_a_preset_is_mirosot() {
