@@ -95,16 +95,17 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     let out = super::output::Output::recording(&output, &inputs, args.force)?;
     let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
     let mut log = LogSink::new(writer, crate::pipeline::camera_mapping(&run), run.field);
-    if args.rerun || args.rerun_target.is_set() {
-        let id = format!("mi20-live-{}", file_stamp());
-        let rrd = super::view::RrdDefault { path: output.with_extension("rrd"), inputs: &inputs, force: args.force };
-        log.rerun = Some(super::view::LiveRerun::start(&args.rerun_target, &id, &rrd, super::view::setup_of(&run))?);
-    }
-    if let Some(addr) = args.foxglove {
-        let f = super::foxglove::LiveFoxglove::start(addr, "mi20 live")?;
-        eprintln!("foxglove: serving the match at ws://{}", f.addr);
-        log.foxglove = Some(f);
-    }
+    log.attach_viewers(super::sink::Viewers {
+        rerun: args.rerun,
+        target: &args.rerun_target,
+        id: format!("mi20-live-{}", file_stamp()),
+        output: &output,
+        inputs: &inputs,
+        force: args.force,
+        run: &run,
+        foxglove: args.foxglove,
+        command: "mi20 live",
+    })?;
     if std::io::stderr().is_terminal() {
         eprintln!("live: camera {} -> radio {}; Ctrl-C halts the robots", args.camera, args.serial);
     }

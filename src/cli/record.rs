@@ -53,17 +53,17 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let out = super::output::Output::recording(&output, &inputs, args.force)?;
     let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
     let mut sink = LogSink::new(writer, crate::pipeline::camera_mapping(&run), run.field);
-    if args.rerun || args.rerun_target.is_set() {
-        let id = format!("mi20-record-seed{}-{}", args.seed, file_stamp());
-        let rrd = super::view::RrdDefault { path: output.with_extension("rrd"), inputs: &inputs, force: args.force };
-        sink.rerun = Some(super::view::LiveRerun::start(&args.rerun_target, &id, &rrd, super::view::setup_of(&run))?);
-    }
-    if let Some(addr) = args.foxglove {
-        let f = super::foxglove::LiveFoxglove::start(addr, "mi20 record")?;
-        say!("foxglove: serving the match at ws://{} (open it in Foxglove: Open connection)", f.addr);
-        super::say::flush();
-        sink.foxglove = Some(f);
-    }
+    sink.attach_viewers(super::sink::Viewers {
+        rerun: args.rerun,
+        target: &args.rerun_target,
+        id: format!("mi20-record-seed{}-{}", args.seed, file_stamp()),
+        output: &output,
+        inputs: &inputs,
+        force: args.force,
+        run: &run,
+        foxglove: args.foxglove,
+        command: "mi20 record",
+    })?;
     let progress = if std::io::stderr().is_terminal() {
         let bar = indicatif::ProgressBar::new(frames);
         bar.set_style(

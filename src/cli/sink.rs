@@ -32,6 +32,21 @@ pub struct LogSink {
     pub display_counts: BTreeMap<&'static str, u64>,
 }
 
+/// What [`LogSink::attach_viewers`] streams to.
+pub struct Viewers<'a> {
+    pub rerun: bool,
+    pub target: &'a super::RerunTarget,
+    pub id: String,
+    /// The log being written: an `.rrd` goes beside it by default.
+    pub output: &'a std::path::Path,
+    pub inputs: &'a [&'a std::path::Path],
+    pub force: super::output::ForceArg,
+    pub run: &'a crate::config::RunConfig,
+    pub foxglove: Option<std::net::SocketAddr>,
+    /// The command, as the Foxglove server names itself.
+    pub command: &'static str,
+}
+
 impl LogSink {
     /// A sink writing to `writer`, with the display channels drawn
     /// through `mapping` (the run's camera geometry, when it has one) on
@@ -55,6 +70,26 @@ impl LogSink {
     /// on the `/replay` display channels.
     pub fn show_replay(&mut self, mapping: Option<crate::camera::geometry::Mapping>, field: crate::field::FieldGeometry, recomputed: std::collections::BTreeSet<Topic>) {
         self.replay_display = Some(Display::replay(mapping, field, recomputed));
+    }
+
+    /// Stream the run to the viewers its command asked for, as it is
+    /// written: Rerun (`rerun`, or a target; an `.rrd` beside `output`
+    /// otherwise) under recording `id`, and Foxglove at `foxglove`, whose
+    /// address is said on standard output at once (a script waits for it).
+    /// `record` and `live` share this.
+    pub fn attach_viewers(&mut self, viewers: Viewers<'_>) -> anyhow::Result<()> {
+        let Viewers { rerun, target, id, output, inputs, force, run, foxglove, command } = viewers;
+        if rerun || target.is_set() {
+            let rrd = super::view::RrdDefault { path: output.with_extension("rrd"), inputs, force };
+            self.rerun = Some(super::view::LiveRerun::start(target, &id, &rrd, super::view::setup_of(run))?);
+        }
+        if let Some(addr) = foxglove {
+            let f = super::foxglove::LiveFoxglove::start(addr, command)?;
+            say!("foxglove: serving the match at ws://{} (open it in Foxglove: Open connection)", f.addr);
+            super::say::flush();
+            self.foxglove = Some(f);
+        }
+        Ok(())
     }
 
     fn write_shown(&mut self) -> Result<(), LogError> {
