@@ -204,3 +204,17 @@ pub fn mcap_records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
     }
     out
 }
+
+/// The process state letter of `/proc/PID/stat` (`T`: stopped).
+pub fn process_state(pid: u32) -> char {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    stat.rsplit(')').next().and_then(|rest| rest.trim_start().chars().next()).unwrap_or('?')
+}
+
+/// Whether no byte comes from the pty within `ms`: the wire is silent.
+pub fn silent_for(master: &std::os::fd::OwnedFd, ms: u16) -> bool {
+    use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
+    use std::os::fd::AsFd as _;
+    let mut fds = [PollFd::new(master.as_fd(), PollFlags::POLLIN)];
+    poll(&mut fds, PollTimeout::from(ms)).unwrap() == 0
+}

@@ -1236,20 +1236,6 @@ fn a_cut_carries_the_field_drawn_once_before_its_window_to_its_start() {
     assert_eq!(on(&raw, "/sim/truth").len(), on(&raw_messages(&log), "/sim/truth").iter().filter(|(t, _)| (1_000_000_000..=2_000_000_000).contains(t)).count());
 }
 
-/// The process state letter of `/proc/PID/stat` (`T`: stopped).
-fn process_state(pid: u32) -> char {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-    stat.rsplit(')').next().and_then(|rest| rest.trim_start().chars().next()).unwrap_or('?')
-}
-
-/// Bytes from the pty within `ms`, as a guard that the wire is silent.
-fn silent_for(master: &std::os::fd::OwnedFd, ms: u16) -> bool {
-    use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
-    use std::os::fd::AsFd as _;
-    let mut fds = [PollFd::new(master.as_fd(), PollFlags::POLLIN)];
-    poll(&mut fds, PollTimeout::from(ms)).unwrap() == 0
-}
-
 #[test]
 fn ctrl_z_halts_the_robots_before_the_process_stops_and_any_resume_halts_first() {
     use nix::sys::signal::{kill, Signal};
@@ -1273,14 +1259,14 @@ fn ctrl_z_halts_the_robots_before_the_process_stops_and_any_resume_halts_first()
             crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
         }
         for _ in 0..200 {
-            if process_state(child.id()) == 'T' {
+            if crate::common::process_state(child.id()) == 'T' {
                 break;
             }
             std::thread::sleep(std::time::Duration::from_millis(10));
         }
-        assert_eq!(process_state(child.id()), 'T', "{stop:?} did not stop the process");
+        assert_eq!(crate::common::process_state(child.id()), 'T', "{stop:?} did not stop the process");
         // Drain what was on the wire at the stop, then it stays silent.
-        while !silent_for(&pty.master, 100) {
+        while !crate::common::silent_for(&pty.master, 100) {
             let mut buf = [0u8; 256];
             if let Ok(n) = nix::unistd::read(&pty.master, &mut buf) {
                 packets.extend(deframer.push(&buf[..n]));

@@ -1029,3 +1029,33 @@ fn calibrate_field_skips_pictures_it_cannot_use_and_names_them() {
     assert!(err.contains("the field was found in none of") && err.contains("black.png") && err.contains("far.png") && err.contains("--corners"), "{err}");
     assert!(!dir.path().join("none.toml").exists());
 }
+
+#[test]
+fn live_halts_the_robots_on_ctrl_z_and_first_again_on_the_resume() {
+    use nix::sys::signal::{kill, Signal};
+    let dir = tempfile::tempdir().unwrap();
+    let (child, pty, log) = live_on_footage(&dir, 300);
+    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+    let mut deframer = mi20::radio::packet::Deframer::default();
+    let mut packets = Vec::new();
+    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 5);
+    kill(pid, Signal::SIGTSTP).unwrap();
+    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
+    for _ in 0..200 {
+        if crate::common::process_state(child.id()) == 'T' {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert_eq!(crate::common::process_state(child.id()), 'T', "Ctrl-Z did not stop live");
+    assert!(crate::common::silent_for(&pty.master, 300), "live drove while stopped");
+    let before = packets.len();
+    kill(pid, Signal::SIGCONT).unwrap();
+    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() > before);
+    assert!(packets[before].halt, "the first packet after the resume drives");
+    kill(pid, Signal::SIGTERM).unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let info = mi20(&["info", log.to_str().unwrap(), "--json"]);
+    assert!(String::from_utf8_lossy(&info.stdout).contains("\"status\": \"complete\""), "{}", String::from_utf8_lossy(&info.stdout));
+}
