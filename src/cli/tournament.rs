@@ -180,7 +180,7 @@ fn report(t: &Tournament, seeds: &str, json: bool) -> anyhow::Result<ExitCode> {
     let stuck = t.home.stuck_per_minute.as_ref().map_or("-".to_owned(), show);
     say!("{:<24} {:>26} {:>26}", "stuck events per minute", stuck, "(not reported)");
     say!();
-    say!("the thesis's Table 14 measures (README: Table 14 in numbers)");
+    say!("the thesis's Table 14 measures (docs/table-14.md)");
     let rows: [(&str, fn(&crate::stats::tournament::Side) -> &Estimate); 6] = [
         ("shot attempts per second", |s| &s.shot_attempts_per_second),
         ("recovery after failed shot, s", |s| &s.recovery_after_failed_shot_s),

@@ -320,7 +320,7 @@ mod tests {
         }
     }
 
-    /// mi20's 1-3 (README, "A team that wins"): all three attackers strike
+    /// mi20's 1-3 (docs/strategy-tuning.md): all three attackers strike
     /// in the offense; in the defense two strike and one blocks, and the
     /// blocker changes every 2 s. Every strike intercepts, and the keeper
     /// and the defender drive by pure pursuit.

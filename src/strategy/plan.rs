@@ -319,8 +319,8 @@ fn lined_up(rel: V2, line: V2) -> bool {
 /// Where a robot at `me` on the wrong side of the ball at `ball` goes
 /// first, on its way to shoot along `line`: past the ball on the robot's
 /// side, when the straight way to the spot behind the ball passes the ball
-/// itself. SCORE_DIRECT with `intercept = 1` does this (README, "A team
-/// that wins"); the thesis's plan drives through the ball.
+/// itself. SCORE_DIRECT with `intercept = 1` does this
+/// (`docs/strategy-tuning.md`); the thesis's plan drives through the ball.
 fn round_the_ball(me: V2, ball: V2, line: V2, behind: V2) -> Option<V2> {
     let rel = me - ball;
     let clear_mm = ROBOT_SIZE_MM / 2.0 + BALL_RADIUS_MM + 25.0;
