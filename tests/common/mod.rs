@@ -218,3 +218,15 @@ pub fn silent_for(master: &std::os::fd::OwnedFd, ms: u16) -> bool {
     let mut fds = [PollFd::new(master.as_fd(), PollFlags::POLLIN)];
     poll(&mut fds, PollTimeout::from(ms)).unwrap() == 0
 }
+
+/// Wait (up to 20 s, so a loaded machine is no reason to fail) until the
+/// process is stopped; whether it is.
+pub fn wait_stopped(pid: u32) -> bool {
+    for _ in 0..2000 {
+        if process_state(pid) == 'T' {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    false
+}

@@ -1258,13 +1258,7 @@ fn ctrl_z_halts_the_robots_before_the_process_stops_and_any_resume_halts_first()
             // The last packet before the stop is a halt.
             crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
         }
-        for _ in 0..200 {
-            if crate::common::process_state(child.id()) == 'T' {
-                break;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(10));
-        }
-        assert_eq!(crate::common::process_state(child.id()), 'T', "{stop:?} did not stop the process");
+        assert!(crate::common::wait_stopped(child.id()), "{stop:?} did not stop the process");
         // Drain what was on the wire at the stop, then it stays silent.
         while !crate::common::silent_for(&pty.master, 100) {
             let mut buf = [0u8; 256];

@@ -1041,13 +1041,7 @@ fn live_halts_the_robots_on_ctrl_z_and_first_again_on_the_resume() {
     crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 5);
     kill(pid, Signal::SIGTSTP).unwrap();
     crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
-    for _ in 0..200 {
-        if crate::common::process_state(child.id()) == 'T' {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
-    assert_eq!(crate::common::process_state(child.id()), 'T', "Ctrl-Z did not stop live");
+    assert!(crate::common::wait_stopped(child.id()), "Ctrl-Z did not stop live");
     assert!(crate::common::silent_for(&pty.master, 300), "live drove while stopped");
     let before = packets.len();
     kill(pid, Signal::SIGCONT).unwrap();
