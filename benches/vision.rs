@@ -114,28 +114,12 @@ fn hall_frame() -> (Vision, Mat) {
     imgproc::cvt_color(&img, &mut hsv, imgproc::COLOR_BGR2HSV, 0).expect("hsv");
     let m = camera.field().mapping().expect("mapping");
     let mut samples: std::collections::BTreeMap<String, Vec<Vec<[u8; 3]>>> = Default::default();
-    let mut take = |class: &str, (x, y): (f64, f64), height: f64| {
+    for (class, (x, y), height) in hall::colour_points(&truth, &tops) {
         let (gx, gy) = m.ground(x, y, height);
         let (u, v) = m.to_pixel(gx, gy);
         for (du, dv) in [(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)] {
             let p = hsv.at_2d::<opencv::core::Vec3b>(v.round() as i32 + dv, u.round() as i32 + du).expect("pixel");
-            samples.entry(class.to_owned()).or_insert_with(|| vec![Vec::new()])[0].push([p[0], p[1], p[2]]);
-        }
-    };
-    if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
-        take("ball", (b.x_mm, b.y_mm), 21.35);
-    }
-    for r in &truth.robots {
-        let p = r.pose.expect("pose");
-        let (s, c) = p.theta_rad.sin_cos();
-        let at = |(x, y): (f64, f64)| (p.x_mm + c * x - s * y, p.y_mm + s * x + c * y);
-        if r.team == Team::Home as i32 {
-            take("yellow", at(tops.ours.team_patch.centre()), 75.0);
-            for patch in tops.ours.patches_of(r.robot_id) {
-                take(&patch.colour, at(patch.centre()), 75.0);
-            }
-        } else {
-            take("blue", at(tops.theirs.team_patch.centre()), 75.0);
+            samples.entry(class.clone()).or_insert_with(|| vec![Vec::new()])[0].push([p[0], p[1], p[2]]);
         }
     }
     let colours = mi20::vision::colour::ColourCalibration::from_samples(&samples).expect("colours");

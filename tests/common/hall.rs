@@ -299,6 +299,29 @@ pub fn lights(set: Set) -> [(&'static str, CameraConfig); 3] {
 }
 
 /// The seed range of a set's frames.
+/// Where a person clicking samples would click in a scene: each colour
+/// class with a point on the field and its height, mm (the ball's middle;
+/// every robot's team patch; our robots' id patches). The opponents' id
+/// patches are left out, as a team does not know the other team's colours.
+pub fn colour_points(truth: &SimTruth, tops: &mi20::camera::tops::Tops) -> Vec<(String, (f64, f64), f64)> {
+    let mut out = Vec::new();
+    if let Some(b) = truth.ball.and_then(|b| b.position) {
+        out.push(("ball".to_owned(), (b.x_mm, b.y_mm), 21.35));
+    }
+    for r in &truth.robots {
+        let Some(p) = r.pose else { continue };
+        let (s, c) = p.theta_rad.sin_cos();
+        let at = |(x, y): (f64, f64)| (p.x_mm + c * x - s * y, p.y_mm + s * x + c * y);
+        if r.team == Team::Home as i32 {
+            out.push(("yellow".to_owned(), at(tops.ours.team_patch.centre()), 75.0));
+            out.extend(tops.ours.patches_of(r.robot_id).iter().map(|patch| (patch.colour.clone(), at(patch.centre()), 75.0)));
+        } else {
+            out.push(("blue".to_owned(), at(tops.theirs.team_patch.centre()), 75.0));
+        }
+    }
+    out
+}
+
 pub fn first_seed(set: Set) -> u64 {
     match set {
         Set::Tuning => 6100,

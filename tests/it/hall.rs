@@ -71,25 +71,10 @@ pub fn trial(set: Set, per_light: u64) -> (Figures, std::path::PathBuf, tempfile
         write_png(&path, &frame(camera, &truth, 900 + i as u64));
         pictures.push(path.to_str().unwrap().to_owned());
         let mapping = camera.field().mapping().unwrap();
-        let mut click = |class: &str, (x, y): (f64, f64), height: f64| {
+        for (class, (x, y), height) in hall::colour_points(&truth, &tops) {
             let (gx, gy) = mapping.ground(x, y, height);
             let (u, v) = mapping.to_pixel(gx, gy);
             samples.push(format!("--sample={class}={},{},1@{i}", u.round(), v.round()));
-        };
-        if let Some(b) = truth.ball.and_then(|b| b.position) {
-            click("ball", (b.x_mm, b.y_mm), 21.35);
-        }
-        for r in &truth.robots {
-            let p = r.pose.unwrap();
-            let (s, c) = p.theta_rad.sin_cos();
-            let at = |(x, y): (f64, f64)| (p.x_mm + c * x - s * y, p.y_mm + s * x + c * y);
-            let (team_tops, colour) = if r.team == Team::Home as i32 { (&tops.ours, "yellow") } else { (&tops.theirs, "blue") };
-            click(colour, at(team_tops.team_patch.centre()), 75.0);
-            if r.team == Team::Home as i32 {
-                for patch in team_tops.patches_of(r.robot_id) {
-                    click(&patch.colour, at(patch.centre()), 75.0);
-                }
-            }
         }
     }
     // 1. The field, from the three pictures.
@@ -296,27 +281,11 @@ fn footage_colours(set: Set, light: usize) -> (std::collections::BTreeMap<String
     for k in 0..6 {
         let truth = hall::scene(&mut hall::rng(set, 800 + k), true);
         let hsv = hsv_of(&frame(&camera, &truth, 800 + k));
-        let mut take = |class: &str, (x, y): (f64, f64), height: f64| {
+        for (class, (x, y), height) in hall::colour_points(&truth, &tops) {
             let (gx, gy) = m.ground(x, y, height);
             let (u, v) = m.to_pixel(gx, gy);
             let p = hsv.at_2d::<opencv::core::Vec3b>(v.round() as i32, u.round() as i32).unwrap();
-            samples.entry(class.to_owned()).or_default().push([p[0], p[1], p[2]]);
-        };
-        if let Some(b) = truth.ball.and_then(|b| b.position) {
-            take("ball", (b.x_mm, b.y_mm), 21.35);
-        }
-        for r in &truth.robots {
-            let p = r.pose.unwrap();
-            let (s, c) = p.theta_rad.sin_cos();
-            let at = |(x, y): (f64, f64)| (p.x_mm + c * x - s * y, p.y_mm + s * x + c * y);
-            if r.team == Team::Home as i32 {
-                take("yellow", at(tops.ours.team_patch.centre()), 75.0);
-                for patch in tops.ours.patches_of(r.robot_id) {
-                    take(&patch.colour, at(patch.centre()), 75.0);
-                }
-            } else {
-                take("blue", at(tops.theirs.team_patch.centre()), 75.0);
-            }
+            samples.entry(class).or_default().push([p[0], p[1], p[2]]);
         }
     }
     let medians = samples
