@@ -216,7 +216,7 @@ fn foreign_run(
              name what replays with {option}, and the other slots run mi20's defaults"
         );
     }
-    let period = ["/vision/snapshot", "/estimator/world"].iter().find_map(|c| median_gap_ns(frame_times.get(*c)?));
+    let period = ["/vision/snapshot", "/estimator/world"].iter().find_map(|c| crate::estimator::deadtime::median_gap_ns(frame_times.get(*c)?));
     let timing = period.map_or_else(crate::config::Timing::default, |frame_period_ns| crate::config::Timing { frame_period_ns, ..Default::default() });
     let run = RunConfig::footage(&format!("replay of {origin}"), timing, crate::config::StrategySource::builtin("one-three-rotational"));
     let frame = match period {
@@ -243,13 +243,6 @@ fn foreign_run(
     taken.push(format!("a {:.0} x {:.0} mm field", run.field.length_mm, run.field.width_mm));
     let defaults = taken.join(", ");
     Ok((run, defaults))
-}
-
-/// The median gap between sorted times, where there are any.
-fn median_gap_ns(times: &[u64]) -> Option<u64> {
-    let mut gaps: Vec<u64> = times.windows(2).map(|w| w[1].saturating_sub(w[0])).filter(|&g| g > 0).collect();
-    gaps.sort_unstable();
-    gaps.get(gaps.len() / 2).copied()
 }
 
 /// One change a replay makes to the recorded run, in words.

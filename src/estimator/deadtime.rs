@@ -180,13 +180,21 @@ fn refine(lags_ms: &[f64], sse: &[f64]) -> (f64, f64) {
     (lags_ms[i] + offset * step, b - 0.25 * (a - c) * offset)
 }
 
+/// The median gap between successive times (in time order), ns; repeated
+/// times do not count. `None` with fewer than two distinct times. A log's
+/// frame period where it states none, and each robot's own in a log of
+/// several robots' interleaved runs.
+pub fn median_gap_ns(times: &[u64]) -> Option<u64> {
+    let mut gaps: Vec<u64> = times.windows(2).map(|w| w[1].saturating_sub(w[0])).filter(|&g| g > 0).collect();
+    gaps.sort_unstable();
+    gaps.get(gaps.len() / 2).copied()
+}
+
 /// The gap between a robot's neighbouring poses: its own median gap (a
 /// log holding several robots' runs interleaves their poses, so the log's
 /// gap is shorter than each robot's), else `frame_period_ns`.
 fn own_period_ns(poses: &[(u64, f64, f64, f64)], frame_period_ns: u64) -> u64 {
-    let mut gaps: Vec<u64> = poses.windows(2).map(|w| w[1].0.saturating_sub(w[0].0)).filter(|&g| g > 0).collect();
-    gaps.sort_unstable();
-    gaps.get(gaps.len() / 2).copied().unwrap_or(frame_period_ns)
+    median_gap_ns(&poses.iter().map(|p| p.0).collect::<Vec<_>>()).unwrap_or(frame_period_ns)
 }
 
 /// Estimate the dead time from every robot's series, searching lags from 0
