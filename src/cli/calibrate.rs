@@ -166,12 +166,9 @@ fn frame_period(
         let simulated = matches!(run.world.name(), "physics" | "kinematic");
         return Ok(FramePeriod { frame_period_ns: run.timing.frame_period_ns, source: "from the log's run configuration", simulated });
     }
-    let mut times: Vec<u64> = messages.iter().filter(|m| m.msg.topic() == Topic::VisionSnapshot).map(|m| m.log_time_ns).collect();
-    times.dedup();
-    let mut gaps: Vec<u64> = times.windows(2).map(|w| w[1].saturating_sub(w[0])).filter(|&g| g > 0).collect();
-    gaps.sort_unstable();
-    match gaps.get(gaps.len() / 2) {
-        Some(&g) => Ok(FramePeriod { frame_period_ns: g, source: "the median gap between its snapshots", simulated: false }),
+    let times: Vec<u64> = messages.iter().filter(|m| m.msg.topic() == Topic::VisionSnapshot).map(|m| m.log_time_ns).collect();
+    match crate::estimator::deadtime::median_gap_ns(&times) {
+        Some(g) => Ok(FramePeriod { frame_period_ns: g, source: "the median gap between its snapshots", simulated: false }),
         None => anyhow::bail!("{}: has fewer than two /vision/snapshot messages, so its frame period is unknown", path.display()),
     }
 }
@@ -247,6 +244,16 @@ fn field_of(path: Option<&std::path::Path>) -> anyhow::Result<Option<crate::came
     Ok(crate::vision::calibration::VisionCalibration::parse_draft(&path.display().to_string(), &text)?.field)
 }
 
+/// The vision file `--base` names, checked as a draft and kept as TOML so
+/// that the sections a calibration does not write stay as they were;
+/// empty without one.
+fn base_table(base: Option<&std::path::Path>) -> anyhow::Result<toml::Table> {
+    let Some(path) = base else { return Ok(toml::Table::new()) };
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    crate::vision::calibration::VisionCalibration::parse_draft(&path.display().to_string(), &text)?;
+    text.parse::<toml::Table>().with_context(|| format!("{}: not TOML", path.display()))
+}
+
 pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
     use opencv::core::Vec3b;
     use opencv::prelude::*;
@@ -259,14 +266,7 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
     if let Some(p) = &args.preview {
         super::output::Output::check(p, &inputs, args.force)?;
     }
-    let mut base = match &args.base {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-            crate::vision::calibration::VisionCalibration::parse_draft(&path.display().to_string(), &text)?;
-            text.parse::<toml::Table>().with_context(|| format!("{}: not TOML", path.display()))?
-        }
-        None => toml::Table::new(),
-    };
+    let mut base = base_table(args.base.as_deref())?;
     let field = match field_of(args.field.as_deref())? {
         Some(f) => Some(f),
         None => field_of(args.base.as_deref())?,
@@ -494,14 +494,7 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
     if let Some(p) = &args.check {
         super::output::Output::check(p, &inputs, args.force)?;
     }
-    let mut base = match &args.base {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-            crate::vision::calibration::VisionCalibration::parse_draft(&path.display().to_string(), &text)?;
-            text.parse::<toml::Table>().with_context(|| format!("{}: not TOML", path.display()))?
-        }
-        None => toml::Table::new(),
-    };
+    let mut base = base_table(args.base.as_deref())?;
     let mut pictures = Vec::new();
     for path in &args.images {
         let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
