@@ -30,6 +30,11 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
     // damaged stretches above already said.
     let places = r.lost.len();
     let reached_the_end = |offset: u64| offset + mcap::MAGIC.len() as u64 >= r.input_len;
+    let end_lost = match &r.end {
+        ScanEnd::Complete => false,
+        ScanEnd::Unfinished { .. } => true,
+        ScanEnd::Truncated { offset, .. } => !reached_the_end(*offset),
+    };
     match &r.end {
         ScanEnd::Complete if places == 0 => say!("the input was complete: nothing was lost"),
         ScanEnd::Complete => {}
@@ -37,15 +42,15 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
             "the input's writer was stopped at byte {offset}, before its summary: a record it was writing is lost; \
              messages it had not yet flushed were never in the file"
         ),
-        ScanEnd::Truncated { offset, reason } if reached_the_end(*offset) => say!("the file ends whole after that: {reason}"),
+        ScanEnd::Truncated { reason, .. } if !end_lost => say!("the file ends whole after that: {reason}"),
         ScanEnd::Truncated { offset, reason } => say!("lost:     the rest of the file after byte {offset}: {reason}"),
     }
     if r.bytes_lost > 0 {
         let stretches = if places == 1 { "the stretch above".to_owned() } else { format!("{places} stretches") };
-        let tail = if matches!(&r.end, ScanEnd::Truncated { offset, .. } if !reached_the_end(*offset)) || matches!(r.end, ScanEnd::Unfinished { .. }) {
-            if places == 0 { "the end of the file".to_owned() } else { format!("{stretches} and the end of the file") }
-        } else {
-            stretches
+        let tail = match (end_lost, places) {
+            (false, _) => stretches,
+            (true, 0) => "the end of the file".to_owned(),
+            (true, _) => format!("{stretches} and the end of the file"),
         };
         say!("in all:   {} bytes lost ({:.1} % of the input), in {tail}", r.bytes_lost, 100.0 * r.lost_fraction());
     }
