@@ -39,9 +39,6 @@ pub fn play(home: &StrategySource, away: &StrategySource, seed: u64, duration_s:
     Ok(tally.finish().0)
 }
 
-fn show(e: &Estimate) -> String {
-    e.show()
-}
 
 /// The most matches one tournament (or one shard) plays: their figures are
 /// kept until the summary, about 2 KB a match.
@@ -170,14 +167,14 @@ fn report(t: &Tournament, seeds: &str, json: bool) -> anyhow::Result<ExitCode> {
     }
     say!("{} matches of {:.0} s, seeds {seeds}, ground-truth vision; means with 95 % confidence intervals", t.matches, t.duration_s);
     say!("{:<24} {:>26} {:>26}", "", t.home.strategy, t.away.strategy);
-    say!("{:<24} {:>26} {:>26}", "goals for", show(&t.home.goals_for), show(&t.away.goals_for));
-    say!("{:<24} {:>26} {:>26}", "goals against", show(&t.home.goals_against), show(&t.away.goals_against));
-    say!("{:<24} {:>26} {:>26}", "  own goals", show(&t.home.own_goals), show(&t.away.own_goals));
+    say!("{:<24} {:>26} {:>26}", "goals for", t.home.goals_for.show(), t.away.goals_for.show());
+    say!("{:<24} {:>26} {:>26}", "goals against", t.home.goals_against.show(), t.away.goals_against.show());
+    say!("{:<24} {:>26} {:>26}", "  own goals", t.home.own_goals.show(), t.away.own_goals.show());
     let wdl = |s: &crate::stats::tournament::Side| format!("{}-{}-{}", s.wins, s.draws, s.losses);
     say!("{:<24} {:>26} {:>26}", "won-drawn-lost", wdl(&t.home), wdl(&t.away));
-    say!("{:<24} {:>26} {:>26}", "shots per second", show(&t.home.shots_per_second), show(&t.away.shots_per_second));
-    say!("{:<24} {:>26} {:>26}", "possession", show(&t.home.possession), show(&t.away.possession));
-    let stuck = t.home.stuck_per_minute.as_ref().map_or("-".to_owned(), show);
+    say!("{:<24} {:>26} {:>26}", "shots per second", t.home.shots_per_second.show(), t.away.shots_per_second.show());
+    say!("{:<24} {:>26} {:>26}", "possession", t.home.possession.show(), t.away.possession.show());
+    let stuck = t.home.stuck_per_minute.as_ref().map_or("-".to_owned(), Estimate::show);
     say!("{:<24} {:>26} {:>26}", "stuck events per minute", stuck, "(not reported)");
     say!();
     say!("the thesis's Table 14 measures (docs/table-14.md)");
@@ -190,7 +187,7 @@ fn report(t: &Tournament, seeds: &str, json: bool) -> anyhow::Result<ExitCode> {
         ("  ending in shot or goal", |s| &s.long_dribbles_conceded_ending_in_shot),
     ];
     for (name, get) in rows {
-        say!("{:<32} {:>22} {:>22}", name, show(get(&t.home)), show(get(&t.away)));
+        say!("{:<32} {:>22} {:>22}", name, get(&t.home).show(), get(&t.away).show());
     }
     say!();
     say!("verdict: {}", verdict(t, "goals per match", &t.goal_difference, ""));
