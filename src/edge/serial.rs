@@ -59,10 +59,9 @@ pub struct LinkStats {
 enum Command {
     /// A packet, and when it was handed over.
     Send(Packet, std::time::Instant),
-    /// Halt now, drop the drive packets queued before it, and say when the
-    /// halt is on the wire; with `hold`, drop every drive packet after it
-    /// too, until a `Resume`.
-    Halt { done: SyncSender<()>, hold: bool },
+    /// Halt now, drop the drive packets queued before it and every one
+    /// after it until a `Resume`, and say when the halt is on the wire.
+    Hold(SyncSender<()>),
     /// Halt once more and drive again on the packets that follow.
     Resume(SyncSender<()>),
     Shutdown,
@@ -81,7 +80,7 @@ impl Halter {
     /// written; false when the sender did not answer in time (or is gone).
     pub fn hold(&self, wait: Duration) -> bool {
         let (done, written) = mpsc::sync_channel(1);
-        self.tx.send(Command::Halt { done, hold: true }).is_ok() && written.recv_timeout(wait).is_ok()
+        self.tx.send(Command::Hold(done)).is_ok() && written.recv_timeout(wait).is_ok()
     }
 
     /// Halt the robots once more, then let the packets that follow drive.
@@ -262,9 +261,9 @@ fn sender(
                 }
                 last_write = now;
             }
-            Ok(Command::Halt { done, hold }) => {
+            Ok(Command::Hold(done)) => {
                 last_write = halt(&mut write, &mut port, &mut sequence);
-                held = hold;
+                held = true;
                 // What was queued before the halt is stale: drive only on
                 // packets sent after it.
                 let mut shutdown = false;
@@ -273,7 +272,7 @@ fn sender(
                         Command::Send(..) => {
                             stats.dropped.fetch_add(1, Ordering::Relaxed);
                         }
-                        Command::Halt { done: other, .. } | Command::Resume(other) => {
+                        Command::Hold(other) | Command::Resume(other) => {
                             let _ = other.send(());
                         }
                         Command::Shutdown => shutdown = true,
