@@ -56,11 +56,13 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
     let series: Vec<RobotSeries> = series.into_values().collect();
     let e = estimate(&series, args.max_lag_ms, period.frame_period_ns).with_context(|| format!("{}", args.log.display()))?;
     let stamped_at_frames = !period.simulated && commands_at_frame_times(&series);
-    let stamp_warning = "the commands' log times are the frames' times: if they were stamped with their frame's time, not when \
-                         they went to the radio, the estimate includes the pipeline's processing time";
+    let stamp_warning = "the commands' log times are the frames' times, so the estimate counts from each frame's exposure, not \
+                         from when its command went to the radio: it is the pipeline's processing time plus the radio's dead \
+                         time, the whole delay a Smith predictor bridges (and the one to set as dead_time_ms); subtract the \
+                         processing time for the radio's own";
     if let Some(path) = &args.write_config {
         let text = format!(
-            "# Written by `mi20 calibrate dead-time {}`: {:.1} ms ± {:.1} ms, fit R² {:.3}.\n[estimator]\ndead_time_ms = {:.1}\n{}",
+            "# Written by `mi20 calibrate dead-time {}`: {:.1} ms ± {:.1} ms (95 %), fit R² {:.3}.\n[estimator]\ndead_time_ms = {:.1}\n{}",
             args.log.display(),
             e.dead_time_ms,
             e.uncertainty_ms,
@@ -81,6 +83,7 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
         let v = serde_json::json!({
             "dead_time_ms": e.dead_time_ms,
             "uncertainty_ms": e.uncertainty_ms,
+            "interval_95_ms": [e.dead_time_ms - e.uncertainty_ms, e.dead_time_ms + e.uncertainty_ms],
             "fit_r2": e.fit_r2,
             "frames": e.frames,
             "frame_period_ns": period.frame_period_ns,
@@ -95,7 +98,7 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
         say!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         say!(
-            "dead time: {:.1} ms ± {:.1} ms ({:.2} frames at {:.1} fps, a frame every {:.2} ms {}), fit R² {:.3} over {} frames",
+            "dead time: {:.1} ms ± {:.1} ms (95 %; {:.2} frames at {:.1} fps, a frame every {:.2} ms {}), fit R² {:.3} over {} frames",
             e.dead_time_ms,
             e.uncertainty_ms,
             e.dead_time_ms / (period.frame_period_ns as f64 * 1e-6),

@@ -43,6 +43,8 @@ pub struct LagFit {
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct DeadTimeEstimate {
     pub dead_time_ms: f64,
+    /// Half the width of the 95 % interval about `dead_time_ms`: Student's
+    /// t over the robots' own estimates (see [`interval_95_ms`]).
     pub uncertainty_ms: f64,
     pub fit_r2: f64,
     pub frames: usize,
@@ -180,6 +182,25 @@ fn refine(lags_ms: &[f64], sse: &[f64]) -> (f64, f64) {
     (lags_ms[i] + offset * step, b - 0.25 * (a - c) * offset)
 }
 
+/// Student's t at 97.5 % for 1 to 10 degrees of freedom; 1.96 beyond.
+const T_975: [f64; 10] = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228];
+
+/// Half the width of the 95 % interval of the dead time, from the robots'
+/// own estimates: Student's t (n - 1 degrees of freedom, at least one)
+/// times their standard error, the standard error never below 0.5 ms.
+/// The floor stands for what the robots' spread cannot show: the lag grid's
+/// refinement and what all robots share (on the physics simulator, over 10
+/// seeds at 66, 99 and 150 ms, the estimates' mean was off by -0.6, -0.6
+/// and +0.2 ms with a spread of 0.6). With one robot, the floor alone.
+pub fn interval_95_ms(estimates: &[f64]) -> f64 {
+    let n = estimates.len().max(1) as f64;
+    let mean = estimates.iter().sum::<f64>() / n;
+    let var = estimates.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    let se = (var / n).sqrt().max(0.5);
+    let df = estimates.len().saturating_sub(1).max(1);
+    T_975.get(df - 1).copied().unwrap_or(1.96) * se
+}
+
 /// The median gap between successive times (in time order), ns; repeated
 /// times do not count. `None` with fewer than two distinct times. A log's
 /// frame period where it states none, and each robot's own in a log of
@@ -229,12 +250,7 @@ pub fn estimate(series: &[RobotSeries], max_lag_ms: f64, frame_period_ns: u64) -
             return Err(DeadTimeError::TooLittle { frames, needed: 30 });
         }
         let (lag, min) = refine(&lags, &total);
-        // Spread of the robots' own estimates, as a standard error; never
-        // below the grid's refinement resolution.
-        let n = per_robot.len() as f64;
-        let mean = per_robot.iter().map(|(_, f)| f.dead_time_ms).sum::<f64>() / n;
-        let var = per_robot.iter().map(|(_, f)| (f.dead_time_ms - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-        let uncertainty = (var / n).sqrt().max(0.5);
+        let uncertainty = interval_95_ms(&per_robot.iter().map(|(_, f)| f.dead_time_ms).collect::<Vec<_>>());
         let estimate = DeadTimeEstimate {
             dead_time_ms: lag,
             uncertainty_ms: uncertainty,
@@ -321,6 +337,16 @@ mod tests {
         let e = estimate(&series, 300.0, 15_000_000).unwrap();
         assert!((e.dead_time_ms - 99.0).abs() < 1.0, "{e:?}");
         assert!(e.frames > 700, "{} frames used", e.frames);
+    }
+
+    #[test]
+    fn the_interval_is_students_t_over_the_robots_with_a_floor() {
+        // Five robots 1 ms apart: standard error 0.707, t(4) = 2.776.
+        let half = interval_95_ms(&[98.0, 99.0, 100.0, 101.0, 102.0]);
+        assert!((half - 2.776 * (2.5f64 / 5.0).sqrt()).abs() < 1e-9, "{half}");
+        // Robots that agree exactly still leave the floor.
+        assert!((interval_95_ms(&[99.0; 5]) - 2.776 * 0.5).abs() < 1e-9);
+        assert!((interval_95_ms(&[99.0]) - 12.706 * 0.5).abs() < 1e-9);
     }
 
     #[test]

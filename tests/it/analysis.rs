@@ -326,12 +326,16 @@ fn dead_time_from_another_teams_identification_run_at_60_and_15_hz() {
         let text = stdout(&run(&["calibrate", "dead-time", path_str(&log)]));
         assert!(text.contains(&format!("at {rate}.0 fps")) && text.contains("median gap"), "{text}");
     }
-    // Commands stamped with their frame's time: the estimate includes the
-    // processing time, and the output says why it may.
+    // Commands stamped with their frame's time: the estimate counts from the
+    // frame's exposure, so it is the script's 6 ms of processing plus the
+    // 28 ms of dead time, and the output says so.
     let log = write("frames.mcap", "60", &["--stamp-at-frames"]);
     let e = json(&run(&["calibrate", "dead-time", path_str(&log), "--json"]));
     assert_eq!(e["commands_at_frame_times"], true, "{e}");
-    assert!(stdout(&run(&["calibrate", "dead-time", path_str(&log)])).contains("warning: the commands' log times are the frames' times"));
+    let ms = e["dead_time_ms"].as_f64().unwrap();
+    assert!((ms - 34.0).abs() < 3.0, "{ms} ms against 28 ms of dead time and 6 of processing: {e}");
+    let text = stdout(&run(&["calibrate", "dead-time", path_str(&log)]));
+    assert!(text.contains("warning: the commands' log times are the frames' times") && text.contains("processing time plus the radio's dead"), "{text}");
 }
 
 /// Parquet that mi20 writes opens in pyarrow 12 (before string views) and
@@ -486,10 +490,10 @@ fn the_report_of_the_demo_opens_in_headless_chromium_and_asks_for_nothing() {
 #[test]
 fn own_goals_by_plan_accounts_for_every_own_goal_stats_counts() {
     let dir = tmp();
-    let log = crate::common::record(&dir, "own.mcap", &["--duration", "120", "--seed", "1", "--no-images"]);
+    let log = crate::common::record(&dir, "own.mcap", &["--duration", "120", "--seed", "8", "--no-images"]);
     let stats = json(&run(&["stats", path_str(&log), "--format", "json"]));
     let ours = stats["teams"]["home"]["own_goals"].as_u64().expect("own goals");
-    assert!(ours > 0, "seed 1 has an own goal of ours: {stats}");
+    assert!(ours > 0, "seed 8 has own goals of ours: {stats}");
     let rows = analysis_rows(&log, "own_goals_by_plan.sql");
     assert_eq!(rows.iter().map(|r| r["own_goals"].as_u64().unwrap()).sum::<u64>(), ours, "{rows:?}");
     assert!(rows.iter().all(|r| r["plan"].as_str().is_some_and(|p| !p.is_empty() && p != "?")), "{rows:?}");
@@ -521,10 +525,10 @@ fn a_log_another_program_wrote_replays_from_the_slots_the_user_names_with_defaul
 #[test]
 fn opponents_keep_their_ids_through_kick_offs_and_shots_and_frames_name_them_alike() {
     let dir = tmp();
-    // Seed 8 (not a held-out seed) has a goal each way in 40 s, so two
-    // kick-offs, and shots by the away team.
+    // Seed 12 (not a held-out seed) has a goal each way in 40 s, so two
+    // kick-offs, and three shots by the away team.
     let log = in_dir(&dir, "m.mcap");
-    let o = run(&["record", "--seed", "8", "--duration", "40", "-o", path_str(&log)]);
+    let o = run(&["record", "--seed", "12", "--duration", "40", "-o", path_str(&log)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stats = json(&run(&["stats", path_str(&log), "--format", "json"]));
     let goals: u64 = ["home", "away"].iter().map(|t| stats["teams"][t]["goals"].as_u64().unwrap_or(0)).sum();

@@ -1,7 +1,8 @@
 //! How the robots and the ball move between two frames: the motors ramp
 //! towards the commanded wheel speeds, the tyres push the body towards the
 //! wheels' motion with at most μ·m·g, the ball rolls to a stop; then the
-//! engine steps. Radio packets take effect at the step they fall due in.
+//! engine steps. A step ends where a radio packet falls due, so each
+//! packet takes effect exactly one dead time after it was sent.
 
 use rapier2d::prelude::*;
 
@@ -18,6 +19,7 @@ impl PhysicsWorld {
         for r in &mut self.robots {
             let rx = if r.team == Team::Home { &self.home_rx } else { &self.away_rx };
             let (l_cmd, r_cmd) = rx.command(r.id as usize);
+            let (left_before, right_before) = (r.left, r.right);
             r.left += (l_cmd.clamp(-limit, limit) - r.left).clamp(-accel, accel);
             r.right += (r_cmd.clamp(-limit, limit) - r.right).clamp(-accel, accel);
             let Some(body) = self.engine.bodies.get_mut(r.body) else { continue };
@@ -33,9 +35,14 @@ impl PhysicsWorld {
             let (vx, vy) = (f64::from(v.x), f64::from(v.y));
             let forward = vx * c + vy * s;
             let lateral = -vx * s + vy * c;
-            // The impulse that would make the body move as its wheels do.
-            let v_wheels = (r.left + r.right) / 2.0 * M;
-            let omega_wheels = (r.right - r.left) / base;
+            // The impulse that would make the body move as its wheels do
+            // halfway through the step, while the motors ramp: with the
+            // speeds at the step's end, the body ran half a step ahead of
+            // its motors (5 ms at 10 ms steps), which calibration read as a
+            // shorter dead time.
+            let (left, right) = ((left_before + r.left) / 2.0, (right_before + r.right) / 2.0);
+            let v_wheels = (left + right) / 2.0 * M;
+            let omega_wheels = (right - left) / base;
             let (jf, jl) = (mass * (v_wheels - forward), mass * -lateral);
             let j_max = self.config.tyre_friction * mass * G * dt;
             let j = jf.hypot(jl);
@@ -57,18 +64,29 @@ impl PhysicsWorld {
         self.engine.step();
     }
 
-    /// Run the world from `prev_ns` to `now_ns` in whole physics steps,
-    /// putting radio packets into effect at the step they fall due in.
+    /// Run the world from `prev_ns` to `now_ns` in physics steps of at
+    /// most `step_ms`, cut where a radio packet falls due, so that it takes
+    /// effect at its due time rather than at the next step (up to a whole
+    /// step late: a 66 ms dead time acted as 70). No step is cut shorter
+    /// than half a millisecond; a packet due that close to a step's
+    /// boundary takes effect at the boundary.
     pub(super) fn advance(&mut self, prev_ns: u64, now_ns: u64) {
-        let step_ns = (self.config.step_ms * 1e6).round() as u64;
+        const HALF_MS: u64 = 500_000;
+        let step_ns = (self.config.step_ms * 1e6).round().max(1.0) as u64;
         let mut t = prev_ns;
         while t < now_ns {
-            let dt_ns = step_ns.min(now_ns - t);
-            self.home_rx.apply_due(t);
-            self.away_rx.apply_due(t);
+            self.home_rx.apply_due(t + HALF_MS);
+            self.away_rx.apply_due(t + HALF_MS);
+            let mut end = (t + step_ns).min(now_ns);
+            for due in [self.home_rx.next_due(end), self.away_rx.next_due(end)].into_iter().flatten() {
+                if due + HALF_MS <= end {
+                    end = end.min(due);
+                }
+            }
+            let dt_ns = end - t;
             self.engine.params.dt = (dt_ns as f64 * 1e-9) as f32;
             self.step_physics(dt_ns as f64 * 1e-9);
-            t += dt_ns;
+            t = end;
         }
     }
 }
