@@ -18,7 +18,7 @@ mod common;
 
 /// A 10-minute headless match written as an mi20 log.
 fn ten_minute_log() -> Vec<u8> {
-    let meta = common::headless_setup().recording_meta("bench", "record");
+    let meta = mi20::pipeline::recording_meta(&common::headless_setup(), "bench", "record");
     let mut writer = LogWriter::new(Path::new("bench.mcap"), Cursor::new(Vec::new()), &meta, WriterOptions::default()).expect("writer");
     struct W<'a>(&'a mut LogWriter<Cursor<Vec<u8>>>);
     impl Sink for W<'_> {

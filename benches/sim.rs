@@ -62,7 +62,7 @@ fn play_with(world: &str, images: bool, seconds: f64, display: bool) -> usize {
     let run = run.finish();
     let frames = (seconds * 1e9 / FRAME_PERIOD_NS as f64) as u64;
     let mut game = mi20::pipeline::SimMatch::new(&registry, &run, frames).expect("match");
-    let meta = run.recording_meta("bench", "record");
+    let meta = mi20::pipeline::recording_meta(&run, "bench", "record");
     // Room for the whole log up front, as a file has: a growing Vec would
     // copy the log again at every doubling, which writing a file never does.
     // A headless log is about 97 KB a second (58 MB for 600 s), one with

@@ -58,45 +58,8 @@ use crate::msg::v1::{
 use crate::msg::{Msg, Topic};
 use crate::palette::{self, ORANGE, TARGET, WHITE};
 use crate::camera::geometry::Mapping;
+pub use crate::msg::channels::*;
 
-/// The scene of the field: robots, ball, targets, truth.
-pub const SCENE_CHANNEL: &str = "/scene/field";
-/// The field itself.
-pub const LAYOUT_CHANNEL: &str = "/scene/layout";
-/// The transform that places the `field` frame.
-pub const TF_CHANNEL: &str = "/tf";
-/// Vision's overlays on `/camera/image`.
-pub const ANNOTATIONS_CHANNEL: &str = "/camera/annotations";
-/// Decisions and events as log lines.
-pub const LOG_CHANNEL: &str = "/log";
-/// The robots and the ball as points, for viewers without SceneUpdate.
-pub const POINTS_CHANNEL: &str = "/scene/points";
-/// The field's lines as points, once.
-pub const LINES_CHANNEL: &str = "/scene/lines";
-/// Every display channel, with its schema.
-pub const CHANNELS: [(&str, &str); 7] = [
-    (SCENE_CHANNEL, "foxglove.SceneUpdate"),
-    (LAYOUT_CHANNEL, "foxglove.SceneUpdate"),
-    (TF_CHANNEL, "foxglove.FrameTransforms"),
-    (ANNOTATIONS_CHANNEL, "foxglove.ImageAnnotations"),
-    (LOG_CHANNEL, "foxglove.Log"),
-    (POINTS_CHANNEL, "foxglove.PointCloud"),
-    (LINES_CHANNEL, "foxglove.PointCloud"),
-];
-/// The channels written once, at the first frame, and meant to hold from
-/// then on (Foxglove's latched topics): a part of a log carries the last
-/// one before it.
-pub const LATCHED_CHANNELS: [&str; 2] = [LAYOUT_CHANNEL, LINES_CHANNEL];
-/// The channel prefix of a replay's recomputed outputs.
-pub const REPLAY_PREFIX: &str = "/replay";
-/// The per-frame display channels of a replay's own outputs, beside the
-/// recorded match's: (recorded channel, replay channel).
-pub const REPLAY_CHANNELS: [(&str, &str); 4] = [
-    (SCENE_CHANNEL, "/replay/scene/field"),
-    (POINTS_CHANNEL, "/replay/scene/points"),
-    (ANNOTATIONS_CHANNEL, "/replay/camera/annotations"),
-    (LOG_CHANNEL, "/replay/log"),
-];
 /// The frame every scene entity is in.
 pub const FIELD_FRAME: &str = "field";
 /// The truth is drawn where it is further than this from the tracked
@@ -104,12 +67,6 @@ pub const FIELD_FRAME: &str = "field";
 pub const TRUTH_SHOWN_MM: f64 = 1.0;
 /// ...or its heading further than this from the tracked heading, rad.
 pub const TRUTH_SHOWN_RAD: f64 = 0.01;
-
-/// Whether `channel` is one of the display channels (which a replay
-/// writes afresh rather than copying).
-pub fn is_display_channel(channel: &str) -> bool {
-    CHANNELS.iter().any(|(c, _)| *c == channel) || REPLAY_CHANNELS.iter().any(|(_, r)| *r == channel)
-}
 
 /// One encoded display message.
 #[derive(Clone, Debug, PartialEq)]
@@ -339,7 +296,7 @@ impl Display {
                 let Some(p) = r.observed else { continue };
                 let names = Names::made(&mut self.names, r.team, r.robot_id);
                 let (id, robot_id, mut label) = (names.robot.clone(), names.robot_id.clone(), names.label.clone());
-                let side = crate::stats::events::team_name(team);
+                let side = team.name();
                 let mut meta = vec![kv("robot_id", robot_id), kv("team", side.to_owned())];
                 if team == Team::Home
                     && let Some((d, decided)) = self.labels.get(&r.robot_id)
@@ -355,14 +312,14 @@ impl Display {
                     shaft_diameter: 0.008,
                     head_length: 0.025,
                     head_diameter: 0.02,
-                    color: Some(rgba(0xffffffff)),
+                    color: Some(rgba(palette::LABEL)),
                 });
                 e.texts.push(TextPrimitive {
                     pose: Some(pose(p.x_mm, p.y_mm, self.field.robot_size_mm + 60.0, 0.0)),
                     billboard: true,
                     font_size: 14.0,
                     scale_invariant: true,
-                    color: Some(rgba(0xffffffff)),
+                    color: Some(rgba(palette::LABEL)),
                     text: label,
                 });
                 entities.push(e);
@@ -405,7 +362,7 @@ impl Display {
                         pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
                         thickness: 0.006,
                         points,
-                        color: Some(rgba(0x78e678a0)),
+                        color: Some(rgba(palette::TARGET_MARK)),
                         ..LinePrimitive::default()
                     });
                 }
@@ -428,9 +385,9 @@ impl Display {
                     continue;
                 }
                 let names = Names::made(&mut self.names, r.team, r.robot_id);
-                let side = crate::stats::events::team_name(team);
+                let side = team.name();
                 let mut e = entity(names.truth.clone(), vec![kv("robot_id", names.robot_id.clone()), kv("team", side.to_owned())]);
-                e.cubes.push(robot_box(p, self.field.robot_size_mm, rgba(0xb4b4b450)));
+                e.cubes.push(robot_box(p, self.field.robot_size_mm, rgba(palette::TRUTH_FILL)));
                 entities.push(e);
             }
             let tracked_ball = f.world.as_ref().and_then(|w| w.ball.as_ref()).and_then(|b| b.observed);
@@ -438,7 +395,7 @@ impl Display {
                 && !tracked_ball.is_some_and(|o| (o.x_mm - b.x_mm).hypot(o.y_mm - b.y_mm) <= TRUTH_SHOWN_MM)
             {
                 let mut e = entity("truth/ball".to_owned(), Vec::new());
-                e.spheres.push(ball_sphere(b.x_mm, b.y_mm, rgba(0xb4b4b450)));
+                e.spheres.push(ball_sphere(b.x_mm, b.y_mm, rgba(palette::TRUTH_FILL)));
                 entities.push(e);
             }
         }
@@ -469,7 +426,7 @@ impl Display {
                 cloud.point(x, y, size, colour);
             }
             let (x, y) = at(h, 0.0);
-            cloud.point(x, y, size, 0xffffffff);
+            cloud.point(x, y, size, palette::LABEL);
         }
         if let Some(b) = w.ball.as_ref().and_then(|b| b.observed) {
             for k in 0..4 {
@@ -511,8 +468,8 @@ impl Display {
                 position: Some(Point2 { x: u + 12.0, y: v - 12.0 }),
                 text: r.robot_id.to_string(),
                 font_size: 12.0,
-                text_color: Some(rgba(0xffffffff)),
-                background_color: Some(rgba(0x00000080)),
+                text_color: Some(rgba(palette::LABEL)),
+                background_color: Some(rgba(palette::LABEL_BACKGROUND)),
                 ..TextAnnotation::default()
             });
         }
@@ -539,7 +496,7 @@ impl Display {
             let mut text = kind.as_str_name().trim_start_matches("GAME_EVENT_KIND_").to_lowercase().replace('_', " ");
             let team = Team::try_from(e.team).unwrap_or(Team::Unspecified);
             if team != Team::Unspecified {
-                text.push_str(&format!(" ({})", crate::stats::events::team_name(team)));
+                text.push_str(&format!(" ({})", team.name()));
             }
             if let Some(s) = e.score {
                 text.push_str(&format!(", score {}-{}", s.home, s.away));
@@ -619,7 +576,7 @@ fn layout(t: u64, field: &FieldGeometry) -> SceneUpdate {
     let surface = CubePrimitive {
         pose: Some(pose(0.0, 0.0, -2.5, 0.0)),
         size: Some(Vector3 { x: m(length), y: m(width), z: 0.005 }),
-        color: Some(rgba(0x101010ff)),
+        color: Some(rgba(palette::SURFACE)),
     };
     SceneUpdate {
         deletions: Vec::new(),
@@ -702,7 +659,7 @@ impl Names {
     }
 
     fn of(team: i32, robot_id: u32) -> Names {
-        let side = crate::stats::events::team_name(Team::try_from(team).unwrap_or(Team::Unspecified));
+        let side = Team::try_from(team).unwrap_or(Team::Unspecified).name();
         Names {
             robot: format!("robot/{side}/{robot_id}"),
             target: format!("target/{robot_id}"),

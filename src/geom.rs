@@ -22,6 +22,13 @@ pub fn wrap_angle(a: f64) -> f64 {
     if w <= -PI { w + 2.0 * PI } else { w }
 }
 
+/// `v` scaled to length 1, or `fallback` where `v` has no direction (shorter
+/// than a nanometre): each caller says what "no direction" means for it.
+pub fn unit_or(v: V2, fallback: V2) -> V2 {
+    let n = v.norm();
+    if n > 1e-9 { v / n } else { fallback }
+}
+
 /// Distance from `p` to the segment a→b, and the parameter (0 at `a`, 1 at
 /// `b`) of the closest point.
 pub fn segment_distance(a: V2, b: V2, p: V2) -> (f64, f64) {

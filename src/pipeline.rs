@@ -90,6 +90,29 @@ impl fmt::Display for Slot {
 /// The registry of mi20's stages: by slot and name, built from a run.
 pub type Registry = crate::runtime::Registry<Slot, RunConfig>;
 
+/// The `mi20` metadata record of a log of `run`: the tool and the command
+/// line, the run configuration, and for readers that want them without
+/// parsing it, the seed, the implementations, the vision and the frame
+/// period.
+pub fn recording_meta(run: &RunConfig, command_line: &str, mode: &str) -> crate::log::RecordingMeta {
+    crate::log::RecordingMeta::new(command_line)
+        .with("mode", mode)
+        .with(crate::config::METADATA_KEY, run.to_json())
+        .with("run_config_version", crate::config::RUN_CONFIG_VERSION.to_string())
+        .with("seed", run.seed.to_string())
+        .with("pipeline", serde_json::to_string(&implementations(run)).unwrap_or_default())
+        .with("vision", run.vision.implementation.clone())
+        .with("strategy", format!("{} ({})", run.strategy.home.name, run.strategy.home.content_hash))
+        .with("frame_period_ns", run.timing.frame_period_ns.to_string())
+}
+
+/// The implementation of every slot of `run`, by slot name, for the
+/// metadata's `pipeline` and `replay_pipeline` entries
+/// ([`Slot::implementation`] says which field holds each).
+pub fn implementations(run: &RunConfig) -> std::collections::BTreeMap<String, String> {
+    Slot::ALL.into_iter().map(|slot| (slot.name().to_owned(), slot.implementation(run).to_owned())).collect()
+}
+
 fn config_error(slot: Slot, implementation: &str, e: impl fmt::Display) -> StageError {
     StageError::Config { slot: slot.name().to_owned(), implementation: implementation.to_owned(), reason: e.to_string() }
 }

@@ -1,9 +1,67 @@
 //! The FIRA MiroSot rules that both a strategy and the referee must keep:
-//! where the robots may stand at a kick-off. One copy, which the strategy
-//! loader checks formations against and the simulated referee places
-//! robots by. Pure functions of positions.
+//! the teams (their names, the goal each attacks, the other team) and where
+//! the robots may stand at a kick-off. One copy, which the strategy loader
+//! checks formations against, the simulated referee places robots by, and
+//! the statistics, the viewers and the report name teams by. Pure
+//! functions of positions.
 
-use crate::field::{BALL_RADIUS_MM, CENTRE_CIRCLE_RADIUS_MM, HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM, TEAM_SIZE};
+use crate::msg::v1::{GameEventKind, Score, Team};
+use crate::field::{FieldGeometry, BALL_RADIUS_MM, CENTRE_CIRCLE_RADIUS_MM, HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM, TEAM_SIZE};
+
+impl Team {
+    /// "home", "away" or "unknown", as every table, picture and entity
+    /// path names the team.
+    pub fn name(self) -> &'static str {
+        match self {
+            Team::Home => "home",
+            Team::Away => "away",
+            Team::Unspecified => "unknown",
+        }
+    }
+
+    /// The other team; an unknown team has none and stays unknown.
+    pub fn other(self) -> Team {
+        match self {
+            Team::Home => Team::Away,
+            Team::Away => Team::Home,
+            Team::Unspecified => Team::Unspecified,
+        }
+    }
+
+    /// The direction along x this team attacks: home plays towards the
+    /// goal at +x, away towards -x (in the field's frame, both halves:
+    /// the teams' frames turn with them). An unknown team attacks nowhere.
+    pub fn attack_sign(self) -> f64 {
+        match self {
+            Team::Home => 1.0,
+            Team::Away => -1.0,
+            Team::Unspecified => 0.0,
+        }
+    }
+}
+
+/// The goal rule (FIRA MiroSot): a goal is scored when the whole ball has
+/// crossed a goal line between the posts, by the team that attacks that
+/// goal. Both simulated referees and the statistics of a log without a
+/// referee decide by it.
+pub fn goal_scored(field: &FieldGeometry, (x, y): (f64, f64)) -> Option<Team> {
+    let inside_mouth = y.abs() < field.goal_width_mm / 2.0;
+    (inside_mouth && x.abs() > field.half_length_mm() + BALL_RADIUS_MM).then_some(if x > 0.0 { Team::Home } else { Team::Away })
+}
+
+/// The referee's scoring step: the goal counted, and the events of the
+/// goal and of the kick-off that the other team then takes.
+pub fn score_goal(score: &mut Score, scorer: Team, at_y_mm: f64) -> [(GameEventKind, Team, String); 2] {
+    match scorer {
+        Team::Home => score.home += 1,
+        Team::Away => score.away += 1,
+        Team::Unspecified => {}
+    }
+    [
+        (GameEventKind::Goal, scorer, format!("goal at y = {at_y_mm:.0} mm")),
+        (GameEventKind::KickOff, scorer.other(), "kick-off after goal".to_owned()),
+    ]
+}
 
 /// Where a team's robots stand at a kick-off, by robot id, in the team's own
 /// frame (attacking +x, the ball on the centre spot): `attack` when the team

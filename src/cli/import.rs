@@ -34,8 +34,7 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
     };
     let period_ns = run.timing.frame_period_ns;
     let command_line = std::env::args().collect::<Vec<_>>().join(" ");
-    let meta = run
-        .recording_meta(&command_line, "import")
+    let meta = crate::pipeline::recording_meta(&run, &command_line, "import")
         .with("source", args.source.clone())
         .with("fps", format!("{fps}"))
         .with(crate::log::MATCH_START_KEY, start_ns.to_string())

@@ -121,7 +121,7 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
     for (id, channel) in &report.channels {
         let count = counts.get(id).copied().unwrap_or(0);
         let topic = Topic::from_channel(&channel.topic).map(|(_, t)| t);
-        let display = topic.is_none() && crate::display::is_display_channel(&channel.topic);
+        let display = topic.is_none() && crate::msg::channels::is_display_channel(&channel.topic);
         let foreign = topic.is_none() && !display;
         let problem = if topic.is_none() || topic.is_some_and(|t| channel.decodes_as(t)) {
             String::new()

@@ -77,8 +77,7 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     #[allow(clippy::disallowed_methods)] // live: log time is the wall clock since the start
     let started = std::time::Instant::now();
     let start_utc_ns = now_utc_ns();
-    let meta = run
-        .recording_meta(&command_line, "live")
+    let meta = crate::pipeline::recording_meta(&run, &command_line, "live")
         .with("camera", args.camera.clone())
         .with("serial", args.serial.clone())
         .with(crate::log::MATCH_START_KEY, start_utc_ns.to_string())

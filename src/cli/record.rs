@@ -34,8 +34,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let mut game = SimMatch::new(&registry, &run, frames)?;
 
     let command_line = std::env::args().collect::<Vec<_>>().join(" ");
-    let meta = run
-        .recording_meta(&command_line, "record")
+    let meta = crate::pipeline::recording_meta(&run, &command_line, "record")
         .with("duration_s", args.duration.to_string())
         .with("recorded_at_utc", utc_timestamp());
     // SIGINT, SIGTERM and SIGHUP end the match after the current frame; the file is

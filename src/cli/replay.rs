@@ -120,7 +120,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         .with("replay_of", origin.clone())
         .with("replay_from", args.from.slot().name())
         .with("replay_prefix", REPLAY_PREFIX)
-        .with("replay_pipeline", serde_json::to_string(&run.implementations())?)
+        .with("replay_pipeline", serde_json::to_string(&crate::pipeline::implementations(&run))?)
         .with("replay_run_config", run.to_json())
         .with("replay_overrides", serde_json::to_string(&overrides.iter().map(|o| &o.what).collect::<Vec<_>>())?);
     if let Some(defaults) = &defaults {

@@ -103,7 +103,7 @@ pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<Ru
         radio: RadioSetup { implementation: implementation("radio", "packet") },
         // The previous layout ran on these, fixed in the code.
         field: crate::field::FieldGeometry::MIROSOT,
-        stats: crate::stats::Thresholds::default(),
+        stats: crate::config::Thresholds::default(),
     })
 }
 

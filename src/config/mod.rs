@@ -14,6 +14,9 @@
 //! the file system, and only the command line calls them.
 
 pub mod legacy;
+mod thresholds;
+
+pub use thresholds::Thresholds;
 
 use std::path::Path;
 
@@ -22,10 +25,8 @@ use serde::{Deserialize, Serialize};
 use crate::estimator::EstimatorConfig;
 use crate::field::{FieldGeometry, FRAME_PERIOD_NS};
 use crate::motion::MotionConfig;
-use crate::pipeline::Slot;
 use crate::sim::kinematic::KinematicConfig;
 use crate::sim::physics::PhysicsConfig;
-use crate::stats::Thresholds;
 use crate::strategy::file::{parse as parse_strategy, Loaded, StrategyError, BUILTIN};
 
 /// The version of the [`RunConfig`] layout this build writes. It also reads
@@ -460,29 +461,6 @@ impl RunConfig {
             Some(json) => RunConfig::from_json(origin, json),
             None => legacy::from_metadata(origin, meta),
         }
-    }
-
-    /// The `mi20` metadata record of a log of this run: the tool and the
-    /// command line, the run configuration, and for readers that want them
-    /// without parsing it, the seed, the implementations, the vision and the
-    /// frame period.
-    pub fn recording_meta(&self, command_line: &str, mode: &str) -> crate::log::RecordingMeta {
-        crate::log::RecordingMeta::new(command_line)
-            .with("mode", mode)
-            .with(METADATA_KEY, self.to_json())
-            .with("run_config_version", RUN_CONFIG_VERSION.to_string())
-            .with("seed", self.seed.to_string())
-            .with("pipeline", serde_json::to_string(&self.implementations()).unwrap_or_default())
-            .with("vision", self.vision.implementation.clone())
-            .with("strategy", format!("{} ({})", self.strategy.home.name, self.strategy.home.content_hash))
-            .with("frame_period_ns", self.timing.frame_period_ns.to_string())
-    }
-
-    /// The implementation of every slot, by slot name, for the metadata's
-    /// `pipeline` and `replay_pipeline` entries ([`Slot::implementation`]
-    /// says which field holds each).
-    pub fn implementations(&self) -> std::collections::BTreeMap<String, String> {
-        Slot::ALL.into_iter().map(|slot| (slot.name().to_owned(), slot.implementation(self).to_owned())).collect()
     }
 }
 

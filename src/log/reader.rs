@@ -51,7 +51,7 @@ impl ChannelInfo {
     /// display channels ([`crate::display`]) are not foreign: every reader
     /// skips them too, but a replay draws them afresh.
     pub fn is_foreign(&self) -> bool {
-        Topic::from_channel(&self.topic).is_none() && !crate::display::is_display_channel(&self.topic)
+        Topic::from_channel(&self.topic).is_none() && !crate::msg::channels::is_display_channel(&self.topic)
     }
 
     /// Whether mi20 can decode this channel as `topic`: protobuf messages of

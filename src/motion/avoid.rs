@@ -16,7 +16,7 @@
 use std::f64::consts::PI;
 
 use super::astar::{self, Circle};
-use crate::geom::{segment_distance, V2};
+use crate::geom::{segment_distance, unit_or, V2};
 use crate::field::{HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM};
 
 /// Another robot, as avoidance sees it.
@@ -135,15 +135,11 @@ pub fn plan(kind: AvoidanceKind, cfg: &AvoidConfig, from: V2, goal: V2, obstacle
     }
 }
 
-fn unit(v: V2) -> V2 {
-    let n = v.norm();
-    if n > 1e-9 { v / n } else { V2::zeros() }
-}
 
 /// A sub-goal `step` along `direction`, but never past the goal.
 fn step_towards(from: V2, goal: V2, direction: V2, step: f64) -> V2 {
     let d = (goal - from).norm();
-    from + unit(direction) * step.min(d.max(1.0))
+    from + unit_or(direction, V2::zeros()) * step.min(d.max(1.0))
 }
 
 /// Local vector field: attraction to the goal (unit), repulsion
@@ -159,12 +155,12 @@ pub fn local_field(cfg: &AvoidConfig, from: V2, goal: V2, obstacles: &[Obstacle]
 
 fn local_force(cfg: &AvoidConfig, from: V2, goal: V2, obstacles: &[Obstacle]) -> V2 {
     let r = cfg.local_radius_mm;
-    let mut force = unit(goal - from);
+    let mut force = unit_or(goal - from, V2::zeros());
     for o in obstacles {
         let away = from - o.position;
         let d = away.norm().max(1.0);
         if d < r {
-            force += unit(away) * cfg.local_gain * (1.0 / d - 1.0 / r) * r;
+            force += unit_or(away, V2::zeros()) * cfg.local_gain * (1.0 / d - 1.0 / r) * r;
         }
     }
     force
@@ -178,11 +174,11 @@ pub fn global_field(cfg: &AvoidConfig, from: V2, goal: V2, obstacles: &[Obstacle
     if dg < 1.0 {
         return AvoidPlan::straight(goal, "global-field");
     }
-    let mut force = unit(to_goal) * cfg.global_attraction * dg.powf(-1.5);
+    let mut force = unit_or(to_goal, V2::zeros()) * cfg.global_attraction * dg.powf(-1.5);
     for o in obstacles {
         let away = from - o.position;
         let d = away.norm().max(10.0);
-        force += unit(away) * cfg.global_repulsion / (d * d);
+        force += unit_or(away, V2::zeros()) * cfg.global_repulsion / (d * d);
     }
     for wall_point in [
         V2::new(HALF_LENGTH_MM, from.y),
@@ -192,7 +188,7 @@ pub fn global_field(cfg: &AvoidConfig, from: V2, goal: V2, obstacles: &[Obstacle
     ] {
         let away = from - wall_point;
         let d = away.norm().max(10.0);
-        force += unit(away) * cfg.global_repulsion / (d * d);
+        force += unit_or(away, V2::zeros()) * cfg.global_repulsion / (d * d);
     }
     let sub_goal = step_towards(from, goal, force, cfg.field_step_mm);
     AvoidPlan { sub_goal, waypoints: Vec::new(), method: "global-field" }
@@ -229,7 +225,7 @@ fn first_blocking<'a>(cfg: &AvoidConfig, from: V2, goal: V2, obstacles: &'a [Obs
 /// already passes (or the side inside the field). `None` when the line is free.
 pub fn single_obstacle(cfg: &AvoidConfig, from: V2, goal: V2, obstacles: &[Obstacle]) -> Option<AvoidPlan> {
     let o = first_blocking(cfg, from, goal, obstacles)?;
-    let dir = unit(goal - from);
+    let dir = unit_or(goal - from, V2::zeros());
     let normal = V2::new(-dir.y, dir.x);
     let side = if (o.position - from).dot(&normal) > 0.0 { -1.0 } else { 1.0 };
     let offset = cfg.single_offset_mm.max(cfg.clearance_mm);

@@ -5,6 +5,7 @@
 //! every topic is one variant of [`Topic`]. These two enums are the single
 //! place where topic names and their schemas are tied together.
 
+pub mod channels;
 mod schema;
 mod topic;
 

@@ -8,7 +8,8 @@ use std::fmt::Write as _;
 
 use polars::prelude::*;
 
-use super::{esc, floats, strings, team_colour, MatchPage, NEUTRAL};
+use super::{esc, floats, strings, MatchPage};
+use crate::palette;
 
 /// One shot as the report marks it.
 #[derive(Clone, Debug, PartialEq)]
@@ -119,13 +120,13 @@ pub(super) fn event_timeline(page: &MatchPage) -> String {
     let x = |t: f64| (t / end * (w - 20.0) + 10.0).clamp(0.0, w);
     let mut svg = format!(r##"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{}"><line x1="0" y1="{}" x2="{w}" y2="{}" stroke="#999"/>"##, h + 16.0, h / 2.0, h / 2.0);
     for s in &page.shots {
-        let (c, up) = (team_colour(&s.team), s.team == "home");
+        let (c, up) = (page.colour(&s.team), s.team == "home");
         let (y0, y1) = if up { (h / 2.0 - 12.0, h / 2.0) } else { (h / 2.0, h / 2.0 + 12.0) };
-        let fill = if s.on_goal { c } else { "none" };
+        let fill = if s.on_goal { c.as_str() } else { "none" };
         let _ = write!(svg, r#"<rect x="{:.1}" y="{y0:.0}" width="4" height="{:.0}" fill="{fill}" stroke="{c}"><title>{} shot by {} at {:.1} s</title></rect>"#, x(s.t_s) - 2.0, y1 - y0, s.team, s.robot(), s.t_s);
     }
     for g in &page.goals {
-        let c = team_colour(&g.team);
+        let c = page.colour(&g.team);
         let (y0, y1) = if g.team == "home" { (0.0, h / 2.0) } else { (h / 2.0, h) };
         let what = if g.own_goal { "own goal" } else { "goal" };
         let _ = write!(svg, r#"<line x1="{:.1}" y1="{y0:.0}" x2="{:.1}" y2="{y1:.0}" stroke="{c}" stroke-width="4"><title>{what} for {} at {:.1} s</title></line>"#, x(g.t_s), x(g.t_s), g.team, g.t_s);
@@ -213,14 +214,13 @@ pub(super) fn stuck_summary(page: &MatchPage) -> String {
 
 /// Each of our robots' plan over the match, one strip each, coloured by plan.
 pub(super) fn plan_timeline(page: &MatchPage) -> String {
-    const PALETTE: [&str; 10] = ["#4e79a7", "#f28e2b", "#e15759", "#76b7b2", "#59a14f", "#edc948", "#b07aa1", "#ff9da7", "#9c755f", "#bab0ac"];
     if page.plans.is_empty() {
         return "<p>The log has no strategy decisions.</p>".to_owned();
     }
     let mut names: Vec<&String> = page.plans.values().flatten().map(|(_, p)| p).collect();
     names.sort();
     names.dedup();
-    let colour = |p: &String| names.iter().position(|q| *q == p).map_or(NEUTRAL, |i| PALETTE[i % PALETTE.len()]);
+    let colour = |p: &String| palette::css(names.iter().position(|q| *q == p).map_or(palette::NEUTRAL, |i| palette::CATEGORIES[i % palette::CATEGORIES.len()]));
     let (w, row, left) = (820.0, 20.0, 60.0);
     let end = page.stats.duration_s.max(1e-9);
     let mut svg = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{:.0}">"#, w + left, row * page.plans.len() as f64 + 4.0);

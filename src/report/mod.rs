@@ -13,14 +13,13 @@ use std::fmt::Write as _;
 use polars::prelude::*;
 
 use crate::field::FieldGeometry;
+use crate::msg::v1::TeamColour;
+use crate::palette;
 use crate::stats::MatchStats;
 
 mod coach;
 pub use coach::{GoalMark, ShotMark};
 
-const HOME: &str = "#e0b800";
-const AWAY: &str = "#286efa";
-const NEUTRAL: &str = "#9a9a9a";
 /// Heat map cells, mm.
 const CELL_MM: f64 = 100.0;
 
@@ -45,6 +44,8 @@ pub struct MatchPage {
     pub home_strategy: Option<String>,
     pub away_strategy: Option<String>,
     pub recorded: Option<String>,
+    /// The colour our (home) team wore.
+    pub home_colour: TeamColour,
 }
 
 fn strings(df: &DataFrame, name: &str) -> PolarsResult<Vec<String>> {
@@ -74,6 +75,7 @@ impl MatchPage {
             home_strategy: None,
             away_strategy: None,
             recorded: None,
+            home_colour: TeamColour::Yellow,
         }
     }
 
@@ -88,6 +90,9 @@ impl MatchPage {
             page.home_strategy = m.column("home_strategy")?.str()?.get(0).map(str::to_owned);
             page.away_strategy = m.column("away_strategy")?.str()?.get(0).map(str::to_owned);
             let recorded = m.column("recorded_at_utc")?.cast(&DataType::Int64)?;
+            if m.column("our_colour")?.str()?.get(0) == Some("blue") {
+                page.home_colour = TeamColour::Blue;
+            }
             page.recorded = recorded.i64()?.get(0).and_then(|ns| chrono::DateTime::from_timestamp_nanos(ns).format("%Y-%m-%d %H:%M UTC").to_string().into());
         }
         if let Some(s) = table("shots") {
@@ -138,11 +143,11 @@ fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
-fn team_colour(team: &str) -> &'static str {
-    match team {
-        "home" => HOME,
-        "away" => AWAY,
-        _ => NEUTRAL,
+impl MatchPage {
+    /// The colour of a team named as the tables name it, as it wore it
+    /// (the `matches` table's `our_colour`; yellow where it is unknown).
+    fn colour(&self, team: &str) -> String {
+        palette::css(palette::team_named(team, self.home_colour))
     }
 }
 
@@ -151,13 +156,14 @@ fn team_colour(team: &str) -> &'static str {
 fn field_svg(field: &FieldGeometry, width: u32, inner: &str) -> String {
     let k = mark_scale(field);
     let (x0, y0, w, h) = field.extent(50.0 * k);
+    let surface = palette::css(palette::SURFACE);
     let mut lines = String::new();
     for strip in field.markings() {
         let pts: Vec<String> = strip.iter().map(|(x, y)| format!("{x:.0},{y:.0}")).collect();
-        let _ = write!(lines, r##"<polyline points="{}" fill="none" stroke="#d8d8d8" stroke-width="{:.0}"/>"##, pts.join(" "), 8.0 * k);
+        let _ = write!(lines, r##"<polyline points="{}" fill="none" stroke="{}" stroke-width="{:.0}"/>"##, pts.join(" "), palette::css(palette::WHITE), 8.0 * k);
     }
     format!(
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" viewBox="{x0:.0} {y0:.0} {w:.0} {h:.0}"><rect x="{x0:.0}" y="{y0:.0}" width="{w:.0}" height="{h:.0}" fill="#141414"/><g transform="scale(1,-1)">{lines}{inner}</g></svg>"##,
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" viewBox="{x0:.0} {y0:.0} {w:.0} {h:.0}"><rect x="{x0:.0}" y="{y0:.0}" width="{w:.0}" height="{h:.0}" fill="{surface}"/><g transform="scale(1,-1)">{lines}{inner}</g></svg>"##,
     )
 }
 
@@ -173,8 +179,8 @@ fn shot_map(page: &MatchPage) -> String {
     let mut inner = String::new();
     for shot in &page.shots {
         let (x, y) = (shot.x_mm, shot.y_mm);
-        let c = team_colour(&shot.team);
-        let fill = if shot.on_goal { c } else { "none" };
+        let c = page.colour(&shot.team);
+        let fill = if shot.on_goal { c.as_str() } else { "none" };
         let _ = write!(inner, r#"<circle cx="{x:.0}" cy="{y:.0}" r="{:.0}" fill="{fill}" stroke="{c}" stroke-width="{:.0}"><title>{} {} at {:.1} s</title></circle>"#, 30.0 * k, 12.0 * k, shot.team, shot.robot(), shot.t_s);
         // Who shot, beside the mark (the text is flipped back upright).
         if let Some(id) = shot.robot_id {
@@ -190,7 +196,7 @@ fn stuck_map(page: &MatchPage) -> String {
     let mut inner = String::new();
     for (_, _, _, _, x, y) in page.stuck.iter().filter(|s| s.2 == "STUCK_DETECTED") {
         let (a, d) = (30.0 * k, 60.0 * k);
-        let _ = write!(inner, r##"<path d="M{:.0} {:.0} l{d:.0} {d:.0} m0 -{d:.0} l-{d:.0} {d:.0}" stroke="#ff5050" stroke-width="{:.0}"/>"##, x - a, y - a, 14.0 * k);
+        let _ = write!(inner, r##"<path d="M{:.0} {:.0} l{d:.0} {d:.0} m0 -{d:.0} l-{d:.0} {d:.0}" stroke="{}" stroke-width="{:.0}"/>"##, x - a, y - a, palette::css(palette::ALERT), 14.0 * k);
     }
     field_svg(field, 440, &inner)
 }
@@ -232,7 +238,7 @@ fn possession_timeline(page: &MatchPage) -> String {
     }
     spans.push((from, end, holder));
     for (a, b, team) in spans.iter().filter(|(a, b, _)| b > a) {
-        let _ = write!(svg, r#"<rect x="{:.2}" y="0" width="{:.2}" height="{h}" fill="{}"/>"#, a / end * w, (b - a) / end * w, team_colour(team));
+        let _ = write!(svg, r#"<rect x="{:.2}" y="0" width="{:.2}" height="{h}" fill="{}"/>"#, a / end * w, (b - a) / end * w, page.colour(team));
     }
     let step = if end > 120.0 { 60.0 } else if end > 30.0 { 10.0 } else { 5.0 };
     let mut t = 0.0;
@@ -246,14 +252,13 @@ fn possession_timeline(page: &MatchPage) -> String {
 
 /// Each robot's share of frames per plan, as stacked bars.
 fn plan_bars(page: &MatchPage) -> String {
-    const PALETTE: [&str; 10] = ["#4e79a7", "#f28e2b", "#e15759", "#76b7b2", "#59a14f", "#edc948", "#b07aa1", "#ff9da7", "#9c755f", "#bab0ac"];
     let plans: Vec<&String> = {
         let mut all: Vec<&String> = page.stats.plan_shares.values().flat_map(|m| m.keys()).collect();
         all.sort();
         all.dedup();
         all
     };
-    let colour = |p: &String| PALETTE[plans.iter().position(|q| *q == p).unwrap_or(0) % PALETTE.len()];
+    let colour = |p: &String| palette::css(palette::CATEGORIES[plans.iter().position(|q| *q == p).unwrap_or(0) % palette::CATEGORIES.len()]);
     let (w, row) = (560.0, 24.0);
     let height = row * page.stats.plan_shares.len() as f64 + 4.0;
     let mut svg = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{height}">"#, w + 60.0);
@@ -304,6 +309,7 @@ fn match_section(page: &MatchPage) -> String {
     let s = &page.stats;
     let team = |t: &str| s.teams.get(t).cloned().unwrap_or_default();
     let (h, a) = (team("home"), team("away"));
+    let (home, away, neutral) = (page.colour("home"), page.colour("away"), palette::css(palette::NEUTRAL));
     let mut out = String::new();
     let _ = write!(out, r#"<section><h2>{}</h2>"#, esc(&page.name));
     let mut facts = vec![format!("{:.1} s", s.duration_s)];
@@ -316,7 +322,7 @@ fn match_section(page: &MatchPage) -> String {
     facts.push(format!("counted from {}", s.source));
     let _ = write!(
         out,
-        r#"<p class="score"><span style="color:{HOME}">{}</span> {} – {} <span style="color:{AWAY}">{}</span></p><p class="facts">{}</p>"#,
+        r#"<p class="score"><span style="color:{home}">{}</span> {} – {} <span style="color:{away}">{}</span></p><p class="facts">{}</p>"#,
         esc(page.home_strategy.as_deref().unwrap_or("home")),
         page.goals("home"),
         page.goals("away"),
@@ -330,11 +336,11 @@ fn match_section(page: &MatchPage) -> String {
     );
     let _ = write!(out, "<h3>Goals</h3>{}<h3>Goals and shots over time</h3>{}", coach::goal_table(page), coach::event_timeline(page));
     let _ = write!(out, r#"<div class="row"><figure>{}<figcaption>Shots (filled: on goal), each with its shooter's id. Home attacks +x, to the right.</figcaption></figure><figure>{}<figcaption>Where robots were detected stuck.</figcaption></figure></div>"#, shot_map(page), stuck_map(page));
-    let _ = write!(out, "<h3>Possession</h3>{}<p class=\"legend\"><span class=\"key\" style=\"background:{HOME}\"></span>home <span class=\"key\" style=\"background:{AWAY}\"></span>away <span class=\"key\" style=\"background:{NEUTRAL}\"></span>nobody</p>", possession_timeline(page));
+    let _ = write!(out, "<h3>Possession</h3>{}<p class=\"legend\"><span class=\"key\" style=\"background:{home}\"></span>home <span class=\"key\" style=\"background:{away}\"></span>away <span class=\"key\" style=\"background:{neutral}\"></span>nobody</p>", possession_timeline(page));
     out.push_str("<h3>Where each robot was</h3><div class=\"row\">");
     let ours_first = page.positions.iter().filter(|((t, _), _)| t == "home").chain(page.positions.iter().filter(|((t, _), _)| t != "home"));
     for ((team, id), points) in ours_first {
-        let _ = write!(out, "<figure>{}<figcaption>{team} {id}</figcaption></figure>", heat_map(&page.stats.field, &cells_of(points), team_colour(team)));
+        let _ = write!(out, "<figure>{}<figcaption>{team} {id}</figcaption></figure>", heat_map(&page.stats.field, &cells_of(points), &page.colour(team)));
     }
     if page.positions.is_empty() {
         out.push_str("<p>The log has no tracked positions (/estimator/world).</p>");
@@ -398,9 +404,13 @@ mod tests {
         page.possession = vec![(2.0, "home".to_owned()), (6.0, "away".to_owned())];
         let svg = possession_timeline(&page);
         // Nobody for 2 s, home for 4 s, away for 4 s, of an 880 px bar.
-        assert!(svg.contains(&format!(r#"width="176.00" height="28" fill="{NEUTRAL}""#)), "{svg}");
-        assert!(svg.contains(&format!(r#"x="176.00" y="0" width="352.00" height="28" fill="{HOME}""#)), "{svg}");
-        assert!(svg.contains(&format!(r#"x="528.00" y="0" width="352.00" height="28" fill="{AWAY}""#)), "{svg}");
+        assert!(svg.contains(r##"width="176.00" height="28" fill="#9a9a9a""##), "{svg}");
+        assert!(svg.contains(r##"x="176.00" y="0" width="352.00" height="28" fill="#fad214""##), "{svg}");
+        assert!(svg.contains(r##"x="528.00" y="0" width="352.00" height="28" fill="#286efa""##), "{svg}");
+        // A home team in blue is drawn blue.
+        page.home_colour = TeamColour::Blue;
+        let svg = possession_timeline(&page);
+        assert!(svg.contains(r##"x="176.00" y="0" width="352.00" height="28" fill="#286efa""##), "{svg}");
     }
 
     #[test]

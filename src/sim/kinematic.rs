@@ -13,6 +13,7 @@ use crate::field::*;
 use super::camera::{CameraConfig, SyntheticCamera};
 use super::receiver::Receiver;
 use crate::geom::wrap_angle as wrap;
+use crate::rules::{goal_scored, score_goal};
 use crate::msg::v1::{
     GameEvent, GameEventKind, Point2, Pose2, Score, SimTruth, Team, TruthBall, TruthRobot,
     Velocity2,
@@ -162,7 +163,7 @@ impl KinematicWorld {
     }
 
     fn target_for(&self, body: &Body, chaser: bool) -> (f64, f64) {
-        let attack = if body.team == Team::Home { 1.0 } else { -1.0 };
+        let attack = body.team.attack_sign();
         let (bx, by, _, _) = self.ball;
         if body.robot_id == 0 {
             // Keeper: on its goal line, following the ball's y.
@@ -246,20 +247,15 @@ impl KinematicWorld {
             by = by.signum() * y_limit;
             vy = -vy * self.config.wall_restitution;
         }
+        if let Some(scorer) = goal_scored(&FieldGeometry::MIROSOT, (bx, by)) {
+            self.kick_off_positions();
+            events.extend(score_goal(&mut self.score, scorer, by));
+            return events;
+        }
+        // The end walls stop the ball, except where it fits through a
+        // goal's mouth: there it rolls on into the goal.
         let x_limit = HALF_LENGTH_MM - BALL_RADIUS_MM;
-        if bx.abs() > x_limit {
-            if by.abs() < GOAL_WIDTH_MM / 2.0 - BALL_RADIUS_MM {
-                let scorer = if bx > 0.0 { Team::Home } else { Team::Away };
-                match scorer {
-                    Team::Home => self.score.home += 1,
-                    _ => self.score.away += 1,
-                }
-                events.push((GameEventKind::Goal, scorer, format!("goal at y = {by:.0} mm")));
-                self.kick_off_positions();
-                let receiver = if scorer == Team::Home { Team::Away } else { Team::Home };
-                events.push((GameEventKind::KickOff, receiver, "kick-off after goal".to_owned()));
-                return events;
-            }
+        if bx.abs() > x_limit && by.abs() >= GOAL_WIDTH_MM / 2.0 - BALL_RADIUS_MM {
             bx = bx.signum() * x_limit;
             vx = -vx * self.config.wall_restitution;
         }

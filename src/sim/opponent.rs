@@ -19,7 +19,7 @@ pub type OpponentFactory = std::sync::Arc<dyn Fn() -> Result<Box<dyn Opponent>, 
 /// The truth as the away team sees it: teams swapped and the field turned
 /// half a turn, so the away team attacks +x.
 pub fn mirror(truth: &SimTruth) -> SimTruth {
-    let swap = |t: i32| if t == Team::Home as i32 { Team::Away as i32 } else { Team::Home as i32 };
+    let swap = |t: i32| Team::try_from(t).unwrap_or(Team::Unspecified).other() as i32;
     let mut m = truth.clone();
     for r in &mut m.robots {
         r.team = swap(r.team);

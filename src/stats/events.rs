@@ -8,11 +8,19 @@
 use super::Thresholds;
 use crate::field::FieldGeometry;
 use crate::geom::{segment_distance, V2};
+use crate::rules::goal_scored;
 use crate::msg::v1::{GameEventKind, RobotState, SimTruth, Snapshot, Team, WorldData};
 
 /// How far an opponent's track may be from the robot it names (a frame
 /// late at a robot's top speed is about 75 mm).
 pub const TRACK_GATE_MM: f64 = 150.0;
+
+/// Where a ball at `at` moving at `velocity` crosses the line x = `goal_x`,
+/// if it is heading towards it: the ball's path projected onto a goal line.
+fn crossing_y(at: (f64, f64), velocity: (f64, f64), goal_x: f64) -> Option<f64> {
+    let (vx, vy) = velocity;
+    ((goal_x - at.0) * vx > 0.0).then(|| at.1 + vy * (goal_x - at.0) / vx)
+}
 
 /// Ball and robots in one frame.
 #[derive(Clone, Debug, Default)]
@@ -24,6 +32,21 @@ pub(crate) struct Scene {
 }
 
 impl Scene {
+    /// The touch rule: the robot at the ball in this frame is the nearest
+    /// robot of a known team within `contact_mm` of the ball's path over
+    /// the frame, from `from` to `to` (a ball seen once: its position). A
+    /// robot of no known team attacks no known goal, so it never touches.
+    pub fn at_ball(&self, from: (f64, f64), to: (f64, f64), contact_mm: f64) -> Option<(Team, Option<u32>, f64, f64)> {
+        let (a, b) = (V2::new(from.0, from.1), V2::new(to.0, to.1));
+        self.robots
+            .iter()
+            .filter(|r| r.0 != Team::Unspecified)
+            .map(|r| (segment_distance(a, b, V2::new(r.2, r.3)).0, r))
+            .filter(|(d, _)| *d <= contact_mm)
+            .min_by(|x, y| x.0.total_cmp(&y.0))
+            .map(|(_, r)| *r)
+    }
+
     /// The ground truth of a simulated frame.
     pub fn of_truth(t_ns: u64, t: &SimTruth) -> Scene {
         Scene {
@@ -142,22 +165,8 @@ impl ShotDetector {
         if !rising {
             return None;
         }
-        let (pa, pb) = (V2::new(a.0, a.1), V2::new(b.0, b.1));
-        // A robot of no known team attacks no known goal: it cannot shoot.
-        let (team, robot_id, _, _) = w0
-            .robots
-            .iter()
-            .filter(|r| r.0 != Team::Unspecified)
-            .map(|r| (segment_distance(pa, pb, V2::new(r.2, r.3)).0, r))
-            .filter(|(d, _)| *d <= th.contact_mm)
-            .min_by(|x, y| x.0.total_cmp(&y.0))
-            .map(|(_, r)| *r)?;
-        let half_length = self.field.half_length_mm();
-        let goal_x = if team == Team::Home { half_length } else { -half_length };
-        if (goal_x - b.0) * vx <= 0.0 {
-            return None;
-        }
-        let y = b.1 + vy * (goal_x - b.0) / vx;
+        let (team, robot_id, _, _) = w0.at_ball((a.0, a.1), (b.0, b.1), th.contact_mm)?;
+        let y = crossing_y(b, (vx, vy), team.attack_sign() * self.field.half_length_mm())?;
         (y.abs() <= self.field.half_width_mm()).then_some(TimedShot {
             t_ns: w1.t_ns,
             team,
@@ -207,7 +216,7 @@ impl Possession {
 
     fn change_to(&mut self, t_ns: u64, next: Option<Team>) {
         if next != self.holder {
-            self.changes.push((t_ns, self.holder.map_or("none", team_name), next.map_or("none", team_name)));
+            self.changes.push((t_ns, self.holder.map_or("none", Team::name), next.map_or("none", Team::name)));
         }
         self.holder = next;
     }
@@ -252,8 +261,8 @@ impl Possession {
     }
 }
 
-/// Goals from the ball crossing a goal line inside the mouth, between two
-/// consecutive frames that both saw it: for logs with no referee.
+/// Goals by [`goal_scored`] between two consecutive frames that both saw
+/// the ball: for logs with no referee.
 #[derive(Debug)]
 pub(crate) struct GoalLineCrossings {
     field: FieldGeometry,
@@ -268,15 +277,13 @@ impl GoalLineCrossings {
     }
 
     pub fn push(&mut self, s: &Scene) {
-        let (l, mouth) = (self.field.half_length_mm(), self.field.goal_width_mm / 2.0);
         if let (Some(a), Some(b)) = (self.last_ball, s.ball)
-            && b.1.abs() < mouth
+            && goal_scored(&self.field, a).is_none()
         {
-            if a.0 < l && b.0 >= l {
-                self.goals[0] += 1;
-            }
-            if a.0 > -l && b.0 <= -l {
-                self.goals[1] += 1;
+            match goal_scored(&self.field, b) {
+                Some(Team::Home) => self.goals[0] += 1,
+                Some(Team::Away) => self.goals[1] += 1,
+                _ => {}
             }
         }
         self.last_ball = s.ball;
@@ -322,7 +329,7 @@ impl LastTouch {
         let dt = b.0.checked_sub(a.0).filter(|&d| d > 0)? as f64 * 1e-9;
         let (vx, vy) = ((b.1 - a.1) / dt, (b.2 - a.2) / dt);
         let l = self.field.half_length_mm();
-        let into = |goal_x: f64| (goal_x - b.1) * vx > 0.0 && (b.2 + vy * (goal_x - b.1) / vx).abs() <= self.field.goal_width_mm / 2.0;
+        let into = |goal_x: f64| crossing_y((b.1, b.2), (vx, vy), goal_x).is_some_and(|y| y.abs() <= self.field.goal_width_mm / 2.0);
         Some([into(-l), into(l)])
     }
 
@@ -330,14 +337,7 @@ impl LastTouch {
         let seen = self.balls;
         self.balls = [seen[1], s.ball.map(|(x, y)| (s.t_ns, x, y))];
         let Some((bx, by)) = s.ball else { return };
-        let nearest = s
-            .robots
-            .iter()
-            .filter(|r| r.0 != Team::Unspecified)
-            .map(|r| ((r.2 - bx).hypot(r.3 - by), r))
-            .filter(|(d, _)| *d <= self.contact_mm)
-            .min_by(|a, b| a.0.total_cmp(&b.0));
-        let Some((_, &(team, robot_id, _, _))) = nearest else { return };
+        let Some((team, robot_id, _, _)) = s.at_ball((bx, by), (bx, by), self.contact_mm) else { return };
         // A team's spell at the ball goes on while it touches it frame
         // after frame; its course into a goal is the one it came in on.
         let previous = seen[1].map(|b| b.0);
@@ -370,11 +370,10 @@ impl LastTouch {
 /// ball last, and the ball was not on its way into that team's goal when
 /// the touch began.
 pub fn is_own_goal(scoring: Team, touch: Option<Touch>) -> bool {
-    let conceding = match scoring {
-        Team::Home => Team::Away,
-        Team::Away => Team::Home,
-        Team::Unspecified => return false,
-    };
+    let conceding = scoring.other();
+    if conceding == Team::Unspecified {
+        return false;
+    }
     // Home's goal is at -x (index 0), away's at +x.
     touch.is_some_and(|t| t.team == conceding && t.on_target_before.is_some_and(|into| !into[usize::from(conceding == Team::Away)]))
 }
@@ -423,7 +422,7 @@ impl StreamTouches {
         let Some(t) = touch else { return String::new() };
         let robot = t.robot_id.map_or(String::new(), |id| format!(" robot {id}"));
         let own = if is_own_goal(scoring, touch) { ", OWN GOAL" } else { "" };
-        format!("; last touch {}{robot}{own}", team_name(t.team))
+        format!("; last touch {}{robot}{own}", t.team.name())
     }
 
     pub fn stoppage(&mut self) {
@@ -438,15 +437,6 @@ pub fn is_stoppage(kind: GameEventKind) -> bool {
         kind,
         GameEventKind::KickOff | GameEventKind::Goal | GameEventKind::FreeBall | GameEventKind::HalfStart | GameEventKind::HalfEnd | GameEventKind::MatchEnd
     )
-}
-
-/// "home", "away" or "unknown", as the statistics and tables name teams.
-pub(crate) fn team_name(t: Team) -> &'static str {
-    match t {
-        Team::Home => "home",
-        Team::Away => "away",
-        Team::Unspecified => "unknown",
-    }
 }
 
 #[cfg(test)]
@@ -533,15 +523,20 @@ mod tests {
     fn a_goal_line_crossing_counts_inside_the_mouth_only() {
         let field = FieldGeometry::MIROSOT;
         let mut g = GoalLineCrossings::new(field);
-        for (t, x, y) in [(0, 1090.0, 0.0), (1, 1110.0, 0.0), (2, -1090.0, 300.0), (3, -1110.0, 300.0)] {
+        // The whole ball over the line (its centre 21.35 mm beyond) counts,
+        // once; half over, it does not yet.
+        for (t, x, y) in [(0, 1090.0, 0.0), (1, 1110.0, 0.0), (2, 1130.0, 0.0), (3, 1140.0, 0.0), (4, -1090.0, 300.0), (5, -1130.0, 300.0)] {
             g.push(&scene(t, (x, y), vec![]));
+            if t == 1 {
+                assert_eq!(g.goals, [0, 0], "half the ball is over the line");
+            }
         }
         assert_eq!(g.goals, [1, 0], "the second crossing is beside the goal");
         // A wider field moves the goal line: the same ball is not a goal.
         let wide = FieldGeometry { length_mm: 2400.0, ..field };
         let mut g = GoalLineCrossings::new(wide);
         g.push(&scene(0, (1090.0, 0.0), vec![]));
-        g.push(&scene(1, (1110.0, 0.0), vec![]));
+        g.push(&scene(1, (1130.0, 0.0), vec![]));
         assert_eq!(g.goals, [0, 0]);
     }
 

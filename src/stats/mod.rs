@@ -51,72 +51,14 @@ pub mod vision;
 
 use std::collections::BTreeMap;
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 pub use tables::summary_table;
 pub use tally::{Goal, MatchEvents, MatchTally};
+pub use crate::config::Thresholds;
 pub use vision::{VisionAccuracy, VisionHealth, TRUTH_MATCH_MM};
-use crate::field::{FieldGeometry, BALL_RADIUS_MM, ROBOT_SIZE_MM};
+use crate::field::FieldGeometry;
 use crate::log::LoggedMsg;
-
-/// The thresholds of the definitions. Part of the run configuration, so a
-/// log's statistics are counted with the thresholds it was recorded with.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Thresholds {
-    pub shot_speed_mm_s: f64,
-    pub placed_speed_mm_s: f64,
-    pub contact_mm: f64,
-    pub possession_near_mm: f64,
-    pub possession_far_mm: f64,
-    /// Possession lapses when no robot has been within `possession_far_mm`
-    /// of the ball for this long (and at every stoppage).
-    #[serde(default = "default_possession_lapse_s")]
-    pub possession_lapse_s: f64,
-}
-
-fn default_possession_lapse_s() -> f64 {
-    1.0
-}
-
-impl Default for Thresholds {
-    fn default() -> Self {
-        Thresholds {
-            shot_speed_mm_s: 1000.0,
-            placed_speed_mm_s: 6000.0,
-            contact_mm: ROBOT_SIZE_MM / 2.0 + BALL_RADIUS_MM + 10.0,
-            possession_near_mm: 100.0,
-            possession_far_mm: 200.0,
-            possession_lapse_s: default_possession_lapse_s(),
-        }
-    }
-}
-
-impl Thresholds {
-    /// Positive, finite, a placement faster than a shot, and the far
-    /// possession distance beyond the near one.
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("shot_speed_mm_s", self.shot_speed_mm_s),
-            ("placed_speed_mm_s", self.placed_speed_mm_s),
-            ("contact_mm", self.contact_mm),
-            ("possession_near_mm", self.possession_near_mm),
-            ("possession_far_mm", self.possession_far_mm),
-            ("possession_lapse_s", self.possession_lapse_s),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} must be a positive number, got {v}"));
-            }
-        }
-        if self.placed_speed_mm_s <= self.shot_speed_mm_s {
-            return Err(format!("placed_speed_mm_s ({}) must exceed shot_speed_mm_s ({})", self.placed_speed_mm_s, self.shot_speed_mm_s));
-        }
-        if self.possession_far_mm < self.possession_near_mm {
-            return Err(format!("possession_far_mm ({}) must be at least possession_near_mm ({})", self.possession_far_mm, self.possession_near_mm));
-        }
-        Ok(())
-    }
-}
 
 /// One team's numbers.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]

@@ -11,7 +11,6 @@
 
 use polars::prelude::*;
 
-use super::events::team_name;
 use super::{MatchStats, MatchTally, Thresholds};
 use crate::field::FieldGeometry;
 use crate::log::LoggedMsg;
@@ -217,7 +216,7 @@ impl Tables {
                             log: name.to_owned(),
                             frame,
                             t_s,
-                            team: team_name(team),
+                            team: team.name(),
                             robot_id: i64::from(r.robot_id),
                             status: crate::msg::v1::TrackStatus::try_from(r.status).map_or("?", |s| s.as_str_name().trim_start_matches("TRACK_STATUS_")),
                             x_mm: r.observed.map(|p| p.x_mm),
@@ -277,7 +276,7 @@ impl Tables {
             self.shots.push(ShotRow {
                 log: name.to_owned(),
                 t_s: since(shot.t_ns),
-                team: team_name(shot.team),
+                team: shot.team.name(),
                 robot_id: shot.robot_id.map(i64::from),
                 on_goal: shot.on_goal,
                 source,
@@ -290,9 +289,9 @@ impl Tables {
             self.goals.push(GoalRow {
                 log: name.to_owned(),
                 t_s: since(goal.t_ns),
-                team: team_name(goal.team),
+                team: goal.team.name(),
                 own_goal: goal.own_goal,
-                last_touch_team: goal.last_touch.map(|t| team_name(t.team)),
+                last_touch_team: goal.last_touch.map(|t| t.team.name()),
                 last_touch_robot_id: goal.last_touch.and_then(|t| t.robot_id).map(i64::from),
                 last_touch_t_s: goal.last_touch.map(|t| since(t.t_ns)),
                 source: stats.source.clone(),

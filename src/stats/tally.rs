@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use super::events::{is_own_goal, is_stoppage, team_name, GoalLineCrossings, LastTouch, Possession, PossessionChange, Scene, ShotDetector, TimedShot, Touch};
+use super::events::{is_own_goal, is_stoppage, GoalLineCrossings, LastTouch, Possession, PossessionChange, Scene, ShotDetector, TimedShot, Touch};
 use super::stalls::StallTally;
 use super::thesis::ThesisTally;
 use super::vision::VisionTally;
@@ -224,7 +224,7 @@ impl MatchTally {
                 let kind = GameEventKind::try_from(e.kind).unwrap_or(GameEventKind::Unspecified);
                 let team = Team::try_from(e.team).unwrap_or(Team::Unspecified);
                 if kind == GameEventKind::Goal {
-                    *goals.entry(team_name(team)).or_default() += 1;
+                    *goals.entry(team.name()).or_default() += 1;
                 }
                 for source in [&mut self.truth, &mut self.vision_scenes, &mut self.world_scenes] {
                     if kind == GameEventKind::Goal {
@@ -292,7 +292,7 @@ impl MatchTally {
         let counted = main.counted_goals(self.goal_events.is_some());
         let mut teams = BTreeMap::new();
         for team in [Team::Home, Team::Away] {
-            let name = team_name(team);
+            let name = team.name();
             let goals = match &self.goal_events {
                 Some(events) => events.get(name).copied().unwrap_or(0),
                 None => main.crossings.goals[usize::from(team == Team::Away)],
@@ -315,13 +315,13 @@ impl MatchTally {
             teams.insert(name.to_owned(), t);
         }
         // Goals the referee gave a team it did not name.
-        if let Some(unknown) = self.goal_events.as_ref().and_then(|g| g.get(team_name(Team::Unspecified))) {
-            teams.insert(team_name(Team::Unspecified).to_owned(), TeamStats { goals: *unknown, ..TeamStats::default() });
+        if let Some(unknown) = self.goal_events.as_ref().and_then(|g| g.get(Team::Unspecified.name())) {
+            teams.insert(Team::Unspecified.name().to_owned(), TeamStats { goals: *unknown, ..TeamStats::default() });
         }
         let vision_shots = if has_vision {
             [Team::Home, Team::Away]
                 .into_iter()
-                .map(|team| (team_name(team).to_owned(), self.vision_scenes.shots.iter().filter(|s| s.team == team).count() as u32))
+                .map(|team| (team.name().to_owned(), self.vision_scenes.shots.iter().filter(|s| s.team == team).count() as u32))
                 .collect()
         } else {
             BTreeMap::new()
@@ -407,7 +407,7 @@ mod tests {
     #[test]
     fn a_goal_off_the_conceding_team_s_touch_of_a_ball_not_going_in_is_its_own_goal() {
         let away = (Team::Away, 0, 300.0, 600.0);
-        let steered: Vec<LoggedMsg> = [(-900.0, -150.0, None), (-900.0, -140.0, None), (-950.0, -100.0, Some(-895.0)), (-1040.0, -50.0, Some(-985.0)), (-1105.0, 0.0, Some(-1050.0))]
+        let steered: Vec<LoggedMsg> = [(-900.0, -150.0, None), (-900.0, -140.0, None), (-950.0, -100.0, Some(-895.0)), (-1040.0, -50.0, Some(-985.0)), (-1130.0, 0.0, Some(-1075.0))]
             .into_iter()
             .enumerate()
             .map(|(f, (x, y, robot))| truth(f as u64, (x, y), &[robot.map_or(away, |rx| (Team::Home, 2, rx, y)), away]))
@@ -430,11 +430,14 @@ mod tests {
         assert_eq!(own_goals(&steered), (1, 0, "truth crossings".to_owned()));
         // A shot that was going in, deflected by our robot on the way, is
         // away's goal, not ours.
-        let deflected: Vec<LoggedMsg> = [(-700.0, None), (-800.0, None), (-900.0, Some((-955.0, 30.0))), (-1000.0, None), (-1105.0, None)]
+        let deflected: Vec<LoggedMsg> = [(-700.0, None), (-800.0, None), (-900.0, Some((-955.0, 30.0))), (-1000.0, None), (-1130.0, None)]
             .into_iter()
             .enumerate()
             .map(|(f, (x, robot))| truth(f as u64, (x, 0.0), &[robot.map_or(away, |(rx, ry)| (Team::Home, 2, rx, ry)), away]))
             .collect();
         assert_eq!(own_goals(&deflected), (0, 0, "truth crossings".to_owned()));
+        let mut tally = MatchTally::new(FieldGeometry::MIROSOT, Thresholds::default());
+        deflected.iter().for_each(|m| tally.push(m));
+        assert_eq!(tally.finish().1.goals.len(), 1, "the deflected ball is a goal, away's");
     }
 }

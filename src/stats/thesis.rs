@@ -116,10 +116,8 @@ fn index(team: Team) -> Option<usize> {
     }
 }
 
-/// +1 for the home team, which attacks +x; -1 for the away team.
-fn attack_sign(i: usize) -> f64 {
-    if i == 0 { 1.0 } else { -1.0 }
-}
+/// The teams by index: home, away.
+const TEAMS: [Team; 2] = [Team::Home, Team::Away];
 
 impl ThesisTally {
     pub fn new(field: FieldGeometry, th: Thresholds) -> ThesisTally {
@@ -133,7 +131,7 @@ impl ThesisTally {
         if reach > self.th.contact_mm || reach == 0.0 {
             return false;
         }
-        let goal = (attack_sign(i) * self.field.half_length_mm(), 0.0);
+        let goal = (TEAMS[i].attack_sign() * self.field.half_length_mm(), 0.0);
         let (gx, gy) = (goal.0 - b.0, goal.1 - b.1);
         let cos = (dx * gx + dy * gy) / (reach * gx.hypot(gy).max(1e-9));
         cos >= ATTEMPT_CONE_RAD.cos()
@@ -145,10 +143,10 @@ impl ThesisTally {
         self.frames += 1;
         let t = scene.t_ns;
         for i in 0..2 {
-            let team = if i == 0 { Team::Home } else { Team::Away };
+            let team = TEAMS[i];
             let robots = || scene.robots.iter().filter(move |r| r.0 == team);
             // Its own penalty area lies at the goal it defends.
-            let own_goal_x = -attack_sign(i) * self.field.half_length_mm();
+            let own_goal_x = -TEAMS[i].attack_sign() * self.field.half_length_mm();
             let in_area = robots()
                 .filter(|r| (r.2 - own_goal_x).abs() <= self.field.penalty_area_depth_mm && r.3.abs() <= self.field.penalty_area_width_mm / 2.0)
                 .count();
@@ -189,7 +187,7 @@ impl ThesisTally {
         let holder = holder.and_then(index);
         let Some(b) = scene.ball else { return };
         match (&mut self.dribble, holder) {
-            (Some(d), Some(h)) if d.holder == h => d.progress_mm = d.progress_mm.max(attack_sign(h) * (b.0 - d.start_x)),
+            (Some(d), Some(h)) if d.holder == h => d.progress_mm = d.progress_mm.max(TEAMS[h].attack_sign() * (b.0 - d.start_x)),
             (_, h) => {
                 self.end_dribble(scene.t_ns, false);
                 self.dribble = h.map(|h| Dribble { holder: h, start_x: b.0, progress_mm: 0.0, shot: false });

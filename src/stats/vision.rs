@@ -9,6 +9,16 @@ use serde::Serialize;
 
 use crate::msg::v1::{Blobs, CameraFrame, Point2, SimTruth, Snapshot, Team};
 
+/// Blobs inside the field mask that vision dropped, by reason, summed over
+/// the `/vision/blobs` messages of a log.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RejectedBlobs {
+    pub too_small: u32,
+    pub too_large: u32,
+    /// Of a class that no patch and no ball has.
+    pub unused_class: u32,
+}
+
 /// How well vision saw.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct VisionHealth {
@@ -25,7 +35,7 @@ pub struct VisionHealth {
     /// Share of frames that reported exactly the expected opponents.
     pub expected_opponents_share: Option<f64>,
     /// Blobs inside the field mask vision dropped, by reason, over the log.
-    pub rejected_blobs: Option<crate::vision::Rejected>,
+    pub rejected_blobs: Option<RejectedBlobs>,
     /// Against `/sim/truth`, when the log has it.
     pub against_truth: Option<VisionAccuracy>,
 }
@@ -82,7 +92,7 @@ pub struct VisionTally {
     frames_as_expected: u64,
     expected_now: Option<(u64, u32)>,
     blob_frames: u64,
-    rejected: crate::vision::Rejected,
+    rejected: RejectedBlobs,
 }
 
 impl VisionTally {

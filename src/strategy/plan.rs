@@ -21,7 +21,7 @@ use std::f64::consts::FRAC_PI_2;
 
 use super::observation::{Scene, OWN_GOAL, THEIR_GOAL};
 use crate::field::*;
-use crate::geom::V2;
+use crate::geom::{unit_or, V2};
 use crate::msg::v1::{Action, Controller, PlanType, Pose2};
 
 /// Every plan type, in Table 6 order.
@@ -229,10 +229,6 @@ impl PlanSpec {
     }
 }
 
-fn unit(v: V2) -> V2 {
-    let n = v.norm();
-    if n > 1e-9 { v / n } else { V2::new(1.0, 0.0) }
-}
 
 fn clamp_to_field(p: V2) -> V2 {
     let m = ROBOT_SIZE_MM / 2.0 + 5.0;
@@ -297,7 +293,7 @@ pub fn pen_defender_spot(ball: V2, d: f64) -> V2 {
 
 /// BACKUP_ATTACKER's spot: `distance` behind the ball towards our goal.
 pub fn backup_attacker_spot(ball: V2, distance: f64) -> V2 {
-    clamp_to_field(ball + unit(OWN_GOAL - ball) * distance)
+    clamp_to_field(ball + unit_or(OWN_GOAL - ball, V2::new(1.0, 0.0)) * distance)
 }
 
 /// Whether a robot at `rel` from the ball can shoot along `line`: behind the
@@ -336,7 +332,7 @@ fn round_the_ball(me: V2, ball: V2, line: V2, behind: V2) -> Option<V2> {
 pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
     let ball = scene.ball;
     let (me, my_theta) = scene.robot(robot_id).unwrap_or((ball, 0.0));
-    let to_goal = unit(THEIR_GOAL - ball);
+    let to_goal = unit_or(THEIR_GOAL - ball, V2::new(1.0, 0.0));
     let behind = |d: f64| clamp_to_field(ball - to_goal * d);
     let mut speed = (0.0, 0.0);
     let target = match spec.plan {
@@ -353,8 +349,8 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
             let spot = V2::new(OWN_GOAL.x + spec.attr("line_offset_mm"), y.clamp(-limit, limit));
             defend(spec, spot).facing(FRAC_PI_2)
         }
-        PlanType::FirstDefender => Target::pursuit(clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm"))),
-        PlanType::PanicShoot => Target::pursuit(ball + unit(ball - OWN_GOAL) * 100.0).through(spec.attr("speed_mm_s")),
+        PlanType::FirstDefender => Target::pursuit(clamp_to_field(ball + unit_or(OWN_GOAL - ball, V2::new(1.0, 0.0)) * spec.attr("distance_mm"))),
+        PlanType::PanicShoot => Target::pursuit(ball + unit_or(ball - OWN_GOAL, V2::new(1.0, 0.0)) * 100.0).through(spec.attr("speed_mm_s")),
         PlanType::Intercept => Target::pursuit(ball),
         PlanType::ScoreDirect | PlanType::ScoreDirectPursuit | PlanType::RayShoot => {
             // Aim at where the ball will be when the robot gets there: 0.1 s
@@ -367,7 +363,7 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
             } else {
                 ball + scene.ball_velocity * if spec.plan == PlanType::RayShoot { 0.4 } else { 0.1 }
             };
-            let line = unit(THEIR_GOAL - aim_ball);
+            let line = unit_or(THEIR_GOAL - aim_ball, V2::new(1.0, 0.0));
             let aligned = lined_up(me - aim_ball, line);
             let behind = clamp_to_field(aim_ball - line * 120.0);
             let t = if aligned {
@@ -379,7 +375,7 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
             };
             if spec.plan == PlanType::ScoreDirect && aligned { Target { controller: Controller::Cosine, ..t } } else { t }
         }
-        PlanType::BlockBall => defend(spec, clamp_to_field(ball + unit(OWN_GOAL - ball) * spec.attr("distance_mm"))),
+        PlanType::BlockBall => defend(spec, clamp_to_field(ball + unit_or(OWN_GOAL - ball, V2::new(1.0, 0.0)) * spec.attr("distance_mm"))),
         PlanType::BlockOpponent => {
             let opp = scene
                 .opponents
@@ -387,7 +383,7 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
                 .min_by(|a, b| (*a - ball).norm().total_cmp(&(*b - ball).norm()))
                 .copied()
                 .unwrap_or(ball);
-            Target::pursuit(clamp_to_field(opp + unit(OWN_GOAL - opp) * spec.attr("distance_mm")))
+            Target::pursuit(clamp_to_field(opp + unit_or(OWN_GOAL - opp, V2::new(1.0, 0.0)) * spec.attr("distance_mm")))
         }
         PlanType::Pong => Target::cosine(ball).through(spec.attr("speed_mm_s")),
         PlanType::OffensivePosition => {
@@ -437,13 +433,13 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
         }
         PlanType::BlockDefender => {
             // Two defenders on the shooting line, 60 mm either side of it.
-            let line = unit(ball - OWN_GOAL);
+            let line = unit_or(ball - OWN_GOAL, V2::new(1.0, 0.0));
             let at = OWN_GOAL + line * spec.attr("distance_mm");
             let side = if spec.index <= 1 { 1.0 } else { -1.0 };
             Target::cosine(clamp_to_field(at + V2::new(-line.y, line.x) * 60.0 * side)).facing(heading(V2::new(-line.y, line.x)))
         }
         PlanType::SecondpileAttacker => {
-            let back = unit(OWN_GOAL - ball) * spec.attr("distance_mm");
+            let back = unit_or(OWN_GOAL - ball, V2::new(1.0, 0.0)) * spec.attr("distance_mm");
             let lateral = if ball.y > 0.0 { -300.0 } else { 300.0 };
             Target::pursuit(clamp_to_field(ball + back + V2::new(0.0, lateral)))
         }

@@ -13,9 +13,7 @@ pub(super) fn screen(x_mm: f64, y_mm: f64) -> [f32; 2] {
     [x_mm as f32, -y_mm as f32]
 }
 
-pub(super) use crate::palette::{ORANGE, TARGET, WHITE};
-/// The ground-truth layer: a pale grey, under the estimate's colours.
-pub(super) const TRUTH: u32 = 0xb4b4b4a0;
+pub(super) use crate::palette::{ORANGE, TARGET, TRUTH, WHITE};
 
 /// A colour at a third of its opacity, for predictions.
 pub(super) trait Faded {

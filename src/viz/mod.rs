@@ -38,7 +38,7 @@ use crate::msg::v1::{
     GameEventKind, MotionEventKind, Snapshot, StrategyDecisions, Team, TeamColour, WorldData,
 };
 use crate::msg::Msg;
-use crate::stats::events::{is_stoppage, team_name, Scene, Seen, ShotDetector, StreamTouches, TimedShot};
+use crate::stats::events::{is_stoppage, Scene, Seen, ShotDetector, StreamTouches, TimedShot};
 use crate::stats::Thresholds;
 use layout::{robot_outline, screen, team_colour, Faded as _, ORANGE, TARGET, TRUTH};
 pub use layout::{blueprint, field_lines, log_static};
@@ -192,7 +192,7 @@ impl Converter {
                 for r in &truth.robots {
                     let Some(p) = r.pose else { continue };
                     let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
-                    self.rows.strips.entry(format!("field/truth/robots/{}/{}", team_name(team), r.robot_id)).or_default().push((
+                    self.rows.strips.entry(format!("field/truth/robots/{}/{}", team.name(), r.robot_id)).or_default().push((
                         key,
                         robot_outline(p.x_mm, p.y_mm, p.theta_rad, self.field.robot_size_mm),
                         Color::from_u32(TRUTH),
@@ -413,9 +413,9 @@ impl Converter {
             let label = if team == Team::Home {
                 self.labels.get(&r.robot_id).cloned().unwrap_or_else(|| r.robot_id.to_string())
             } else {
-                format!("{} {}", team_name(team), r.robot_id)
+                format!("{} {}", team.name(), r.robot_id)
             };
-            let entity = format!("{prefix}field/robots/{}/{}", team_name(team), r.robot_id);
+            let entity = format!("{prefix}field/robots/{}/{}", team.name(), r.robot_id);
             let colour = team_colour(team, self.home_colour);
             if let Some(q) = r.predicted.filter(|q| *q != p) {
                 self.rows.strips.entry(format!("{entity}/predicted")).or_default().push((key, robot_outline(q.x_mm, q.y_mm, q.theta_rad, self.field.robot_size_mm), colour.into_faded(), String::new()));
@@ -570,7 +570,7 @@ impl Frame {
 
 /// A shot as the events log states it.
 fn shot_text(shot: &TimedShot) -> String {
-    let side = team_name(shot.team);
+    let side = shot.team.name();
     let robot = shot.robot_id.map_or("a robot".to_owned(), |id| format!("robot {id}"));
     let on_goal = if shot.on_goal { ", on goal" } else { "" };
     format!("SHOT: {side} {robot} at {:.0} mm/s from ({:.0}, {:.0}){on_goal}", shot.speed_mm_s, shot.x_mm, shot.y_mm)

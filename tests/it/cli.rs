@@ -327,7 +327,7 @@ fn replay_refuses_a_log_that_lacks_a_needed_channel_and_names_it() {
     let mut setup = RunConfig::headless(1, StrategySource::builtin("ball-chaser"), StrategySource::builtin("ball-chaser"));
     setup.world = WorldSetup::Kinematic { kinematic: Default::default() };
     setup.estimator.implementation = "differences".to_owned();
-    let meta = setup.finish().recording_meta("test", "record");
+    let meta = mi20::pipeline::recording_meta(&setup.finish(), "test", "record");
     let mut w = LogWriter::create(&path, &meta, WriterOptions::default()).unwrap();
     for (prefix, msg) in crate::common::one_of_each() {
         if prefix.is_empty() && msg.topic() != mi20::msg::Topic::SimTruth {
@@ -649,6 +649,39 @@ fn calibrate_dead_time_recovers_the_simulated_dead_time_within_10_ms() {
         assert!(written.contains("[estimator]") && written.contains(&format!("dead_time_ms = {found:.1}")), "{written}");
         assert!(std::fs::metadata(&chart).unwrap().len() > 1000);
     }
+}
+
+/// Over seeds, the estimate has no bias beyond a millisecond at any of
+/// three dead times, and its stated 95 % interval covers the dead time the
+/// simulator was given in at least 95 % of the runs. (Before packets took
+/// effect at their due time and the tyres pushed at the motors' mid-step
+/// speed, the estimates were 2 to 6 ms short and the interval covered the
+/// truth in none of 10 seeds.)
+#[test]
+fn calibrate_dead_time_is_unbiased_over_seeds_and_its_interval_covers_the_truth() {
+    let dir = tmp();
+    let (mut runs, mut covered) = (0, 0);
+    for dead_time in [66.0, 99.0, 150.0] {
+        let mut found = Vec::new();
+        for seed in 101..=110 {
+            let name = format!("dt{dead_time}-{seed}.mcap");
+            let log = record(&dir, &name, &["--duration", "60", "--seed", &seed.to_string(), "--vision", "truth", "--no-images", "--dead-time-ms", &dead_time.to_string()]);
+            let o = run(&["calibrate", "dead-time", path_str(&log), "--json", "--max-lag-ms", "200"]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+            let (ms, half) = (v["dead_time_ms"].as_f64().unwrap(), v["uncertainty_ms"].as_f64().unwrap());
+            let interval = v["interval_95_ms"].as_array().unwrap();
+            assert!((interval[0].as_f64().unwrap() - (ms - half)).abs() < 1e-9 && (interval[1].as_f64().unwrap() - (ms + half)).abs() < 1e-9);
+            println!("dead time {dead_time} ms, seed {seed}: {ms:.2} ± {half:.2} ms");
+            runs += 1;
+            covered += usize::from((ms - dead_time).abs() <= half);
+            found.push(ms);
+        }
+        let bias = found.iter().sum::<f64>() / found.len() as f64 - dead_time;
+        println!("dead time {dead_time} ms: bias {bias:+.2} ms over 10 seeds");
+        assert!(bias.abs() < 1.0, "{dead_time} ms: bias {bias:+.2} ms ({found:?})");
+    }
+    assert!(covered * 100 >= runs * 95, "the 95 % interval covered the truth in {covered} of {runs} runs");
 }
 
 #[test]

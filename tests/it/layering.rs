@@ -1,25 +1,66 @@
 //! The layers of the house, checked rather than agreed on: every `crate::`
-//! path in a module's code (tests excluded) must lead to a module that its
-//! layer may use.
+//! path in a module's code (tests excluded) must lead to a module that the
+//! table [`LAYERS`] lets it use. The table names every top-level module of
+//! `src/`, floor by floor, and may only point down: a module uses modules
+//! of the floors below it, never its own floor's others (but for the
+//! stages' shared ground) and never a floor above.
 //!
-//! * The stages (vision, estimator, strategy, motion, radio) use only the
-//!   runtime (`runtime`), the messages, the field, the shared geometry, the
-//!   FIRA rules and the camera model: no log format, viewer, edge, command
-//!   line, configuration, pipeline assembly, statistics, simulator, nor
-//!   another stage.
-//! * The runtime uses only the messages: it knows no file format, no stage
-//!   and no configuration.
-//! * The simulated world stands in for reality, so besides what a stage may
-//!   use (the camera model among it) it shares reality's radio wire format
-//!   (`radio::packet`). It plays an opponent, but the pipeline builds that
-//!   one.
+//! * Ground: the field, the messages and their topics and channel names,
+//!   the shared geometry, the FIRA rules (teams, the goal rule, kick-offs),
+//!   the palette, the camera model, the runtime (the `Stage` trait and the
+//!   runner, which know no file format, no stage, no configuration) and
+//!   the log format.
+//! * The stages (vision, estimator, strategy, motion, radio) and the
+//!   simulated world, which stands in for reality and so shares reality's
+//!   radio wire format (`radio::packet`), nothing else of a stage.
+//! * The run configuration: every stage's typed settings.
+//! * The pipeline assembly, the statistics and the Foxglove display.
+//! * The Rerun view and the report, which draw the statistics.
+//! * The edge (devices) and the command line, which may use everything.
+//!
+//! Cargo workspace crates would enforce this too, as rerun's do; the
+//! project stays one crate because every split crate is one more build
+//! unit on a two-core CI machine for the same check, and a table test
+//! states the rule in one place and fails with the file and the path.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-const STAGES: [&str; 5] = ["vision", "estimator", "strategy", "motion", "radio"];
-const SHARED: [&str; 6] = ["runtime", "msg", "field", "geom", "rules", "camera"];
-const SIM_SHARES: [&str; 1] = ["radio::packet"];
+const GROUND: [&str; 8] = ["field", "msg", "geom", "rules", "palette", "camera", "runtime", "log"];
+const STAGE_USES: &[&str] = &["runtime", "msg", "field", "geom", "rules", "camera"];
+
+/// What each top-level module may use, floor by floor: (module, modules it
+/// may use, single paths it may use besides).
+const LAYERS: &[(&str, &[&str], &[&str])] = &[
+    // Ground floor.
+    ("field", &[], &[]),
+    ("msg", &[], &[]),
+    ("geom", &[], &[]),
+    ("rules", &["field", "msg"], &[]),
+    ("palette", &["msg"], &[]),
+    ("camera", &["field", "msg", "geom"], &[]),
+    ("runtime", &["msg"], &[]),
+    ("log", &["msg"], &[]),
+    // The stages and the simulated world.
+    ("vision", STAGE_USES, &[]),
+    ("estimator", STAGE_USES, &[]),
+    ("strategy", STAGE_USES, &[]),
+    ("motion", STAGE_USES, &[]),
+    ("radio", STAGE_USES, &[]),
+    ("sim", STAGE_USES, &["radio::packet"]),
+    // The run configuration.
+    ("config", &["field", "msg", "geom", "rules", "vision", "estimator", "strategy", "motion", "radio", "sim"], &[]),
+    // Assembly, statistics, display.
+    ("pipeline", &["field", "msg", "geom", "rules", "camera", "runtime", "log", "vision", "estimator", "strategy", "motion", "radio", "sim", "config"], &[]),
+    ("stats", &["field", "msg", "geom", "rules", "log", "config"], &[]),
+    ("display", &["field", "msg", "geom", "rules", "palette", "camera"], &[]),
+    // Pictures of the statistics.
+    ("viz", &["field", "msg", "geom", "rules", "palette", "camera", "log", "stats"], &[]),
+    ("report", &["field", "msg", "geom", "rules", "palette", "config", "stats"], &[]),
+    // The edge and the command line.
+    ("edge", &["field", "msg", "camera", "radio", "runtime"], &[]),
+    ("cli", &["*"], &[]),
+];
 
 /// Every `.rs` file under `dir`.
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -94,17 +135,22 @@ fn forbidden(module: &str, path: &str) -> Option<String> {
     if target == module {
         return None;
     }
-    if STAGES.contains(&module) {
-        return (!SHARED.contains(&target)).then(|| format!("stage {module} may use only {SHARED:?}"));
-    }
-    if module == "runtime" {
-        return (target != "msg").then(|| "the runtime may use only msg".to_owned());
-    }
-    if module == "sim" {
-        let shared = SHARED.contains(&target) || SIM_SHARES.contains(&path);
-        return (!shared).then(|| format!("the simulator may use only {SHARED:?} and {SIM_SHARES:?}"));
-    }
-    None
+    let Some((_, uses, paths)) = LAYERS.iter().find(|(m, _, _)| *m == module) else {
+        return Some(format!("module {module} has no row in the layering table"));
+    };
+    let allowed = uses.contains(&"*") || uses.contains(&target) || paths.contains(&path);
+    (!allowed).then(|| format!("{module} may use only {uses:?}{}", if paths.is_empty() { String::new() } else { format!(" and {paths:?}") }))
+}
+
+/// The top-level modules of the crate at `root`: its `src/` entries.
+fn modules(root: &Path) -> BTreeSet<String> {
+    std::fs::read_dir(root.join("src"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir() || p.extension().is_some_and(|e| e == "rs"))
+        .map(|p| p.file_name().unwrap().to_string_lossy().trim_end_matches(".rs").to_owned())
+        .filter(|m| m != "lib" && m != "main")
+        .collect()
 }
 
 /// Every forbidden path in the crate at `root`: (file, path, why).
@@ -126,15 +172,36 @@ fn violations(root: &Path) -> Vec<(String, String, String)> {
 }
 
 #[test]
-fn stages_use_only_the_runtime_and_shared_modules_and_the_runtime_knows_no_log() {
+fn every_module_uses_only_what_its_row_of_the_table_allows() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let found = violations(root);
     assert!(found.is_empty(), "layering broken:\n{}", found.iter().map(|(f, p, w)| format!("  src/{f}: crate::{p} ({w})")).collect::<Vec<_>>().join("\n"));
 }
 
 #[test]
-fn the_check_fails_when_a_forbidden_import_is_added() {
-    // A copy of the tree with one forbidden line per layer.
+fn the_table_names_every_module_once_and_points_only_down() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let rows: Vec<&str> = LAYERS.iter().map(|(m, _, _)| *m).collect();
+    let named: BTreeSet<String> = rows.iter().map(|m| (*m).to_owned()).collect();
+    assert_eq!(named.len(), rows.len(), "a module has two rows");
+    assert_eq!(named, modules(root), "the table and src/ disagree");
+    // Down only: a module's uses all have rows above it (the ground's
+    // modules among each other too), so the table has no circle.
+    for (i, (module, uses, paths)) in LAYERS.iter().enumerate() {
+        for used in uses.iter().filter(|u| **u != "*").chain(paths.iter()) {
+            let target = used.split("::").next().unwrap();
+            let at = rows.iter().position(|m| *m == target).unwrap_or_else(|| panic!("{module} uses {used}, which has no row"));
+            assert!(at < i, "{module} uses {used}, which is not below it");
+        }
+    }
+    assert!(GROUND.iter().all(|g| rows.iter().position(|m| m == g) < rows.iter().position(|m| *m == "vision")));
+}
+
+#[test]
+fn the_check_fails_when_a_forbidden_import_is_added_to_any_module() {
+    // A copy of the tree with one forbidden line in every module but the
+    // command line (which may use everything): the first module above it
+    // in the table that it may not use.
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     let mut files = Vec::new();
@@ -144,26 +211,23 @@ fn the_check_fails_when_a_forbidden_import_is_added() {
         std::fs::create_dir_all(to.parent().unwrap()).unwrap();
         std::fs::copy(f, &to).unwrap();
     }
-    let append = |file: &str, line: &str| {
-        let p = dir.path().join("src").join(file);
+    let mut expected = BTreeSet::new();
+    for (module, uses, _) in LAYERS.iter().filter(|(_, u, _)| !u.contains(&"*")) {
+        let Some((target, _, _)) = LAYERS.iter().find(|(m, _, _)| m != module && !uses.contains(m)) else { continue };
+        let file = if dir.path().join("src").join(module).is_dir() { format!("{module}/mod.rs") } else { format!("{module}.rs") };
+        let p = dir.path().join("src").join(&file);
         let text = std::fs::read_to_string(&p).unwrap();
-        std::fs::write(&p, format!("{line}\n{text}")).unwrap();
-    };
-    append("strategy/plan.rs", "use crate::motion::Motion;");
-    append("runtime/replay.rs", "use crate::log::LoggedMsg;");
-    append("vision/blobs.rs", "use crate::{viz, log};");
-    append("sim/physics/mod.rs", "use crate::strategy::StrategyStage;");
-    let found: BTreeSet<(String, String)> = violations(dir.path()).into_iter().map(|(f, p, _)| (f, p)).collect();
-    for (file, path) in [
-        ("strategy/plan.rs", "motion::Motion"),
-        ("runtime/replay.rs", "log::LoggedMsg"),
-        ("sim/physics/mod.rs", "strategy::StrategyStage"),
-        ("vision/blobs.rs", "viz"),
-        ("vision/blobs.rs", "log"),
-    ] {
-        assert!(found.contains(&(file.to_owned(), path.to_owned())), "{file} {path} not caught: {found:?}");
+        std::fs::write(&p, format!("use crate::{target}::Anything;\n{text}")).unwrap();
+        expected.insert((file, format!("{target}::Anything")));
     }
-    assert_eq!(found.len(), 5, "only the added lines break the layers: {found:?}");
+    // The simulator may use the radio's wire format, not the radio stage.
+    let p = dir.path().join("src/sim/receiver.rs");
+    let text = std::fs::read_to_string(&p).unwrap();
+    std::fs::write(&p, format!("use crate::radio::RadioEncoder;\n{text}")).unwrap();
+    expected.insert(("sim/receiver.rs".to_owned(), "radio::RadioEncoder".to_owned()));
+    let found: BTreeSet<(String, String)> = violations(dir.path()).into_iter().map(|(f, p, _)| (f, p)).collect();
+    assert_eq!(found, expected, "exactly the added lines break the layers");
+    assert_eq!(expected.len(), LAYERS.len(), "one per module but cli, and one for the simulator's exception");
 }
 
 #[test]

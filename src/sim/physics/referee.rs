@@ -8,7 +8,7 @@ use rand::Rng;
 use super::PhysicsWorld;
 use crate::field::*;
 use crate::msg::v1::{GameEventKind, Team};
-use crate::rules::{BALL_JITTER_MM, KICK_OFF_JITTER_MM};
+use crate::rules::{goal_scored, score_goal, BALL_JITTER_MM, KICK_OFF_JITTER_MM};
 
 /// The free-ball spots: one per quarter of the field.
 pub const FREE_BALL_SPOTS: [(f64, f64); 4] = [(550.0, 400.0), (550.0, -400.0), (-550.0, 400.0), (-550.0, -400.0)];
@@ -20,7 +20,7 @@ impl PhysicsWorld {
     pub(super) fn kick_off_positions(&mut self, kicker: Team) {
         for i in 0..self.robots.len() {
             let (team, id) = (self.robots[i].team, self.robots[i].id as usize);
-            let side = if team == Team::Home { 1.0 } else { -1.0 };
+            let side = team.attack_sign();
             let formation = if team == Team::Home { &self.teams.home_kick_off } else { &self.teams.away_kick_off };
             let (x, y) = if team == kicker { formation.attack[id] } else { formation.defend[id] };
             let jitter: f64 = self.rng.random_range(-KICK_OFF_JITTER_MM..KICK_OFF_JITTER_MM);
@@ -36,17 +36,9 @@ impl PhysicsWorld {
     pub(super) fn referee(&mut self, now_ns: u64) -> Vec<(GameEventKind, Team, String)> {
         let mut events = Vec::new();
         let (bx, by) = self.ball_position();
-        if bx.abs() > HALF_LENGTH_MM + BALL_RADIUS_MM && by.abs() < GOAL_WIDTH_MM / 2.0 {
-            let scorer = if bx > 0.0 { Team::Home } else { Team::Away };
-            match scorer {
-                Team::Home => self.score.home += 1,
-                _ => self.score.away += 1,
-            }
-            events.push((GameEventKind::Goal, scorer, format!("goal at y = {by:.0} mm")));
-            let receiver = if scorer == Team::Home { Team::Away } else { Team::Home };
-            self.kick_off_positions(receiver);
-            events.push((GameEventKind::KickOff, receiver, "kick-off after goal".to_owned()));
-            return events;
+        if let Some(scorer) = goal_scored(&FieldGeometry::MIROSOT, (bx, by)) {
+            self.kick_off_positions(scorer.other());
+            return score_goal(&mut self.score, scorer, by).into();
         }
         let (sx, sy, since) = self.still_since;
         if (bx - sx).hypot(by - sy) > self.config.free_ball_still_mm {
