@@ -4,6 +4,11 @@
 //! reading every channel of the 20 logs one by one (what `stats` did
 //! before), and replaying --from motion (the cheapest slot).
 
+// Tests and benchmarks fail by panicking, and a test reads as one story.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::too_many_lines, clippy::needless_range_loop)]
+// The held-out footage was drawn with headings in -3.14..3.14, not PI.
+#![allow(clippy::approx_constant)]
+
 use std::hint::black_box;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};

@@ -1,5 +1,7 @@
 //! What several benchmarks start from: a simulated match's messages.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use mi20::field::FRAME_PERIOD_NS;
 use mi20::msg::Msg;
 use mi20::runtime::Sink;

@@ -1,6 +1,11 @@
 //! Log throughput: writing and reading a 60 s match's worth of estimator and
 //! truth messages (2000 frames x 2 channels).
 
+// Tests and benchmarks fail by panicking, and a test reads as one story.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::too_many_lines, clippy::needless_range_loop)]
+// The held-out footage was drawn with headings in -3.14..3.14, not PI.
+#![allow(clippy::approx_constant)]
+
 use std::hint::black_box;
 use std::io::Cursor;
 use std::path::Path;

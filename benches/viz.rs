@@ -3,6 +3,11 @@
 //! same conversion sending each frame on its own (the live path), instead
 //! of column batches.
 
+// Tests and benchmarks fail by panicking, and a test reads as one story.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::too_many_lines, clippy::needless_range_loop)]
+// The held-out footage was drawn with headings in -3.14..3.14, not PI.
+#![allow(clippy::approx_constant)]
+
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};

@@ -68,6 +68,11 @@ pub const TRUTH_SHOWN_MM: f64 = 1.0;
 /// ...or its heading further than this from the tracked heading, rad.
 pub const TRUTH_SHOWN_RAD: f64 = 0.01;
 
+/// A scene entity in the field's frame at `ts`.
+fn scene_entity(ts: Option<Timestamp>, id: String, metadata: Vec<KeyValuePair>) -> SceneEntity {
+    SceneEntity { timestamp: ts, frame_id: FIELD_FRAME.to_owned(), id, metadata, ..SceneEntity::default() }
+}
+
 /// One encoded display message.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DisplayMsg {
@@ -280,15 +285,52 @@ impl Display {
         rgba(palette::team(team, self.home_colour))
     }
 
+    /// Each robot's target, and its path there through sub-goal and A*
+    /// nodes.
+    fn path_entities(&mut self, ts: Option<Timestamp>, f: &FrameMsgs, entities: &mut Vec<SceneEntity>) {
+        let Some(paths) = &f.paths else { return };
+        let from: BTreeMap<u32, (f64, f64)> = f
+            .world
+            .iter()
+            .flat_map(|w| &w.robots)
+            .filter_map(|r| r.observed.map(|p| (r.robot_id, (p.x_mm, p.y_mm))))
+            .collect();
+        for path in &paths.paths {
+            let Some(target) = path.target else { continue };
+            let names = Names::made(&mut self.names, Team::Home as i32, path.robot_id);
+            let mut e = scene_entity(ts, names.target.clone(), vec![kv("robot_id", names.robot_id.clone()), kv("avoidance", path.avoidance.clone())]);
+            let d = 0.03;
+            e.spheres.push(SpherePrimitive {
+                pose: Some(pose(target.x_mm, target.y_mm, 15.0, 0.0)),
+                size: Some(Vector3 { x: d, y: d, z: d }),
+                color: Some(rgba(TARGET)),
+            });
+            let points: Vec<Point3> = from
+                .get(&path.robot_id)
+                .copied()
+                .into_iter()
+                .chain(path.waypoints.iter().map(|w| (w.x_mm, w.y_mm)))
+                .chain(path.sub_goal.map(|s| (s.x_mm, s.y_mm)))
+                .chain([(target.x_mm, target.y_mm)])
+                .map(|(x, y)| Point3 { x: m(x), y: m(y), z: 0.005 })
+                .collect();
+            if points.len() >= 2 {
+                e.lines.push(LinePrimitive {
+                    r#type: line_primitive::Type::LineStrip as i32,
+                    pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+                    thickness: 0.006,
+                    points,
+                    color: Some(rgba(palette::TARGET_MARK)),
+                    ..LinePrimitive::default()
+                });
+            }
+            entities.push(e);
+        }
+    }
+
     fn scene(&mut self, t: u64, f: &FrameMsgs) -> SceneUpdate {
         let ts = Some(stamp(t));
-        let entity = |id: String, metadata: Vec<KeyValuePair>| SceneEntity {
-            timestamp: ts,
-            frame_id: FIELD_FRAME.to_owned(),
-            id,
-            metadata,
-            ..SceneEntity::default()
-        };
+        let entity = |id: String, metadata: Vec<KeyValuePair>| scene_entity(ts, id, metadata);
         let mut entities = Vec::new();
         if let Some(w) = &f.world {
             for r in w.robots.iter().chain(&w.opponents) {
@@ -330,45 +372,7 @@ impl Display {
                 entities.push(e);
             }
         }
-        if let Some(paths) = &f.paths {
-            let from: BTreeMap<u32, (f64, f64)> = f
-                .world
-                .iter()
-                .flat_map(|w| &w.robots)
-                .filter_map(|r| r.observed.map(|p| (r.robot_id, (p.x_mm, p.y_mm))))
-                .collect();
-            for path in &paths.paths {
-                let Some(target) = path.target else { continue };
-                let names = Names::made(&mut self.names, Team::Home as i32, path.robot_id);
-                let mut e = entity(names.target.clone(), vec![kv("robot_id", names.robot_id.clone()), kv("avoidance", path.avoidance.clone())]);
-                let d = 0.03;
-                e.spheres.push(SpherePrimitive {
-                    pose: Some(pose(target.x_mm, target.y_mm, 15.0, 0.0)),
-                    size: Some(Vector3 { x: d, y: d, z: d }),
-                    color: Some(rgba(TARGET)),
-                });
-                let points: Vec<Point3> = from
-                    .get(&path.robot_id)
-                    .copied()
-                    .into_iter()
-                    .chain(path.waypoints.iter().map(|w| (w.x_mm, w.y_mm)))
-                    .chain(path.sub_goal.map(|s| (s.x_mm, s.y_mm)))
-                    .chain([(target.x_mm, target.y_mm)])
-                    .map(|(x, y)| Point3 { x: m(x), y: m(y), z: 0.005 })
-                    .collect();
-                if points.len() >= 2 {
-                    e.lines.push(LinePrimitive {
-                        r#type: line_primitive::Type::LineStrip as i32,
-                        pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
-                        thickness: 0.006,
-                        points,
-                        color: Some(rgba(palette::TARGET_MARK)),
-                        ..LinePrimitive::default()
-                    });
-                }
-                entities.push(e);
-            }
-        }
+        self.path_entities(ts, f, &mut entities);
         if let Some(truth) = &f.truth {
             // Matched by pose, not id: the estimator numbers the opponents
             // it tracks itself, and knows no heading for them, so their

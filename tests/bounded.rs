@@ -4,6 +4,11 @@
 //! same allocator measures the heap that `mi20 stats` holds while it
 //! streams a log.
 
+// Tests and benchmarks fail by panicking, and a test reads as one story.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::too_many_lines, clippy::needless_range_loop)]
+// The held-out footage was drawn with headings in -3.14..3.14, not PI.
+#![allow(clippy::approx_constant)]
+
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};

@@ -3,6 +3,11 @@
 //! test in its own binary, so the children's peak (getrusage of the waited-
 //! for children) is theirs alone. The promise: under 300 MB each.
 
+// Tests and benchmarks fail by panicking, and a test reads as one story.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::too_many_lines, clippy::needless_range_loop)]
+// The held-out footage was drawn with headings in -3.14..3.14, not PI.
+#![allow(clippy::approx_constant)]
+
 mod common;
 
 use std::io::Write as _;

@@ -420,6 +420,9 @@ pub struct Tops {
 }
 
 impl Default for Tops {
+    // The shipped text is a constant that a unit test parses; a default
+    // cannot return an error.
+    #[allow(clippy::expect_used)]
     fn default() -> Self {
         Tops::parse("the shipped robot tops (src/camera/tops.toml)", DEFAULT_TEXT).expect("the shipped robot tops are valid")
     }

@@ -17,24 +17,10 @@ use crate::msg::{Msg, Topic};
 /// a run configuration accepts.
 pub const MAX_LAG_LIMIT_MS: f64 = 2000.0;
 
-pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
-    if !(args.max_lag_ms.is_finite() && (1.0..=MAX_LAG_LIMIT_MS).contains(&args.max_lag_ms)) {
-        anyhow::bail!("--max-lag-ms must be 1 to {MAX_LAG_LIMIT_MS}, got {}", args.max_lag_ms);
-    }
-    for path in [&args.write_config, &args.chart].into_iter().flatten() {
-        super::output::Output::check(path, &[args.log.as_path()], args.force)?;
-    }
-    let log = LogFile::open(&args.log)?;
-    let (messages, report) = log.read(&Filter::topics(&[Topic::MotionVelocities, Topic::VisionSnapshot]))?;
-    super::readable(&log, &report)?;
-    for topic in [Topic::MotionVelocities, Topic::VisionSnapshot] {
-        if !report.channels.values().any(|c| c.topic == topic.name()) {
-            let what = if topic == Topic::MotionVelocities { "the control history" } else { "the observed poses" };
-            anyhow::bail!("{}: has no {} channel ({what}), so the dead time cannot be estimated", args.log.display(), topic.name());
-        }
-    }
+/// Each robot's commands and observed poses, from a log's messages.
+fn robot_series(messages: &[crate::log::LoggedMsg]) -> Vec<RobotSeries> {
     let mut series: BTreeMap<u32, RobotSeries> = BTreeMap::new();
-    for m in &messages {
+    for m in messages {
         match &m.msg {
             Msg::Velocities(v) => {
                 for c in &v.commands {
@@ -52,8 +38,27 @@ pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
             _ => {}
         }
     }
+    series.into_values().collect()
+}
+
+pub fn dead_time(args: DeadTimeArgs) -> anyhow::Result<ExitCode> {
+    if !(args.max_lag_ms.is_finite() && (1.0..=MAX_LAG_LIMIT_MS).contains(&args.max_lag_ms)) {
+        anyhow::bail!("--max-lag-ms must be 1 to {MAX_LAG_LIMIT_MS}, got {}", args.max_lag_ms);
+    }
+    for path in [&args.write_config, &args.chart].into_iter().flatten() {
+        super::output::Output::check(path, &[args.log.as_path()], args.force)?;
+    }
+    let log = LogFile::open(&args.log)?;
+    let (messages, report) = log.read(&Filter::topics(&[Topic::MotionVelocities, Topic::VisionSnapshot]))?;
+    super::readable(&log, &report)?;
+    for topic in [Topic::MotionVelocities, Topic::VisionSnapshot] {
+        if !report.channels.values().any(|c| c.topic == topic.name()) {
+            let what = if topic == Topic::MotionVelocities { "the control history" } else { "the observed poses" };
+            anyhow::bail!("{}: has no {} channel ({what}), so the dead time cannot be estimated", args.log.display(), topic.name());
+        }
+    }
+    let series = robot_series(&messages);
     let period = frame_period(&args.log, &report.metadata, &messages)?;
-    let series: Vec<RobotSeries> = series.into_values().collect();
     let e = estimate(&series, args.max_lag_ms, period.frame_period_ns).with_context(|| format!("{}", args.log.display()))?;
     let stamped_at_frames = !period.simulated && commands_at_frame_times(&series);
     let stamp_warning = "the commands' log times are the frames' times, so the estimate counts from each frame's exposure, not \
@@ -207,7 +212,7 @@ fn chart(s: &RobotSeries, e: &DeadTimeEstimate, path: &std::path::Path) -> anyho
     }
     let label = format!("robot {}: commanded (grey, shifted {:.1} ms) vs observed speed (orange), first 10 s", s.robot_id, e.dead_time_ms);
     imgproc::put_text(&mut img, &label, Point::new(40, 20), imgproc::FONT_HERSHEY_SIMPLEX, 0.45, Scalar::all(0.0), 1, LINE_AA, false)?;
-    let ok = opencv::imgcodecs::imwrite(&path.display().to_string(), &img, &opencv::core::Vector::new())
+    let ok = opencv::imgcodecs::imwrite(path.display().to_string().as_str(), &img, &opencv::core::Vector::new())
         .with_context(|| format!("{}: cannot write the chart", path.display()))?;
     if !ok {
         anyhow::bail!("{}: OpenCV could not write the chart", path.display());
@@ -257,29 +262,15 @@ fn base_table(base: Option<&std::path::Path>) -> anyhow::Result<toml::Table> {
     text.parse::<toml::Table>().with_context(|| format!("{}: not TOML", path.display()))
 }
 
-pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
-    use opencv::core::Vec3b;
+/// The pictures, and each in HSV; each must be the size the field is for.
+fn read_pictures(paths: &[std::path::PathBuf], field: Option<&crate::camera::geometry::FieldCalibration>) -> anyhow::Result<(Vec<opencv::core::Mat>, Vec<opencv::core::Mat>)> {
     use opencv::prelude::*;
-    if !(args.warn_share.is_finite() && (0.0..=100.0).contains(&args.warn_share)) {
-        anyhow::bail!("--warn-share must be a percentage from 0 to 100, got {}", args.warn_share);
-    }
-    let inputs: Vec<&std::path::Path> =
-        args.images.iter().map(std::path::PathBuf::as_path).chain(args.mask.as_deref()).chain(args.field.as_deref()).chain(args.base.as_deref()).collect();
-    super::output::Output::check(&args.output, &inputs, args.force)?;
-    if let Some(p) = &args.preview {
-        super::output::Output::check(p, &inputs, args.force)?;
-    }
-    let mut base = base_table(args.base.as_deref())?;
-    let field = match field_of(args.field.as_deref())? {
-        Some(f) => Some(f),
-        None => field_of(args.base.as_deref())?,
-    };
     let mut images = Vec::new();
     let mut hsv_images = Vec::new();
-    for path in &args.images {
+    for path in paths {
         let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
         let bgr = crate::camera::image::decode_image(&bytes).with_context(|| format!("{}: not a picture", path.display()))?;
-        if let Some(f) = &field
+        if let Some(f) = field
             && (bgr.cols() as u32, bgr.rows() as u32) != (f.width_px, f.height_px)
         {
             anyhow::bail!("{}: the picture is {}x{}, the field given is for {}x{} pictures", path.display(), bgr.cols(), bgr.rows(), f.width_px, f.height_px);
@@ -289,6 +280,17 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
         hsv_images.push(hsv);
         images.push(bgr);
     }
+    Ok((images, hsv_images))
+}
+
+/// Samples per class, one group per picture, from the clicks (each
+/// click's outliers dropped, and a click unlike its class's others on its
+/// picture left out, and named) and the label picture; with each click and
+/// whether it was left out.
+#[allow(clippy::type_complexity)]
+fn samples_of(args: &ColoursArgs, hsv_images: &[opencv::core::Mat]) -> anyhow::Result<(BTreeMap<String, Vec<Vec<[u8; 3]>>>, Vec<(String, String, usize, crate::vision::colour::Sample)>, Vec<bool>)> {
+    use opencv::core::Vec3b;
+    use opencv::prelude::*;
     // Samples per class, one group per picture; each click's outliers
     // dropped.
     let mut samples: BTreeMap<String, Vec<Vec<[u8; 3]>>> = BTreeMap::new();
@@ -341,7 +343,7 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
         }
     }
     if let Some(mask_path) = &args.mask {
-        let mask = opencv::imgcodecs::imread(&mask_path.display().to_string(), opencv::imgcodecs::IMREAD_GRAYSCALE)?;
+        let mask = opencv::imgcodecs::imread(mask_path.display().to_string().as_str(), opencv::imgcodecs::IMREAD_GRAYSCALE)?;
         let hsv = &hsv_images[0];
         if mask.empty() || (mask.cols(), mask.rows()) != (hsv.cols(), hsv.rows()) {
             anyhow::bail!("{}: the label picture must be a readable picture the size of {}", mask_path.display(), args.images[0].display());
@@ -356,19 +358,29 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    let mut cal = crate::vision::colour::ColourCalibration::from_samples(&samples)?;
-    // The field of each picture: its pixels, in HSV, inside the field mask
-    // of the given field (or the synthetic camera's framing).
+    Ok((samples, taken, odd))
+}
+
+/// The field of each picture: its pixels, in HSV, inside the field mask
+/// of the given field (or the synthetic camera's framing); and the vision
+/// that masks each picture size.
+#[allow(clippy::type_complexity)]
+fn field_pixels(
+    images: &[opencv::core::Mat],
+    hsv_images: &[opencv::core::Mat],
+    field: Option<&crate::camera::geometry::FieldCalibration>,
+) -> anyhow::Result<(BTreeMap<(u32, u32), crate::vision::Vision>, Vec<Vec<[u8; 3]>>)> {
+    use opencv::prelude::*;
     let mut masks: BTreeMap<(u32, u32), crate::vision::Vision> = BTreeMap::new();
     let mut fields_hsv = Vec::new();
-    for (img, hsv) in images.iter().zip(&hsv_images) {
+    for (img, hsv) in images.iter().zip(hsv_images) {
         let (w, h) = (img.cols() as u32, img.rows() as u32);
-        if !masks.contains_key(&(w, h)) {
+        if let std::collections::btree_map::Entry::Vacant(e) = masks.entry((w, h)) {
             let mut cfg = crate::vision::VisionConfig::default_for(w, h);
-            if let Some(f) = &field {
+            if let Some(f) = field {
                 cfg.field = f.clone();
             }
-            masks.insert((w, h), crate::vision::Vision::new(cfg)?);
+            e.insert(crate::vision::Vision::new(cfg)?);
         }
         let spans = masks[&(w, h)].field_spans();
         let data = hsv.data_bytes()?;
@@ -382,6 +394,29 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
         }
         fields_hsv.push(px);
     }
+    Ok((masks, fields_hsv))
+}
+
+pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
+    use opencv::prelude::*;
+    if !(args.warn_share.is_finite() && (0.0..=100.0).contains(&args.warn_share)) {
+        anyhow::bail!("--warn-share must be a percentage from 0 to 100, got {}", args.warn_share);
+    }
+    let inputs: Vec<&std::path::Path> =
+        args.images.iter().map(std::path::PathBuf::as_path).chain(args.mask.as_deref()).chain(args.field.as_deref()).chain(args.base.as_deref()).collect();
+    super::output::Output::check(&args.output, &inputs, args.force)?;
+    if let Some(p) = &args.preview {
+        super::output::Output::check(p, &inputs, args.force)?;
+    }
+    let mut base = base_table(args.base.as_deref())?;
+    let field = match field_of(args.field.as_deref())? {
+        Some(f) => Some(f),
+        None => field_of(args.base.as_deref())?,
+    };
+    let (images, hsv_images) = read_pictures(&args.images, field.as_ref())?;
+    let (samples, taken, odd) = samples_of(&args, &hsv_images)?;
+    let mut cal = crate::vision::colour::ColourCalibration::from_samples(&samples)?;
+    let (masks, fields_hsv) = field_pixels(&images, &hsv_images, field.as_ref())?;
     let trimmed = cal.keep_off_floor(&samples, &fields_hsv, args.warn_share / 100.0);
     let lut = cal.lut()?;
     base.insert("our_colour".to_owned(), toml::Value::String(args.our_colour.name().to_owned()));
@@ -484,6 +519,53 @@ fn preview(image: &Mat, lut: &crate::vision::colour::Lut) -> anyhow::Result<Mat>
     Ok(out)
 }
 
+/// The field's corners found from the walls of each picture (the median
+/// over the pictures it was found in), the lens fitted with `fit_lens`, and
+/// the pictures it was found in; a picture whose field is not found, or
+/// not judged a field, is skipped and named.
+#[allow(clippy::type_complexity)]
+fn find_corners(
+    pictures: &[(std::path::PathBuf, opencv::core::Mat)],
+    fit_lens: bool,
+    (w, h): (u32, u32),
+) -> anyhow::Result<([[f64; 2]; 4], Option<crate::camera::geometry::Lens>, Vec<usize>)> {
+    let mut used = Vec::new();
+    let mut found = Vec::new();
+    for (i, (path, image)) in pictures.iter().enumerate() {
+        let f = match crate::vision::walls::find_field(image, fit_lens) {
+            Ok(f) => f,
+            Err(e) => {
+                eprintln!("warning: {}: skipped, its walls were not found: {e}", path.display());
+                continue;
+            }
+        };
+        if let Err(why) = f.judge(w, h) {
+            eprintln!("warning: {}: skipped: {why}", path.display());
+            continue;
+        }
+        let fits: Vec<String> =
+            crate::vision::walls::WALLS.iter().zip(f.walls).map(|(name, (n, rms))| format!("{name} {n} points, {rms:.2} px")).collect();
+        say!("{}: walls {}", path.display(), fits.join("; "));
+        if let Some(k1) = f.lens_at_edge {
+            eprintln!(
+                "warning: {}: the lens fit ran to the end of its range (k1 {k1:+.2}), so it is not the walls that bend; no lens taken from this picture",
+                path.display()
+            );
+        } else if fit_lens {
+            say!("{}: lens k1 {:.3}", path.display(), f.lens.map_or(0.0, |l| l.k1));
+        }
+        found.push((f.corners_px, f.lens.map_or(0.0, |l| l.k1), f.lens_at_edge.is_none()));
+        used.push(i);
+    }
+    if found.is_empty() {
+        let names: Vec<String> = pictures.iter().map(|(p, _)| p.display().to_string()).collect();
+        anyhow::bail!("the field was found in none of {}; give --corners TLX,TLY,... instead", names.join(", "));
+    }
+    let k1s: Vec<f64> = found.iter().filter(|f| f.2).map(|f| f.1).collect();
+    let lens = (fit_lens && !k1s.is_empty()).then(|| crate::vision::walls::lens_of(median(k1s), w as i32, h as i32)).filter(|l| l.k1.abs() >= 0.005);
+    Ok((median_corners(&found.iter().map(|f| f.0).collect::<Vec<_>>()), lens, used))
+}
+
 pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
     use crate::camera::geometry::FieldCalibration;
     use opencv::prelude::*;
@@ -525,41 +607,9 @@ pub fn field(args: super::FieldArgs) -> anyhow::Result<ExitCode> {
     let corners = match &args.corners {
         Some(text) => parse_corners(text, w, h)?,
         None => {
-            let mut found = Vec::new();
-            used.clear();
-            for (i, (path, image)) in pictures.iter().enumerate() {
-                let f = match crate::vision::walls::find_field(image, args.fit_lens) {
-                    Ok(f) => f,
-                    Err(e) => {
-                        eprintln!("warning: {}: skipped, its walls were not found: {e}", path.display());
-                        continue;
-                    }
-                };
-                if let Err(why) = f.judge(w, h) {
-                    eprintln!("warning: {}: skipped: {why}", path.display());
-                    continue;
-                }
-                let fits: Vec<String> =
-                    crate::vision::walls::WALLS.iter().zip(f.walls).map(|(name, (n, rms))| format!("{name} {n} points, {rms:.2} px")).collect();
-                say!("{}: walls {}", path.display(), fits.join("; "));
-                if let Some(k1) = f.lens_at_edge {
-                    eprintln!(
-                        "warning: {}: the lens fit ran to the end of its range (k1 {k1:+.2}), so it is not the walls that bend; no lens taken from this picture",
-                        path.display()
-                    );
-                } else if args.fit_lens {
-                    say!("{}: lens k1 {:.3}", path.display(), f.lens.map_or(0.0, |l| l.k1));
-                }
-                found.push((f.corners_px, f.lens.map_or(0.0, |l| l.k1), f.lens_at_edge.is_none()));
-                used.push(i);
-            }
-            if found.is_empty() {
-                let names: Vec<String> = pictures.iter().map(|(p, _)| p.display().to_string()).collect();
-                anyhow::bail!("the field was found in none of {}; give --corners TLX,TLY,... instead", names.join(", "));
-            }
-            let k1s: Vec<f64> = found.iter().filter(|f| f.2).map(|f| f.1).collect();
-            lens = (args.fit_lens && !k1s.is_empty()).then(|| crate::vision::walls::lens_of(median(k1s), w as i32, h as i32)).filter(|l| l.k1.abs() >= 0.005);
-            median_corners(&found.iter().map(|f| f.0).collect::<Vec<_>>())
+            let (corners, found_lens, found_in) = find_corners(&pictures, args.fit_lens, (w, h))?;
+            (lens, used) = (found_lens, found_in);
+            corners
         }
     };
     let field = FieldCalibration {

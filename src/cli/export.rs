@@ -28,6 +28,32 @@ struct Frame {
     truth: Option<SimTruth>,
 }
 
+/// What draws the frames of a log without images: the synthetic camera,
+/// noiseless, with the tops its vision file describes, on MiroSot's field
+/// only. `None` for a log with images.
+fn top_view_painter(origin: &str, meta: &std::collections::BTreeMap<String, String>, run: Option<&RunConfig>, images: bool) -> anyhow::Result<Option<SyntheticCamera>> {
+    let tops = run
+        .and_then(|r| r.vision.calibration.as_ref())
+        .and_then(|f| crate::vision::calibration::VisionCalibration::parse(&f.origin, &f.text).ok())
+        .and_then(|c| c.tops);
+    let (field, _) = crate::stats::files::definitions(origin, meta)?;
+    if !images && field != crate::field::FieldGeometry::MIROSOT {
+        // The synthetic camera paints a MiroSot hall; another league's
+        // field would put robots off its picture without a word.
+        anyhow::bail!(
+            "{origin}: states a {:.0} x {:.0} mm field, and the top view `export video` draws for a log without images \
+             is MiroSot's 2200 x 1800 mm hall; use `mi20 view` or `mi20 report`, which draw the log's field",
+            field.length_mm,
+            field.width_mm
+        );
+    }
+    if images {
+        return Ok(None);
+    }
+    let cfg = CameraConfig { noise_sigma: 0.0, vignetting: 0.0, gradient: 0.0, ..CameraConfig::default() };
+    Ok(Some(SyntheticCamera::with_tops(cfg, tops.unwrap_or_default())?))
+}
+
 pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
     let fourcc = match args.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("mp4") => VideoWriter::fourcc('m', 'p', '4', 'v')?,
@@ -47,30 +73,7 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
     if !images && !has(Topic::SimTruth) && !has(Topic::VisionSnapshot) {
         anyhow::bail!("{origin}: holds neither /camera/image nor /sim/truth nor /vision/snapshot: there is nothing to show");
     }
-    // A log without images is drawn by the synthetic camera, noiseless,
-    // with the tops its vision file describes.
-    let tops = run
-        .as_ref()
-        .and_then(|r| r.vision.calibration.as_ref())
-        .and_then(|f| crate::vision::calibration::VisionCalibration::parse(&f.origin, &f.text).ok())
-        .and_then(|c| c.tops);
-    let (field, _) = crate::stats::files::definitions(&origin, &meta)?;
-    if !images && field != crate::field::FieldGeometry::MIROSOT {
-        // The synthetic camera paints a MiroSot hall; another league's
-        // field would put robots off its picture without a word.
-        anyhow::bail!(
-            "{origin}: states a {:.0} x {:.0} mm field, and the top view `export video` draws for a log without images \
-             is MiroSot's 2200 x 1800 mm hall; use `mi20 view` or `mi20 report`, which draw the log's field",
-            field.length_mm,
-            field.width_mm
-        );
-    }
-    let painter = if images {
-        None
-    } else {
-        let cfg = CameraConfig { noise_sigma: 0.0, vignetting: 0.0, gradient: 0.0, ..CameraConfig::default() };
-        Some(SyntheticCamera::with_tops(cfg, tops.unwrap_or_default())?)
-    };
+    let painter = top_view_painter(&origin, &meta, run.as_ref(), images)?;
     let camera_mapping = run.as_ref().and_then(crate::pipeline::camera_mapping);
     let inputs = [args.log.as_path()];
     let out = super::output::Output::create(&args.output, &inputs, args.force)?;
@@ -88,7 +91,7 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
         };
         let size = (picture.cols(), picture.rows());
         if writer.is_none() {
-            let w = VideoWriter::new(&out.partial().display().to_string(), fourcc, fps, Size::new(size.0, size.1), true)?;
+            let w = VideoWriter::new(out.partial().display().to_string().as_str(), fourcc, fps, Size::new(size.0, size.1), true)?;
             if !w.is_opened()? {
                 anyhow::bail!("{}: OpenCV cannot write this video (no encoder for it in this OpenCV build?)", args.output.display());
             }
@@ -130,7 +133,6 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
     if let Some(f) = pending.take() {
         write(f)?;
     }
-    drop(write);
     let Some((mut w, size, _)) = writer else {
         anyhow::bail!("{origin}: no frame to show");
     };

@@ -63,23 +63,9 @@ pub struct LogSummary {
     pub warnings: Vec<String>,
 }
 
-/// Compute the summary of an open log. Never prints.
-pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
-    // Per channel: messages; for the log: its first and last time.
-    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
-    let (mut start, mut end) = (u64::MAX, 0u64);
-    let report: ScanReport = log.scan(|raw| {
-        let t = raw.match_time_ns();
-        *counts.entry(raw.channel.id).or_insert(0) += 1;
-        start = start.min(t);
-        end = end.max(t);
-        Ok(())
-    })?;
-    if report.messages == 0 {
-        start = 0;
-    }
-    let duration_s = (end.saturating_sub(start)) as f64 * 1e-9;
-    let mut problems = Vec::new();
+/// Whether the log is complete, unfinished, damaged or has a damaged
+/// summary, each problem said in `problems` with the command that mends it.
+fn status_of(log: &LogFile, report: &ScanReport, problems: &mut Vec<String>) -> String {
     let status = match &report.end {
         ScanEnd::Complete => "complete".to_owned(),
         ScanEnd::Unfinished { offset } => {
@@ -105,7 +91,7 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
             "damaged".to_owned()
         }
     };
-    let status = match &report.summary_damage {
+    match &report.summary_damage {
         Some(why) if status == "complete" => {
             problems.push(format!(
                 "the summary (the index after the data) is damaged: {why}; the data is whole and every command reads its {} messages, \
@@ -116,7 +102,27 @@ pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
             "summary damaged".to_owned()
         }
         _ => status,
-    };
+    }
+}
+
+/// Compute the summary of an open log. Never prints.
+pub fn summarize(log: &LogFile) -> Result<LogSummary, crate::log::LogError> {
+    // Per channel: messages; for the log: its first and last time.
+    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
+    let (mut start, mut end) = (u64::MAX, 0u64);
+    let report: ScanReport = log.scan(|raw| {
+        let t = raw.match_time_ns();
+        *counts.entry(raw.channel.id).or_insert(0) += 1;
+        start = start.min(t);
+        end = end.max(t);
+        Ok(())
+    })?;
+    if report.messages == 0 {
+        start = 0;
+    }
+    let duration_s = (end.saturating_sub(start)) as f64 * 1e-9;
+    let mut problems = Vec::new();
+    let status = status_of(log, &report, &mut problems);
     let mut channels = Vec::new();
     for (id, channel) in &report.channels {
         let count = counts.get(id).copied().unwrap_or(0);

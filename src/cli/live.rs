@@ -51,6 +51,39 @@ impl Sink for LiveSink<'_> {
     }
 }
 
+/// One camera frame through the pipeline. A stage that panics ends the
+/// match like any error: the robots are halted and the recording finished.
+fn step_frame(runner: &mut Runner, ctx: &Ctx, image: &opencv::core::Mat, camera: &str, sink: &mut LiveSink) -> anyhow::Result<()> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> anyhow::Result<()> {
+        let data = SyntheticCamera::encode_jpeg(image, 90)?;
+        let (w, h) = (opencv::prelude::MatTraitConst::cols(image) as u32, opencv::prelude::MatTraitConst::rows(image) as u32);
+        let recorded = [
+            Msg::CompressedImage(crate::msg::jpeg_image(ctx.log_time_ns, data)),
+            Msg::CameraFrame(CameraFrame { header: ctx.header(), width_px: w, height_px: h, source: camera.to_owned(), dropped_frames: 0, capture_latency_ns: 0 }),
+        ];
+        runner.step(ctx, &recorded, sink)?;
+        Ok(())
+    }))
+    .unwrap_or_else(|panic| {
+        let what = panic.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| panic.downcast_ref::<String>().cloned());
+        Err(anyhow::anyhow!("a stage panicked: {}", what.unwrap_or_default()))
+    })
+}
+
+/// Finish the log and its viewers, and put the file in place.
+fn finish_recording(mut log: LogSink, out: super::output::Output) -> anyhow::Result<PathBuf> {
+    let rerun = log.rerun.take();
+    let foxglove = log.finish().with_context(|| format!("finishing {}", out.partial().display()))?;
+    let output = out.commit()?;
+    if let Some(rerun) = rerun {
+        rerun.finish()?;
+    }
+    if let Some(f) = foxglove {
+        f.finish()?;
+    }
+    Ok(output)
+}
+
 pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     if let Some(d) = args.duration {
         super::check_range("--duration", d, 0.001, super::MAX_DURATION_S, " s")?;
@@ -130,26 +163,8 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
                 break Err(anyhow::anyhow!("{e}"));
             }
         };
-        let log_time_ns = started.elapsed().as_nanos() as u64;
-        let ctx = Ctx::new(frame, log_time_ns);
-        // A stage that panics ends the match like any error: the robots
-        // are halted and the recording is finished.
-        let step = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> anyhow::Result<()> {
-            let data = SyntheticCamera::encode_jpeg(&image, 90)?;
-            let t = log_time_ns;
-            let (w, h) = (opencv::prelude::MatTraitConst::cols(&image) as u32, opencv::prelude::MatTraitConst::rows(&image) as u32);
-            let recorded = [
-                Msg::CompressedImage(crate::msg::jpeg_image(t, data)),
-                Msg::CameraFrame(CameraFrame { header: ctx.header(), width_px: w, height_px: h, source: args.camera.clone(), dropped_frames: 0, capture_latency_ns: 0 }),
-            ];
-            runner.step(&ctx, &recorded, &mut sink)?;
-            Ok(())
-        }))
-        .unwrap_or_else(|panic| {
-            let what = panic.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| panic.downcast_ref::<String>().cloned());
-            Err(anyhow::anyhow!("a stage panicked: {}", what.unwrap_or_default()))
-        });
-        if let Err(e) = step {
+        let ctx = Ctx::new(frame, started.elapsed().as_nanos() as u64);
+        if let Err(e) = step_frame(&mut runner, &ctx, &image, &args.camera, &mut sink) {
             break Err(e.context(format!("frame {frame}")));
         }
         if let Some(e) = link.take_error() {
@@ -163,18 +178,10 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     };
     // Whatever happened: stop the robots, then keep what was recorded.
     let (sent, errors) = (link.stats().packets_sent.load(Ordering::Relaxed), link.stats().write_errors.load(Ordering::Relaxed));
-    let LiveSink { mut log, .. } = sink;
+    let LiveSink { log, .. } = sink;
     link.shutdown();
     let messages = log.writer.messages_written();
-    let rerun = log.rerun.take();
-    let foxglove = log.finish().with_context(|| format!("finishing {}", out.partial().display()))?;
-    let output = out.commit()?;
-    if let Some(rerun) = rerun {
-        rerun.finish()?;
-    }
-    if let Some(f) = foxglove {
-        f.finish()?;
-    }
+    let output = finish_recording(log, out)?;
     say!("robots halted; {frame} frames, {sent} radio packets ({errors} write errors), {messages} messages recorded to {}", output.display());
     match outcome {
         Ok(why) => {

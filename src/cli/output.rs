@@ -222,7 +222,7 @@ pub fn write_file(path: &Path, inputs: &[&Path], force: ForceArg, write: impl Fn
 /// names it in errors ("the preview"). The extension chooses the format.
 pub fn write_picture(path: &Path, inputs: &[&Path], force: ForceArg, picture: &opencv::core::Mat, what: &str) -> anyhow::Result<()> {
     write_file(path, inputs, force, |partial| {
-        let ok = opencv::imgcodecs::imwrite(&partial.display().to_string(), picture, &opencv::core::Vector::new())
+        let ok = opencv::imgcodecs::imwrite(partial.display().to_string().as_str(), picture, &opencv::core::Vector::new())
             .map_err(|e| anyhow::anyhow!("{}: cannot write {what}: {e}", path.display()))?;
         if !ok {
             anyhow::bail!("{}: OpenCV could not write {what} as {:?}; name a .png or .jpg file", path.display(), path.extension().unwrap_or_default());

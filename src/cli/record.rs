@@ -21,6 +21,28 @@ use crate::sim::physics::PhysicsConfig;
 /// The longest simulated recording, s: an hour, some 4.5 GB with images.
 pub const MAX_RECORD_S: f64 = 3600.0;
 
+/// A flag that SIGINT, SIGTERM and SIGHUP raise; a second signal exits at
+/// once (130).
+fn stop_on_ending_signals() -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in super::ENDING_SIGNALS {
+        signal_hook::flag::register_conditional_shutdown(signal, 130, stop.clone()).context("installing the signal handler")?;
+        signal_hook::flag::register(signal, stop.clone()).context("installing the signal handler")?;
+    }
+    Ok(stop)
+}
+
+/// A bar of the frames played, on a terminal only.
+fn progress_bar(frames: u64) -> Option<indicatif::ProgressBar> {
+    std::io::stderr().is_terminal().then(|| {
+        let bar = indicatif::ProgressBar::new(frames);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    })
+}
+
 pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= MAX_RECORD_S) {
         anyhow::bail!("--duration must be a positive number of seconds, at most {MAX_RECORD_S} (an hour), got {}", args.duration);
@@ -40,12 +62,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     // SIGINT, SIGTERM and SIGHUP end the match after the current frame; the file is
     // then finished as usual. A second signal exits at once. Installed before
     // the file exists, so a signal sent once the file is there finds it.
-    let stop = Arc::new(AtomicBool::new(false));
-    for signal in super::ENDING_SIGNALS {
-        signal_hook::flag::register_conditional_shutdown(signal, 130, stop.clone())
-            .context("installing the signal handler")?;
-        signal_hook::flag::register(signal, stop.clone()).context("installing the signal handler")?;
-    }
+    let stop = stop_on_ending_signals()?;
     // The strategy and estimator files are the inputs an output must not be.
     let inputs: Vec<&std::path::Path> =
         [&args.home, &args.away].into_iter().map(std::path::Path::new).chain(args.estimator_config.as_deref()).collect();
@@ -63,16 +80,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         foxglove: args.foxglove,
         command: "mi20 record",
     })?;
-    let progress = if std::io::stderr().is_terminal() {
-        let bar = indicatif::ProgressBar::new(frames);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        Some(bar)
-    } else {
-        None
-    };
+    let progress = progress_bar(frames);
     #[allow(clippy::disallowed_methods)] // --realtime paces against the wall clock, at the edge only
     let started = std::time::Instant::now();
     let mut interrupted = false;

@@ -50,6 +50,44 @@ impl Sink for PassThrough {
     }
 }
 
+/// The output's metadata. It keeps the original's, so its channels are
+/// still described, and records what the replay ran and what it changed.
+fn output_meta(
+    args: &ReplayArgs,
+    origin: &str,
+    meta: &std::collections::BTreeMap<String, String>,
+    (run, recorded): (&RunConfig, &RunConfig),
+    overrides: &[Override],
+    defaults: Option<&str>,
+    match_start_utc_ns: Option<u64>,
+) -> anyhow::Result<RecordingMeta> {
+    let mut out_meta = RecordingMeta { entries: meta.clone() }
+        .with("mode", "replay")
+        .with("open_loop", "true")
+        .with("replay_of", origin)
+        .with("replay_from", args.from.slot().name())
+        .with("replay_prefix", REPLAY_PREFIX)
+        .with("replay_pipeline", serde_json::to_string(&crate::pipeline::implementations(run))?)
+        .with("replay_run_config", run.to_json())
+        .with("replay_overrides", serde_json::to_string(&overrides.iter().map(|o| &o.what).collect::<Vec<_>>())?);
+    if let Some(defaults) = defaults {
+        out_meta = out_meta.with("replay_defaults", defaults);
+    }
+    if !meta.contains_key(METADATA_KEY) {
+        // A log of the previous layout, or another program's: its run
+        // configuration as read now (for another program's, the defaults).
+        out_meta = out_meta.with(METADATA_KEY, recorded.to_json());
+    }
+    out_meta.entries.remove("recorded_at_utc");
+    // The output's times count from the input's match start, so its own
+    // messages and the foreign ones copied as they were line up (a log
+    // another program wrote in UTC states no start of its own).
+    if let Some(start) = match_start_utc_ns {
+        out_meta = out_meta.with(crate::log::MATCH_START_KEY, start.to_string());
+    }
+    Ok(out_meta)
+}
+
 pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let origin = args.log.display().to_string();
     let log = LogFile::open(&args.log)?;
@@ -109,35 +147,10 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let Some(output) = args.output else {
+    let Some(output) = args.output.clone() else {
         anyhow::bail!("replay needs -o OUT.mcap");
     };
-    // The output keeps the original's metadata, so its channels are still
-    // described, and records what the replay ran and what it changed.
-    let mut out_meta = RecordingMeta { entries: meta.clone() }
-        .with("mode", "replay")
-        .with("open_loop", "true")
-        .with("replay_of", origin.clone())
-        .with("replay_from", args.from.slot().name())
-        .with("replay_prefix", REPLAY_PREFIX)
-        .with("replay_pipeline", serde_json::to_string(&crate::pipeline::implementations(&run))?)
-        .with("replay_run_config", run.to_json())
-        .with("replay_overrides", serde_json::to_string(&overrides.iter().map(|o| &o.what).collect::<Vec<_>>())?);
-    if let Some(defaults) = &defaults {
-        out_meta = out_meta.with("replay_defaults", defaults.clone());
-    }
-    if !meta.contains_key(METADATA_KEY) {
-        // A log of the previous layout, or another program's: its run
-        // configuration as read now (for another program's, the defaults).
-        out_meta = out_meta.with(METADATA_KEY, recorded.to_json());
-    }
-    out_meta.entries.remove("recorded_at_utc");
-    // The output's times count from the input's match start, so its own
-    // messages and the foreign ones copied as they were line up (a log
-    // another program wrote in UTC states no start of its own).
-    if let Some(start) = report.match_start_utc_ns {
-        out_meta = out_meta.with(crate::log::MATCH_START_KEY, start.to_string());
-    }
+    let out_meta = output_meta(&args, &origin, &meta, (&run, &recorded), &overrides, defaults.as_deref(), report.match_start_utc_ns)?;
     let inputs: Vec<&std::path::Path> = [args.log.as_path()]
         .into_iter()
         .chain(args.strategy.as_deref().map(std::path::Path::new))

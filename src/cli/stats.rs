@@ -132,6 +132,36 @@ fn side_by_side(table: &DataFrame) -> PolarsResult<String> {
     Ok(out)
 }
 
+/// The vision health lines of `stats`' text output.
+fn print_vision(out: &mut dyn std::io::Write, v: &crate::stats::VisionHealth) -> anyhow::Result<()> {
+    let rates: Vec<String> = v.detection_rate_by_robot.iter().map(|(id, r)| format!("{id}: {:.0} %", r * 100.0)).collect();
+    writeln!(out, "  vision      robots {}; ball {:.0} %", rates.join(", "), v.ball_detection_rate * 100.0)?;
+    if let (Some(e), Some(share), Some(r)) = (v.expected_opponents, v.expected_opponents_share, v.rejected_blobs) {
+        writeln!(
+            out,
+            "  health      opponents {:.2} a frame, {e} expected in {:.0} % of frames; blobs dropped: {} too small, {} too large, {} of unused classes",
+            v.mean_opponents,
+            share * 100.0,
+            r.too_small,
+            r.too_large,
+            r.unused_class
+        )?;
+    }
+    if let Some(a) = &v.against_truth {
+        writeln!(
+            out,
+            "  vs truth    right id {:.1} % of {} robot frames ({} misplaced); ball {:.1} % of {} frames (within {} mm)",
+            a.identified_share * 100.0,
+            a.robot_frames,
+            a.misplaced,
+            a.ball_found_share * 100.0,
+            a.ball_frames,
+            crate::stats::TRUTH_MATCH_MM
+        )?;
+    }
+    Ok(())
+}
+
 /// The human summary of one log (also what `mi20 record` prints).
 pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> anyhow::Result<()> {
     let (h, a) = (s.teams.get("home").cloned().unwrap_or_default(), s.teams.get("away").cloned().unwrap_or_default());
@@ -204,31 +234,7 @@ pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> an
         )?;
     }
     if let Some(v) = &s.vision {
-        let rates: Vec<String> = v.detection_rate_by_robot.iter().map(|(id, r)| format!("{id}: {:.0} %", r * 100.0)).collect();
-        writeln!(out, "  vision      robots {}; ball {:.0} %", rates.join(", "), v.ball_detection_rate * 100.0)?;
-        if let (Some(e), Some(share), Some(r)) = (v.expected_opponents, v.expected_opponents_share, v.rejected_blobs) {
-            writeln!(
-                out,
-                "  health      opponents {:.2} a frame, {e} expected in {:.0} % of frames; blobs dropped: {} too small, {} too large, {} of unused classes",
-                v.mean_opponents,
-                share * 100.0,
-                r.too_small,
-                r.too_large,
-                r.unused_class
-            )?;
-        }
-        if let Some(a) = &v.against_truth {
-            writeln!(
-                out,
-                "  vs truth    right id {:.1} % of {} robot frames ({} misplaced); ball {:.1} % of {} frames (within {} mm)",
-                a.identified_share * 100.0,
-                a.robot_frames,
-                a.misplaced,
-                a.ball_found_share * 100.0,
-                a.ball_frames,
-                crate::stats::TRUTH_MATCH_MM
-            )?;
-        }
+        print_vision(out, v)?;
     }
     let th = &s.thresholds;
     writeln!(

@@ -636,6 +636,33 @@ impl<'f> Walker<'f> {
         }
     }
 
+    /// How the walk ends at the footer at `pos` (the record after it at
+    /// `next`): complete, or short of what the summary promised; a summary
+    /// whose CRC fails is noted, and its count not trusted.
+    fn end_at_footer(&mut self, buf: &[u8], pos: usize, next: usize, footer: &mcap::records::Footer) -> ScanEnd {
+        self.summary_damage = summary_crc_error(buf, pos, footer);
+        if self.summary_damage.is_some() {
+            // Its message count is not to be trusted either.
+            self.promised = None;
+        }
+        if buf[next..] != *mcap::MAGIC {
+            ScanEnd::Truncated { offset: next as u64, reason: "the footer is not followed by the closing magic bytes".to_owned() }
+        } else if let Some(promised) = self.promised.filter(|&p| p != self.seen.messages) {
+            let unknown = if self.unknown.is_empty() {
+                String::new()
+            } else {
+                let at: Vec<String> = self.unknown.iter().map(|(at, op)| format!("0x{op:02x} at byte {at}")).collect();
+                format!(" (records of kinds the format does not define: {})", at.join(", "))
+            };
+            ScanEnd::Truncated {
+                offset: next as u64,
+                reason: format!("the summary promises {promised} messages but {} were read{unknown}", self.seen.messages),
+            }
+        } else {
+            ScanEnd::Complete
+        }
+    }
+
     /// Read one top-level record (a chunk with all its records). `false`
     /// once the walk has ended; then [`Walker::report`] says how.
     fn step(&mut self, on_message: &mut impl FnMut(RawMessage<'_>) -> Result<(), LogError>) -> Result<bool, LogError> {
@@ -678,27 +705,7 @@ impl<'f> Walker<'f> {
         }
         match record {
             Record::Footer(footer) => {
-                self.summary_damage = summary_crc_error(buf, pos, &footer);
-                if self.summary_damage.is_some() {
-                    // Its message count is not to be trusted either.
-                    self.promised = None;
-                }
-                self.end = Some(if buf[next..] != *mcap::MAGIC {
-                    ScanEnd::Truncated { offset: next as u64, reason: "the footer is not followed by the closing magic bytes".to_owned() }
-                } else if let Some(promised) = self.promised.filter(|&p| p != self.seen.messages) {
-                    let unknown = if self.unknown.is_empty() {
-                        String::new()
-                    } else {
-                        let at: Vec<String> = self.unknown.iter().map(|(at, op)| format!("0x{op:02x} at byte {at}")).collect();
-                        format!(" (records of kinds the format does not define: {})", at.join(", "))
-                    };
-                    ScanEnd::Truncated {
-                        offset: next as u64,
-                        reason: format!("the summary promises {promised} messages but {} were read{unknown}", self.seen.messages),
-                    }
-                } else {
-                    ScanEnd::Complete
-                });
+                self.end = Some(self.end_at_footer(buf, pos, next, &footer));
                 return Ok(false);
             }
             Record::DataEnd(_) => self.in_summary = true,

@@ -83,6 +83,42 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> 
     rewrite(&LogFile::open(input)?, output, "recover", |_| true, |_| Take::AsIs, None)
 }
 
+/// The output's channels and schemas, each added at the first message
+/// that needs it.
+#[derive(Default)]
+struct ChannelMap {
+    /// Input channel id to output channel id.
+    channels: BTreeMap<u16, u16>,
+    schemas: BTreeMap<(String, String), u16>,
+    /// The output's topics, in the order they were added.
+    topics: Vec<String>,
+}
+
+impl ChannelMap {
+    fn out_id<W: std::io::Write + std::io::Seek>(&mut self, writer: &mut mcap::Writer<W>, c: &ChannelInfo) -> Result<u16, mcap::McapError> {
+        if let Some(id) = self.channels.get(&c.id) {
+            return Ok(*id);
+        }
+        let schema_id = if c.schema_name.is_empty() {
+            0
+        } else {
+            let key = (c.schema_name.clone(), c.schema_encoding.clone());
+            match self.schemas.get(&key) {
+                Some(id) => *id,
+                None => {
+                    let id = writer.add_schema(&c.schema_name, &c.schema_encoding, &c.schema_data)?;
+                    self.schemas.insert(key, id);
+                    id
+                }
+            }
+        };
+        let id = writer.add_channel(schema_id, &c.topic, &c.message_encoding, &BTreeMap::new())?;
+        self.channels.insert(c.id, id);
+        self.topics.push(c.topic.clone());
+        Ok(id)
+    }
+}
+
 /// Copy `log` to `output` as a finished, indexed file with the input's
 /// schemas and metadata, and `note` as one more metadata record after them
 /// (what `tool` did): the channels `channel` accepts, every one of them even
@@ -113,10 +149,7 @@ pub fn rewrite(
     for (name, entries) in &leading {
         writer.write_metadata(&Metadata { name: name.clone(), metadata: entries.clone() }).map_err(out_err)?;
     }
-    // input channel id -> output channel id
-    let mut channel_map: BTreeMap<u16, u16> = BTreeMap::new();
-    let mut topics = Vec::new();
-    let mut schema_map: BTreeMap<(String, String), u16> = BTreeMap::new();
+    let mut channels = ChannelMap::default();
     let mut first = None;
     let mut last = None;
     let (mut written, mut left_out) = (0, 0);
@@ -125,33 +158,7 @@ pub fn rewrite(
             left_out += 1;
             return Ok(());
         }
-        let out_id = match channel_map.get(&raw.channel.id) {
-            Some(id) => *id,
-            None => {
-                let c = raw.channel;
-                let schema_id = if c.schema_name.is_empty() {
-                    0
-                } else {
-                    let key = (c.schema_name.clone(), c.schema_encoding.clone());
-                    match schema_map.get(&key) {
-                        Some(id) => *id,
-                        None => {
-                            let id = writer
-                                .add_schema(&c.schema_name, &c.schema_encoding, &c.schema_data)
-                                .map_err(out_err)?;
-                            schema_map.insert(key, id);
-                            id
-                        }
-                    }
-                };
-                let id = writer
-                    .add_channel(schema_id, &c.topic, &c.message_encoding, &BTreeMap::new())
-                    .map_err(out_err)?;
-                channel_map.insert(c.id, id);
-                topics.push(c.topic.clone());
-                id
-            }
-        };
+        let out_id = channels.out_id(&mut writer, raw.channel).map_err(out_err)?;
         let log_time = match message(&raw) {
             Take::Leave => {
                 left_out += 1;
@@ -199,7 +206,7 @@ pub fn rewrite(
         output: output.to_owned(),
         messages_recovered: written,
         messages_left_out: left_out,
-        topics,
+        topics: channels.topics,
         first_log_time_ns: first,
         last_log_time_ns: last,
         bytes_read: report.file_len - bytes_lost,

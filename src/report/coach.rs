@@ -170,14 +170,15 @@ fn stuck_time_s(page: &MatchPage) -> BTreeMap<i64, (u32, f64, u32)> {
     out
 }
 
-/// Per robot: distance run, shots, time stuck.
+/// Per robot: distance run, shots, touches, time stuck.
 pub(super) fn robot_table(page: &MatchPage) -> String {
     let stuck = stuck_time_s(page);
-    let mut out = String::from("<table><tr><th>robot</th><th>distance run</th><th>shots (on goal)</th><th>stuck</th></tr>");
+    let mut out = String::from("<table><tr><th>robot</th><th>distance run</th><th>shots (on goal)</th><th>touches</th><th>stuck</th></tr>");
     let ours_first = page.positions.iter().filter(|((t, _), _)| t == "home").chain(page.positions.iter().filter(|((t, _), _)| t != "home"));
     for ((team, id), points) in ours_first {
         let mine: Vec<&ShotMark> = page.shots.iter().filter(|s| s.team == *team && s.robot_id == Some(*id)).collect();
         let on_goal = mine.iter().filter(|s| s.on_goal).count();
+        let touches = u32::try_from(*id).ok().and_then(|id| page.stats.teams.get(team).and_then(|t| t.touches_by_robot.get(&id))).copied().unwrap_or(0);
         let stuck = match (team.as_str(), stuck.get(id)) {
             ("home", Some((n, s, _))) => format!("{n} times, {s:.1} s"),
             ("home", None) => "never".to_owned(),
@@ -185,7 +186,7 @@ pub(super) fn robot_table(page: &MatchPage) -> String {
         };
         let _ = write!(
             out,
-            "<tr><td>{} {id}</td><td>{:.1} m</td><td>{} ({on_goal})</td><td>{stuck}</td></tr>",
+            "<tr><td>{} {id}</td><td>{:.1} m</td><td>{} ({on_goal})</td><td>{touches}</td><td>{stuck}</td></tr>",
             esc(team),
             distance_mm(points) / 1000.0,
             mine.len()

@@ -39,7 +39,7 @@ impl Stage for Sum {
     fn step(&mut self, ctx: &Ctx, (Current(t), Latest(e)): Self::Input) -> Result<Option<Snapshot>, StageError> {
         assert!(e.is_none());
         self.0 += t.dead_time_s;
-        Ok((ctx.frame % 2 == 0).then(|| Snapshot { header: ctx.header(), our_colour: self.0 as i32, ..Default::default() }))
+        Ok(ctx.frame.is_multiple_of(2).then(|| Snapshot { header: ctx.header(), our_colour: self.0 as i32, ..Default::default() }))
     }
     fn reset(&mut self) {
         self.0 = 0.0;

@@ -526,7 +526,7 @@ impl SyntheticCamera {
     /// grain), the field's black inside them, and orange things on the wood.
     fn draw_surround(&self, img: &mut Mat, floor: Option<&Mat>) -> Result<(), CameraError> {
         let (w, h) = (self.cfg.width_px as usize, self.cfg.height_px as usize);
-        let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ 0x5EED_0F_0A4E);
+        let mut rng = ChaCha8Rng::seed_from_u64(self.cfg.seed ^ 0x005E_ED0F_0A4E);
         let plank_px = 14.0 * f64::from(self.cfg.width_px) / 640.0;
         {
             let data = img.data_bytes_mut()?;

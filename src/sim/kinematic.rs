@@ -179,7 +179,7 @@ impl KinematicWorld {
             return if aligned { (bx + dx / d * 100.0, by + dy / d * 100.0) } else { behind };
         }
         // Support players hold a spot that follows the ball.
-        let lane = if body.robot_id % 2 == 0 { 1.0 } else { -1.0 };
+        let lane = if body.robot_id.is_multiple_of(2) { 1.0 } else { -1.0 };
         let depth = if body.robot_id <= 2 { -500.0 } else { -150.0 };
         ((bx * 0.5 + attack * depth).clamp(-900.0, 900.0), lane * 350.0 + by * 0.3)
     }

@@ -85,9 +85,9 @@ fn event_robot(m: &Msg) -> Option<u32> {
     }
 }
 
-/// Compare run `a` with run `b` (each: unprefixed channels of one run).
-pub fn diff(a: &[&LoggedMsg], b: &[&LoggedMsg]) -> Diff {
-    let mut out = Diff::default();
+/// Every compared channel, time by time: how many times each run had
+/// messages at, how many of them differ, and the first divergence.
+fn compare_channels(a: &[&LoggedMsg], b: &[&LoggedMsg], out: &mut Diff) {
     for topic in COMPARED {
         let (ma, mb) = (all_by_time(a, topic), all_by_time(b, topic));
         if ma.is_empty() && mb.is_empty() {
@@ -120,6 +120,12 @@ pub fn diff(a: &[&LoggedMsg], b: &[&LoggedMsg]) -> Diff {
         }
         out.channels.insert(topic.name().to_owned(), (compared, differed));
     }
+}
+
+/// Compare run `a` with run `b` (each: unprefixed channels of one run).
+pub fn diff(a: &[&LoggedMsg], b: &[&LoggedMsg]) -> Diff {
+    let mut out = Diff::default();
+    compare_channels(a, b, &mut out);
     // Plans and targets per robot.
     let (da, db) = (by_time(a, Topic::StrategyDecisions), by_time(b, Topic::StrategyDecisions));
     let (aa, ab) = (by_time(a, Topic::StrategyActions), by_time(b, Topic::StrategyActions));

@@ -5,6 +5,8 @@
 //! detector fed one scene at a time, so a log of any length is measured in
 //! constant memory. Pure: scenes in, events out.
 
+use std::collections::BTreeMap;
+
 use super::Thresholds;
 use crate::field::FieldGeometry;
 use crate::geom::{segment_distance, V2};
@@ -316,11 +318,14 @@ pub(crate) struct LastTouch {
     before_last: Option<Touch>,
     /// The ball in the two scenes before this one, oldest first.
     balls: [Option<(u64, f64, f64)>; 2],
+    /// Touches by (team, robot id): spells at the ball, each counted once
+    /// however many frames it lasts.
+    pub touches: BTreeMap<(i32, Option<u32>), u32>,
 }
 
 impl LastTouch {
     pub fn new(field: FieldGeometry, th: Thresholds) -> LastTouch {
-        LastTouch { field, contact_mm: th.contact_mm, last: None, before_last: None, balls: [None, None] }
+        LastTouch { field, contact_mm: th.contact_mm, last: None, before_last: None, balls: [None, None], touches: BTreeMap::new() }
     }
 
     /// Whether the ball's course from `a` to `b` runs into home's goal
@@ -346,6 +351,10 @@ impl LastTouch {
             _ => seen[0].zip(seen[1]).and_then(|(a, b)| self.on_target(a, b)),
         };
         let touch = Touch { t_ns: s.t_ns, team, robot_id, on_target_before };
+        let same_spell = self.last.is_some_and(|l| l.team == team && l.robot_id == robot_id && Some(l.t_ns) == previous);
+        if !same_spell && self.last.is_none_or(|l| l.t_ns != s.t_ns) {
+            *self.touches.entry((team as i32, robot_id)).or_default() += 1;
+        }
         if self.last.is_some_and(|l| l.t_ns == s.t_ns) {
             self.last = Some(touch);
         } else {
@@ -561,5 +570,22 @@ mod tests {
         // A stoppage forgets the touches.
         touch.stoppage();
         assert_eq!(touch.before(u64::MAX), None);
+    }
+
+    #[test]
+    fn a_spell_at_the_ball_is_one_touch_however_many_frames_it_lasts() {
+        let th = Thresholds::default();
+        let mut touch = LastTouch::new(FieldGeometry::MIROSOT, th);
+        let at = |t: u64, robots| scene(t, (0.0, 0.0), robots);
+        // Home 3 for three frames, then away 1, then nobody, then home 3 again.
+        for t in 0..3 {
+            touch.push(&at(t, vec![(Team::Home, Some(3), 30.0, 0.0)]));
+        }
+        touch.push(&at(3, vec![(Team::Away, Some(1), -30.0, 0.0)]));
+        touch.push(&at(4, vec![(Team::Away, Some(1), -300.0, 0.0)]));
+        touch.push(&at(5, vec![(Team::Home, Some(3), 30.0, 0.0)]));
+        let home = Team::Home as i32;
+        assert_eq!(touch.touches.get(&(home, Some(3))), Some(&2), "{:?}", touch.touches);
+        assert_eq!(touch.touches.get(&(Team::Away as i32, Some(1))), Some(&1));
     }
 }

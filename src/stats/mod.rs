@@ -72,6 +72,10 @@ pub struct TeamStats {
     pub possession: f64,
     /// Shots by robot id (our robots only have ids from vision).
     pub shots_by_robot: BTreeMap<u32, u32>,
+    /// Touches by robot id: spells at the ball by the touch rule (the
+    /// nearest robot of a known team within `contact_mm`), each counted
+    /// once however many frames it lasts.
+    pub touches_by_robot: BTreeMap<u32, u32>,
     /// The measures of the thesis's Table 14 (see [`thesis`]).
     pub thesis: thesis::ThesisMeasures,
 }

@@ -11,6 +11,7 @@
 
 use polars::prelude::*;
 
+use super::tally::MatchEvents;
 use super::{MatchStats, MatchTally, Thresholds};
 use crate::field::FieldGeometry;
 use crate::log::LoggedMsg;
@@ -191,87 +192,76 @@ impl Tables {
                     if formation_at.last().is_none_or(|(_, f)| *f != d.formation) {
                         formation_at.push((m.log_time_ns, d.formation.clone()));
                     }
-                    for p in &d.players {
-                        self.decisions.push(DecisionRow {
-                            log: name.to_owned(),
-                            t_s,
-                            robot_id: i64::from(p.robot_id),
-                            role: p.role.clone(),
-                            state: p.next_state.clone(),
-                            plan: p.plan.as_ref().and_then(|pl| PlanType::try_from(pl.r#type).ok()).map_or("?", crate::msg::plan_name).to_owned(),
-                            formation: d.formation.clone(),
-                        });
+                    self.push_decisions(name, t_s, d);
+                }
+                Msg::WorldData(w) => {
+                    if let Some(rows) = self.frames.as_mut() {
+                        frame_rows = (rows.len(), Some(w.header.map_or(0, |h| h.frame)));
+                        push_frame_rows(rows, name, t_s, w);
                     }
                 }
-                Msg::WorldData(w) if self.frames.is_some() => {
-                    let Some(rows) = self.frames.as_mut() else { continue };
-                    let frame = w.header.map_or(0, |h| h.frame);
-                    frame_rows = (rows.len(), Some(frame));
-                    let ball = w.ball.as_ref();
-                    let ball_at = ball.and_then(|b| b.observed);
-                    let ball_v = ball.and_then(|b| b.velocity);
-                    for r in w.robots.iter().chain(&w.opponents) {
-                        let team = crate::msg::v1::Team::try_from(r.team).unwrap_or(crate::msg::v1::Team::Unspecified);
-                        rows.push(FrameRow {
-                            log: name.to_owned(),
-                            frame,
-                            t_s,
-                            team: team.name(),
-                            robot_id: i64::from(r.robot_id),
-                            status: crate::msg::v1::TrackStatus::try_from(r.status).map_or("?", |s| s.as_str_name().trim_start_matches("TRACK_STATUS_")),
-                            x_mm: r.observed.map(|p| p.x_mm),
-                            y_mm: r.observed.map(|p| p.y_mm),
-                            theta_rad: r.observed.map(|p| p.theta_rad),
-                            vx_mm_s: r.velocity.map(|v| v.vx_mm_s),
-                            vy_mm_s: r.velocity.map(|v| v.vy_mm_s),
-                            angular_velocity_rad_s: r.angular_velocity_rad_s,
-                            cmd_left_mm_s: None,
-                            cmd_right_mm_s: None,
-                            cmd_speed_mm_s: None,
-                            cmd_angular_velocity_rad_s: None,
-                            ball_x_mm: ball_at.map(|b| b.x_mm),
-                            ball_y_mm: ball_at.map(|b| b.y_mm),
-                            ball_vx_mm_s: ball_v.map(|v| v.vx_mm_s),
-                            ball_vy_mm_s: ball_v.map(|v| v.vy_mm_s),
-                        });
+                Msg::Velocities(v) => {
+                    if let Some(rows) = self.frames.as_mut()
+                        && frame_rows.1 == v.header.map(|h| h.frame)
+                    {
+                        attach_commands(&mut rows[frame_rows.0..], v);
                     }
                 }
-                Msg::Velocities(v) if self.frames.is_some() => {
-                    let Some(rows) = self.frames.as_mut() else { continue };
-                    if frame_rows.1 != v.header.map(|h| h.frame) {
-                        continue;
-                    }
-                    for c in &v.commands {
-                        let ours = rows[frame_rows.0..].iter_mut().find(|r| r.team == "home" && r.robot_id == i64::from(c.robot_id));
-                        if let Some(r) = ours {
-                            r.cmd_left_mm_s = Some(c.left_mm_s);
-                            r.cmd_right_mm_s = Some(c.right_mm_s);
-                            r.cmd_speed_mm_s = Some(c.speed_mm_s);
-                            r.cmd_angular_velocity_rad_s = Some(c.angular_velocity_rad_s);
-                        }
-                    }
-                }
-                Msg::MotionEvent(e) => {
-                    let p = e.position.unwrap_or_default();
-                    self.stuck.push(StuckRow {
-                        log: name.to_owned(),
-                        t_s,
-                        robot_id: i64::from(e.robot_id),
-                        kind: MotionEventKind::try_from(e.kind).map_or("?", |k| k.as_str_name().trim_start_matches("MOTION_EVENT_KIND_")).to_owned(),
-                        outcome: RecoveryOutcome::try_from(e.outcome)
-                            .map_or("?", |o| o.as_str_name().trim_start_matches("RECOVERY_OUTCOME_"))
-                            .to_owned(),
-                        x_mm: p.x_mm,
-                        y_mm: p.y_mm,
-                    });
-                }
+                Msg::MotionEvent(e) => self.push_stuck(name, t_s, e),
                 _ => {}
             }
         }
         let (stats, events) = tally.finish();
-        let first = first.unwrap_or(0);
+        self.push_events(name, first.unwrap_or(0), &formation_at, &formation, &stats, &events);
+        let goals = |team: &str| stats.teams.get(team).map_or(0, |t| t.goals);
+        self.matches.push(MatchRow {
+            log: name.to_owned(),
+            info: info.clone(),
+            home_goals: goals("home"),
+            away_goals: goals("away"),
+            duration_s: stats.duration_s,
+            source: stats.source.clone(),
+            strategy,
+            formation,
+        });
+        Ok(stats)
+    }
+
+    /// One decisions message's rows.
+    fn push_decisions(&mut self, name: &str, t_s: f64, d: &crate::msg::v1::StrategyDecisions) {
+        for p in &d.players {
+            self.decisions.push(DecisionRow {
+                log: name.to_owned(),
+                t_s,
+                robot_id: i64::from(p.robot_id),
+                role: p.role.clone(),
+                state: p.next_state.clone(),
+                plan: p.plan.as_ref().and_then(|pl| PlanType::try_from(pl.r#type).ok()).map_or("?", crate::msg::plan_name).to_owned(),
+                formation: d.formation.clone(),
+            });
+        }
+    }
+
+    /// One motion event's row.
+    fn push_stuck(&mut self, name: &str, t_s: f64, e: &crate::msg::v1::MotionEvent) {
+        let p = e.position.unwrap_or_default();
+        self.stuck.push(StuckRow {
+            log: name.to_owned(),
+            t_s,
+            robot_id: i64::from(e.robot_id),
+            kind: MotionEventKind::try_from(e.kind).map_or("?", |k| k.as_str_name().trim_start_matches("MOTION_EVENT_KIND_")).to_owned(),
+            outcome: RecoveryOutcome::try_from(e.outcome).map_or("?", |o| o.as_str_name().trim_start_matches("RECOVERY_OUTCOME_")).to_owned(),
+            x_mm: p.x_mm,
+            y_mm: p.y_mm,
+        });
+    }
+
+    /// The rows of the events the statistics found: shots, goals and
+    /// possession changes, timed from the log's first message at `first`
+    /// and named by the formation that was playing.
+    fn push_events(&mut self, name: &str, first: u64, formation_at: &[(u64, String)], formation: &str, stats: &MatchStats, events: &MatchEvents) {
         let since = |t: u64| t.saturating_sub(first) as f64 * 1e-9;
-        let formation_of = |t: u64| formation_at.iter().rev().find(|(s, _)| *s <= t).map_or(formation.clone(), |(_, f)| f.clone());
+        let formation_of = |t: u64| formation_at.iter().rev().find(|(s, _)| *s <= t).map_or(formation.to_owned(), |(_, f)| f.clone());
         for (source, shot) in &events.shots {
             self.shots.push(ShotRow {
                 log: name.to_owned(),
@@ -301,18 +291,6 @@ impl Tables {
         for &(t_ns, lost_by, gained_by) in &events.possession_changes {
             self.possession.push(PossessionRow { log: name.to_owned(), t_s: since(t_ns), source: stats.source.clone(), lost_by, gained_by });
         }
-        let goals = |team: &str| stats.teams.get(team).map_or(0, |t| t.goals);
-        self.matches.push(MatchRow {
-            log: name.to_owned(),
-            info: info.clone(),
-            home_goals: goals("home"),
-            away_goals: goals("away"),
-            duration_s: stats.duration_s,
-            source: stats.source.clone(),
-            strategy,
-            formation,
-        });
-        Ok(stats)
     }
 
     /// Another set's rows after these.
@@ -516,5 +494,52 @@ pub fn summary_table(logs: &[(String, MatchStats)]) -> PolarsResult<DataFrame> {
         "stuck_events" => rows.iter().map(|(_, s)| s.stuck_events.count).collect::<Vec<_>>(),
         "stuck_per_minute" => rows.iter().map(|(_, s)| s.stuck_events.per_minute).collect::<Vec<_>>(),
     )
+}
+
+
+/// One world message's rows of the `frames` table: every robot tracked,
+/// with the ball; the commands are attached when they arrive.
+fn push_frame_rows(rows: &mut Vec<FrameRow>, name: &str, t_s: f64, w: &crate::msg::v1::WorldData) {
+    let frame = w.header.map_or(0, |h| h.frame);
+    let ball = w.ball.as_ref();
+    let ball_at = ball.and_then(|b| b.observed);
+    let ball_v = ball.and_then(|b| b.velocity);
+    for r in w.robots.iter().chain(&w.opponents) {
+        let team = crate::msg::v1::Team::try_from(r.team).unwrap_or(crate::msg::v1::Team::Unspecified);
+        rows.push(FrameRow {
+            log: name.to_owned(),
+            frame,
+            t_s,
+            team: team.name(),
+            robot_id: i64::from(r.robot_id),
+            status: crate::msg::v1::TrackStatus::try_from(r.status).map_or("?", |s| s.as_str_name().trim_start_matches("TRACK_STATUS_")),
+            x_mm: r.observed.map(|p| p.x_mm),
+            y_mm: r.observed.map(|p| p.y_mm),
+            theta_rad: r.observed.map(|p| p.theta_rad),
+            vx_mm_s: r.velocity.map(|v| v.vx_mm_s),
+            vy_mm_s: r.velocity.map(|v| v.vy_mm_s),
+            angular_velocity_rad_s: r.angular_velocity_rad_s,
+            cmd_left_mm_s: None,
+            cmd_right_mm_s: None,
+            cmd_speed_mm_s: None,
+            cmd_angular_velocity_rad_s: None,
+            ball_x_mm: ball_at.map(|b| b.x_mm),
+            ball_y_mm: ball_at.map(|b| b.y_mm),
+            ball_vx_mm_s: ball_v.map(|v| v.vx_mm_s),
+            ball_vy_mm_s: ball_v.map(|v| v.vy_mm_s),
+        });
+    }
+}
+
+/// A frame's commands, onto our robots' rows of that frame.
+fn attach_commands(frame: &mut [FrameRow], v: &crate::msg::v1::Velocities) {
+    for c in &v.commands {
+        if let Some(r) = frame.iter_mut().find(|r| r.team == "home" && r.robot_id == i64::from(c.robot_id)) {
+            r.cmd_left_mm_s = Some(c.left_mm_s);
+            r.cmd_right_mm_s = Some(c.right_mm_s);
+            r.cmd_speed_mm_s = Some(c.speed_mm_s);
+            r.cmd_angular_velocity_rad_s = Some(c.angular_velocity_rad_s);
+        }
+    }
 }
 

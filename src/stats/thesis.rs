@@ -142,8 +142,7 @@ impl ThesisTally {
     pub fn push(&mut self, scene: &Scene, holder: Option<Team>) {
         self.frames += 1;
         let t = scene.t_ns;
-        for i in 0..2 {
-            let team = TEAMS[i];
+        for (i, &team) in TEAMS.iter().enumerate() {
             let robots = || scene.robots.iter().filter(move |r| r.0 == team);
             // Its own penalty area lies at the goal it defends.
             let own_goal_x = -TEAMS[i].attack_sign() * self.field.half_length_mm();

@@ -45,7 +45,7 @@ use toml::Spanned;
 use super::fsm::{can_both_hold, satisfiable, Condition, StateMachine, Transition};
 use super::observation;
 use super::plan::{self, PlanSpec};
-use super::schema::StrategyFile;
+use super::schema::{RoleFile, StrategyFile};
 use crate::field::TEAM_SIZE;
 use crate::msg::v1::{Comparison, PlanType};
 pub use super::builtin::{builtin, BUILTIN};
@@ -101,82 +101,23 @@ pub const MAX_TRANSITIONS: usize = 5000;
 /// Parse and validate strategy text; `file` names it in errors.
 pub fn parse(file: &str, text: &str) -> Result<Loaded, StrategyError> {
     let ctx = Ctx { file, text };
+    let syntax = |message: String| StrategyError::Syntax { file: file.to_owned(), message };
     if text.len() > MAX_STRATEGY_BYTES {
-        return Err(StrategyError::Syntax {
-            file: file.to_owned(),
-            message: format!("is {} bytes; a strategy file may be at most {} KiB", text.len(), MAX_STRATEGY_BYTES >> 10),
-        });
+        return Err(syntax(format!("is {} bytes; a strategy file may be at most {} KiB", text.len(), MAX_STRATEGY_BYTES >> 10)));
     }
-    let raw: StrategyFile =
-        toml::from_str(text).map_err(|e| StrategyError::Syntax { file: file.to_owned(), message: e.to_string().trim_end().to_owned() })?;
+    let raw: StrategyFile = toml::from_str(text).map_err(|e| syntax(e.to_string().trim_end().to_owned()))?;
     let count: usize = raw.roles.iter().map(|r| r.transitions.len()).sum();
     if count > MAX_TRANSITIONS {
-        return Err(StrategyError::Syntax {
-            file: file.to_owned(),
-            message: format!("has {count} transitions; a strategy may have at most {MAX_TRANSITIONS}"),
-        });
+        return Err(syntax(format!("has {count} transitions; a strategy may have at most {MAX_TRANSITIONS}")));
     }
-    let mut warnings = Vec::new();
-
-    // Conditions, with named expressions expanded.
-    let expand = |item: &Spanned<String>, named: &BTreeMap<String, Vec<Condition>>, role: &str, transition: &str| {
-        let s = item.get_ref().trim();
-        if let Some(list) = named.get(s) {
-            return Ok(list.clone());
-        }
-        if let Some(c) = parse_condition(s) {
-            check_threshold(&c).map_err(|why| ctx.err(item, format!("role {role:?}, transition {transition:?}: condition {s:?}: {why}")))?;
-            return Ok(vec![c]);
-        }
-        Err({
-            let first = s.split_whitespace().next().unwrap_or("");
-            let why = if !first.is_empty() && observation::from_name(first).is_none() && s.split_whitespace().count() == 3 {
-                format!("unknown observation {first:?}")
-            } else {
-                "expected `OBSERVATION < value` (or <=, >, >=) or the name of a [conditions] entry".to_owned()
-            };
-            ctx.err(item, format!("role {role:?}, transition {transition:?}: condition {s:?}: {why}"))
-        })
-    };
-    let mut named: BTreeMap<String, Vec<Condition>> = BTreeMap::new();
-    for (name, items) in &raw.conditions {
-        let mut list = Vec::new();
-        for item in items {
-            let s = item.get_ref().trim();
-            let c = parse_condition(s).ok_or_else(|| ctx.err(item, format!("[conditions] {name:?}: {s:?} is not `OBSERVATION < value` with a known observation")))?;
-            check_threshold(&c).map_err(|why| ctx.err(item, format!("[conditions] {name:?}: {s:?}: {why}")))?;
-            list.push(c);
-        }
-        named.insert(name.clone(), list);
-    }
-    let mut timer = TimerSpec { restart_on: Vec::new(), period_s: raw.timer.period_s.as_ref().map(|p| *p.get_ref()) };
-    for item in &raw.timer.restart_on {
-        let o = observation::from_name(item.get_ref())
-            .ok_or_else(|| ctx.err(item, format!("[timer] restart_on: unknown observation {:?}", item.get_ref())))?;
-        timer.restart_on.push(o);
-    }
-    if let Some(p) = &raw.timer.period_s
-        && !(p.get_ref().is_finite() && *p.get_ref() > 0.0)
-    {
-        return Err(ctx.err(p, format!("[timer] period_s must be a positive number of seconds, got {}", p.get_ref())));
-    }
-
-    let mut kick_off = KickOff::default();
-    for (item, attacking) in [(&raw.kick_off.attack, true), (&raw.kick_off.defend, false)] {
-        if let Some(item) = item {
-            let spots: Vec<(f64, f64)> = item.get_ref().iter().map(|p| (p[0], p[1])).collect();
-            let key = if attacking { "attack" } else { "defend" };
-            KickOff::check(&spots, attacking).map_err(|why| ctx.err(item, format!("[kick_off] {key}: {why}")))?;
-            let slot = if attacking { &mut kick_off.attack } else { &mut kick_off.defend };
-            slot.copy_from_slice(&spots);
-        }
-    }
-
+    let named = named_conditions(&ctx, &raw)?;
+    let timer = timer_spec(&ctx, &raw)?;
+    let kick_off = kick_off(&ctx, &raw)?;
     if raw.roles.is_empty() || raw.roles.len() > TEAM_SIZE {
         return Err(StrategyError::Invalid { file: file.to_owned(), line: 1, message: format!("a strategy needs 1 to {TEAM_SIZE} roles, this one has {}", raw.roles.len()) });
     }
-    let mut robots_used = BTreeSet::new();
-    let mut role_names = BTreeSet::new();
+    let mut warnings = Vec::new();
+    let (mut robots_used, mut role_names) = (BTreeSet::new(), BTreeSet::new());
     let mut roles = Vec::new();
     for r in &raw.roles {
         let role = r.name.get_ref().as_str();
@@ -187,115 +128,8 @@ pub fn parse(file: &str, text: &str) -> Result<Loaded, StrategyError> {
         if robot as usize >= TEAM_SIZE || !robots_used.insert(robot) {
             return Err(ctx.err(&r.robot, format!("role {role:?}: robot {robot} is out of 0..{} or taken by another role", TEAM_SIZE - 1)));
         }
-        let states: Vec<String> = r.states.iter().map(|s| s.get_ref().clone()).collect();
-        let mut seen = BTreeSet::new();
-        for s in &r.states {
-            if !seen.insert(s.get_ref().clone()) {
-                return Err(ctx.err(s, format!("role {role:?}: state {:?} is listed twice", s.get_ref())));
-            }
-        }
-        let state_index = |s: &Spanned<String>, what: &str, transition: &str| {
-            states.iter().position(|x| x == s.get_ref()).ok_or_else(|| {
-                ctx.err(s, format!("role {role:?}{transition}: {what} state {:?} does not exist (states: {})", s.get_ref(), states.join(", ")))
-            })
-        };
-        let initial = state_index(&r.initial, "initial", "")?;
-        let plan_of = |s: &Spanned<String>, index: u32, transition: &str| -> Result<PlanSpec, StrategyError> {
-            let p = plan::from_name(s.get_ref())
-                .ok_or_else(|| ctx.err(s, format!("role {role:?}{transition}: unknown plan {:?}", s.get_ref())))?;
-            let max = plan::max_index(p);
-            if (max == 0 && index != 0) || index > max {
-                return Err(ctx.err(s, format!("role {role:?}{transition}: plan {} takes an index of 1 to {max}, got {index}", s.get_ref())));
-            }
-            let mut spec = PlanSpec::new(p);
-            spec.index = if max > 0 { index.max(1) } else { 0 };
-            Ok(spec)
-        };
-        let initial_plan = match &r.initial_plan {
-            Some(p) => plan_of(p, 0, "")?,
-            None => PlanSpec::new(PlanType::Halt),
-        };
-        let mut transitions = Vec::new();
-        let mut transition_names = BTreeSet::new();
-        for t in &r.transitions {
-            let tname = t.name.get_ref().as_str();
-            if !transition_names.insert(tname.to_owned()) {
-                return Err(ctx.err(&t.name, format!("role {role:?}: transition {tname:?} is defined twice")));
-            }
-            let label = format!(", transition {tname:?}");
-            let from = state_index(&t.from, "exit", &label)?;
-            let to = state_index(&t.to, "entry", &label)?;
-            let mut conditions = Vec::new();
-            for item in &t.when {
-                conditions.extend(expand(item, &named, role, tname)?);
-            }
-            if !satisfiable(&conditions) {
-                warnings.push(format!("{file}:{}: role {role:?}, transition {tname:?}: its conditions can never all hold", ctx.line(t.name.span().start)));
-            }
-            let mut plan = plan_of(&t.plan, t.index, &label)?;
-            if let Some(attributes) = &t.attributes {
-                for (key, &value) in attributes.get_ref() {
-                    plan::check_attribute(plan.plan, key, value)
-                        .map_err(|why| ctx.err(attributes, format!("role {role:?}{label}: {why}")))?;
-                }
-                plan.attributes = attributes.get_ref().clone();
-            }
-            transitions.push(Transition { name: tname.to_owned(), from, to, conditions, plan, preferability: t.preferability });
-        }
-        // Every state must be reachable from the initial one.
-        let mut reached = BTreeSet::from([initial]);
-        loop {
-            let before = reached.len();
-            for t in &transitions {
-                if reached.contains(&t.from) {
-                    reached.insert(t.to);
-                }
-            }
-            if reached.len() == before {
-                break;
-            }
-        }
-        for (i, s) in r.states.iter().enumerate() {
-            if !reached.contains(&i) {
-                return Err(ctx.err(s, format!("role {role:?}: state {:?} is unreachable from the initial state {:?}", s.get_ref(), states[initial])));
-            }
-        }
-        // A state entered by a transition that no transition leaves, not
-        // even back to itself, keeps its robot on the plan it entered with
-        // for the rest of the match. (A role of one state and no
-        // transitions plays its initial plan throughout, as meant.)
-        for (i, s) in r.states.iter().enumerate() {
-            if i != initial && !transitions.iter().any(|t| t.from == i) {
-                warnings.push(format!(
-                    "{file}:{}: role {role:?}: state {:?} is a dead end (no transition leaves it): a robot that enters it keeps its plan for the rest of the match",
-                    ctx.line(s.span().start),
-                    s.get_ref()
-                ));
-            }
-        }
-        // Equal preferability out of one state that can both be enabled: the
-        // file order decides, which is rarely what the author meant. One
-        // warning a state, however many pairs it has.
-        let mut ties: BTreeMap<usize, (usize, &Transition, &Transition)> = BTreeMap::new();
-        for (i, a) in transitions.iter().enumerate() {
-            for b in &transitions[i + 1..] {
-                if a.from == b.from && a.preferability == b.preferability && can_both_hold(&a.conditions, &b.conditions) {
-                    ties.entry(a.from).or_insert((0, a, b)).0 += 1;
-                }
-            }
-        }
-        for (from, (pairs, a, b)) in ties {
-            let more = if pairs > 1 { format!(" ({} more such pairs leave this state)", pairs - 1) } else { String::new() };
-            warnings.push(format!(
-                "{file}: role {role:?}, state {:?}: transitions {:?} and {:?} have equal preferability {} and can both be enabled; {:?} wins because it is listed first{more}",
-                states[from], a.name, b.name, a.preferability, a.name
-            ));
-        }
-        roles.push(Role {
-            machine: StateMachine { role: role.to_owned(), states, initial, initial_plan, transitions },
-            robot_id: robot,
-            switchable: r.switchable,
-        });
+        let machine = state_machine(&ctx, r, &named, &mut warnings)?;
+        roles.push(Role { machine, robot_id: robot, switchable: r.switchable });
     }
     Ok(Loaded {
         strategy: Strategy {
@@ -311,6 +145,203 @@ pub fn parse(file: &str, text: &str) -> Result<Loaded, StrategyError> {
         },
         warnings,
     })
+}
+
+/// The `[conditions]` table: each named list of conditions, checked.
+fn named_conditions(ctx: &Ctx, raw: &StrategyFile) -> Result<BTreeMap<String, Vec<Condition>>, StrategyError> {
+    let mut named = BTreeMap::new();
+    for (name, items) in &raw.conditions {
+        let mut list = Vec::new();
+        for item in items {
+            let s = item.get_ref().trim();
+            let c = parse_condition(s).ok_or_else(|| ctx.err(item, format!("[conditions] {name:?}: {s:?} is not `OBSERVATION < value` with a known observation")))?;
+            check_threshold(&c).map_err(|why| ctx.err(item, format!("[conditions] {name:?}: {s:?}: {why}")))?;
+            list.push(c);
+        }
+        named.insert(name.clone(), list);
+    }
+    Ok(named)
+}
+
+/// One `when` item of a transition: a condition, or the name of a
+/// `[conditions]` entry expanded.
+fn expand(ctx: &Ctx, item: &Spanned<String>, named: &BTreeMap<String, Vec<Condition>>, role: &str, transition: &str) -> Result<Vec<Condition>, StrategyError> {
+    let s = item.get_ref().trim();
+    if let Some(list) = named.get(s) {
+        return Ok(list.clone());
+    }
+    if let Some(c) = parse_condition(s) {
+        check_threshold(&c).map_err(|why| ctx.err(item, format!("role {role:?}, transition {transition:?}: condition {s:?}: {why}")))?;
+        return Ok(vec![c]);
+    }
+    let first = s.split_whitespace().next().unwrap_or("");
+    let why = if !first.is_empty() && observation::from_name(first).is_none() && s.split_whitespace().count() == 3 {
+        format!("unknown observation {first:?}")
+    } else {
+        "expected `OBSERVATION < value` (or <=, >, >=) or the name of a [conditions] entry".to_owned()
+    };
+    Err(ctx.err(item, format!("role {role:?}, transition {transition:?}: condition {s:?}: {why}")))
+}
+
+/// The `[timer]` table.
+fn timer_spec(ctx: &Ctx, raw: &StrategyFile) -> Result<TimerSpec, StrategyError> {
+    let mut timer = TimerSpec { restart_on: Vec::new(), period_s: raw.timer.period_s.as_ref().map(|p| *p.get_ref()) };
+    for item in &raw.timer.restart_on {
+        let o = observation::from_name(item.get_ref())
+            .ok_or_else(|| ctx.err(item, format!("[timer] restart_on: unknown observation {:?}", item.get_ref())))?;
+        timer.restart_on.push(o);
+    }
+    if let Some(p) = &raw.timer.period_s
+        && !(p.get_ref().is_finite() && *p.get_ref() > 0.0)
+    {
+        return Err(ctx.err(p, format!("[timer] period_s must be a positive number of seconds, got {}", p.get_ref())));
+    }
+    Ok(timer)
+}
+
+/// The `[kick_off]` table, each formation checked against the rules.
+fn kick_off(ctx: &Ctx, raw: &StrategyFile) -> Result<KickOff, StrategyError> {
+    let mut kick_off = KickOff::default();
+    for (item, attacking) in [(&raw.kick_off.attack, true), (&raw.kick_off.defend, false)] {
+        if let Some(item) = item {
+            let spots: Vec<(f64, f64)> = item.get_ref().iter().map(|p| (p[0], p[1])).collect();
+            let key = if attacking { "attack" } else { "defend" };
+            KickOff::check(&spots, attacking).map_err(|why| ctx.err(item, format!("[kick_off] {key}: {why}")))?;
+            let slot = if attacking { &mut kick_off.attack } else { &mut kick_off.defend };
+            slot.copy_from_slice(&spots);
+        }
+    }
+    Ok(kick_off)
+}
+
+/// One role's states, looked up by name.
+struct States<'a> {
+    ctx: &'a Ctx<'a>,
+    role: &'a str,
+    names: Vec<String>,
+}
+
+impl States<'_> {
+    fn index(&self, s: &Spanned<String>, what: &str, transition: &str) -> Result<usize, StrategyError> {
+        let role = self.role;
+        self.names.iter().position(|x| x == s.get_ref()).ok_or_else(|| {
+            self.ctx.err(s, format!("role {role:?}{transition}: {what} state {:?} does not exist (states: {})", s.get_ref(), self.names.join(", ")))
+        })
+    }
+
+    /// A plan by name, with its index checked against the plan's range.
+    fn plan(&self, s: &Spanned<String>, index: u32, transition: &str) -> Result<PlanSpec, StrategyError> {
+        let role = self.role;
+        let p = plan::from_name(s.get_ref()).ok_or_else(|| self.ctx.err(s, format!("role {role:?}{transition}: unknown plan {:?}", s.get_ref())))?;
+        let max = plan::max_index(p);
+        if (max == 0 && index != 0) || index > max {
+            return Err(self.ctx.err(s, format!("role {role:?}{transition}: plan {} takes an index of 1 to {max}, got {index}", s.get_ref())));
+        }
+        let mut spec = PlanSpec::new(p);
+        spec.index = if max > 0 { index.max(1) } else { 0 };
+        Ok(spec)
+    }
+}
+
+/// One role's state machine: its states, transitions and initial plan,
+/// every state reachable; warnings for dead ends, conditions that never
+/// hold and ties.
+fn state_machine(ctx: &Ctx, r: &RoleFile, named: &BTreeMap<String, Vec<Condition>>, warnings: &mut Vec<String>) -> Result<StateMachine, StrategyError> {
+    let role = r.name.get_ref().as_str();
+    let mut seen = BTreeSet::new();
+    for s in &r.states {
+        if !seen.insert(s.get_ref().clone()) {
+            return Err(ctx.err(s, format!("role {role:?}: state {:?} is listed twice", s.get_ref())));
+        }
+    }
+    let states = States { ctx, role, names: r.states.iter().map(|s| s.get_ref().clone()).collect() };
+    let initial = states.index(&r.initial, "initial", "")?;
+    let initial_plan = match &r.initial_plan {
+        Some(p) => states.plan(p, 0, "")?,
+        None => PlanSpec::new(PlanType::Halt),
+    };
+    let mut transitions = Vec::new();
+    let mut transition_names = BTreeSet::new();
+    for t in &r.transitions {
+        let tname = t.name.get_ref().as_str();
+        if !transition_names.insert(tname.to_owned()) {
+            return Err(ctx.err(&t.name, format!("role {role:?}: transition {tname:?} is defined twice")));
+        }
+        let label = format!(", transition {tname:?}");
+        let (from, to) = (states.index(&t.from, "exit", &label)?, states.index(&t.to, "entry", &label)?);
+        let mut conditions = Vec::new();
+        for item in &t.when {
+            conditions.extend(expand(ctx, item, named, role, tname)?);
+        }
+        if !satisfiable(&conditions) {
+            warnings.push(format!("{}:{}: role {role:?}, transition {tname:?}: its conditions can never all hold", ctx.file, ctx.line(t.name.span().start)));
+        }
+        let mut plan = states.plan(&t.plan, t.index, &label)?;
+        if let Some(attributes) = &t.attributes {
+            for (key, &value) in attributes.get_ref() {
+                plan::check_attribute(plan.plan, key, value).map_err(|why| ctx.err(attributes, format!("role {role:?}{label}: {why}")))?;
+            }
+            plan.attributes = attributes.get_ref().clone();
+        }
+        transitions.push(Transition { name: tname.to_owned(), from, to, conditions, plan, preferability: t.preferability });
+    }
+    check_reachable(ctx, r, &states.names, initial, &transitions)?;
+    warn_dead_ends_and_ties(ctx, r, &states.names, initial, &transitions, warnings);
+    Ok(StateMachine { role: role.to_owned(), states: states.names, initial, initial_plan, transitions })
+}
+
+/// Every state must be reachable from the initial one.
+fn check_reachable(ctx: &Ctx, r: &RoleFile, states: &[String], initial: usize, transitions: &[Transition]) -> Result<(), StrategyError> {
+    let mut reached = BTreeSet::from([initial]);
+    loop {
+        let before = reached.len();
+        for t in transitions {
+            if reached.contains(&t.from) {
+                reached.insert(t.to);
+            }
+        }
+        if reached.len() == before {
+            break;
+        }
+    }
+    match r.states.iter().enumerate().find(|(i, _)| !reached.contains(i)) {
+        Some((_, s)) => Err(ctx.err(s, format!("role {:?}: state {:?} is unreachable from the initial state {:?}", r.name.get_ref(), s.get_ref(), states[initial]))),
+        None => Ok(()),
+    }
+}
+
+/// A state entered by a transition that no transition leaves, not even
+/// back to itself, keeps its robot on the plan it entered with for the rest
+/// of the match. (A role of one state and no transitions plays its initial
+/// plan throughout, as meant.) And equal preferability out of one state
+/// that can both be enabled: the file order decides, which is rarely what
+/// the author meant. One warning a state, however many pairs it has.
+fn warn_dead_ends_and_ties(ctx: &Ctx, r: &RoleFile, states: &[String], initial: usize, transitions: &[Transition], warnings: &mut Vec<String>) {
+    let (file, role) = (ctx.file, r.name.get_ref());
+    for (i, s) in r.states.iter().enumerate() {
+        if i != initial && !transitions.iter().any(|t| t.from == i) {
+            warnings.push(format!(
+                "{file}:{}: role {role:?}: state {:?} is a dead end (no transition leaves it): a robot that enters it keeps its plan for the rest of the match",
+                ctx.line(s.span().start),
+                s.get_ref()
+            ));
+        }
+    }
+    let mut ties: BTreeMap<usize, (usize, &Transition, &Transition)> = BTreeMap::new();
+    for (i, a) in transitions.iter().enumerate() {
+        for b in &transitions[i + 1..] {
+            if a.from == b.from && a.preferability == b.preferability && can_both_hold(&a.conditions, &b.conditions) {
+                ties.entry(a.from).or_insert((0, a, b)).0 += 1;
+            }
+        }
+    }
+    for (from, (pairs, a, b)) in ties {
+        let more = if pairs > 1 { format!(" ({} more such pairs leave this state)", pairs - 1) } else { String::new() };
+        warnings.push(format!(
+            "{file}: role {role:?}, state {:?}: transitions {:?} and {:?} have equal preferability {} and can both be enabled; {:?} wins because it is listed first{more}",
+            states[from], a.name, b.name, a.preferability, a.name
+        ));
+    }
 }
 
 #[cfg(test)]
@@ -355,7 +386,7 @@ plan = "HALT"
 
     fn broken(find: &str, replace: &str) -> String {
         assert!(GOOD.contains(find), "{find}");
-        parse("bad.toml", &GOOD.replacen(find, replace, 1)).err().expect("refused").to_string()
+        parse("bad.toml", &GOOD.replacen(find, replace, 1)).expect_err("refused").to_string()
     }
 
     #[test]
@@ -497,7 +528,7 @@ plan = "HALT"
         let s = with("[kick_off]\nattack = [[-1000, 0], [-650, 300], [-100, 0], [-300, 200], [-400, -250]]").unwrap().strategy;
         assert_eq!(s.kick_off.attack[2], (-100.0, 0.0));
         assert_eq!(s.kick_off.defend, DEFAULT_KICK_OFF.defend);
-        let refused = |table: &str| with(table).err().expect("refused").to_string();
+        let refused = |table: &str| with(table).expect_err("refused").to_string();
         // Defending inside the centre circle: the file, line, key and robot.
         let e = refused("[kick_off]\ndefend = [[-1000, 0], [-650, 300], [-100, 0], [-300, 200], [-400, -250]]");
         assert!(e.starts_with("ko.toml:13:") && e.contains("[kick_off] defend") && e.contains("robot 2 is inside the centre circle"), "{e}");

@@ -328,6 +328,45 @@ fn round_the_ball(me: V2, ball: V2, line: V2, behind: V2) -> Option<V2> {
     Some(clamp_to_field(ball + side * 110.0 - line * 40.0))
 }
 
+/// KEEPER: on the goal line, where the ball's path would cross it (its y
+/// when it is still), inside the posts.
+fn keeper(spec: &PlanSpec, scene: &Scene) -> Target {
+    let (ball, v) = (scene.ball, scene.ball_velocity);
+    let mut y = ball.y;
+    if v.x < -50.0 {
+        y = ball.y + v.y * (OWN_GOAL.x - ball.x) / v.x;
+    }
+    let limit = GOAL_WIDTH_MM / 2.0 - ROBOT_SIZE_MM / 2.0;
+    let spot = V2::new(OWN_GOAL.x + spec.attr("line_offset_mm"), y.clamp(-limit, limit));
+    defend(spec, spot).facing(FRAC_PI_2)
+}
+
+/// SCORE_DIRECT, SCORE_DIRECT_PURSUIT and RAY_SHOOT from robot at `me`.
+fn shoot(spec: &PlanSpec, me: V2, scene: &Scene) -> Target {
+    let ball = scene.ball;
+    // Aim at where the ball will be when the robot gets there: 0.1 s
+    // ahead (RAY_SHOOT leads further along the ball's ray), or, for
+    // an intercepting SCORE_DIRECT, where the robot can meet it at
+    // its shooting speed.
+    let intercept = spec.plan == PlanType::ScoreDirect && spec.attr("intercept") >= 0.5;
+    let aim_ball = if intercept {
+        clamp_to_field(crate::geom::meeting_point(me, ball, scene.ball_velocity, spec.attr("speed_mm_s")))
+    } else {
+        ball + scene.ball_velocity * if spec.plan == PlanType::RayShoot { 0.4 } else { 0.1 }
+    };
+    let line = unit_or(THEIR_GOAL - aim_ball, V2::new(1.0, 0.0));
+    let aligned = lined_up(me - aim_ball, line);
+    let behind = clamp_to_field(aim_ball - line * 120.0);
+    let t = if aligned {
+        Target::pursuit(aim_ball + line * 150.0).through(spec.attr("speed_mm_s"))
+    } else if intercept && let Some(detour) = round_the_ball(me, aim_ball, line, behind) {
+        Target::pursuit(detour)
+    } else {
+        Target::pursuit(behind).facing(heading(line))
+    };
+    if spec.plan == PlanType::ScoreDirect && aligned { Target { controller: Controller::Cosine, ..t } } else { t }
+}
+
 /// The Action Creator: what `spec` asks of robot `robot_id` in `scene`.
 pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
     let ball = scene.ball;
@@ -337,44 +376,11 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
     let mut speed = (0.0, 0.0);
     let target = match spec.plan {
         PlanType::GoBehindBall => Target::pursuit(behind(spec.attr("distance_mm"))).facing(heading(to_goal)),
-        PlanType::Keeper => {
-            // On the goal line, where the ball's path would cross it (its y
-            // when it is still), inside the posts.
-            let v = scene.ball_velocity;
-            let mut y = ball.y;
-            if v.x < -50.0 {
-                y = ball.y + v.y * (OWN_GOAL.x - ball.x) / v.x;
-            }
-            let limit = GOAL_WIDTH_MM / 2.0 - ROBOT_SIZE_MM / 2.0;
-            let spot = V2::new(OWN_GOAL.x + spec.attr("line_offset_mm"), y.clamp(-limit, limit));
-            defend(spec, spot).facing(FRAC_PI_2)
-        }
+        PlanType::Keeper => keeper(spec, scene),
         PlanType::FirstDefender => Target::pursuit(clamp_to_field(ball + unit_or(OWN_GOAL - ball, V2::new(1.0, 0.0)) * spec.attr("distance_mm"))),
         PlanType::PanicShoot => Target::pursuit(ball + unit_or(ball - OWN_GOAL, V2::new(1.0, 0.0)) * 100.0).through(spec.attr("speed_mm_s")),
         PlanType::Intercept => Target::pursuit(ball),
-        PlanType::ScoreDirect | PlanType::ScoreDirectPursuit | PlanType::RayShoot => {
-            // Aim at where the ball will be when the robot gets there: 0.1 s
-            // ahead (RAY_SHOOT leads further along the ball's ray), or, for
-            // an intercepting SCORE_DIRECT, where the robot can meet it at
-            // its shooting speed.
-            let intercept = spec.plan == PlanType::ScoreDirect && spec.attr("intercept") >= 0.5;
-            let aim_ball = if intercept {
-                clamp_to_field(crate::geom::meeting_point(me, ball, scene.ball_velocity, spec.attr("speed_mm_s")))
-            } else {
-                ball + scene.ball_velocity * if spec.plan == PlanType::RayShoot { 0.4 } else { 0.1 }
-            };
-            let line = unit_or(THEIR_GOAL - aim_ball, V2::new(1.0, 0.0));
-            let aligned = lined_up(me - aim_ball, line);
-            let behind = clamp_to_field(aim_ball - line * 120.0);
-            let t = if aligned {
-                Target::pursuit(aim_ball + line * 150.0).through(spec.attr("speed_mm_s"))
-            } else if intercept && let Some(detour) = round_the_ball(me, aim_ball, line, behind) {
-                Target::pursuit(detour)
-            } else {
-                Target::pursuit(behind).facing(heading(line))
-            };
-            if spec.plan == PlanType::ScoreDirect && aligned { Target { controller: Controller::Cosine, ..t } } else { t }
-        }
+        PlanType::ScoreDirect | PlanType::ScoreDirectPursuit | PlanType::RayShoot => shoot(spec, me, scene),
         PlanType::BlockBall => defend(spec, clamp_to_field(ball + unit_or(OWN_GOAL - ball, V2::new(1.0, 0.0)) * spec.attr("distance_mm"))),
         PlanType::BlockOpponent => {
             let opp = scene

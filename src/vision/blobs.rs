@@ -96,9 +96,8 @@ pub fn find_blobs(bgr: &[u8], width: usize, height: usize, step: usize, lut: &Lu
     }
 
     let mut accs: Vec<Option<(u8, Acc)>> = vec![None; runs.len()];
-    for i in 0..runs.len() {
+    for (i, &r) in runs.iter().enumerate() {
         let root = find(&mut parent, i as u32) as usize;
-        let r = runs[i];
         let len = u64::from(r.x1 - r.x0);
         // Sum of x over the run: len * (x0 + x1 - 1) / 2, kept exact in halves.
         let sx2 = len * u64::from(r.x0 + r.x1 - 1);

@@ -567,7 +567,7 @@ mod tests {
         let mut cal = ColourCalibration::from_samples(&samples).unwrap();
         cal.classes.get_mut("blue").unwrap()[0].s[0] = 90;
         cal.classes.get_mut("blue").unwrap()[0].v[0] = 90;
-        let trimmed = cal.keep_off_floor(&samples, &[floor.clone()], 0.06);
+        let trimmed = cal.keep_off_floor(&samples, std::slice::from_ref(&floor), 0.06);
         let (before, after) = trimmed["blue"];
         assert!(before > 0.9 && after <= 0.06, "{before} {after}");
         let b = cal.classes["blue"][0];

@@ -289,24 +289,11 @@ impl Vision {
         self.process_near(image, ctx, None)
     }
 
-    /// Run vision on a BGR image; `ball_near` is where the ball was last
-    /// seen, which breaks ties between ball-coloured blobs.
-    pub fn process_near(&self, image: &Mat, ctx: &Ctx, ball_near: Option<(f64, f64)>) -> Result<Seen, VisionError> {
-        if image.typ() != opencv::core::CV_8UC3 {
-            return Err(VisionError::Image(format!("expected an 8-bit BGR image, got OpenCV type {}", image.typ())));
-        }
-        let (w, h) = (image.cols() as usize, image.rows() as usize);
-        if w == 0 || h == 0 {
-            return Err(VisionError::Image("the image is empty".to_owned()));
-        }
-        let (fw, fh) = (self.cfg.field.width_px as usize, self.cfg.field.height_px as usize);
-        if (w, h) != (fw, fh) {
-            return Err(VisionError::Geometry(format!("the field calibration is for {fw}x{fh} images, this one is {w}x{h}")));
-        }
-        let step = image.step1(0)? * image.elem_size1();
-        let bytes = image.data_bytes()?;
-        let found = blobs::find_blobs(bytes, w, h, step, &self.lut, Some(&self.spans));
-
+    /// The blobs of a size their class may have, the ones dropped by
+    /// reason, and the team patches dropped as too small and too large (ours,
+    /// theirs).
+    #[allow(clippy::type_complexity)]
+    fn by_size(&self, found: &[blobs::PixelBlob]) -> (Vec<blobs::PixelBlob>, Rejected, [(u32, u32); 2]) {
         let mut rejected = Rejected::default();
         let mut dropped_team = [(0u32, 0u32); 2];
         let sized: Vec<blobs::PixelBlob> = found
@@ -334,6 +321,49 @@ impl Vision {
                 false
             })
             .collect();
+        (sized, rejected, dropped_team)
+    }
+
+    /// The `/vision/blobs` entries of the blobs kept, at their places on
+    /// the field.
+    fn blob_messages(&self, sized: &[blobs::PixelBlob], field: &[(f64, f64)]) -> Vec<Blob> {
+        sized
+            .iter()
+            .zip(field)
+            .map(|(b, f)| Blob {
+                colour: Lut::enum_of(b.class) as i32,
+                centre_x_px: b.cx,
+                centre_y_px: b.cy,
+                area_px: b.area,
+                min_x_px: b.min_x,
+                min_y_px: b.min_y,
+                max_x_px: b.max_x,
+                max_y_px: b.max_y,
+                field: Some(Point2 { x_mm: f.0, y_mm: f.1 }),
+                class_name: self.lut.name_of(b.class).to_owned(),
+            })
+            .collect()
+    }
+
+    /// Run vision on a BGR image; `ball_near` is where the ball was last
+    /// seen, which breaks ties between ball-coloured blobs.
+    pub fn process_near(&self, image: &Mat, ctx: &Ctx, ball_near: Option<(f64, f64)>) -> Result<Seen, VisionError> {
+        if image.typ() != opencv::core::CV_8UC3 {
+            return Err(VisionError::Image(format!("expected an 8-bit BGR image, got OpenCV type {}", image.typ())));
+        }
+        let (w, h) = (image.cols() as usize, image.rows() as usize);
+        if w == 0 || h == 0 {
+            return Err(VisionError::Image("the image is empty".to_owned()));
+        }
+        let (fw, fh) = (self.cfg.field.width_px as usize, self.cfg.field.height_px as usize);
+        if (w, h) != (fw, fh) {
+            return Err(VisionError::Geometry(format!("the field calibration is for {fw}x{fh} images, this one is {w}x{h}")));
+        }
+        let step = image.step1(0)? * image.elem_size1();
+        let bytes = image.data_bytes()?;
+        let found = blobs::find_blobs(bytes, w, h, step, &self.lut, Some(&self.spans));
+
+        let (sized, rejected, dropped_team) = self.by_size(&found);
         let mut field = self.mapping.to_field(&sized.iter().map(|b| (b.cx, b.cy)).collect::<Vec<_>>())?;
         // Robot tops and the ball's centre stand above the floor.
         for (b, f) in sized.iter().zip(field.iter_mut()) {
@@ -408,22 +438,7 @@ impl Vision {
         let opponents = self.assign_theirs(&theirs, &mut rejected_tops);
         let main_class = |u: i32, v: i32| class_at(u, v).0;
         let ball = self.choose_ball(&sized, &field, ball_near, &main_class, bytes, step, w, h).map(|i| Point2 { x_mm: field[i].0, y_mm: field[i].1 });
-        let blobs = sized
-            .iter()
-            .zip(&field)
-            .map(|(b, f)| Blob {
-                colour: Lut::enum_of(b.class) as i32,
-                centre_x_px: b.cx,
-                centre_y_px: b.cy,
-                area_px: b.area,
-                min_x_px: b.min_x,
-                min_y_px: b.min_y,
-                max_x_px: b.max_x,
-                max_y_px: b.max_y,
-                field: Some(Point2 { x_mm: f.0, y_mm: f.1 }),
-                class_name: self.lut.name_of(b.class).to_owned(),
-            })
-            .collect();
+        let blobs = self.blob_messages(&sized, &field);
         Ok(Seen {
             blobs,
             snapshot: Snapshot {

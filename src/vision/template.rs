@@ -406,6 +406,67 @@ fn plateau(values: &[f64]) -> (f64, f64) {
     ((lo + hi) as f64 / 2.0, max)
 }
 
+/// What the winner's black probes saw: how many of them show a colour of a
+/// blob, and the class they show most.
+fn black_broken(probes: &[(u16, u8)], seen: &[(u8, u8)], blob: &[bool; 256]) -> (usize, u8) {
+    let mut by_class = [0usize; 256];
+    let mut broken = 0;
+    for &(i, e) in probes {
+        let c = seen[usize::from(i)].0;
+        if e == DARK && blob[usize::from(c)] {
+            broken += 1;
+            by_class[usize::from(c)] += 1;
+        }
+    }
+    let worst = (0..256).max_by_key(|&c| (by_class[c], std::cmp::Reverse(c))).unwrap_or(0) as u8;
+    (broken, worst)
+}
+
+/// The headings (in tens of degrees) to search finely from, given each
+/// robot's best coarse (score, heading): the best robot's heading, and the
+/// headings of robots near as good that lie 15 degrees or more from every
+/// start before (a symmetric team patch leaves the heading to the other
+/// patches, so robots may differ), three at most.
+fn starts_of(best_coarse: &[(f64, usize)]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..best_coarse.len()).collect();
+    order.sort_by(|&a, &b| best_coarse[b].0.total_cmp(&best_coarse[a].0).then(a.cmp(&b)));
+    let top = best_coarse[order[0]].0;
+    let mut starts: Vec<usize> = Vec::new();
+    for &i in &order {
+        let (s, k) = best_coarse[i];
+        let apart = |a: usize| (k as i32 - a as i32).rem_euclid(36).min((a as i32 - k as i32).rem_euclid(36)) >= 2;
+        if s >= top - 0.35 && starts.iter().all(|&a| apart(a)) && starts.len() < 3 {
+            starts.push(k);
+        }
+    }
+    starts
+}
+
+/// Scores at whole degrees from -5 to +5, the range grown by 5 on a side
+/// the best reaches, up to 15; with the range's first degree.
+fn grown_range(score_at: &mut impl FnMut(i32) -> f64) -> (Vec<f64>, i32) {
+    let (mut lo, mut hi) = (-5i32, 5i32);
+    let mut values: Vec<f64> = (lo..=hi).map(&mut *score_at).collect();
+    loop {
+        let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let at_lo = values[0] >= max - 1e-9 && lo > -15;
+        let at_hi = values[values.len() - 1] >= max - 1e-9 && hi < 15;
+        if !(at_lo || at_hi) {
+            break;
+        }
+        if at_lo {
+            let more: Vec<f64> = (lo - 5..lo).map(&mut *score_at).collect();
+            values.splice(0..0, more);
+            lo -= 5;
+        }
+        if at_hi {
+            values.extend((hi + 1..=hi + 5).map(&mut *score_at));
+            hi += 5;
+        }
+    }
+    (values, lo)
+}
+
 /// Match a candidate against `t`, the team patch's barycentre where
 /// `reader` is centred, searching every heading:
 ///
@@ -442,21 +503,7 @@ pub fn match_top<F: Fn(i32, i32) -> (u8, u8)>(t: &TeamTemplate, reader: &Reader<
             }
         }
     }
-    // The starts: the best robot's heading, and the headings of robots near
-    // as good that lie 15 degrees or more from every start before (a
-    // symmetric team patch leaves the heading to the other patches, so
-    // robots may differ), three at most.
-    let mut order: Vec<usize> = (0..t.robots.len()).collect();
-    order.sort_by(|&a, &b| best_coarse[b].0.total_cmp(&best_coarse[a].0).then(a.cmp(&b)));
-    let top = best_coarse[order[0]].0;
-    let mut starts: Vec<usize> = Vec::new();
-    for &i in &order {
-        let (s, k) = best_coarse[i];
-        let apart = |a: usize| (k as i32 - a as i32).rem_euclid(36).min((a as i32 - k as i32).rem_euclid(36)) >= 2;
-        if s >= top - 0.35 && starts.iter().all(|&a| apart(a)) && starts.len() < 3 {
-            starts.push(k);
-        }
-    }
+    let starts = starts_of(&best_coarse);
     // 2. Each robot, every 2 degrees around the starts.
     let step2 = 2f64.to_radians();
     let mut scores = vec![f64::NEG_INFINITY; t.robots.len()];
@@ -493,27 +540,7 @@ pub fn match_top<F: Fn(i32, i32) -> (u8, u8)>(t: &TeamTemplate, reader: &Reader<
             read(headings[i] + f64::from(j) * step3, &r.all, &mut seen);
             score_list(&r.all, &seen, t.team, blob, black)
         };
-        // From -5 to +5 degrees, grown by 5 on a side the best range
-        // reaches, up to 15.
-        let (mut lo, mut hi) = (-5i32, 5i32);
-        let mut values: Vec<f64> = (lo..=hi).map(&mut score_at).collect();
-        loop {
-            let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let at_lo = values[0] >= max - 1e-9 && lo > -15;
-            let at_hi = values[values.len() - 1] >= max - 1e-9 && hi < 15;
-            if !(at_lo || at_hi) {
-                break;
-            }
-            if at_lo {
-                let more: Vec<f64> = (lo - 5..lo).map(&mut score_at).collect();
-                values.splice(0..0, more);
-                lo -= 5;
-            }
-            if at_hi {
-                values.extend((hi + 1..=hi + 5).map(&mut score_at));
-                hi += 5;
-            }
-        }
+        let (values, lo) = grown_range(&mut score_at);
         let (middle, max) = plateau(&values);
         headings[i] += (middle + f64::from(lo)) * step3;
         scores[i] = max;
@@ -536,17 +563,7 @@ pub fn match_top<F: Fn(i32, i32) -> (u8, u8)>(t: &TeamTemplate, reader: &Reader<
     read(theta, &r.all, &mut seen);
     let score = scores[robot];
     let is_blob = |c: u8| blob[usize::from(c)];
-    // What the winner's black probes saw there.
-    let mut by_class = [0usize; 256];
-    let mut broken = 0;
-    for &(i, e) in &r.all {
-        let c = seen[usize::from(i)].0;
-        if e == DARK && is_blob(c) {
-            broken += 1;
-            by_class[usize::from(c)] += 1;
-        }
-    }
-    let worst = (0..256).max_by_key(|&c| (by_class[c], std::cmp::Reverse(c))).unwrap_or(0) as u8;
+    let (broken, worst) = black_broken(&r.all, &seen, blob);
     // The evidence for the winner over each other robot, where they
     // differ: over the probes where the two layouts expect different
     // things, the share that show the winner's less the share that show

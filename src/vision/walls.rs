@@ -159,6 +159,39 @@ fn white_mask(hsv: &Mat) -> Result<(Vec<bool>, Vec<u8>, Vec<u8>), VisionError> {
     Ok((white, lift.to_vec(), local))
 }
 
+/// The lens that makes the walls straightest (a coarse scan over k1, then a
+/// fine one), none when the walls are straight already; or, when the fit
+/// ran to the end of its range, no lens and the k1 it stopped at.
+fn fit_lens_to(walls: &[Vec<(f64, f64, i32)>; 4], w: i32, h: i32) -> Result<(Option<Lens>, Option<f64>), VisionError> {
+    // The straightest walls over k1: a coarse scan, then a fine one.
+    let cost = |k1: f64| -> Result<f64, VisionError> {
+        let (_, fits) = fit_walls(walls, Some(&lens_of(k1, w, h)))?;
+        Ok(fits.iter().map(|(n, rms)| *n as f64 * rms * rms).sum())
+    };
+    // The lowest cost and its k1, the earlier on a tie.
+    let mut best = (cost(0.0)?, 0.0);
+    let coarse: Vec<f64> = (-25..=10).map(|k| f64::from(k) * 0.02).collect();
+    for k1 in coarse {
+        let c = cost(k1)?;
+        if c < best.0 {
+            best = (c, k1);
+        }
+    }
+    let centre = best.1;
+    for k in -20..=20 {
+        let k1 = centre + f64::from(k) * 0.001;
+        let c = cost(k1)?;
+        if c < best.0 {
+            best = (c, k1);
+        }
+    }
+    if best.1 <= -0.49 || best.1 >= 0.19 {
+        Ok((None, Some(best.1)))
+    } else {
+        Ok(((best.1.abs() >= 0.005).then(|| lens_of(best.1, w, h)), None))
+    }
+}
+
 /// Find the field in a BGR picture; with `fit_lens`, the lens too.
 pub fn find_field(image: &Mat, fit_lens: bool) -> Result<FoundField, VisionError> {
     let (w, h) = (image.cols(), image.rows());
@@ -253,39 +286,7 @@ pub fn find_field(image: &Mat, fit_lens: bool) -> Result<FoundField, VisionError
             )));
         }
     }
-    let mut lens_at_edge = None;
-    let lens = if fit_lens {
-        // The straightest walls over k1: a coarse scan, then a fine one.
-        let cost = |k1: f64| -> Result<f64, VisionError> {
-            let (_, fits) = fit_walls(&walls, Some(&lens_of(k1, w, h)))?;
-            Ok(fits.iter().map(|(n, rms)| *n as f64 * rms * rms).sum())
-        };
-        // The lowest cost and its k1, the earlier on a tie.
-        let mut best = (cost(0.0)?, 0.0);
-        let coarse: Vec<f64> = (-25..=10).map(|k| f64::from(k) * 0.02).collect();
-        for k1 in coarse {
-            let c = cost(k1)?;
-            if c < best.0 {
-                best = (c, k1);
-            }
-        }
-        let centre = best.1;
-        for k in -20..=20 {
-            let k1 = centre + f64::from(k) * 0.001;
-            let c = cost(k1)?;
-            if c < best.0 {
-                best = (c, k1);
-            }
-        }
-        if best.1 <= -0.49 || best.1 >= 0.19 {
-            lens_at_edge = Some(best.1);
-            None
-        } else {
-            (best.1.abs() >= 0.005).then(|| lens_of(best.1, w, h))
-        }
-    } else {
-        None
-    };
+    let (lens, lens_at_edge) = if fit_lens { fit_lens_to(&walls, w, h)? } else { (None, None) };
     let (lines, fitted) = fit_walls(&walls, lens.as_ref())?;
     let corner = |a: usize, b: usize| {
         intersect(lines[a], lines[b])

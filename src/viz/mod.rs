@@ -188,32 +188,7 @@ impl Converter {
             Msg::CameraFrame(f) if self.mapping.as_ref().is_none() && f.width_px > 0 => {
                 self.mapping = crate::camera::geometry::FieldCalibration::default_for(f.width_px, f.height_px).mapping().ok();
             }
-            Msg::SimTruth(truth) if prefix.is_empty() => {
-                for r in &truth.robots {
-                    let Some(p) = r.pose else { continue };
-                    let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
-                    self.rows.strips.entry(format!("field/truth/robots/{}/{}", team.name(), r.robot_id)).or_default().push((
-                        key,
-                        robot_outline(p.x_mm, p.y_mm, p.theta_rad, self.field.robot_size_mm),
-                        Color::from_u32(TRUTH),
-                        format!("truth {}", r.robot_id),
-                    ));
-                }
-                if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
-                    self.rows.points.entry("field/truth/ball".to_owned()).or_default().push((
-                        key,
-                        vec![screen(b.x_mm, b.y_mm)],
-                        vec![Color::from_u32(TRUTH)],
-                        Vec::new(),
-                        BALL_RADIUS_MM as f32,
-                    ));
-                }
-                let scene = Scene::of_truth(t, truth);
-                self.touches.push(Seen::Truth, &scene);
-                if let Some(shot) = self.shots.push(scene) {
-                    self.mark_shot(key, &shot);
-                }
-            }
+            Msg::SimTruth(truth) if prefix.is_empty() => self.truth(key, t, truth),
             Msg::Snapshot(s) => {
                 if prefix.is_empty() {
                     let scene = Scene::of_snapshot(t, s);
@@ -245,23 +220,7 @@ impl Converter {
                     self.rows.scalars.entry(format!("{prefix}plots/speed/{}/commanded", c.robot_id)).or_default().push((key, c.speed_mm_s));
                 }
             }
-            Msg::MotionPaths(paths) => {
-                for p in paths.paths.iter().filter(|p| self.sel.keeps_robot(p.robot_id)) {
-                    let Some(target) = p.target else { continue };
-                    let mut pts = vec![screen(target.x_mm, target.y_mm)];
-                    let mut colours = vec![Color::from_u32(TARGET)];
-                    if let Some(s) = p.sub_goal {
-                        pts.push(screen(s.x_mm, s.y_mm));
-                        colours.push(Color::from_rgb(230, 230, 120));
-                    }
-                    self.rows.points.entry(format!("{prefix}field/targets/{}", p.robot_id)).or_default().push((key, pts, colours, Vec::new(), 12.0));
-                    let mut path: Vec<[f32; 2]> = p.waypoints.iter().map(|w| screen(w.x_mm, w.y_mm)).collect();
-                    path.push(screen(target.x_mm, target.y_mm));
-                    if path.len() >= 2 {
-                        self.rows.strips.entry(format!("{prefix}field/paths/{}", p.robot_id)).or_default().push((key, path, Color::from_u32(TARGET), p.avoidance.clone()));
-                    }
-                }
-            }
+            Msg::MotionPaths(paths) => self.paths(key, prefix, paths),
             Msg::StrategyDecisions(d) => self.decisions(key, prefix, d),
             Msg::GameEvent(e) if prefix.is_empty() => {
                 let kind = GameEventKind::try_from(e.kind).unwrap_or(GameEventKind::Unspecified);
@@ -285,6 +244,58 @@ impl Converter {
             }
             _ => {}
         }
+    }
+
+    /// The truth as a layer of its own, and the shots it shows.
+    fn truth(&mut self, key: (i64, i64), t: u64, truth: &crate::msg::v1::SimTruth) {
+        for r in &truth.robots {
+            let Some(p) = r.pose else { continue };
+            let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
+            self.rows.strips.entry(format!("field/truth/robots/{}/{}", team.name(), r.robot_id)).or_default().push((
+                key,
+                robot_outline(p.x_mm, p.y_mm, p.theta_rad, self.field.robot_size_mm),
+                Color::from_u32(TRUTH),
+                // No label: the tracked robot's lies over it, and
+                // two labels a robot piled up wherever robots met.
+                // The entity path names it.
+                String::new(),
+            ));
+        }
+        if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
+            self.rows.points.entry("field/truth/ball".to_owned()).or_default().push((
+                key,
+                vec![screen(b.x_mm, b.y_mm)],
+                vec![Color::from_u32(TRUTH)],
+                Vec::new(),
+                BALL_RADIUS_MM as f32,
+            ));
+        }
+        let scene = Scene::of_truth(t, truth);
+        self.touches.push(Seen::Truth, &scene);
+        if let Some(shot) = self.shots.push(scene) {
+            self.mark_shot(key, &shot);
+        }
+
+    }
+
+    /// Each robot's target, sub-goal and planned path.
+    fn paths(&mut self, key: (i64, i64), prefix: &str, paths: &crate::msg::v1::MotionPaths) {
+        for p in paths.paths.iter().filter(|p| self.sel.keeps_robot(p.robot_id)) {
+            let Some(target) = p.target else { continue };
+            let mut pts = vec![screen(target.x_mm, target.y_mm)];
+            let mut colours = vec![Color::from_u32(TARGET)];
+            if let Some(s) = p.sub_goal {
+                pts.push(screen(s.x_mm, s.y_mm));
+                colours.push(Color::from_rgb(230, 230, 120));
+            }
+            self.rows.points.entry(format!("{prefix}field/targets/{}", p.robot_id)).or_default().push((key, pts, colours, Vec::new(), 12.0));
+            let mut path: Vec<[f32; 2]> = p.waypoints.iter().map(|w| screen(w.x_mm, w.y_mm)).collect();
+            path.push(screen(target.x_mm, target.y_mm));
+            if path.len() >= 2 {
+                self.rows.strips.entry(format!("{prefix}field/paths/{}", p.robot_id)).or_default().push((key, path, Color::from_u32(TARGET), p.avoidance.clone()));
+            }
+        }
+
     }
 
     /// A SHOT line in the events log.

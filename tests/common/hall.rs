@@ -350,6 +350,8 @@ pub fn scene(rng: &mut ChaCha8Rng, ball: bool) -> SimTruth {
     };
     for team in [Team::Home, Team::Away] {
         for id in 0..5 {
+            // Not PI: the held-out footage was drawn with these bounds.
+            #[allow(clippy::approx_constant)]
             let theta = rng.random_range(-3.14..3.14);
             if touching && team == Team::Away && id == 0 {
                 // Beside our robot 0, touching it, turned a little (two

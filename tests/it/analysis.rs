@@ -587,10 +587,24 @@ fn the_report_lists_the_goals_marks_them_on_a_timeline_and_sums_up_each_robot() 
     assert_eq!(timeline.matches("goal for ").count() as u64, goals, "{timeline}");
     let shots: u64 = ["home", "away"].iter().map(|t| stats["teams"][t]["shots"].as_u64().unwrap()).sum();
     assert_eq!(timeline.matches(" shot by ").count() as u64, shots, "{timeline}");
-    // Each robot: ten rows, with distance run; our robots' time stuck.
+    // Each robot: ten rows, with distance run, touches and our robots'
+    // time stuck; the touches are the statistics' own, robot by robot.
     let robots = section("Each robot");
     assert_eq!(robots.matches("<tr><td>").count(), 10, "{robots}");
-    assert!(robots.contains("<td>home 0</td>") && robots.contains(" m</td>"), "{robots}");
+    assert!(robots.contains("<td>home 0</td>") && robots.contains(" m</td>") && robots.contains("<th>touches</th>"), "{robots}");
+    // (Our robots only: plain `stats` reads no estimator tracks, so it
+    // names the opponents by the truth's ids, where the report, which
+    // reads the tracks for its heat maps, names them by the tracker's.)
+    let mut touched = 0;
+    for team in ["home"] {
+        for (id, n) in stats["teams"][team]["touches_by_robot"].as_object().expect("touches by robot") {
+            let n = n.as_u64().unwrap();
+            touched += n;
+            let row = robots.split(&format!("<tr><td>{team} {id}</td>")).nth(1).unwrap_or_else(|| panic!("no row for {team} {id}: {robots}"));
+            assert!(row.split("</tr>").next().unwrap().contains(&format!("<td>{n}</td>")), "{team} {id} touched {n} times: {row}");
+        }
+    }
+    assert!(touched > 0, "nobody touched the ball in 40 s: {}", stats["teams"]);
     // Plans as strips over time, and the stuck events summed up per robot,
     // not one row of coordinates each.
     assert!(section("Plans over time").matches("<text").count() == 5, "{}", section("Plans over time"));

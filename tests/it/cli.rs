@@ -451,7 +451,8 @@ fn foxglove_display_channels_decode_with_foxglove_s_own_python_classes() {
 }
 
 /// Start `mi20 ARGS` with its stdout piped, and read it up to the line
-/// that names the Foxglove server's address.
+/// that names the Foxglove server's address. The caller waits on the child.
+#[allow(clippy::zombie_processes)]
 fn serving(args: &[&str]) -> (std::process::Child, std::io::BufReader<std::process::ChildStdout>, String) {
     use std::io::BufRead as _;
     let mut child = crate::common::mi20().args(args).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
@@ -1201,7 +1202,7 @@ fn tournament_shows_progress_on_a_terminal_and_keeps_intervals_to_what_a_measure
     let pty = nix::pty::openpty(None, None).unwrap();
     let o = crate::common::mi20()
         .args(["tournament", "--home", "ball-chaser", "--away", "one-three-thesis", "--matches", "4", "--duration", "2", "--json"])
-        .stderr(std::process::Stdio::from(std::os::fd::OwnedFd::from(pty.slave)))
+        .stderr(std::process::Stdio::from(pty.slave))
         .output()
         .unwrap();
     assert!(o.status.success());

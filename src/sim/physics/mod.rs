@@ -219,8 +219,7 @@ impl PhysicsWorld {
         if !(config.dead_time_ms.is_finite() && config.dead_time_ms >= 0.0) {
             return Err(format!("dead_time_ms must be zero or more, got {}", config.dead_time_ms));
         }
-        let mut params = IntegrationParameters::default();
-        params.dt = (config.step_ms * 1e-3) as f32;
+        let params = IntegrationParameters { dt: (config.step_ms * 1e-3) as f32, ..IntegrationParameters::default() };
         let mut engine = Engine {
             bodies: RigidBodySet::new(),
             colliders: ColliderSet::new(),
@@ -621,8 +620,7 @@ mod tests {
 
     #[test]
     fn halves_end_and_the_match_ends() {
-        let mut cfg = PhysicsConfig::default();
-        cfg.half_s = 1.0;
+        let cfg = PhysicsConfig { half_s: 1.0, ..PhysicsConfig::default() };
         let mut w = PhysicsWorld::new(cfg, default_teams()).expect("world");
         let kinds = |events: Vec<(GameEventKind, Team, String)>| events.into_iter().map(|e| e.0).collect::<Vec<_>>();
         assert!(kinds(w.referee(1_000_000_000)).contains(&GameEventKind::HalfStart));
