@@ -79,7 +79,7 @@ fn bench(c: &mut Criterion) {
     });
     // The VSS-style layout, given only as a file.
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/footage/vss-layout.toml");
-    let vss = mi20::vision::calibration::VisionCalibration::load(&path).expect("vss layout");
+    let vss = mi20::vision::calibration::VisionCalibration::parse("vss layout", &std::fs::read_to_string(&path).expect("vss layout")).expect("vss layout");
     let vss_camera = SyntheticCamera::with_tops(CameraConfig::default(), vss.tops.clone().expect("tops")).expect("camera");
     let vss_img = vss_camera.render(&scene(), 0).expect("render");
     let vss_vision = Vision::new(vss.config_for(640, 480).expect("config")).expect("vision");

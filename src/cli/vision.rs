@@ -18,7 +18,11 @@ pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
     let image = decode_image(&bytes).with_context(|| format!("{name}: not a picture OpenCV can read"))?;
     let (w, h) = (image.cols() as u32, image.rows() as u32);
     let calibration = match &args.calibration {
-        Some(path) => VisionCalibration::load(path)?,
+        Some(path) => {
+            // Files are read here, at the edge; vision parses text.
+            let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+            VisionCalibration::parse(&path.display().to_string(), &text)?
+        }
         None => VisionCalibration::default(),
     };
     let vision = Vision::new(calibration.config_for(w, h)?)?;

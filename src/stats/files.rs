@@ -16,12 +16,14 @@ use crate::field::FieldGeometry;
 use crate::log::{Filter, LogFile, LoggedMsg, ScanReport, METADATA_NAME};
 use crate::msg::Topic;
 
-/// The channels statistics are made from; the rest (images, estimates,
-/// observations, actions, commands, paths, packets) is never decoded,
-/// which halves the time of a headless log. `/vision/blobs` is read for
-/// vision's health (what it dropped, how many opponents it expects).
-pub const STATS_TOPICS: [Topic; 7] = [
+/// The channels statistics are made from; the rest (images, observations,
+/// actions, commands, paths, packets) is never decoded. `/vision/blobs` is
+/// read for vision's health (what it dropped, how many opponents it
+/// expects), and the estimator's world for its opponents' track ids, by
+/// which every output names an opponent robot.
+pub const STATS_TOPICS: [Topic; 8] = [
     Topic::CameraFrame,
+    Topic::EstimatorWorld,
     Topic::GameEvents,
     Topic::MotionEvents,
     Topic::SimTruth,
@@ -107,18 +109,12 @@ pub fn of_file(path: &Path) -> anyhow::Result<MatchStats> {
 pub fn of_log(path: &Path, tables: Option<&mut Tables>, field: Option<Definitions>) -> anyhow::Result<MatchStats> {
     let origin = path.display().to_string();
     let log = LogFile::open(path)?;
-    // The estimator's world is decoded only for a log that has neither
-    // truth nor snapshots to count from (or whose summary cannot say).
-    let counted_from = [Topic::SimTruth.name(), Topic::VisionSnapshot.name()];
-    let has_scenes = log.summary_topics().is_some_and(|t| counted_from.iter().any(|c| t.contains(*c)));
+    // The estimator's world is among the statistics' channels: its
+    // opponent tracks name the truth's and vision's opponents, so every
+    // output names an opponent robot alike, with or without the frames
+    // table (which adds the commands).
     let frames = tables.as_ref().is_some_and(|t| t.has_frames());
-    let filter = if frames {
-        Filter::topics(&[&STATS_TOPICS[..], &[Topic::EstimatorWorld, Topic::MotionVelocities]].concat())
-    } else if has_scenes {
-        stats_filter()
-    } else {
-        Filter::topics(&[&STATS_TOPICS[..], &[Topic::EstimatorWorld]].concat())
-    };
+    let filter = if frames { Filter::topics(&[&STATS_TOPICS[..], &[Topic::MotionVelocities]].concat()) } else { stats_filter() };
     let mut stream = log.stream(&filter);
     let leading = stream.leading_metadata()?.get(METADATA_NAME).cloned();
     let meta = match leading {

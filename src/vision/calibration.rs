@@ -29,7 +29,6 @@
 //! team_patch = { centre_mm = [0, 0], size_mm = [40, 40] }
 //! ```
 
-use std::path::Path;
 
 use super::colour::ColourCalibration;
 use crate::camera::geometry::FieldCalibration;
@@ -139,12 +138,6 @@ impl VisionCalibration {
             cfg.sizes = z;
         }
         cfg
-    }
-
-    pub fn load(path: &Path) -> Result<VisionCalibration, VisionError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| VisionError::Calibration { file: path.display().to_string(), reason: format!("cannot read: {e}") })?;
-        VisionCalibration::parse(&path.display().to_string(), &text)
     }
 
     /// The vision configuration for images of this size.

@@ -230,3 +230,9 @@ pub fn wait_stopped(pid: u32) -> bool {
     }
     false
 }
+
+/// A vision file, read and parsed (vision itself reads no files).
+pub fn load_vision(path: &std::path::Path) -> mi20::vision::calibration::VisionCalibration {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    mi20::vision::calibration::VisionCalibration::parse(&path.display().to_string(), &text).unwrap()
+}

@@ -592,11 +592,10 @@ fn the_report_lists_the_goals_marks_them_on_a_timeline_and_sums_up_each_robot() 
     let robots = section("Each robot");
     assert_eq!(robots.matches("<tr><td>").count(), 10, "{robots}");
     assert!(robots.contains("<td>home 0</td>") && robots.contains(" m</td>") && robots.contains("<th>touches</th>"), "{robots}");
-    // (Our robots only: plain `stats` reads no estimator tracks, so it
-    // names the opponents by the truth's ids, where the report, which
-    // reads the tracks for its heat maps, names them by the tracker's.)
+    // The opponents too: plain `stats` names them by the tracker's ids, as
+    // the report (which reads the tracks for its heat maps) does.
     let mut touched = 0;
-    for team in ["home"] {
+    for team in ["home", "away"] {
         for (id, n) in stats["teams"][team]["touches_by_robot"].as_object().expect("touches by robot") {
             let n = n.as_u64().unwrap();
             touched += n;

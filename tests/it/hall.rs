@@ -14,7 +14,6 @@ use mi20::camera::tops::Tops;
 use mi20::msg::v1::{SimTruth, Team};
 use mi20::runtime::Ctx;
 use mi20::sim::camera::SyntheticCamera;
-use mi20::vision::calibration::VisionCalibration;
 use mi20::vision::Vision;
 
 /// What the footage's frames are encoded with, as a camera's MJPEG stream.
@@ -99,7 +98,7 @@ pub fn trial(set: Set, per_light: u64) -> (Figures, std::path::PathBuf, tempfile
     assert!(o.status.success(), "calibrate colours: {}", String::from_utf8_lossy(&o.stderr));
     let out = String::from_utf8_lossy(&o.stdout);
     println!("calibrate colours:\n{}{}", out, String::from_utf8_lossy(&o.stderr));
-    let cal = VisionCalibration::load(&vision_file).unwrap();
+    let cal = crate::common::load_vision(&vision_file);
     if let Ok(keep) = std::env::var("HALL_KEEP") {
         std::fs::copy(&vision_file, &keep).unwrap();
     }

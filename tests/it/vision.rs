@@ -409,7 +409,7 @@ fn colours_calibrated_from_samples_read_a_dim_unevenly_lit_hall() {
     args.push(out.to_str().unwrap().to_owned());
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_mi20")).args(&args).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let cal = mi20::vision::calibration::VisionCalibration::load(&out).unwrap();
+    let cal = crate::common::load_vision(&out);
     let calibrated = Vision::new(cal.config_for(640, 480).unwrap()).unwrap();
     // New pictures under the same light.
     let (mut found_default, mut found_calibrated, mut total) = (0, 0, 0);
@@ -548,7 +548,7 @@ fn live_refuses_a_missing_camera_or_port_at_start() {
 /// The vision file of held-out footage in `tests/footage/`.
 fn footage_file(name: &str) -> mi20::vision::calibration::VisionCalibration {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/footage").join(name);
-    mi20::vision::calibration::VisionCalibration::load(&path).unwrap()
+    crate::common::load_vision(&path)
 }
 
 /// Right and wrong identities of our robots over `frames` random scenes
@@ -816,7 +816,7 @@ fn colours_calibrated_on_three_frames_hold_under_dim_and_warm_lights() {
     assert!(stdout.contains("covers") && !String::from_utf8_lossy(&o.stderr).contains("warning"), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
     let painted = opencv::imgcodecs::imread(preview.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
     assert_eq!(opencv::prelude::MatTraitConst::cols(&painted), 640);
-    let cal = mi20::vision::calibration::VisionCalibration::load(&out).unwrap();
+    let cal = crate::common::load_vision(&out);
     assert!(cal.colours.as_ref().unwrap().classes["yellow"].len() >= 2, "one box per light: {:?}", cal.colours);
     let calibrated = Vision::new(cal.config_for(640, 480).unwrap()).unwrap();
     let default = Vision::new(VisionConfig::default_for(640, 480)).unwrap();
@@ -868,7 +868,7 @@ fn calibrate_field_finds_the_corners_through_a_wooden_surround_within_3_px() {
         args.extend(["--camera-height-mm", "2500", "--check", check.to_str().unwrap(), "-o", out.to_str().unwrap()]);
         let o = mi20(&args);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let cal = mi20::vision::calibration::VisionCalibration::load(&out).unwrap();
+        let cal = crate::common::load_vision(&out);
         let field = cal.field.unwrap();
         assert_eq!(field.camera_height_mm, Some(2500.0));
         let worst = field.corners_px.iter().zip(&want).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max);
@@ -893,7 +893,7 @@ fn calibrate_field_finds_the_corners_through_a_wooden_surround_within_3_px() {
     let out = dir.path().join("bent.toml");
     let o = mi20(&["calibrate", "field", path.to_str().unwrap(), "--fit-lens", "-o", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let field = mi20::vision::calibration::VisionCalibration::load(&out).unwrap().field.unwrap();
+    let field = crate::common::load_vision(&out).field.unwrap();
     let k1 = field.lens.map_or(0.0, |l| l.k1);
     let worst = field.corners_px.iter().zip(&bent.field().corners_px).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max);
     println!("bent lens: k1 {k1:.3} (true -0.12), corners within {worst:.2} px");
@@ -903,7 +903,7 @@ fn calibrate_field_finds_the_corners_through_a_wooden_surround_within_3_px() {
     let out = dir.path().join("team.toml");
     let o = mi20(&["calibrate", "field", &pictures[0], "--corners", "47,17,593,17,593,463,47,463", "--base", team.to_str().unwrap(), "-o", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let cal = mi20::vision::calibration::VisionCalibration::load(&out).unwrap();
+    let cal = crate::common::load_vision(&out);
     assert!(cal.tops.is_some() && cal.colours.unwrap().classes.contains_key("cyan"));
     assert_eq!(cal.field.unwrap().corners_px[2], [593.0, 463.0]);
     let o = mi20(&["calibrate", "field", &pictures[0], "--corners", "593,17,47,17,47,463,593,463", "-o", dir.path().join("m.toml").to_str().unwrap()]);
@@ -1017,7 +1017,7 @@ fn calibrate_field_skips_pictures_it_cannot_use_and_names_them() {
     assert!(stderr.contains("black.png: skipped, its walls were not found"), "{stderr}");
     assert!(stderr.contains("far.png: skipped: the field found covers") && stderr.contains("less than a third"), "{stderr}");
     // The field is the good picture's, with its check picture alone.
-    let field = mi20::vision::calibration::VisionCalibration::load(&out).unwrap().field.unwrap();
+    let field = crate::common::load_vision(&out).field.unwrap();
     let want = SyntheticCamera::new(CameraConfig::default()).unwrap().field().corners_px;
     let worst = field.corners_px.iter().zip(&want).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f64::max);
     assert!(worst <= 3.0, "{worst} px");
