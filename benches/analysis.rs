@@ -27,8 +27,8 @@ fn ten_minute_log() -> Vec<u8> {
     let mut writer = LogWriter::new(Path::new("bench.mcap"), Cursor::new(Vec::new()), &meta, WriterOptions::default()).expect("writer");
     struct W<'a>(&'a mut LogWriter<Cursor<Vec<u8>>>);
     impl Sink for W<'_> {
-        fn emit(&mut self, prefix: &str, t: u64, msg: &mi20::msg::Msg) -> Result<(), String> {
-            self.0.write_on(prefix, t, msg).map_err(|e| e.to_string())
+        fn emit(&mut self, prefix: &str, t: u64, msg: &mi20::msg::Msg) -> Result<(), mi20::runtime::SinkError> {
+            self.0.write_on(prefix, t, msg).map_err(mi20::runtime::SinkError::new)
         }
     }
     common::headless_match(600, &mut W(&mut writer));

@@ -36,14 +36,14 @@ struct MemorySink {
 }
 
 impl Sink for MemorySink {
-    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), String> {
+    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), mi20::runtime::SinkError> {
         if let Some((display, shown)) = &mut self.display {
             display.offer(prefix, log_time_ns, msg, shown);
             for d in shown.drain(..) {
-                self.log.write_encoded(d.channel, d.schema_name, d.log_time_ns, &d.data).map_err(|e| e.to_string())?;
+                self.log.write_encoded(d.channel, d.schema_name, d.log_time_ns, &d.data).map_err(mi20::runtime::SinkError::new)?;
             }
         }
-        self.log.write_on(prefix, log_time_ns, msg).map_err(|e| e.to_string())
+        self.log.write_on(prefix, log_time_ns, msg).map_err(mi20::runtime::SinkError::new)
     }
 }
 

@@ -226,7 +226,7 @@ impl Opponent for PipelineOpponent {
 struct Discard;
 
 impl Sink for Discard {
-    fn emit(&mut self, _: &str, _: u64, _: &Msg) -> Result<(), String> {
+    fn emit(&mut self, _: &str, _: u64, _: &Msg) -> Result<(), crate::runtime::SinkError> {
         Ok(())
     }
 }

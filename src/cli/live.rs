@@ -33,7 +33,7 @@ struct LiveSink<'a> {
 }
 
 impl Sink for LiveSink<'_> {
-    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), String> {
+    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), crate::runtime::SinkError> {
         if let Msg::RadioPacket(p) = msg
             && let Ok(decoded) = packet::decode(&p.payload)
         {

@@ -44,8 +44,8 @@ impl PassThrough {
 }
 
 impl Sink for PassThrough {
-    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &crate::msg::Msg) -> Result<(), String> {
-        self.copy_until(log_time_ns)?;
+    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &crate::msg::Msg) -> Result<(), crate::runtime::SinkError> {
+        self.copy_until(log_time_ns).map_err(crate::runtime::SinkError::new)?;
         self.sink.emit(prefix, log_time_ns, msg)
     }
 }

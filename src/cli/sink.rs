@@ -127,14 +127,14 @@ impl LogSink {
 }
 
 impl Sink for LogSink {
-    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), String> {
+    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), crate::runtime::SinkError> {
         // The display of a frame goes out when its last message is in.
         self.display.offer(prefix, log_time_ns, msg, &mut self.shown);
         if let Some(d) = &mut self.replay_display {
             d.offer(prefix, log_time_ns, msg, &mut self.shown);
         }
-        self.write_shown().map_err(|e| e.to_string())?;
-        self.writer.write_on(prefix, log_time_ns, msg).map_err(|e| e.to_string())?;
+        self.write_shown().map_err(crate::runtime::SinkError::new)?;
+        self.writer.write_on(prefix, log_time_ns, msg).map_err(crate::runtime::SinkError::new)?;
         if let Some(rerun) = &mut self.rerun {
             rerun.offer(prefix, log_time_ns, msg);
         }

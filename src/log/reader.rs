@@ -737,7 +737,7 @@ impl<'f> Walker<'f> {
                     }
                 }
                 for record in records {
-                    if let Err(reason) = self.seen.visit(record, on_message)? {
+                    if let Visited::Damaged(reason) = self.seen.visit(record, on_message)? {
                         return Ok(self.damaged(pos, Some(next), reason, Some(&header)));
                     }
                 }
@@ -758,7 +758,7 @@ impl<'f> Walker<'f> {
                 }
             }
             other if !self.in_summary => {
-                if let Err(reason) = self.seen.visit(other, on_message)? {
+                if let Visited::Damaged(reason) = self.seen.visit(other, on_message)? {
                     return Ok(self.damaged(pos, Some(next), reason, None));
                 }
             }
@@ -882,14 +882,19 @@ struct Declared {
     origin_ns: Option<u64>,
 }
 
+/// What one record did to the walk.
+#[must_use]
+enum Visited {
+    /// Taken in.
+    Read,
+    /// The file is damaged here, for this reason.
+    Damaged(String),
+}
+
 impl Declared {
-    /// Handle one record. `Ok(Err(reason))` marks the file as damaged here;
-    /// `Err` is an error of the message callback.
-    fn visit(
-        &mut self,
-        record: Record<'_>,
-        on_message: &mut impl FnMut(RawMessage<'_>) -> Result<(), LogError>,
-    ) -> Result<Result<(), String>, LogError> {
+    /// Handle one record: read, or the place the file is damaged; `Err` is
+    /// an error of the message callback.
+    fn visit(&mut self, record: Record<'_>, on_message: &mut impl FnMut(RawMessage<'_>) -> Result<(), LogError>) -> Result<Visited, LogError> {
         match record {
             Record::Schema { header, data } => {
                 self.schemas.insert(
@@ -907,14 +912,14 @@ impl Declared {
                 if m.name == super::METADATA_NAME && self.origin_ns.is_none() {
                     match super::time::match_start_of(&m.metadata) {
                         Ok(start) => self.origin_ns = start,
-                        Err(reason) => return Ok(Err(reason)),
+                        Err(reason) => return Ok(Visited::Damaged(reason)),
                     }
                 }
                 self.metadata.insert(m.name, m.metadata);
             }
             Record::Message { header, data } => {
                 let Some(channel) = self.channels.get(&header.channel_id) else {
-                    return Ok(Err(format!("message refers to unknown channel id {}", header.channel_id)));
+                    return Ok(Visited::Damaged(format!("message refers to unknown channel id {}", header.channel_id)));
                 };
                 self.messages += 1;
                 let origin_ns = *self.origin_ns.get_or_insert(super::time::origin_of_first(header.log_time));
@@ -929,7 +934,7 @@ impl Declared {
             }
             _ => {}
         }
-        Ok(Ok(()))
+        Ok(Visited::Read)
     }
 
     fn add_channel(&mut self, channel: mcap::records::Channel) {

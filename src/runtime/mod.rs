@@ -22,7 +22,7 @@ pub mod replay;
 mod tests;
 
 pub use board::{Board, Current, FromBoard, IntoMsgs, Latest};
-pub use pipeline::{Pipeline, Runner, Sink, Slot, SlotMode, SlotPlan, VecSink};
+pub use pipeline::{Pipeline, Runner, Sink, SinkError, Slot, SlotMode, SlotPlan, VecSink};
 pub use registry::{Factory, Registry};
 
 use crate::msg::Topic;
@@ -84,8 +84,8 @@ pub enum StageError {
     UndeclaredOutput { slot: String, topic: Topic },
     #[error("reading the recorded messages: {reason}")]
     Source { reason: String },
-    #[error("writing {channel} at frame {frame}: {reason}")]
-    Sink { channel: String, frame: u64, reason: String },
+    #[error("writing {channel} at frame {frame}: {source}")]
+    Sink { channel: String, frame: u64, source: pipeline::SinkError },
 }
 
 impl StageError {

@@ -9,7 +9,19 @@ use crate::msg::{Msg, Topic};
 /// Where the runner sends every message it emits.
 pub trait Sink {
     /// Emit `msg` on its topic under `prefix` ("" or for example "/replay").
-    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), String>;
+    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), SinkError>;
+}
+
+/// A sink could not take a message: the error of what it writes to (a
+/// log file, a radio link), kept whole so its cause stays readable.
+#[derive(Debug, thiserror::Error)]
+#[error(transparent)]
+pub struct SinkError(pub Box<dyn std::error::Error + Send + Sync>);
+
+impl SinkError {
+    pub fn new(e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> SinkError {
+        SinkError(e.into())
+    }
 }
 
 /// A sink that keeps everything in memory, for tests and analyses.
@@ -20,7 +32,7 @@ pub struct VecSink {
 }
 
 impl Sink for VecSink {
-    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), String> {
+    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), SinkError> {
         self.messages.push((format!("{prefix}{}", msg.topic().name()), log_time_ns, msg.clone()));
         Ok(())
     }
@@ -193,10 +205,10 @@ impl Runner {
     /// the output but do not reach the stages.
     pub fn step(&mut self, ctx: &Ctx, recorded: &[Msg], sink: &mut dyn Sink) -> Result<(), StageError> {
         self.board.begin_frame();
-        let sink_err = |msg: &Msg, prefix: &str, reason: String| StageError::Sink {
+        let sink_err = |msg: &Msg, prefix: &str, source: SinkError| StageError::Sink {
             channel: format!("{prefix}{}", msg.topic().name()),
             frame: ctx.frame,
-            reason,
+            source,
         };
         for msg in recorded {
             sink.emit("", ctx.log_time_ns, msg).map_err(|r| sink_err(msg, "", r))?;

@@ -6,7 +6,6 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context as _;
 use serde::Deserialize;
 
 use super::tables::Tables;
@@ -36,13 +35,24 @@ pub fn stats_filter() -> Filter {
     Filter::topics(&STATS_TOPICS)
 }
 
+/// Why a log could not be measured.
+#[derive(Debug, thiserror::Error)]
+pub enum StatsError {
+    #[error(transparent)]
+    Log(#[from] crate::log::LogError),
+    #[error("{origin}: metadata entry {entry}: {reason}")]
+    Definitions { origin: String, entry: String, reason: String },
+    #[error("{file}: has none of the channels statistics are made from ({channels})")]
+    NothingToMeasure { file: String, channels: String },
+}
+
 /// What a log is measured against: its field and the statistics' thresholds.
 pub type Definitions = (FieldGeometry, Thresholds);
 
 /// The field and thresholds a log's statistics are counted with: those of
 /// its run configuration, or MiroSot's field and the default thresholds
 /// for a log that states none (the previous layout, another program's).
-pub fn definitions(origin: &str, meta: &BTreeMap<String, String>) -> anyhow::Result<Definitions> {
+pub fn definitions(origin: &str, meta: &BTreeMap<String, String>) -> Result<Definitions, StatsError> {
     /// Just the two entries of a run configuration that statistics read.
     #[derive(Deserialize)]
     struct Definitions {
@@ -52,10 +62,10 @@ pub fn definitions(origin: &str, meta: &BTreeMap<String, String>) -> anyhow::Res
         stats: Thresholds,
     }
     let Some(json) = meta.get(METADATA_KEY) else { return Ok((FieldGeometry::MIROSOT, Thresholds::default())) };
-    let d: Definitions = serde_json::from_str(json)
-        .with_context(|| format!("{origin}: metadata entry {METADATA_NAME}.{METADATA_KEY}: the field or the statistics' thresholds do not parse"))?;
-    d.field.validate().map_err(|r| anyhow::anyhow!("{origin}: {METADATA_NAME}.{METADATA_KEY}.field: {r}"))?;
-    d.stats.validate().map_err(|r| anyhow::anyhow!("{origin}: {METADATA_NAME}.{METADATA_KEY}.stats: {r}"))?;
+    let invalid = |entry: &str, reason: String| StatsError::Definitions { origin: origin.to_owned(), entry: format!("{METADATA_NAME}.{METADATA_KEY}{entry}"), reason };
+    let d: Definitions = serde_json::from_str(json).map_err(|e| invalid("", format!("the field or the statistics' thresholds do not parse: {e}")))?;
+    d.field.validate().map_err(|r| invalid(".field", r))?;
+    d.stats.validate().map_err(|r| invalid(".stats", r))?;
     Ok((d.field, d.stats))
 }
 
@@ -67,7 +77,7 @@ pub type LogStats = (String, MatchStats, Option<Tables>);
 /// order given; the first error (in that order) is returned.
 /// `field`, when given, replaces what each log states (`--field`).
 /// `frames` gathers the `frames` table too (with `with_tables`).
-pub fn of_files(paths: &[PathBuf], with_tables: bool, frames: bool, field: Option<Definitions>) -> anyhow::Result<Vec<LogStats>> {
+pub fn of_files(paths: &[PathBuf], with_tables: bool, frames: bool, field: Option<Definitions>) -> Result<Vec<LogStats>, StatsError> {
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     in_parallel(paths, jobs, |path| {
         let mut tables = with_tables.then(|| if frames { Tables::with_frames() } else { Tables::default() });
@@ -100,13 +110,13 @@ pub fn in_parallel<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) ->
 }
 
 /// Statistics of one log file.
-pub fn of_file(path: &Path) -> anyhow::Result<MatchStats> {
+pub fn of_file(path: &Path) -> Result<MatchStats, StatsError> {
     of_log(path, None, None)
 }
 
 /// Stream one log through the tally (and, when given, into `tables`), then
 /// check that the file was readable and held channels to measure.
-pub fn of_log(path: &Path, tables: Option<&mut Tables>, field: Option<Definitions>) -> anyhow::Result<MatchStats> {
+pub fn of_log(path: &Path, tables: Option<&mut Tables>, field: Option<Definitions>) -> Result<MatchStats, StatsError> {
     let origin = path.display().to_string();
     let log = LogFile::open(path)?;
     // The estimator's world is among the statistics' channels: its
@@ -145,7 +155,7 @@ pub fn of_log(path: &Path, tables: Option<&mut Tables>, field: Option<Definition
 
 /// What the `matches` table says of a log besides its statistics: its
 /// key, and from its metadata the seed, the strategies and the dates.
-fn match_info(log: &LogFile, origin: &str, meta: &std::collections::BTreeMap<String, String>) -> anyhow::Result<super::tables::MatchInfo> {
+fn match_info(log: &LogFile, origin: &str, meta: &std::collections::BTreeMap<String, String>) -> Result<super::tables::MatchInfo, StatsError> {
     use crate::config::{RunConfig, WorldSetup};
     let head: Vec<LoggedMsg> = log.stream(&Filter::default()).take(super::tables::MATCH_KEY_MESSAGES).collect::<Result<_, _>>()?;
     let key = super::tables::match_key(&head);
@@ -181,7 +191,7 @@ fn our_colour(head: &[LoggedMsg]) -> Option<String> {
 
 /// A damaged file, or one with none of the channels statistics are made
 /// from, is an error that names the file.
-fn require_measurable(log: &LogFile, report: &ScanReport) -> anyhow::Result<()> {
+fn require_measurable(log: &LogFile, report: &ScanReport) -> Result<(), StatsError> {
     log.require_readable(report)?;
     // This module is the statistics' edge to files: the one warning it says itself.
     if let Some(w) = report.unfinished_warning(log.path()) {
@@ -189,11 +199,10 @@ fn require_measurable(log: &LogFile, report: &ScanReport) -> anyhow::Result<()> 
     }
     let usable = [Topic::SimTruth, Topic::VisionSnapshot, Topic::EstimatorWorld, Topic::GameEvents, Topic::MotionEvents, Topic::StrategyDecisions];
     if !report.channels.values().any(|c| usable.iter().any(|t| c.topic == t.name())) {
-        anyhow::bail!(
-            "{}: has none of the channels statistics are made from ({})",
-            log.path().display(),
-            usable.iter().map(|t| t.name()).collect::<Vec<_>>().join(", ")
-        );
+        return Err(StatsError::NothingToMeasure {
+            file: log.path().display().to_string(),
+            channels: usable.iter().map(|t| t.name()).collect::<Vec<_>>().join(", "),
+        });
     }
     Ok(())
 }
