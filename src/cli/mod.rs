@@ -23,6 +23,7 @@ mod recover;
 mod replay;
 mod report;
 mod stats;
+mod rerun;
 mod sink;
 mod suspend;
 mod tournament;

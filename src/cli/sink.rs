@@ -20,7 +20,7 @@ pub struct LogSink {
     /// The referee ended the match.
     pub match_ended: bool,
     /// The same messages, streamed to Rerun off this thread.
-    pub rerun: Option<super::view::LiveRerun>,
+    pub rerun: Option<super::rerun::LiveRerun>,
     /// The same messages and the display, served to Foxglove off this thread.
     pub foxglove: Option<super::foxglove::LiveFoxglove>,
     /// The Foxglove display channels, written in among the messages.
@@ -80,8 +80,8 @@ impl LogSink {
     pub fn attach_viewers(&mut self, viewers: Viewers<'_>) -> anyhow::Result<()> {
         let Viewers { rerun, target, id, output, inputs, force, run, foxglove, command } = viewers;
         if rerun || target.is_set() {
-            let rrd = super::view::RrdDefault { path: output.with_extension("rrd"), inputs, force };
-            self.rerun = Some(super::view::LiveRerun::start(target, &id, &rrd, super::view::setup_of(run))?);
+            let rrd = super::rerun::RrdDefault { path: output.with_extension("rrd"), inputs, force };
+            self.rerun = Some(super::rerun::LiveRerun::start(target, &id, &rrd, super::rerun::setup_of(run))?);
         }
         if let Some(addr) = foxglove {
             let f = super::foxglove::LiveFoxglove::start(addr, command)?;
