@@ -12,10 +12,6 @@ use super::output::{ForceArg, Output};
 use super::RerunTarget;
 use crate::viz;
 
-/// Messages read for the recording id: enough to hold the 200 non-image
-/// messages it hashes, whatever the camera sent in between.
-pub(super) const RECORDING_ID_MESSAGES: usize = crate::stats::tables::MATCH_KEY_MESSAGES;
-
 /// The application id every mi20 recording uses in Rerun.
 pub const APP_ID: &str = "mi20";
 

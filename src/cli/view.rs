@@ -6,11 +6,15 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 
-use super::rerun::{close, open, setup_of, Opened, RrdDefault, RECORDING_ID_MESSAGES};
+use super::rerun::{close, open, setup_of, Opened, RrdDefault};
 use super::ViewArgs;
 use crate::log::{Filter, LogFile, LoggedMsg, METADATA_NAME};
 use crate::stats::files::definitions;
 use crate::viz;
+
+/// Messages read for the recording id: enough to hold the 200 non-image
+/// messages it hashes, whatever the camera sent in between.
+const RECORDING_ID_MESSAGES: usize = crate::stats::tables::MATCH_KEY_MESSAGES;
 
 pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
     for (name, v) in [("--from", args.from), ("--to", args.to)] {

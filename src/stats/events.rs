@@ -320,7 +320,7 @@ pub(crate) struct LastTouch {
     balls: [Option<(u64, f64, f64)>; 2],
     /// Touches by (team, robot id): spells at the ball, each counted once
     /// however many frames it lasts.
-    pub touches: BTreeMap<(i32, Option<u32>), u32>,
+    pub touches: BTreeMap<(Team, Option<u32>), u32>,
 }
 
 impl LastTouch {
@@ -353,7 +353,7 @@ impl LastTouch {
         let touch = Touch { t_ns: s.t_ns, team, robot_id, on_target_before };
         let same_spell = self.last.is_some_and(|l| l.team == team && l.robot_id == robot_id && Some(l.t_ns) == previous);
         if !same_spell && self.last.is_none_or(|l| l.t_ns != s.t_ns) {
-            *self.touches.entry((team as i32, robot_id)).or_default() += 1;
+            *self.touches.entry((team, robot_id)).or_default() += 1;
         }
         if self.last.is_some_and(|l| l.t_ns == s.t_ns) {
             self.last = Some(touch);
@@ -584,8 +584,7 @@ mod tests {
         touch.push(&at(3, vec![(Team::Away, Some(1), -30.0, 0.0)]));
         touch.push(&at(4, vec![(Team::Away, Some(1), -300.0, 0.0)]));
         touch.push(&at(5, vec![(Team::Home, Some(3), 30.0, 0.0)]));
-        let home = Team::Home as i32;
-        assert_eq!(touch.touches.get(&(home, Some(3))), Some(&2), "{:?}", touch.touches);
-        assert_eq!(touch.touches.get(&(Team::Away as i32, Some(1))), Some(&1));
+        assert_eq!(touch.touches.get(&(Team::Home, Some(3))), Some(&2), "{:?}", touch.touches);
+        assert_eq!(touch.touches.get(&(Team::Away, Some(1))), Some(&1));
     }
 }

@@ -312,7 +312,7 @@ impl MatchTally {
                 }
             }
             t.shots_per_second = per(f64::from(t.shots), duration_s);
-            for ((_, id), n) in main.touch.touches.iter().filter(|((t, _), _)| *t == team as i32) {
+            for ((_, id), n) in main.touch.touches.iter().filter(|((t, _), _)| *t == team) {
                 if let Some(id) = id {
                     *t.touches_by_robot.entry(*id).or_default() += n;
                 }

@@ -145,7 +145,7 @@ impl ThesisTally {
         for (i, &team) in TEAMS.iter().enumerate() {
             let robots = || scene.robots.iter().filter(move |r| r.0 == team);
             // Its own penalty area lies at the goal it defends.
-            let own_goal_x = -TEAMS[i].attack_sign() * self.field.half_length_mm();
+            let own_goal_x = -team.attack_sign() * self.field.half_length_mm();
             let in_area = robots()
                 .filter(|r| (r.2 - own_goal_x).abs() <= self.field.penalty_area_depth_mm && r.3.abs() <= self.field.penalty_area_width_mm / 2.0)
                 .count();

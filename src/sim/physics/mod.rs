@@ -596,7 +596,7 @@ mod tests {
         for r in &truth.robots {
             let p = r.pose.expect("pose");
             let (x, y) = if r.team == Team::Home as i32 { home.defend[r.robot_id as usize] } else { away.attack[r.robot_id as usize] };
-            let side = if r.team == Team::Home as i32 { 1.0 } else { -1.0 };
+            let side = Team::try_from(r.team).unwrap_or(Team::Unspecified).attack_sign();
             assert!((p.x_mm - x * side).abs() < 1e-3 && (p.y_mm - y * side).abs() <= 20.0, "{r:?}");
             if p.x_mm.hypot(p.y_mm) < CENTRE_CIRCLE_RADIUS_MM + ROBOT_SIZE_MM {
                 inside += 1;
