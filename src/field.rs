@@ -1,24 +1,13 @@
 //! MiroSot 5v5 geometry and timing, in the field frame of `schemas/`
 //! (origin at the centre, +x towards the opponent's goal, millimetres).
-//! Constants, and the wall outline they make.
+//!
+//! A field's dimensions have one type, [`FieldGeometry`]; mi20's stages
+//! play on [`MIROSOT`]. The robots, the ball and the camera's clock are
+//! constants.
 
-/// Field length along x.
-pub const FIELD_LENGTH_MM: f64 = 2200.0;
-/// Field width along y.
-pub const FIELD_WIDTH_MM: f64 = 1800.0;
-pub const HALF_LENGTH_MM: f64 = FIELD_LENGTH_MM / 2.0;
-pub const HALF_WIDTH_MM: f64 = FIELD_WIDTH_MM / 2.0;
-pub const GOAL_WIDTH_MM: f64 = 400.0;
-pub const GOAL_DEPTH_MM: f64 = 150.0;
-/// Goal area: depth along x, width along y.
-pub const GOAL_AREA_DEPTH_MM: f64 = 150.0;
-pub const GOAL_AREA_WIDTH_MM: f64 = 500.0;
-/// Penalty area: depth along x, width along y.
-pub const PENALTY_AREA_DEPTH_MM: f64 = 350.0;
-pub const PENALTY_AREA_WIDTH_MM: f64 = 800.0;
-pub const CENTRE_CIRCLE_RADIUS_MM: f64 = 250.0;
-/// Leg length of the triangles that cut the four corners.
-pub const CORNER_TRIANGLE_MM: f64 = 70.0;
+/// The field mi20's stages play on, [`FieldGeometry::MIROSOT`] by a
+/// shorter name.
+pub const MIROSOT: FieldGeometry = FieldGeometry::MIROSOT;
 
 /// Robots are at most a 75 mm cube.
 pub const ROBOT_SIZE_MM: f64 = 75.0;
@@ -36,7 +25,7 @@ pub const DEAD_TIME_FRAMES: u32 = 3;
 
 /// The dimensions of a field, as a run configuration stores them and the
 /// statistics read them back from a log. mi20's stages play on
-/// [`FieldGeometry::MIROSOT`] (the constants above); a log of another
+/// [`FieldGeometry::MIROSOT`]; a log of another
 /// league's field says so here, and `mi20 stats` measures against it.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -70,26 +59,28 @@ fn is_mirosot_robot(size: &f64) -> bool {
 }
 
 impl FieldGeometry {
-    /// The MiroSot 5v5 field of the constants above.
+    /// The MiroSot 5v5 field: 2200 x 1800 mm, a 400 x 150 mm goal, a
+    /// 150 x 500 mm goal area, a 350 x 800 mm penalty area, a 250 mm centre
+    /// circle and 70 mm corner triangles.
     pub const MIROSOT: FieldGeometry = FieldGeometry {
-        length_mm: FIELD_LENGTH_MM,
-        width_mm: FIELD_WIDTH_MM,
-        goal_width_mm: GOAL_WIDTH_MM,
-        goal_depth_mm: GOAL_DEPTH_MM,
-        goal_area_depth_mm: GOAL_AREA_DEPTH_MM,
-        goal_area_width_mm: GOAL_AREA_WIDTH_MM,
-        penalty_area_depth_mm: PENALTY_AREA_DEPTH_MM,
-        penalty_area_width_mm: PENALTY_AREA_WIDTH_MM,
-        centre_circle_radius_mm: CENTRE_CIRCLE_RADIUS_MM,
-        corner_triangle_mm: CORNER_TRIANGLE_MM,
+        length_mm: 2200.0,
+        width_mm: 1800.0,
+        goal_width_mm: 400.0,
+        goal_depth_mm: 150.0,
+        goal_area_depth_mm: 150.0,
+        goal_area_width_mm: 500.0,
+        penalty_area_depth_mm: 350.0,
+        penalty_area_width_mm: 800.0,
+        centre_circle_radius_mm: 250.0,
+        corner_triangle_mm: 70.0,
         robot_size_mm: ROBOT_SIZE_MM,
     };
 
-    pub fn half_length_mm(&self) -> f64 {
+    pub const fn half_length_mm(&self) -> f64 {
         self.length_mm / 2.0
     }
 
-    pub fn half_width_mm(&self) -> f64 {
+    pub const fn half_width_mm(&self) -> f64 {
         self.width_mm / 2.0
     }
 

@@ -6,7 +6,7 @@
 //! functions of positions.
 
 use crate::msg::v1::{GameEventKind, Score, Team};
-use crate::field::{FieldGeometry, BALL_RADIUS_MM, CENTRE_CIRCLE_RADIUS_MM, HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM, TEAM_SIZE};
+use crate::field::{FieldGeometry, BALL_RADIUS_MM, ROBOT_SIZE_MM, TEAM_SIZE, MIROSOT};
 
 impl Team {
     /// "home", "away" or "unknown", as every table, picture and entity
@@ -104,13 +104,13 @@ impl KickOff {
     pub fn check(spots: &[(f64, f64)], attacking: bool) -> Result<(), String> {
         let half = ROBOT_SIZE_MM / 2.0;
         // A robot clears a circle when its farthest corner does.
-        let outside_circle = CENTRE_CIRCLE_RADIUS_MM + half * std::f64::consts::SQRT_2;
+        let outside_circle = MIROSOT.centre_circle_radius_mm + half * std::f64::consts::SQRT_2;
         if spots.len() != TEAM_SIZE {
             return Err(format!("needs {TEAM_SIZE} spots, one per robot id, got {}", spots.len()));
         }
         let mut inside = Vec::new();
         for (id, &(x, y)) in spots.iter().enumerate() {
-            if !(x.is_finite() && y.is_finite()) || x.abs() > HALF_LENGTH_MM - half || y.abs() > HALF_WIDTH_MM - half {
+            if !(x.is_finite() && y.is_finite()) || x.abs() > MIROSOT.half_length_mm() - half || y.abs() > MIROSOT.half_width_mm() - half {
                 return Err(format!("robot {id} at ({x}, {y}) is not on the field"));
             }
             if x > -half {

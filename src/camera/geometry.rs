@@ -4,7 +4,7 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use super::CameraError;
-use crate::field::{HALF_LENGTH_MM, HALF_WIDTH_MM};
+use crate::field::MIROSOT;
 
 /// Lens intrinsics and distortion (OpenCV's model).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -54,7 +54,7 @@ pub struct FieldCalibration {
 }
 
 /// The MiroSot field's corners in millimetres, in `corners_px` order.
-pub const CORNERS_MM: [[f64; 2]; 4] = corners_mm(HALF_LENGTH_MM, HALF_WIDTH_MM);
+pub const CORNERS_MM: [[f64; 2]; 4] = corners_mm(MIROSOT.half_length_mm(), MIROSOT.half_width_mm());
 
 /// The corners of a field of half length `l` and half width `w`, in
 /// `corners_px` order.

@@ -719,10 +719,10 @@ fn draw_field(image: &Mat, mapping: &crate::camera::geometry::Mapping) -> anyhow
     for strip in crate::field::FieldGeometry::MIROSOT.markings() {
         polyline(&mut out, &strip, green)?;
     }
-    let (l, w) = (HALF_LENGTH_MM, HALF_WIDTH_MM);
+    let (l, w) = (MIROSOT.half_length_mm(), MIROSOT.half_width_mm());
     for side in [-1.0, 1.0] {
         let gx = side * l;
-        let (hw, back) = (GOAL_WIDTH_MM / 2.0, gx + side * GOAL_DEPTH_MM);
+        let (hw, back) = (MIROSOT.goal_width_mm / 2.0, gx + side * MIROSOT.goal_depth_mm);
         polyline(&mut out, &[(gx, hw), (back, hw), (back, -hw), (gx, -hw)], magenta)?;
     }
     for (x, y) in [(-l, w), (l, w), (l, -w), (-l, -w)] {

@@ -14,7 +14,7 @@ pub mod history;
 pub mod kalman;
 pub mod smith;
 
-use crate::field::{BALL_RADIUS_MM, GOAL_WIDTH_MM, HALF_LENGTH_MM, HALF_WIDTH_MM};
+use crate::field::{BALL_RADIUS_MM, MIROSOT};
 use crate::msg::v1::{Pose2, RobotState, Snapshot, Team, TrackStatus, Velocity2};
 
 /// Estimator settings.
@@ -88,12 +88,12 @@ pub fn update_history(history: &mut history::ControlHistory, velocities: Option<
 /// Reflect a ball that has left the field through a wall (not the goal
 /// mouths) back in.
 pub fn bounce(mut x: f64, mut y: f64, mut vx: f64, mut vy: f64) -> (f64, f64, f64, f64) {
-    let (lx, ly) = (HALF_LENGTH_MM - BALL_RADIUS_MM, HALF_WIDTH_MM - BALL_RADIUS_MM);
+    let (lx, ly) = (MIROSOT.half_length_mm() - BALL_RADIUS_MM, MIROSOT.half_width_mm() - BALL_RADIUS_MM);
     if y.abs() > ly {
         y = (2.0 * ly).copysign(y) - y;
         vy = -vy;
     }
-    if x.abs() > lx && y.abs() > GOAL_WIDTH_MM / 2.0 {
+    if x.abs() > lx && y.abs() > MIROSOT.goal_width_mm / 2.0 {
         x = (2.0 * lx).copysign(x) - x;
         vx = -vx;
     }

@@ -7,7 +7,7 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 use crate::geom::V2;
-use crate::field::{HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM};
+use crate::field::{ROBOT_SIZE_MM, MIROSOT};
 
 /// A region the path must not enter.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,7 +51,7 @@ impl PartialOrd for Open {
 /// touches another can still leave.
 pub fn shortest_path(start: V2, goal: V2, circles: &[Circle], node_radius_mm: f64) -> Option<Vec<V2>> {
     let margin = ROBOT_SIZE_MM / 2.0;
-    let inside = |p: V2| p.x.abs() <= HALF_LENGTH_MM - margin && p.y.abs() <= HALF_WIDTH_MM - margin;
+    let inside = |p: V2| p.x.abs() <= MIROSOT.half_length_mm() - margin && p.y.abs() <= MIROSOT.half_width_mm() - margin;
     let containing = |p: V2| -> Vec<usize> {
         circles.iter().enumerate().filter(|(_, c)| (p - c.centre).norm() < c.radius).map(|(i, _)| i).collect()
     };

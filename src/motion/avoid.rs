@@ -17,7 +17,7 @@ use std::f64::consts::PI;
 
 use super::astar::{self, Circle};
 use crate::geom::{segment_distance, unit_or, V2};
-use crate::field::{HALF_LENGTH_MM, HALF_WIDTH_MM, ROBOT_SIZE_MM};
+use crate::field::{ROBOT_SIZE_MM, MIROSOT};
 
 /// Another robot, as avoidance sees it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -181,10 +181,10 @@ pub fn global_field(cfg: &AvoidConfig, from: V2, goal: V2, obstacles: &[Obstacle
         force += unit_or(away, V2::zeros()) * cfg.global_repulsion / (d * d);
     }
     for wall_point in [
-        V2::new(HALF_LENGTH_MM, from.y),
-        V2::new(-HALF_LENGTH_MM, from.y),
-        V2::new(from.x, HALF_WIDTH_MM),
-        V2::new(from.x, -HALF_WIDTH_MM),
+        V2::new(MIROSOT.half_length_mm(), from.y),
+        V2::new(-MIROSOT.half_length_mm(), from.y),
+        V2::new(from.x, MIROSOT.half_width_mm()),
+        V2::new(from.x, -MIROSOT.half_width_mm()),
     ] {
         let away = from - wall_point;
         let d = away.norm().max(10.0);
@@ -238,7 +238,7 @@ pub fn single_obstacle(cfg: &AvoidConfig, from: V2, goal: V2, obstacles: &[Obsta
 
 fn inside_field(p: V2) -> bool {
     let m = ROBOT_SIZE_MM / 2.0;
-    p.x.abs() <= HALF_LENGTH_MM - m && p.y.abs() <= HALF_WIDTH_MM - m
+    p.x.abs() <= MIROSOT.half_length_mm() - m && p.y.abs() <= MIROSOT.half_width_mm() - m
 }
 
 fn circles(cfg: &AvoidConfig, obstacles: &[Obstacle]) -> Vec<Circle> {

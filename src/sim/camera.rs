@@ -487,8 +487,8 @@ impl SyntheticCamera {
             Some(f) => f.try_clone()?,
             None => Mat::new_rows_cols_with_default(h, w, CV_8UC3, FIELD)?,
         };
-        let (l, wd) = (HALF_LENGTH_MM, HALF_WIDTH_MM);
-        let c = CORNER_TRIANGLE_MM;
+        let (l, wd) = (MIROSOT.half_length_mm(), MIROSOT.half_width_mm());
+        let c = MIROSOT.corner_triangle_mm;
         if self.cfg.surround == Surround::Wood {
             self.draw_surround(&mut img, floor.as_ref())?;
         }
@@ -502,11 +502,11 @@ impl SyntheticCamera {
         }
         self.line(&mut img, (0.0, wd), (0.0, -wd))?;
         let centre = self.px(0.0, 0.0);
-        let r = (CENTRE_CIRCLE_RADIUS_MM * self.mapping.scale_at(0.0, 0.0) * f64::from(1 << SHIFT)) as i32;
+        let r = (MIROSOT.centre_circle_radius_mm * self.mapping.scale_at(0.0, 0.0) * f64::from(1 << SHIFT)) as i32;
         imgproc::circle(&mut img, centre, r, WHITE, 2, LINE_AA, SHIFT)?;
         for side in [-1.0, 1.0] {
             let gx = side * l;
-            for (depth, width) in [(GOAL_AREA_DEPTH_MM, GOAL_AREA_WIDTH_MM), (PENALTY_AREA_DEPTH_MM, PENALTY_AREA_WIDTH_MM)] {
+            for (depth, width) in [(MIROSOT.goal_area_depth_mm, MIROSOT.goal_area_width_mm), (MIROSOT.penalty_area_depth_mm, MIROSOT.penalty_area_width_mm)] {
                 let ix = gx - side * depth;
                 let hw = width / 2.0;
                 self.line(&mut img, (gx, hw), (ix, hw))?;
@@ -514,7 +514,7 @@ impl SyntheticCamera {
                 self.line(&mut img, (ix, -hw), (gx, -hw))?;
             }
             // The goal behind the line, with its back wall.
-            let (hw, back) = (GOAL_WIDTH_MM / 2.0, gx + side * GOAL_DEPTH_MM);
+            let (hw, back) = (MIROSOT.goal_width_mm / 2.0, gx + side * MIROSOT.goal_depth_mm);
             self.line(&mut img, (gx, hw), (back, hw))?;
             self.line(&mut img, (back, hw), (back, -hw))?;
             self.line(&mut img, (back, -hw), (gx, -hw))?;
@@ -571,8 +571,8 @@ impl SyntheticCamera {
             let u = f64::from(rng.next_u32() % self.cfg.width_px);
             let v = f64::from(rng.next_u32() % self.cfg.height_px);
             let (x, y) = self.mapping.to_field(&[(u, v)])?[0];
-            let beyond = (x.abs() - HALF_LENGTH_MM).max(y.abs() - HALF_WIDTH_MM);
-            let beside_goal = y.abs() < GOAL_WIDTH_MM / 2.0 + 150.0 && x.abs() < HALF_LENGTH_MM + GOAL_DEPTH_MM + 150.0;
+            let beyond = (x.abs() - MIROSOT.half_length_mm()).max(y.abs() - MIROSOT.half_width_mm());
+            let beside_goal = y.abs() < MIROSOT.goal_width_mm / 2.0 + 150.0 && x.abs() < MIROSOT.half_length_mm() + MIROSOT.goal_depth_mm + 150.0;
             if beyond < 150.0 || beside_goal {
                 continue;
             }

@@ -167,11 +167,11 @@ impl KinematicWorld {
         let (bx, by, _, _) = self.ball;
         if body.robot_id == 0 {
             // Keeper: on its goal line, following the ball's y.
-            return (-attack * (HALF_LENGTH_MM - 60.0), by.clamp(-GOAL_WIDTH_MM / 2.0, GOAL_WIDTH_MM / 2.0));
+            return (-attack * (MIROSOT.half_length_mm() - 60.0), by.clamp(-MIROSOT.goal_width_mm / 2.0, MIROSOT.goal_width_mm / 2.0));
         }
         if chaser {
             // Behind the ball as seen from the attacked goal, then through it.
-            let gx = attack * HALF_LENGTH_MM;
+            let gx = attack * MIROSOT.half_length_mm();
             let (dx, dy) = (gx - bx, -by);
             let d = dx.hypot(dy).max(1.0);
             let behind = (bx - dx / d * 60.0, by - dy / d * 60.0);
@@ -217,8 +217,8 @@ impl KinematicWorld {
             b.v = v;
             b.omega = omega;
             b.theta = wrap(b.theta + omega * dt);
-            b.x = (b.x + v * b.theta.cos() * dt).clamp(-HALF_LENGTH_MM + 40.0, HALF_LENGTH_MM - 40.0);
-            b.y = (b.y + v * b.theta.sin() * dt).clamp(-HALF_WIDTH_MM + 40.0, HALF_WIDTH_MM - 40.0);
+            b.x = (b.x + v * b.theta.cos() * dt).clamp(-MIROSOT.half_length_mm() + 40.0, MIROSOT.half_length_mm() - 40.0);
+            b.y = (b.y + v * b.theta.sin() * dt).clamp(-MIROSOT.half_width_mm() + 40.0, MIROSOT.half_width_mm() - 40.0);
         }
         if self.config.home_driver == HomeDriver::Radio {
             self.drive_home(prev_ns, now_ns);
@@ -242,7 +242,7 @@ impl KinematicWorld {
         by += vy * dt;
         vx *= keep;
         vy *= keep;
-        let y_limit = HALF_WIDTH_MM - BALL_RADIUS_MM;
+        let y_limit = MIROSOT.half_width_mm() - BALL_RADIUS_MM;
         if by.abs() > y_limit {
             by = by.signum() * y_limit;
             vy = -vy * self.config.wall_restitution;
@@ -254,8 +254,8 @@ impl KinematicWorld {
         }
         // The end walls stop the ball, except where it fits through a
         // goal's mouth: there it rolls on into the goal.
-        let x_limit = HALF_LENGTH_MM - BALL_RADIUS_MM;
-        if bx.abs() > x_limit && by.abs() >= GOAL_WIDTH_MM / 2.0 - BALL_RADIUS_MM {
+        let x_limit = MIROSOT.half_length_mm() - BALL_RADIUS_MM;
+        if bx.abs() > x_limit && by.abs() >= MIROSOT.goal_width_mm / 2.0 - BALL_RADIUS_MM {
             bx = bx.signum() * x_limit;
             vx = -vx * self.config.wall_restitution;
         }
@@ -284,8 +284,8 @@ impl KinematicWorld {
         let omega = (b.right - b.left) / self.config.wheel_base_mm;
         b.theta = wrap(b.theta + omega * dt);
         let (x0, y0) = (b.x, b.y);
-        b.x = (b.x + v * b.theta.cos() * dt).clamp(-HALF_LENGTH_MM + 40.0, HALF_LENGTH_MM - 40.0);
-        b.y = (b.y + v * b.theta.sin() * dt).clamp(-HALF_WIDTH_MM + 40.0, HALF_WIDTH_MM - 40.0);
+        b.x = (b.x + v * b.theta.cos() * dt).clamp(-MIROSOT.half_length_mm() + 40.0, MIROSOT.half_length_mm() - 40.0);
+        b.y = (b.y + v * b.theta.sin() * dt).clamp(-MIROSOT.half_width_mm() + 40.0, MIROSOT.half_width_mm() - 40.0);
         // Pressed against a wall the wheels spin but the robot does not move.
         b.v = if dt > 0.0 { ((b.x - x0) * b.theta.cos() + (b.y - y0) * b.theta.sin()) / dt } else { 0.0 };
         b.omega = omega;
@@ -306,8 +306,8 @@ impl KinematicWorld {
                     }
                     let (ux, uy) = if d > 1e-9 { (dx / d, dy / d) } else { (1.0, 0.0) };
                     let push = (min - d) / 2.0;
-                    let lx = HALF_LENGTH_MM - 40.0;
-                    let ly = HALF_WIDTH_MM - 40.0;
+                    let lx = MIROSOT.half_length_mm() - 40.0;
+                    let ly = MIROSOT.half_width_mm() - 40.0;
                     self.robots[i].x = (self.robots[i].x - ux * push).clamp(-lx, lx);
                     self.robots[i].y = (self.robots[i].y - uy * push).clamp(-ly, ly);
                     self.robots[j].x = (self.robots[j].x + ux * push).clamp(-lx, lx);

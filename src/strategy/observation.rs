@@ -105,8 +105,8 @@ pub struct Scene {
     pub opponents: Vec<V2>,
 }
 
-pub const OWN_GOAL: V2 = V2::new(-HALF_LENGTH_MM, 0.0);
-pub const THEIR_GOAL: V2 = V2::new(HALF_LENGTH_MM, 0.0);
+pub const OWN_GOAL: V2 = V2::new(-MIROSOT.half_length_mm(), 0.0);
+pub const THEIR_GOAL: V2 = V2::new(MIROSOT.half_length_mm(), 0.0);
 
 fn pos(r: &RobotState) -> Option<(V2, f64)> {
     if r.status == TrackStatus::Lost as i32 {
@@ -136,11 +136,11 @@ impl Scene {
 }
 
 pub fn norm_x(x: f64) -> f64 {
-    ((x + HALF_LENGTH_MM) / FIELD_LENGTH_MM).clamp(0.0, 1.0)
+    ((x + MIROSOT.half_length_mm()) / MIROSOT.length_mm).clamp(0.0, 1.0)
 }
 
 pub fn norm_y(y: f64) -> f64 {
-    ((y + HALF_WIDTH_MM) / FIELD_WIDTH_MM).clamp(0.0, 1.0)
+    ((y + MIROSOT.half_width_mm()) / MIROSOT.width_mm).clamp(0.0, 1.0)
 }
 
 fn b(v: bool) -> f64 {
@@ -164,7 +164,7 @@ fn angle(a: V2, c: V2) -> f64 {
     if a.norm() < 1e-9 || c.norm() < 1e-9 { 0.0 } else { a.angle(&c) }
 }
 
-const POSTS: [V2; 2] = [V2::new(-HALF_LENGTH_MM, GOAL_WIDTH_MM / 2.0), V2::new(-HALF_LENGTH_MM, -GOAL_WIDTH_MM / 2.0)];
+const POSTS: [V2; 2] = [V2::new(-MIROSOT.half_length_mm(), MIROSOT.goal_width_mm / 2.0), V2::new(-MIROSOT.half_length_mm(), -MIROSOT.goal_width_mm / 2.0)];
 const BLOCK_MM: f64 = ROBOT_SIZE_MM / 2.0 + BALL_RADIUS_MM;
 
 /// Every observation for robot `robot_id`. `elapsed_s` is the Player's timer.
@@ -181,9 +181,9 @@ pub fn observe(scene: &Scene, robot_id: u32, elapsed_s: f64) -> [f64; 29] {
     let axis = V2::new(theta.cos(), theta.sin());
     let off_axis = angle(axis, to_ball).min(PI - angle(axis, to_ball));
     let moving_to_own_goal = speed > 100.0 && v.x < 0.0 && {
-        let t = (-HALF_LENGTH_MM - ball.x) / v.x;
+        let t = (-MIROSOT.half_length_mm() - ball.x) / v.x;
         let y = ball.y + v.y * t;
-        t > 0.0 && y.abs() <= GOAL_WIDTH_MM / 2.0
+        t > 0.0 && y.abs() <= MIROSOT.goal_width_mm / 2.0
     };
     let goal_line_free = |from: V2, to: V2, skip_self: bool| {
         all_others().chain((!skip_self).then_some(p)).all(|q| segment_distance(from, to, q) > BLOCK_MM)
@@ -200,10 +200,10 @@ pub fn observe(scene: &Scene, robot_id: u32, elapsed_s: f64) -> [f64; 29] {
     });
     let nearest_ours = scene.ours.iter().map(|(_, q, _)| (ball - q).norm()).fold(f64::INFINITY, f64::min);
     let nearest_theirs = scene.opponents.iter().map(|q| (ball - q).norm()).fold(f64::INFINITY, f64::min);
-    let near_wall = |q: V2| q.x.abs() > HALF_LENGTH_MM - 120.0 || q.y.abs() > HALF_WIDTH_MM - 120.0;
+    let near_wall = |q: V2| q.x.abs() > MIROSOT.half_length_mm() - 120.0 || q.y.abs() > MIROSOT.half_width_mm() - 120.0;
     let intercept = crate::geom::meeting_point(p, ball, v, 1500.0);
-    let in_penalty = ball.x < -HALF_LENGTH_MM + PENALTY_AREA_DEPTH_MM && ball.y.abs() < PENALTY_AREA_WIDTH_MM / 2.0;
-    let in_goal_area = ball.x < -HALF_LENGTH_MM + GOAL_AREA_DEPTH_MM && ball.y.abs() < GOAL_AREA_WIDTH_MM / 2.0;
+    let in_penalty = ball.x < -MIROSOT.half_length_mm() + MIROSOT.penalty_area_depth_mm && ball.y.abs() < MIROSOT.penalty_area_width_mm / 2.0;
+    let in_goal_area = ball.x < -MIROSOT.half_length_mm() + MIROSOT.goal_area_depth_mm && ball.y.abs() < MIROSOT.goal_area_width_mm / 2.0;
 
     let mut out = [0.0; 29];
     for (i, o) in ALL.iter().enumerate() {
@@ -212,7 +212,7 @@ pub fn observe(scene: &Scene, robot_id: u32, elapsed_s: f64) -> [f64; 29] {
             Observation::BallIsForward => b(ball.x > p.x),
             Observation::BallIsBackward => b(ball.x < p.x),
             Observation::BallInClearArea => b(all_others().all(|q| (ball - q).norm() > 200.0)),
-            Observation::BallCloseToOwnGoal => (ball - OWN_GOAL).norm() / FIELD_LENGTH_MM,
+            Observation::BallCloseToOwnGoal => (ball - OWN_GOAL).norm() / MIROSOT.length_mm,
             Observation::BallMovingToOwnGoal => b(moving_to_own_goal),
             Observation::HasDirectScoringOpportunity => b(direct),
             Observation::BallPressure => {

@@ -526,7 +526,7 @@ mod tests {
         push(&mut w, 60, 0, -500.0, -500.0);
         let r = home(&w.truth(&Ctx::default()), 0);
         let p = r.pose.expect("pose");
-        let back = -HALF_LENGTH_MM - GOAL_DEPTH_MM + ROBOT_SIZE_MM / 2.0;
+        let back = -MIROSOT.half_length_mm() - MIROSOT.goal_depth_mm + ROBOT_SIZE_MM / 2.0;
         assert!((p.x_mm - back).abs() < 5.0, "the robot should rest on the back wall: {p:?}");
         let v = r.velocity.expect("velocity");
         assert!(v.vx_mm_s.hypot(v.vy_mm_s) < 5.0, "still moving at {v:?}");
@@ -573,13 +573,13 @@ mod tests {
             reversed |= w.engine.bodies[w.ball].linvel().y < 0.0;
         }
         assert!(reversed, "the ball never came back off the wall");
-        assert!(max_y < HALF_WIDTH_MM, "ball at y {max_y}");
+        assert!(max_y < MIROSOT.half_width_mm(), "ball at y {max_y}");
     }
 
     #[test]
     fn a_ball_in_the_goal_scores_and_resets_to_kick_off() {
         let mut w = world();
-        w.place(w.ball, HALF_LENGTH_MM + 60.0, 0.0, 0.0);
+        w.place(w.ball, MIROSOT.half_length_mm() + 60.0, 0.0, 0.0);
         let events = w.referee(FRAME_PERIOD_NS);
         assert_eq!(events[0].0, GameEventKind::Goal);
         assert_eq!(events[0].1, Team::Home);
@@ -598,7 +598,7 @@ mod tests {
             let (x, y) = if r.team == Team::Home as i32 { home.defend[r.robot_id as usize] } else { away.attack[r.robot_id as usize] };
             let side = Team::try_from(r.team).unwrap_or(Team::Unspecified).attack_sign();
             assert!((p.x_mm - x * side).abs() < 1e-3 && (p.y_mm - y * side).abs() <= 20.0, "{r:?}");
-            if p.x_mm.hypot(p.y_mm) < CENTRE_CIRCLE_RADIUS_MM + ROBOT_SIZE_MM {
+            if p.x_mm.hypot(p.y_mm) < MIROSOT.centre_circle_radius_mm + ROBOT_SIZE_MM {
                 inside += 1;
                 assert_eq!(r.team, Team::Away as i32);
             }

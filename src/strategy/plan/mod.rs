@@ -57,7 +57,7 @@ impl PlanSpec {
 
 fn clamp_to_field(p: V2) -> V2 {
     let m = ROBOT_SIZE_MM / 2.0 + 5.0;
-    V2::new(p.x.clamp(-HALF_LENGTH_MM + m, HALF_LENGTH_MM - m), p.y.clamp(-HALF_WIDTH_MM + m, HALF_WIDTH_MM - m))
+    V2::new(p.x.clamp(-MIROSOT.half_length_mm() + m, MIROSOT.half_length_mm() - m), p.y.clamp(-MIROSOT.half_width_mm() + m, MIROSOT.half_width_mm() - m))
 }
 
 fn heading(v: V2) -> f64 {
@@ -92,8 +92,8 @@ impl Target {
 
 /// PEN_DEFENDER's spot for line offset `d` (mm outside the goal area).
 pub fn pen_defender_spot(ball: V2, d: f64) -> V2 {
-    let front_x = -HALF_LENGTH_MM + GOAL_AREA_DEPTH_MM + d;
-    let half_w = GOAL_AREA_WIDTH_MM / 2.0 + d;
+    let front_x = -MIROSOT.half_length_mm() + MIROSOT.goal_area_depth_mm + d;
+    let half_w = MIROSOT.goal_area_width_mm / 2.0 + d;
     // Where the line from the ball to our goal centre crosses the front line.
     if ball.x > front_x {
         let t = (front_x - OWN_GOAL.x) / (ball.x - OWN_GOAL.x);
@@ -105,12 +105,12 @@ pub fn pen_defender_spot(ball: V2, d: f64) -> V2 {
         let side = half_w.copysign(ball.y);
         let t = (side - OWN_GOAL.y) / (ball.y - OWN_GOAL.y);
         let x = OWN_GOAL.x + t * (ball.x - OWN_GOAL.x);
-        return V2::new(x.clamp(-HALF_LENGTH_MM + ROBOT_SIZE_MM / 2.0, front_x), side);
+        return V2::new(x.clamp(-MIROSOT.half_length_mm() + ROBOT_SIZE_MM / 2.0, front_x), side);
     }
     // Ball level with or behind the front line: at its width on the side
     // line when it is wide, at its height on the front line otherwise.
     if ball.y.abs() > half_w {
-        V2::new(ball.x.clamp(-HALF_LENGTH_MM + ROBOT_SIZE_MM / 2.0, front_x), half_w.copysign(ball.y))
+        V2::new(ball.x.clamp(-MIROSOT.half_length_mm() + ROBOT_SIZE_MM / 2.0, front_x), half_w.copysign(ball.y))
     } else {
         V2::new(front_x, ball.y)
     }
@@ -161,7 +161,7 @@ fn keeper(spec: &PlanSpec, scene: &Scene) -> Target {
     if v.x < -50.0 {
         y = ball.y + v.y * (OWN_GOAL.x - ball.x) / v.x;
     }
-    let limit = GOAL_WIDTH_MM / 2.0 - ROBOT_SIZE_MM / 2.0;
+    let limit = MIROSOT.goal_width_mm / 2.0 - ROBOT_SIZE_MM / 2.0;
     let spot = V2::new(OWN_GOAL.x + spec.attr("line_offset_mm"), y.clamp(-limit, limit));
     defend(spec, spot).facing(FRAC_PI_2)
 }
@@ -218,7 +218,7 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
         }
         PlanType::Pong => Target::cosine(ball).through(spec.attr("speed_mm_s")),
         PlanType::OffensivePosition => {
-            let x = -HALF_LENGTH_MM + FIELD_LENGTH_MM * spec.attr("x");
+            let x = -MIROSOT.half_length_mm() + MIROSOT.length_mm * spec.attr("x");
             let y = -ball.y * 0.5;
             Target::pursuit(V2::new(x, y)).facing(heading(THEIR_GOAL - V2::new(x, y)))
         }
@@ -234,8 +234,8 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
         }
         PlanType::Move | PlanType::ReactiveMove => {
             let at = V2::new(
-                -HALF_LENGTH_MM + FIELD_LENGTH_MM * spec.attr_or("x", norm(me.x, HALF_LENGTH_MM)),
-                -HALF_WIDTH_MM + FIELD_WIDTH_MM * spec.attr_or("y", norm(me.y, HALF_WIDTH_MM)),
+                -MIROSOT.half_length_mm() + MIROSOT.length_mm * spec.attr_or("x", norm(me.x, MIROSOT.half_length_mm())),
+                -MIROSOT.half_width_mm() + MIROSOT.width_mm * spec.attr_or("y", norm(me.y, MIROSOT.half_width_mm())),
             );
             let t = if spec.plan == PlanType::Move { Target::cosine(at) } else { Target::pursuit(at) };
             match spec.attributes.get("theta_rad") {
@@ -259,8 +259,8 @@ pub fn action(spec: &PlanSpec, robot_id: u32, scene: &Scene) -> Action {
         PlanType::SimpleDefender => {
             let lanes = [-300.0, -100.0, 100.0, 300.0];
             let lane = lanes[(spec.index.clamp(1, 4) - 1) as usize];
-            let x = -HALF_LENGTH_MM + PENALTY_AREA_DEPTH_MM + spec.attr("line_offset_mm");
-            Target::cosine(V2::new(x, (lane + ball.y * 0.3).clamp(-HALF_WIDTH_MM + 60.0, HALF_WIDTH_MM - 60.0))).facing(FRAC_PI_2)
+            let x = -MIROSOT.half_length_mm() + MIROSOT.penalty_area_depth_mm + spec.attr("line_offset_mm");
+            Target::cosine(V2::new(x, (lane + ball.y * 0.3).clamp(-MIROSOT.half_width_mm() + 60.0, MIROSOT.half_width_mm() - 60.0))).facing(FRAC_PI_2)
         }
         PlanType::BlockDefender => {
             // Two defenders on the shooting line, 60 mm either side of it.
@@ -355,7 +355,7 @@ mod tests {
             let a = action(&spec, 1, &s);
             assert_eq!(a.plan, p as i32);
             let t = target(&a);
-            assert!(t.x.abs() <= HALF_LENGTH_MM && t.y.abs() <= HALF_WIDTH_MM, "{p:?} {t:?}");
+            assert!(t.x.abs() <= MIROSOT.half_length_mm() && t.y.abs() <= MIROSOT.half_width_mm(), "{p:?} {t:?}");
         }
     }
 
@@ -376,7 +376,7 @@ mod tests {
 
     #[test]
     fn pen_defenders_keep_to_their_lines_around_the_goal_area() {
-        let front = |id: f64| -HALF_LENGTH_MM + GOAL_AREA_DEPTH_MM + 100.0 * id;
+        let front = |id: f64| -MIROSOT.half_length_mm() + MIROSOT.goal_area_depth_mm + 100.0 * id;
         for id in 1..=3u32 {
             let mut spec = PlanSpec::new(PlanType::PenDefender);
             spec.index = id;
@@ -412,7 +412,7 @@ mod tests {
         let a = action(&PlanSpec::new(PlanType::Keeper), 1, &scene((0.0, 800.0)));
         let t = target(&a);
         assert!((t.x - (OWN_GOAL.x + 60.0)).abs() < 1e-9);
-        assert!(t.y <= GOAL_WIDTH_MM / 2.0 && t.y > 100.0);
+        assert!(t.y <= MIROSOT.goal_width_mm / 2.0 && t.y > 100.0);
         // A ball rolling at the far post is met where it will cross.
         let s = Scene { ball_velocity: V2::new(-1000.0, -100.0), ..scene((-500.0, 0.0)) };
         assert!(target(&action(&PlanSpec::new(PlanType::Keeper), 1, &s)).y < -50.0);
@@ -473,7 +473,7 @@ mod tests {
         for (index, lane) in [(1, -300.0), (2, -100.0), (3, 100.0), (4, 300.0)] {
             let mut spec = PlanSpec::new(PlanType::SimpleDefender);
             spec.index = index;
-            let x = -HALF_LENGTH_MM + PENALTY_AREA_DEPTH_MM + 100.0;
+            let x = -MIROSOT.half_length_mm() + MIROSOT.penalty_area_depth_mm + 100.0;
             assert!(close(target(&action(&spec, 1, &s)), V2::new(x, lane + 60.0)));
         }
         let line = (ball - OWN_GOAL).normalize();
