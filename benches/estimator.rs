@@ -65,7 +65,7 @@ fn bench(c: &mut Criterion) {
     }
     run!("smith", Smith::new(EstimatorConfig::default()), |st: &mut Smith, ctx: &Ctx, s, v| st.step(ctx, (Current(s), Latest(Some(v)))).expect("step"));
     run!("kalman", Kalman::new(EstimatorConfig::default()), |st: &mut Kalman, ctx: &Ctx, s, v| st.step(ctx, (Current(s), Latest(Some(v)))).expect("step"));
-    run!("differences (baseline)", Differences::new("differences", 1.0).expect("alpha"), |st: &mut Differences, ctx: &Ctx, s, _v: Velocities| st.step(ctx, Current(s)).expect("step"));
+    run!("differences (baseline)", Differences::new("differences", 1.0, &mi20::estimator::EstimatorConfig::default()).expect("alpha"), |st: &mut Differences, ctx: &Ctx, s, _v: Velocities| st.step(ctx, Current(s)).expect("step"));
     group.finish();
 }
 

@@ -62,7 +62,7 @@ fn play_with(world: &str, images: bool, seconds: f64, display: bool) -> usize {
     }
     if images {
         run.set_camera(Some(CameraConfig::default()));
-        run.vision.implementation = "pixels".to_owned();
+        run.vision.implementation = mi20::config::VisionKind::Pixels;
     }
     let run = run.finish();
     let frames = (seconds * 1e9 / FRAME_PERIOD_NS as f64) as u64;

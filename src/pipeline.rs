@@ -8,7 +8,7 @@ use std::collections::BTreeSet;
 use std::fmt;
 use std::sync::Arc;
 
-use crate::config::{RunConfig, WorldSetup};
+use crate::config::{EstimatorKind, EstimatorSetup, Implementation as _, MotionKind, RadioKind, RunConfig, StrategyKind, VisionKind, WorldSetup};
 use crate::estimator::differences::Differences;
 use crate::estimator::kalman::Kalman;
 use crate::estimator::smith::Smith;
@@ -72,11 +72,11 @@ impl Slot {
     pub fn implementation(self, run: &RunConfig) -> &str {
         match self {
             Slot::World => run.world.name(),
-            Slot::Vision => &run.vision.implementation,
-            Slot::Estimator => &run.estimator.implementation,
-            Slot::Strategy => &run.strategy.implementation,
-            Slot::Motion => &run.motion.implementation,
-            Slot::Radio => &run.radio.implementation,
+            Slot::Vision => run.vision.implementation.name(),
+            Slot::Estimator => run.estimator.kind().name(),
+            Slot::Strategy => run.strategy.implementation.name(),
+            Slot::Motion => run.motion.implementation.name(),
+            Slot::Radio => run.radio.implementation.name(),
         }
     }
 }
@@ -101,7 +101,7 @@ pub fn recording_meta(run: &RunConfig, command_line: &str, mode: &str) -> crate:
         .with("run_config_version", crate::config::RUN_CONFIG_VERSION.to_string())
         .with("seed", run.seed.to_string())
         .with("pipeline", serde_json::to_string(&implementations(run)).unwrap_or_default())
-        .with("vision", run.vision.implementation.clone())
+        .with("vision", run.vision.implementation.name())
         .with("strategy", format!("{} ({})", run.strategy.home.name, run.strategy.home.content_hash))
         .with("frame_period_ns", run.timing.frame_period_ns.to_string())
 }
@@ -117,7 +117,10 @@ fn config_error(slot: Slot, implementation: &str, e: impl fmt::Display) -> Stage
     StageError::Config { slot: slot.name().to_owned(), implementation: implementation.to_owned(), reason: e.to_string() }
 }
 
-/// Every implementation mi20 knows.
+/// Every implementation mi20 knows. The simulated worlds are named here;
+/// every other slot's names and descriptions are its kind enum's
+/// ([`crate::config::slots`]), and each factory builds from the typed
+/// setup of its slot.
 pub fn registry() -> Registry {
     let mut r = Registry::new();
     r.register(Slot::World, "kinematic", "seeded kinematic world: unicycle robots, rolling ball, goals", |run| {
@@ -126,33 +129,47 @@ pub fn registry() -> Registry {
     r.register(Slot::World, "physics", "rapier2d MiroSot field: robots with motors and tyres, the ball, a referee, an opponent strategy", |run| {
         Ok(boxed("physics", physics_world(run)?))
     });
-    r.register(Slot::Vision, "pixels", "OpenCV vision on /camera/image: segmentation, blobs, patch identification", |run| {
-        Ok(boxed("pixels", pixel_vision(run)?))
-    });
-    r.register(Slot::Vision, "truth", "snapshot from /sim/truth: every robot seen at its true pose", |_| {
-        Ok(boxed("truth", TruthVision { team: Team::Home, colour: TeamColour::Yellow }))
-    });
-    r.register(Slot::Estimator, "smith", "smoothed differences plus the Smith predictor over the control history", |run| {
-        Ok(boxed("smith", Smith::new(run.estimator.config)))
-    });
-    r.register(Slot::Estimator, "kalman", "EKF per robot driven by the control history; constant-velocity ball filter", |run| {
-        Ok(boxed("kalman", Kalman::new(run.estimator.config)))
-    });
-    r.register(Slot::Estimator, "differences", "raw finite differences of consecutive snapshots", |_| {
-        Ok(boxed("differences", Differences::new("differences", 1.0)?))
-    });
-    r.register(Slot::Estimator, "smoothed", "exponentially smoothed differences (alpha 0.3)", |_| {
-        Ok(boxed("smoothed", Differences::new("smoothed", 0.3)?))
-    });
-    r.register(Slot::Strategy, "fsm", "the thesis FSM engine running the strategy stored in the run configuration", |run| {
-        let loaded = run.strategy.home.load().map_err(|e| config_error(Slot::Strategy, "fsm", e))?;
-        Ok(boxed("fsm", StrategyStage::new(loaded.strategy)))
-    });
-    r.register(Slot::Motion, "thesis", "cosine/pursuit per action, avoidance from config, stuck recovery", |run| {
-        Ok(boxed("thesis", Motion::new(run.motion.config)))
-    });
-    r.register(Slot::Radio, "packet", "26-byte wheel-speed packets, one per frame", |_| Ok(boxed("packet", RadioEncoder::default())));
+    for &kind in VisionKind::ALL {
+        r.register(Slot::Vision, kind.name(), kind.describe(), vision);
+    }
+    for &kind in EstimatorKind::ALL {
+        r.register(Slot::Estimator, kind.name(), kind.describe(), |run| estimator(&run.estimator));
+    }
+    for &kind in StrategyKind::ALL {
+        r.register(Slot::Strategy, kind.name(), kind.describe(), |run| match run.strategy.implementation {
+            StrategyKind::Fsm => {
+                let loaded = run.strategy.home.load().map_err(|e| config_error(Slot::Strategy, StrategyKind::Fsm.name(), e))?;
+                Ok(boxed(StrategyKind::Fsm.name(), StrategyStage::new(loaded.strategy)))
+            }
+        });
+    }
+    for &kind in MotionKind::ALL {
+        r.register(Slot::Motion, kind.name(), kind.describe(), |run| match run.motion.implementation {
+            MotionKind::Thesis => Ok(boxed(MotionKind::Thesis.name(), Motion::new(run.motion.config))),
+        });
+    }
+    for &kind in RadioKind::ALL {
+        r.register(Slot::Radio, kind.name(), kind.describe(), |run| match run.radio.implementation {
+            RadioKind::Packet => Ok(boxed(RadioKind::Packet.name(), RadioEncoder::default())),
+        });
+    }
     r
+}
+
+fn vision(run: &RunConfig) -> Result<Box<dyn DynStage>, StageError> {
+    match run.vision.implementation {
+        VisionKind::Pixels => Ok(boxed(VisionKind::Pixels.name(), pixel_vision(run)?)),
+        VisionKind::Truth => Ok(boxed(VisionKind::Truth.name(), TruthVision { team: Team::Home, colour: TeamColour::Yellow })),
+    }
+}
+
+fn estimator(setup: &EstimatorSetup) -> Result<Box<dyn DynStage>, StageError> {
+    Ok(match setup {
+        EstimatorSetup::Smith { config } => boxed(EstimatorKind::Smith.name(), Smith::new(*config)),
+        EstimatorSetup::Kalman { config } => boxed(EstimatorKind::Kalman.name(), Kalman::new(*config)),
+        EstimatorSetup::Differences { config } => boxed(EstimatorKind::Differences.name(), Differences::new(EstimatorKind::Differences.name(), 1.0, config)?),
+        EstimatorSetup::Smoothed { config, alpha } => boxed(EstimatorKind::Smoothed.name(), Differences::new(EstimatorKind::Smoothed.name(), *alpha, config)?),
+    })
 }
 
 fn physics_world(run: &RunConfig) -> Result<PhysicsWorld, StageError> {
@@ -166,7 +183,7 @@ fn physics_world(run: &RunConfig) -> Result<PhysicsWorld, StageError> {
     let factory: OpponentFactory = Arc::new(move || Ok(Box::new(PipelineOpponent::new(&away_run)?) as Box<dyn Opponent>));
     let teams = Teams { home_kick_off: home.kick_off, away_kick_off, away: factory };
     let mut world = PhysicsWorld::new(physics.clone(), teams).map_err(err)?;
-    if let Some(tops) = described_tops(run).map_err(|e| config_error(Slot::Vision, "pixels", e))? {
+    if let Some(tops) = described_tops(run).map_err(|e| config_error(Slot::Vision, VisionKind::Pixels.name(), e))? {
         world.paint_tops(tops).map_err(|e| config_error(Slot::World, "physics", e))?;
     }
     Ok(world)
@@ -188,9 +205,9 @@ fn described_tops(run: &RunConfig) -> Result<Option<crate::camera::tops::Tops>, 
 fn opponent_run(run: &RunConfig, away: &crate::config::StrategySource) -> RunConfig {
     let mut away_run = run.clone();
     away_run.strategy.home = away.clone();
-    away_run.estimator = crate::config::EstimatorSetup { implementation: "smith".to_owned(), config: Default::default() };
-    away_run.motion = crate::config::MotionSetup { implementation: "thesis".to_owned(), config: Default::default() };
-    away_run.radio.implementation = "packet".to_owned();
+    away_run.estimator = EstimatorSetup::default();
+    away_run.motion = crate::config::MotionSetup::default();
+    away_run.radio.implementation = RadioKind::Packet;
     away_run.finish()
 }
 
@@ -204,7 +221,7 @@ impl PipelineOpponent {
     fn new(run: &RunConfig) -> Result<PipelineOpponent, StageError> {
         let registry = registry();
         // The opponent reads the truth, not pixels; it plays in blue.
-        let mut slots = vec![PipelineSlot::run(Slot::Vision.name(), boxed("truth", TruthVision { team: Team::Home, colour: TeamColour::Blue }))];
+        let mut slots = vec![PipelineSlot::run(Slot::Vision.name(), boxed(VisionKind::Truth.name(), TruthVision { team: Team::Home, colour: TeamColour::Blue }))];
         for &slot in &Slot::ALL[2..] {
             slots.push(run_slot(&registry, slot, run)?);
         }
@@ -236,7 +253,7 @@ fn kinematic_world(run: &RunConfig) -> Result<KinematicWorld, StageError> {
         return Err(config_error(Slot::World, "kinematic", format!("the run configuration describes a {} world", run.world.name())));
     };
     let mut world = KinematicWorld::new(kinematic.clone()).map_err(|e| config_error(Slot::World, "kinematic", e))?;
-    if let Some(tops) = described_tops(run).map_err(|e| config_error(Slot::Vision, "pixels", e))? {
+    if let Some(tops) = described_tops(run).map_err(|e| config_error(Slot::Vision, VisionKind::Pixels.name(), e))? {
         world.paint_tops(tops).map_err(|e| config_error(Slot::World, "kinematic", e))?;
     }
     Ok(world)
@@ -270,7 +287,7 @@ fn pixel_vision_config(run: &RunConfig) -> Result<(VisionConfig, bool), crate::v
 }
 
 fn pixel_vision(run: &RunConfig) -> Result<PixelVision, StageError> {
-    let err = |e: crate::vision::VisionError| config_error(Slot::Vision, "pixels", e);
+    let err = |e: crate::vision::VisionError| config_error(Slot::Vision, VisionKind::Pixels.name(), e);
     let (cfg, fixed) = pixel_vision_config(run).map_err(err)?;
     let vision = if fixed { PixelVision::with_field(cfg) } else { PixelVision::new(cfg) };
     vision.map_err(err)
@@ -281,7 +298,7 @@ fn pixel_vision(run: &RunConfig) -> Result<PixelVision, StageError> {
 /// must project through. `None` for other vision, or the default geometry
 /// of each image size.
 pub fn camera_mapping(run: &RunConfig) -> Option<crate::camera::geometry::Mapping> {
-    if run.vision.implementation != "pixels" {
+    if run.vision.implementation != VisionKind::Pixels {
         return None;
     }
     // The geometry alone: no colour table is built for it.

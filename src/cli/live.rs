@@ -13,7 +13,7 @@ use anyhow::Context as _;
 use super::record::{estimator_config, file_stamp, now_utc_ns};
 use super::sink::LogSink;
 use super::LiveArgs;
-use crate::config::{RunConfig, TextFile, Timing};
+use crate::config::{RunConfig, TextFile};
 use crate::edge::camera::Camera;
 use crate::edge::serial::{RadioLink, SerialConfig};
 use crate::log::{LogWriter, WriterOptions};
@@ -207,31 +207,13 @@ pub fn camera_run_config(
     estimator: Option<&std::path::Path>,
     field: &super::FieldArg,
 ) -> anyhow::Result<RunConfig> {
-    let home = super::strategy("--strategy", strategy)?;
-    let estimator = estimator_config(estimator)?;
-    let dead_time_ms = estimator.map_or(99.0, |e| e.dead_time_ms);
-    let mut run = RunConfig::footage(source, Timing { frame_period_ns: period.as_nanos() as u64, dead_time_ms }, home);
-    if let Some(e) = estimator {
-        run.estimator.config = e;
-    }
-    let mut marks_corners = false;
-    if let Some(path) = calibration {
-        let file = TextFile::read(path)?;
-        // Refuse a broken calibration now rather than at the first frame.
-        marks_corners = crate::vision::calibration::VisionCalibration::parse(&file.origin, &file.text)?.field.is_some();
-        run.vision.calibration = Some(file);
-    }
-    if let Some((geometry, thresholds)) = field.definitions()? {
-        if geometry != crate::field::FieldGeometry::MIROSOT && !marks_corners {
-            anyhow::bail!(
-                "--field {}: vision can map another field only through a calibration whose [field] marks its corners (--calibration)",
-                field.field.as_deref().unwrap_or_default()
-            );
-        }
-        run.field = geometry;
-        run.stats = thresholds;
-    }
-    let run = run.finish();
-    run.validate(source)?;
-    Ok(run)
+    let request = crate::config::FootageRequest {
+        source: source.to_owned(),
+        frame_period_ns: period.as_nanos() as u64,
+        home: super::strategy("--strategy", strategy)?,
+        calibration: calibration.map(TextFile::read).transpose()?,
+        estimator_config: estimator_config(estimator)?,
+        field: field.choice()?,
+    };
+    Ok(RunConfig::for_footage(&request, source)?)
 }

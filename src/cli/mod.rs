@@ -36,6 +36,8 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 
+use crate::config::{EstimatorKind, MotionKind, VisionKind};
+
 /// What mi20's exit status means, for `--help`, the man page and the README.
 pub const EXIT_CODES: &str = "Exit status:
   0    done
@@ -181,29 +183,6 @@ pub struct DiffArgs {
     /// Print one JSON object instead of the text report.
     #[arg(long)]
     pub json: bool,
-}
-
-/// The simulated worlds `mi20 record` plays in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum WorldKind {
-    Physics,
-    Kinematic,
-}
-
-/// The vision implementations a recording can run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum VisionKind {
-    Pixels,
-    Truth,
-}
-
-impl VisionKind {
-    pub fn name(self) -> &'static str {
-        match self {
-            VisionKind::Pixels => "pixels",
-            VisionKind::Truth => "truth",
-        }
-    }
 }
 
 /// Output formats of `mi20 fsm`.
@@ -567,9 +546,9 @@ pub struct RecordArgs {
     /// Output file [default: logs/match-<date>-<time>-seed<N>.mcap].
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// Estimator implementation: smith, kalman, differences or smoothed.
-    #[arg(long, default_value = "smith")]
-    pub estimator: String,
+    /// Estimator implementation.
+    #[arg(long, value_enum, default_value_t = EstimatorKind::Smith)]
+    pub estimator: EstimatorKind,
     /// Estimator configuration (TOML with an [estimator] table, as
     /// `mi20 calibrate dead-time --write-config` writes it).
     #[arg(long)]
@@ -583,7 +562,7 @@ pub struct RecordArgs {
     /// World: `physics` (rapier2d field, referee, opponent strategy) or
     /// `kinematic` (the small scripted world, opponents ignore --away).
     #[arg(long, value_enum, default_value = "physics")]
-    pub world: WorldKind,
+    pub world: crate::config::SimWorldKind,
     /// Length of a half, s (at most 3600); the match ends after two.
     #[arg(long, default_value_t = 300.0)]
     pub half_s: f64,
@@ -594,7 +573,7 @@ pub struct RecordArgs {
     pub dead_time_ms: Option<f64>,
     /// Vision: `pixels` reads the rendered camera images with OpenCV;
     /// `truth` takes the simulator's ground truth (recorded as such).
-    #[arg(long, value_enum, default_value = "pixels")]
+    #[arg(long, value_enum, default_value_t = VisionKind::Pixels)]
     pub vision: VisionKind,
     /// Write no camera images (implies --vision truth), so long batch runs stay small.
     #[arg(long)]
@@ -863,8 +842,8 @@ pub struct ReplayArgs {
     #[arg(long, value_enum)]
     pub from: ReplayFrom,
     /// Estimator implementation to run instead of the recorded one.
-    #[arg(long)]
-    pub estimator: Option<String>,
+    #[arg(long, value_enum)]
+    pub estimator: Option<EstimatorKind>,
     /// Strategy to run instead of the recorded one: a built-in name or a TOML file.
     #[arg(long)]
     pub strategy: Option<String>,
@@ -873,8 +852,8 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub avoidance: Option<String>,
     /// Motion implementation to run instead of the recorded one.
-    #[arg(long)]
-    pub motion: Option<String>,
+    #[arg(long, value_enum)]
+    pub motion: Option<MotionKind>,
     /// Vision calibration (TOML, as `mi20 calibrate colours` writes it) to
     /// run vision with; needs --from vision.
     #[arg(long)]
@@ -961,6 +940,15 @@ impl FieldArg {
         let text = std::fs::read_to_string(arg)
             .map_err(|e| anyhow::anyhow!("--field {arg}: neither a known field ({}) nor a field file: cannot read: {e}", league::preset_names()))?;
         league::parse_file(arg, &text).map(Some).map_err(anyhow::Error::msg)
+    }
+
+    /// The same, named as the user gave it, for a run configuration.
+    pub fn choice(&self) -> anyhow::Result<Option<crate::config::FieldChoice>> {
+        Ok(self.definitions()?.map(|(geometry, thresholds)| crate::config::FieldChoice {
+            origin: format!("--field {}", self.field.as_deref().unwrap_or_default()),
+            geometry,
+            thresholds,
+        }))
     }
 }
 

@@ -9,14 +9,12 @@ use std::sync::Arc;
 use anyhow::Context as _;
 
 use super::sink::LogSink;
-use super::{RecordArgs, VisionKind, WorldKind};
-use crate::config::{RunConfig, Timing, WorldSetup};
+use super::RecordArgs;
+use crate::config::{MatchRequest, RunConfig, TextFile};
 use crate::estimator::EstimatorConfig;
 use crate::log::{LogWriter, WriterOptions};
-use crate::pipeline::{registry, SimMatch, Slot};
+use crate::pipeline::{registry, SimMatch};
 use crate::sim::camera::CameraConfig;
-use crate::sim::kinematic::{HomeDriver, KinematicConfig};
-use crate::sim::physics::PhysicsConfig;
 
 /// The longest simulated recording, s: an hour, some 4.5 GB with images.
 pub const MAX_RECORD_S: f64 = 3600.0;
@@ -49,7 +47,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     }
     let output = args.output.clone().unwrap_or_else(|| default_output(args.seed));
     let run = run_config(&args)?;
-    let vision = run.vision.implementation.clone();
+    let vision = run.vision.implementation;
     let period_ns = run.timing.frame_period_ns;
     let registry = registry();
     let frames = (args.duration * 1e9 / period_ns as f64).round() as u64;
@@ -178,11 +176,6 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
     if !(args.noise.is_finite() && (0.0..=64.0).contains(&args.noise)) {
         anyhow::bail!("--noise must be between 0 and 64 grey levels, got {}", args.noise);
     }
-    let home = super::strategy("--home", &args.home)?;
-    let away = super::strategy("--away", &args.away)?;
-    let estimator = estimator_config(args.estimator_config.as_deref())?;
-    let dead_time_ms = args.dead_time_ms.or(estimator.map(|e| e.dead_time_ms)).unwrap_or(99.0);
-    let mut run = RunConfig::simulated(args.seed, home, away);
     let camera = (!args.no_images).then(|| CameraConfig {
         width_px: width,
         height_px: height,
@@ -193,52 +186,23 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
         height_mm: args.camera_height_mm,
         ..CameraConfig::default()
     });
-    run.world = match (args.world, run.world) {
-        (WorldKind::Kinematic, _) => WorldSetup::Kinematic {
-            kinematic: KinematicConfig { home_driver: HomeDriver::Radio, camera, jpeg_quality: args.jpeg_quality, ..KinematicConfig::default() },
-        },
-        (WorldKind::Physics, WorldSetup::Physics { physics, away }) => WorldSetup::Physics {
-            physics: PhysicsConfig { camera, half_s: args.half_s, jpeg_quality: args.jpeg_quality, ..physics },
-            away,
-        },
-        (WorldKind::Physics, other) => other,
+    let request = MatchRequest {
+        seed: args.seed,
+        world: args.world,
+        home: super::strategy("--home", &args.home)?,
+        away: super::strategy("--away", &args.away)?,
+        camera,
+        jpeg_quality: args.jpeg_quality,
+        half_s: args.half_s,
+        vision: args.vision,
+        calibration: args.calibration.as_deref().map(TextFile::read).transpose()?,
+        estimator: args.estimator,
+        estimator_config: estimator_config(args.estimator_config.as_deref())?,
+        camera_fps: args.camera_fps,
+        dead_time_ms: args.dead_time_ms,
+        field: args.field.choice()?,
     };
-    run.vision.implementation = if args.no_images { VisionKind::Truth } else { args.vision }.name().to_owned();
-    if let Some(path) = &args.calibration {
-        let file = crate::config::TextFile::read(path)?;
-        let cal = crate::vision::calibration::VisionCalibration::parse(&file.origin, &file.text)?;
-        if cal.field.is_some() {
-            anyhow::bail!(
-                "{}: the simulator's camera has its own field geometry; a [field] section is for real footage (live, import, replay)",
-                path.display()
-            );
-        }
-        run.vision.calibration = Some(file);
-    }
-    run.estimator.implementation = args.estimator.clone();
-    if let Some(e) = estimator {
-        run.estimator.config = e;
-    }
-    run.timing = Timing::at_fps(args.camera_fps, dead_time_ms);
-    if let Some((geometry, thresholds)) = args.field.definitions()? {
-        // A field file may set the statistics' thresholds; the field itself
-        // is the one the simulator builds.
-        if geometry != crate::field::FieldGeometry::MIROSOT {
-            anyhow::bail!(
-                "--field {}: the simulator, its camera and the strategies play on MiroSot 5v5 only; \
-                 another field is for import, live and the readers",
-                args.field.field.as_deref().unwrap_or_default()
-            );
-        }
-        run.stats = thresholds;
-    }
-    let run = run.finish();
-    run.validate("the command line")?;
-    let registry = registry();
-    for slot in Slot::ALL {
-        registry.check(slot, slot.implementation(&run)).with_context(|| format!("--{slot}"))?;
-    }
-    Ok(run)
+    Ok(RunConfig::for_match(&request, "the command line")?)
 }
 
 /// The `[estimator]` table of a configuration file, as `mi20 calibrate

@@ -4,7 +4,6 @@
 use std::collections::BTreeSet;
 use std::process::ExitCode;
 
-use anyhow::Context as _;
 
 use super::sink::LogSink;
 use super::ReplayArgs;
@@ -243,7 +242,7 @@ fn foreign_run(
         taken.push(format!("vision {}", run.vision.implementation));
     }
     if runs(ReplayFrom::Estimator) && args.estimator.is_none() {
-        taken.push(format!("estimator {}", run.estimator.implementation));
+        taken.push(format!("estimator {}", run.estimator.kind()));
     }
     if runs(ReplayFrom::Strategy) && args.strategy.is_none() {
         taken.push(format!("strategy {}", run.strategy.home.name));
@@ -268,12 +267,10 @@ pub struct Override {
 /// The recorded run with the replay's options applied: each replaces only
 /// what it names. Every option is checked before any work.
 pub fn apply_overrides(args: &ReplayArgs, mut run: RunConfig) -> anyhow::Result<(RunConfig, Vec<Override>)> {
-    let registry = registry();
     let mut overrides = Vec::new();
     if let Some(estimator) = &args.estimator {
-        registry.check(Slot::Estimator, estimator).context("--estimator")?;
-        overrides.push(Override { slot: Slot::Estimator, what: format!("estimator {} -> {estimator}", run.estimator.implementation) });
-        run.estimator.implementation = estimator.clone();
+        overrides.push(Override { slot: Slot::Estimator, what: format!("estimator {} -> {estimator}", run.estimator.kind()) });
+        run.estimator = run.estimator.with_kind(*estimator);
     }
     if let Some(strategy) = &args.strategy {
         let source = super::strategy("--strategy", strategy)?;
@@ -294,9 +291,8 @@ pub fn apply_overrides(args: &ReplayArgs, mut run: RunConfig) -> anyhow::Result<
         run.motion.config.avoidance = kind;
     }
     if let Some(motion) = &args.motion {
-        registry.check(Slot::Motion, motion).context("--motion")?;
         overrides.push(Override { slot: Slot::Motion, what: format!("motion {} -> {motion}", run.motion.implementation) });
-        run.motion.implementation = motion.clone();
+        run.motion.implementation = *motion;
     }
     if let Some(path) = &args.vision_calibration {
         if args.from != super::ReplayFrom::Vision {
@@ -307,9 +303,7 @@ pub fn apply_overrides(args: &ReplayArgs, mut run: RunConfig) -> anyhow::Result<
         crate::vision::calibration::VisionCalibration::parse(&file.origin, &file.text)?;
         overrides.push(Override { slot: Slot::Vision, what: format!("vision calibration -> {}", file.origin) });
         run.vision.calibration = Some(file);
-        if run.vision.implementation != "pixels" {
-            run.vision.implementation = "pixels".to_owned();
-        }
+        run.vision.implementation = crate::config::VisionKind::Pixels;
     }
     Ok((run, overrides))
 }

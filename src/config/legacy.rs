@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use serde_json::Value;
 
 use super::{
-    ConfigError, EstimatorSetup, MotionSetup, RadioSetup, RunConfig, StrategySetup, StrategySource, TextFile, Timing,
+    ConfigError, EstimatorSetup, Implementation, MotionSetup, RadioSetup, RunConfig, StrategySetup, StrategySource, TextFile, Timing,
     VisionSetup, WorldSetup, RUN_CONFIG_VERSION,
 };
 use crate::estimator::EstimatorConfig;
@@ -53,7 +53,6 @@ pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<Ru
         Some(v) if v.is_object() => Ok(v),
         Some(_) => Err(invalid(format!("mi20.config {key} is not a JSON object"))),
     };
-    let implementation = |slot: &str, default: &str| pipeline.get(slot).cloned().unwrap_or_else(|| default.to_owned());
 
     let estimator: EstimatorConfig = serde_json::from_value(typed("estimator")?)
         .map_err(|e| invalid(format!("mi20.config estimator: {e}")))?;
@@ -96,15 +95,24 @@ pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<Ru
         seed,
         timing,
         world,
-        vision: VisionSetup { implementation: implementation("vision", "pixels"), calibration },
-        estimator: EstimatorSetup { implementation: implementation("estimator", "smith"), config: estimator },
-        strategy: StrategySetup { implementation: implementation("strategy", "fsm"), home },
-        motion: MotionSetup { implementation: implementation("motion", "thesis"), config: motion },
-        radio: RadioSetup { implementation: implementation("radio", "packet") },
+        vision: VisionSetup { implementation: kind_of(&pipeline, "vision").map_err(&invalid)?, calibration },
+        estimator: EstimatorSetup::new(kind_of(&pipeline, "estimator").map_err(&invalid)?, estimator),
+        strategy: StrategySetup { implementation: kind_of(&pipeline, "strategy").map_err(&invalid)?, home },
+        motion: MotionSetup { implementation: kind_of(&pipeline, "motion").map_err(&invalid)?, config: motion },
+        radio: RadioSetup { implementation: kind_of(&pipeline, "radio").map_err(&invalid)? },
         // The previous layout ran on these, fixed in the code.
         field: crate::field::FieldGeometry::MIROSOT,
         stats: crate::config::Thresholds::default(),
     })
+}
+
+/// The implementation the previous layout's `pipeline` map names for
+/// `slot`, mi20's default when it names none.
+fn kind_of<K: Implementation>(pipeline: &BTreeMap<String, String>, slot: &str) -> Result<K, String> {
+    match pipeline.get(slot) {
+        None => Ok(K::ALL[0]),
+        Some(name) => K::named(name).ok_or_else(|| format!("mi20.pipeline {slot}: {name:?} is none of {}", K::names())),
+    }
 }
 
 #[cfg(test)]
@@ -124,7 +132,7 @@ mod tests {
             ("seed", "7"),
         ]);
         let c = from_metadata("old.mcap", &m).unwrap();
-        assert_eq!(c.estimator.implementation, "kalman");
+        assert_eq!(c.estimator.kind(), crate::config::EstimatorKind::Kalman);
         assert_eq!(c.strategy.home.name, "two-two-wings");
         assert!(c.strategy.home.origin.starts_with("builtin:two-two-wings (resolved"), "{}", c.strategy.home.origin);
         assert_eq!((c.timing.frame_period_ns, c.timing.dead_time_ms, c.seed), (30_000_000, 99.0, 7));

@@ -14,17 +14,22 @@
 //! the file system, and only the command line calls them.
 
 pub mod legacy;
+mod request;
+pub mod slots;
 mod thresholds;
 
+pub use request::{FieldChoice, FootageRequest, MatchRequest, SimWorldKind};
+pub use slots::{
+    EstimatorKind, EstimatorSetup, Implementation, MotionKind, MotionSetup, RadioKind, RadioSetup, StrategyKind, StrategySetup, VisionKind,
+    VisionSetup,
+};
 pub use thresholds::Thresholds;
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::estimator::EstimatorConfig;
 use crate::field::{FieldGeometry, FRAME_PERIOD_NS};
-use crate::motion::MotionConfig;
 use crate::sim::kinematic::KinematicConfig;
 use crate::sim::physics::PhysicsConfig;
 use crate::strategy::file::{parse as parse_strategy, Loaded, StrategyError, BUILTIN};
@@ -268,49 +273,6 @@ pub fn content_hash(text: &str) -> String {
     hex
 }
 
-/// The vision slot.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct VisionSetup {
-    /// `pixels` or `truth`.
-    pub implementation: String,
-    /// The calibration file (colours, field corners, our colour), as text;
-    /// without one, the synthetic camera's values.
-    pub calibration: Option<TextFile>,
-}
-
-/// The estimator slot.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EstimatorSetup {
-    pub implementation: String,
-    pub config: EstimatorConfig,
-}
-
-/// The strategy slot.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StrategySetup {
-    pub implementation: String,
-    /// Our strategy.
-    pub home: StrategySource,
-}
-
-/// The motion slot.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MotionSetup {
-    pub implementation: String,
-    pub config: MotionConfig,
-}
-
-/// The radio slot.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RadioSetup {
-    pub implementation: String,
-}
-
 impl RunConfig {
     /// The main job's match: our `home` strategy against `away` on the
     /// physics field, rendered pixels through OpenCV vision, the Smith
@@ -329,11 +291,11 @@ impl RunConfig {
             seed,
             timing,
             world,
-            vision: VisionSetup { implementation: "pixels".to_owned(), calibration: None },
-            estimator: EstimatorSetup { implementation: "smith".to_owned(), config: EstimatorConfig::default() },
-            strategy: StrategySetup { implementation: "fsm".to_owned(), home },
-            motion: MotionSetup { implementation: "thesis".to_owned(), config: MotionConfig::default() },
-            radio: RadioSetup { implementation: "packet".to_owned() },
+            vision: VisionSetup { implementation: VisionKind::Pixels, calibration: None },
+            estimator: EstimatorSetup::default(),
+            strategy: StrategySetup { implementation: StrategyKind::Fsm, home },
+            motion: MotionSetup::default(),
+            radio: RadioSetup { implementation: RadioKind::Packet },
             field: FieldGeometry::MIROSOT,
             stats: Thresholds::default(),
         }
@@ -345,7 +307,7 @@ impl RunConfig {
     pub fn headless(seed: u64, home: StrategySource, away: StrategySource) -> RunConfig {
         let mut config = RunConfig::simulated(seed, home, away);
         config.set_camera(None);
-        config.vision.implementation = "truth".to_owned();
+        config.vision.implementation = VisionKind::Truth;
         config
     }
 
@@ -381,14 +343,15 @@ impl RunConfig {
             }
             WorldSetup::Camera { .. } | WorldSetup::Legacy { .. } => {}
         }
-        self.estimator.config.dead_time_ms = dead_time_ms;
+        self.estimator.config_mut().dead_time_ms = dead_time_ms;
+        let estimator = *self.estimator.config();
         // The stuck detector models the robot as the estimator does.
         let stuck = &mut self.motion.config.stuck;
         stuck.dead_time_frames = self.timing.dead_time_frames();
         stuck.dead_time_ms = dead_time_ms;
         stuck.frame_period_ms = self.timing.frame_period_ms();
-        stuck.acceleration_mm_s2 = self.estimator.config.acceleration_mm_s2;
-        stuck.smoothing = self.estimator.config.smoothing;
+        stuck.acceleration_mm_s2 = estimator.acceleration_mm_s2;
+        stuck.smoothing = estimator.smoothing;
         self
     }
 
@@ -404,6 +367,7 @@ impl RunConfig {
         self.field.validate().map_err(|r| invalid(format!("field: {r}")))?;
         self.stats.validate().map_err(|r| invalid(format!("stats: {r}")))?;
         self.motion.config.stuck.validate().map_err(invalid)?;
+        self.estimator.validate().map_err(invalid)?;
         // The simulator and its camera are built for MiroSot 5v5. Footage
         // of another field is read through a calibration that marks its
         // corners, so vision and the statistics measure on it (the
@@ -475,11 +439,11 @@ mod tests {
         c.timing = Timing::at_fps(60.0, 150.0);
         let c = c.finish();
         assert_eq!(c.motion.config.stuck.dead_time_frames, 9);
-        assert_eq!(c.estimator.config.dead_time_ms, 150.0);
+        assert_eq!(c.estimator.config().dead_time_ms, 150.0);
         // The detector's robot model is the estimator's, at this frame rate.
         let stuck = c.motion.config.stuck;
         assert_eq!((stuck.dead_time_ms, stuck.frame_period_ms), (150.0, c.timing.frame_period_ms()));
-        assert_eq!((stuck.acceleration_mm_s2, stuck.smoothing), (c.estimator.config.acceleration_mm_s2, c.estimator.config.smoothing));
+        assert_eq!((stuck.acceleration_mm_s2, stuck.smoothing), (c.estimator.config().acceleration_mm_s2, c.estimator.config().smoothing));
         let WorldSetup::Physics { physics, .. } = &c.world else { panic!("physics") };
         assert_eq!((physics.dead_time_ms, physics.seed), (150.0, 3));
     }

@@ -1,6 +1,7 @@
 //! Velocities from exponentially smoothed differences of consecutive
 //! snapshots. `alpha` = 1 gives raw differences; smaller values smooth more.
-//! No dead-time prediction: `predicted` equals `observed`.
+//! No dead-time prediction: `predicted` equals `observed`. An object unseen
+//! for longer than the config's `max_missing_ms` is reported lost.
 
 use std::collections::BTreeMap;
 
@@ -8,9 +9,6 @@ use crate::msg::v1::{
     BallState, Point2, Pose2, RobotState, Snapshot, Team, TrackStatus, Velocity2, WorldData,
 };
 use crate::runtime::{Ctx, Current, Stage, StageError};
-
-/// Frames an object may stay unseen before it is reported lost.
-const MAX_FRAMES_PREDICTED: u32 = 10;
 
 #[derive(Clone, Copy, Debug, Default)]
 struct Track {
@@ -28,13 +26,15 @@ struct Track {
 pub struct Differences {
     name: &'static str,
     alpha: f64,
+    max_missing_ns: u64,
     robots: BTreeMap<u32, Track>,
     ball: Option<Track>,
 }
 
 impl Differences {
-    /// `alpha` in (0, 1]: weight of the newest difference.
-    pub fn new(name: &'static str, alpha: f64) -> Result<Differences, StageError> {
+    /// `alpha` in (0, 1]: weight of the newest difference; `config` says
+    /// how long an unseen object is kept.
+    pub fn new(name: &'static str, alpha: f64, config: &crate::estimator::EstimatorConfig) -> Result<Differences, StageError> {
         if !(alpha > 0.0 && alpha <= 1.0) {
             return Err(StageError::Config {
                 slot: "estimator".to_owned(),
@@ -42,7 +42,7 @@ impl Differences {
                 reason: format!("alpha must lie in (0, 1], got {alpha}"),
             });
         }
-        Ok(Differences { name, alpha, robots: BTreeMap::new(), ball: None })
+        Ok(Differences { name, alpha, max_missing_ns: config.max_missing_ns(), robots: BTreeMap::new(), ball: None })
     }
 
     fn update(&self, old: Option<Track>, x: f64, y: f64, theta: f64, time_ns: u64) -> Track {
@@ -65,11 +65,15 @@ impl Differences {
     }
 }
 
-fn status(frames_missing: u32) -> i32 {
-    match frames_missing {
-        0 => TrackStatus::Tracked as i32,
-        n if n <= MAX_FRAMES_PREDICTED => TrackStatus::Predicted as i32,
-        _ => TrackStatus::Lost as i32,
+/// Tracked when seen this frame, predicted while unseen for at most
+/// `max_missing_ns` since it was last seen, then lost.
+fn status(track: &Track, now_ns: u64, max_missing_ns: u64) -> i32 {
+    if track.frames_missing == 0 {
+        TrackStatus::Tracked as i32
+    } else if now_ns.saturating_sub(track.time_ns) <= max_missing_ns {
+        TrackStatus::Predicted as i32
+    } else {
+        TrackStatus::Lost as i32
     }
 }
 
@@ -96,7 +100,7 @@ impl Stage for Differences {
             robots.push(RobotState {
                 robot_id: det.robot_id,
                 team: Team::Home as i32,
-                status: status(track.frames_missing),
+                status: status(&track, ctx.log_time_ns, self.max_missing_ns),
                 observed: pose,
                 predicted: pose,
                 velocity: Some(Velocity2 { vx_mm_s: track.vx, vy_mm_s: track.vy }),
@@ -129,7 +133,7 @@ impl Stage for Differences {
             (None, None) => None,
         };
         let ball = self.ball.map(|t| BallState {
-            status: status(t.frames_missing),
+            status: status(&t, ctx.log_time_ns, self.max_missing_ns),
             observed: Some(Point2 { x_mm: t.x, y_mm: t.y }),
             predicted: Some(Point2 { x_mm: t.x, y_mm: t.y }),
             velocity: Some(Velocity2 { vx_mm_s: t.vx, vy_mm_s: t.vy }),

@@ -326,7 +326,7 @@ fn replay_refuses_a_log_that_lacks_a_needed_channel_and_names_it() {
     let path = in_dir(&dir, "partial.mcap");
     let mut setup = RunConfig::headless(1, StrategySource::builtin("ball-chaser"), StrategySource::builtin("ball-chaser"));
     setup.world = WorldSetup::Kinematic { kinematic: Default::default() };
-    setup.estimator.implementation = "differences".to_owned();
+    setup.estimator = setup.estimator.with_kind(mi20::config::EstimatorKind::Differences);
     let meta = mi20::pipeline::recording_meta(&setup.finish(), "test", "record");
     let mut w = LogWriter::create(&path, &meta, WriterOptions::default()).unwrap();
     for (prefix, msg) in crate::common::one_of_each() {
