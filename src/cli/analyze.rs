@@ -6,9 +6,29 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use polars::prelude::*;
 
-use super::{AnalyzeArgs, StatsFormat};
+use super::StatsFormat;
 use crate::stats::files::of_files;
 use crate::stats::tables::{query, Tables};
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    /// Logs, then the SQL file (the last argument ending in .sql).
+    #[arg(required = true, num_args = 2..)]
+    pub inputs: Vec<PathBuf>,
+    /// How to print the result: a table, CSV, JSON, or Parquet (with -o).
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: StatsFormat,
+    /// Write to this file instead of standard output (required for parquet).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub field: FieldArg,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
     let Some((sql_path, logs)) = args.inputs.split_last().filter(|(p, _)| p.extension().is_some_and(|e| e == "sql")) else {

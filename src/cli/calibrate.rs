@@ -8,10 +8,131 @@ use anyhow::Context as _;
 use opencv::core::{Mat, Point, Scalar, CV_8UC3};
 use opencv::imgproc::{self, LINE_AA};
 
-use super::{ColoursArgs, DeadTimeArgs};
 use crate::estimator::deadtime::{estimate, DeadTimeEstimate, RobotSeries};
 use crate::log::{Filter, LogFile};
 use crate::msg::{Msg, Topic};
+
+use super::args_prelude::*;
+
+#[derive(Debug, Subcommand)]
+pub enum CalibrateCommand {
+    /// Estimate the dead time from the control history and the speeds vision observed.
+    #[command(after_help = "Examples:\n  mi20 calibrate dead-time logs/match.mcap\n  mi20 calibrate dead-time logs/match.mcap --json --write-config estimator.toml --chart lag.png")]
+    DeadTime(DeadTimeArgs),
+    /// Write a vision calibration from pixels sampled on pictures of the hall.
+    #[command(after_help = "Examples:\n  mi20 calibrate colours hall.png --sample ball=312,240 --sample yellow=100,80,3 --sample blue=400,90 \\\n      --sample green=108,74,2 --sample pink=95,70,2 -o hall.toml\n  mi20 calibrate colours a.png b.png --sample ball=10,20@1 ... -o hall.toml\n  mi20 calibrate colours hall.png --mask hall-labels.png -o hall.toml --preview classes.png")]
+    Colours(ColoursArgs),
+    /// Find the field in pictures from its white walls (or take its corners
+    /// as pixels) and write the [field] section of a vision file, with a
+    /// check picture of the fitted outline.
+    #[command(after_help = "Examples:\n  mi20 calibrate field hall.png -o field.toml --check fitted.png\n  \
+        mi20 calibrate field a.png b.png c.png --camera-height-mm 2500 --base team.toml -o team-field.toml\n  \
+        mi20 calibrate field hall.png --corners 47,17,593,17,593,463,47,463 -o field.toml")]
+    Field(FieldArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct FieldArgs {
+    /// Pictures of the whole field from the camera as it will play; with
+    /// several, each corner is the median of what each picture gives. A
+    /// picture whose walls are not found, whose field covers less than a
+    /// third of it, or whose walls do not fit straight lines (2.5 px RMS at
+    /// 640 px wide) is skipped with a warning.
+    #[arg(required = true)]
+    pub images: Vec<PathBuf>,
+    /// The field corners as pixels instead, TLX,TLY,TRX,TRY,BRX,BRY,BLX,BLY:
+    /// top left, top right, bottom right, bottom left (our goal on the
+    /// left), where the walls' inner edges would meet without the corner
+    /// triangles.
+    #[arg(long, value_name = "PIXELS")]
+    pub corners: Option<String>,
+    /// The camera's height above the floor, mm, for the parallax correction
+    /// of robot tops and the ball.
+    #[arg(long)]
+    pub camera_height_mm: Option<f64>,
+    /// Fit the lens as well: the radial distortion k1 that makes the walls
+    /// straightest (focal length the image width, centred).
+    #[arg(long)]
+    pub fit_lens: bool,
+    /// A vision file to start from: its other sections are kept (its
+    /// comments are not), its [field] replaced.
+    #[arg(long, value_name = "VISION.toml")]
+    pub base: Option<PathBuf>,
+    /// Write each picture the field was found in with the fitted field
+    /// drawn over it: OUT.png for one picture, OUT-PICTURE.png (the
+    /// picture's own name added) for several.
+    #[arg(long, value_name = "OUT.png")]
+    pub check: Option<PathBuf>,
+    /// The vision file to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+#[derive(Debug, Args)]
+pub struct ColoursArgs {
+    /// Pictures of the field under the hall's light.
+    #[arg(required = true)]
+    pub images: Vec<PathBuf>,
+    /// CLASS=X,Y[,RADIUS][@IMAGE]: pixels of a colour class (ball, yellow,
+    /// blue, green, pink, or any class your robot tops name) around X,Y
+    /// within RADIUS (default 2, at most 20) on picture IMAGE (0-based,
+    /// default 0). Each picture's samples of a class make one HSV box.
+    #[arg(long = "sample")]
+    pub samples: Vec<String>,
+    /// A label picture the size of the first picture whose grey values mark
+    /// the classes: 1 ball, 2 yellow, 3 blue, 4 green, 5 pink, 0 unlabelled.
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Our team colour, written to the calibration.
+    #[arg(long, value_enum, default_value = "yellow")]
+    pub our_colour: TeamColourArg,
+    /// Write the first picture with each class's pixels painted over it.
+    #[arg(long, value_name = "OUT.png")]
+    pub preview: Option<PathBuf>,
+    /// No class may cover more than this percentage of the field in any
+    /// picture: a box that takes in the floor is narrowed (its saturation
+    /// and value floors raised while it keeps 95 % of its samples), and a
+    /// warning says so when that is not enough.
+    #[arg(long, default_value_t = 1.0, value_name = "PERCENT")]
+    pub warn_share: f64,
+    /// A vision file whose [field] says where the field is in these
+    /// pictures, so coverage is measured over your field [default: the
+    /// --base file's, else the synthetic camera's framing].
+    #[arg(long, value_name = "VISION.toml")]
+    pub field: Option<PathBuf>,
+    /// A vision file to start from: its other sections are kept (its
+    /// comments are not), its [colours] and our_colour replaced.
+    #[arg(long, value_name = "VISION.toml")]
+    pub base: Option<PathBuf>,
+    /// The calibration file to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+#[derive(Debug, Args)]
+pub struct DeadTimeArgs {
+    /// A log with /motion/velocities (the control history) and /vision/snapshot.
+    pub log: PathBuf,
+    /// Print one JSON object instead of the text report.
+    #[arg(long)]
+    pub json: bool,
+    /// Longest lag to search, ms.
+    #[arg(long, default_value_t = 400.0)]
+    pub max_lag_ms: f64,
+    /// Write the estimate as `[estimator] dead_time_ms = ...` to this TOML file.
+    #[arg(long)]
+    pub write_config: Option<PathBuf>,
+    /// Save a chart of commanded (shifted by the estimate) against observed speed.
+    #[arg(long)]
+    pub chart: Option<PathBuf>,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 /// The longest lag `calibrate dead-time` searches: the range of dead times
 /// a run configuration accepts.

@@ -11,8 +11,63 @@ use std::process::ExitCode;
 use anyhow::bail;
 use mcap::records::Metadata;
 
-use super::{CutArgs, FilterArgs};
 use crate::log::{rewrite, LogFile, RecoveryReport, Take};
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct CutArgs {
+    /// The log to cut.
+    pub input: PathBuf,
+    /// First match time to keep, s from the match start (as `mi20 info` and `view --from` count).
+    #[arg(long, default_value_t = 0.0)]
+    pub from: f64,
+    /// Last match time to keep, s [default: the end].
+    #[arg(long)]
+    pub to: Option<f64>,
+    /// Where to write the cut log.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+#[derive(Debug, Args)]
+pub struct FilterArgs {
+    /// The log to filter.
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub channels: ChannelArgs,
+    /// Where to write the filtered log.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+/// Which channels a log tool takes (`filter`, `cat`).
+#[derive(Debug, Args)]
+pub struct ChannelArgs {
+    /// Only this channel (repeat for more; a trailing `*` matches a prefix, as in `/camera/*`).
+    #[arg(long)]
+    pub topic: Vec<String>,
+    /// Not this channel (repeat for more; a trailing `*` matches a prefix).
+    #[arg(long)]
+    pub exclude: Vec<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct CatArgs {
+    /// The log to print.
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub channels: ChannelArgs,
+    /// One JSON object a line: topic, log time from the match start (ns),
+    /// schema and the decoded message.
+    #[arg(long)]
+    pub json: bool,
+}
+
 
 pub fn cut(args: CutArgs) -> anyhow::Result<ExitCode> {
     let (from, to) = (args.from, args.to.unwrap_or(f64::INFINITY));

@@ -2,13 +2,26 @@
 
 use std::process::ExitCode;
 
-use super::DiffArgs;
 use crate::field::FieldGeometry;
 use crate::log::{Filter, LogFile, LoggedMsg, METADATA_NAME};
 use crate::msg::Topic;
 use crate::stats::diff::{diff, split_replay};
 use crate::stats::{compute, Thresholds};
 use crate::stats::files::definitions;
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct DiffArgs {
+    /// The first log, or a replay output holding both runs.
+    pub a: PathBuf,
+    /// The second log.
+    pub b: Option<PathBuf>,
+    /// Print one JSON object instead of the text report.
+    #[arg(long)]
+    pub json: bool,
+}
+
 
 /// Every channel but the images, original and replayed.
 fn filter() -> Filter {

@@ -2,10 +2,24 @@
 
 use std::process::ExitCode;
 
-use super::ExplainArgs;
 use crate::log::{Filter, LogFile};
 use crate::msg::{Msg, Topic};
 use crate::strategy::explain::explain;
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct ExplainArgs {
+    /// The recorded log.
+    pub log: PathBuf,
+    /// Robot id (0 to 4).
+    #[arg(long)]
+    pub robot: u32,
+    /// Log time in seconds; the last decision at or before it is explained.
+    #[arg(long)]
+    pub at: f64,
+}
+
 
 pub fn run(args: ExplainArgs) -> anyhow::Result<ExitCode> {
     if !(args.at.is_finite() && args.at >= 0.0) {

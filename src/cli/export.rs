@@ -11,13 +11,38 @@ use opencv::imgproc::{self, LINE_AA};
 use opencv::prelude::*;
 use opencv::videoio::VideoWriter;
 
-use super::VideoArgs;
 use crate::config::RunConfig;
 use crate::log::{Filter, LogFile, METADATA_NAME};
 use crate::msg::v1::{Point2, Pose2, SimTruth, Snapshot, Team, TruthBall, TruthRobot};
 use crate::msg::{Msg, Topic};
 use crate::sim::camera::{CameraConfig, SyntheticCamera};
 use crate::camera::geometry::{FieldCalibration, Mapping};
+
+use super::args_prelude::*;
+
+#[derive(Debug, Subcommand)]
+pub enum ExportCommand {
+    /// The camera channel as a video (or a drawn top view when the log has
+    /// no images), at the log's frame rate, optionally with what vision saw.
+    #[command(after_help = "Examples:\n  mi20 export video logs/demo-seed7.mcap -o demo.mp4 --overlay\n  mi20 export video logs/headless.mcap -o top.avi")]
+    Video(VideoArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct VideoArgs {
+    /// The log to show.
+    pub log: PathBuf,
+    /// Draw vision's snapshot over each frame: our robots with id and
+    /// heading, the opponents, the ball, and the match time.
+    #[arg(long)]
+    pub overlay: bool,
+    /// The video to write: .mp4 (MPEG-4 part 2) or .avi (Motion JPEG).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 /// One frame's messages.
 #[derive(Default)]

@@ -19,6 +19,24 @@ use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, Web
 use crate::display::DisplayMsg;
 use crate::msg::{schema_data, Msg, PROTOBUF_ENCODING};
 
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct PlayArgs {
+    /// The log to play.
+    pub log: PathBuf,
+    /// Where to serve it.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_value = DEFAULT_ADDR, default_missing_value = DEFAULT_ADDR, value_parser = parse_addr)]
+    pub foxglove: std::net::SocketAddr,
+    /// Play this many times faster than the match ran.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// First second of match time to play.
+    #[arg(long, value_name = "T")]
+    pub from: Option<f64>,
+}
+
+
 /// Where `--foxglove` listens when given no address: this machine only.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 

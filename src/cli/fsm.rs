@@ -2,9 +2,30 @@
 
 use std::process::ExitCode;
 
-use super::FsmArgs;
 use crate::strategy::explain::draw;
 use crate::config::StrategySource;
+
+use super::args_prelude::*;
+
+/// Output formats of `mi20 fsm`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum DrawFormatArg {
+    Dot,
+    Mermaid,
+}
+
+#[derive(Debug, Args)]
+pub struct FsmArgs {
+    /// A built-in strategy name or a TOML file.
+    pub strategy: String,
+    /// Draw only this role.
+    #[arg(long)]
+    pub role: Option<String>,
+    /// Graphviz dot or Mermaid.
+    #[arg(long, value_enum, default_value = "dot")]
+    pub format: DrawFormatArg,
+}
+
 
 pub fn run(args: FsmArgs) -> anyhow::Result<ExitCode> {
     let loaded = StrategySource::resolve(&args.strategy)?.load()?;

@@ -4,13 +4,48 @@ use std::process::ExitCode;
 
 use opencv::prelude::*;
 
-use super::ImportVideoArgs;
 use crate::edge::camera::Camera;
 use crate::log::{LogWriter, WriterOptions};
 use crate::msg::v1::CameraFrame;
 use crate::msg::Msg;
 use crate::sim::camera::SyntheticCamera;
 use crate::runtime::Ctx;
+
+use super::args_prelude::*;
+
+#[derive(Debug, Subcommand)]
+pub enum ImportCommand {
+    /// A video file, a stream URL, a camera device number or a directory of pictures.
+    #[command(after_help = "Examples:\n  mi20 import video match.mp4 -o logs/match.mcap\n  mi20 import video frames/ --fps 33 --calibration hall.toml -o logs/hall.mcap\n  mi20 replay logs/match.mcap --from vision -o replayed.mcap")]
+    Video(ImportVideoArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ImportVideoArgs {
+    /// The footage.
+    pub source: String,
+    /// Vision calibration to store with the log, for replays through vision.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Frame rate when the source does not declare one (pictures) [default: 33.33].
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Stop after this many frames.
+    #[arg(long)]
+    pub max_frames: Option<u64>,
+    /// When the footage began, as RFC 3339 (2026-12-16T15:13:47Z or with an offset) [default: from
+    /// the files' modification times, else now]. The log holds UTC times from it.
+    #[arg(long, value_name = "TIME")]
+    pub start: Option<String>,
+    #[command(flatten)]
+    pub field: FieldArg,
+    /// The log to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
     let mut camera = Camera::open(&args.source)?;

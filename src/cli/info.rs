@@ -5,11 +5,22 @@ use std::process::ExitCode;
 
 use serde::Serialize;
 
-use super::InfoArgs;
 use crate::config::{RunConfig, WorldSetup, METADATA_KEY};
 use crate::log::{LogFile, ScanEnd, ScanReport, METADATA_NAME};
 use crate::pipeline::Slot;
 use crate::msg::Topic;
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// The MCAP log.
+    pub file: PathBuf,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
 
 /// One channel's line of `mi20 info`.
 #[derive(Debug, Serialize, PartialEq)]

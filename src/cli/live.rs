@@ -12,7 +12,6 @@ use anyhow::Context as _;
 
 use super::record::{estimator_config, file_stamp, now_utc_ns};
 use super::sink::LogSink;
-use super::LiveArgs;
 use crate::config::{RunConfig, TextFile};
 use crate::edge::camera::Camera;
 use crate::edge::serial::{RadioLink, SerialConfig};
@@ -23,6 +22,47 @@ use crate::pipeline::{camera_pipeline, registry};
 use crate::radio::packet;
 use crate::sim::camera::SyntheticCamera;
 use crate::runtime::{Ctx, Runner, Sink};
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct LiveArgs {
+    /// Camera device number, stream URL, video file or directory of pictures.
+    #[arg(long)]
+    pub camera: String,
+    /// Serial port of the radio transmitter.
+    #[arg(long)]
+    pub serial: String,
+    /// The serial port's speed, bits a second.
+    #[arg(long, default_value_t = 115_200)]
+    pub baud: u32,
+    /// Our strategy: a built-in name or a TOML file.
+    #[arg(long, default_value = "one-three-rotational")]
+    pub strategy: String,
+    /// Vision calibration (colours, field corners, our colour).
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Estimator configuration, as `mi20 calibrate dead-time --write-config` writes it.
+    #[arg(long)]
+    pub estimator_config: Option<PathBuf>,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Output log [default: logs/live-<date>-<time>.mcap].
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Stream the match to Rerun as it runs (see `mi20 record --rerun`).
+    #[arg(long)]
+    pub rerun: bool,
+    #[command(flatten)]
+    pub rerun_target: RerunTarget,
+    /// Serve the match live to Foxglove (see `mi20 record --foxglove`).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = super::foxglove::DEFAULT_ADDR, value_parser = super::foxglove::parse_addr)]
+    pub foxglove: Option<std::net::SocketAddr>,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 /// Writes the log and hands every radio packet to the serial link.
 struct LiveSink<'a> {

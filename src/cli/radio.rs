@@ -7,10 +7,37 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 
-use super::RadioArgs;
 use crate::edge::serial::{RadioLink, SerialConfig};
 use crate::field::{FRAME_PERIOD_NS, TEAM_SIZE};
 use crate::radio::packet::{Packet, WheelSpeeds};
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct RadioArgs {
+    /// Serial port of the radio transmitter.
+    #[arg(long)]
+    pub serial: String,
+    /// The serial port's speed, bits a second.
+    #[arg(long, default_value_t = 115_200)]
+    pub baud: u32,
+    /// Left wheel speed in mm/s.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub left: f64,
+    /// Right wheel speed in mm/s.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub right: f64,
+    /// Drive only this robot id (0 to 4); the others get zero.
+    #[arg(long)]
+    pub robot: Option<u32>,
+    /// Seconds to send for [default: until Ctrl-C].
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Write timeout in milliseconds.
+    #[arg(long, default_value_t = 20)]
+    pub timeout_ms: u64,
+}
+
 
 pub fn run(args: RadioArgs) -> anyhow::Result<ExitCode> {
     if let Some(id) = args.robot

@@ -9,12 +9,113 @@ use std::sync::Arc;
 use anyhow::Context as _;
 
 use super::sink::LogSink;
-use super::RecordArgs;
 use crate::config::{MatchRequest, RunConfig, TextFile};
 use crate::estimator::EstimatorConfig;
 use crate::log::{LogWriter, WriterOptions};
 use crate::pipeline::{registry, SimMatch};
 use crate::sim::camera::CameraConfig;
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct RecordArgs {
+    /// Match length in seconds of log time (at most 3600: an hour's
+    /// recording is some 4.5 GB with images).
+    #[arg(long, default_value_t = 20.0)]
+    pub duration: f64,
+    /// Seed of every random choice in the match.
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Output file [default: logs/match-<date>-<time>-seed<N>.mcap].
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Estimator implementation.
+    #[arg(long, value_enum, default_value_t = EstimatorKind::Smith)]
+    pub estimator: EstimatorKind,
+    /// Estimator configuration (TOML with an [estimator] table, as
+    /// `mi20 calibrate dead-time --write-config` writes it).
+    #[arg(long)]
+    pub estimator_config: Option<PathBuf>,
+    /// Our strategy: a built-in name or a TOML file.
+    #[arg(long, default_value = "one-three-rotational")]
+    pub home: String,
+    /// The opponent's strategy: a built-in name or a TOML file (physics world).
+    #[arg(long, default_value = "ball-chaser")]
+    pub away: String,
+    /// World: `physics` (rapier2d field, referee, opponent strategy) or
+    /// `kinematic` (the small scripted world, opponents ignore --away).
+    #[arg(long, value_enum, default_value = "physics")]
+    pub world: crate::config::SimWorldKind,
+    /// Length of a half, s (at most 3600); the match ends after two.
+    #[arg(long, default_value_t = 300.0)]
+    pub half_s: f64,
+    /// Dead time between a radio command and its effect on the robots, ms;
+    /// the estimator and the stuck detector assume the same [default: the
+    /// --estimator-config file's dead_time_ms, else 99].
+    #[arg(long)]
+    pub dead_time_ms: Option<f64>,
+    /// Vision: `pixels` reads the rendered camera images with OpenCV;
+    /// `truth` takes the simulator's ground truth (recorded as such).
+    #[arg(long, value_enum, default_value_t = VisionKind::Pixels)]
+    pub vision: VisionKind,
+    /// Write no camera images (implies --vision truth), so long batch runs stay small.
+    #[arg(long)]
+    pub no_images: bool,
+    /// Vision file (colours, our colour, both teams' robot tops), stored in
+    /// the log: the synthetic camera paints the tops it describes and vision
+    /// reads them [default: mi20's own robots].
+    #[arg(long, value_name = "F")]
+    pub calibration: Option<PathBuf>,
+    /// Camera resolution, WIDTHxHEIGHT.
+    #[arg(long, default_value = "640x480")]
+    pub resolution: String,
+    /// Camera frame rate; every stage runs once per frame.
+    #[arg(long, default_value_t = 1e9 / crate::field::FRAME_PERIOD_NS as f64)]
+    pub camera_fps: f64,
+    /// Camera latency, ms: each image shows the world this long ago.
+    #[arg(long, default_value_t = 0.0)]
+    pub camera_latency_ms: f64,
+    /// Exposure time for motion blur, ms (0 = sharp).
+    #[arg(long, default_value_t = 0.0)]
+    pub motion_blur_ms: f64,
+    /// Camera height above the field, mm: robot tops and the ball show
+    /// parallax, which vision is given to correct (0 = none).
+    #[arg(long, default_value_t = 0.0)]
+    pub camera_height_mm: f64,
+    /// Radial lens distortion k1 (0 = perfect lens; -0.1 is a typical barrel).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub lens_k1: f64,
+    /// Sensor noise, standard deviation in grey levels.
+    #[arg(long, default_value_t = 4.0)]
+    pub noise: f64,
+    /// JPEG quality of the recorded images, 1-100.
+    #[arg(long, default_value_t = 80)]
+    pub jpeg_quality: i32,
+    /// Pace the match to the wall clock instead of running as fast as possible.
+    #[arg(long)]
+    pub realtime: bool,
+    #[command(flatten)]
+    pub field: FieldArg,
+    /// Stream the match to Rerun as it runs (to --save, --connect, --spawn or
+    /// --serve; without one, a viewer on PATH or an .rrd next to the log).
+    #[arg(long)]
+    pub rerun: bool,
+    #[command(flatten)]
+    pub rerun_target: RerunTarget,
+    /// Serve the match live to Foxglove's WebSocket protocol on ADDR
+    /// [default: 127.0.0.1:8765; 0.0.0.0:8765 serves every network]: every
+    /// channel of the log and the display channels. A slow client loses
+    /// messages, counted; the match never waits for it.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = super::foxglove::DEFAULT_ADDR, value_parser = super::foxglove::parse_addr)]
+    pub foxglove: Option<std::net::SocketAddr>,
+    /// Fault injection for crash tests: kill this process with SIGKILL right
+    /// after the frame at this log time (seconds) is written.
+    #[arg(long, hide = true)]
+    pub crash_at_s: Option<f64>,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 /// The longest simulated recording, s: an hour, some 4.5 GB with images.
 pub const MAX_RECORD_S: f64 = 3600.0;

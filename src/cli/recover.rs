@@ -2,8 +2,21 @@
 
 use std::process::ExitCode;
 
-use super::RecoverArgs;
 use crate::log::{recover, RecoveryReport, ScanEnd};
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct RecoverArgs {
+    /// The damaged or unfinished log.
+    pub input: PathBuf,
+    /// Where to write the recovered log.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
     let out = super::output::Output::create(&args.output, &[args.input.as_path()], args.force)?;

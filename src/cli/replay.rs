@@ -6,13 +6,73 @@ use std::process::ExitCode;
 
 
 use super::sink::LogSink;
-use super::ReplayArgs;
 use crate::config::{RunConfig, TextFile, METADATA_KEY};
 use crate::log::{Filter, ForeignMsg, LogFile, LogWriter, RecordingMeta, WriterOptions, METADATA_NAME};
 use crate::msg::Topic;
 use crate::pipeline::{registry, replay_pipeline, Slot};
 use crate::runtime::replay::replay;
 use crate::runtime::{Runner, Sink};
+
+use super::args_prelude::*;
+
+/// The slots a replay can start from: `Slot::REPLAYABLE`, as the command
+/// line offers them (so `--help` and the completions offer nothing replay
+/// refuses).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReplayFrom {
+    Vision,
+    Estimator,
+    Strategy,
+    Motion,
+}
+
+impl ReplayFrom {
+    pub fn slot(self) -> crate::pipeline::Slot {
+        use crate::pipeline::Slot;
+        match self {
+            ReplayFrom::Vision => Slot::Vision,
+            ReplayFrom::Estimator => Slot::Estimator,
+            ReplayFrom::Strategy => Slot::Strategy,
+            ReplayFrom::Motion => Slot::Motion,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The recorded log.
+    pub log: PathBuf,
+    /// First slot to recompute (the world stays as recorded, and the radio
+    /// only encodes what motion decided).
+    #[arg(long, value_enum)]
+    pub from: ReplayFrom,
+    /// Estimator implementation to run instead of the recorded one.
+    #[arg(long, value_enum)]
+    pub estimator: Option<EstimatorKind>,
+    /// Strategy to run instead of the recorded one: a built-in name or a TOML file.
+    #[arg(long)]
+    pub strategy: Option<String>,
+    /// Collision avoidance for motion: none, local-field, global-field,
+    /// single-obstacle, astar or hybrid.
+    #[arg(long)]
+    pub avoidance: Option<String>,
+    /// Motion implementation to run instead of the recorded one.
+    #[arg(long, value_enum)]
+    pub motion: Option<MotionKind>,
+    /// Vision calibration (TOML, as `mi20 calibrate colours` writes it) to
+    /// run vision with; needs --from vision.
+    #[arg(long)]
+    pub vision_calibration: Option<PathBuf>,
+    /// Output log: the original channels plus the recomputed ones under /replay.
+    #[arg(short, long, required_unless_present = "dry_run")]
+    pub output: Option<PathBuf>,
+    /// Print which slots are recorded and which implementation runs each one.
+    #[arg(long)]
+    pub dry_run: bool,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 /// Channel prefix of recomputed outputs.
 pub use crate::display::REPLAY_PREFIX;
@@ -209,8 +269,7 @@ fn foreign_run(
     origin: &str,
     frame_times: &std::collections::BTreeMap<String, Vec<u64>>,
 ) -> anyhow::Result<(RunConfig, String)> {
-    use super::ReplayFrom;
-    let named = match args.from {
+        let named = match args.from {
         ReplayFrom::Vision => args.vision_calibration.is_some(),
         ReplayFrom::Estimator => args.estimator.is_some(),
         ReplayFrom::Strategy => args.strategy.is_some(),

@@ -2,9 +2,28 @@
 
 use std::process::ExitCode;
 
-use super::ReportArgs;
 use crate::report::{html, MatchPage};
 use crate::stats::files::of_files;
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// One log (a match) or several (a tournament).
+    #[arg(required = true)]
+    pub logs: Vec<PathBuf>,
+    /// The HTML page to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// The page's title [default: the log's name, or the number of matches].
+    #[arg(long)]
+    pub title: Option<String>,
+    #[command(flatten)]
+    pub field: FieldArg,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 pub fn run(args: ReportArgs) -> anyhow::Result<ExitCode> {
     let inputs: Vec<&std::path::Path> = args.logs.iter().map(std::path::PathBuf::as_path).collect();

@@ -9,8 +9,28 @@ use std::time::Duration;
 use anyhow::Context as _;
 
 use super::output::{ForceArg, Output};
-use super::RerunTarget;
 use crate::viz;
+
+use super::args_prelude::*;
+
+/// Where Rerun data goes. At most one; with none, `--spawn` when a `rerun`
+/// viewer is on PATH, else `--save` next to the log.
+#[derive(Debug, Args, Clone, Default)]
+pub struct RerunTarget {
+    /// Write an .rrd file.
+    #[arg(long, value_name = "OUT.rrd", conflicts_with_all = ["connect", "spawn", "serve"])]
+    pub save: Option<PathBuf>,
+    /// Stream to a running viewer over gRPC, e.g. rerun+http://127.0.0.1:9876/proxy.
+    #[arg(long, value_name = "URL", conflicts_with_all = ["spawn", "serve"])]
+    pub connect: Option<String>,
+    /// Start the `rerun` viewer (it must be on PATH) and stream to it.
+    #[arg(long, conflicts_with = "serve")]
+    pub spawn: bool,
+    /// Host a gRPC stream on 127.0.0.1 for a browser viewer, until Ctrl-C.
+    #[arg(long)]
+    pub serve: bool,
+}
+
 
 /// The application id every mi20 recording uses in Rerun.
 pub const APP_ID: &str = "mi20";

@@ -9,11 +9,45 @@ use polars::prelude::*;
 use std::path::PathBuf;
 
 use super::output::{write_file, Destination};
-use super::{StatsArgs, StatsFormat};
 use crate::stats::tables::Tables;
 use crate::stats::{summary_table, MatchStats};
 
 pub use crate::stats::files::{of_file, of_files};
+
+use super::args_prelude::*;
+
+/// Output formats of `mi20 stats`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum StatsFormat {
+    Table,
+    Csv,
+    Json,
+    Parquet,
+}
+
+#[derive(Debug, Args)]
+pub struct StatsArgs {
+    /// One or more logs.
+    #[arg(required = true)]
+    pub logs: Vec<PathBuf>,
+    /// How to print the statistics: a table, CSV, JSON, or Parquet (with -o).
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: StatsFormat,
+    /// Write to this file instead of standard output (required for parquet).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Also write the event tables (matches, shots, goals, stuck, decisions,
+    /// possession_changes) and the per-frame table (frames) as Parquet
+    /// files into this directory.
+    #[arg(long)]
+    pub export: Option<PathBuf>,
+    #[command(flatten)]
+    pub field: FieldArg,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+
 
 pub fn run(args: StatsArgs) -> anyhow::Result<ExitCode> {
     let inputs: Vec<&std::path::Path> = args.logs.iter().map(PathBuf::as_path).collect();

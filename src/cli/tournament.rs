@@ -10,7 +10,6 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 
-use super::TournamentArgs;
 use crate::config::{RunConfig, StrategySource};
 use crate::log::LoggedMsg;
 use crate::pipeline::{registry, SimMatch};
@@ -19,6 +18,57 @@ use crate::stats::shards::{self, MatchRow, Shard};
 use crate::stats::tournament::{summarise, verdict, Estimate, Tournament};
 use polars::prelude::{ParquetReader, SerReader};
 use crate::stats::{MatchStats, MatchTally};
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct TournamentArgs {
+    /// Our strategy (built-in name or TOML file).
+    #[arg(long, required_unless_present = "merge")]
+    pub home: Option<String>,
+    /// The opponent's strategy.
+    #[arg(long, required_unless_present = "merge")]
+    pub away: Option<String>,
+    /// Matches to play, with seeds first-seed, first-seed + 1, ... (2 to
+    /// 100000; shard a bigger study).
+    #[arg(long, default_value_t = 10)]
+    pub matches: u64,
+    /// Length of each match, s (1 to 3600).
+    #[arg(long, default_value_t = 60.0)]
+    pub duration: f64,
+    /// Matches played at once (1 to 256).
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// Seed of the first match.
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// Play only shard K of N (0-based: 0/4 to 3/4): the matches i with
+    /// i % N = K.
+    #[arg(long, conflicts_with_all = ["shard_from_env", "merge"])]
+    pub shard: Option<String>,
+    /// Take the shard from a scheduler: a Slurm job array
+    /// (SLURM_ARRAY_TASK_ID, SLURM_ARRAY_TASK_COUNT) or a Kubernetes Indexed
+    /// Job (JOB_COMPLETION_INDEX, with --shard-count).
+    #[arg(long, conflicts_with = "merge")]
+    pub shard_from_env: bool,
+    /// The number of shards, where the environment does not say
+    /// (a Kubernetes Indexed Job's completions).
+    #[arg(long)]
+    pub shard_count: Option<u64>,
+    /// Write the per-match rows as Parquet into this folder
+    /// (shard-K-of-N.parquet, or matches.parquet for a whole tournament).
+    #[arg(long)]
+    pub export: Option<PathBuf>,
+    /// Summarise the Parquet shards in this folder instead of playing.
+    #[arg(long)]
+    pub merge: Option<PathBuf>,
+    /// Print one JSON object instead of the table and verdicts.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 /// One headless match of `home` against `away` with `seed`.
 pub fn play(home: &StrategySource, away: &StrategySource, seed: u64, duration_s: f64) -> anyhow::Result<MatchStats> {

@@ -7,10 +7,33 @@ use std::time::Duration;
 use anyhow::Context as _;
 
 use super::rerun::{close, open, setup_of, Opened, RrdDefault};
-use super::ViewArgs;
 use crate::log::{Filter, LogFile, LoggedMsg, METADATA_NAME};
 use crate::stats::files::definitions;
 use crate::viz;
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// The recorded log.
+    pub log: PathBuf,
+    #[command(flatten)]
+    pub target: RerunTarget,
+    /// First second of log time to show.
+    #[arg(long, value_name = "T")]
+    pub from: Option<f64>,
+    /// Last second of log time to show.
+    #[arg(long, value_name = "T")]
+    pub to: Option<f64>,
+    /// Show only this robot's plots, targets and decisions.
+    #[arg(long, value_name = "N")]
+    pub robot: Option<u32>,
+    #[command(flatten)]
+    pub field: FieldArg,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 /// Messages read for the recording id: enough to hold the 200 non-image
 /// messages it hashes, whatever the camera sent in between.

@@ -6,11 +6,30 @@ use anyhow::Context as _;
 use opencv::prelude::*;
 use serde_json::json;
 
-use super::VisionArgs;
 use crate::runtime::Ctx;
 use crate::vision::calibration::VisionCalibration;
 use crate::camera::image::decode_image;
 use crate::vision::{debug, Vision};
+
+use super::args_prelude::*;
+
+#[derive(Debug, Args)]
+pub struct VisionArgs {
+    /// The picture (PNG, JPEG, anything OpenCV reads).
+    pub image: PathBuf,
+    /// Vision calibration (colours, field corners, our colour) [default: the synthetic camera's].
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Print one JSON object (with vision's health) instead of the text report.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the picture with what vision found drawn on it.
+    #[arg(long)]
+    pub debug_image: Option<PathBuf>,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
 
 pub fn run(args: VisionArgs) -> anyhow::Result<ExitCode> {
     let name = args.image.display().to_string();
