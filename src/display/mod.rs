@@ -36,6 +36,11 @@
 //! strategy would have decided and where it would have driven, over the
 //! recorded match.
 //!
+//! This file gathers a frame's messages and writes its channels; each
+//! picture is drawn in a room of its own: the scene (`scene.rs`), the
+//! point clouds (`points.rs`), the camera annotations (`annotations.rs`)
+//! and the log lines (`log_lines.rs`).
+//!
 //! A frame's display goes out when the frame is complete: at the first
 //! message of a later log time, or at [`Display::finish`]. Everything is
 //! taken from the messages, so the same log gives the same display bytes.
@@ -59,6 +64,14 @@ use crate::msg::{Msg, Topic};
 use crate::palette::{self, ORANGE, TARGET, WHITE};
 use crate::camera::geometry::Mapping;
 pub use crate::msg::channels::*;
+
+mod annotations;
+mod log_lines;
+mod points;
+mod scene;
+
+use points::Cloud;
+use scene::layout;
 
 /// The frame every scene entity is in.
 pub const FIELD_FRAME: &str = "field";
@@ -285,364 +298,6 @@ impl Display {
         rgba(palette::team(team, self.home_colour))
     }
 
-    /// Each robot's target, and its path there through sub-goal and A*
-    /// nodes.
-    fn path_entities(&mut self, ts: Option<Timestamp>, f: &FrameMsgs, entities: &mut Vec<SceneEntity>) {
-        let Some(paths) = &f.paths else { return };
-        let from: BTreeMap<u32, (f64, f64)> = f
-            .world
-            .iter()
-            .flat_map(|w| &w.robots)
-            .filter_map(|r| r.observed.map(|p| (r.robot_id, (p.x_mm, p.y_mm))))
-            .collect();
-        for path in &paths.paths {
-            let Some(target) = path.target else { continue };
-            let names = Names::made(&mut self.names, Team::Home as i32, path.robot_id);
-            let mut e = scene_entity(ts, names.target.clone(), vec![kv("robot_id", names.robot_id.clone()), kv("avoidance", path.avoidance.clone())]);
-            let d = 0.03;
-            e.spheres.push(SpherePrimitive {
-                pose: Some(pose(target.x_mm, target.y_mm, 15.0, 0.0)),
-                size: Some(Vector3 { x: d, y: d, z: d }),
-                color: Some(rgba(TARGET)),
-            });
-            let points: Vec<Point3> = from
-                .get(&path.robot_id)
-                .copied()
-                .into_iter()
-                .chain(path.waypoints.iter().map(|w| (w.x_mm, w.y_mm)))
-                .chain(path.sub_goal.map(|s| (s.x_mm, s.y_mm)))
-                .chain([(target.x_mm, target.y_mm)])
-                .map(|(x, y)| Point3 { x: m(x), y: m(y), z: 0.005 })
-                .collect();
-            if points.len() >= 2 {
-                e.lines.push(LinePrimitive {
-                    r#type: line_primitive::Type::LineStrip as i32,
-                    pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
-                    thickness: 0.006,
-                    points,
-                    color: Some(rgba(palette::TARGET_MARK)),
-                    ..LinePrimitive::default()
-                });
-            }
-            entities.push(e);
-        }
-    }
-
-    fn scene(&mut self, t: u64, f: &FrameMsgs) -> SceneUpdate {
-        let ts = Some(stamp(t));
-        let entity = |id: String, metadata: Vec<KeyValuePair>| scene_entity(ts, id, metadata);
-        let mut entities = Vec::new();
-        if let Some(w) = &f.world {
-            for r in w.robots.iter().chain(&w.opponents) {
-                let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
-                let Some(p) = r.observed else { continue };
-                let names = Names::made(&mut self.names, r.team, r.robot_id);
-                let (id, robot_id, mut label) = (names.robot.clone(), names.robot_id.clone(), names.label.clone());
-                let side = team.name();
-                let mut meta = vec![kv("robot_id", robot_id), kv("team", side.to_owned())];
-                if team == Team::Home
-                    && let Some((d, decided)) = self.labels.get(&r.robot_id)
-                {
-                    label.clone_from(decided);
-                    meta.extend([kv("role", d.role.clone()), kv("state", d.next_state.clone()), kv("plan", d.plan.to_owned())]);
-                }
-                let mut e = entity(id, meta);
-                e.cubes.push(robot_box(p, self.field.robot_size_mm, self.team_color(team)));
-                e.arrows.push(ArrowPrimitive {
-                    pose: Some(pose(p.x_mm, p.y_mm, self.field.robot_size_mm + 5.0, p.theta_rad)),
-                    shaft_length: 0.05,
-                    shaft_diameter: 0.008,
-                    head_length: 0.025,
-                    head_diameter: 0.02,
-                    color: Some(rgba(palette::LABEL)),
-                });
-                e.texts.push(TextPrimitive {
-                    pose: Some(pose(p.x_mm, p.y_mm, self.field.robot_size_mm + 60.0, 0.0)),
-                    billboard: true,
-                    font_size: 14.0,
-                    scale_invariant: true,
-                    color: Some(rgba(palette::LABEL)),
-                    text: label,
-                });
-                entities.push(e);
-            }
-            if let Some(b) = w.ball.as_ref().and_then(|b| b.observed) {
-                let mut e = entity("ball".to_owned(), Vec::new());
-                e.spheres.push(ball_sphere(b.x_mm, b.y_mm, rgba(ORANGE)));
-                entities.push(e);
-            }
-        }
-        self.path_entities(ts, f, &mut entities);
-        if let Some(truth) = &f.truth {
-            // Matched by pose, not id: the estimator numbers the opponents
-            // it tracks itself, and knows no heading for them, so their
-            // truth shows where they face.
-            let under_tracked = |team: i32, p: &crate::msg::v1::Pose2| {
-                f.world.iter().flat_map(|w| w.robots.iter().chain(&w.opponents)).filter(|r| r.team == team).filter_map(|r| r.observed).any(|o| {
-                    (o.x_mm - p.x_mm).hypot(o.y_mm - p.y_mm) <= TRUTH_SHOWN_MM && crate::geom::wrap_angle(o.theta_rad - p.theta_rad).abs() <= TRUTH_SHOWN_RAD
-                })
-            };
-            for r in &truth.robots {
-                let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
-                let Some(p) = r.pose else { continue };
-                if under_tracked(r.team, &p) {
-                    continue;
-                }
-                let names = Names::made(&mut self.names, r.team, r.robot_id);
-                let side = team.name();
-                let mut e = entity(names.truth.clone(), vec![kv("robot_id", names.robot_id.clone()), kv("team", side.to_owned())]);
-                e.cubes.push(robot_box(p, self.field.robot_size_mm, rgba(palette::TRUTH_FILL)));
-                entities.push(e);
-            }
-            let tracked_ball = f.world.as_ref().and_then(|w| w.ball.as_ref()).and_then(|b| b.observed);
-            if let Some(b) = truth.ball.as_ref().and_then(|b| b.position)
-                && !tracked_ball.is_some_and(|o| (o.x_mm - b.x_mm).hypot(o.y_mm - b.y_mm) <= TRUTH_SHOWN_MM)
-            {
-                let mut e = entity("truth/ball".to_owned(), Vec::new());
-                e.spheres.push(ball_sphere(b.x_mm, b.y_mm, rgba(palette::TRUTH_FILL)));
-                entities.push(e);
-            }
-        }
-        // Each frame replaces the whole scene: a robot no longer tracked
-        // leaves it.
-        SceneUpdate {
-            deletions: vec![SceneEntityDeletion { timestamp: ts, r#type: scene_entity_deletion::Type::All as i32, id: String::new() }],
-            entities,
-        }
-    }
-
-    /// The tracked robots as their four corners and a white point at the
-    /// front, and the ball as four points: few bytes a frame, as every
-    /// frame writes them.
-    fn points(&self, f: &FrameMsgs) -> Cloud {
-        let mut cloud = Cloud::default();
-        let Some(w) = &f.world else { return cloud };
-        let size = self.field.robot_size_mm;
-        let h = size / 2.0;
-        for r in w.robots.iter().chain(&w.opponents) {
-            let Some(p) = r.observed else { continue };
-            let team = Team::try_from(r.team).unwrap_or(Team::Unspecified);
-            let colour = palette::team(team, self.home_colour);
-            let (s, c) = p.theta_rad.sin_cos();
-            let at = |u: f64, v: f64| (p.x_mm + c * u - s * v, p.y_mm + s * u + c * v);
-            for (u, v) in [(h, h), (-h, h), (-h, -h), (h, -h)] {
-                let (x, y) = at(u, v);
-                cloud.point(x, y, size, colour);
-            }
-            let (x, y) = at(h, 0.0);
-            cloud.point(x, y, size, palette::LABEL);
-        }
-        if let Some(b) = w.ball.as_ref().and_then(|b| b.observed) {
-            for k in 0..4 {
-                let a = f64::from(k) / 4.0 * std::f64::consts::TAU;
-                let r = BALL_DIAMETER_MM / 2.0;
-                cloud.point(b.x_mm + r * a.cos(), b.y_mm + r * a.sin(), BALL_DIAMETER_MM / 2.0, ORANGE);
-            }
-        }
-        cloud
-    }
-
-    fn annotations(&self, t: u64, f: &FrameMsgs) -> ImageAnnotations {
-        let ts = Some(stamp(t));
-        let mut a = ImageAnnotations { timestamp: ts, ..ImageAnnotations::default() };
-        for b in f.blobs.iter().flat_map(|b| &b.blobs) {
-            let (x0, y0, x1, y1) = (f64::from(b.min_x_px), f64::from(b.min_y_px), f64::from(b.max_x_px) + 1.0, f64::from(b.max_y_px) + 1.0);
-            let class = if b.class_name.is_empty() {
-                ColourClass::try_from(b.colour).map_or("?".to_owned(), |c| c.as_str_name().trim_start_matches("COLOUR_CLASS_").to_lowercase())
-            } else {
-                b.class_name.clone()
-            };
-            a.points.push(PointsAnnotation {
-                timestamp: ts,
-                r#type: points_annotation::Type::LineLoop as i32,
-                points: vec![Point2 { x: x0, y: y0 }, Point2 { x: x1, y: y0 }, Point2 { x: x1, y: y1 }, Point2 { x: x0, y: y1 }],
-                outline_color: Some(rgba(palette::colour_class(b.colour))),
-                thickness: 1.0,
-                metadata: vec![kv("class", class), kv("area_px", b.area_px.to_string())],
-                ..PointsAnnotation::default()
-            });
-        }
-        let (Some(s), Some(mapping)) = (&f.snapshot, &self.mapping) else { return a };
-        for r in s.robots.iter().filter(|r| r.seen) {
-            let Some(p) = r.pose else { continue };
-            let (u, v) = mapping.to_pixel(p.x_mm, p.y_mm);
-            a.circles.push(CircleAnnotation { metadata: vec![kv("robot_id", r.robot_id.to_string())], ..ring(t, u, v, 24.0, self.team_color(Team::Home)) });
-            a.texts.push(TextAnnotation {
-                timestamp: ts,
-                position: Some(Point2 { x: u + 12.0, y: v - 12.0 }),
-                text: r.robot_id.to_string(),
-                font_size: 12.0,
-                text_color: Some(rgba(palette::LABEL)),
-                background_color: Some(rgba(palette::LABEL_BACKGROUND)),
-                ..TextAnnotation::default()
-            });
-        }
-        if let Some(b) = s.ball.as_ref().filter(|b| b.seen).and_then(|b| b.position) {
-            let (u, v) = mapping.to_pixel(b.x_mm, b.y_mm);
-            a.circles.push(ring(t, u, v, 18.0, rgba(ORANGE)));
-        }
-        a
-    }
-
-    /// Log lines of this frame: game events, motion events, and the
-    /// transitions that changed a robot's state or plan.
-    fn log_lines(&self, t: u64, f: &FrameMsgs) -> Vec<Log> {
-        let line = |level: log::Level, name: String, message: String| Log {
-            timestamp: Some(stamp(t)),
-            level: level as i32,
-            message,
-            name,
-            ..Log::default()
-        };
-        let mut lines = Vec::new();
-        for e in &f.events {
-            let kind = GameEventKind::try_from(e.kind).unwrap_or(GameEventKind::Unspecified);
-            let mut text = kind.as_str_name().trim_start_matches("GAME_EVENT_KIND_").to_lowercase().replace('_', " ");
-            let team = Team::try_from(e.team).unwrap_or(Team::Unspecified);
-            if team != Team::Unspecified {
-                text.push_str(&format!(" ({})", team.name()));
-            }
-            if let Some(s) = e.score {
-                text.push_str(&format!(", score {}-{}", s.home, s.away));
-            }
-            if !e.detail.is_empty() && !text.starts_with(&e.detail) {
-                text.push_str(&format!(": {}", e.detail));
-            }
-            lines.push(line(log::Level::Info, "referee".to_owned(), text));
-        }
-        for e in &f.motion {
-            let kind = MotionEventKind::try_from(e.kind).unwrap_or(MotionEventKind::Unspecified);
-            let at = e.position.map(|p| format!(" at ({:.0}, {:.0}) mm", p.x_mm, p.y_mm)).unwrap_or_default();
-            let (level, text) = match kind {
-                MotionEventKind::StuckDetected => (log::Level::Warning, format!("robot {} stuck ({}){at}", e.robot_id, e.cause)),
-                MotionEventKind::RecoveryStarted => (log::Level::Info, format!("robot {} recovery started{at}", e.robot_id)),
-                MotionEventKind::RecoveryEnded => (log::Level::Info, format!("robot {} recovery ended ({}){at}", e.robot_id, e.outcome().as_str_name().trim_start_matches("RECOVERY_OUTCOME_").to_lowercase())),
-                MotionEventKind::Unspecified => continue,
-            };
-            lines.push(line(level, format!("motion/{}", e.robot_id), text));
-        }
-        for p in &f.players {
-            if p.fired.is_empty() {
-                continue;
-            }
-            let changed = self.labels.get(&p.robot_id).is_none_or(|(last, _)| last.next_state != p.next_state || last.plan != p.plan);
-            if p.state != p.next_state || changed {
-                lines.push(line(
-                    log::Level::Info,
-                    format!("strategy/{}", p.robot_id),
-                    format!("robot {} {}: {} fired, {} -> {} (plan {})", p.robot_id, p.role, p.fired, p.state, p.next_state, p.plan),
-                ));
-            }
-        }
-        lines
-    }
-}
-
-/// A ring of `diameter` pixels around `u`, `v` on the image.
-fn ring(t: u64, u: f64, v: f64, diameter: f64, color: Color) -> CircleAnnotation {
-    CircleAnnotation {
-        timestamp: Some(stamp(t)),
-        position: Some(Point2 { x: u, y: v }),
-        diameter,
-        thickness: 2.0,
-        outline_color: Some(color),
-        ..CircleAnnotation::default()
-    }
-}
-
-/// A robot's box (`size_mm` a side, MiroSot's 75 mm) at its pose.
-fn robot_box(p: crate::msg::v1::Pose2, size_mm: f64, color: Color) -> CubePrimitive {
-    let size = m(size_mm);
-    CubePrimitive { pose: Some(pose(p.x_mm, p.y_mm, size_mm / 2.0, p.theta_rad)), size: Some(Vector3 { x: size, y: size, z: size }), color: Some(color) }
-}
-
-/// The ball, on the field at `x`, `y`.
-fn ball_sphere(x_mm: f64, y_mm: f64, color: Color) -> SpherePrimitive {
-    let d = m(BALL_DIAMETER_MM);
-    SpherePrimitive { pose: Some(pose(x_mm, y_mm, BALL_DIAMETER_MM / 2.0, 0.0)), size: Some(Vector3 { x: d, y: d, z: d }), color: Some(color) }
-}
-
-/// The field: a dark surface and its white lines.
-fn layout(t: u64, field: &FieldGeometry) -> SceneUpdate {
-    let lines = field.markings()
-        .iter()
-        .map(|strip| LinePrimitive {
-            r#type: line_primitive::Type::LineStrip as i32,
-            pose: Some(pose(0.0, 0.0, 1.0, 0.0)),
-            thickness: 0.01,
-            scale_invariant: false,
-            points: strip.iter().map(|&(x, y)| Point3 { x: m(x), y: m(y), z: 0.0 }).collect(),
-            color: Some(rgba(WHITE)),
-            ..LinePrimitive::default()
-        })
-        .collect();
-    let (_, _, length, width) = field.extent(100.0);
-    let surface = CubePrimitive {
-        pose: Some(pose(0.0, 0.0, -2.5, 0.0)),
-        size: Some(Vector3 { x: m(length), y: m(width), z: 0.005 }),
-        color: Some(rgba(palette::SURFACE)),
-    };
-    SceneUpdate {
-        deletions: Vec::new(),
-        entities: vec![SceneEntity {
-            timestamp: Some(stamp(t)),
-            frame_id: FIELD_FRAME.to_owned(),
-            id: "field".to_owned(),
-            cubes: vec![surface],
-            lines,
-            ..SceneEntity::default()
-        }],
-    }
-}
-
-/// Points of a `foxglove.PointCloud`: x, y, z as f32 metres, then red,
-/// green, blue and alpha bytes.
-#[derive(Default)]
-struct Cloud {
-    data: Vec<u8>,
-}
-
-impl Cloud {
-    const STRIDE: u32 = 16;
-    /// Spacing of the points along a segment of the field's lines, mm.
-    const STEP_MM: f64 = 25.0;
-
-    fn point(&mut self, x_mm: f64, y_mm: f64, z_mm: f64, rgba: u32) {
-        for v in [m(x_mm), m(y_mm), m(z_mm)] {
-            self.data.extend_from_slice(&(v as f32).to_le_bytes());
-        }
-        self.data.extend_from_slice(&rgba.to_be_bytes());
-    }
-
-    /// Points along a segment, its end left to the next one.
-    fn segment(&mut self, (x0, y0): (f64, f64), (x1, y1): (f64, f64), z_mm: f64, rgba: u32) {
-        let n = ((x1 - x0).hypot(y1 - y0) / Self::STEP_MM).ceil().max(1.0) as u32;
-        for k in 0..n {
-            let a = f64::from(k) / f64::from(n);
-            self.point(x0 + a * (x1 - x0), y0 + a * (y1 - y0), z_mm, rgba);
-        }
-    }
-
-    fn into_message(self, t: u64) -> PointCloud {
-        use packed_element_field::NumericType;
-        let field = |name: &str, offset: u32, ty: NumericType| PackedElementField { name: name.to_owned(), offset, r#type: ty as i32 };
-        PointCloud {
-            timestamp: Some(stamp(t)),
-            frame_id: FIELD_FRAME.to_owned(),
-            pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
-            point_stride: Self::STRIDE,
-            fields: vec![
-                field("x", 0, NumericType::Float32),
-                field("y", 4, NumericType::Float32),
-                field("z", 8, NumericType::Float32),
-                field("red", 12, NumericType::Uint8),
-                field("green", 13, NumericType::Uint8),
-                field("blue", 14, NumericType::Uint8),
-                field("alpha", 15, NumericType::Uint8),
-            ],
-            data: self.data.into(),
-        }
-    }
 }
 
 /// A robot's entity ids, its id as text and its label when it has no
@@ -729,6 +384,7 @@ fn kv(key: &str, value: String) -> KeyValuePair {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use super::scene::robot_box;
     use crate::msg::v1::{BallState, Point2 as P2, Pose2, RobotState, TruthBall, TruthRobot};
 
     fn tracked(id: u32, x: f64) -> RobotState {
