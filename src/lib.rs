@@ -54,3 +54,4 @@ pub mod stats;
 pub mod strategy;
 pub mod vision;
 pub mod viz;
+pub mod whatif;

@@ -319,6 +319,13 @@ pub fn build_world(run: &RunConfig) -> Result<Box<dyn World>, StageError> {
     }
 }
 
+/// The physics world of `run`, put in `state`: the start of a fork.
+pub fn fork_world(run: &RunConfig, state: &crate::sim::fork::ForkState) -> Result<Box<dyn World>, StageError> {
+    let mut world = physics_world(run)?;
+    world.fork(state)?;
+    Ok(Box::new(world))
+}
+
 /// A simulated match: the world on its own thread, running ahead by its
 /// dead time (see [`crate::sim::ahead`]), and every other slot in line.
 /// Gives the same log as the world slot stepped in line.
@@ -332,12 +339,29 @@ pub struct SimMatch {
 impl SimMatch {
     /// A match of `frames` frames, one every `run.timing.frame_period_ns`.
     pub fn new(registry: &Registry, run: &RunConfig, frames: u64) -> Result<SimMatch, StageError> {
-        let world = build_world(run)?;
+        SimMatch::in_world(registry, run, build_world(run)?, 0, frames)
+    }
+
+    /// A match in a world already set up (a fork, see [`fork_world`]),
+    /// playing frames `first .. first + frames`: the log times go on from
+    /// the fork's.
+    pub fn in_world(registry: &Registry, run: &RunConfig, world: Box<dyn World>, first: u64, frames: u64) -> Result<SimMatch, StageError> {
         let period_ns = run.timing.frame_period_ns;
         let slots = Slot::ALL[1..].iter().map(|&slot| run_slot(registry, slot, run)).collect::<Result<_, _>>()?;
         let runner = Runner::new(Pipeline::new(slots), "");
-        let world = WorldThread::spawn(world, frames, move |k| Ctx::new(k, k * period_ns));
+        let world = WorldThread::spawn(world, frames, move |k| Ctx::new(first + k, (first + k) * period_ns));
         Ok(SimMatch { world, world_name: run.world.name().to_owned(), runner, period_ns })
+    }
+
+    /// Run every slot after the world over `frames`, the world's messages
+    /// of frames before the first, as a log holds them, keeping nothing:
+    /// the estimator, the state machines, their timers and the stuck
+    /// detector then stand where they stood (a fork's start).
+    pub fn warm_up(&mut self, frames: &[crate::sim::fork::WarmFrame]) -> Result<(), StageError> {
+        for f in frames {
+            self.runner.step(&Ctx::new(f.frame, f.time_ns), &f.messages, &mut Discard)?;
+        }
+        Ok(())
     }
 
     /// Play frame `frame` (frames go in order from 0).

@@ -29,6 +29,8 @@ mod sink;
 mod suspend;
 mod tournament;
 mod view;
+mod whatif;
+mod whatif_rrd;
 
 use std::path::PathBuf;
 
@@ -69,6 +71,7 @@ pub use stats::{StatsArgs, StatsFormat};
 pub use tournament::TournamentArgs;
 pub use view::ViewArgs;
 pub use vision::VisionArgs;
+pub use whatif::WhatIfArgs;
 
 /// What mi20's exit status means, for `--help`, the man page and the README.
 pub const EXIT_CODES: &str = "Exit status:
@@ -125,6 +128,11 @@ pub enum Command {
     /// channels drawn from its messages.
     #[command(after_help = "Examples:\n  mi20 play logs/demo-seed7.mcap --foxglove\n  mi20 play logs/demo-seed7.mcap --foxglove 127.0.0.1:8766 --speed 4")]
     Play(PlayArgs),
+    /// Fork a moment of a match into the simulator and play on in closed
+    /// loop with a changed team, beside the recorded team on the same seeds.
+    #[command(after_help = "Examples:\n  mi20 whatif logs/demo-seed7.mcap --at 12 --home two-two-rotational\n  mi20 whatif logs/match.mcap --at 95.5 --for 8 --home my.toml --seeds 40 --jobs 2 -o forks/")]
+    #[command(name = "whatif")]
+    WhatIf(WhatIfArgs),
     /// Re-run a recorded match from a stage on, through swapped-in components.
     #[command(after_help = "Examples:\n  mi20 replay logs/demo.mcap --from estimator --dry-run\n  mi20 replay logs/demo.mcap --from estimator --estimator smoothed -o out.mcap")]
     Replay(ReplayArgs),
@@ -352,6 +360,7 @@ fn run_command(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Filter(args) => cut::filter(args),
         Command::Cat(args) => cut::cat(args),
         Command::Replay(args) => replay::run(args),
+        Command::WhatIf(args) => whatif::run(args),
         Command::Play(args) => foxglove::play(args),
         Command::Radio(args) => radio::run(args),
         Command::Explain(args) => explain::run(args),

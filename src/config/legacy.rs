@@ -31,6 +31,25 @@ fn resolve_named(name: &str) -> Result<StrategySource, ConfigError> {
     StrategySource::from_text("builtin:one-three-rotational (the thesis's team, today's one-three-thesis)", &text)
 }
 
+/// The physics world an earlier layout describes, as this build sets one
+/// up: its camera, half and JPEG quality, and the away strategy it names
+/// (resolved by name, as the log holds no text). `None` for another world.
+pub fn physics_of(name: &str, config: &Value) -> Option<(crate::sim::physics::PhysicsConfig, StrategySource)> {
+    if name != "physics" {
+        return None;
+    }
+    let away = resolve_named(config.get("away")?.as_str()?).ok()?;
+    let camera = config.get("camera").and_then(|c| serde_json::from_value(c.clone()).ok());
+    let mut physics = crate::sim::physics::PhysicsConfig { camera, ..Default::default() };
+    if let Some(h) = config.get("half_s").and_then(Value::as_f64) {
+        physics.half_s = h;
+    }
+    if let Some(q) = config.get("jpeg_quality").and_then(Value::as_i64) {
+        physics.jpeg_quality = i32::try_from(q).unwrap_or(physics.jpeg_quality);
+    }
+    Some((physics, away))
+}
+
 /// Read the previous layout's metadata entries.
 pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<RunConfig, ConfigError> {
     let invalid = |reason: String| ConfigError::Invalid { origin: origin.to_owned(), reason };

@@ -166,6 +166,16 @@ impl WorldSetup {
         }
     }
 
+    /// The physics world and its opponent, when the world is one (an
+    /// earlier layout's too, read as this build sets it up).
+    pub fn physics(&self) -> Option<(PhysicsConfig, StrategySource)> {
+        match self {
+            WorldSetup::Physics { physics, away } => Some((physics.clone(), away.clone())),
+            WorldSetup::Legacy { name, config } => legacy::physics_of(name, config),
+            WorldSetup::Kinematic { .. } | WorldSetup::Camera { .. } => None,
+        }
+    }
+
     /// The synthetic camera, when the world renders one.
     pub fn camera(&self) -> Option<crate::sim::camera::CameraConfig> {
         match self {

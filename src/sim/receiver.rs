@@ -60,6 +60,21 @@ impl Receiver {
         }
     }
 
+    /// Robot `id` runs at `wheels` until a packet says otherwise (a world
+    /// started mid-match, whose packets before the start are unknown).
+    pub fn hold(&mut self, id: usize, wheels: (f64, f64)) {
+        if let Some(c) = self.commands.get_mut(id) {
+            *c = wheels;
+        }
+    }
+
+    /// Forget the last packet's sequence number: packets from another
+    /// encoder follow (a world started from a log, whose pipeline counts
+    /// afresh), and one that happens to repeat the number is not a repeat.
+    pub fn forget_sequence(&mut self) {
+        self.last_sequence = None;
+    }
+
     /// The wheel speeds robot `id` is commanded to run at.
     pub fn command(&self, id: usize) -> (f64, f64) {
         self.commands.get(id).copied().unwrap_or((0.0, 0.0))

@@ -163,9 +163,11 @@ fn replay_swaps_the_motion_and_the_vision_calibration_and_names_bad_ones() {
     let o = run(&["replay", path_str(&demo()), "--from", "vision", "--vision-calibration", path_str(&cal), "-o", path_str(&out)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("hall.toml") && stderr(&o).contains("red"), "{}", stderr(&o));
+    // An implementation that does not exist is a wrong command line (2),
+    // refused by the slot's own type with the names it has.
     let o = run(&["replay", path_str(&demo()), "--from", "strategy", "--motion", "warp-drive", "--dry-run"]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("warp-drive"), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("warp-drive") && stderr(&o).contains("thesis"), "{}", stderr(&o));
 }
 
 /// Shots counted from vision agree with shots counted from the truth on a

@@ -15,7 +15,8 @@
 //!   radio wire format (`radio::packet`), nothing else of a stage.
 //! * The run configuration: every stage's typed settings.
 //! * The pipeline assembly, the statistics and the Foxglove display.
-//! * The Rerun view and the report, which draw the statistics.
+//! * The Rerun view and the report, which draw the statistics, and the
+//!   what-if forks, which play the pipeline and count the statistics.
 //! * The edge (devices) and the command line, which may use everything.
 //!
 //! Cargo workspace crates would enforce this too, as rerun's do; the
@@ -57,6 +58,9 @@ const LAYERS: &[(&str, &[&str], &[&str])] = &[
     // Pictures of the statistics.
     ("viz", &["field", "msg", "geom", "rules", "palette", "camera", "log", "stats"], &[]),
     ("report", &["field", "msg", "geom", "rules", "palette", "config", "stats"], &[]),
+    // Closed-loop forks of a logged moment: the pipeline and the
+    // statistics of each fork.
+    ("whatif", &["field", "msg", "geom", "rules", "runtime", "log", "sim", "config", "pipeline", "stats"], &[]),
     // The edge and the command line.
     ("edge", &["field", "msg", "camera", "radio", "runtime"], &[]),
     ("cli", &["*"], &[]),

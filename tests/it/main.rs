@@ -22,6 +22,7 @@ mod reliability;
 mod sim;
 mod vision;
 mod viz;
+mod whatif;
 
 
 

@@ -38,6 +38,7 @@ use crate::rules::KickOff;
 use crate::runtime::{Ctx, Stage, StageError};
 
 mod drive;
+mod fork;
 mod referee;
 
 pub use super::opponent::{mirror, Opponent, OpponentFactory};

@@ -1,0 +1,140 @@
+//! `mi20 whatif`: forks of a logged moment, played on in closed loop with a
+//! changed team and with the recorded one, recorded as logs every reader
+//! takes.
+
+use std::path::Path;
+
+use crate::common::*;
+
+/// The truth of a log as (log time, ball, every robot by team and id).
+fn truths(log: &Path) -> Vec<(u64, (f64, f64), Vec<((String, u64), (f64, f64))>)> {
+    let o = run(&["cat", path_str(log), "--topic", "/sim/truth", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    stdout(&o)
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            let m = &v["message"];
+            let ball = (m["ball"]["position"]["x_mm"].as_f64().unwrap(), m["ball"]["position"]["y_mm"].as_f64().unwrap());
+            let robots = m["robots"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|r| ((r["team"].as_str().unwrap().to_owned(), r["robot_id"].as_u64().unwrap()), (r["pose"]["x_mm"].as_f64().unwrap(), r["pose"]["y_mm"].as_f64().unwrap())))
+                .collect();
+            (v["log_time_ns"].as_u64().unwrap(), ball, robots)
+        })
+        .collect()
+}
+
+#[test]
+fn whatif_forks_a_moment_plays_both_teams_on_the_same_seeds_and_records_every_fork() {
+    let dir = tmp();
+    let log = record(&dir, "match.mcap", &["--duration", "20", "--seed", "12", "--no-images"]);
+    let forks = in_dir(&dir, "forks");
+    let args = ["whatif", path_str(&log), "--at", "8", "--home", "two-two-rotational", "--seeds", "3", "--jobs", "2", "-o", path_str(&forks), "--json"];
+    let o = run(&[&args[..], &["--force"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let answer: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(answer["seeds"], 3);
+    assert_eq!((answer["changed"]["forks"].as_u64(), answer["recorded"]["forks"].as_u64()), (Some(3), Some(3)));
+    assert!(answer["verdict"].as_str().unwrap().contains("of 3 forks"), "{answer}");
+    // The fork is at a frame: 8 s falls between two, so the one before.
+    assert!((answer["at_s"].as_f64().unwrap() - 7.98).abs() < 1e-9, "{answer}");
+
+    let record: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(forks.join("whatif.json")).unwrap()).unwrap();
+    assert_eq!(record["start_from"], "truth");
+    assert_eq!(record["forks"].as_array().unwrap().len(), 6);
+    for side in ["changed", "recorded"] {
+        for seed in 1..=3 {
+            let fork = forks.join(format!("fork-seed{seed}-{side}.mcap"));
+            let o = run(&["info", path_str(&fork), "--json"]);
+            assert!(o.status.success(), "{}: {}", fork.display(), stderr(&o));
+            let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+            let home = info["run_config"]["strategy"]["home"]["name"].as_str().unwrap().to_owned();
+            assert_eq!(home, if side == "changed" { "two-two-rotational" } else { "one-three-rotational" }, "{fork:?}");
+            assert_eq!(info["metadata"]["mi20"]["whatif_side"], side);
+            // The fork plays on from the frame after the fork.
+            assert!((info["start_s"].as_f64().unwrap() - 8.01).abs() < 1e-6, "{}", info["start_s"]);
+            assert!(run(&["stats", path_str(&fork)]).status.success());
+        }
+    }
+    // The ghosts: every fork's ball over the recorded one, in a file the
+    // official Rerun CLI reads.
+    let rrd = forks.join("whatif.rrd");
+    let v = rerun_cli(&["rrd", "verify", path_str(&rrd)]);
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
+    let printed = String::from_utf8_lossy(&rerun_cli(&["rrd", "print", path_str(&rrd)]).stdout).into_owned();
+    for entity in ["/field/whatif/recorded/ball", "/field/whatif/changed/seed1/ball", "/field/whatif/recorded/seed3/ball"] {
+        assert!(printed.contains(entity), "{entity} missing from {printed}");
+    }
+
+    // The same command gives the same forks, byte for byte.
+    let before: Vec<Vec<u8>> = (1..=3).map(|s| std::fs::read(forks.join(format!("fork-seed{s}-changed.mcap"))).unwrap()).collect();
+    let o2 = run(&[&args[..], &["--force"]].concat());
+    assert!(o2.status.success(), "{}", stderr(&o2));
+    assert_eq!(stdout(&o), stdout(&o2));
+    for (s, bytes) in (1..=3).zip(before) {
+        assert!(std::fs::read(forks.join(format!("fork-seed{s}-changed.mcap"))).unwrap() == bytes, "seed {s} differs on a second run");
+    }
+}
+
+#[test]
+fn a_fork_from_the_exact_state_follows_the_logged_match_at_first() {
+    let dir = tmp();
+    let log = record(&dir, "match.mcap", &["--duration", "12", "--seed", "21", "--no-images"]);
+    let forks = in_dir(&dir, "forks");
+    let o = run(&["whatif", path_str(&log), "--at", "6", "--for", "0.5", "--exact", "--away", "ball-chaser", "--seeds", "1", "-o", path_str(&forks)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let logged = truths(&log);
+    let forked = truths(&forks.join("fork-seed1-recorded.mcap"));
+    assert_eq!(forked.len(), 17, "0.5 s of frames");
+    // Both pipelines ran over the two seconds before the fork and the
+    // packets on the air arrive, so the first frames stand where the match
+    // stood: within 2 mm a frame on, 10 mm three frames on (a fork of
+    // seed 12 at 10 s that held the away motors instead of warming the
+    // away team up was 47 mm off two frames on). The physics then drifts
+    // (its contact solver starts afresh) and the match is chaotic, so only
+    // the start is compared.
+    for (k, (t, ball, robots)) in forked.iter().take(3).enumerate() {
+        let bound = if k == 0 { 2.0 } else { 10.0 };
+        let (_, b, r) = logged.iter().find(|(lt, _, _)| lt == t).expect("the same frame in the log");
+        assert!((ball.0 - b.0).hypot(ball.1 - b.1) < bound, "ball at {t}: {ball:?} vs {b:?}");
+        for (key, p) in robots {
+            let (_, q) = r.iter().find(|(k, _)| k == key).unwrap();
+            assert!((p.0 - q.0).hypot(p.1 - q.1) < bound, "robot {key:?} at {t}: {p:?} vs {q:?}");
+        }
+    }
+}
+
+#[test]
+fn whatif_forks_a_log_without_truth_from_its_tracks_and_refuses_what_it_cannot_fork() {
+    let dir = tmp();
+    let log = record(&dir, "match.mcap", &["--duration", "15", "--seed", "12", "--no-images"]);
+    let tracked = without_channels(&log, &in_dir(&dir, "tracked.mcap"), &["/sim/truth"]);
+    let forks = in_dir(&dir, "forks");
+    let o = run(&["whatif", path_str(&tracked), "--at", "6", "--home", "two-two-rotational", "--seeds", "2", "-o", path_str(&forks)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("started from the estimator's tracks"), "{}", stdout(&o));
+    let record: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(forks.join("whatif.json")).unwrap()).unwrap();
+    assert_eq!(record["start_from"], "estimator");
+    // The uncertainty of a tracked start is measured, never below the floor.
+    assert!(record["spread"]["position_mm"].as_f64().unwrap() >= 1.0, "{record}");
+
+    // After the end of the log there is nothing to fork.
+    let o = run(&["whatif", path_str(&log), "--at", "40", "--home", "ball-chaser"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no truth, no estimator tracks and no vision at 40.00 s") && stderr(&o).contains("14.97 s"), "{}", stderr(&o));
+    // A fork that changes nothing is refused before it plays.
+    let o = run(&["whatif", path_str(&log), "--at", "5"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("name what changes"), "{}", stderr(&o));
+    // A log another program wrote, of another league's field.
+    let (foreign, _) = tracked_match(&dir);
+    let o = run(&["whatif", path_str(&foreign), "--at", "5", "--home", "ball-chaser"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no run configuration") && stderr(&o).contains("--baseline"), "{}", stderr(&o));
+    let o = run(&["whatif", path_str(&foreign), "--at", "5", "--home", "ball-chaser", "--baseline", "one-three-rotational"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("off the MiroSot 5v5 field"), "{}", stderr(&o));
+}
