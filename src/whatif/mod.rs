@@ -41,9 +41,14 @@ pub const FORK_TOPICS: [Topic; 7] =
     [Topic::SimTruth, Topic::EstimatorWorld, Topic::VisionSnapshot, Topic::GameEvents, Topic::RfPackets, Topic::CameraImage, Topic::CameraFrame];
 
 /// How long before the fork both teams' pipelines run over the logged
-/// world, s: their estimators settle within a second, and their state
-/// machines follow what they observe.
-pub const WARM_UP_S: f64 = 2.0;
+/// world, s. The estimators settle within a second, but the state
+/// machines' timers, role switches and the stuck detectors remember
+/// longer: from the exact state of seed 8's match at 24 s, the recorded
+/// fork's ball stayed within 38 mm of the log over the first second with
+/// 2 s of warm-up, 14 mm with 20 s (and with the whole match); at 26 s,
+/// 221 mm against 114 mm. A fork with pixel vision pays about 1.5 s of
+/// this machine's time for it.
+pub const WARM_UP_S: f64 = 20.0;
 
 /// The smallest spread a start is given: a millimetre, half a degree and
 /// 10 mm/s, so that forks of a log without noise still differ.
