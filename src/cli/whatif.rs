@@ -22,7 +22,7 @@ use super::sink::LogSink;
 use crate::config::{RunConfig, StrategySource};
 use crate::log::{Filter, LogFile, LogWriter, WriterOptions, METADATA_NAME};
 use crate::pipeline::registry;
-use crate::whatif::{answer, fork_run, play, read_fork, Answer, Changes, Fork, Outcome, Until, FORK_TOPICS};
+use crate::whatif::{answer, fork_run, play, read_fork, Answer, Changes, Fork, Outcome, Until};
 
 #[derive(Debug, Args)]
 pub struct WhatIfArgs {
@@ -116,9 +116,15 @@ pub fn run(args: WhatIfArgs) -> anyhow::Result<ExitCode> {
     let meta = meta.get(METADATA_NAME).cloned().unwrap_or_default();
     let recorded = recorded_run(&args, &origin, &meta)?;
     let at_ns = (args.at * 1e9).round() as u64;
-    let filter = Filter { end_ns: Some(at_ns + 1), ..Filter::topics(&FORK_TOPICS) };
-    let messages = log.stream(&filter).collect::<Result<Vec<_>, _>>()?;
-    let fork = read_fork(&origin, messages, at_ns, &recorded)?;
+    let filter = crate::whatif::fork_filter(at_ns);
+    // Streamed, not gathered: the fork keeps the last seconds' frames only.
+    let mut damaged = None;
+    let messages = log.stream(&filter).map_while(|m| m.map_err(|e| damaged = Some(e)).ok());
+    let fork = read_fork(&origin, messages, at_ns, &recorded);
+    if let Some(e) = damaged {
+        return Err(anyhow::Error::new(e).context(format!("{origin}: reading the match up to {:.2} s", args.at)));
+    }
+    let fork = fork?;
     // The fork is at the frame its state is of.
     let at_ns = fork.state.time_ns;
     let footage = recorded.world.physics().is_none();

@@ -36,9 +36,22 @@ use crate::sim::fork::{ForkBall, ForkRobot, ForkState, Spread, WarmFrame};
 use crate::stats::tournament::{estimate, estimate_in, Estimate};
 use crate::stats::MatchTally;
 
-/// The topics a fork is read from.
+/// The topics a fork is read from (and their `/replay` recomputations:
+/// see [`fork_filter`]).
 pub const FORK_TOPICS: [Topic; 7] =
     [Topic::SimTruth, Topic::EstimatorWorld, Topic::VisionSnapshot, Topic::GameEvents, Topic::RfPackets, Topic::CameraImage, Topic::CameraFrame];
+
+/// The channels a fork reads up to match time `at_ns`: [`FORK_TOPICS`], and
+/// a replay's own vision and tracks.
+pub fn fork_filter(at_ns: u64) -> crate::log::Filter {
+    let mut filter = crate::log::Filter { end_ns: Some(at_ns + 1), ..crate::log::Filter::topics(&FORK_TOPICS) };
+    if let Some(channels) = &mut filter.channels {
+        for topic in [Topic::EstimatorWorld, Topic::VisionSnapshot] {
+            channels.insert(format!("/replay{}", topic.name()));
+        }
+    }
+    filter
+}
 
 /// How long before the fork both teams' pipelines run over the logged
 /// world, s. The estimators settle within a second, but the state
@@ -93,6 +106,11 @@ struct Before {
     world: Option<(u64, WorldData)>,
     /// The last two snapshots.
     snapshots: [Option<(u64, crate::msg::v1::Snapshot)>; 2],
+    /// A replay's recomputed tracks and snapshot (`/replay/...`).
+    replayed_world: Option<(u64, WorldData)>,
+    replayed_snapshot: Option<(u64, crate::msg::v1::Snapshot)>,
+    /// The log has camera images.
+    images: bool,
     score: Option<(Score, u32)>,
     packets: Vec<(u64, RadioPacket)>,
     /// The world's messages of the frames of the warm-up, by frame time.
@@ -103,13 +121,23 @@ struct Before {
 
 impl Before {
     fn push(&mut self, m: &LoggedMsg, at_ns: u64) {
-        if !m.channel.starts_with('/') || m.channel.starts_with("/replay") {
-            return;
-        }
         if m.log_time_ns > at_ns {
             return;
         }
         let t = m.log_time_ns;
+        // A replay's recomputed tracks count where the log has none of its
+        // own: footage replayed through vision.
+        if m.channel.starts_with("/replay/") {
+            match &m.msg {
+                Msg::WorldData(world) => self.replayed_world = Some((t, world.clone())),
+                Msg::Snapshot(s) => self.replayed_snapshot = Some((t, s.clone())),
+                _ => {}
+            }
+            return;
+        }
+        if matches!(m.msg, Msg::CompressedImage(_) | Msg::RawImage(_)) {
+            self.images = true;
+        }
         let world_slot = matches!(m.msg.topic(), Topic::CameraImage | Topic::CameraFrame | Topic::SimTruth | Topic::GameEvents);
         if world_slot && at_ns.saturating_sub(t) <= (WARM_UP_S * 1e9) as u64 {
             self.warm.entry(t).or_default().push(m.msg.clone());
@@ -198,6 +226,12 @@ pub fn read_fork(origin: &str, messages: impl IntoIterator<Item = LoggedMsg>, at
     // The newest state at most two frames old counts as the world at T.
     let fresh = |t: u64| at_ns.saturating_sub(t) <= 2 * period_ns;
     // The fork is taken at the frame the state is of.
+    if before.world.is_none() {
+        before.world = before.replayed_world.take();
+    }
+    if before.snapshots[1].is_none() {
+        before.snapshots[1] = before.replayed_snapshot.take();
+    }
     let (robots, ball, from, at_ns) = match (&before.truth, &before.world) {
         (Some((t, truth)), _) if fresh(*t) => (truth_robots(truth), truth_ball(truth), StartFrom::Truth, *t),
         (_, Some((t, world))) if fresh(*t) => {
@@ -210,7 +244,11 @@ pub fn read_fork(origin: &str, messages: impl IntoIterator<Item = LoggedMsg>, at
         }
         _ => {
             let newest = before.truth.as_ref().map(|(t, _)| *t).into_iter().chain(before.world.as_ref().map(|(t, _)| *t)).max();
-            let last = newest.map_or_else(|| "the log has neither before it".to_owned(), |t| format!("the newest before it is at {:.2} s", t as f64 * 1e-9));
+            let last = match (newest, before.images) {
+                (Some(t), _) => format!("the newest before it is at {:.2} s", t as f64 * 1e-9),
+                (None, true) => "the log holds camera images only: replay it through vision first (mi20 replay LOG --from vision -o TRACKED.mcap) and fork that".to_owned(),
+                (None, false) => "the log has none before it".to_owned(),
+            };
             return Err(refuse(format!(
                 "no truth, no estimator tracks and no vision at {:.2} s (the fork needs /sim/truth, /estimator/world or /vision/snapshot within two frames of it; {last})",
                 at_ns as f64 * 1e-9

@@ -289,6 +289,44 @@ fn footage_imported_from_pictures_and_video_replays_through_vision() {
     }
 }
 
+/// Footage has no truth and no opponent strategy: once replayed through
+/// vision, `whatif` forks it from the tracks the replay recomputed, in the
+/// synthetic camera's world, against the strategy it is told (ball-chaser
+/// unless `--away` names one).
+#[test]
+fn imported_footage_replayed_through_vision_forks_from_its_tracks() {
+    let dir = tempfile::tempdir().unwrap();
+    let pictures = dir.path().join("pictures");
+    std::fs::create_dir(&pictures).unwrap();
+    for (i, f) in footage(30).iter().enumerate() {
+        let p = pictures.join(format!("frame{i:04}.png"));
+        assert!(opencv::imgcodecs::imwrite(p.to_str().unwrap(), f, &opencv::core::Vector::new()).unwrap());
+    }
+    let imported = dir.path().join("imported.mcap");
+    let o = mi20(&["import", "video", pictures.to_str().unwrap(), "-o", imported.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // An import holds the camera alone: the fork says what to do first.
+    let o = mi20(&["whatif", imported.to_str().unwrap(), "--at", "0.6", "--home", "two-two-rotational"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("replay it through vision first"), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = dir.path().join("tracked.mcap");
+    let o = mi20(&["replay", imported.to_str().unwrap(), "--from", "vision", "-o", log.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let forks = dir.path().join("forks");
+    let o = mi20(&["whatif", log.to_str().unwrap(), "--at", "0.6", "--for", "1", "--home", "two-two-rotational", "--away", "deep-defence", "--seeds", "2", "-o", forks.to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("started from the estimator's tracks") && out.contains("the opponent (not in the log) plays deep-defence in every fork"), "{out}");
+    let record: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(forks.join("whatif.json")).unwrap()).unwrap();
+    assert_eq!(record["start_from"], "estimator");
+    assert_eq!(record["forks"].as_array().unwrap().len(), 4);
+    // Each fork is a simulated match of the synthetic camera's world.
+    let o = mi20(&["info", forks.join("fork-seed1-recorded.mcap").to_str().unwrap(), "--json"]);
+    let info: serde_json::Value = serde_json::from_str(&String::from_utf8_lossy(&o.stdout)).unwrap();
+    assert_eq!(info["run_config"]["world"]["implementation"], "physics");
+    assert_eq!(info["run_config"]["world"]["away"]["name"], "deep-defence");
+}
+
 #[test]
 fn imported_footage_holds_utc_times_and_the_field_it_shows() {
     let dir = tempfile::tempdir().unwrap();
