@@ -129,6 +129,9 @@ pub fn registry() -> Registry {
     r.register(Slot::World, "physics", "rapier2d MiroSot field: robots with motors and tyres, the ball, a referee, an opponent strategy", |run| {
         Ok(boxed("physics", physics_world(run)?))
     });
+    r.register(Slot::World, "firasim", "another simulator through the FIRASim protocol (rSim, FIRASim): our referee, an opponent strategy", |_| {
+        Err(config_error(Slot::World, "firasim", "another simulator's world is opened at the edge (its sockets)"))
+    });
     for &kind in VisionKind::ALL {
         r.register(Slot::Vision, kind.name(), kind.describe(), vision);
     }
@@ -170,6 +173,23 @@ fn estimator(setup: &EstimatorSetup) -> Result<Box<dyn DynStage>, StageError> {
         EstimatorSetup::Differences { config } => boxed(EstimatorKind::Differences.name(), Differences::new(EstimatorKind::Differences.name(), 1.0, config)?),
         EstimatorSetup::Smoothed { config, alpha } => boxed(EstimatorKind::Smoothed.name(), Differences::new(EstimatorKind::Smoothed.name(), *alpha, config)?),
     })
+}
+
+/// The world of `run` when it is another simulator through the FIRASim
+/// protocol, talking through `transport` (the edge opens the sockets).
+pub fn firasim_world(run: &RunConfig, transport: Box<dyn crate::sim::firasim::Transport>) -> Result<Box<dyn World>, StageError> {
+    let err = |e: String| config_error(Slot::World, "firasim", e);
+    let WorldSetup::Firasim { firasim, away } = &run.world else {
+        return Err(err(format!("the run configuration describes a {} world", run.world.name())));
+    };
+    let home = run.strategy.home.load().map_err(|e| err(format!("home strategy: {e}")))?.strategy;
+    let away_kick_off = away.load().map_err(|e| err(format!("away strategy: {e}")))?.strategy.kick_off;
+    let opponent = PipelineOpponent::new(&opponent_run(run, away))?;
+    let mut world = crate::sim::firasim::FiraWorld::new(firasim.clone(), transport, Box::new(opponent), (home.kick_off, away_kick_off)).map_err(err)?;
+    if let Some(tops) = described_tops(run).map_err(|e| config_error(Slot::Vision, VisionKind::Pixels.name(), e))? {
+        world.paint_tops(tops).map_err(|e| err(e.to_string()))?;
+    }
+    Ok(Box::new(world))
 }
 
 fn physics_world(run: &RunConfig) -> Result<PhysicsWorld, StageError> {
@@ -311,10 +331,11 @@ pub fn build_world(run: &RunConfig) -> Result<Box<dyn World>, StageError> {
     match &run.world {
         WorldSetup::Physics { .. } => Ok(Box::new(physics_world(run)?)),
         WorldSetup::Kinematic { .. } => Ok(Box::new(kinematic_world(run)?)),
+        WorldSetup::Firasim { .. } => Err(config_error(Slot::World, "firasim", "another simulator's world is opened at the edge (its sockets)")),
         other => Err(StageError::UnknownImplementation {
             slot: Slot::World.name().to_owned(),
             name: other.name().to_owned(),
-            known: "physics, kinematic".to_owned(),
+            known: "physics, kinematic, firasim".to_owned(),
         }),
     }
 }

@@ -290,6 +290,10 @@ fn print_run(run: &RunConfig) {
             }
             Slot::World => match &run.world {
                 WorldSetup::Physics { away, .. } => format!(", opponent {} from {} ({})", away.name, away.origin, away.content_hash),
+                WorldSetup::Firasim { firasim, away } => format!(
+                    " at {} (commands to {}), opponent {} from {} ({})",
+                    firasim.vision_addr, firasim.command_addr, away.name, away.origin, away.content_hash
+                ),
                 WorldSetup::Camera { source } => format!(": {source}"),
                 _ => String::new(),
             },

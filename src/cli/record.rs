@@ -42,10 +42,20 @@ pub struct RecordArgs {
     /// The opponent's strategy: a built-in name or a TOML file (physics world).
     #[arg(long, default_value = "ball-chaser")]
     pub away: String,
-    /// World: `physics` (rapier2d field, referee, opponent strategy) or
-    /// `kinematic` (the small scripted world, opponents ignore --away).
+    /// World: `physics` (rapier2d field, referee, opponent strategy),
+    /// `kinematic` (the small scripted world, opponents ignore --away) or
+    /// `firasim` (another simulator through the FIRASim protocol, our
+    /// referee and the --away strategy; see --firasim-vision).
     #[arg(long, value_enum, default_value = "physics")]
     pub world: crate::config::SimWorldKind,
+    /// With `--world firasim`: where the simulator's environments arrive
+    /// (an address to bind, or a multicast group to join, such as FIRASim's
+    /// 224.5.23.2:10020).
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:10020")]
+    pub firasim_vision: String,
+    /// With `--world firasim`: where the simulator takes commands.
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:20011")]
+    pub firasim_command: String,
     /// Length of a half, s (at most 3600); the match ends after two.
     #[arg(long, default_value_t = 300.0)]
     pub half_s: f64,
@@ -152,7 +162,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let period_ns = run.timing.frame_period_ns;
     let registry = registry();
     let frames = (args.duration * 1e9 / period_ns as f64).round() as u64;
-    let mut game = SimMatch::new(&registry, &run, frames)?;
+    let mut game = sim_match(&registry, &run, frames)?;
 
     let command_line = std::env::args().collect::<Vec<_>>().join(" ");
     let meta = crate::pipeline::recording_meta(&run, &command_line, "record")
@@ -253,6 +263,18 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The match `run` describes: a world of ours, or another simulator's
+/// through the FIRASim protocol, whose sockets open here at the edge.
+fn sim_match(registry: &crate::pipeline::Registry, run: &RunConfig, frames: u64) -> anyhow::Result<SimMatch> {
+    Ok(match &run.world {
+        crate::config::WorldSetup::Firasim { firasim, .. } => {
+            let transport = crate::edge::firasim::UdpTransport::open(firasim).map_err(anyhow::Error::msg)?;
+            SimMatch::in_world(registry, run, crate::pipeline::firasim_world(run, Box::new(transport))?, 0, frames)?
+        }
+        _ => SimMatch::new(registry, run, frames)?,
+    })
+}
+
 /// The run configuration of `mi20 record`, built from its options in one
 /// place; every option is checked here, before anything runs.
 pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
@@ -294,6 +316,7 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
         away: super::strategy("--away", &args.away)?,
         camera,
         jpeg_quality: args.jpeg_quality,
+        firasim_addrs: (args.firasim_vision.clone(), args.firasim_command.clone()),
         half_s: args.half_s,
         vision: args.vision,
         calibration: args.calibration.as_deref().map(TextFile::read).transpose()?,

@@ -148,6 +148,13 @@ pub enum WorldSetup {
     },
     /// The small scripted world of the first cut.
     Kinematic { kinematic: KinematicConfig },
+    /// Another simulator through the FIRASim protocol, with our referee and
+    /// an opponent.
+    Firasim {
+        firasim: crate::sim::firasim::FiraConfig,
+        /// The opponent's strategy.
+        away: StrategySource,
+    },
     /// Frames from a camera, a video or pictures (`live`, `import`).
     Camera { source: String },
     /// A world described in the layout of an earlier build, kept verbatim.
@@ -161,6 +168,7 @@ impl WorldSetup {
         match self {
             WorldSetup::Physics { .. } => "physics",
             WorldSetup::Kinematic { .. } => "kinematic",
+            WorldSetup::Firasim { .. } => "firasim",
             WorldSetup::Camera { .. } => "camera",
             WorldSetup::Legacy { name, .. } => name,
         }
@@ -172,7 +180,7 @@ impl WorldSetup {
         match self {
             WorldSetup::Physics { physics, away } => Some((physics.clone(), away.clone())),
             WorldSetup::Legacy { name, config } => legacy::physics_of(name, config),
-            WorldSetup::Kinematic { .. } | WorldSetup::Camera { .. } => None,
+            WorldSetup::Kinematic { .. } | WorldSetup::Firasim { .. } | WorldSetup::Camera { .. } => None,
         }
     }
 
@@ -181,6 +189,7 @@ impl WorldSetup {
         match self {
             WorldSetup::Physics { physics, .. } => physics.camera,
             WorldSetup::Kinematic { kinematic } => kinematic.camera,
+            WorldSetup::Firasim { firasim, .. } => firasim.camera,
             WorldSetup::Legacy { config, .. } => {
                 config.get("camera").and_then(|c| serde_json::from_value(c.clone()).ok())
             }
@@ -332,6 +341,7 @@ impl RunConfig {
         match &mut self.world {
             WorldSetup::Physics { physics, .. } => physics.camera = camera,
             WorldSetup::Kinematic { kinematic } => kinematic.camera = camera,
+            WorldSetup::Firasim { firasim, .. } => firasim.camera = camera,
             WorldSetup::Camera { .. } | WorldSetup::Legacy { .. } => {}
         }
     }
@@ -351,6 +361,8 @@ impl RunConfig {
                 kinematic.dead_time_ms = dead_time_ms;
                 kinematic.seed = self.seed;
             }
+            // Another simulator's dead time is its own: measured, not set.
+            WorldSetup::Firasim { firasim, .. } => firasim.seed = self.seed,
             WorldSetup::Camera { .. } | WorldSetup::Legacy { .. } => {}
         }
         self.estimator.config_mut().dead_time_ms = dead_time_ms;
@@ -389,7 +401,7 @@ impl RunConfig {
             )));
         }
         let mut strategies = vec![("strategy.home", &self.strategy.home)];
-        if let WorldSetup::Physics { away, .. } = &self.world {
+        if let WorldSetup::Physics { away, .. } | WorldSetup::Firasim { away, .. } = &self.world {
             strategies.push(("world.away", away));
         }
         for (field, s) in strategies {

@@ -20,6 +20,8 @@ pub enum SimWorldKind {
     Physics,
     /// The small scripted world; its opponents follow no strategy.
     Kinematic,
+    /// Another simulator through the FIRASim protocol (rSim, FIRASim).
+    Firasim,
 }
 
 /// A simulated match as a command asks for it.
@@ -32,6 +34,8 @@ pub struct MatchRequest {
     /// The synthetic camera; `None` records no images (and sees the truth).
     pub camera: Option<CameraConfig>,
     pub jpeg_quality: i32,
+    /// The FIRASim world's addresses: environments in, commands out.
+    pub firasim_addrs: (String, String),
     /// Length of a half, s.
     pub half_s: f64,
     pub vision: VisionKind,
@@ -86,6 +90,18 @@ impl RunConfig {
                 away,
             },
             (SimWorldKind::Physics, other) => other,
+            (SimWorldKind::Firasim, WorldSetup::Physics { away, .. }) => WorldSetup::Firasim {
+                firasim: crate::sim::firasim::FiraConfig {
+                    vision_addr: r.firasim_addrs.0.clone(),
+                    command_addr: r.firasim_addrs.1.clone(),
+                    camera: r.camera,
+                    half_s: r.half_s,
+                    jpeg_quality: r.jpeg_quality,
+                    ..Default::default()
+                },
+                away,
+            },
+            (SimWorldKind::Firasim, other) => other,
         };
         run.vision.implementation = if r.camera.is_none() { VisionKind::Truth } else { r.vision };
         if let Some(file) = &r.calibration {

@@ -24,6 +24,17 @@ pub mod foxglove {
     include!(concat!(env!("OUT_DIR"), "/foxglove.rs"));
 }
 
+/// FIRASim's protocol (package `fira_message`), which a world of someone
+/// else's physics speaks: `sim::firasim` plays through it.
+#[allow(clippy::all, missing_docs)]
+pub mod fira {
+    include!(concat!(env!("OUT_DIR"), "/fira_message.rs"));
+
+    pub mod sim_to_ref {
+        include!(concat!(env!("OUT_DIR"), "/fira_message.sim_to_ref.rs"));
+    }
+}
+
 use prost::{Message as _, Name as _};
 
 /// A protobuf message could not be decoded.

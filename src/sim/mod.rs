@@ -3,6 +3,7 @@
 
 pub mod ahead;
 pub mod camera;
+pub mod firasim;
 pub mod fork;
 pub mod kinematic;
 pub mod opponent;

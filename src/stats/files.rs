@@ -162,7 +162,7 @@ fn match_info(log: &LogFile, origin: &str, meta: &std::collections::BTreeMap<Str
     let utc = |key: &str| meta.get(key).and_then(|t| chrono::DateTime::parse_from_rfc3339(t).ok()).and_then(|t| t.timestamp_nanos_opt());
     let run = RunConfig::from_metadata(origin, meta).ok();
     let (seed, away) = match run.as_ref().map(|r| &r.world) {
-        Some(WorldSetup::Physics { away, .. }) => (run.as_ref().map(|r| r.seed), Some(away.name.clone())),
+        Some(WorldSetup::Physics { away, .. } | WorldSetup::Firasim { away, .. }) => (run.as_ref().map(|r| r.seed), Some(away.name.clone())),
         Some(WorldSetup::Kinematic { .. }) => (run.as_ref().map(|r| r.seed), None),
         // A simulated log of an earlier layout: its world's settings as stored.
         Some(WorldSetup::Legacy { config, .. }) => (run.as_ref().map(|r| r.seed), config.get("away").and_then(|a| a.as_str()).map(str::to_owned)),

@@ -62,7 +62,8 @@ const LAYERS: &[(&str, &[&str], &[&str])] = &[
     // statistics of each fork.
     ("whatif", &["field", "msg", "geom", "rules", "runtime", "log", "sim", "config", "pipeline", "stats"], &[]),
     // The edge and the command line.
-    ("edge", &["field", "msg", "camera", "radio", "runtime"], &[]),
+    // The FIRASim sockets implement the simulated world's transport.
+    ("edge", &["field", "msg", "camera", "radio", "runtime"], &["sim::firasim"]),
     ("cli", &["*"], &[]),
 ];
 

@@ -15,6 +15,7 @@ mod common;
 mod analysis;
 mod cli;
 mod config;
+mod firasim;
 mod hall;
 mod layering;
 mod log;

@@ -1,0 +1,92 @@
+//! A world nobody here wrote: rSim (RoboCIn's VSS simulator on ODE) behind
+//! the FIRASim protocol, through `tests/python/rsim_bridge.py`.
+
+use std::io::{BufRead as _, BufReader};
+use std::process::{Child, Command, Stdio};
+
+use crate::common::*;
+
+/// The Python that has rc-robosim (`.ci/install` puts it in a venv of
+/// CPython 3.10).
+fn rsim_python() -> String {
+    std::env::var("MI20_RSIM_PYTHON").unwrap_or_else(|_| format!("{}/.cache/mi20/rsim/bin/python", std::env::var("HOME").unwrap_or_default()))
+}
+
+/// A free UDP port on the loopback.
+fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// The bridge, listening for commands on `commands` and sending
+/// environments to `vision`; returns once it says it is ready.
+fn bridge(commands: &str, vision: &str) -> Child {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut child = Command::new(rsim_python())
+        .arg(root.join("tests/python/rsim_bridge.py"))
+        .args(["--commands", commands, "--vision", vision, "--idle-s", "20"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{}: {e}; run .ci/install", rsim_python()));
+    let mut line = String::new();
+    BufReader::new(child.stdout.as_mut().unwrap()).read_line(&mut line).unwrap();
+    assert_eq!(line.trim(), "ready", "the bridge did not start");
+    child
+}
+
+#[test]
+fn a_match_through_the_firasim_protocol_against_rsim_is_a_log_like_any_other() {
+    let dir = tmp();
+    let (commands, vision) = (format!("127.0.0.1:{}", free_port()), format!("127.0.0.1:{}", free_port()));
+    let mut sim = bridge(&commands, &vision);
+    let log = in_dir(&dir, "rsim.mcap");
+    let o = run(&[
+        "record", "--world", "firasim", "--firasim-vision", &vision, "--firasim-command", &commands, "--duration", "8", "--seed", "3",
+        "--no-images", "-o", path_str(&log),
+    ]);
+    let _ = sim.kill();
+    let _ = sim.wait();
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let info: serde_json::Value = serde_json::from_str(&stdout(&run(&["info", path_str(&log), "--json"]))).unwrap();
+    assert_eq!(info["status"], "complete");
+    assert_eq!(info["run_config"]["world"]["implementation"], "firasim");
+    assert_eq!(info["run_config"]["world"]["firasim"]["command_addr"], commands.as_str());
+    // The frames are rSim's: our referee placed both teams at the kick-off
+    // through the protocol, and the robots then drove in its physics.
+    let o = run(&["cat", path_str(&log), "--topic", "/sim/truth", "--json"]);
+    let truths: Vec<serde_json::Value> = stdout(&o).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(truths.len(), 267);
+    let pose = |t: &serde_json::Value, team: &str, id: u64| {
+        let r = t["message"]["robots"].as_array().unwrap().iter().find(|r| r["team"] == team && r["robot_id"] == id).cloned().unwrap();
+        (r["pose"]["x_mm"].as_f64().unwrap(), r["pose"]["y_mm"].as_f64().unwrap())
+    };
+    // Our keeper stands at its kick-off spot after the first replacement.
+    let keeper = pose(&truths[1], "TEAM_HOME", 0);
+    assert!((keeper.0 + 1000.0).abs() < 60.0 && keeper.1.abs() < 60.0, "{keeper:?}");
+    let moved = (0..5)
+        .map(|id| {
+            let (a, b) = (pose(&truths[1], "TEAM_HOME", id), pose(truths.last().unwrap(), "TEAM_HOME", id));
+            (a.0 - b.0).hypot(a.1 - b.1)
+        })
+        .fold(0.0, f64::max);
+    assert!(moved > 200.0, "our robots barely moved in rSim: {moved} mm");
+    // Every reader takes it.
+    assert!(run(&["stats", path_str(&log)]).status.success());
+    let o = run(&["view", path_str(&log), "--save", path_str(&in_dir(&dir, "rsim.rrd"))]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["report", path_str(&log), "-o", path_str(&in_dir(&dir, "rsim.html"))]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["replay", path_str(&log), "--from", "strategy", "--strategy", "two-two-rotational", "-o", path_str(&in_dir(&dir, "replay.mcap"))]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn without_a_simulator_the_firasim_world_says_where_it_waited() {
+    let dir = tmp();
+    let vision = format!("127.0.0.1:{}", free_port());
+    let log = in_dir(&dir, "none.mcap");
+    let o = run(&["record", "--world", "firasim", "--firasim-vision", &vision, "--duration", "1", "--no-images", "-o", path_str(&log)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no environment from the simulator") && stderr(&o).contains(&vision), "{}", stderr(&o));
+}
