@@ -63,6 +63,55 @@ pub fn score_goal(score: &mut Score, scorer: Team, at_y_mm: f64) -> [(GameEventK
     ]
 }
 
+/// The free-ball spots: one per quarter of the field.
+pub const FREE_BALL_SPOTS: [(f64, f64); 4] = [(550.0, 400.0), (550.0, -400.0), (-550.0, 400.0), (-550.0, -400.0)];
+
+/// A referee's call, as every simulated world makes it.
+pub type Call = (GameEventKind, Team, String);
+
+/// Where the ball has lain still since when, and whether it has lain
+/// within `still_mm` of one spot for `free_ball_s`: then the spot it is
+/// put on (the nearest of [`FREE_BALL_SPOTS`]), with the call, and the
+/// clock starts again there.
+pub fn free_ball(still: &mut (f64, f64, u64), (bx, by): (f64, f64), now_ns: u64, still_mm: f64, free_ball_s: f64) -> Option<((f64, f64), Call)> {
+    let (sx, sy, since) = *still;
+    if (bx - sx).hypot(by - sy) > still_mm {
+        *still = (bx, by, now_ns);
+        return None;
+    }
+    if (now_ns.saturating_sub(since) as f64 * 1e-9) < free_ball_s {
+        return None;
+    }
+    let spot = FREE_BALL_SPOTS.iter().copied().min_by(|a, b| (a.0 - bx).hypot(a.1 - by).total_cmp(&(b.0 - bx).hypot(b.1 - by))).unwrap_or((0.0, 0.0));
+    *still = (spot.0, spot.1, now_ns);
+    Some((spot, (GameEventKind::FreeBall, Team::Unspecified, format!("ball still at ({bx:.0}, {by:.0}) mm for {free_ball_s:.0} s"))))
+}
+
+/// The halves at `now_ns`: the end of the first (then the away team kicks
+/// off the second: `Some(Team::Away)`, for the caller to place) and the end
+/// of the match, each once.
+pub fn halves(half: &mut u32, ended: &mut bool, score: Score, now_ns: u64, half_s: f64) -> (Vec<Call>, Option<Team>) {
+    let half_ns = (half_s * 1e9) as u64;
+    if *half == 1 && now_ns >= half_ns {
+        *half = 2;
+        let calls = vec![
+            (GameEventKind::HalfEnd, Team::Unspecified, "end of the first half".to_owned()),
+            (GameEventKind::HalfStart, Team::Unspecified, "second half".to_owned()),
+            (GameEventKind::KickOff, Team::Away, "second-half kick-off".to_owned()),
+        ];
+        return (calls, Some(Team::Away));
+    }
+    if *half == 2 && !*ended && now_ns >= 2 * half_ns {
+        *ended = true;
+        let calls = vec![
+            (GameEventKind::HalfEnd, Team::Unspecified, "end of the second half".to_owned()),
+            (GameEventKind::MatchEnd, Team::Unspecified, format!("final score {}:{}", score.home, score.away)),
+        ];
+        return (calls, None);
+    }
+    (Vec::new(), None)
+}
+
 /// Where a team's robots stand at a kick-off, by robot id, in the team's own
 /// frame (attacking +x, the ball on the centre spot): `attack` when the team
 /// kicks off, `defend` when the other team does. In MiroSot the teams place
@@ -138,3 +187,34 @@ impl KickOff {
     }
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ball_still_for_the_free_ball_time_goes_to_the_nearest_spot_once() {
+        let mut still = (400.0, 300.0, 0);
+        // Moving restarts the clock where the ball is.
+        assert!(free_ball(&mut still, (450.0, 300.0), 1_000_000_000, 20.0, 5.0).is_none());
+        assert_eq!(still, (450.0, 300.0, 1_000_000_000));
+        assert!(free_ball(&mut still, (455.0, 300.0), 5_900_000_000, 20.0, 5.0).is_none());
+        let (spot, (kind, _, detail)) = free_ball(&mut still, (455.0, 300.0), 6_000_000_000, 20.0, 5.0).unwrap();
+        assert_eq!((spot, kind), ((550.0, 400.0), GameEventKind::FreeBall));
+        assert!(detail.contains("(455, 300)"), "{detail}");
+        assert_eq!(still, (550.0, 400.0, 6_000_000_000));
+    }
+
+    #[test]
+    fn each_half_ends_once_and_the_away_team_kicks_off_the_second() {
+        let (mut half, mut ended) = (1, false);
+        let score = Score { home: 2, away: 1 };
+        assert_eq!(halves(&mut half, &mut ended, score, 9_000_000_000, 10.0), (Vec::new(), None));
+        let (calls, kicker) = halves(&mut half, &mut ended, score, 10_000_000_000, 10.0);
+        assert_eq!((half, kicker, calls.len()), (2, Some(Team::Away), 3));
+        assert_eq!(halves(&mut half, &mut ended, score, 15_000_000_000, 10.0).0.len(), 0);
+        let (calls, kicker) = halves(&mut half, &mut ended, score, 20_000_000_000, 10.0);
+        assert!(ended && kicker.is_none() && calls[1].2 == "final score 2:1", "{calls:?}");
+        assert!(halves(&mut half, &mut ended, score, 30_000_000_000, 10.0).0.is_empty());
+    }
+}

@@ -25,7 +25,7 @@ use crate::msg::fira::sim_to_ref::{BallReplacement, Command, Commands, Environme
 use crate::msg::fira::Robot as FiraRobot;
 use crate::msg::v1::{GameEvent, GameEventKind, Point2, Pose2, RadioPacket, Score, SimTruth, Team, TruthBall, TruthRobot, Velocity2};
 use crate::msg::Msg;
-use crate::rules::{goal_scored, score_goal, KickOff, BALL_JITTER_MM, KICK_OFF_JITTER_MM};
+use crate::rules::{free_ball, goal_scored, halves, score_goal, KickOff, BALL_JITTER_MM, KICK_OFF_JITTER_MM};
 use crate::runtime::{Ctx, StageError};
 
 /// Where the simulator is and how this world plays in it.
@@ -149,14 +149,9 @@ impl FiraWorld {
         Replacement { ball: Some(BallReplacement { x: 0.0, y: y * 1e-3, vx: 0.0, vy: 0.0 }), robots }
     }
 
-    /// The ball on the free-ball spot nearest it, and every robot within
-    /// 150 mm of the spot moved out to 150 mm.
-    fn free_ball(&self, truth: &SimTruth, (bx, by): (f64, f64)) -> (Replacement, (f64, f64)) {
-        let spot = super::physics::FREE_BALL_SPOTS
-            .iter()
-            .copied()
-            .min_by(|a, b| (a.0 - bx).hypot(a.1 - by).total_cmp(&(b.0 - bx).hypot(b.1 - by)))
-            .unwrap_or((0.0, 0.0));
+    /// The ball on `spot`, and every robot within 150 mm of it moved out
+    /// to 150 mm, as the physics referee puts them.
+    fn free_ball(&self, truth: &SimTruth, spot: (f64, f64)) -> Replacement {
         let clear = 150.0;
         let mut robots = Vec::new();
         for r in &truth.robots {
@@ -168,7 +163,7 @@ impl FiraWorld {
                 robots.push(placed(Team::try_from(r.team).unwrap_or(Team::Home), r.robot_id, spot.0 + ux * clear, spot.1 + uy * clear, p.theta_rad));
             }
         }
-        (Replacement { ball: Some(BallReplacement { x: spot.0 * 1e-3, y: spot.1 * 1e-3, vx: 0.0, vy: 0.0 }), robots }, spot)
+        Replacement { ball: Some(BallReplacement { x: spot.0 * 1e-3, y: spot.1 * 1e-3, vx: 0.0, vy: 0.0 }), robots }
     }
 
     /// The synthetic camera paints `tops` (the run's vision description).
@@ -200,27 +195,16 @@ impl FiraWorld {
             self.still_since = (0.0, 0.0, now_ns);
             return score_goal(&mut self.score, scorer, by).into();
         }
-        let (sx, sy, since) = self.still_since;
-        if (bx - sx).hypot(by - sy) > self.config.free_ball_still_mm {
-            self.still_since = (bx, by, now_ns);
-        } else if now_ns.saturating_sub(since) as f64 * 1e-9 >= self.config.free_ball_s {
-            let (replacement, spot) = self.free_ball(truth, (bx, by));
-            self.replace = Some(replacement);
-            self.still_since = (spot.0, spot.1, now_ns);
-            events.push((GameEventKind::FreeBall, Team::Unspecified, format!("ball still at ({bx:.0}, {by:.0}) mm for {:.0} s", self.config.free_ball_s)));
+        let (still_mm, free_s) = (self.config.free_ball_still_mm, self.config.free_ball_s);
+        if let Some((spot, call)) = free_ball(&mut self.still_since, (bx, by), now_ns, still_mm, free_s) {
+            self.replace = Some(self.free_ball(truth, spot));
+            events.push(call);
         }
-        let half_ns = (self.config.half_s * 1e9) as u64;
-        if self.half == 1 && now_ns >= half_ns {
-            self.half = 2;
-            events.push((GameEventKind::HalfEnd, Team::Unspecified, "end of the first half".to_owned()));
-            self.replace = Some(self.kick_off(Team::Away));
-            events.push((GameEventKind::HalfStart, Team::Unspecified, "second half".to_owned()));
-            events.push((GameEventKind::KickOff, Team::Away, "second-half kick-off".to_owned()));
-        } else if self.half == 2 && !self.ended && now_ns >= 2 * half_ns {
-            self.ended = true;
-            events.push((GameEventKind::HalfEnd, Team::Unspecified, "end of the second half".to_owned()));
-            events.push((GameEventKind::MatchEnd, Team::Unspecified, format!("final score {}:{}", self.score.home, self.score.away)));
+        let (calls, kicker) = halves(&mut self.half, &mut self.ended, self.score, now_ns, self.config.half_s);
+        if let Some(kicker) = kicker {
+            self.replace = Some(self.kick_off(kicker));
         }
+        events.extend(calls);
         events
     }
 

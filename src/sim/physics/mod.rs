@@ -42,7 +42,7 @@ mod fork;
 mod referee;
 
 pub use super::opponent::{mirror, Opponent, OpponentFactory};
-pub use referee::FREE_BALL_SPOTS;
+pub use crate::rules::FREE_BALL_SPOTS;
 
 const M: f64 = 1e-3;
 const G: f64 = 9.81;

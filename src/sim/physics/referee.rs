@@ -8,10 +8,7 @@ use rand::Rng;
 use super::PhysicsWorld;
 use crate::field::*;
 use crate::msg::v1::{GameEventKind, Team};
-use crate::rules::{goal_scored, score_goal, BALL_JITTER_MM, KICK_OFF_JITTER_MM};
-
-/// The free-ball spots: one per quarter of the field.
-pub const FREE_BALL_SPOTS: [(f64, f64); 4] = [(550.0, 400.0), (550.0, -400.0), (-550.0, 400.0), (-550.0, -400.0)];
+use crate::rules::{free_ball, goal_scored, halves, score_goal, BALL_JITTER_MM, KICK_OFF_JITTER_MM};
 
 
 impl PhysicsWorld {
@@ -40,31 +37,16 @@ impl PhysicsWorld {
             self.kick_off_positions(scorer.other());
             return score_goal(&mut self.score, scorer, by).into();
         }
-        let (sx, sy, since) = self.still_since;
-        if (bx - sx).hypot(by - sy) > self.config.free_ball_still_mm {
-            self.still_since = (bx, by, now_ns);
-        } else if now_ns.saturating_sub(since) as f64 * 1e-9 >= self.config.free_ball_s {
-            let spot = FREE_BALL_SPOTS
-                .iter()
-                .copied()
-                .min_by(|a, b| (a.0 - bx).hypot(a.1 - by).total_cmp(&(b.0 - bx).hypot(b.1 - by)))
-                .unwrap_or((0.0, 0.0));
+        let (still_mm, free_s) = (self.config.free_ball_still_mm, self.config.free_ball_s);
+        if let Some((spot, call)) = free_ball(&mut self.still_since, (bx, by), now_ns, still_mm, free_s) {
             self.free_ball(spot);
-            self.still_since = (spot.0, spot.1, now_ns);
-            events.push((GameEventKind::FreeBall, Team::Unspecified, format!("ball still at ({bx:.0}, {by:.0}) mm for {:.0} s", self.config.free_ball_s)));
+            events.push(call);
         }
-        let half_ns = (self.config.half_s * 1e9) as u64;
-        if self.half == 1 && now_ns >= half_ns {
-            self.half = 2;
-            events.push((GameEventKind::HalfEnd, Team::Unspecified, "end of the first half".to_owned()));
-            self.kick_off_positions(Team::Away);
-            events.push((GameEventKind::HalfStart, Team::Unspecified, "second half".to_owned()));
-            events.push((GameEventKind::KickOff, Team::Away, "second-half kick-off".to_owned()));
-        } else if self.half == 2 && !self.ended && now_ns >= 2 * half_ns {
-            self.ended = true;
-            events.push((GameEventKind::HalfEnd, Team::Unspecified, "end of the second half".to_owned()));
-            events.push((GameEventKind::MatchEnd, Team::Unspecified, format!("final score {}:{}", self.score.home, self.score.away)));
+        let (calls, kicker) = halves(&mut self.half, &mut self.ended, self.score, now_ns, self.config.half_s);
+        if let Some(kicker) = kicker {
+            self.kick_off_positions(kicker);
         }
+        events.extend(calls);
         events
     }
 
