@@ -51,14 +51,8 @@ pub struct LiveArgs {
     /// Output log [default: logs/live-<date>-<time>.mcap].
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// Stream the match to Rerun as it runs (see `mi20 record --rerun`).
-    #[arg(long)]
-    pub rerun: bool,
     #[command(flatten)]
-    pub rerun_target: RerunTarget,
-    /// Serve the match live to Foxglove (see `mi20 record --foxglove`).
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = super::foxglove::DEFAULT_ADDR, value_parser = super::foxglove::parse_addr)]
-    pub foxglove: Option<std::net::SocketAddr>,
+    pub viewers: LiveViewerArgs,
     #[command(flatten)]
     pub force: ForceArg,
 }
@@ -168,14 +162,14 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
     let mut log = LogSink::new(writer, crate::pipeline::camera_mapping(&run), run.field);
     log.attach_viewers(super::sink::Viewers {
-        rerun: args.rerun,
-        target: &args.rerun_target,
+        rerun: args.viewers.rerun,
+        target: &args.viewers.rerun_target,
         id: format!("mi20-live-{}", file_stamp()),
         output: &output,
         inputs: &inputs,
         force: args.force,
         run: &run,
-        foxglove: args.foxglove,
+        foxglove: args.viewers.foxglove,
         command: "mi20 live",
     })?;
     if std::io::stderr().is_terminal() {

@@ -46,7 +46,7 @@ mod args_prelude {
     pub use clap::{Args, Subcommand};
 
     pub use super::output::ForceArg;
-    pub use super::{FieldArg, RerunTarget, TeamColourArg};
+    pub use super::{FieldArg, LiveViewerArgs, RerunTarget, TeamColourArg};
     pub use crate::config::{EstimatorKind, MotionKind, VisionKind};
 }
 
@@ -199,6 +199,23 @@ impl TeamColourArg {
             TeamColourArg::Blue => "blue",
         }
     }
+}
+
+/// The viewers a match streams to as it is played (`record`, `live`).
+#[derive(Debug, Default, Args)]
+pub struct LiveViewerArgs {
+    /// Stream the match to Rerun as it runs (to --save, --connect, --spawn or
+    /// --serve; without one, a viewer on PATH or an .rrd next to the log).
+    #[arg(long)]
+    pub rerun: bool,
+    #[command(flatten)]
+    pub rerun_target: RerunTarget,
+    /// Serve the match live to Foxglove's WebSocket protocol on ADDR
+    /// [default: 127.0.0.1:8765; 0.0.0.0:8765 serves every network]: every
+    /// channel of the log and the display channels. A slow client loses
+    /// messages, counted; the match never waits for it.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = foxglove::DEFAULT_ADDR, value_parser = foxglove::parse_addr)]
+    pub foxglove: Option<std::net::SocketAddr>,
 }
 
 /// `--field`: the field to measure on, instead of the one each log states.

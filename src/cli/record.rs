@@ -106,18 +106,8 @@ pub struct RecordArgs {
     pub realtime: bool,
     #[command(flatten)]
     pub field: FieldArg,
-    /// Stream the match to Rerun as it runs (to --save, --connect, --spawn or
-    /// --serve; without one, a viewer on PATH or an .rrd next to the log).
-    #[arg(long)]
-    pub rerun: bool,
     #[command(flatten)]
-    pub rerun_target: RerunTarget,
-    /// Serve the match live to Foxglove's WebSocket protocol on ADDR
-    /// [default: 127.0.0.1:8765; 0.0.0.0:8765 serves every network]: every
-    /// channel of the log and the display channels. A slow client loses
-    /// messages, counted; the match never waits for it.
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = super::foxglove::DEFAULT_ADDR, value_parser = super::foxglove::parse_addr)]
-    pub foxglove: Option<std::net::SocketAddr>,
+    pub viewers: LiveViewerArgs,
     /// Fault injection for crash tests: kill this process with SIGKILL right
     /// after the frame at this log time (seconds) is written.
     #[arg(long, hide = true)]
@@ -179,14 +169,14 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
     let mut sink = LogSink::new(writer, crate::pipeline::camera_mapping(&run), run.field);
     sink.attach_viewers(super::sink::Viewers {
-        rerun: args.rerun,
-        target: &args.rerun_target,
+        rerun: args.viewers.rerun,
+        target: &args.viewers.rerun_target,
         id: format!("mi20-record-seed{}-{}", args.seed, file_stamp()),
         output: &output,
         inputs: &inputs,
         force: args.force,
         run: &run,
-        foxglove: args.foxglove,
+        foxglove: args.viewers.foxglove,
         command: "mi20 record",
     })?;
     let progress = progress_bar(frames);
