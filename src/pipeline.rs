@@ -259,8 +259,9 @@ impl Opponent for PipelineOpponent {
     }
 }
 
-/// A sink that keeps nothing: the opponent's messages are not logged.
-struct Discard;
+/// A sink that keeps nothing: the opponent's messages, a warm-up's, a fork
+/// played without a log.
+pub struct Discard;
 
 impl Sink for Discard {
     fn emit(&mut self, _: &str, _: u64, _: &Msg) -> Result<(), crate::runtime::SinkError> {

@@ -66,6 +66,20 @@ pub fn score_goal(score: &mut Score, scorer: Team, at_y_mm: f64) -> [(GameEventK
 /// The free-ball spots: one per quarter of the field.
 pub const FREE_BALL_SPOTS: [(f64, f64); 4] = [(550.0, 400.0), (550.0, -400.0), (-550.0, 400.0), (-550.0, -400.0)];
 
+/// How far every robot must stand from a free-ball spot, mm.
+pub const FREE_BALL_CLEAR_MM: f64 = 150.0;
+
+/// Where a robot at `(x, y)` is moved to for a free ball on `spot`: out to
+/// [`FREE_BALL_CLEAR_MM`] along the line from the spot, if it stands nearer.
+pub fn cleared_of(spot: (f64, f64), (x, y): (f64, f64)) -> Option<(f64, f64)> {
+    let (dx, dy) = (x - spot.0, y - spot.1);
+    let d = dx.hypot(dy);
+    (d < FREE_BALL_CLEAR_MM).then(|| {
+        let (ux, uy) = if d > 1e-6 { (dx / d, dy / d) } else { (-1.0, 0.0) };
+        (spot.0 + ux * FREE_BALL_CLEAR_MM, spot.1 + uy * FREE_BALL_CLEAR_MM)
+    })
+}
+
 /// A referee's call, as every simulated world makes it.
 pub type Call = (GameEventKind, Team, String);
 

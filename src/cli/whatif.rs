@@ -286,7 +286,7 @@ fn play_one(common: &Common, run: &RunConfig, state: &crate::sim::fork::ForkStat
     let Common { registry, command_line, origin, at_s, until } = common;
     let until = *until;
     let mut outcome = match path {
-        None => play(registry, run, state, until, &mut Discard)?,
+        None => play(registry, run, state, until, &mut crate::pipeline::Discard)?,
         Some(path) => {
             let meta = crate::pipeline::recording_meta(run, command_line, "whatif")
                 .with("whatif_of", origin.as_str())
@@ -305,15 +305,6 @@ fn play_one(common: &Common, run: &RunConfig, state: &crate::sim::fork::ForkStat
     };
     outcome.changed = changed;
     Ok(outcome)
-}
-
-/// A sink that keeps nothing: forks without `-o`.
-struct Discard;
-
-impl crate::runtime::Sink for Discard {
-    fn emit(&mut self, _: &str, _: u64, _: &crate::msg::Msg) -> Result<(), crate::runtime::SinkError> {
-        Ok(())
-    }
 }
 
 fn write_record(dir: &Path, args: &WhatIfArgs, fork: &Fork, described: &[String], fidelity_mm: Option<f64>, answer: &Answer, outcomes: &[Outcome]) -> anyhow::Result<()> {

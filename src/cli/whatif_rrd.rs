@@ -13,14 +13,11 @@ use rerun::{Color, LineStrips2D, Points2D};
 use crate::log::{Filter, LogFile};
 use crate::msg::{Msg, Topic};
 use crate::palette::{CATEGORIES, NEUTRAL, ORANGE};
+use crate::viz::screen;
 use crate::whatif::{Fork, Outcome};
 
 /// How far before the fork the recorded ball is drawn.
 const BEFORE_NS: u64 = 3_000_000_000;
-
-fn screen((x, y): (f64, f64)) -> [f32; 2] {
-    [x as f32, -y as f32]
-}
 
 /// The recorded ball between `from_ns` and `to_ns`: the truth's where the
 /// log has it, else the estimator's.
@@ -48,14 +45,14 @@ pub fn write(path: &Path, log: &LogFile, fork: &Fork, at_ns: u64, outcomes: &[Ou
         .with_context(|| format!("{}: cannot write the .rrd file", path.display()))?;
     let rr = |e: rerun::RecordingStreamError| anyhow::anyhow!("{}: {e}", path.display());
     crate::viz::log_static(&rec, &crate::field::FieldGeometry::MIROSOT).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    rec.log_static("field/whatif/recorded/ball", &LineStrips2D::new([recorded.iter().copied().map(screen)]).with_colors([Color::from_u32(ORANGE)]).with_radii([6.0]))
+    rec.log_static("field/whatif/recorded/ball", &LineStrips2D::new([recorded.iter().copied().map(|(x, y)| screen(x, y))]).with_colors([Color::from_u32(ORANGE)]).with_radii([6.0]))
         .map_err(rr)?;
     let start = (fork.state.ball.x_mm, fork.state.ball.y_mm);
-    rec.log_static("field/whatif/fork", &Points2D::new([screen(start)]).with_colors([Color::from_u32(ORANGE)]).with_radii([25.0]).with_labels([format!("fork at {:.2} s", at_ns as f64 * 1e-9)]))
+    rec.log_static("field/whatif/fork", &Points2D::new([screen(start.0, start.1)]).with_colors([Color::from_u32(ORANGE)]).with_radii([25.0]).with_labels([format!("fork at {:.2} s", at_ns as f64 * 1e-9)]))
         .map_err(rr)?;
     for o in outcomes {
         let (side, colour) = if o.changed { ("changed", CATEGORIES[0]) } else { ("recorded", NEUTRAL) };
-        let strip: Vec<[f32; 2]> = std::iter::once(start).chain(o.ball_path.iter().copied()).map(screen).collect();
+        let strip: Vec<[f32; 2]> = std::iter::once(start).chain(o.ball_path.iter().copied()).map(|(x, y)| screen(x, y)).collect();
         let entity = format!("field/whatif/{side}/seed{}/ball", o.seed);
         rec.log_static(entity, &LineStrips2D::new([strip]).with_colors([Color::from_u32(colour)]).with_radii([3.0]).with_labels([format!("{side} seed {}", o.seed)]))
             .map_err(rr)?;

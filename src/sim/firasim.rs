@@ -25,7 +25,7 @@ use crate::msg::fira::sim_to_ref::{BallReplacement, Command, Commands, Environme
 use crate::msg::fira::Robot as FiraRobot;
 use crate::msg::v1::{GameEvent, GameEventKind, Point2, Pose2, RadioPacket, Score, SimTruth, Team, TruthBall, TruthRobot, Velocity2};
 use crate::msg::Msg;
-use crate::rules::{free_ball, goal_scored, halves, score_goal, KickOff, BALL_JITTER_MM, KICK_OFF_JITTER_MM};
+use crate::rules::{cleared_of, free_ball, goal_scored, halves, score_goal, KickOff, BALL_JITTER_MM, KICK_OFF_JITTER_MM};
 use crate::runtime::{Ctx, StageError};
 
 /// Where the simulator is and how this world plays in it.
@@ -149,18 +149,14 @@ impl FiraWorld {
         Replacement { ball: Some(BallReplacement { x: 0.0, y: y * 1e-3, vx: 0.0, vy: 0.0 }), robots }
     }
 
-    /// The ball on `spot`, and every robot within 150 mm of it moved out
-    /// to 150 mm, as the physics referee puts them.
+    /// The ball on `spot`, and every robot too near it moved out
+    /// ([`cleared_of`]), as the physics referee puts them.
     fn free_ball(&self, truth: &SimTruth, spot: (f64, f64)) -> Replacement {
-        let clear = 150.0;
         let mut robots = Vec::new();
         for r in &truth.robots {
             let Some(p) = r.pose else { continue };
-            let (dx, dy) = (p.x_mm - spot.0, p.y_mm - spot.1);
-            let d = dx.hypot(dy);
-            if d < clear {
-                let (ux, uy) = if d > 1e-6 { (dx / d, dy / d) } else { (-1.0, 0.0) };
-                robots.push(placed(Team::try_from(r.team).unwrap_or(Team::Home), r.robot_id, spot.0 + ux * clear, spot.1 + uy * clear, p.theta_rad));
+            if let Some((x, y)) = cleared_of(spot, (p.x_mm, p.y_mm)) {
+                robots.push(placed(Team::try_from(r.team).unwrap_or(Team::Home), r.robot_id, x, y, p.theta_rad));
             }
         }
         Replacement { ball: Some(BallReplacement { x: spot.0 * 1e-3, y: spot.1 * 1e-3, vx: 0.0, vy: 0.0 }), robots }

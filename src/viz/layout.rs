@@ -9,7 +9,7 @@ use crate::field::*;
 use crate::msg::v1::{Team, TeamColour};
 
 /// Screen position of a field point.
-pub(super) fn screen(x_mm: f64, y_mm: f64) -> [f32; 2] {
+pub fn screen(x_mm: f64, y_mm: f64) -> [f32; 2] {
     [x_mm as f32, -y_mm as f32]
 }
 

@@ -40,8 +40,8 @@ use crate::msg::v1::{
 use crate::msg::Msg;
 use crate::stats::events::{is_stoppage, Scene, Seen, ShotDetector, StreamTouches, TimedShot};
 use crate::stats::Thresholds;
-use layout::{robot_outline, screen, team_colour, Faded as _, ORANGE, TARGET, TRUTH};
-pub use layout::{blueprint, field_lines, log_static};
+use layout::{robot_outline, team_colour, Faded as _, ORANGE, TARGET, TRUTH};
+pub use layout::{blueprint, field_lines, log_static, screen};
 use rows::Rows;
 
 mod layout;

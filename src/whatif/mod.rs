@@ -239,7 +239,7 @@ pub fn read_fork(origin: &str, messages: impl IntoIterator<Item = LoggedMsg>, at
             (robots, ball, StartFrom::Estimator, *t)
         }
         (_, _) if before.snapshots[1].as_ref().is_some_and(|(t, _)| fresh(*t)) => {
-            let (robots, ball, t) = seen(&before.snapshots, run.estimator.config().wheel_base_mm);
+            let (robots, ball, t) = seen(&before.snapshots, run);
             (robots, ball, StartFrom::Vision, t)
         }
         _ => {
@@ -333,13 +333,14 @@ fn truth_ball(truth: &SimTruth) -> Option<ForkBall> {
 /// speeds follow from the speed along the heading and the turn rate; an
 /// opponent track has no heading, so it faces where it moves (or our goal).
 fn tracked(world: &WorldData, run: &RunConfig) -> (Vec<ForkRobot>, Option<ForkBall>) {
-    let base = run.estimator.config().wheel_base_mm;
+    let drive = run.estimator.config().drive();
     let lost = crate::msg::v1::TrackStatus::Lost as i32;
     let mut robots = Vec::new();
     for r in world.robots.iter().filter(|r| r.status != lost) {
         let Some(p) = r.observed else { continue };
         let v = r.velocity.unwrap_or_default();
         let (speed, omega) = (r.speed_mm_s, r.angular_velocity_rad_s);
+        let (left_mm_s, right_mm_s) = drive.wheels(speed, omega);
         robots.push(ForkRobot {
             team: Team::Home,
             id: r.robot_id,
@@ -349,8 +350,8 @@ fn tracked(world: &WorldData, run: &RunConfig) -> (Vec<ForkRobot>, Option<ForkBa
             vx_mm_s: v.vx_mm_s,
             vy_mm_s: v.vy_mm_s,
             omega_rad_s: omega,
-            left_mm_s: speed - omega * base / 2.0,
-            right_mm_s: speed + omega * base / 2.0,
+            left_mm_s,
+            right_mm_s,
         });
     }
     let mut next_id = 0;
@@ -382,7 +383,8 @@ fn tracked(world: &WorldData, run: &RunConfig) -> (Vec<ForkRobot>, Option<ForkBa
 }
 
 /// What the newest snapshot saw, moving as far as from the one before.
-fn seen(snapshots: &[Option<(u64, crate::msg::v1::Snapshot)>; 2], wheel_base_mm: f64) -> (Vec<ForkRobot>, Option<ForkBall>, u64) {
+fn seen(snapshots: &[Option<(u64, crate::msg::v1::Snapshot)>; 2], run: &RunConfig) -> (Vec<ForkRobot>, Option<ForkBall>, u64) {
+    let drive = run.estimator.config().drive();
     let Some((t, now)) = &snapshots[1] else { return (Vec::new(), None, 0) };
     let before = snapshots[0].as_ref().filter(|(t0, _)| t0 < t);
     let dt = before.map_or(1.0, |(t0, _)| (t - t0) as f64 * 1e-9);
@@ -394,8 +396,8 @@ fn seen(snapshots: &[Option<(u64, crate::msg::v1::Snapshot)>; 2], wheel_base_mm:
         let (vx, vy) = velocity((p.x_mm, p.y_mm), then.map(|q| (q.x_mm, q.y_mm)));
         let omega = then.map_or(0.0, |q| crate::geom::wrap_angle(p.theta_rad - q.theta_rad) / dt);
         let speed = vx * p.theta_rad.cos() + vy * p.theta_rad.sin();
-        let half = wheel_base_mm / 2.0;
-        robots.push(ForkRobot { team: Team::Home, id: r.robot_id, x_mm: p.x_mm, y_mm: p.y_mm, theta_rad: p.theta_rad, vx_mm_s: vx, vy_mm_s: vy, omega_rad_s: omega, left_mm_s: speed - omega * half, right_mm_s: speed + omega * half });
+        let (left_mm_s, right_mm_s) = drive.wheels(speed, omega);
+        robots.push(ForkRobot { team: Team::Home, id: r.robot_id, x_mm: p.x_mm, y_mm: p.y_mm, theta_rad: p.theta_rad, vx_mm_s: vx, vy_mm_s: vy, omega_rad_s: omega, left_mm_s, right_mm_s });
     }
     for (id, o) in now.opponents.iter().filter_map(|o| o.position).take(crate::field::TEAM_SIZE).enumerate() {
         robots.push(ForkRobot { team: Team::Away, id: id as u32, x_mm: o.x_mm, y_mm: o.y_mm, theta_rad: std::f64::consts::PI, vx_mm_s: 0.0, vy_mm_s: 0.0, omega_rad_s: 0.0, left_mm_s: 0.0, right_mm_s: 0.0 });

@@ -8,7 +8,7 @@ use rand::Rng;
 use super::PhysicsWorld;
 use crate::field::*;
 use crate::msg::v1::{GameEventKind, Team};
-use crate::rules::{free_ball, goal_scored, halves, score_goal, BALL_JITTER_MM, KICK_OFF_JITTER_MM};
+use crate::rules::{cleared_of, free_ball, goal_scored, halves, score_goal, BALL_JITTER_MM, KICK_OFF_JITTER_MM};
 
 
 impl PhysicsWorld {
@@ -53,14 +53,10 @@ impl PhysicsWorld {
     /// Put the ball on a free-ball spot and move robots off it.
     pub(super) fn free_ball(&mut self, spot: (f64, f64)) {
         self.place(self.ball, spot.0, spot.1, 0.0);
-        let clear = 150.0;
         for i in 0..self.robots.len() {
             let (x, y, theta) = self.pose_of(self.robots[i].body);
-            let (dx, dy) = (x - spot.0, y - spot.1);
-            let d = dx.hypot(dy);
-            if d < clear {
-                let (ux, uy) = if d > 1e-6 { (dx / d, dy / d) } else { (-1.0, 0.0) };
-                self.place(self.robots[i].body, spot.0 + ux * clear, spot.1 + uy * clear, theta);
+            if let Some((cx, cy)) = cleared_of(spot, (x, y)) {
+                self.place(self.robots[i].body, cx, cy, theta);
             }
         }
     }
