@@ -199,14 +199,18 @@ fn physics_world(run: &RunConfig) -> Result<PhysicsWorld, StageError> {
     };
     let home = run.strategy.home.load().map_err(|e| err(format!("home strategy: {e}")))?.strategy;
     let away_kick_off = away.load().map_err(|e| err(format!("away strategy: {e}")))?.strategy.kick_off;
-    let away_run = opponent_run(run, away);
-    let factory: OpponentFactory = Arc::new(move || Ok(Box::new(PipelineOpponent::new(&away_run)?) as Box<dyn Opponent>));
-    let teams = Teams { home_kick_off: home.kick_off, away_kick_off, away: factory };
+    let teams = Teams { home_kick_off: home.kick_off, away_kick_off, away: opponent_factory(run, away) };
     let mut world = PhysicsWorld::new(physics.clone(), teams).map_err(err)?;
     if let Some(tops) = described_tops(run).map_err(|e| config_error(Slot::Vision, VisionKind::Pixels.name(), e))? {
         world.paint_tops(tops).map_err(|e| config_error(Slot::World, "physics", e))?;
     }
     Ok(world)
+}
+
+/// The opponent `away` of `run`, as the physics world plays it.
+pub fn opponent_factory(run: &RunConfig, away: &crate::config::StrategySource) -> OpponentFactory {
+    let away_run = opponent_run(run, away);
+    Arc::new(move || Ok(Box::new(PipelineOpponent::new(&away_run)?) as Box<dyn Opponent>))
 }
 
 /// The robot tops `run`'s vision file describes, if it describes any: the
@@ -356,6 +360,8 @@ pub struct SimMatch {
     world_name: String,
     runner: Runner,
     period_ns: u64,
+    /// The packet of the last frame, when [`SimMatch::step_held`] held it.
+    held: Option<Option<crate::msg::v1::RadioPacket>>,
 }
 
 impl SimMatch {
@@ -369,38 +375,92 @@ impl SimMatch {
     /// the fork's.
     pub fn in_world(registry: &Registry, run: &RunConfig, world: Box<dyn World>, first: u64, frames: u64) -> Result<SimMatch, StageError> {
         let period_ns = run.timing.frame_period_ns;
-        let slots = Slot::ALL[1..].iter().map(|&slot| run_slot(registry, slot, run)).collect::<Result<_, _>>()?;
-        let runner = Runner::new(Pipeline::new(slots), "");
+        let runner = SimMatch::team(registry, run)?;
         let world = WorldThread::spawn(world, frames, move |k| Ctx::new(first + k, (first + k) * period_ns));
-        Ok(SimMatch { world, world_name: run.world.name().to_owned(), runner, period_ns })
+        Ok(SimMatch { world, world_name: run.world.name().to_owned(), runner, period_ns, held: None })
+    }
+
+    /// The match of [`SimMatch::new`] with the world stepped in line
+    /// rather than ahead: the same match, bit for bit, where a change
+    /// made after frame k acts from frame k + 1 ([`SimMatch::release`]).
+    pub fn in_line(registry: &Registry, run: &RunConfig, frames: u64) -> Result<SimMatch, StageError> {
+        let period_ns = run.timing.frame_period_ns;
+        let runner = SimMatch::team(registry, run)?;
+        let world = WorldThread::spawn_ahead(build_world(run)?, frames, 0, move |k| Ctx::new(k, k * period_ns));
+        Ok(SimMatch { world, world_name: run.world.name().to_owned(), runner, period_ns, held: None })
+    }
+
+    /// Every slot of `run` after the world: our team.
+    pub fn team(registry: &Registry, run: &RunConfig) -> Result<Runner, StageError> {
+        let slots = Slot::ALL[1..].iter().map(|&slot| run_slot(registry, slot, run)).collect::<Result<_, _>>()?;
+        Ok(Runner::new(Pipeline::new(slots), ""))
+    }
+
+    /// Our team from now on is `team` (a [`SimMatch::team`], warmed up):
+    /// the old team's packets still on the air arrive.
+    pub fn hand_over(&mut self, team: Runner) {
+        self.runner = team;
+    }
+
+    /// [`SimMatch::step`], holding the frame's radio packet back until
+    /// [`SimMatch::release`], so that changes to the world can go first.
+    pub fn step_held(&mut self, frame: u64, sink: &mut dyn Sink) -> Result<(), StageError> {
+        let packet = self.step_pipeline(frame, sink)?;
+        self.held = Some(packet);
+        Ok(())
+    }
+
+    /// Make `changes` to the world, then send the held packet: in a match
+    /// [`SimMatch::in_line`], they act from the frame after the held one.
+    pub fn release(&mut self, frame: u64, changes: Vec<crate::sim::ahead::Change>) {
+        let at = frame + 1 + self.world.ahead();
+        for change in changes {
+            self.world.change(at, change);
+        }
+        if let Some(packet) = self.held.take() {
+            self.world.send_radio(packet);
+        }
     }
 
     /// Run every slot after the world over `frames`, the world's messages
     /// of frames before the first, as a log holds them, keeping nothing:
     /// the estimator, the state machines, their timers and the stuck
-    /// detector then stand where they stood (a fork's start).
+    /// detector then stand where they stood (a fork's start). Where a
+    /// frame holds what vision logged and not the image, that stands in
+    /// for vision (see [`Runner::warm`]).
     pub fn warm_up(&mut self, frames: &[crate::sim::fork::WarmFrame]) -> Result<(), StageError> {
-        for f in frames {
-            self.runner.step(&Ctx::new(f.frame, f.time_ns), &f.messages, &mut Discard)?;
-        }
-        Ok(())
+        warm_up(&mut self.runner, frames)
     }
 
     /// Play frame `frame` (frames go in order from 0).
     pub fn step(&mut self, frame: u64, sink: &mut dyn Sink) -> Result<(), StageError> {
+        let packet = self.step_pipeline(frame, sink)?;
+        self.world.send_radio(packet);
+        Ok(())
+    }
+
+    /// The world's frame through our team; its radio packet, not sent.
+    fn step_pipeline(&mut self, frame: u64, sink: &mut dyn Sink) -> Result<Option<crate::msg::v1::RadioPacket>, StageError> {
         let ctx = Ctx::new(frame, frame * self.period_ns);
         let world = self.world.next_frame().map_err(|e| match e {
             StageError::Failed { reason, .. } => StageError::Failed { slot: "world".to_owned(), implementation: self.world_name.clone(), frame, reason },
             other => other,
         })?;
         self.runner.step(&ctx, &world, sink)?;
-        let packet = match self.runner.board().current(Topic::RfPackets) {
+        Ok(match self.runner.board().current(Topic::RfPackets) {
             Some(Msg::RadioPacket(p)) => Some(p.clone()),
             _ => None,
-        };
-        self.world.send_radio(packet);
-        Ok(())
+        })
     }
+}
+
+/// Run `team` (a [`SimMatch::team`]) over `frames` as [`SimMatch::warm_up`]
+/// does.
+pub fn warm_up(team: &mut Runner, frames: &[crate::sim::fork::WarmFrame]) -> Result<(), StageError> {
+    for f in frames {
+        team.warm(&Ctx::new(f.frame, f.time_ns), &f.messages, &mut Discard)?;
+    }
+    Ok(())
 }
 
 fn run_slot(registry: &Registry, slot: Slot, run: &RunConfig) -> Result<PipelineSlot, StageError> {

@@ -22,7 +22,7 @@ use super::sink::LogSink;
 use crate::config::{RunConfig, StrategySource};
 use crate::log::{Filter, LogFile, LogWriter, WriterOptions, METADATA_NAME};
 use crate::pipeline::registry;
-use crate::whatif::{answer, fork_run, play, read_fork, Answer, Changes, Fork, Outcome, Until};
+use crate::whatif::{answer, fork_run, play, play_from_kickoff, read_fork, Answer, Changes, Fork, Outcome, Until};
 
 #[derive(Debug, Args)]
 pub struct WhatIfArgs {
@@ -61,6 +61,14 @@ pub struct WhatIfArgs {
     /// vary only the simulator's noise (the camera's, the referee's).
     #[arg(long)]
     pub exact: bool,
+    /// Re-run the logged match from kick-off with its own run configuration
+    /// to the fork, and fork from the state it reaches there: exactly the
+    /// match's, the physics engine's contacts and both teams' internals
+    /// included (a log of our simulator's; costs the match up to --at).
+    /// The start is not perturbed: the seeds vary only the simulator's
+    /// noise, and the log's own seed plays the log on.
+    #[arg(long, conflicts_with = "exact")]
+    pub from_kickoff: bool,
     /// Pairs of forks (a changed and a recorded one per seed).
     #[arg(long, default_value_t = 20)]
     pub seeds: u64,
@@ -130,6 +138,9 @@ pub fn run(args: WhatIfArgs) -> anyhow::Result<ExitCode> {
     let footage = recorded.world.physics().is_none();
     let (changes, fallback_away) = changes(&args, footage)?;
     let described = describe(&changes, footage, &fallback_away);
+    if args.from_kickoff && (fork.from != crate::whatif::StartFrom::Truth || footage) {
+        anyhow::bail!("{origin}: --from-kickoff re-runs a match of our simulator from its run configuration, and this log is not one (no /sim/truth at the fork, or no simulated world)");
+    }
     if !changes.any() {
         anyhow::bail!("name what changes in the changed forks: --home, --away, --estimator or --motion (the recorded team plays in the others)");
     }
@@ -144,10 +155,11 @@ pub fn run(args: WhatIfArgs) -> anyhow::Result<ExitCode> {
         origin: origin.clone(),
         at_s: at_ns as f64 * 1e-9,
         until,
+        from_kickoff: args.from_kickoff.then(|| (recorded.clone(), fork.clone())),
     };
     let played = crate::stats::files::in_parallel(&jobs, args.jobs, |&(seed, changed)| {
         let run = fork_run(&recorded, &changes, changed, seed, &fallback_away);
-        let state = if args.exact { fork.state.clone() } else { fork.state.perturbed(&fork.spread, seed) };
+        let state = if args.exact || args.from_kickoff { fork.state.clone() } else { fork.state.perturbed(&fork.spread, seed) };
         let path = args.output.as_ref().map(|dir| dir.join(fork_name(seed, changed)));
         play_one(&common, &run, &state, path.as_deref(), changed)
             .with_context(|| format!("the {} fork of seed {seed}", if changed { "changed" } else { "recorded" }))
@@ -279,14 +291,24 @@ struct Common {
     origin: String,
     at_s: f64,
     until: Until,
+    /// With `--from-kickoff`: the log's run and the fork, which the re-run
+    /// must reach.
+    from_kickoff: Option<(RunConfig, Fork)>,
+}
+
+/// Play one fork into `sink`, as the options say.
+fn play_into(common: &Common, run: &RunConfig, state: &crate::sim::fork::ForkState, sink: &mut dyn crate::runtime::Sink) -> anyhow::Result<Outcome> {
+    Ok(match &common.from_kickoff {
+        Some((logged, fork)) => play_from_kickoff(&common.registry, logged, fork, run, common.until, sink)?,
+        None => play(&common.registry, run, state, common.until, sink)?,
+    })
 }
 
 /// Play one fork, into its log at `path` when there is one.
 fn play_one(common: &Common, run: &RunConfig, state: &crate::sim::fork::ForkState, path: Option<&Path>, changed: bool) -> anyhow::Result<Outcome> {
-    let Common { registry, command_line, origin, at_s, until } = common;
-    let until = *until;
+    let Common { command_line, origin, at_s, .. } = common;
     let mut outcome = match path {
-        None => play(registry, run, state, until, &mut crate::pipeline::Discard)?,
+        None => play_into(common, run, state, &mut crate::pipeline::Discard)?,
         Some(path) => {
             let meta = crate::pipeline::recording_meta(run, command_line, "whatif")
                 .with("whatif_of", origin.as_str())
@@ -297,7 +319,7 @@ fn play_one(common: &Common, run: &RunConfig, state: &crate::sim::fork::ForkStat
             let out = super::output::Output::recording(path, &[], super::output::ForceArg { force: true })?;
             let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
             let mut sink = LogSink::new(writer, crate::pipeline::camera_mapping(run), run.field);
-            let outcome = play(registry, run, state, until, &mut sink)?;
+            let outcome = play_into(common, run, state, &mut sink)?;
             sink.finish()?;
             out.commit()?;
             outcome

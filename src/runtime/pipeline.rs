@@ -204,6 +204,19 @@ impl Runner {
     /// re-emitted on their own channels; those of computed topics are kept in
     /// the output but do not reach the stages.
     pub fn step(&mut self, ctx: &Ctx, recorded: &[Msg], sink: &mut dyn Sink) -> Result<(), StageError> {
+        self.step_in(ctx, recorded, sink, false)
+    }
+
+    /// Step one frame of a warm-up from logged messages: a slot whose
+    /// outputs the frame holds and whose inputs it does not (vision, of a
+    /// frame whose image was left out) stands in with its logged outputs
+    /// instead of running. The slot's own state does not move on that
+    /// frame.
+    pub fn warm(&mut self, ctx: &Ctx, recorded: &[Msg], sink: &mut dyn Sink) -> Result<(), StageError> {
+        self.step_in(ctx, recorded, sink, true)
+    }
+
+    fn step_in(&mut self, ctx: &Ctx, recorded: &[Msg], sink: &mut dyn Sink, stand_in: bool) -> Result<(), StageError> {
         self.board.begin_frame();
         let sink_err = |msg: &Msg, prefix: &str, source: SinkError| StageError::Sink {
             channel: format!("{prefix}{}", msg.topic().name()),
@@ -219,6 +232,15 @@ impl Runner {
         for slot in &mut self.pipeline.slots {
             let SlotMode::Run(stage) = &mut slot.mode else { continue };
             let declared = stage.outputs();
+            if stand_in {
+                let holds = |topics: &[Topic]| recorded.iter().any(|m| topics.contains(&m.topic()));
+                if holds(&declared) && !holds(&stage.inputs()) {
+                    for msg in recorded.iter().filter(|m| declared.contains(&m.topic())) {
+                        self.board.put(msg.clone());
+                    }
+                    continue;
+                }
+            }
             let outputs = stage.run(ctx, &self.board).map_err(|e| name_error(e, &slot.name, stage.implementation(), ctx))?;
             for msg in outputs {
                 if !declared.contains(&msg.topic()) {

@@ -28,6 +28,28 @@ pub trait World: Send {
     fn receive(&mut self, radio: &RadioPacket);
     /// Advance to `ctx` and produce the frame's messages.
     fn frame(&mut self, ctx: &Ctx) -> Result<Vec<Msg>, StageError>;
+    /// Draw the world's noise (the camera's, the referee's) from `seed`
+    /// from now on. A world without noise ignores it.
+    fn reseed(&mut self, _seed: u64) {}
+    /// Hand the opponent to `opponent` from now on: it is warmed over the
+    /// world's frames in `warm_up` (oldest first, as a log holds them) and
+    /// its packets of the last dead time are on the air, the old
+    /// opponent's taken off.
+    fn swap_opponent(&mut self, _opponent: &crate::sim::opponent::OpponentFactory, _warm_up: &[crate::sim::fork::WarmFrame]) -> Result<(), StageError> {
+        Err(StageError::failed("this world cannot change its opponent during a match"))
+    }
+}
+
+/// A change to the world from the pipeline's side, made just before it
+/// steps to a given frame (see [`WorldThread::change`]).
+pub type Change = Box<dyn FnOnce(&mut dyn World) -> Result<(), StageError> + Send>;
+
+/// What the pipeline sends the world thread.
+enum ToWorld {
+    /// The radio packet of one finished frame (`None` when it sent none).
+    Radio(Option<RadioPacket>),
+    /// A change, made before the world steps to the frame.
+    Change(u64, Change),
 }
 
 /// How many frames a world with this dead time may run ahead.
@@ -45,43 +67,70 @@ pub fn queue_capacity(frames: u64, ahead: u64) -> usize {
 /// The world thread's handle: send each frame's radio packet, receive each
 /// frame's world messages.
 pub struct WorldThread {
-    /// One entry per frame the pipeline finished: that frame's packet, if any.
-    radio: Option<mpsc::Sender<Option<RadioPacket>>>,
+    /// One radio entry per frame the pipeline finished, and the changes.
+    radio: Option<mpsc::Sender<ToWorld>>,
     frames: mpsc::Receiver<Result<Vec<Msg>, StageError>>,
     thread: Option<std::thread::JoinHandle<()>>,
+    /// How many frames the world may run ahead.
+    ahead: u64,
 }
 
 impl WorldThread {
     /// Run `world` for the frames `ctx_of(0..frames)` on a new thread.
-    pub fn spawn(mut world: Box<dyn World>, frames: u64, ctx_of: impl Fn(u64) -> Ctx + Send + 'static) -> WorldThread {
-        let (radio_tx, radio_rx) = mpsc::channel::<Option<RadioPacket>>();
+    pub fn spawn(world: Box<dyn World>, frames: u64, ctx_of: impl Fn(u64) -> Ctx + Send + 'static) -> WorldThread {
         // The period from the clock itself, whatever the number of frames;
         // the queue never holds more frames than the match has.
         let period = ctx_of(1).log_time_ns.saturating_sub(ctx_of(0).log_time_ns).max(1);
         let ahead = frames_ahead(world.dead_time_ns(), period);
+        WorldThread::spawn_ahead(world, frames, ahead, ctx_of)
+    }
+
+    /// Run `world` on a new thread no more than `ahead` frames ahead of
+    /// the pipeline (at most its dead time allows): 0 steps it in line, so
+    /// that a change sent after frame k acts from frame k + 1.
+    pub fn spawn_ahead(mut world: Box<dyn World>, frames: u64, ahead: u64, ctx_of: impl Fn(u64) -> Ctx + Send + 'static) -> WorldThread {
+        let (radio_tx, radio_rx) = mpsc::channel::<ToWorld>();
+        let period = ctx_of(1).log_time_ns.saturating_sub(ctx_of(0).log_time_ns).max(1);
+        let ahead = ahead.min(frames_ahead(world.dead_time_ns(), period));
         let (frame_tx, frame_rx) = mpsc::sync_channel(queue_capacity(frames, ahead));
         let thread = std::thread::Builder::new()
             .name("mi20 world".to_owned())
             .spawn(move || {
                 let mut received: u64 = 0;
-                let take = |p: Option<RadioPacket>, world: &mut Box<dyn World>, received: &mut u64| {
-                    if let Some(p) = p {
-                        world.receive(&p);
+                let mut changes: Vec<(u64, Change)> = Vec::new();
+                let take = |m: ToWorld, world: &mut Box<dyn World>, received: &mut u64, changes: &mut Vec<(u64, Change)>| match m {
+                    ToWorld::Radio(p) => {
+                        if let Some(p) = p {
+                            world.receive(&p);
+                        }
+                        *received += 1;
                     }
-                    *received += 1;
+                    ToWorld::Change(at, change) => changes.push((at, change)),
                 };
                 for k in 0..frames {
                     // Step k needs the packets of frames 0 ..= k - 1 - ahead.
                     let needed = k.saturating_sub(ahead);
                     while received < needed {
                         match radio_rx.recv() {
-                            Ok(p) => take(p, &mut world, &mut received),
+                            Ok(m) => take(m, &mut world, &mut received, &mut changes),
                             Err(_) => return,
                         }
                     }
                     // Take whatever else has arrived, in order: it only waits in the queue.
-                    while let Ok(p) = radio_rx.try_recv() {
-                        take(p, &mut world, &mut received);
+                    while let Ok(m) = radio_rx.try_recv() {
+                        take(m, &mut world, &mut received, &mut changes);
+                    }
+                    // A change for frame k was sent before the packet of
+                    // frame k - 1 - ahead, so it is here.
+                    let mut failed = None;
+                    for (_, change) in extract_due(&mut changes, k) {
+                        if let Err(e) = change(world.as_mut()) {
+                            failed = Some(e);
+                        }
+                    }
+                    if let Some(e) = failed {
+                        let _ = frame_tx.send(Err(e));
+                        return;
                     }
                     let out = world.frame(&ctx_of(k));
                     let failed = out.is_err();
@@ -91,7 +140,22 @@ impl WorldThread {
                 }
             })
             .ok();
-        WorldThread { radio: Some(radio_tx), frames: frame_rx, thread }
+        WorldThread { radio: Some(radio_tx), frames: frame_rx, thread, ahead }
+    }
+
+    /// How many frames the world may run ahead of the pipeline.
+    pub fn ahead(&self) -> u64 {
+        self.ahead
+    }
+
+    /// Make `change` to the world just before it steps to frame `at`
+    /// (counted as `spawn`'s `ctx_of` counts). Sent before the packet of
+    /// frame `at - 1 - ahead`, it is there in time whatever the threads'
+    /// speeds: the world cannot step to `at` without that packet.
+    pub fn change(&self, at: u64, change: Change) {
+        if let Some(tx) = &self.radio {
+            let _ = tx.send(ToWorld::Change(at, change));
+        }
     }
 
     /// The next frame's world messages.
@@ -103,7 +167,7 @@ impl WorldThread {
     /// when it sent none), for the world's robots. Call once per frame.
     pub fn send_radio(&self, packet: Option<RadioPacket>) {
         if let Some(tx) = &self.radio {
-            let _ = tx.send(packet);
+            let _ = tx.send(ToWorld::Radio(packet));
         }
     }
 }
@@ -119,6 +183,14 @@ impl Drop for WorldThread {
     }
 }
 
+/// The changes of `changes` due at frame `k` (and any overdue), in the
+/// order they were sent.
+fn extract_due(changes: &mut Vec<(u64, Change)>, k: u64) -> Vec<(u64, Change)> {
+    let (due, later) = std::mem::take(changes).into_iter().partition(|(at, _)| *at <= k);
+    *changes = later;
+    due
+}
+
 /// The messages of a world's Stage output, for [`World::frame`].
 pub fn msgs(output: impl crate::runtime::IntoMsgs) -> Vec<Msg> {
     let mut out = Vec::new();
@@ -132,7 +204,7 @@ pub fn msgs(output: impl crate::runtime::IntoMsgs) -> Vec<Msg> {
 /// `config.dead_time_ms`, `last_time_ns`, a receiver field, `frame_parts`
 /// and `reset_world`.
 macro_rules! world_stage {
-    ($world:ty, $receiver:ident) => {
+    ($world:ty, $receiver:ident $(, $extra:item)*) => {
         impl $crate::runtime::Stage for $world {
             /// The newest radio packet: last frame's, since radio runs after the world.
             type Input = $crate::runtime::Latest<$crate::msg::v1::RadioPacket>;
@@ -172,6 +244,8 @@ macro_rules! world_stage {
             fn frame(&mut self, ctx: &$crate::runtime::Ctx) -> Result<Vec<$crate::msg::Msg>, $crate::runtime::StageError> {
                 Ok($crate::sim::ahead::msgs(self.frame_parts(ctx)?))
             }
+
+            $($extra)*
         }
     };
 }

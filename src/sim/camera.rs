@@ -697,6 +697,12 @@ impl SyntheticCamera {
         self.expose(img, frame)
     }
 
+    /// Draw the sensor noise as a match of seed `seed` would, where it was
+    /// `was` (the camera's seed holds the match's).
+    pub fn reseed(&mut self, was: u64, seed: u64) {
+        self.cfg.seed ^= was ^ seed;
+    }
+
     /// Uneven light and sensor noise, seeded by the camera seed and frame.
     fn expose(&self, img: &mut Mat, frame: u64) -> Result<(), CameraError> {
         let data = img.data_bytes_mut()?;

@@ -23,6 +23,10 @@
 //! Pure code over messages and configurations: the command line reads the
 //! log and writes the forks.
 
+mod kickoff;
+
+pub use kickoff::play_from_kickoff;
+
 use serde::Serialize;
 
 use crate::config::{RunConfig, StrategySource, WorldSetup};
@@ -62,6 +66,13 @@ pub fn fork_filter(at_ns: u64) -> crate::log::Filter {
 /// 221 mm against 114 mm. A fork with pixel vision pays about 1.5 s of
 /// this machine's time for it.
 pub const WARM_UP_S: f64 = 20.0;
+
+/// How long before the fork the warm-up runs vision over the logged
+/// images, s. Before that, what vision logged stands in for it (the same
+/// vision on the same images gives the same snapshots): vision remembers
+/// only where it last saw the ball, while pixel vision over all of
+/// [`WARM_UP_S`] cost a pixel fork two thirds of its time.
+pub const VISION_WARM_UP_S: f64 = 1.0;
 
 /// The smallest spread a start is given: a millimetre, half a degree and
 /// 10 mm/s, so that forks of a log without noise still differ.
@@ -138,7 +149,9 @@ impl Before {
         if matches!(m.msg, Msg::CompressedImage(_) | Msg::RawImage(_)) {
             self.images = true;
         }
-        let world_slot = matches!(m.msg.topic(), Topic::CameraImage | Topic::CameraFrame | Topic::SimTruth | Topic::GameEvents);
+        // The world's messages, and what vision saw: the warm-up's vision
+        // stands in with it for the frames whose images it leaves out.
+        let world_slot = matches!(m.msg.topic(), Topic::CameraImage | Topic::CameraFrame | Topic::SimTruth | Topic::GameEvents | Topic::VisionSnapshot);
         if world_slot && at_ns.saturating_sub(t) <= (WARM_UP_S * 1e9) as u64 {
             self.warm.entry(t).or_default().push(m.msg.clone());
         }
@@ -278,21 +291,29 @@ pub fn read_fork(origin: &str, messages: impl IntoIterator<Item = LoggedMsg>, at
     let in_flight = before.packets.iter().filter(|(t, p)| sent(p, *t) + dead_ns > at_ns).map(|(_, p)| p.clone()).collect();
     // Only a simulated world's frames warm the pipelines: footage's camera
     // is not the simulator's.
-    let warm_up = if from == StartFrom::Truth {
-        before
-            .warm
-            .into_iter()
-            .filter(|(t, _)| *t <= at_ns)
-            .map(|(time_ns, messages)| WarmFrame { frame: time_ns / period_ns, time_ns, messages })
-            .collect()
-    } else {
-        Vec::new()
-    };
+    let warm_up = if from == StartFrom::Truth { warm_frames(before.warm, at_ns, period_ns) } else { Vec::new() };
     // The simulator's own state is known; the estimator's is as uncertain
     // as vision's jitter says.
     let spread = if from == StartFrom::Truth { MIN_SPREAD } else { before_spread };
     let state = ForkState { time_ns: at_ns, robots, ball, score, half, in_flight, in_effect, warm_up };
     Ok(Fork { state, spread, from, placed })
+}
+
+/// The warm-up of a fork at `at_ns`: the world's messages (and vision's)
+/// of each frame at or before it, by log time; before the last
+/// [`VISION_WARM_UP_S`], a frame with vision's snapshot leaves its image
+/// out, so that the snapshot stands in for vision.
+fn warm_frames(frames: std::collections::BTreeMap<u64, Vec<Msg>>, at_ns: u64, period_ns: u64) -> Vec<WarmFrame> {
+    frames
+        .into_iter()
+        .filter(|(t, _)| *t <= at_ns)
+        .map(|(time_ns, mut messages)| {
+            if at_ns - time_ns > (VISION_WARM_UP_S * 1e9) as u64 && messages.iter().any(|m| matches!(m, Msg::Snapshot(_))) {
+                messages.retain(|m| !matches!(m, Msg::CompressedImage(_) | Msg::RawImage(_)));
+            }
+            WarmFrame { frame: time_ns / period_ns, time_ns, messages }
+        })
+        .collect()
 }
 
 fn half_s(run: &RunConfig) -> f64 {
@@ -582,7 +603,14 @@ pub fn play(registry: &Registry, run: &RunConfig, state: &ForkState, until: Unti
     let world = fork_world(run, state)?;
     let mut game = SimMatch::in_world(registry, run, world, first, frames)?;
     game.warm_up(&state.warm_up)?;
-    let mut watch = Watch { inner: sink, tally: MatchTally::new(run.field, run.stats), stoppage: None, ball: (state.ball.x_mm, state.ball.y_mm), path: Vec::new(), last_ns: state.time_ns };
+    play_on(&mut game, run, state.time_ns, (state.ball.x_mm, state.ball.y_mm), first, frames, stop_at_stoppage, sink)
+}
+
+/// Play `game` on from the fork at `at_ns` (the ball at `ball`), frames
+/// `first ..`, and count what happens.
+#[allow(clippy::too_many_arguments)]
+fn play_on(game: &mut SimMatch, run: &RunConfig, at_ns: u64, ball: (f64, f64), first: u64, frames: u64, stop_at_stoppage: bool, sink: &mut dyn Sink) -> Result<Outcome, WhatIfError> {
+    let mut watch = Watch { inner: sink, tally: MatchTally::new(run.field, run.stats), stoppage: None, ball, path: Vec::new(), last_ns: at_ns };
     for k in 0..frames {
         game.step(first + k, &mut watch)?;
         if stop_at_stoppage && watch.stoppage.is_some() {
@@ -597,12 +625,12 @@ pub fn play(registry: &Registry, run: &RunConfig, state: &ForkState, until: Unti
         .shots
         .iter()
         .filter(|(source, s)| *source == stats.source && s.team == Team::Home)
-        .map(|(_, s)| s.t_ns.saturating_sub(state.time_ns) as f64 * 1e-9)
+        .map(|(_, s)| s.t_ns.saturating_sub(at_ns) as f64 * 1e-9)
         .reduce(f64::min);
     Ok(Outcome {
         seed: run.seed,
         changed: false,
-        played_s: last_ns.saturating_sub(state.time_ns) as f64 * 1e-9,
+        played_s: last_ns.saturating_sub(at_ns) as f64 * 1e-9,
         ended_by: stoppage.unwrap_or_else(|| "time".to_owned()),
         goals_for: us.goals,
         goals_against: them.goals,

@@ -138,3 +138,47 @@ fn whatif_forks_a_log_without_truth_from_its_tracks_and_refuses_what_it_cannot_f
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("off the MiroSot 5v5 field"), "{}", stderr(&o));
 }
+
+/// Every message of a log as (channel, log time, the bytes as written).
+fn messages(log: &Path) -> Vec<(String, u64, Vec<u8>)> {
+    let bytes = std::fs::read(log).unwrap();
+    mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap()).map(|m| (m.channel.topic.clone(), m.log_time, m.data.into_owned())).collect()
+}
+
+#[test]
+fn a_fork_from_kickoff_with_nothing_changed_plays_the_logged_match_on_bit_for_bit() {
+    let dir = tmp();
+    // With images: the synthetic camera's noise and pixel vision too.
+    let log = record(&dir, "match.mcap", &["--duration", "6", "--seed", "5"]);
+    let forks = in_dir(&dir, "forks");
+    let o = run(&["whatif", path_str(&log), "--at", "3", "--for", "2", "--from-kickoff", "--first-seed", "5", "--seeds", "2", "--away", "two-two-wings", "-o", path_str(&forks), "--force"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The display's own opening (the field's layout once, the state
+    // machines' first lines) is the fork log's, not the match's.
+    let display = |c: &str| c.starts_with("/scene/") || c == "/log";
+    let logged = messages(&log);
+    let fork = |name: &str| messages(&forks.join(name)).into_iter().filter(|(c, ..)| !display(c)).collect::<Vec<_>>();
+    let same = fork("fork-seed5-recorded.mcap");
+    let (first, last) = (same.first().unwrap().1, same.last().unwrap().1);
+    assert_eq!((first, last), (3_030_000_000, 5_010_000_000), "the fork plays the 2 s after 3 s: 67 frames");
+    let mut expected: Vec<_> = logged.into_iter().filter(|(c, t, _)| (first..=last).contains(t) && !display(c)).collect();
+    let mut got = same.clone();
+    expected.sort();
+    got.sort();
+    assert!(got.iter().any(|(c, ..)| c == "/camera/image") && got.iter().any(|(c, ..)| c == "/rf/packets"));
+    assert_eq!(got.len(), expected.len());
+    assert!(got == expected, "the recorded fork of the log's own seed is the logged match, message for message and byte for byte");
+    // Another seed draws the camera's noise anew, and the changed opponent
+    // plays otherwise: neither is the log.
+    for other in ["fork-seed6-recorded.mcap", "fork-seed5-changed.mcap"] {
+        let mut f = fork(other);
+        f.sort();
+        assert!(f != expected, "{other} should differ from the log");
+    }
+    // A log that is not one of our simulator's is refused.
+    let filtered = in_dir(&dir, "no-truth.mcap");
+    assert!(run(&["filter", path_str(&log), "--exclude", "/sim/truth", "-o", path_str(&filtered)]).status.success());
+    let o = run(&["whatif", path_str(&filtered), "--at", "3", "--for", "1", "--from-kickoff", "--home", "two-two-rotational", "--seeds", "1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--from-kickoff re-runs a match of our simulator"), "{}", stderr(&o));
+}

@@ -7,8 +7,12 @@ use super::{PhysicsWorld, M};
 use crate::msg::v1::Team;
 use crate::msg::Msg;
 use crate::runtime::{Ctx, StageError};
-use crate::sim::fork::ForkState;
-use crate::sim::opponent::mirror;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::sim::fork::{ForkState, WarmFrame};
+use crate::sim::opponent::{mirror, OpponentFactory};
+use crate::sim::receiver::Receiver;
 
 impl PhysicsWorld {
     /// Put the world in `state`: every robot and the ball where, as fast
@@ -54,11 +58,43 @@ impl PhysicsWorld {
         Ok(())
     }
 
+    /// The camera's and the referee's noise from `seed` on, as a match of
+    /// that seed draws it (the camera's picture stays the one it painted).
+    pub fn reseed_noise(&mut self, seed: u64) {
+        if let Some(camera) = &mut self.camera {
+            camera.reseed(self.config.seed, seed);
+        }
+        self.config.seed = seed;
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+
+    /// A new opponent from `opponent`, warmed over `warm_up` with its
+    /// packets of the last dead time on the air; the old one's are taken
+    /// off, and the motors keep their speeds until the new packets act.
+    pub fn hand_over(&mut self, opponent: &OpponentFactory, warm_up: &[WarmFrame]) -> Result<(), StageError> {
+        self.away = opponent()?;
+        self.away_rx = Receiver::new(self.config.dead_time_ms);
+        for robot in self.robots.iter().filter(|r| r.team == Team::Away) {
+            self.away_rx.hold(robot.id as usize, (robot.left, robot.right));
+        }
+        self.warm_away(warm_up)?;
+        self.away_rx.apply_due(self.last_time_ns.unwrap_or(0));
+        Ok(())
+    }
+
     /// Run the away team over the warm-up frames' truth, as it saw it, and
     /// take its packets off the air. Whether there were frames to run.
     fn warm_opponent(&mut self, state: &ForkState) -> Result<bool, StageError> {
+        let warmed = self.warm_away(&state.warm_up)?;
+        self.away_rx.apply_due(state.time_ns);
+        Ok(warmed)
+    }
+
+    /// Step the away team over `frames`' truth, its packets to its
+    /// receiver. Whether there was a frame with truth.
+    fn warm_away(&mut self, frames: &[WarmFrame]) -> Result<bool, StageError> {
         let mut warmed = false;
-        for frame in &state.warm_up {
+        for frame in frames {
             let Some(truth) = frame.messages.iter().find_map(|m| match m {
                 Msg::SimTruth(t) => Some(t),
                 _ => None,
@@ -70,7 +106,6 @@ impl PhysicsWorld {
             self.away_rx.receive(frame.time_ns, &packet);
             warmed = true;
         }
-        self.away_rx.apply_due(state.time_ns);
         Ok(warmed)
     }
 }

@@ -390,7 +390,16 @@ impl PhysicsWorld {
     }
 }
 
-super::ahead::world_stage!(PhysicsWorld, home_rx);
+super::ahead::world_stage!(
+    PhysicsWorld,
+    home_rx,
+    fn reseed(&mut self, seed: u64) {
+        self.reseed_noise(seed);
+    },
+    fn swap_opponent(&mut self, opponent: &crate::sim::opponent::OpponentFactory, warm_up: &[crate::sim::fork::WarmFrame]) -> Result<(), crate::runtime::StageError> {
+        self.hand_over(opponent, warm_up)
+    }
+);
 
 impl PhysicsWorld {
     fn frame_parts(&mut self, ctx: &Ctx) -> Result<<Self as Stage>::Output, StageError> {
