@@ -1,6 +1,7 @@
 //! `mi20 view`: a recorded match in the Rerun viewer, through the Rerun
 //! edge of [`super::rerun`].
 
+use std::path::Path;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -55,7 +56,8 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
     {
         anyhow::bail!("--robot must be 0 to {}, got {id}", crate::field::TEAM_SIZE - 1);
     }
-    let log = LogFile::open(&args.log)?;
+    let (log_path, whatif) = what_to_view(&args.log)?;
+    let log = LogFile::open(&log_path)?;
     // A first walk checks the whole file (and reads nothing into memory), so
     // a damaged log is refused before the viewer opens; then the messages
     // stream through chunk by chunk.
@@ -67,7 +69,7 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
     let filter = Filter::default();
     let head: Vec<LoggedMsg> = log.stream(&filter).take(RECORDING_ID_MESSAGES).collect::<Result<_, _>>()?;
     let Some(first) = head.first().map(|m| m.log_time_ns) else {
-        anyhow::bail!("{}: holds no messages to show", args.log.display());
+        anyhow::bail!("{}: holds no messages to show", log_path.display());
     };
     let sel = viz::Selection {
         from_ns: args.from.map(|t| first + (t * 1e9) as u64),
@@ -84,11 +86,17 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
             signal_hook::flag::register(signal, stop.clone()).context("installing the signal handler")?;
         }
     }
-    let inputs = [args.log.as_path()];
+    let inputs = [args.log.as_path(), log_path.as_path()];
     let rrd = RrdDefault { path: args.log.with_extension("rrd"), inputs: &inputs, force: args.force };
     let (rec, opened) = open(&args.target, &id, &rrd)?;
-    let origin = args.log.display().to_string();
+    let origin = log_path.display().to_string();
     let meta = report.metadata.get(METADATA_NAME).cloned().unwrap_or_default();
+    // A fork's log beside its what-if's index draws its siblings too.
+    let whatif = match whatif {
+        Some(folder) => Some(folder),
+        None if meta.contains_key("whatif_side") => super::whatif_rrd::folder(log_path.parent().unwrap_or(Path::new(".")))?,
+        None => None,
+    };
     let (field, thresholds) = match args.field.definitions()? {
         Some(given) => given,
         None => definitions(&origin, &meta)?,
@@ -99,7 +107,16 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
     let tracks_from_snapshots = has(crate::msg::Topic::VisionSnapshot) && !has(crate::msg::Topic::EstimatorWorld);
     let setup = viz::LogSetup { field, thresholds, camera, tracks_from_snapshots };
     let frames = viz::stream_log(&rec, log.stream(&filter), sel, &setup).with_context(|| origin.clone())?;
-    say!("drawn:    {frames} frames of {} as recording {id}", args.log.display());
+    say!("drawn:    {frames} frames of {} as recording {id}", log_path.display());
+    if let Some(folder) = &whatif {
+        let start = super::whatif_rrd::recorded_ball(&log, folder.at_ns, folder.at_ns + 1)?.first().copied().unwrap_or(folder.start);
+        let recorded = match &folder.log {
+            Some(p) if p != &log_path => super::whatif_rrd::recorded_ball(&LogFile::open(p)?, folder.at_ns.saturating_sub(3_000_000_000), u64::MAX)?,
+            _ => Vec::new(),
+        };
+        super::whatif_rrd::draw(&rec, &recorded, start, folder.at_ns, &folder.ghosts).with_context(|| origin.clone())?;
+        say!("ghosts:   {} forks from {:.2} s (field/whatif)", folder.ghosts.len(), folder.at_ns as f64 * 1e-9);
+    }
     if matches!(opened, Opened::Served(_)) {
         say!("serving on 127.0.0.1 only until Ctrl-C; open a browser viewer on the URL below");
         close_served(&rec, &opened, &stop)?;
@@ -107,6 +124,26 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
     }
     close(rec, opened)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The log `view` draws, and the what-if whose ghosts it draws over it:
+/// a what-if's folder (`whatif -o DIR`) is its recorded match with every
+/// fork's ball.
+fn what_to_view(given: &Path) -> anyhow::Result<(PathBuf, Option<super::whatif_rrd::Folder>)> {
+    if !given.is_dir() {
+        return Ok((given.to_path_buf(), None));
+    }
+    let Some(folder) = super::whatif_rrd::folder(given)? else {
+        anyhow::bail!("{}: is a folder without whatif.json; view takes a log, or the folder of a what-if (whatif -o DIR)", given.display());
+    };
+    let Some(log) = folder.log.clone() else {
+        anyhow::bail!(
+            "{}: its whatif.json names the recorded log {}, which is not there (as named, in the folder or beside it)",
+            given.display(),
+            folder.log_named
+        );
+    };
+    Ok((log, Some(folder)))
 }
 
 /// Keep the server up until a signal (the edge may wait on the clock).

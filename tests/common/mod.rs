@@ -144,6 +144,12 @@ pub fn without_channels(src: &Path, dst: &Path, drop: &[&str]) -> PathBuf {
     dst.to_owned()
 }
 
+/// The Python with the official MCAP and Foxglove packages, as
+/// `.ci/install` sets it up (or MI20_PYTHON).
+pub fn python() -> String {
+    std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned())
+}
+
 /// The official Rerun CLI, as `.ci/install` puts it on PATH (or MI20_RERUN).
 pub fn rerun_cli(args: &[&str]) -> Output {
     let exe = std::env::var("MI20_RERUN").unwrap_or_else(|_| "rerun".to_owned());

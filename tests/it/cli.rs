@@ -6,7 +6,7 @@ use std::io::Cursor;
 use std::os::unix::process::ExitStatusExt as _;
 use std::path::Path;
 
-use crate::common::{in_dir, path_str, record, run, stderr, stdout, tmp};
+use crate::common::{in_dir, path_str, python, record, run, stderr, stdout, tmp};
 use mi20::log::{Filter, LogFile, LogWriter, LoggedMsg, RecordingMeta, ScanEnd, WriterOptions};
 use mi20::config::{RunConfig, StrategySource, WorldSetup};
 
@@ -341,10 +341,6 @@ fn replay_refuses_a_log_that_lacks_a_needed_channel_and_names_it() {
     let o = run(&["replay", path_str(&path), "--from", "kitchen", "--dry-run"]);
     assert_eq!(o.status.code(), Some(2), "a usage error");
     assert!(stderr(&o).contains("kitchen") && stderr(&o).contains("estimator"), "{}", stderr(&o));
-}
-
-fn python() -> String {
-    std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned())
 }
 
 fn decode_with_python(path: &Path) -> serde_json::Value {

@@ -69,6 +69,23 @@ fn whatif_forks_a_moment_plays_both_teams_on_the_same_seeds_and_records_every_fo
         assert!(printed.contains(entity), "{entity} missing from {printed}");
     }
 
+    // `view` of the what-if's folder draws the recorded match with every
+    // fork's ball over it, read from the forks' own logs; `view` of one
+    // fork's log draws that fork with its siblings' ghosts.
+    for (given, name) in [(forks.clone(), "folder.rrd"), (forks.join("fork-seed2-changed.mcap"), "fork.rrd")] {
+        let rrd = in_dir(&dir, name);
+        let shown = run(&["view", path_str(&given), "--save", path_str(&rrd)]);
+        assert!(shown.status.success(), "{}", stderr(&shown));
+        assert!(stdout(&shown).contains("ghosts:   6 forks from 7.98 s"), "{}", stdout(&shown));
+        let printed = String::from_utf8_lossy(&rerun_cli(&["rrd", "print", path_str(&rrd)]).stdout).into_owned();
+        for entity in ["/field/truth/ball", "/field/whatif/fork", "/field/whatif/changed/seed1/ball", "/field/whatif/recorded/seed3/ball"] {
+            assert!(printed.contains(entity), "{name}: {entity} missing from {printed}");
+        }
+    }
+    let folder = run(&["view", path_str(dir.path()), "--save", path_str(&in_dir(&dir, "x.rrd"))]);
+    assert_eq!(folder.status.code(), Some(1));
+    assert!(stderr(&folder).contains("is a folder without whatif.json"), "{}", stderr(&folder));
+
     // The same command gives the same forks, byte for byte.
     let before: Vec<Vec<u8>> = (1..=3).map(|s| std::fs::read(forks.join(format!("fork-seed{s}-changed.mcap"))).unwrap()).collect();
     let o2 = run(&[&args[..], &["--force"]].concat());
@@ -175,6 +192,19 @@ fn a_fork_from_kickoff_with_nothing_changed_plays_the_logged_match_on_bit_for_bi
         f.sort();
         assert!(f != expected, "{other} should differ from the log");
     }
+    // Foxglove's own classes decode a fork's display channels: its scenes
+    // are its own, one per frame from the fork on.
+    let changed = forks.join("fork-seed5-changed.mcap");
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/foxglove_channels.py");
+    let o = std::process::Command::new(python()).arg(script).arg(&changed).output().expect("python3 runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for (channel, schema) in mi20::display::CHANNELS {
+        assert_eq!(v["schemas"][channel], schema, "{channel}");
+    }
+    assert_eq!(v["counts"]["/scene/field"].as_u64(), Some(67), "{}", v["counts"]);
+    assert!(v["annotated_circles"].as_u64() > Some(67), "the robots vision found over the fork's images: {}", v["annotated_circles"]);
+
     // A log that is not one of our simulator's is refused.
     let filtered = in_dir(&dir, "no-truth.mcap");
     assert!(run(&["filter", path_str(&log), "--exclude", "/sim/truth", "-o", path_str(&filtered)]).status.success());
