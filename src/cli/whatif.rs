@@ -105,6 +105,8 @@ struct Record<'a> {
     /// How closely the recorded forks follow the logged ball over the
     /// first second (median of the forks' mean distances), mm.
     fidelity_mm: Option<f64>,
+    /// The same for our robots (over the robots the log tracks), mm.
+    robots_fidelity_mm: Option<f64>,
     answer: &'a Answer,
     forks: Vec<ForkEntry<'a>>,
 }
@@ -168,8 +170,8 @@ pub fn run(args: WhatIfArgs) -> anyhow::Result<ExitCode> {
     let answer = answer(at_ns, &outcomes);
     let period_ns = recorded.timing.frame_period_ns.max(1);
     let second = (1e9 / period_ns as f64).round() as usize;
-    let logged = super::whatif_rrd::recorded_ball(&log, at_ns + 1, at_ns + (second as u64 + 1) * period_ns)?;
-    let fidelity = crate::whatif::fidelity_mm(&logged, &outcomes, second);
+    let logged = super::whatif_rrd::recorded_path(&log, at_ns + 1, at_ns + (second as u64 + 1) * period_ns)?;
+    let fidelity = crate::whatif::fidelity(&logged, &outcomes, second);
     if let Some(dir) = &args.output {
         write_record(dir, &args, &fork, &described, fidelity, &answer, &outcomes)?;
         super::whatif_rrd::write(&dir.join("whatif.rrd"), &log, &fork, at_ns, &outcomes, dir, args.force)?;
@@ -178,8 +180,9 @@ pub fn run(args: WhatIfArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&answer)?);
     } else {
         print_table(&origin, &fork, &described, &answer);
-        if let Some(f) = fidelity {
-            say!("the recorded forks follow the logged ball within {f:.0} mm over the first second (median of each fork's mean distance)");
+        if let Some(f) = fidelity.ball_mm {
+            let robots = fidelity.robots_mm.map_or(String::new(), |r| format!(", our robots within {r:.0} mm"));
+            say!("the recorded forks follow the log over the first second: the ball within {f:.0} mm{robots} (median of each fork's mean distance)");
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -329,7 +332,7 @@ fn play_one(common: &Common, run: &RunConfig, state: &crate::sim::fork::ForkStat
     Ok(outcome)
 }
 
-fn write_record(dir: &Path, args: &WhatIfArgs, fork: &Fork, described: &[String], fidelity_mm: Option<f64>, answer: &Answer, outcomes: &[Outcome]) -> anyhow::Result<()> {
+fn write_record(dir: &Path, args: &WhatIfArgs, fork: &Fork, described: &[String], fidelity: crate::whatif::Fidelity, answer: &Answer, outcomes: &[Outcome]) -> anyhow::Result<()> {
     let record = Record {
         log: args.log.display().to_string(),
         at_s: fork.state.time_ns as f64 * 1e-9,
@@ -337,7 +340,8 @@ fn write_record(dir: &Path, args: &WhatIfArgs, fork: &Fork, described: &[String]
         spread: fork.spread,
         placed: fork.placed.iter().map(|(t, id)| format!("{} {id}", t.name())).collect(),
         changes: described.to_vec(),
-        fidelity_mm,
+        fidelity_mm: fidelity.ball_mm,
+        robots_fidelity_mm: fidelity.robots_mm,
         answer,
         forks: outcomes.iter().map(|o| ForkEntry { log: Some(fork_name(o.seed, o.changed)), outcome: o }).collect(),
     };

@@ -14,7 +14,7 @@ use crate::log::{Filter, LogFile};
 use crate::msg::{Msg, Topic};
 use crate::palette::{CATEGORIES, NEUTRAL, ORANGE};
 use crate::viz::screen;
-use crate::whatif::{Fork, Outcome};
+use crate::whatif::{Fork, LoggedPath, Outcome};
 
 /// How far before the fork the recorded ball is drawn.
 const BEFORE_NS: u64 = 3_000_000_000;
@@ -22,16 +22,30 @@ const BEFORE_NS: u64 = 3_000_000_000;
 /// The recorded ball between `from_ns` and `to_ns`: the truth's where the
 /// log has it, else the estimator's.
 pub fn recorded_ball(log: &LogFile, from_ns: u64, to_ns: u64) -> anyhow::Result<Vec<(f64, f64)>> {
+    Ok(recorded_path(log, from_ns, to_ns)?.ball)
+}
+
+/// The recorded ball and our robots between `from_ns` and `to_ns`, a frame
+/// at a time: the truth's where the log has it, else the estimator's
+/// (what vision observed).
+pub fn recorded_path(log: &LogFile, from_ns: u64, to_ns: u64) -> anyhow::Result<LoggedPath> {
     let filter = Filter { start_ns: Some(from_ns), end_ns: Some(to_ns), ..Filter::topics(&[Topic::SimTruth, Topic::EstimatorWorld]) };
-    let (mut truth, mut world) = (Vec::new(), Vec::new());
+    let (mut truth, mut world) = (LoggedPath::default(), LoggedPath::default());
+    let lost = crate::msg::v1::TrackStatus::Lost as i32;
     for m in log.stream(&filter) {
         match m?.msg {
-            Msg::SimTruth(t) => truth.extend(t.ball.and_then(|b| b.position).map(|p| (p.x_mm, p.y_mm))),
-            Msg::WorldData(w) => world.extend(w.ball.and_then(|b| b.observed).map(|p| (p.x_mm, p.y_mm))),
+            Msg::SimTruth(t) => {
+                truth.ball.extend(t.ball.and_then(|b| b.position).map(|p| (p.x_mm, p.y_mm)));
+                truth.ours.push(crate::whatif::our_poses(&t));
+            }
+            Msg::WorldData(w) => {
+                world.ball.extend(w.ball.and_then(|b| b.observed).map(|p| (p.x_mm, p.y_mm)));
+                world.ours.push(w.robots.iter().filter(|r| r.status != lost).filter_map(|r| r.observed.map(|p| (r.robot_id, p.x_mm, p.y_mm))).collect());
+            }
             _ => {}
         }
     }
-    Ok(if truth.is_empty() { world } else { truth })
+    Ok(if truth.ours.is_empty() { world } else { truth })
 }
 
 pub fn write(path: &Path, log: &LogFile, fork: &Fork, at_ns: u64, outcomes: &[Outcome], dir: &Path, force: super::output::ForceArg) -> anyhow::Result<()> {

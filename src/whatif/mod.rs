@@ -540,6 +540,10 @@ pub struct Outcome {
     /// holds it in full; the record draws it).
     #[serde(skip)]
     pub ball_path: Vec<(f64, f64)>,
+    /// Our robots (id, x, y) a frame at a time from the frame after the
+    /// fork, mm.
+    #[serde(skip)]
+    pub our_path: Vec<Vec<(u32, f64, f64)>>,
 }
 
 /// A sink that passes everything on and keeps the statistics of the fork
@@ -550,6 +554,7 @@ struct Watch<'a> {
     stoppage: Option<String>,
     ball: (f64, f64),
     path: Vec<(f64, f64)>,
+    ours: Vec<Vec<(u32, f64, f64)>>,
     last_ns: u64,
 }
 
@@ -582,6 +587,7 @@ impl Sink for Watch<'_> {
                     self.ball = (p.x_mm, p.y_mm);
                     self.path.push(self.ball);
                 }
+                self.ours.push(our_poses(t));
             }
             _ => {}
         }
@@ -610,14 +616,14 @@ pub fn play(registry: &Registry, run: &RunConfig, state: &ForkState, until: Unti
 /// `first ..`, and count what happens.
 #[allow(clippy::too_many_arguments)]
 fn play_on(game: &mut SimMatch, run: &RunConfig, at_ns: u64, ball: (f64, f64), first: u64, frames: u64, stop_at_stoppage: bool, sink: &mut dyn Sink) -> Result<Outcome, WhatIfError> {
-    let mut watch = Watch { inner: sink, tally: MatchTally::new(run.field, run.stats), stoppage: None, ball, path: Vec::new(), last_ns: at_ns };
+    let mut watch = Watch { inner: sink, tally: MatchTally::new(run.field, run.stats), stoppage: None, ball, path: Vec::new(), ours: Vec::new(), last_ns: at_ns };
     for k in 0..frames {
         game.step(first + k, &mut watch)?;
         if stop_at_stoppage && watch.stoppage.is_some() {
             break;
         }
     }
-    let Watch { tally, stoppage, ball, path, last_ns, .. } = watch;
+    let Watch { tally, stoppage, ball, path, ours, last_ns, .. } = watch;
     let (stats, events) = tally.finish();
     let team = |t: Team| stats.teams.get(t.name()).cloned().unwrap_or_default();
     let (us, them) = (team(Team::Home), team(Team::Away));
@@ -640,6 +646,7 @@ fn play_on(game: &mut SimMatch, run: &RunConfig, at_ns: u64, ball: (f64, f64), f
         possession: us.possession,
         ball_end: ball,
         ball_path: path,
+        our_path: ours,
     })
 }
 
@@ -735,23 +742,57 @@ fn verdict(c: &SideAnswer, r: &SideAnswer, gd: &Estimate) -> String {
     words
 }
 
-/// How closely the recorded forks follow the match as it was logged: for
-/// each, the mean distance between its ball and the logged ball (`logged`,
-/// a point a frame from the frame after the fork) over the first `frames`
-/// frames; the median over the forks, mm. `None` without recorded forks or
-/// a logged ball.
-pub fn fidelity_mm(logged: &[(f64, f64)], outcomes: &[Outcome], frames: usize) -> Option<f64> {
-    let mut means: Vec<f64> = outcomes
-        .iter()
-        .filter(|o| !o.changed)
-        .filter_map(|o| {
-            let n = frames.min(logged.len()).min(o.ball_path.len());
-            (n > 0).then(|| (0..n).map(|k| (o.ball_path[k].0 - logged[k].0).hypot(o.ball_path[k].1 - logged[k].1)).sum::<f64>() / n as f64)
-        })
-        .collect();
-    means.sort_by(f64::total_cmp);
-    let n = means.len();
-    (n > 0).then(|| if n % 2 == 1 { means[n / 2] } else { (means[n / 2 - 1] + means[n / 2]) / 2.0 })
+/// Our robots (id, x, y) in `truth`, mm.
+pub fn our_poses(truth: &SimTruth) -> Vec<(u32, f64, f64)> {
+    truth.robots.iter().filter(|r| r.team == Team::Home as i32).filter_map(|r| r.pose.map(|p| (r.robot_id, p.x_mm, p.y_mm))).collect()
+}
+
+/// The match as the log holds it after a fork, a frame at a time from the
+/// frame after it: the ball and our robots (id, x, y), mm.
+#[derive(Clone, Debug, Default)]
+pub struct LoggedPath {
+    pub ball: Vec<(f64, f64)>,
+    pub ours: Vec<Vec<(u32, f64, f64)>>,
+}
+
+/// How closely the recorded forks follow the match as it was logged, over
+/// the first `frames` frames: the median over the forks of each one's mean
+/// distance, mm. `None` without recorded forks or without the logged
+/// thing.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Fidelity {
+    /// The ball's distance.
+    pub ball_mm: Option<f64>,
+    /// Our robots' distance, over the robots both hold.
+    pub robots_mm: Option<f64>,
+}
+
+pub fn fidelity(logged: &LoggedPath, outcomes: &[Outcome], frames: usize) -> Fidelity {
+    let recorded: Vec<&Outcome> = outcomes.iter().filter(|o| !o.changed).collect();
+    let ball = recorded.iter().filter_map(|o| {
+        let n = frames.min(logged.ball.len()).min(o.ball_path.len());
+        (n > 0).then(|| (0..n).map(|k| (o.ball_path[k].0 - logged.ball[k].0).hypot(o.ball_path[k].1 - logged.ball[k].1)).sum::<f64>() / n as f64)
+    });
+    let ball_mm = median(ball.collect());
+    let robots = recorded.iter().filter_map(|o| {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for (forked, seen) in o.our_path.iter().zip(&logged.ours).take(frames) {
+            for &(id, x, y) in forked {
+                if let Some(&(_, lx, ly)) = seen.iter().find(|r| r.0 == id) {
+                    sum += (x - lx).hypot(y - ly);
+                    n += 1;
+                }
+            }
+        }
+        (n > 0).then(|| sum / n as f64)
+    });
+    Fidelity { ball_mm, robots_mm: median(robots.collect()) }
+}
+
+fn median(mut xs: Vec<f64>) -> Option<f64> {
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    (n > 0).then(|| if n % 2 == 1 { xs[n / 2] } else { (xs[n / 2 - 1] + xs[n / 2]) / 2.0 })
 }
 
 #[cfg(test)]
@@ -772,6 +813,7 @@ mod tests {
             possession: 0.5,
             ball_end: (0.0, 0.0),
             ball_path: Vec::new(),
+            our_path: Vec::new(),
         }
     }
 
