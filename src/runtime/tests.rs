@@ -222,3 +222,28 @@ fn declared_topics_come_from_the_stage_types() {
     // Latest inputs are optional: a log without them can still be replayed.
     assert_eq!(sum.required_inputs(), vec![crate::msg::Topic::SimTruth]);
 }
+
+#[test]
+fn a_warm_up_lets_a_logged_output_stand_in_for_a_slot_whose_input_the_frame_lacks() {
+    let r = registry();
+    let pipeline = Pipeline::new(vec![
+        Slot::recorded("world", vec![crate::msg::Topic::CameraFrame]),
+        Slot::run("vision", r.build("vision", "double", &()).unwrap()),
+        Slot::run("estimator", r.build("estimator", "sum", &()).unwrap()),
+    ]);
+    let mut runner = Runner::new(pipeline, "");
+    let logged_truth = |d: f64| Msg::SimTruth(SimTruth { dead_time_s: d, ..Default::default() });
+    let frame = |w: u32| Msg::CameraFrame(CameraFrame { width_px: w, ..Default::default() });
+    let mut sink = VecSink::default();
+    // Frame 0 holds vision's logged output and not its input: it stands in.
+    runner.warm(&Ctx::new(0, 0), &[logged_truth(100.0)], &mut sink).unwrap();
+    // Frame 1 holds the input: vision runs (and the logged output, a
+    // computed topic, does not reach the estimator).
+    runner.warm(&Ctx::new(1, 30), &[frame(5), logged_truth(1000.0)], &mut sink).unwrap();
+    // Frame 2: vision runs; the estimator has summed 100 + 10 + 2 x 1.
+    runner.warm(&Ctx::new(2, 60), &[frame(1)], &mut sink).unwrap();
+    let sums: Vec<i32> = sink.messages.iter().filter_map(|(_, _, m)| if let Msg::Snapshot(s) = m { Some(s.our_colour) } else { None }).collect();
+    assert_eq!(sums, vec![100, 112]);
+    // A plain step never stands in: without its input, vision fails.
+    assert!(runner.step(&Ctx::new(3, 90), &[logged_truth(1.0)], &mut sink).is_err());
+}

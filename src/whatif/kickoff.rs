@@ -54,12 +54,12 @@ pub fn play_from_kickoff(registry: &Registry, logged: &RunConfig, fork: &Fork, r
     }
     let warm = warm_frames(recent.frames, at_ns, period_ns);
     let mut changes: Vec<Change> = Vec::new();
-    if let (Some((_, logged_away)), Some((_, away))) = (logged.world.physics(), run.world.physics()) {
-        if logged_away != away {
-            let opponent = opponent_factory(run, &away);
-            let warm = warm.clone();
-            changes.push(Box::new(move |world| world.swap_opponent(&opponent, &warm)));
-        }
+    if let (Some((_, logged_away)), Some((_, away))) = (logged.world.physics(), run.world.physics())
+        && logged_away != away
+    {
+        let opponent = opponent_factory(run, &away);
+        let warm = warm.clone();
+        changes.push(Box::new(move |world| world.swap_opponent(&opponent, &warm)));
     }
     if run.seed != logged.seed {
         let seed = run.seed;

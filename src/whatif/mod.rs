@@ -843,4 +843,22 @@ mod tests {
         let s = before.spread(0.03);
         assert!(s.position_mm > 2.0 && s.position_mm < 4.0, "{s:?}");
     }
+
+    #[test]
+    fn fidelity_is_the_median_over_the_recorded_forks_of_each_one_s_mean_distance() {
+        let logged = LoggedPath { ball: vec![(0.0, 0.0), (0.0, 0.0)], ours: vec![vec![(0, 0.0, 0.0), (1, 100.0, 0.0)], vec![(0, 0.0, 0.0)]] };
+        let fork = |changed: bool, d: f64| Outcome {
+            ball_path: vec![(d, 0.0), (d, 0.0)],
+            // Robot 1 is not tracked in the second frame; robot 2 never.
+            our_path: vec![vec![(0, 0.0, d), (1, 100.0, d), (2, 9e9, 0.0)], vec![(0, 0.0, 3.0 * d)]],
+            ..outcome(1, changed, 0, 0)
+        };
+        let outcomes = [fork(false, 1.0), fork(false, 2.0), fork(false, 30.0), fork(true, 1000.0)];
+        let f = fidelity(&logged, &outcomes, 2);
+        assert_eq!(f.ball_mm, Some(2.0));
+        // Fork 2: (2 + 2 + 6) / 3.
+        assert_eq!(f.robots_mm, Some(10.0 / 3.0));
+        assert_eq!(fidelity(&LoggedPath::default(), &outcomes, 2), Fidelity::default());
+    }
+
 }
