@@ -29,6 +29,11 @@ pub enum CalibrateCommand {
         mi20 calibrate field a.png b.png c.png --camera-height-mm 2500 --base team.toml -o team-field.toml\n  \
         mi20 calibrate field hall.png --corners 47,17,593,17,593,463,47,463 -o field.toml")]
     Field(FieldArgs),
+    /// Fit our physics world's dead time and drive to another world's logs
+    /// (rSim's, a real robot's) and write them as a world file.
+    #[command(after_help = "Examples:\n  mi20 calibrate world rsim-a.mcap rsim-b.mcap --held-out rsim-c.mcap -o rsim-world.toml\n  \
+        mi20 record --world-file rsim-world.toml --duration 120")]
+    World(super::calibrate_world::WorldArgs),
 }
 
 #[derive(Debug, Args)]

@@ -6,6 +6,7 @@
 #[macro_use]
 mod say;
 mod calibrate;
+mod calibrate_world;
 mod cut;
 mod analyze;
 mod diff;
@@ -386,6 +387,7 @@ fn run_command(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Calibrate(CalibrateCommand::DeadTime(args)) => calibrate::dead_time(args),
         Command::Calibrate(CalibrateCommand::Colours(args)) => calibrate::colours(args),
         Command::Calibrate(CalibrateCommand::Field(args)) => calibrate::field(args),
+        Command::Calibrate(CalibrateCommand::World(args)) => calibrate_world::run(args),
         Command::Import(ImportCommand::Video(args)) => import::video(args),
         Command::Export(ExportCommand::Video(args)) => export::video(args),
         Command::Live(args) => live::run(args),

@@ -36,6 +36,11 @@ pub struct RecordArgs {
     /// `mi20 calibrate dead-time --write-config` writes it).
     #[arg(long)]
     pub estimator_config: Option<PathBuf>,
+    /// Our physics world's dead time and drive from a world file (a
+    /// `[physics]` table, as `mi20 calibrate world` writes it): play in a
+    /// world fitted to another one. `--dead-time-ms` still wins.
+    #[arg(long, value_name = "F")]
+    pub world_file: Option<PathBuf>,
     /// Our strategy: a built-in name or a TOML file.
     #[arg(long, default_value = "one-three-rotational")]
     pub home: String,
@@ -164,7 +169,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let stop = stop_on_ending_signals()?;
     // The strategy and estimator files are the inputs an output must not be.
     let inputs: Vec<&std::path::Path> =
-        [&args.home, &args.away].into_iter().map(std::path::Path::new).chain(args.estimator_config.as_deref()).collect();
+        [&args.home, &args.away].into_iter().map(std::path::Path::new).chain(args.estimator_config.as_deref()).chain(args.world_file.as_deref()).collect();
     let out = super::output::Output::recording(&output, &inputs, args.force)?;
     let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
     let mut sink = LogSink::new(writer, crate::pipeline::camera_mapping(&run), run.field);
@@ -315,8 +320,20 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
         camera_fps: args.camera_fps,
         dead_time_ms: args.dead_time_ms,
         field: args.field.choice()?,
+        world_file: world_file(args.world_file.as_deref())?,
     };
     Ok(RunConfig::for_match(&request, "the command line")?)
+}
+
+/// The `[physics]` table of a world file, as `mi20 calibrate world`
+/// writes it.
+pub fn world_file(path: Option<&std::path::Path>) -> anyhow::Result<Option<(String, crate::sim::calibrate::WorldFit)>> {
+    let Some(path) = path else { return Ok(None) };
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let table: toml::Table = toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
+    let section = table.get("physics").cloned().ok_or_else(|| anyhow::anyhow!("{}: has no [physics] table (mi20 calibrate world writes one)", path.display()))?;
+    let fit: crate::sim::calibrate::WorldFit = section.try_into().with_context(|| format!("{}: [physics]", path.display()))?;
+    Ok(Some((path.display().to_string(), fit)))
 }
 
 /// The `[estimator]` table of a configuration file, as `mi20 calibrate

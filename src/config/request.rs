@@ -50,6 +50,9 @@ pub struct MatchRequest {
     pub dead_time_ms: Option<f64>,
     /// A field file's field and thresholds (the field must be MiroSot's).
     pub field: Option<FieldChoice>,
+    /// A world file's settings of our physics world (`calibrate world`
+    /// writes them), and where they came from.
+    pub world_file: Option<(String, crate::sim::calibrate::WorldFit)>,
 }
 
 /// A field and the statistics' thresholds, as a field file gives them.
@@ -79,16 +82,26 @@ impl RunConfig {
     pub fn for_match(request: &MatchRequest, origin: &str) -> Result<RunConfig, ConfigError> {
         let invalid = |reason: String| ConfigError::Invalid { origin: origin.to_owned(), reason };
         let r = request;
-        let dead_time_ms = r.dead_time_ms.or(r.estimator_config.map(|e| e.dead_time_ms)).unwrap_or(99.0);
+        let fitted = r.world_file.as_ref().map(|(_, f)| f.dead_time_ms);
+        let dead_time_ms = r.dead_time_ms.or(fitted).or(r.estimator_config.map(|e| e.dead_time_ms)).unwrap_or(99.0);
+        if let Some((file, fit)) = &r.world_file {
+            if r.world != SimWorldKind::Physics {
+                return Err(invalid(format!("{file}: a world file sets our physics world, and this match plays in another")));
+            }
+            fit.check().map_err(|e| invalid(format!("{file}: [physics] {e}")))?;
+        }
         let mut run = RunConfig::simulated(r.seed, r.home.clone(), r.away.clone());
         run.world = match (r.world, run.world) {
             (SimWorldKind::Kinematic, _) => WorldSetup::Kinematic {
                 kinematic: KinematicConfig { home_driver: HomeDriver::Radio, camera: r.camera, jpeg_quality: r.jpeg_quality, ..KinematicConfig::default() },
             },
-            (SimWorldKind::Physics, WorldSetup::Physics { physics, away }) => WorldSetup::Physics {
-                physics: PhysicsConfig { camera: r.camera, half_s: r.half_s, jpeg_quality: r.jpeg_quality, ..physics },
-                away,
-            },
+            (SimWorldKind::Physics, WorldSetup::Physics { physics, away }) => {
+                let mut physics = PhysicsConfig { camera: r.camera, half_s: r.half_s, jpeg_quality: r.jpeg_quality, ..physics };
+                if let Some((_, fit)) = &r.world_file {
+                    fit.apply(&mut physics);
+                }
+                WorldSetup::Physics { physics, away }
+            }
             (SimWorldKind::Physics, other) => other,
             (SimWorldKind::Firasim, WorldSetup::Physics { away, .. }) => WorldSetup::Firasim {
                 firasim: crate::sim::firasim::FiraConfig {

@@ -2,6 +2,7 @@
 //! attached. No file or device I/O.
 
 pub mod ahead;
+pub mod calibrate;
 pub mod camera;
 pub mod firasim;
 pub mod fork;

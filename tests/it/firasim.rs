@@ -90,3 +90,45 @@ fn without_a_simulator_the_firasim_world_says_where_it_waited() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("no environment from the simulator") && stderr(&o).contains(&vision), "{}", stderr(&o));
 }
+
+#[test]
+fn calibrate_world_fits_our_physics_to_rsim_and_predicts_runs_it_was_not_fitted_on_better() {
+    let dir = tmp();
+    let (commands, vision) = (format!("127.0.0.1:{}", free_port()), format!("127.0.0.1:{}", free_port()));
+    let mut sim = bridge(&commands, &vision);
+    let mut logs = Vec::new();
+    for seed in ["5", "6"] {
+        let log = in_dir(&dir, &format!("rsim{seed}.mcap"));
+        let o = run(&[
+            "record", "--world", "firasim", "--firasim-vision", &vision, "--firasim-command", &commands, "--duration", "20", "--seed", seed,
+            "--no-images", "-o", path_str(&log),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        logs.push(log);
+    }
+    let _ = sim.kill();
+    let _ = sim.wait();
+    let world = in_dir(&dir, "rsim-world.toml");
+    let o = run(&["calibrate", "world", path_str(&logs[0]), "--held-out", path_str(&logs[1]), "-o", path_str(&world), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let (before, after) = (r["before"]["mean_mm"][1].as_f64().unwrap(), r["after"]["mean_mm"][1].as_f64().unwrap());
+    assert!(r["after"]["runs"].as_u64() > Some(30), "{r}");
+    // rSim's robots answer at once and are slower than ours: fitted, our
+    // robot given rSim's commands ends nearer where rSim's did.
+    assert!(after < before * 0.5, "1 s error: ours {before:.0} mm, fitted {after:.0} mm");
+    assert!(r["fitted"]["dead_time_ms"].as_f64() < Some(40.0), "{r}");
+    assert!(r["fitted"]["max_wheel_mm_s"].as_f64() < Some(1600.0), "{r}");
+    // The world file plays: our physics world with rSim's drive.
+    let fitted = in_dir(&dir, "fitted.mcap");
+    let o = run(&["record", "--world-file", path_str(&world), "--duration", "2", "--no-images", "-o", path_str(&fitted)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let info: serde_json::Value = serde_json::from_str(&stdout(&run(&["info", path_str(&fitted), "--json"]))).unwrap();
+    assert_eq!(info["run_config"]["world"]["physics"]["wheel_base_mm"], r["fitted"]["wheel_base_mm"].as_f64().map(|b| (b * 10.0).round() / 10.0).unwrap());
+    // A log without our commands cannot be fitted to.
+    let stripped = in_dir(&dir, "no-commands.mcap");
+    assert!(run(&["filter", path_str(&logs[0]), "--exclude", "/motion/velocities", "-o", path_str(&stripped)]).status.success());
+    let o = run(&["calibrate", "world", path_str(&stripped)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/motion/velocities"), "{}", stderr(&o));
+}

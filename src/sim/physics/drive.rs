@@ -13,44 +13,18 @@ use crate::msg::v1::Team;
 impl PhysicsWorld {
     /// One physics step of `dt` seconds: motors, tyres, ball rolling.
     pub(super) fn step_physics(&mut self, dt: f64) {
-        let accel = self.config.wheel_accel_mm_s2 * dt;
-        let limit = self.config.max_wheel_mm_s;
-        let base = self.config.wheel_base_mm;
+        let drive = self.drive();
         for r in &mut self.robots {
             let rx = if r.team == Team::Home { &self.home_rx } else { &self.away_rx };
-            let (l_cmd, r_cmd) = rx.command(r.id as usize);
+            let command = rx.command(r.id as usize);
             let (left_before, right_before) = (r.left, r.right);
-            r.left += (l_cmd.clamp(-limit, limit) - r.left).clamp(-accel, accel);
-            r.right += (r_cmd.clamp(-limit, limit) - r.right).clamp(-accel, accel);
+            (r.left, r.right) = drive.ramp((r.left, r.right), command, dt);
             let Some(body) = self.engine.bodies.get_mut(r.body) else { continue };
             let mass = f64::from(body.mass());
-            let inertia = mass * (ROBOT_SIZE_MM * M).powi(2) / 6.0;
-            // The tyres push along the heading the body has halfway through
-            // the step (the midpoint rule): with the heading at the start,
-            // the velocity trailed it by a whole step's turn, v·ω·dt, which
-            // at 10 ms steps was a sideways slide of 87 mm/s in a hard turn.
-            let theta = f64::from(body.rotation().angle()) + f64::from(body.angvel()) * dt / 2.0;
-            let (s, c) = theta.sin_cos();
             let v = body.linvel();
-            let (vx, vy) = (f64::from(v.x), f64::from(v.y));
-            let forward = vx * c + vy * s;
-            let lateral = -vx * s + vy * c;
-            // The impulse that would make the body move as its wheels do
-            // halfway through the step, while the motors ramp: with the
-            // speeds at the step's end, the body ran half a step ahead of
-            // its motors (5 ms at 10 ms steps), which calibration read as a
-            // shorter dead time.
-            let (left, right) = ((left_before + r.left) / 2.0, (right_before + r.right) / 2.0);
-            let v_wheels = (left + right) / 2.0 * M;
-            let omega_wheels = (right - left) / base;
-            let (jf, jl) = (mass * (v_wheels - forward), mass * -lateral);
-            let j_max = self.config.tyre_friction * mass * G * dt;
-            let j = jf.hypot(jl);
-            let scale = if j > j_max { j_max / j } else { 1.0 };
-            let (jf, jl) = (jf * scale, jl * scale);
-            body.apply_impulse(Vector::new((jf * c - jl * s) as f32, (jf * s + jl * c) as f32), true);
-            let ja_max = j_max * base * M / 2.0;
-            let ja = (inertia * (omega_wheels - f64::from(body.angvel()))).clamp(-ja_max, ja_max);
+            let body_now = Body { theta: f64::from(body.rotation().angle()), vx: f64::from(v.x), vy: f64::from(v.y), omega: f64::from(body.angvel()) };
+            let (jx, jy, ja) = drive.push(&body_now, mass, ((left_before + r.left) / 2.0, (right_before + r.right) / 2.0), dt);
+            body.apply_impulse(Vector::new(jx as f32, jy as f32), true);
             body.apply_torque_impulse(ja as f32, true);
         }
         if let Some(ball) = self.engine.bodies.get_mut(self.ball) {
@@ -62,6 +36,16 @@ impl PhysicsWorld {
             }
         }
         self.engine.step();
+    }
+
+    /// The drive model of every robot.
+    pub fn drive(&self) -> Drive {
+        Drive {
+            accel_mm_s2: self.config.wheel_accel_mm_s2,
+            max_wheel_mm_s: self.config.max_wheel_mm_s,
+            wheel_base_mm: self.config.wheel_base_mm,
+            tyre_friction: self.config.tyre_friction,
+        }
     }
 
     /// Run the world from `prev_ns` to `now_ns` in physics steps of at
@@ -88,5 +72,68 @@ impl PhysicsWorld {
             self.step_physics(dt_ns as f64 * 1e-9);
             t = end;
         }
+    }
+}
+
+/// A robot's drive as the physics world models it: the motors ramp
+/// towards the commanded wheel speeds at most `accel_mm_s2` up to
+/// `max_wheel_mm_s`, and the tyres push the body towards the wheels' motion
+/// with at most μ·m·g. `calibrate world` fits these to another world's log
+/// through the same code.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drive {
+    pub accel_mm_s2: f64,
+    pub max_wheel_mm_s: f64,
+    pub wheel_base_mm: f64,
+    pub tyre_friction: f64,
+}
+
+/// A body's heading (rad), velocity (m/s) and turn rate (rad/s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Body {
+    pub theta: f64,
+    pub vx: f64,
+    pub vy: f64,
+    pub omega: f64,
+}
+
+impl Drive {
+    /// The wheel speeds (mm/s) after a step of `dt` s towards `command`.
+    pub fn ramp(&self, (left, right): (f64, f64), (l_cmd, r_cmd): (f64, f64), dt: f64) -> (f64, f64) {
+        let accel = self.accel_mm_s2 * dt;
+        let limit = self.max_wheel_mm_s;
+        (left + (l_cmd.clamp(-limit, limit) - left).clamp(-accel, accel), right + (r_cmd.clamp(-limit, limit) - right).clamp(-accel, accel))
+    }
+
+    /// The impulse (N·s along x and y, and N·m·s of torque) the tyres give
+    /// `body` of `mass` kg over a step of `dt` s while its wheels run at
+    /// `wheels` mm/s (their mean over the step).
+    pub fn push(&self, body: &Body, mass: f64, (left, right): (f64, f64), dt: f64) -> (f64, f64, f64) {
+        let base = self.wheel_base_mm;
+        let inertia = mass * (ROBOT_SIZE_MM * M).powi(2) / 6.0;
+        // The tyres push along the heading the body has halfway through
+        // the step (the midpoint rule): with the heading at the start,
+        // the velocity trailed it by a whole step's turn, v·ω·dt, which
+        // at 10 ms steps was a sideways slide of 87 mm/s in a hard turn.
+        let theta = body.theta + body.omega * dt / 2.0;
+        let (s, c) = theta.sin_cos();
+        let (vx, vy) = (body.vx, body.vy);
+        let forward = vx * c + vy * s;
+        let lateral = -vx * s + vy * c;
+        // The impulse that would make the body move as its wheels do
+        // halfway through the step, while the motors ramp: with the
+        // speeds at the step's end, the body ran half a step ahead of
+        // its motors (5 ms at 10 ms steps), which calibration read as a
+        // shorter dead time.
+        let v_wheels = (left + right) / 2.0 * M;
+        let omega_wheels = (right - left) / base;
+        let (jf, jl) = (mass * (v_wheels - forward), mass * -lateral);
+        let j_max = self.tyre_friction * mass * G * dt;
+        let j = jf.hypot(jl);
+        let scale = if j > j_max { j_max / j } else { 1.0 };
+        let (jf, jl) = (jf * scale, jl * scale);
+        let ja_max = j_max * base * M / 2.0;
+        let ja = (inertia * (omega_wheels - body.omega)).clamp(-ja_max, ja_max);
+        (jf * c - jl * s, jf * s + jl * c, ja)
     }
 }

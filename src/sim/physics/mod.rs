@@ -38,6 +38,8 @@ use crate::rules::KickOff;
 use crate::runtime::{Ctx, Stage, StageError};
 
 mod drive;
+
+pub use drive::{Body, Drive};
 mod fork;
 mod referee;
 
