@@ -362,6 +362,8 @@ pub struct SimMatch {
     period_ns: u64,
     /// The packet of the last frame, when [`SimMatch::step_held`] held it.
     held: Option<Option<crate::msg::v1::RadioPacket>>,
+    /// The match's first frame: the world thread counts from it.
+    first: u64,
 }
 
 impl SimMatch {
@@ -377,7 +379,7 @@ impl SimMatch {
         let period_ns = run.timing.frame_period_ns;
         let runner = SimMatch::team(registry, run)?;
         let world = WorldThread::spawn(world, frames, move |k| Ctx::new(first + k, (first + k) * period_ns));
-        Ok(SimMatch { world, world_name: run.world.name().to_owned(), runner, period_ns, held: None })
+        Ok(SimMatch { world, world_name: run.world.name().to_owned(), runner, period_ns, held: None, first })
     }
 
     /// The match of [`SimMatch::new`] with the world stepped in line
@@ -387,7 +389,7 @@ impl SimMatch {
         let period_ns = run.timing.frame_period_ns;
         let runner = SimMatch::team(registry, run)?;
         let world = WorldThread::spawn_ahead(build_world(run)?, frames, 0, move |k| Ctx::new(k, k * period_ns));
-        Ok(SimMatch { world, world_name: run.world.name().to_owned(), runner, period_ns, held: None })
+        Ok(SimMatch { world, world_name: run.world.name().to_owned(), runner, period_ns, held: None, first: 0 })
     }
 
     /// Every slot of `run` after the world: our team.
@@ -413,7 +415,7 @@ impl SimMatch {
     /// Make `changes` to the world, then send the held packet: in a match
     /// [`SimMatch::in_line`], they act from the frame after the held one.
     pub fn release(&mut self, frame: u64, changes: Vec<crate::sim::ahead::Change>) {
-        let at = frame + 1 + self.world.ahead();
+        let at = frame.saturating_sub(self.first) + 1 + self.world.ahead();
         for change in changes {
             self.world.change(at, change);
         }

@@ -62,6 +62,10 @@ pub struct TournamentArgs {
     /// Summarise the Parquet shards in this folder instead of playing.
     #[arg(long)]
     pub merge: Option<PathBuf>,
+    /// Play in our physics world with a world file's dead time and drive
+    /// (`mi20 calibrate world` writes it).
+    #[arg(long, value_name = "F", conflicts_with = "merge")]
+    pub world_file: Option<PathBuf>,
     /// Print one JSON object instead of the table and verdicts.
     #[arg(long)]
     pub json: bool,
@@ -70,10 +74,16 @@ pub struct TournamentArgs {
 }
 
 
-/// One headless match of `home` against `away` with `seed`.
-pub fn play(home: &StrategySource, away: &StrategySource, seed: u64, duration_s: f64) -> anyhow::Result<MatchStats> {
+/// One headless match of `home` against `away` with `seed`, in our physics
+/// world or in one fitted to another (`world`).
+pub fn play(home: &StrategySource, away: &StrategySource, seed: u64, duration_s: f64, world: Option<&crate::sim::calibrate::WorldFit>) -> anyhow::Result<MatchStats> {
     let registry = registry();
-    let run = RunConfig::headless(seed, home.clone(), away.clone());
+    let mut run = RunConfig::headless(seed, home.clone(), away.clone());
+    if let (Some(fit), crate::config::WorldSetup::Physics { physics, .. }) = (world, &mut run.world) {
+        fit.apply(physics);
+        run.timing.dead_time_ms = fit.dead_time_ms;
+        run = run.finish();
+    }
     let frames = (duration_s * 1e9 / run.timing.frame_period_ns as f64).round() as u64;
     let mut game = SimMatch::new(&registry, &run, frames)?;
     // Each frame's messages go into the tally as they are made, so a match
@@ -131,6 +141,7 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
     // same text.
     let home = super::strategy("--home", &home_name)?;
     let away = super::strategy("--away", &away_name)?;
+    let world = super::record::world_file(args.world_file.as_deref())?.map(|(file, fit)| fit.check().map(|()| fit).map_err(|e| anyhow::anyhow!("{file}: [physics] {e}"))).transpose()?;
     let export = match &args.export {
         Some(dir) => {
             std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
@@ -144,7 +155,7 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
     let seeds = shard.seeds(args.first_seed, args.matches);
     let progress = progress_bar(seeds.len() as u64);
     let results = crate::stats::files::in_parallel(&seeds, args.jobs, |&seed| {
-        let played = play(&home, &away, seed, args.duration).with_context(|| format!("seed {seed}"));
+        let played = play(&home, &away, seed, args.duration, world.as_ref()).with_context(|| format!("seed {seed}"));
         if let Some(bar) = &progress {
             bar.inc(1);
         }

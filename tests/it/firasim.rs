@@ -125,6 +125,14 @@ fn calibrate_world_fits_our_physics_to_rsim_and_predicts_runs_it_was_not_fitted_
     assert!(o.status.success(), "{}", stderr(&o));
     let info: serde_json::Value = serde_json::from_str(&stdout(&run(&["info", path_str(&fitted), "--json"]))).unwrap();
     assert_eq!(info["run_config"]["world"]["physics"]["wheel_base_mm"], r["fitted"]["wheel_base_mm"].as_f64().map(|b| (b * 10.0).round() / 10.0).unwrap());
+    // A tournament plays in it too; a world file out of range is refused.
+    let o = run(&["tournament", "--home", "one-three-rotational", "--away", "ball-chaser", "--matches", "2", "--duration", "2", "--world-file", path_str(&world)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bad = in_dir(&dir, "bad-world.toml");
+    std::fs::write(&bad, "[physics]\ndead_time_ms = 0\nwheel_accel_mm_s2 = 1e9\nmax_wheel_mm_s = 1000\nwheel_base_mm = 70\ntyre_friction = 1\n").unwrap();
+    let o = run(&["record", "--world-file", path_str(&bad), "--duration", "1", "--no-images", "-o", path_str(&in_dir(&dir, "x.mcap"))]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("wheel_accel_mm_s2 must be"), "{}", stderr(&o));
     // A log without our commands cannot be fitted to.
     let stripped = in_dir(&dir, "no-commands.mcap");
     assert!(run(&["filter", path_str(&logs[0]), "--exclude", "/motion/velocities", "-o", path_str(&stripped)]).status.success());
