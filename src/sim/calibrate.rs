@@ -234,8 +234,7 @@ fn descend(cost: &impl Fn(&WorldFit) -> f64, from: WorldFit, rounds: std::ops::R
     let mut best_cost = cost(&best);
     for round in rounds {
         let shrink = 0.5f64.powi(round);
-        for k in 0..5 {
-            let (lo, hi) = BOUNDS[k];
+        for (k, &(lo, hi)) in BOUNDS.iter().enumerate() {
             let here = best.get(k);
             let candidates: Vec<f64> = if k == 0 {
                 [-64.0, -32.0, -16.0, -8.0, 8.0, 16.0, 32.0, 64.0].iter().map(|d| here + d * shrink).collect()
