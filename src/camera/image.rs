@@ -37,6 +37,24 @@ pub fn decode_image(data: &[u8]) -> Result<Mat, CameraError> {
     Ok(mat)
 }
 
+/// A BGR Mat as a raw `bgr8` image message at `log_time_ns`, in the
+/// camera's frame, as [`raw_to_mat`] reads it back.
+pub fn mat_to_raw(img: &Mat, log_time_ns: u64) -> Result<RawImage, CameraError> {
+    if img.typ() != opencv::core::CV_8UC3 {
+        return Err(CameraError::Image(format!("a frame of OpenCV type {} is not 8-bit BGR", img.typ())));
+    }
+    let data = if img.is_continuous() { img.data_bytes()?.to_vec() } else { img.try_clone()?.data_bytes()?.to_vec() };
+    Ok(RawImage {
+        timestamp: Some(prost_types::Timestamp { seconds: (log_time_ns / 1_000_000_000) as i64, nanos: (log_time_ns % 1_000_000_000) as i32 }),
+        frame_id: "camera".to_owned(),
+        width: img.cols() as u32,
+        height: img.rows() as u32,
+        encoding: "bgr8".to_owned(),
+        step: 3 * img.cols() as u32,
+        data,
+    })
+}
+
 /// A raw image message as a BGR Mat.
 pub fn raw_to_mat(raw: &RawImage) -> Result<Mat, CameraError> {
     let (w, h) = (raw.width as i32, raw.height as i32);

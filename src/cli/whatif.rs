@@ -322,7 +322,8 @@ fn play_one(common: &Common, run: &RunConfig, state: &crate::sim::fork::ForkStat
             let out = super::output::Output::recording(path, &[], super::output::ForceArg { force: true })?;
             let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
             let mut sink = LogSink::new(writer, crate::pipeline::camera_mapping(run), run.field);
-            let outcome = play_into(common, run, state, &mut sink)?;
+            let quality = run.world.physics().map_or(80, |(p, _)| p.jpeg_quality);
+            let outcome = play_into(common, run, state, &mut JpegFrames { inner: &mut sink, quality })?;
             sink.finish()?;
             out.commit()?;
             outcome
@@ -330,6 +331,25 @@ fn play_one(common: &Common, run: &RunConfig, state: &crate::sim::fork::ForkStat
     };
     outcome.changed = changed;
     Ok(outcome)
+}
+
+/// Writes the raw frames a fork's vision read (`CameraConfig::raw_frames`)
+/// into its log as JPEG at the run's quality, as a recording holds them.
+struct JpegFrames<'a> {
+    inner: &'a mut dyn crate::runtime::Sink,
+    quality: i32,
+}
+
+impl crate::runtime::Sink for JpegFrames<'_> {
+    fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &crate::msg::Msg) -> Result<(), crate::runtime::SinkError> {
+        let crate::msg::Msg::RawImage(raw) = msg else {
+            return self.inner.emit(prefix, log_time_ns, msg);
+        };
+        let jpeg = crate::camera::image::raw_to_mat(raw)
+            .and_then(|img| crate::camera::jpeg::encode(&img, self.quality))
+            .map_err(crate::runtime::SinkError::new)?;
+        self.inner.emit(prefix, log_time_ns, &crate::msg::Msg::CompressedImage(crate::msg::jpeg_image(log_time_ns, jpeg)))
+    }
 }
 
 fn write_record(dir: &Path, args: &WhatIfArgs, fork: &Fork, described: &[String], fidelity: crate::whatif::Fidelity, answer: &Answer, outcomes: &[Outcome]) -> anyhow::Result<()> {

@@ -65,6 +65,11 @@ pub trait Stage: Send {
 
     /// Forget all state, as at the start of a match.
     fn reset(&mut self) {}
+
+    /// This frame's logged outputs stand in for a step (a warm-up from a
+    /// log, [`Runner::warm`]): a stage whose state follows its own outputs
+    /// takes it up from them. By default the state does not move.
+    fn stand_in(&mut self, _logged: &[crate::msg::Msg]) {}
 }
 
 /// Errors of stages and of the runner.
@@ -106,6 +111,8 @@ pub trait DynStage: Send {
     fn outputs(&self) -> Vec<Topic>;
     fn run(&mut self, ctx: &Ctx, board: &Board) -> Result<Vec<crate::msg::Msg>, StageError>;
     fn reset(&mut self);
+    /// [`Stage::stand_in`].
+    fn stand_in(&mut self, logged: &[crate::msg::Msg]);
 }
 
 struct Named<S> {
@@ -143,6 +150,10 @@ impl<S: Stage> DynStage for Named<S> {
 
     fn reset(&mut self) {
         self.stage.reset();
+    }
+
+    fn stand_in(&mut self, logged: &[crate::msg::Msg]) {
+        self.stage.stand_in(logged);
     }
 }
 

@@ -210,8 +210,8 @@ impl Runner {
     /// Step one frame of a warm-up from logged messages: a slot whose
     /// outputs the frame holds and whose inputs it does not (vision, of a
     /// frame whose image was left out) stands in with its logged outputs
-    /// instead of running. The slot's own state does not move on that
-    /// frame.
+    /// instead of running, and its state moves only as
+    /// [`Stage::stand_in`](super::Stage::stand_in) takes them up.
     pub fn warm(&mut self, ctx: &Ctx, recorded: &[Msg], sink: &mut dyn Sink) -> Result<(), StageError> {
         self.step_in(ctx, recorded, sink, true)
     }
@@ -235,8 +235,10 @@ impl Runner {
             if stand_in {
                 let holds = |topics: &[Topic]| recorded.iter().any(|m| topics.contains(&m.topic()));
                 if holds(&declared) && !holds(&stage.inputs()) {
-                    for msg in recorded.iter().filter(|m| declared.contains(&m.topic())) {
-                        self.board.put(msg.clone());
+                    let logged: Vec<Msg> = recorded.iter().filter(|m| declared.contains(&m.topic())).cloned().collect();
+                    stage.stand_in(&logged);
+                    for msg in logged {
+                        self.board.put(msg);
                     }
                     continue;
                 }

@@ -247,3 +247,34 @@ fn a_warm_up_lets_a_logged_output_stand_in_for_a_slot_whose_input_the_frame_lack
     // A plain step never stands in: without its input, vision fails.
     assert!(runner.step(&Ctx::new(3, 90), &[logged_truth(1.0)], &mut sink).is_err());
 }
+
+/// Adds each frame's width to the last total it wrote, and takes the total
+/// up from a logged output that stands in for it.
+struct Running(f64);
+impl Stage for Running {
+    type Input = Current<CameraFrame>;
+    type Output = SimTruth;
+    fn step(&mut self, ctx: &Ctx, Current(f): Current<CameraFrame>) -> Result<SimTruth, StageError> {
+        self.0 += f64::from(f.width_px);
+        Ok(SimTruth { header: ctx.header(), dead_time_s: self.0, ..Default::default() })
+    }
+    fn stand_in(&mut self, logged: &[Msg]) {
+        for m in logged {
+            if let Msg::SimTruth(t) = m {
+                self.0 = t.dead_time_s;
+            }
+        }
+    }
+}
+
+#[test]
+fn a_stage_standing_in_with_its_logged_outputs_takes_up_its_state_from_them() {
+    let pipeline = Pipeline::new(vec![Slot::recorded("world", vec![crate::msg::Topic::CameraFrame]), Slot::run("vision", boxed("running", Running(0.0)))]);
+    let mut runner = Runner::new(pipeline, "");
+    let mut sink = VecSink::default();
+    runner.warm(&Ctx::new(0, 0), &[Msg::SimTruth(SimTruth { dead_time_s: 100.0, ..Default::default() })], &mut sink).unwrap();
+    runner.warm(&Ctx::new(1, 30), &[Msg::CameraFrame(CameraFrame { width_px: 5, ..Default::default() })], &mut sink).unwrap();
+    let totals: Vec<f64> = sink.messages.iter().filter_map(|(_, _, m)| if let Msg::SimTruth(t) = m { Some(t.dead_time_s) } else { None }).collect();
+    // The logged 100 was re-emitted, then the stage went on from it.
+    assert_eq!(totals, vec![100.0, 105.0]);
+}

@@ -209,7 +209,7 @@ macro_rules! world_stage {
             /// The newest radio packet: last frame's, since radio runs after the world.
             type Input = $crate::runtime::Latest<$crate::msg::v1::RadioPacket>;
             type Output = (
-                Option<$crate::msg::foxglove::CompressedImage>,
+                $crate::sim::camera::Picture,
                 $crate::msg::v1::CameraFrame,
                 $crate::msg::v1::SimTruth,
                 Vec<$crate::msg::v1::GameEvent>,

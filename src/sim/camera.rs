@@ -18,6 +18,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::field::*;
 use crate::msg::v1::{SimTruth, Team};
+use crate::msg::Msg;
 use crate::camera::geometry::{FieldCalibration, Lens, Mapping};
 use crate::camera::tops::{Layer, Paint, TeamTops, Tops};
 use crate::camera::CameraError;
@@ -118,6 +119,16 @@ pub struct CameraConfig {
     /// pixels real tops show.
     #[serde(skip_serializing_if = "is_zero_u32")]
     pub specks: u32,
+    /// Hand each frame on uncompressed (`foxglove.RawImage`, bgr8) instead
+    /// of as JPEG, so vision reads the pixels as drawn. What-if forks, whose
+    /// logs keep no images, skip the codec's two passes this way; a log of
+    /// raw frames is about 30 times larger.
+    #[serde(skip_serializing_if = "is_false")]
+    pub raw_frames: bool,
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -134,6 +145,20 @@ fn is_white(v: &[f64; 3]) -> bool {
 
 fn is_default_floor(v: &[f64; 3]) -> bool {
     *v == FLOOR_BGR
+}
+
+/// A simulated camera's `/camera/image` of one frame, if it has a camera:
+/// JPEG (`foxglove.CompressedImage`) or raw (`foxglove.RawImage`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Picture(pub Option<Msg>);
+
+impl crate::runtime::IntoMsgs for Picture {
+    fn topics() -> Vec<crate::msg::Topic> {
+        vec![crate::msg::Topic::CameraImage]
+    }
+    fn into_msgs(self, out: &mut Vec<Msg>) {
+        out.extend(self.0);
+    }
 }
 
 /// The field's colour of the default camera, BGR.
@@ -171,6 +196,7 @@ impl Default for CameraConfig {
             window_bgr: [1.0, 1.0, 1.0],
             side_bgr: None,
             specks: 0,
+            raw_frames: false,
         }
     }
 }
@@ -724,7 +750,8 @@ impl SyntheticCamera {
 
     /// This frame's `/camera/image` and `/camera/frame` of a world at
     /// `truth`: the camera [`capture`](SyntheticCamera::capture)s it (with
-    /// its latency and motion blur), or, for a world without a camera, a
+    /// its latency and motion blur) and hands it on as JPEG (or raw, with
+    /// [`CameraConfig::raw_frames`]), or, for a world without a camera, a
     /// frame record alone. Every simulated world takes its pictures here.
     pub fn frame_messages(
         camera: Option<&mut SyntheticCamera>,
@@ -732,12 +759,15 @@ impl SyntheticCamera {
         ctx: &crate::runtime::Ctx,
         jpeg_quality: i32,
         source_without_camera: &str,
-    ) -> Result<(Option<crate::msg::foxglove::CompressedImage>, crate::msg::v1::CameraFrame), CameraError> {
+    ) -> Result<(Picture, crate::msg::v1::CameraFrame), CameraError> {
         let (image, width_px, height_px, latency_ns, source) = match camera {
             Some(camera) => {
                 let img = camera.capture(truth, ctx.frame)?;
-                let data = Self::encode_jpeg(&img, jpeg_quality)?;
-                let image = crate::msg::jpeg_image(ctx.log_time_ns, data);
+                let image = if camera.cfg.raw_frames {
+                    Msg::RawImage(crate::camera::image::mat_to_raw(&img, ctx.log_time_ns)?)
+                } else {
+                    Msg::CompressedImage(crate::msg::jpeg_image(ctx.log_time_ns, Self::encode_jpeg(&img, jpeg_quality)?))
+                };
                 (Some(image), camera.cfg.width_px, camera.cfg.height_px, camera.latency_ns(), "sim camera")
             }
             None => (None, 0, 0, 0, source_without_camera),
@@ -750,7 +780,7 @@ impl SyntheticCamera {
             dropped_frames: 0,
             capture_latency_ns: latency_ns,
         };
-        Ok((image, frame))
+        Ok((Picture(image), frame))
     }
 
     /// Encode a frame as JPEG for `/camera/image`.

@@ -304,10 +304,7 @@ impl super::ahead::World for FiraWorld {
         let ball = truth.ball.and_then(|b| b.position).unwrap_or_default();
         let (image, frame) = SyntheticCamera::frame_messages(self.camera.as_mut(), &truth, ctx, self.config.jpeg_quality, "firasim")
             .map_err(|e| FiraWorld::failed(e.to_string()))?;
-        let mut out = Vec::new();
-        if let Some(image) = image {
-            out.push(Msg::CompressedImage(image));
-        }
+        let mut out: Vec<Msg> = image.0.into_iter().collect();
         out.push(Msg::CameraFrame(frame));
         out.push(Msg::SimTruth(truth.clone()));
         for (kind, team, detail) in raised {

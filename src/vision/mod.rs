@@ -918,4 +918,16 @@ impl Stage for PixelVision {
         }
         Ok((seen.blobs_message(ctx.header()), seen.snapshot))
     }
+
+    /// Where vision last saw the ball is all it remembers: a logged
+    /// snapshot tells it as its own step would have.
+    fn stand_in(&mut self, logged: &[crate::msg::Msg]) {
+        for msg in logged {
+            if let crate::msg::Msg::Snapshot(s) = msg
+                && let Some(p) = s.ball.and_then(|b| b.position)
+            {
+                self.last_ball = Some((p.x_mm, p.y_mm));
+            }
+        }
+    }
 }

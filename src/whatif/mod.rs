@@ -12,8 +12,9 @@
 //!   over the last second, which is what a team can know of its own world;
 //!   from the truth, only [`MIN_SPREAD`], so that the forks differ.
 //! * [`fork_run`] turns the log's run configuration into the fork's: the
-//!   physics world of the log (or a default one, for footage), the changed
-//!   slots, the fork's seed.
+//!   physics world of the log (or a default one, for footage) with its
+//!   camera's frames handed to vision raw, the changed slots, the fork's
+//!   seed.
 //! * [`play`] plays one fork through the whole pipeline into a sink, and
 //!   [`Outcome`] is what happened from the fork on, counted by the same
 //!   statistics as `mi20 stats`.
@@ -67,12 +68,6 @@ pub fn fork_filter(at_ns: u64) -> crate::log::Filter {
 /// this machine's time for it.
 pub const WARM_UP_S: f64 = 20.0;
 
-/// How long before the fork the warm-up runs vision over the logged
-/// images, s. Before that, what vision logged stands in for it (the same
-/// vision on the same images gives the same snapshots): vision remembers
-/// only where it last saw the ball, while pixel vision over all of
-/// [`WARM_UP_S`] cost a pixel fork two thirds of its time.
-pub const VISION_WARM_UP_S: f64 = 1.0;
 
 /// The smallest spread a start is given: a millimetre, half a degree and
 /// 10 mm/s, so that forks of a log without noise still differ.
@@ -300,15 +295,18 @@ pub fn read_fork(origin: &str, messages: impl IntoIterator<Item = LoggedMsg>, at
 }
 
 /// The warm-up of a fork at `at_ns`: the world's messages (and vision's)
-/// of each frame at or before it, by log time; before the last
-/// [`VISION_WARM_UP_S`], a frame with vision's snapshot leaves its image
-/// out, so that the snapshot stands in for vision.
+/// of each frame at or before it, by log time. A frame with vision's
+/// snapshot leaves its image out, so that the snapshot stands in for vision
+/// ([`Runner::warm`](crate::runtime::Runner::warm)): the same vision on the
+/// same images gives the same snapshots, and where it last saw the ball,
+/// all vision remembers, it takes from them. Pixel vision over the 20 s
+/// cost a pixel fork two thirds of its time.
 fn warm_frames(frames: std::collections::BTreeMap<u64, Vec<Msg>>, at_ns: u64, period_ns: u64) -> Vec<WarmFrame> {
     frames
         .into_iter()
         .filter(|(t, _)| *t <= at_ns)
         .map(|(time_ns, mut messages)| {
-            if at_ns - time_ns > (VISION_WARM_UP_S * 1e9) as u64 && messages.iter().any(|m| matches!(m, Msg::Snapshot(_))) {
+            if messages.iter().any(|m| matches!(m, Msg::Snapshot(_))) {
                 messages.retain(|m| !matches!(m, Msg::CompressedImage(_) | Msg::RawImage(_)));
             }
             WarmFrame { frame: time_ns / period_ns, time_ns, messages }
@@ -487,6 +485,12 @@ pub fn fork_run(run: &RunConfig, changes: &Changes, changed: bool, seed: u64, fa
         (Some(a), true) => a.clone(),
         _ => away,
     };
+    // The forks' logs keep no images: the camera hands vision its frames
+    // raw, without a JPEG pass each way (a live camera does too).
+    let mut physics = physics;
+    if let Some(camera) = physics.camera.as_mut() {
+        camera.raw_frames = true;
+    }
     fork.world = WorldSetup::Physics { physics, away };
     if let Some(v) = changes.vision {
         fork.vision.implementation = v;

@@ -125,6 +125,33 @@ fn a_fork_from_the_exact_state_follows_the_logged_match_at_first() {
 }
 
 #[test]
+fn a_pixel_fork_hands_vision_the_camera_frames_raw_and_vision_reads_them() {
+    let dir = tmp();
+    let log = record(&dir, "match.mcap", &["--duration", "6", "--seed", "4"]);
+    let forks = in_dir(&dir, "forks");
+    let o = run(&["whatif", path_str(&log), "--at", "4", "--for", "1.5", "--exact", "--away", "ball-chaser", "--seeds", "1", "-o", path_str(&forks)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let fork = forks.join("fork-seed1-recorded.mcap");
+    let info: serde_json::Value = serde_json::from_str(&stdout(&run(&["info", path_str(&fork), "--json"]))).unwrap();
+    // The fork's run configuration says so, and its log holds the frames
+    // as JPEG, as a recording does.
+    let camera = &info["run_config"]["world"]["physics"]["camera"];
+    assert_eq!(camera["raw_frames"], true, "{camera}");
+    assert_eq!(info["metadata"]["mi20"]["vision"], "pixels");
+    let channels = info["channels"].as_array().unwrap();
+    let image = channels.iter().find(|c| c["topic"] == "/camera/image").unwrap();
+    assert_eq!((image["schema"].as_str(), image["message_count"].as_u64()), (Some("foxglove.CompressedImage"), Some(50)), "{image}");
+    // Pixel vision read the raw frames: it found every robot and the ball.
+    let s: serde_json::Value = serde_json::from_str(&stdout(&run(&["stats", path_str(&fork), "--format", "json"]))).unwrap();
+    let truth = &s["vision"]["against_truth"];
+    assert!(truth["identified_share"].as_f64().unwrap() >= 0.98, "{truth}");
+    assert!(truth["ball_found_share"].as_f64().unwrap() >= 0.98, "{truth}");
+    // The recorded match's own camera stays JPEG.
+    let recorded: serde_json::Value = serde_json::from_str(&stdout(&run(&["info", path_str(&log), "--json"]))).unwrap();
+    assert!(recorded["run_config"]["world"]["physics"]["camera"].get("raw_frames").is_none());
+}
+
+#[test]
 fn whatif_forks_a_log_without_truth_from_its_tracks_and_refuses_what_it_cannot_fork() {
     let dir = tmp();
     let log = record(&dir, "match.mcap", &["--duration", "15", "--seed", "12", "--no-images"]);
