@@ -139,6 +139,22 @@ pub fn free_starts(series: &[Series], field: &FieldGeometry, every_ns: u64) -> V
     starts
 }
 
+/// One step of [`STEP_S`] of a robot free of contacts under `command`:
+/// its wheels ramp towards it and its tyres push the body, through the
+/// physics world's own equations; the body moves `at` (mm).
+fn advance(drive: &Drive, body: &mut Body, wheels: &mut (f64, f64), command: (f64, f64), at: &mut (f64, f64)) {
+    let inertia_per_mass = (crate::field::ROBOT_SIZE_MM * 1e-3).powi(2) / 6.0;
+    let before = *wheels;
+    *wheels = drive.ramp(*wheels, command, STEP_S);
+    let (jx, jy, ja) = drive.push(body, 1.0, ((before.0 + wheels.0) / 2.0, (before.1 + wheels.1) / 2.0), STEP_S);
+    body.vx += jx;
+    body.vy += jy;
+    body.omega += ja / inertia_per_mass;
+    at.0 += body.vx * STEP_S * 1e3;
+    at.1 += body.vy * STEP_S * 1e3;
+    body.theta += body.omega * STEP_S;
+}
+
 /// The errors (mm) of one prediction at [`HORIZONS_S`].
 pub fn predict(s: &Series, start: usize, fit: &WorldFit) -> Option<[f64; 2]> {
     let (t_prev, xp, yp, thp) = *s.poses.get(start.checked_sub(1)?)?;
@@ -150,10 +166,9 @@ pub fn predict(s: &Series, start: usize, fit: &WorldFit) -> Option<[f64; 2]> {
     let half_turn = omega * fit.wheel_base_mm / 2.0;
     let mut wheels = (forward_mm_s - half_turn, forward_mm_s + half_turn);
     let mut body = Body { theta: th0, vx, vy, omega };
-    let (mut x, mut y) = (x0, y0);
+    let mut at = (x0, y0);
     let drive = fit.drive();
     let dead_ns = (fit.dead_time_ms * 1e6) as u64;
-    let inertia_per_mass = (crate::field::ROBOT_SIZE_MM * 1e-3).powi(2) / 6.0;
     let mut errors = [0.0; 2];
     let mut t = t0;
     let step_ns = (STEP_S * 1e9) as u64;
@@ -163,20 +178,12 @@ pub fn predict(s: &Series, start: usize, fit: &WorldFit) -> Option<[f64; 2]> {
             // The command in effect: the newest sent a dead time ago.
             let due = s.commands.partition_point(|c| c.0 + dead_ns <= t);
             let command = if due == 0 { wheels } else { (s.commands[due - 1].1, s.commands[due - 1].2) };
-            let before = wheels;
-            wheels = drive.ramp(wheels, command, STEP_S);
-            let (jx, jy, ja) = drive.push(&body, 1.0, ((before.0 + wheels.0) / 2.0, (before.1 + wheels.1) / 2.0), STEP_S);
-            body.vx += jx;
-            body.vy += jy;
-            body.omega += ja / inertia_per_mass;
-            x += body.vx * STEP_S * 1e3;
-            y += body.vy * STEP_S * 1e3;
-            body.theta += body.omega * STEP_S;
+            advance(&drive, &mut body, &mut wheels, command, &mut at);
             t += step_ns;
         }
         let k = s.poses.partition_point(|p| p.0 < until).min(s.poses.len() - 1);
         let (_, lx, ly, _) = s.poses[k];
-        errors[h] = (x - lx).hypot(y - ly);
+        errors[h] = (at.0 - lx).hypot(at.1 - ly);
     }
     Some(errors)
 }
@@ -263,11 +270,10 @@ mod tests {
     fn simulated(truth: &WorldFit, seconds: f64) -> Series {
         let mut s = Series { robot_id: 0, ..Series::default() };
         let drive = truth.drive();
-        let (mut x, mut y): (f64, f64) = (-600.0, 0.0);
+        let mut at: (f64, f64) = (-600.0, 0.0);
         let mut body = Body { theta: 0.0, vx: 0.0, vy: 0.0, omega: 0.0 };
         let mut wheels = (0.0, 0.0);
         let dead_ns = (truth.dead_time_ms * 1e6) as u64;
-        let inertia_per_mass = (crate::field::ROBOT_SIZE_MM * 1e-3).powi(2) / 6.0;
         let frames = (seconds / 0.03) as u64;
         for f in 0..frames {
             let t = f * 30_000_000;
@@ -275,27 +281,19 @@ mod tests {
                 // Circle the middle, steering at a point that wanders.
                 let phase = f as f64 * 0.05;
                 let (gx, gy) = (500.0 * phase.cos(), 350.0 * (1.3 * phase).sin());
-                let error = crate::geom::wrap_angle((gy - y).atan2(gx - x) - body.theta);
+                let error = crate::geom::wrap_angle((gy - at.1).atan2(gx - at.0) - body.theta);
                 let turn = (error * 400.0).clamp(-500.0, 500.0);
                 let speed = [300.0, 800.0, 1200.0, 500.0][(f / 10 % 4) as usize];
                 let (l, r) = (speed - turn, speed + turn);
                 s.commands.push((t, l, r));
             }
-            s.poses.push((t, x, y, body.theta));
+            s.poses.push((t, at.0, at.1, body.theta));
             s.others.push(Vec::new());
             for k in 0..3 {
                 let now = t + k * 10_000_000;
                 let due = s.commands.partition_point(|c| c.0 + dead_ns <= now);
                 let command = if due == 0 { (0.0, 0.0) } else { (s.commands[due - 1].1, s.commands[due - 1].2) };
-                let before = wheels;
-                wheels = drive.ramp(wheels, command, STEP_S);
-                let (jx, jy, ja) = drive.push(&body, 1.0, ((before.0 + wheels.0) / 2.0, (before.1 + wheels.1) / 2.0), STEP_S);
-                body.vx += jx;
-                body.vy += jy;
-                body.omega += ja / inertia_per_mass;
-                x += body.vx * STEP_S * 1e3;
-                y += body.vy * STEP_S * 1e3;
-                body.theta += body.omega * STEP_S;
+                advance(&drive, &mut body, &mut wheels, command, &mut at);
             }
         }
         s
