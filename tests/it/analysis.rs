@@ -488,7 +488,8 @@ fn the_report_of_the_demo_opens_in_headless_chromium_and_asks_for_nothing() {
 
 /// Seed 1's two minutes hold own goals of ours (on the tuning seeds, so
 /// nothing is measured here that a held-out figure rests on): the shipped
-/// analysis names the plan behind each, and its rows add up to `stats`.
+/// analyses name the plan behind each and where it happened, and their
+/// rows add up to `stats`.
 #[test]
 fn own_goals_by_plan_accounts_for_every_own_goal_stats_counts() {
     let dir = tmp();
@@ -499,6 +500,15 @@ fn own_goals_by_plan_accounts_for_every_own_goal_stats_counts() {
     let rows = analysis_rows(&log, "own_goals_by_plan.sql");
     assert_eq!(rows.iter().map(|r| r["own_goals"].as_u64().unwrap()).sum::<u64>(), ours, "{rows:?}");
     assert!(rows.iter().all(|r| r["plan"].as_str().is_some_and(|p| !p.is_empty() && p != "?")), "{rows:?}");
+    // Own goal context: the same goals, one row each, with our robot within
+    // contact of the ball at the last touch.
+    let context = analysis_rows(&log, "own_goal_context.sql");
+    assert_eq!(context.len() as u64, ours, "{context:?}");
+    for r in &context {
+        let at = |k: &str| r[k].as_f64().unwrap();
+        assert!((at("x_mm") - at("ball_x_mm")).hypot(at("y_mm") - at("ball_y_mm")) < 100.0, "{r}");
+        assert!(at("goal_t_s") >= at("last_touch_t_s"), "{r}");
+    }
 }
 
 #[test]
@@ -614,3 +624,4 @@ fn the_report_lists_the_goals_marks_them_on_a_timeline_and_sums_up_each_robot() 
     // The shot map names its shooters.
     assert!(page.contains("shot by robot") || shots == 0, "no shooter named");
 }
+
