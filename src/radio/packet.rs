@@ -47,6 +47,12 @@ impl Packet {
     pub fn halt(sequence: u8) -> Packet {
         Packet { sequence, halt: true, spin: false, wheels: [WheelSpeeds::default(); TEAM_SIZE] }
     }
+
+    /// The wheel speeds (left, right, mm/s) the packet commands each robot,
+    /// by id: all stopped when it halts.
+    pub fn commanded(&self) -> [(f64, f64); TEAM_SIZE] {
+        self.wheels.map(|w| if self.halt { (0.0, 0.0) } else { (w.left_mm_s, w.right_mm_s) })
+    }
 }
 
 /// Why bytes are not a packet.

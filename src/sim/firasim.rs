@@ -272,9 +272,7 @@ impl super::ahead::World for FiraWorld {
 
     fn receive(&mut self, radio: &RadioPacket) {
         if let Ok(p) = crate::radio::packet::decode(&radio.payload) {
-            for (id, w) in p.wheels.iter().enumerate() {
-                self.home[id] = if p.halt { (0.0, 0.0) } else { (w.left_mm_s, w.right_mm_s) };
-            }
+            self.home = p.commanded();
         }
     }
 
@@ -297,9 +295,7 @@ impl super::ahead::World for FiraWorld {
         }
         let away = self.away.step(ctx, &mirror(&truth))?;
         if let Ok(p) = crate::radio::packet::decode(&away.payload) {
-            for (id, w) in p.wheels.iter().enumerate() {
-                self.away_wheels[id] = if p.halt { (0.0, 0.0) } else { (w.left_mm_s, w.right_mm_s) };
-            }
+            self.away_wheels = p.commanded();
         }
         let ball = truth.ball.and_then(|b| b.position).unwrap_or_default();
         let (image, frame) = SyntheticCamera::frame_messages(self.camera.as_mut(), &truth, ctx, self.config.jpeg_quality, "firasim")

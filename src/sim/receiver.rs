@@ -53,9 +53,7 @@ impl Receiver {
     pub fn apply_due(&mut self, now_ns: u64) {
         while self.next_due(now_ns).is_some() {
             if let Some((_, p)) = self.queue.pop_front() {
-                for (id, w) in p.wheels.iter().enumerate() {
-                    self.commands[id] = if p.halt { (0.0, 0.0) } else { (w.left_mm_s, w.right_mm_s) };
-                }
+                self.commands = p.commanded();
             }
         }
     }
