@@ -326,13 +326,14 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
 }
 
 /// The `[physics]` table of a world file, as `mi20 calibrate world`
-/// writes it.
+/// writes it, each setting within the range a world can play.
 pub fn world_file(path: Option<&std::path::Path>) -> anyhow::Result<Option<(String, crate::sim::calibrate::WorldFit)>> {
     let Some(path) = path else { return Ok(None) };
     let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
     let table: toml::Table = toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
     let section = table.get("physics").cloned().ok_or_else(|| anyhow::anyhow!("{}: has no [physics] table (mi20 calibrate world writes one)", path.display()))?;
     let fit: crate::sim::calibrate::WorldFit = section.try_into().with_context(|| format!("{}: [physics]", path.display()))?;
+    fit.check().map_err(|e| anyhow::anyhow!("{}: [physics] {e}", path.display()))?;
     Ok(Some((path.display().to_string(), fit)))
 }
 

@@ -141,7 +141,7 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
     // same text.
     let home = super::strategy("--home", &home_name)?;
     let away = super::strategy("--away", &away_name)?;
-    let world = super::record::world_file(args.world_file.as_deref())?.map(|(file, fit)| fit.check().map(|()| fit).map_err(|e| anyhow::anyhow!("{file}: [physics] {e}"))).transpose()?;
+    let world = super::record::world_file(args.world_file.as_deref())?.map(|(_, fit)| fit);
     let export = match &args.export {
         Some(dir) => {
             std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;

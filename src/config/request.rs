@@ -51,7 +51,8 @@ pub struct MatchRequest {
     /// A field file's field and thresholds (the field must be MiroSot's).
     pub field: Option<FieldChoice>,
     /// A world file's settings of our physics world (`calibrate world`
-    /// writes them), and where they came from.
+    /// writes them; they are checked where the file is read), and where
+    /// they came from.
     pub world_file: Option<(String, crate::sim::calibrate::WorldFit)>,
 }
 
@@ -84,11 +85,10 @@ impl RunConfig {
         let r = request;
         let fitted = r.world_file.as_ref().map(|(_, f)| f.dead_time_ms);
         let dead_time_ms = r.dead_time_ms.or(fitted).or(r.estimator_config.map(|e| e.dead_time_ms)).unwrap_or(99.0);
-        if let Some((file, fit)) = &r.world_file {
-            if r.world != SimWorldKind::Physics {
-                return Err(invalid(format!("{file}: a world file sets our physics world, and this match plays in another")));
-            }
-            fit.check().map_err(|e| invalid(format!("{file}: [physics] {e}")))?;
+        if let Some((file, _)) = &r.world_file
+            && r.world != SimWorldKind::Physics
+        {
+            return Err(invalid(format!("{file}: a world file sets our physics world, and this match plays in another")));
         }
         let mut run = RunConfig::simulated(r.seed, r.home.clone(), r.away.clone());
         run.world = match (r.world, run.world) {
