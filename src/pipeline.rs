@@ -130,7 +130,7 @@ pub fn registry() -> Registry {
         Ok(boxed("physics", physics_world(run)?))
     });
     r.register(Slot::World, "firasim", "another simulator through the FIRASim protocol (rSim, FIRASim): our referee, an opponent strategy", |_| {
-        Err(config_error(Slot::World, "firasim", "another simulator's world is opened at the edge (its sockets)"))
+        Err(firasim_at_the_edge())
     });
     for &kind in VisionKind::ALL {
         r.register(Slot::Vision, kind.name(), kind.describe(), vision);
@@ -173,6 +173,12 @@ fn estimator(setup: &EstimatorSetup) -> Result<Box<dyn DynStage>, StageError> {
         EstimatorSetup::Differences { config } => boxed(EstimatorKind::Differences.name(), Differences::new(EstimatorKind::Differences.name(), 1.0, config)?),
         EstimatorSetup::Smoothed { config, alpha } => boxed(EstimatorKind::Smoothed.name(), Differences::new(EstimatorKind::Smoothed.name(), *alpha, config)?),
     })
+}
+
+/// A FIRASim world cannot be built from its configuration alone: its
+/// sockets open at the edge ([`firasim_world`] takes them).
+fn firasim_at_the_edge() -> StageError {
+    config_error(Slot::World, "firasim", "another simulator's world is opened at the edge (its sockets)")
 }
 
 /// The world of `run` when it is another simulator through the FIRASim
@@ -336,7 +342,7 @@ pub fn build_world(run: &RunConfig) -> Result<Box<dyn World>, StageError> {
     match &run.world {
         WorldSetup::Physics { .. } => Ok(Box::new(physics_world(run)?)),
         WorldSetup::Kinematic { .. } => Ok(Box::new(kinematic_world(run)?)),
-        WorldSetup::Firasim { .. } => Err(config_error(Slot::World, "firasim", "another simulator's world is opened at the edge (its sockets)")),
+        WorldSetup::Firasim { .. } => Err(firasim_at_the_edge()),
         other => Err(StageError::UnknownImplementation {
             slot: Slot::World.name().to_owned(),
             name: other.name().to_owned(),

@@ -9,10 +9,10 @@
 
 use std::collections::BTreeMap;
 
-use super::{play_on, truth_ball, truth_robots, warm_frames, Fork, Outcome, StartFrom, Until, WhatIfError, WARM_UP_S};
+use super::{play_on, truth_ball, truth_robots, warm_frames, warms, Fork, Outcome, StartFrom, Until, WhatIfError, WARM_UP_S};
 use crate::config::RunConfig;
 use crate::msg::v1::SimTruth;
-use crate::msg::{Msg, Topic};
+use crate::msg::Msg;
 use crate::pipeline::{opponent_factory, warm_up, Registry, SimMatch};
 use crate::runtime::{Sink, SinkError};
 use crate::sim::ahead::Change;
@@ -126,8 +126,7 @@ impl Sink for Recent {
         if let Msg::SimTruth(t) = msg {
             self.truth = Some((log_time_ns, t.clone()));
         }
-        let kept = matches!(msg.topic(), Topic::CameraImage | Topic::CameraFrame | Topic::SimTruth | Topic::GameEvents | Topic::VisionSnapshot);
-        if kept && log_time_ns >= self.from_ns {
+        if warms(msg.topic()) && log_time_ns >= self.from_ns {
             self.frames.entry(log_time_ns).or_default().push(msg.clone());
         }
         Ok(())

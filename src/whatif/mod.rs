@@ -68,7 +68,6 @@ pub fn fork_filter(at_ns: u64) -> crate::log::Filter {
 /// this machine's time for it.
 pub const WARM_UP_S: f64 = 20.0;
 
-
 /// The smallest spread a start is given: a millimetre, half a degree and
 /// 10 mm/s, so that forks of a log without noise still differ.
 pub const MIN_SPREAD: Spread = Spread { position_mm: 1.0, heading_rad: 0.01, velocity_mm_s: 10.0 };
@@ -146,8 +145,7 @@ impl Before {
         }
         // The world's messages, and what vision saw: the warm-up's vision
         // stands in with it for the frames whose images it leaves out.
-        let world_slot = matches!(m.msg.topic(), Topic::CameraImage | Topic::CameraFrame | Topic::SimTruth | Topic::GameEvents | Topic::VisionSnapshot);
-        if world_slot && at_ns.saturating_sub(t) <= (WARM_UP_S * 1e9) as u64 {
+        if warms(m.msg.topic()) && at_ns.saturating_sub(t) <= (WARM_UP_S * 1e9) as u64 {
             self.warm.entry(t).or_default().push(m.msg.clone());
         }
         match &m.msg {
@@ -292,6 +290,12 @@ pub fn read_fork(origin: &str, messages: impl IntoIterator<Item = LoggedMsg>, at
     let spread = if from == StartFrom::Truth { MIN_SPREAD } else { before_spread };
     let state = ForkState { time_ns: at_ns, robots, ball, score, half, in_flight, in_effect, warm_up };
     Ok(Fork { state, spread, from, placed })
+}
+
+/// Whether a warm-up frame keeps messages of `topic`: the world's, and
+/// what vision saw.
+fn warms(topic: Topic) -> bool {
+    matches!(topic, Topic::CameraImage | Topic::CameraFrame | Topic::SimTruth | Topic::GameEvents | Topic::VisionSnapshot)
 }
 
 /// The warm-up of a fork at `at_ns`: the world's messages (and vision's)

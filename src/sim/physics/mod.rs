@@ -38,12 +38,11 @@ use crate::rules::KickOff;
 use crate::runtime::{Ctx, Stage, StageError};
 
 mod drive;
-
-pub use drive::{Body, Drive};
 mod fork;
 mod referee;
 
 pub use super::opponent::{mirror, Opponent, OpponentFactory};
+pub use drive::{Body, Drive};
 pub use crate::rules::FREE_BALL_SPOTS;
 
 const M: f64 = 1e-3;
