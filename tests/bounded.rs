@@ -105,13 +105,13 @@ fn a_hundred_byte_file_claiming_a_gigabyte_chunk_is_refused_before_any_large_all
     assert!(largest < 1 << 20, "the reader allocated {largest} bytes at once");
 
     // Under the cap but a ratio no real chunk has: refused as well.
-    let (end, largest) = scan(claiming(100 << 20, "zstd", &zstd_start));
+    let (end, largest) = scan(claiming(20 << 20, "zstd", &zstd_start));
     let ScanEnd::Truncated { reason, .. } = end else { panic!("not refused: {end:?}") };
     assert!(reason.contains("a ratio over the 1024"), "{reason}");
     assert!(largest < 1 << 20, "the reader allocated {largest} bytes at once");
 
-    // An lz4 chunk whose data holds less than it claims: the output grows
-    // with the data, not with the claim.
+    // An lz4 chunk whose data holds less than it claims is refused, and the
+    // reader reserved no more than the claim the ratio allows.
     let (end, largest) = scan(claiming(60 << 10, "lz4", &[0x04, 0x22, 0x4d, 0x18, 0x64, 0x40, 0xa7, 0, 0, 0, 0]));
     assert!(matches!(end, ScanEnd::Truncated { .. }), "{end:?}");
     assert!(largest < 1 << 20, "the reader allocated {largest} bytes at once");

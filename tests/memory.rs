@@ -1,7 +1,8 @@
 //! Peak memory of commands given hostile input: option values that ask for
-//! huge buffers, and a small file whose chunks claim a gigabyte each. One
-//! test in its own binary, so the children's peak (getrusage of the waited-
-//! for children) is theirs alone. The promise: under 300 MB each.
+//! huge buffers, and a small file whose chunks claim a gigabyte each. The
+//! tests have a binary of their own, so the children's peak (getrusage of
+//! the waited-for children) is theirs alone. The promise: under 300 MB each, also for
+//! an honest log whose one chunk is as large as the reader accepts.
 
 // Tests and benchmarks fail by panicking, and a test reads as one story.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::too_many_lines, clippy::needless_range_loop)]
@@ -12,7 +13,7 @@ mod common;
 
 use std::io::Write as _;
 
-use common::{in_dir, mcap_record as put, mcap_string as string, path_str, run, stderr, tmp};
+use common::{in_dir, mcap_record as put, mcap_string as string, mi20, path_str, run, stderr, stdout, tmp};
 
 /// The largest resident set of any child waited for so far, in MB.
 fn children_peak_mb() -> f64 {
@@ -96,4 +97,62 @@ fn hostile_options_and_zip_bombs_stay_under_300_mb() {
     let peak = children_peak_mb();
     println!("the children's peak resident set: {peak:.0} MB");
     assert!(peak < 300.0, "children peaked at {peak:.0} MB");
+}
+
+/// An honest log of one chunk just under the reader's cap (the demo's
+/// messages played again until 31 MiB, written by the official Python MCAP
+/// writer with a large chunk size): every reading command reads it whole,
+/// and each stays under the promise.
+#[test]
+fn an_honest_chunk_at_the_cap_costs_every_reading_command_under_300_mb() {
+    let dir = tmp();
+    let log = in_dir(&dir, "big-chunk.mcap");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
+    let o = std::process::Command::new(&python)
+        .arg(root.join("tests/python/big_chunk.py"))
+        .arg(root.join("logs/demo-seed7.mcap"))
+        .arg(&log)
+        .args(["31", "31"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let written: u64 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap();
+    let bytes = std::fs::read(&log).unwrap();
+    let biggest = common::mcap_records(&bytes)
+        .into_iter()
+        .filter(|&(_, opcode, _)| opcode == 0x06)
+        .map(|(at, _, _)| u64::from_le_bytes(bytes[at + 9 + 16..at + 9 + 24].try_into().unwrap()))
+        .max()
+        .unwrap();
+    println!("one chunk of {biggest} bytes uncompressed ({} MiB), {written} messages", biggest >> 20);
+    assert!(biggest > 30 << 20 && biggest <= mi20::log::MAX_CHUNK_BYTES, "{biggest}");
+    drop(bytes);
+    let info = run(&["info", path_str(&log)]);
+    assert!(info.status.success(), "{}", stderr(&info));
+    assert!(stdout(&info).contains("status:    complete"), "{}", stdout(&info));
+    assert!(stdout(&info).contains(&format!("messages:  {written}")), "{}", stdout(&info));
+    let l = path_str(&log);
+    let out = |name: &str| path_str(&in_dir(&dir, name)).to_owned();
+    let (o1, o2, o3, o4, o5, o6, o7) = (out("f.mcap"), out("c.mcap"), out("r.html"), out("v.rrd"), out("rec.mcap"), out("p.mcap"), out("e.mp4"));
+    let readers: Vec<Vec<&str>> = vec![
+        vec!["cat", l],
+        vec!["stats", l],
+        vec!["filter", l, "--exclude", "/camera/image", "-o", &o1],
+        vec!["cut", l, "--from", "1", "--to", "5", "-o", &o2],
+        vec!["report", l, "-o", &o3],
+        vec!["view", l, "--save", &o4],
+        vec!["recover", l, "-o", &o5],
+        vec!["replay", l, "--from", "strategy", "-o", &o6],
+        vec!["export", "video", l, "-o", &o7],
+        vec!["diff", l, l],
+    ];
+    for args in &readers {
+        let o = mi20().args(args).stdout(std::process::Stdio::null()).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("warning"), "{args:?} warned on an honest log: {}", stderr(&o));
+        let peak = children_peak_mb();
+        println!("{:<8} peak so far {peak:.0} MB", args[0]);
+        assert!(peak < 300.0, "{args:?}: children peaked at {peak:.0} MB");
+    }
 }

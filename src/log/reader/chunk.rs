@@ -2,9 +2,13 @@
 
 use super::*;
 
-/// Largest uncompressed chunk the reader accepts: 256 MiB, 64 times the
-/// chunks mi20 writes, and room for a chunk that holds one large image.
-pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
+/// Largest uncompressed chunk the reader accepts: 32 MiB, 8 times the
+/// chunks mi20 writes and room for a chunk that holds one large raw image
+/// (a 4K RGB frame is 25 MB). A chunk is read whole, so this bounds what a
+/// reader holds at once: with its decoded messages, an honest chunk of this
+/// size keeps every reading command under the 300 MB the README promises
+/// (`tests/memory.rs`).
+pub const MAX_CHUNK_BYTES: u64 = 32 << 20;
 
 /// Largest ratio of a chunk's uncompressed to its compressed size. Real
 /// chunks (protobuf messages, JPEG frames) compress at most tens of times;
@@ -12,12 +16,18 @@ pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
 pub const MAX_COMPRESSION_RATIO: u64 = 1024;
 
 /// Decompress a chunk and check it against its header. Every size is
-/// checked before anything is allocated, and the output grows with what the
-/// data really holds, never by what a damaged length field claims.
+/// checked before anything is allocated: the claim is bounded by
+/// [`MAX_CHUNK_BYTES`] and by [`MAX_COMPRESSION_RATIO`] times the bytes
+/// really there, and the content is decompressed straight into a buffer of
+/// the claimed size (no decoder window, no growing copies), so a chunk
+/// costs its content once.
 pub(super) fn decompress_chunk<'a>(header: &mcap::records::ChunkHeader, data: &'a [u8]) -> Result<Cow<'a, [u8]>, String> {
     let claimed = header.uncompressed_size;
     if claimed > MAX_CHUNK_BYTES {
-        return Err(format!("a chunk claims {claimed} bytes uncompressed, more than the {MAX_CHUNK_BYTES} mi20 accepts"));
+        return Err(format!(
+            "a chunk claims {claimed} bytes uncompressed, more than the {MAX_CHUNK_BYTES} mi20 accepts \
+             (write it again in smaller chunks, a chunk-size option of any MCAP writer, to read it)"
+        ));
     }
     let compressed = data.len() as u64;
     if header.compression.is_empty() && claimed != compressed {
@@ -29,27 +39,30 @@ pub(super) fn decompress_chunk<'a>(header: &mcap::records::ChunkHeader, data: &'
         ));
     }
     let size = claimed as usize;
-    // Read at most one byte more than claimed, to tell "too long" apart.
-    let inflate = |reader: &mut dyn std::io::Read, what: &str| -> Result<Vec<u8>, String> {
-        // Reserve for a chunk of the size mi20 writes at most; grow past it
-        // only as the data really holds more.
-        let mut out = Vec::with_capacity(size.min(8 << 20));
-        reader.take(claimed + 1).read_to_end(&mut out).map_err(|e| format!("a{what} chunk does not decompress: {e}"))?;
-        Ok(out)
-    };
     let content: Cow<'a, [u8]> = match header.compression.as_str() {
         "" => Cow::Borrowed(data),
         "zstd" => {
-            let mut decoder = zstd::stream::read::Decoder::with_buffer(data).map_err(|e| format!("a zstd chunk does not decompress: {e}"))?;
-            // A streaming writer's window may exceed a small chunk (8 MiB
-            // covers zstd's levels up to 19), but never needs to exceed both
-            // that and the content: a damaged frame header cannot make the
-            // decoder allocate more.
-            let window_log = ((claimed.max(1 << 10) - 1).ilog2() + 1).max(23);
-            decoder.window_log_max(window_log).map_err(|e| format!("a zstd chunk does not decompress: {e}"))?;
-            Cow::Owned(inflate(&mut decoder, " zstd")?)
+            // One pass into the claimed size: content beyond it fails as a
+            // buffer too small, which is the chunk lying about its size.
+            let mut out = Vec::with_capacity(size);
+            let mut decoder = zstd::bulk::Decompressor::new().map_err(|e| format!("a zstd chunk does not decompress: {e}"))?;
+            match decoder.decompress_to_buffer(data, &mut out) {
+                Ok(_) => Cow::Owned(out),
+                Err(e) if e.to_string().contains("too small") => {
+                    return Err(format!("a zstd chunk holds more than the {size} bytes its header says"));
+                }
+                Err(e) => return Err(format!("a zstd chunk does not decompress: {e}")),
+            }
         }
-        "lz4" => Cow::Owned(inflate(&mut lz4_flex::frame::FrameDecoder::new(data), "n lz4")?),
+        "lz4" => {
+            // Read at most one byte more than claimed, to tell "too long" apart.
+            let mut out = Vec::with_capacity(size + 1);
+            lz4_flex::frame::FrameDecoder::new(data)
+                .take(claimed + 1)
+                .read_to_end(&mut out)
+                .map_err(|e| format!("an lz4 chunk does not decompress: {e}"))?;
+            Cow::Owned(out)
+        }
         other => return Err(format!("chunk compression {other:?} is not supported (mi20 reads zstd, lz4 and none)")),
     };
     if content.len() != size {

@@ -232,6 +232,11 @@ impl<'f> Walker<'f> {
                     Ok(c) => c,
                     Err(reason) => return Ok(self.damaged(pos, Some(next), reason, Some(&header))),
                 };
+                if matches!(content, Cow::Owned(_)) {
+                    // Its records are read from the decompressed copy: the
+                    // compressed bytes are not needed again.
+                    self.release_before(next);
+                }
                 // Every record of the chunk is parsed before any is handed
                 // out, so a chunk is read whole or lost whole.
                 let mut records = Vec::new();
@@ -283,10 +288,17 @@ impl<'f> Walker<'f> {
     /// large mapped file keeps a few chunks resident, not the whole file.
     pub(super) fn release(&mut self) {
         const STEP: usize = 16 << 20;
+        if self.pos >= self.released + STEP {
+            self.release_before(self.pos);
+        }
+    }
+
+    /// Hand the pages wholly before `end` back to the kernel.
+    fn release_before(&mut self, end: usize) {
         if let Bytes::Mapped(map) = &self.bytes
-            && self.pos >= self.released + STEP
+            && end & !4095 > self.released
         {
-            let upto = self.pos & !4095;
+            let upto = end & !4095;
             // SAFETY: the map is read-only and private to this LogFile; the
             // released pages lie before the read position, and no borrow of
             // them outlives the record they belonged to (messages are decoded
