@@ -155,4 +155,26 @@ fn an_honest_chunk_at_the_cap_costs_every_reading_command_under_300_mb() {
         println!("{:<8} peak so far {peak:.0} MB", args[0]);
         assert!(peak < 300.0, "{args:?}: children peaked at {peak:.0} MB");
     }
+
+    // A chunk over the cap (a writer set to 40 MiB chunks) is refused by
+    // name, with what to do, in the same memory: not read into twice its
+    // size as before.
+    let over = in_dir(&dir, "over-cap.mcap");
+    let o = std::process::Command::new(&python)
+        .arg(root.join("tests/python/big_chunk.py"))
+        .arg(root.join("logs/demo-seed7.mcap"))
+        .arg(&over)
+        .args(["40", "40"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for args in [vec!["info", path_str(&over)], vec!["stats", path_str(&over)]] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains("over-cap.mcap") && e.contains(&format!("more than the {} mi20 accepts", mi20::log::MAX_CHUNK_BYTES)), "{e}");
+        assert!(e.contains("smaller chunks"), "{e}");
+        let peak = children_peak_mb();
+        assert!(peak < 300.0, "{args:?}: children peaked at {peak:.0} MB");
+    }
 }
