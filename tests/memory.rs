@@ -178,3 +178,18 @@ fn an_honest_chunk_at_the_cap_costs_every_reading_command_under_300_mb() {
         assert!(peak < 300.0, "{args:?}: children peaked at {peak:.0} MB");
     }
 }
+
+/// A tournament keeps no figure per match: thirty times the matches take
+/// the same memory (before, each match's figures were kept until the
+/// summary, and 10,000,000 matches passed 3 GB in seconds).
+#[test]
+fn a_tournament_s_memory_does_not_grow_with_its_matches() {
+    let play = |matches: &str| {
+        let (code, err, peak) = common::run_measured(&["tournament", "--home", "one-three-rotational", "--away", "ball-chaser", "--matches", matches, "--duration", "1"]);
+        assert_eq!(code, Some(0), "{err}");
+        println!("{matches} matches of 1 s: peak {peak:.1} MB");
+        peak
+    };
+    let (few, many) = (play("200"), play("6000"));
+    assert!(many < few + 12.0, "200 matches peaked at {few:.1} MB, 6000 at {many:.1} MB");
+}

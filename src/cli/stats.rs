@@ -284,12 +284,15 @@ pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> an
 /// `ParquetWriter` always writes the newest level; its streaming sink takes
 /// the level from the options, oldest by default.
 pub fn write_parquet_oldest(table: &mut DataFrame, path: &std::path::Path) -> anyhow::Result<()> {
+    sink_parquet_oldest(table.clone().lazy(), path)
+}
+
+/// Stream `table` into a Parquet file at `path`, as [`write_parquet_oldest`].
+pub fn sink_parquet_oldest(table: LazyFrame, path: &std::path::Path) -> anyhow::Result<()> {
     // The sink writes where it is told: the caller's partial file.
     let target = SinkTarget::Path(PlRefPath::from(path.to_str().ok_or_else(|| anyhow::anyhow!("{}: not a UTF-8 path", path.display()))?));
     let options = ParquetWriteOptions { compat_level: Some(CompatLevel::oldest()), ..ParquetWriteOptions::default() };
     table
-        .clone()
-        .lazy()
         .sink(SinkDestination::File { target }, FileWriteFormat::Parquet(std::sync::Arc::new(options)), UnifiedSinkArgs::default())?
         .collect()
         .map_err(|e| anyhow::anyhow!("{}: cannot write Parquet: {e}", path.display()))?;

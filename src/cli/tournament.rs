@@ -15,7 +15,7 @@ use crate::log::LoggedMsg;
 use crate::pipeline::{registry, SimMatch};
 use crate::runtime::VecSink;
 use crate::stats::shards::{self, MatchRow, Shard};
-use crate::stats::tournament::{summarise, verdict, Estimate, Tournament};
+use crate::stats::tournament::{summarise, verdict, Estimate, Tournament, TournamentTally};
 use polars::prelude::{ParquetReader, SerReader};
 use crate::stats::{MatchStats, MatchTally};
 
@@ -100,8 +100,10 @@ pub fn play(home: &StrategySource, away: &StrategySource, seed: u64, duration_s:
 }
 
 
-/// The most matches one tournament (or one shard) plays: their figures are
-/// kept until the summary, about 2 KB a match.
+/// The most matches one tournament (or one shard) plays. Memory does not
+/// grow with the count (the matches are summarised as they are played);
+/// this bounds the time one machine is asked for, and a bigger study is
+/// sharded across machines.
 pub const MAX_MATCHES: u64 = 100_000;
 
 pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
@@ -131,8 +133,8 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
     let here = args.matches / shard.count.max(1) + 1;
     if here > MAX_MATCHES {
         anyhow::bail!(
-            "--matches {} leaves about {here} matches to this process, and one plays at most {MAX_MATCHES} (each match's figures are kept \
-             for the intervals); shard the study with --shard K/N",
+            "--matches {} leaves about {here} matches to this process, and one plays at most {MAX_MATCHES}; shard a study this big across \
+             machines with --shard K/N (or --shard-from-env)",
             args.matches
         );
     }
@@ -152,36 +154,92 @@ pub fn run(args: TournamentArgs) -> anyhow::Result<ExitCode> {
         }
         None => None,
     };
-    let seeds = shard.seeds(args.first_seed, args.matches);
-    let progress = progress_bar(seeds.len() as u64);
-    let results = crate::stats::files::in_parallel(&seeds, args.jobs, |&seed| {
-        let played = play(&home, &away, seed, args.duration, world.as_ref()).with_context(|| format!("seed {seed}"));
-        if let Some(bar) = &progress {
-            bar.inc(1);
+    let played = shard.share_of(args.matches);
+    let progress = progress_bar(played);
+    let mut tally = TournamentTally::default();
+    let mut parts = match &export { Some(path) => Some(Parts::new(path)?), None => None };
+    // Matches are played a batch at a time and summarised in seed order as
+    // each batch ends, so memory does not grow with the count and the
+    // figures do not depend on which job finished first.
+    let mut seeds = shard.seeds(args.first_seed, args.matches);
+    loop {
+        let batch: Vec<u64> = seeds.by_ref().take(BATCH).collect();
+        if batch.is_empty() {
+            break;
         }
-        played
-    });
+        let results = crate::stats::files::in_parallel(&batch, args.jobs, |&seed| {
+            let played = play(&home, &away, seed, args.duration, world.as_ref()).with_context(|| format!("seed {seed}"));
+            if let Some(bar) = &progress {
+                bar.inc(1);
+            }
+            played
+        });
+        let stats = results.into_iter().collect::<anyhow::Result<Vec<MatchStats>>>()?;
+        stats.iter().for_each(|s| tally.push(s));
+        if let Some(parts) = &mut parts {
+            let rows: Vec<MatchRow> =
+                batch.iter().zip(stats).map(|(&seed, stats)| MatchRow { seed, home: home_name.clone(), away: away_name.clone(), stats }).collect();
+            parts.write(&rows)?;
+        }
+    }
     if let Some(bar) = progress {
         bar.finish_and_clear();
     }
-    let stats = results.into_iter().collect::<anyhow::Result<Vec<MatchStats>>>()?;
-    if let Some(path) = &export {
-        let rows: Vec<MatchRow> =
-            seeds.iter().zip(&stats).map(|(&seed, s)| MatchRow { seed, home: home_name.clone(), away: away_name.clone(), stats: s.clone() }).collect();
-        let mut frame = shards::to_frame(&rows)?;
-        super::output::write_file(path, &[], args.force, |partial| super::stats::write_parquet_oldest(&mut frame, partial))?;
-        eprintln!("exported {} matches to {}", rows.len(), path.display());
+    if let (Some(path), Some(parts)) = (&export, parts) {
+        parts.finish(path, args.force)?;
+        eprintln!("exported {played} matches to {}", path.display());
     }
-    if seeds.len() < 2 {
+    if played < 2 {
         // One shard's share of a small tournament: its rows are the result.
-        eprintln!("shard {}/{} played {} match(es); merge the shards with --merge for the summary", shard.index, shard.count, seeds.len());
+        eprintln!("shard {}/{} played {played} match(es); merge the shards with --merge for the summary", shard.index, shard.count);
         return Ok(ExitCode::SUCCESS);
     }
     let mut range = format!("{}..{}", args.first_seed, args.first_seed + args.matches - 1);
     if shard != Shard::WHOLE {
         range += &format!(" (shard {} of {}: every {}th)", shard.index, shard.count, shard.count);
     }
-    report(&summarise(&home_name, &away_name, &stats), &range, args.json)
+    report(&tally.finish(&home_name, &away_name), &range, args.json)
+}
+
+/// Matches played between two updates of the summary: their figures are
+/// all a tournament keeps, whatever its length.
+const BATCH: usize = 256;
+
+/// The exported rows, a batch to a Parquet file in a folder beside the
+/// table, joined into the table by polars' streaming engine at the end: a
+/// tournament's export does not hold its rows either.
+struct Parts {
+    dir: PathBuf,
+    files: Vec<PathBuf>,
+}
+
+impl Parts {
+    fn new(table: &std::path::Path) -> anyhow::Result<Parts> {
+        let name = table.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let dir = table.with_file_name(format!(".{name}.parts"));
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir).with_context(|| format!("{}: cannot clear an earlier run's parts", dir.display()))?;
+        }
+        std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+        Ok(Parts { dir, files: Vec::new() })
+    }
+
+    fn write(&mut self, rows: &[MatchRow]) -> anyhow::Result<()> {
+        let path = self.dir.join(format!("part-{:06}.parquet", self.files.len()));
+        let mut frame = shards::to_frame(rows)?;
+        super::stats::write_parquet_oldest(&mut frame, &path)?;
+        self.files.push(path);
+        Ok(())
+    }
+
+    fn finish(self, table: &std::path::Path, force: ForceArg) -> anyhow::Result<()> {
+        let files: Vec<_> = self.files.iter().map(|p| polars::prelude::PlRefPath::from(p.to_string_lossy().as_ref())).collect();
+        let joined = polars::prelude::LazyFrame::scan_parquet_files(files.into(), polars::prelude::ScanArgsParquet::default())
+            .with_context(|| format!("{}: cannot read the parts back", self.dir.display()))?;
+        super::output::write_file(table, &[], force, |partial| super::stats::sink_parquet_oldest(joined, partial))?;
+        std::fs::remove_dir_all(&self.dir).with_context(|| format!("{}: cannot remove", self.dir.display()))?;
+        Ok(())
+    }
 }
 
 /// Matches played so far, on standard error when it is a terminal (a

@@ -55,8 +55,14 @@ impl Shard {
     }
 
     /// The seeds of this shard among `matches` matches from `first_seed`.
-    pub fn seeds(&self, first_seed: u64, matches: u64) -> Vec<u64> {
-        (0..matches).filter(|i| i % self.count == self.index).map(|i| first_seed + i).collect()
+    pub fn seeds(&self, first_seed: u64, matches: u64) -> impl Iterator<Item = u64> {
+        let (index, count) = (self.index, self.count.max(1));
+        (index..matches).step_by(count as usize).map(move |i| first_seed + i)
+    }
+
+    /// How many of `matches` matches this shard plays.
+    pub fn share_of(&self, matches: u64) -> u64 {
+        matches.saturating_sub(self.index).div_ceil(self.count.max(1))
     }
 }
 
@@ -212,7 +218,11 @@ mod tests {
 
     #[test]
     fn shards_split_the_seeds_and_come_from_the_schedulers_environment() {
-        assert_eq!(Shard::parse("1/4").expect("shard").seeds(10, 10), vec![11, 15, 19]);
+        let shard = Shard::parse("1/4").expect("shard");
+        assert_eq!(shard.seeds(10, 10).collect::<Vec<_>>(), vec![11, 15, 19]);
+        assert_eq!(shard.share_of(10), 3);
+        assert_eq!(Shard::parse("3/4").expect("shard").share_of(3), 0);
+        assert_eq!(Shard::WHOLE.share_of(7), 7);
         assert!(Shard::parse("4/4").is_err_and(|e| e.contains("0 to 3")));
         assert!(Shard::parse("x").is_err());
         let env = |pairs: &'static [(&'static str, &'static str)]| move |k: &str| pairs.iter().find(|(n, _)| *n == k).map(|(_, v)| (*v).to_owned());

@@ -32,35 +32,81 @@ pub fn t975(df: usize) -> f64 {
     }
 }
 
+/// A mean and variance kept as values arrive (Welford's update), so a
+/// tournament of any length is summarised in constant memory. Values pushed
+/// in the same order give the same bits.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Running {
+    n: usize,
+    mean: f64,
+    /// The sum of squared deviations from the mean.
+    m2: f64,
+}
+
+impl Running {
+    pub fn push(&mut self, x: f64) {
+        self.n += 1;
+        let delta = x - self.mean;
+        self.mean += delta / self.n as f64;
+        self.m2 += delta * (x - self.mean);
+    }
+
+    pub fn of(xs: &[f64]) -> Running {
+        let mut r = Running::default();
+        xs.iter().for_each(|&x| r.push(x));
+        r
+    }
+
+    /// Mean and 95 % interval of the values so far.
+    pub fn estimate(&self) -> Estimate {
+        let (n, mean) = (self.n, self.mean);
+        if n < 2 {
+            return Estimate { mean, low: f64::NEG_INFINITY, high: f64::INFINITY, n };
+        }
+        let var = self.m2 / (n - 1) as f64;
+        let half = t975(n - 1) * (var / n as f64).sqrt();
+        Estimate { mean, low: mean - half, high: mean + half, n }
+    }
+
+    /// As [`Running::estimate`], for a measure that cannot leave `[lo, hi]`
+    /// (a count is never below 0, a share never above 1): the t interval is
+    /// clamped to those bounds, and with fewer than two values it is the
+    /// bounds themselves.
+    pub fn estimate_in(&self, lo: f64, hi: f64) -> Estimate {
+        let e = self.estimate();
+        Estimate { low: e.low.max(lo), high: e.high.min(hi), ..e }
+    }
+
+    /// A count or a rate: never below 0.
+    fn counted(&self) -> Estimate {
+        self.estimate_in(0.0, f64::INFINITY)
+    }
+
+    /// A share of the match: between 0 and 1.
+    fn share(&self) -> Estimate {
+        self.estimate_in(0.0, 1.0)
+    }
+}
+
 /// Mean and 95 % interval of `xs`.
 pub fn estimate(xs: &[f64]) -> Estimate {
-    let n = xs.len();
-    let mean = xs.iter().sum::<f64>() / n.max(1) as f64;
-    if n < 2 {
-        return Estimate { mean, low: f64::NEG_INFINITY, high: f64::INFINITY, n };
-    }
-    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-    let half = t975(n - 1) * (var / n as f64).sqrt();
-    Estimate { mean, low: mean - half, high: mean + half, n }
+    Running::of(xs).estimate()
 }
 
 /// Mean and 95 % interval of `xs`, a measure that cannot leave `[lo, hi]`
-/// (a count is never below 0, a share never above 1): the t interval is
-/// clamped to those bounds, and with fewer than two values it is the
-/// bounds themselves.
+/// (see [`Running::estimate_in`]).
 pub fn estimate_in(xs: &[f64], lo: f64, hi: f64) -> Estimate {
-    let e = estimate(xs);
-    Estimate { low: e.low.max(lo), high: e.high.min(hi), ..e }
+    Running::of(xs).estimate_in(lo, hi)
 }
 
-/// A count or a rate: never below 0.
+#[cfg(test)]
 fn counted(xs: &[f64]) -> Estimate {
-    estimate_in(xs, 0.0, f64::INFINITY)
+    Running::of(xs).counted()
 }
 
-/// A share of the match: between 0 and 1.
+#[cfg(test)]
 fn share(xs: &[f64]) -> Estimate {
-    estimate_in(xs, 0.0, 1.0)
+    Running::of(xs).share()
 }
 
 impl Estimate {
@@ -123,26 +169,71 @@ pub struct Tournament {
     pub thesis_difference: ThesisDifferences,
 }
 
-fn side(strategy: &str, stats: &[MatchStats], us: &str, them: &str, stuck: bool) -> Side {
-    let gf: Vec<f64> = stats.iter().map(|s| figure(s, us, |t| f64::from(t.goals))).collect();
-    let ga: Vec<f64> = stats.iter().map(|s| figure(s, them, |t| f64::from(t.goals))).collect();
-    Side {
-        strategy: strategy.to_owned(),
-        wins: gf.iter().zip(&ga).filter(|(f, a)| f > a).count(),
-        draws: gf.iter().zip(&ga).filter(|(f, a)| f == a).count(),
-        losses: gf.iter().zip(&ga).filter(|(f, a)| f < a).count(),
-        goals_for: counted(&gf),
-        goals_against: counted(&ga),
-        own_goals: counted(&stats.iter().map(|s| figure(s, us, |t| f64::from(t.own_goals))).collect::<Vec<_>>()),
-        shots_per_second: counted(&stats.iter().map(|s| figure(s, us, |t| t.shots_per_second)).collect::<Vec<_>>()),
-        possession: share(&stats.iter().map(|s| figure(s, us, |t| t.possession)).collect::<Vec<_>>()),
-        stuck_per_minute: stuck.then(|| counted(&stats.iter().map(|s| s.stuck_events.per_minute).collect::<Vec<_>>())),
-        shot_attempts_per_second: counted(&of(stats, us, |m| m.shot_attempts_per_second)),
-        recovery_after_failed_shot_s: counted(&stats.iter().filter_map(|s| recovery_s(s, us)).collect::<Vec<_>>()),
-        penalty_area_three_or_more_share: share(&of(stats, us, |m| m.penalty_area_three_or_more_share)),
-        penalty_area_two_share: share(&of(stats, us, |m| m.penalty_area_two_share)),
-        long_dribbles_conceded: counted(&of(stats, us, |m| f64::from(m.long_dribbles_conceded))),
-        long_dribbles_conceded_ending_in_shot: counted(&of(stats, us, |m| f64::from(m.long_dribbles_conceded_ending_in_shot))),
+/// One side's figures as matches arrive.
+#[derive(Clone, Debug, Default)]
+struct SideTally {
+    goals_for: Running,
+    goals_against: Running,
+    own_goals: Running,
+    wins: usize,
+    draws: usize,
+    losses: usize,
+    shots_per_second: Running,
+    possession: Running,
+    stuck_per_minute: Running,
+    shot_attempts_per_second: Running,
+    recovery_after_failed_shot_s: Running,
+    penalty_area_three_or_more_share: Running,
+    penalty_area_two_share: Running,
+    long_dribbles_conceded: Running,
+    long_dribbles_conceded_ending_in_shot: Running,
+}
+
+impl SideTally {
+    fn push(&mut self, s: &MatchStats, us: &str, them: &str) {
+        let (gf, ga) = (figure(s, us, |t| f64::from(t.goals)), figure(s, them, |t| f64::from(t.goals)));
+        self.goals_for.push(gf);
+        self.goals_against.push(ga);
+        match gf.total_cmp(&ga) {
+            std::cmp::Ordering::Greater => self.wins += 1,
+            std::cmp::Ordering::Equal => self.draws += 1,
+            std::cmp::Ordering::Less => self.losses += 1,
+        }
+        self.own_goals.push(figure(s, us, |t| f64::from(t.own_goals)));
+        self.shots_per_second.push(figure(s, us, |t| t.shots_per_second));
+        self.possession.push(figure(s, us, |t| t.possession));
+        self.stuck_per_minute.push(s.stuck_events.per_minute);
+        let thesis = |measure: fn(&ThesisMeasures) -> f64| figure(s, us, |t| measure(&t.thesis));
+        self.shot_attempts_per_second.push(thesis(|m| m.shot_attempts_per_second));
+        if let Some(r) = recovery_s(s, us) {
+            self.recovery_after_failed_shot_s.push(r);
+        }
+        self.penalty_area_three_or_more_share.push(thesis(|m| m.penalty_area_three_or_more_share));
+        self.penalty_area_two_share.push(thesis(|m| m.penalty_area_two_share));
+        self.long_dribbles_conceded.push(thesis(|m| f64::from(m.long_dribbles_conceded)));
+        self.long_dribbles_conceded_ending_in_shot.push(thesis(|m| f64::from(m.long_dribbles_conceded_ending_in_shot)));
+    }
+
+    /// `stuck`: only our (home) pipeline's motion stage reports stuck events.
+    fn finish(&self, strategy: &str, stuck: bool) -> Side {
+        Side {
+            strategy: strategy.to_owned(),
+            goals_for: self.goals_for.counted(),
+            goals_against: self.goals_against.counted(),
+            own_goals: self.own_goals.counted(),
+            wins: self.wins,
+            draws: self.draws,
+            losses: self.losses,
+            shots_per_second: self.shots_per_second.counted(),
+            possession: self.possession.share(),
+            stuck_per_minute: stuck.then(|| self.stuck_per_minute.counted()),
+            shot_attempts_per_second: self.shot_attempts_per_second.counted(),
+            recovery_after_failed_shot_s: self.recovery_after_failed_shot_s.counted(),
+            penalty_area_three_or_more_share: self.penalty_area_three_or_more_share.share(),
+            penalty_area_two_share: self.penalty_area_two_share.share(),
+            long_dribbles_conceded: self.long_dribbles_conceded.counted(),
+            long_dribbles_conceded_ending_in_shot: self.long_dribbles_conceded_ending_in_shot.counted(),
+        }
     }
 }
 
@@ -152,44 +243,70 @@ fn figure(s: &MatchStats, team: &str, get: impl Fn(&TeamStats) -> f64) -> f64 {
     s.teams.get(team).map_or(0.0, get)
 }
 
-/// One Table 14 measure of `team`, match by match.
-fn of(stats: &[MatchStats], team: &str, measure: impl Fn(&ThesisMeasures) -> f64) -> Vec<f64> {
-    stats.iter().map(|s| figure(s, team, |t| measure(&t.thesis))).collect()
-}
-
 /// `team`'s recovery time after failed shots in one match, where it has one.
 fn recovery_s(s: &MatchStats, team: &str) -> Option<f64> {
     s.teams.get(team).and_then(|t| t.thesis.recovery_after_failed_shot_s)
 }
 
-fn thesis_difference(stats: &[MatchStats]) -> ThesisDifferences {
-    let diff = |measure: &dyn Fn(&ThesisMeasures) -> f64| {
-        estimate(&of(stats, "home", measure).iter().zip(of(stats, "away", measure)).map(|(h, a)| h - a).collect::<Vec<_>>())
-    };
-    ThesisDifferences {
-        shot_attempts_per_second: diff(&|m| m.shot_attempts_per_second),
-        recovery_after_failed_shot_s: estimate(&stats.iter().filter_map(|s| Some(recovery_s(s, "home")? - recovery_s(s, "away")?)).collect::<Vec<_>>()),
-        penalty_area_three_or_more_share: diff(&|m| m.penalty_area_three_or_more_share),
-        penalty_area_two_share: diff(&|m| m.penalty_area_two_share),
-        long_dribbles_conceded_ending_in_shot: diff(&|m| f64::from(m.long_dribbles_conceded_ending_in_shot)),
+/// A tournament's figures as its matches arrive: what it keeps does not
+/// grow with the number of matches. Matches pushed in the same order (seed
+/// order, as `tournament` and `--merge` push them) give the same bits.
+#[derive(Clone, Debug, Default)]
+pub struct TournamentTally {
+    matches: usize,
+    duration_s: f64,
+    home: SideTally,
+    away: SideTally,
+    goal_difference: Running,
+    shots_per_second_difference: Running,
+    thesis_difference: [Running; 5],
+}
+
+impl TournamentTally {
+    pub fn push(&mut self, s: &MatchStats) {
+        self.matches += 1;
+        self.duration_s += s.duration_s;
+        self.home.push(s, "home", "away");
+        self.away.push(s, "away", "home");
+        let diff = |get: &dyn Fn(&TeamStats) -> f64| figure(s, "home", get) - figure(s, "away", get);
+        self.goal_difference.push(diff(&|t| f64::from(t.goals)));
+        self.shots_per_second_difference.push(diff(&|t| t.shots_per_second));
+        let d = &mut self.thesis_difference;
+        d[0].push(diff(&|t| t.thesis.shot_attempts_per_second));
+        if let (Some(h), Some(a)) = (recovery_s(s, "home"), recovery_s(s, "away")) {
+            d[1].push(h - a);
+        }
+        d[2].push(diff(&|t| t.thesis.penalty_area_three_or_more_share));
+        d[3].push(diff(&|t| t.thesis.penalty_area_two_share));
+        d[4].push(diff(&|t| f64::from(t.thesis.long_dribbles_conceded_ending_in_shot)));
+    }
+
+    /// The summary of the matches of `home` against `away` pushed so far.
+    pub fn finish(&self, home: &str, away: &str) -> Tournament {
+        let d = &self.thesis_difference;
+        Tournament {
+            matches: self.matches,
+            duration_s: self.duration_s / self.matches.max(1) as f64,
+            home: self.home.finish(home, true),
+            away: self.away.finish(away, false),
+            goal_difference: self.goal_difference.estimate(),
+            shots_per_second_difference: self.shots_per_second_difference.estimate(),
+            thesis_difference: ThesisDifferences {
+                shot_attempts_per_second: d[0].estimate(),
+                recovery_after_failed_shot_s: d[1].estimate(),
+                penalty_area_three_or_more_share: d[2].estimate(),
+                penalty_area_two_share: d[3].estimate(),
+                long_dribbles_conceded_ending_in_shot: d[4].estimate(),
+            },
+        }
     }
 }
 
 /// Summarise matches of `home` against `away`.
 pub fn summarise(home: &str, away: &str, stats: &[MatchStats]) -> Tournament {
-    Tournament {
-        matches: stats.len(),
-        duration_s: stats.iter().map(|s| s.duration_s).sum::<f64>() / stats.len().max(1) as f64,
-        home: side(home, stats, "home", "away", true),
-        away: side(away, stats, "away", "home", false),
-        goal_difference: estimate(
-            &stats.iter().map(|s| figure(s, "home", |t| f64::from(t.goals)) - figure(s, "away", |t| f64::from(t.goals))).collect::<Vec<_>>(),
-        ),
-        shots_per_second_difference: estimate(
-            &stats.iter().map(|s| figure(s, "home", |t| t.shots_per_second) - figure(s, "away", |t| t.shots_per_second)).collect::<Vec<_>>(),
-        ),
-        thesis_difference: thesis_difference(stats),
-    }
+    let mut tally = TournamentTally::default();
+    stats.iter().for_each(|s| tally.push(s));
+    tally.finish(home, away)
 }
 
 /// A verdict in words, with its interval: which side is ahead on `what`,
@@ -221,6 +338,18 @@ mod tests {
         assert_eq!(estimate(&[2.0]).n, 1);
         assert!(estimate(&[2.0]).high.is_infinite());
         assert!((t975(1000) - 1.96).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_running_interval_is_the_two_pass_one() {
+        let xs: Vec<f64> = (0..1000).map(|i| ((i * 7919) % 113) as f64 * 0.37 + 1e6).collect();
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (xs.len() - 1) as f64;
+        let e = estimate(&xs);
+        assert!((e.mean - mean).abs() < 1e-6, "{e:?} {mean}");
+        let half = t975(999) * (var / 1000.0).sqrt();
+        assert!(((e.high - e.mean) - half).abs() < 1e-9 * half.max(1.0), "{e:?} {half}");
+        assert_eq!(e.n, 1000);
     }
 
     #[test]

@@ -242,3 +242,29 @@ pub fn load_vision(path: &std::path::Path) -> mi20::vision::calibration::VisionC
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     mi20::vision::calibration::VisionCalibration::parse(&path.display().to_string(), &text).unwrap()
 }
+
+/// Run mi20 with `args` to the end and give its exit code, its standard
+/// error and its own peak resident set in MB (wait4's, the child's alone).
+pub fn run_measured(args: &[&str]) -> (Option<i32>, String, f64) {
+    let err = tempfile::tempfile().expect("temp file");
+    let child = mi20()
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(err.try_clone().expect("temp file"))
+        .spawn()
+        .expect("mi20 starts");
+    let pid = child.id() as libc::pid_t;
+    let mut status = 0;
+    // SAFETY: rusage is plain data that wait4 fills in; the child is ours
+    // and waited for here only (std's handle is dropped without a wait).
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let waited = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    assert_eq!(waited, pid, "wait4: {}", std::io::Error::last_os_error());
+    drop(child);
+    let code = libc::WIFEXITED(status).then(|| libc::WEXITSTATUS(status));
+    let mut text = String::new();
+    let mut err = err;
+    std::io::Seek::rewind(&mut err).expect("rewind");
+    std::io::Read::read_to_string(&mut err, &mut text).ok();
+    (code, text, usage.ru_maxrss as f64 / 1024.0)
+}
