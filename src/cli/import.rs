@@ -43,6 +43,8 @@ pub struct ImportVideoArgs {
     #[arg(short, long)]
     pub output: PathBuf,
     #[command(flatten)]
+    pub disk: DiskArgs,
+    #[command(flatten)]
     pub force: ForceArg,
 }
 
@@ -77,11 +79,18 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
         .with("match_start_from", start_from.clone());
     let source = std::path::Path::new(&args.source);
     let inputs: Vec<&std::path::Path> = [source].into_iter().chain(args.calibration.as_deref()).collect();
+    let mut disk = super::output::DiskGuard::new(&args.output, args.disk)?;
     let out = super::output::Output::create(&args.output, &inputs, args.force)?;
     let mut writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
+    disk.watch(out.partial());
     let mut frames = 0u64;
     let mut size = None;
+    let mut disk_low = None;
     while args.max_frames.is_none_or(|m| frames < m) {
+        disk_low = disk.check(frames * period_ns);
+        if disk_low.is_some() {
+            break;
+        }
         let Some(image) = camera.read()? else { break };
         let (w, h) = (image.cols() as u32, image.rows() as u32);
         if let Some((w0, h0)) = size.filter(|&s| s != (w, h)) {
@@ -106,5 +115,9 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
     say!("imported {frames} frames ({w}x{h}) at {fps:.2} fps from {}", args.source);
     say!("started {} (from {start_from})", crate::log::time::utc_string(start_ns));
     say!("written: {}", args.output.display());
+    if let Some(why) = disk_low {
+        eprintln!("error: stopped after {frames} frames: {why}; the log holds them and is finished and valid");
+        return Ok(ExitCode::FAILURE);
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -102,6 +102,15 @@ fn status_of(log: &LogFile, report: &ScanReport, problems: &mut Vec<String>) -> 
             "damaged".to_owned()
         }
     };
+    if let Some(why) = report.data_damage.as_ref().filter(|_| status == "complete") {
+        problems.push(format!(
+            "the data is damaged where no chunk's own CRC looks: {why}; every chunk read whole and every command reads its {} \
+             messages, but the bytes around them (a chunk's times, the message indexes) cannot be trusted; `{}` rewrites it",
+            report.messages,
+            crate::log::recover_command(log.path())
+        ));
+        return "data damaged".to_owned();
+    }
     match &report.summary_damage {
         Some(why) if status == "complete" => {
             problems.push(format!(

@@ -53,14 +53,57 @@ pub struct LiveArgs {
     pub output: Option<PathBuf>,
     #[command(flatten)]
     pub viewers: LiveViewerArgs,
+    /// Once the disk is nearly full the recording is finished and kept, and the match goes on
+    /// unrecorded: the robots are not halted for want of disk.
+    #[command(flatten)]
+    pub disk: DiskArgs,
     #[command(flatten)]
     pub force: ForceArg,
 }
 
 
 /// Writes the log and hands every radio packet to the serial link.
+/// The live log: being written, or finished early because the disk was
+/// nearly full (the match goes on, unrecorded).
+enum Recording {
+    Writing(Box<LogSink>, super::output::Output),
+    Kept { at_frame: u64, why: String, path: PathBuf },
+    /// Only while one turns into the other.
+    Moving,
+}
+
+impl Recording {
+    /// Finish the log now, at `frame`, for `why`, and keep it.
+    fn stop(&mut self, frame: u64, why: String) -> anyhow::Result<()> {
+        if !matches!(self, Recording::Writing(..)) {
+            return Ok(());
+        }
+        if let Recording::Writing(log, out) = std::mem::replace(self, Recording::Moving) {
+            let path = finish_recording(*log, out)?;
+            eprintln!("warning: {why}: the recording is finished and kept in {}; the match goes on unrecorded (Ctrl-C halts the robots)", path.display());
+            *self = Recording::Kept { at_frame: frame, why, path };
+        }
+        Ok(())
+    }
+
+    /// Finish the log if it is still being written: where it is, what it
+    /// holds in words, and why it stopped early, if it did.
+    fn finish(self) -> anyhow::Result<(PathBuf, String, Option<String>)> {
+        match self {
+            Recording::Writing(log, out) => {
+                let messages = log.writer.messages_written();
+                Ok((finish_recording(*log, out)?, format!("{messages} messages recorded"), None))
+            }
+            Recording::Kept { at_frame, why, path } => {
+                Ok((path, format!("recorded up to frame {at_frame}"), Some(format!("the recording stopped at frame {at_frame}: {why}"))))
+            }
+            Recording::Moving => anyhow::bail!("the recording was lost while it was being finished"),
+        }
+    }
+}
+
 struct LiveSink<'a> {
-    log: LogSink,
+    recording: Recording,
     link: &'a RadioLink,
     /// The clock the log times count from.
     started: std::time::Instant,
@@ -81,7 +124,10 @@ impl Sink for LiveSink<'_> {
             Msg::Velocities(_) | Msg::RadioPacket(_) => log_time_ns.max(self.started.elapsed().as_nanos() as u64),
             _ => log_time_ns,
         };
-        self.log.emit(prefix, log_time_ns, msg)
+        match &mut self.recording {
+            Recording::Writing(log, _) => log.emit(prefix, log_time_ns, msg),
+            _ => Ok(()),
+        }
     }
 }
 
@@ -123,6 +169,8 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
         super::check_range("--duration", d, 0.001, super::MAX_DURATION_S, " s")?;
     }
     super::check_range("--baud", f64::from(args.baud), super::BAUD_RANGE.0, super::BAUD_RANGE.1, "")?;
+    let output = args.output.clone().unwrap_or_else(|| PathBuf::from("logs").join(format!("live-{}.mcap", file_stamp())));
+    let mut disk = super::output::DiskGuard::new(&output, args.disk)?;
     // Both devices must be there before anything moves.
     let mut camera = Camera::open(&args.camera)?;
     let mut serial = SerialConfig::new(&args.serial);
@@ -138,7 +186,6 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     let registry = registry();
     let mut runner = Runner::new(camera_pipeline(&registry, &run)?, "");
 
-    let output = args.output.clone().unwrap_or_else(|| PathBuf::from("logs").join(format!("live-{}.mcap", file_stamp())));
     let command_line = std::env::args().collect::<Vec<_>>().join(" ");
     // Log time 0 is this instant; the file holds UTC times from it.
     #[allow(clippy::disallowed_methods)] // live: log time is the wall clock since the start
@@ -153,20 +200,18 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     for signal in super::ENDING_SIGNALS {
         signal_hook::flag::register(signal, stop.clone()).context("installing the signal handler")?;
     }
-    let inputs: Vec<&std::path::Path> = [std::path::Path::new(&args.camera), std::path::Path::new(&args.strategy)]
-        .into_iter()
-        .chain(args.calibration.as_deref())
-        .chain(args.estimator_config.as_deref())
-        .collect();
-    let out = super::output::Output::recording(&output, &inputs, args.force)?;
+    // Every file the command line names is an input (the camera's footage,
+    // the strategy, calibration and estimator files): see `output`.
+    let out = super::output::Output::recording(&output, &[], args.force)?;
     let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
+    disk.watch(out.partial());
     let mut log = LogSink::new(writer, crate::pipeline::camera_mapping(&run), run.field);
     log.attach_viewers(super::sink::Viewers {
         rerun: args.viewers.rerun,
         target: &args.viewers.rerun_target,
         id: format!("mi20-live-{}", file_stamp()),
         output: &output,
-        inputs: &inputs,
+        inputs: &[],
         force: args.force,
         run: &run,
         foxglove: args.viewers.foxglove,
@@ -176,7 +221,7 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
         eprintln!("live: camera {} -> radio {}; Ctrl-C halts the robots", args.camera, args.serial);
     }
 
-    let mut sink = LiveSink { log, link: &link, started };
+    let mut sink = LiveSink { recording: Recording::Writing(Box::new(log), out), link: &link, started };
     let mut frame = 0u64;
     let outcome: anyhow::Result<String> = loop {
         if stop.load(Ordering::Relaxed) {
@@ -204,6 +249,9 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
         if let Some(e) = link.take_error() {
             eprintln!("warning: {e}");
         }
+        if let Some(why) = disk.check(ctx.log_time_ns) {
+            sink.recording.stop(frame, why)?;
+        }
         frame += 1;
         if is_footage && let Some(wait) = (period * frame as u32).checked_sub(started.elapsed()) {
             // Footage plays at its own rate, as a camera would deliver it.
@@ -212,15 +260,16 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     };
     // Whatever happened: stop the robots, then keep what was recorded.
     let (sent, errors) = (link.stats().packets_sent.load(Ordering::Relaxed), link.stats().write_errors.load(Ordering::Relaxed));
-    let LiveSink { log, .. } = sink;
+    let LiveSink { recording, .. } = sink;
     link.shutdown();
-    let messages = log.writer.messages_written();
-    let output = finish_recording(log, out)?;
-    say!("robots halted; {frame} frames, {sent} radio packets ({errors} write errors), {messages} messages recorded to {}", output.display());
+    let (output, recorded, cut_short) = recording.finish()?;
+    say!("robots halted; {frame} frames, {sent} radio packets ({errors} write errors), {recorded} to {}", output.display());
     match outcome {
         Ok(why) => {
             say!("live ended: {why}");
-            Ok(ExitCode::SUCCESS)
+            let Some(cut_short) = cut_short else { return Ok(ExitCode::SUCCESS) };
+            eprintln!("error: {cut_short}, of {frame} frames played");
+            Ok(ExitCode::FAILURE)
         }
         Err(e) => {
             eprintln!("error: {e:#}; the robots were halted and the recording is kept in {}", output.display());

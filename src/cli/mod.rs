@@ -47,7 +47,7 @@ mod args_prelude {
     pub use clap::{Args, Subcommand};
 
     pub use super::output::ForceArg;
-    pub use super::{FieldArg, LiveViewerArgs, RerunTarget, TeamColourArg};
+    pub use super::{DiskArgs, FieldArg, LiveViewerArgs, RerunTarget, TeamColourArg};
     pub use crate::config::{EstimatorKind, MotionKind, VisionKind};
 }
 
@@ -217,6 +217,15 @@ pub struct LiveViewerArgs {
     /// messages, counted; the match never waits for it.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = foxglove::DEFAULT_ADDR, value_parser = foxglove::parse_addr)]
     pub foxglove: Option<std::net::SocketAddr>,
+}
+
+/// `--min-free-mb`: a recording stops before its disk is full.
+#[derive(Clone, Copy, Debug, Args)]
+pub struct DiskArgs {
+    /// Stop recording, and finish the log, once the disk it is written to has less than this many
+    /// MB free (checked every second of the match; 0 writes until the disk is full)
+    #[arg(long, value_name = "MB", default_value_t = output::DEFAULT_MIN_FREE_MB)]
+    pub min_free_mb: f64,
 }
 
 /// `--field`: the field to measure on, instead of the one each log states.

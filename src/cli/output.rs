@@ -210,6 +210,91 @@ impl std::io::Write for Destination {
     }
 }
 
+/// What a recording leaves free on its disk by default, MB: room for the
+/// log's summary and for the rest of the machine.
+pub const DEFAULT_MIN_FREE_MB: f64 = 100.0;
+
+/// A recording's watch over the free space of the disk it writes to: a
+/// match that would fill the disk stops in time to finish its log. The
+/// room counted is the least of what the disk says is free and what was
+/// free at the start less what the recording wrote, so another program
+/// freeing space meanwhile does not let the recording take it.
+#[derive(Debug)]
+pub struct DiskGuard {
+    dir: PathBuf,
+    min_free_bytes: u64,
+    free_at_start: u64,
+    /// The file being written, whose size counts against the room.
+    file: Option<PathBuf>,
+    next_check_ns: u64,
+}
+
+impl DiskGuard {
+    /// How often the free space is looked at, in match time.
+    const EVERY_NS: u64 = 1_000_000_000;
+
+    /// A watch over the disk that `output` goes to; refused when it already
+    /// has less free than `--min-free-mb` asks.
+    pub fn new(output: &Path, args: super::DiskArgs) -> anyhow::Result<DiskGuard> {
+        let mb = args.min_free_mb;
+        if !(mb.is_finite() && (0.0..=1e9).contains(&mb)) {
+            anyhow::bail!("--min-free-mb must be 0 to 1e9 (a petabyte), got {mb}");
+        }
+        let dir = match output.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
+            _ => PathBuf::from("."),
+        };
+        let mut guard = DiskGuard { dir, min_free_bytes: (mb * 1e6) as u64, free_at_start: u64::MAX, file: None, next_check_ns: 0 };
+        if let Some(free) = guard.disk_free_bytes() {
+            if free < guard.min_free_bytes {
+                anyhow::bail!(
+                    "{}: its disk has {:.0} MB free, under --min-free-mb {mb}: free some space, write elsewhere, or lower --min-free-mb",
+                    output.display(),
+                    free as f64 / 1e6
+                );
+            }
+            guard.free_at_start = free;
+        }
+        Ok(guard)
+    }
+
+    /// Count what `file` (the recording's partial file) holds against the room.
+    pub fn watch(&mut self, file: &Path) {
+        self.file = Some(file.to_owned());
+    }
+
+    /// The bytes free to us on the disk, where the system says.
+    fn disk_free_bytes(&self) -> Option<u64> {
+        let stat = nix::sys::statvfs::statvfs(self.dir.as_path()).ok()?;
+        Some(stat.blocks_available().saturating_mul(stat.fragment_size()))
+    }
+
+    /// The room left: see the type.
+    fn room_bytes(&self) -> u64 {
+        let written = self.file.as_ref().and_then(|f| std::fs::metadata(f).ok()).map_or(0, |m| m.len());
+        let disk = self.disk_free_bytes().unwrap_or(u64::MAX);
+        disk.min(self.free_at_start.saturating_sub(written))
+    }
+
+    /// Why the recording must stop now, at match time `log_time_ns`, if it
+    /// must: a second after the last look, there is less room than asked.
+    pub fn check(&mut self, log_time_ns: u64) -> Option<String> {
+        if self.min_free_bytes == 0 || log_time_ns < self.next_check_ns {
+            return None;
+        }
+        self.next_check_ns = log_time_ns + Self::EVERY_NS;
+        let room = self.room_bytes();
+        (room < self.min_free_bytes).then(|| {
+            format!(
+                "the disk holding {} has {:.0} MB free for the recording, under --min-free-mb {:.0}",
+                self.dir.display(),
+                room as f64 / 1e6,
+                self.min_free_bytes as f64 / 1e6
+            )
+        })
+    }
+}
+
 /// Write a whole file through an [`Output`]: `write` gets the partial path.
 pub fn write_file(path: &Path, inputs: &[&Path], force: ForceArg, write: impl FnOnce(&Path) -> anyhow::Result<()>) -> anyhow::Result<()> {
     let out = Output::create(path, inputs, force)?;

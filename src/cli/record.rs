@@ -113,6 +113,8 @@ pub struct RecordArgs {
     pub field: FieldArg,
     #[command(flatten)]
     pub viewers: LiveViewerArgs,
+    #[command(flatten)]
+    pub disk: DiskArgs,
     /// Fault injection for crash tests: kill this process with SIGKILL right
     /// after the frame at this log time (seconds) is written.
     #[arg(long, hide = true)]
@@ -147,6 +149,33 @@ fn progress_bar(frames: u64) -> Option<indicatif::ProgressBar> {
     })
 }
 
+/// `--realtime`: each frame waits for its slot on the wall clock.
+struct Pacer {
+    started: std::time::Instant,
+    period_ns: u64,
+    /// Frames that took longer than their slot.
+    late_frames: u64,
+}
+
+impl Pacer {
+    fn start(period_ns: u64) -> Pacer {
+        #[allow(clippy::disallowed_methods)] // --realtime paces against the wall clock, at the edge only
+        let started = std::time::Instant::now();
+        Pacer { started, period_ns, late_frames: 0 }
+    }
+
+    /// Wait until `frame`'s slot is over.
+    fn wait(&mut self, frame: u64) {
+        let due = std::time::Duration::from_nanos((frame + 1) * self.period_ns);
+        match due.checked_sub(self.started.elapsed()) {
+            Some(wait) => std::thread::sleep(wait),
+            // The frame took longer than its slot: a real camera would have
+            // dropped the next one.
+            None => self.late_frames += 1,
+        }
+    }
+}
+
 pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= MAX_RECORD_S) {
         anyhow::bail!("--duration must be a positive number of seconds, at most {MAX_RECORD_S} (an hour), got {}", args.duration);
@@ -167,29 +196,29 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     // then finished as usual. A second signal exits at once. Installed before
     // the file exists, so a signal sent once the file is there finds it.
     let stop = stop_on_ending_signals()?;
-    // The strategy and estimator files are the inputs an output must not be.
-    let inputs: Vec<&std::path::Path> =
-        [&args.home, &args.away].into_iter().map(std::path::Path::new).chain(args.estimator_config.as_deref()).chain(args.world_file.as_deref()).collect();
-    let out = super::output::Output::recording(&output, &inputs, args.force)?;
+    let mut disk = super::output::DiskGuard::new(&output, args.disk)?;
+    // Every file the command line names is an input (the strategy,
+    // calibration, estimator and world files): see `output`.
+    let out = super::output::Output::recording(&output, &[], args.force)?;
     let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
+    disk.watch(out.partial());
     let mut sink = LogSink::new(writer, crate::pipeline::camera_mapping(&run), run.field);
     sink.attach_viewers(super::sink::Viewers {
         rerun: args.viewers.rerun,
         target: &args.viewers.rerun_target,
         id: format!("mi20-record-seed{}-{}", args.seed, file_stamp()),
         output: &output,
-        inputs: &inputs,
+        inputs: &[],
         force: args.force,
         run: &run,
         foxglove: args.viewers.foxglove,
         command: "mi20 record",
     })?;
     let progress = progress_bar(frames);
-    #[allow(clippy::disallowed_methods)] // --realtime paces against the wall clock, at the edge only
-    let started = std::time::Instant::now();
+    let mut pacer = Pacer::start(period_ns);
     let mut interrupted = false;
+    let mut disk_low = None;
     let mut frames_run = 0;
-    let mut late_frames = 0u64;
     for frame in 0..frames {
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
@@ -198,6 +227,10 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         game.step(frame, &mut sink).with_context(|| format!("recording {} (what was recorded is in {})", output.display(), out.partial().display()))?;
         frames_run += 1;
         if sink.match_ended {
+            break;
+        }
+        disk_low = disk.check(frame * period_ns);
+        if disk_low.is_some() {
             break;
         }
         if let Some(bar) = &progress {
@@ -209,13 +242,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
             let _ = nix::sys::signal::raise(nix::sys::signal::Signal::SIGKILL);
         }
         if args.realtime {
-            let due = std::time::Duration::from_nanos((frame + 1) * period_ns);
-            match due.checked_sub(started.elapsed()) {
-                Some(wait) => std::thread::sleep(wait),
-                // The frame took longer than its slot: a real camera would
-                // have dropped the next one.
-                None => late_frames += 1,
-            }
+            pacer.wait(frame);
         }
     }
     if let Some(bar) = progress {
@@ -234,11 +261,14 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if interrupted {
         say!("interrupted after {seconds:.2} s; the log is finished and valid");
     }
+    if let Some(why) = &disk_low {
+        eprintln!("error: stopped after {seconds:.2} s of the {:.2} asked: {why}; the log is finished and valid", args.duration);
+    }
     say!("match:    {seconds:.2} s, {frames_run} frames, seed {}, vision {vision}", args.seed);
     say!("score:    home {} - {} away", score.home, score.away);
     say!("messages: {messages} on {channels} channels, and {shown} on {shown_on} display channels for Foxglove");
     if args.realtime {
-        say!("paced:    {late_frames} of {frames_run} frames finished after their {:.1} ms slot", period_ns as f64 * 1e-6);
+        say!("paced:    {} of {frames_run} frames finished after their {:.1} ms slot", pacer.late_frames, period_ns as f64 * 1e-6);
     }
     say!("written:  {}", output.display());
     if let Some(rerun) = rerun {
@@ -255,7 +285,8 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     }
     let stats = super::stats::of_file(&output)?;
     super::stats::print_one(&mut std::io::stdout(), "statistics", &stats)?;
-    Ok(ExitCode::SUCCESS)
+    // A match cut short by the disk is not the match asked for.
+    Ok(if disk_low.is_some() { ExitCode::FAILURE } else { ExitCode::SUCCESS })
 }
 
 /// The match `run` describes: a world of ours, or another simulator's

@@ -49,7 +49,10 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
         ScanEnd::Truncated { offset, .. } => !reached_the_end(*offset),
     };
     match &r.end {
-        ScanEnd::Complete if places == 0 => say!("the input was complete: nothing was lost"),
+        ScanEnd::Complete if places == 0 => match &r.damage_outside_messages {
+            None => say!("the input was complete: nothing was lost"),
+            Some(why) => say!("damaged:  outside the messages ({why}); every message was whole and is kept, under a new index and summary"),
+        },
         ScanEnd::Complete => {}
         ScanEnd::Unfinished { offset } => say!(
             "the input's writer was stopped at byte {offset}, before its summary: a record it was writing is lost; \

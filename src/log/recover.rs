@@ -39,6 +39,10 @@ pub struct RecoveryReport {
     pub lost: Vec<super::LostSpan>,
     /// The messages the input's summary promises, when it has one.
     pub promised: Option<u64>,
+    /// Damage outside the messages, where every record read whole: the
+    /// data section's CRC or the summary's did not match (see
+    /// [`super::ScanReport`]). The rewrite has both afresh.
+    pub damage_outside_messages: Option<String>,
 }
 
 impl RecoveryReport {
@@ -70,8 +74,9 @@ impl From<bool> for Take {
 fn input_status(report: &super::ScanReport) -> String {
     let lost: u64 = report.lost.iter().map(|l| l.bytes).sum();
     let damage = if report.lost.is_empty() { String::new() } else { format!("; {} damaged stretches ({lost} bytes) stepped over", report.lost.len()) };
+    let outside = report.data_damage.as_ref().or(report.summary_damage.as_ref());
     match &report.end {
-        ScanEnd::Complete if report.lost.is_empty() => "complete".to_owned(),
+        ScanEnd::Complete if report.lost.is_empty() => outside.map_or_else(|| "complete".to_owned(), |why| format!("damaged outside the messages: {why}")),
         ScanEnd::Complete => format!("damaged{damage}"),
         ScanEnd::Unfinished { offset } => format!("unfinished: its writer stopped at byte {offset} of {}{damage}", report.file_len),
         ScanEnd::Truncated { offset, reason } => format!("damaged at byte {offset} of {}: {reason}{damage}", report.file_len),
@@ -201,6 +206,7 @@ pub fn rewrite(
     };
     let bytes_lost = tail + report.lost.iter().map(|l| l.bytes).sum::<u64>();
     let promised = log.summary_message_count();
+    let damage_outside_messages = report.data_damage.clone().or_else(|| report.summary_damage.clone());
     Ok(RecoveryReport {
         input: log.path().to_owned(),
         output: output.to_owned(),
@@ -215,5 +221,6 @@ pub fn rewrite(
         end: report.end,
         lost: report.lost,
         promised,
+        damage_outside_messages,
     })
 }

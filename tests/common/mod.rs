@@ -268,3 +268,76 @@ pub fn run_measured(args: &[&str]) -> (Option<i32>, String, f64) {
     std::io::Read::read_to_string(&mut err, &mut text).ok();
     (code, text, usage.ru_maxrss as f64 / 1024.0)
 }
+
+/// A radio packet in a word, for the signal tables.
+fn kind(p: Option<&mi20::radio::packet::Packet>) -> &'static str {
+    match p {
+        Some(p) if p.halt => "HALT",
+        Some(_) => "drive",
+        None => "none",
+    }
+}
+
+/// Read from the pty until it has been silent for `ms`.
+fn drain(master: &std::os::fd::OwnedFd, deframer: &mut mi20::radio::packet::Deframer, packets: &mut Vec<mi20::radio::packet::Packet>, ms: u16) {
+    while !silent_for(master, ms) {
+        let mut buf = [0u8; 256];
+        match nix::unistd::read(master, &mut buf) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => packets.extend(deframer.push(&buf[..n])),
+        }
+    }
+}
+
+/// Every stop and every ending signal, sent to a command that drives the
+/// robots over the pty it was started on (`spawn`): Ctrl-Z (SIGTSTP),
+/// SIGTTIN, SIGTTOU and SIGSTOP, each then SIGCONT, in one process that
+/// SIGINT then ends; SIGTERM and SIGHUP each end another. Asserts that the
+/// robots are halted before every stop that can be caught and at every
+/// end, and that every resume halts first and then drives again; gives the
+/// table of the last packet before each stop or end and the first after
+/// each resume.
+pub fn signal_table(command: &str, spawn: &dyn Fn() -> (std::process::Child, nix::pty::OpenptyResult)) -> Vec<[String; 3]> {
+    use nix::sys::signal::{kill, Signal};
+    let mut rows = Vec::new();
+    for ending in [Signal::SIGINT, Signal::SIGTERM, Signal::SIGHUP] {
+        let (child, pty) = spawn();
+        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+        let mut deframer = mi20::radio::packet::Deframer::default();
+        let mut packets = Vec::new();
+        read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 5 && p.last().is_some_and(|p| !p.halt));
+        let stops: &[Signal] = if ending == Signal::SIGINT { &[Signal::SIGTSTP, Signal::SIGTTIN, Signal::SIGTTOU, Signal::SIGSTOP] } else { &[] };
+        for &stop in stops {
+            kill(pid, stop).unwrap();
+            let caught = stop != Signal::SIGSTOP;
+            if caught {
+                read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
+            }
+            assert!(wait_stopped(child.id()), "{command}: {stop:?} did not stop the process");
+            // What was on the wire at the stop; then it stays silent.
+            drain(&pty.master, &mut deframer, &mut packets, 100);
+            let last = kind(packets.last()).to_owned();
+            if caught {
+                assert_eq!(last, "HALT", "{command}: {stop:?}: drove after the halt");
+            }
+            assert!(silent_for(&pty.master, 400), "{command}: sent while stopped by {stop:?}");
+            let before = packets.len();
+            kill(pid, Signal::SIGCONT).unwrap();
+            read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() > before);
+            assert!(packets[before].halt, "{command}: after {stop:?} and SIGCONT the first packet drives");
+            // And then it drives again, on fresh commands.
+            read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| !p.halt));
+            rows.push([format!("{stop:?}, then SIGCONT"), last, "HALT".to_owned()]);
+        }
+        kill(pid, ending).unwrap();
+        let o = child.wait_with_output().unwrap();
+        drain(&pty.master, &mut deframer, &mut packets, 200);
+        assert!(o.status.success(), "{command}: {ending:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(kind(packets.last()), "HALT", "{command}: the last packet after {ending:?} drives");
+        rows.push([format!("{ending:?}"), "HALT".to_owned(), "-".to_owned()]);
+    }
+    for [signal, last, first] in &rows {
+        println!("| {command} | {signal} | {last} | {first} |");
+    }
+    rows
+}

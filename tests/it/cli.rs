@@ -1268,47 +1268,17 @@ fn a_cut_carries_the_field_drawn_once_before_its_window_to_its_start() {
 
 #[test]
 fn ctrl_z_halts_the_robots_before_the_process_stops_and_any_resume_halts_first() {
-    use nix::sys::signal::{kill, Signal};
-    let pty = nix::pty::openpty(None, None).unwrap();
-    let slave = nix::unistd::ttyname(&pty.slave).unwrap();
-    let child = crate::common::mi20()
-        .args(["radio", "--serial", slave.to_str().unwrap(), "--left", "100", "--right", "100"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
-    let mut deframer = mi20::radio::packet::Deframer::default();
-    let mut packets = Vec::new();
-    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 3);
-    assert!(packets.iter().all(|p| !p.halt));
-    for stop in [Signal::SIGTSTP, Signal::SIGTTOU, Signal::SIGSTOP] {
-        kill(pid, stop).unwrap();
-        if stop != Signal::SIGSTOP {
-            // The last packet before the stop is a halt.
-            crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
-        }
-        assert!(crate::common::wait_stopped(child.id()), "{stop:?} did not stop the process");
-        // Drain what was on the wire at the stop, then it stays silent.
-        while !crate::common::silent_for(&pty.master, 100) {
-            let mut buf = [0u8; 256];
-            if let Ok(n) = nix::unistd::read(&pty.master, &mut buf) {
-                packets.extend(deframer.push(&buf[..n]));
-            }
-        }
-        if stop != Signal::SIGSTOP {
-            assert!(packets.last().is_some_and(|p| p.halt), "{stop:?}: drove after the halt");
-        }
-        // Stopped for a while, as a person at a terminal would keep it.
-        std::thread::sleep(std::time::Duration::from_millis(600));
-        let before = packets.len();
-        kill(pid, Signal::SIGCONT).unwrap();
-        crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= before + 3);
-        let seq: Vec<(u8, bool)> = packets.iter().map(|p| (p.sequence, p.halt)).collect();
-        assert!(packets[before].halt, "after {stop:?} and SIGCONT the first packet drives: {seq:?} (resume at {before})");
-        crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| !p.halt));
-    }
-    kill(pid, Signal::SIGTERM).unwrap();
-    let o = child.wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", stderr(&o));
+    let spawn = || {
+        let pty = nix::pty::openpty(None, None).unwrap();
+        let slave = nix::unistd::ttyname(&pty.slave).unwrap();
+        let child = crate::common::mi20()
+            .args(["radio", "--serial", slave.to_str().unwrap(), "--left", "100", "--right", "100"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        (child, pty)
+    };
+    let rows = crate::common::signal_table("radio", &spawn);
+    assert_eq!(rows.len(), 7);
 }

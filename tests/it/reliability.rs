@@ -333,8 +333,10 @@ fn the_spawned_viewer_listens_on_loopback_only() {
 
 #[test]
 fn every_numeric_option_is_refused_outside_its_range_by_name() {
-    let cases: [(&[&str], &str); 12] = [
+    let cases: [(&[&str], &str); 14] = [
         (&["record", "--duration", "NaN"], "--duration"),
+        (&["record", "--min-free-mb", "NaN"], "--min-free-mb"),
+        (&["live", "--camera", "0", "--serial", "/dev/null", "--min-free-mb=-5"], "--min-free-mb"),
         (&["record", "--camera-fps", "1e9"], "--camera-fps"),
         (&["record", "--jpeg-quality", "0"], "--jpeg-quality"),
         (&["record", "--noise", "inf"], "--noise"),
@@ -541,4 +543,67 @@ fn a_chunk_length_that_claims_a_gibibyte_is_damage_not_an_unfinished_log() {
     assert!(o.status.success(), "{}", stderr(&o));
     let kept = mi20::log::LogFile::open(&in_dir(&dir, "fixed.mcap")).unwrap().read_complete(&mi20::log::Filter::default()).unwrap().len();
     assert!(kept * 10 >= 8130 * 9, "recover kept {kept} of 8130");
+}
+
+/// The free space of the disk holding `dir`, in MB.
+fn free_mb(dir: &Path) -> f64 {
+    let stat = nix::sys::statvfs::statvfs(dir).unwrap();
+    stat.blocks_available() as f64 * stat.fragment_size() as f64 / 1e6
+}
+
+#[test]
+fn a_recording_stops_before_the_disk_is_full_and_finishes_its_log() {
+    let dir = tmp();
+    // Asked to leave more than the disk has: refused before anything is written.
+    let refused = in_dir(&dir, "refused.mcap");
+    let o = run(&["record", "--duration", "1", "--min-free-mb", "1e9", "-o", path_str(&refused)]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("refused.mcap: its disk has") && stderr(&o).contains("under --min-free-mb"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "a file was written");
+
+    // The disk fills as it records: the match stops in time and the log is
+    // finished. (Other tests write and delete beside it: what the recording
+    // wrote counts against the room whatever they free, and 300 s of match
+    // with images are far more than the 30 MB allowed.)
+    let log = in_dir(&dir, "filling.mcap");
+    nix::unistd::sync();
+    let leave = format!("{:.0}", free_mb(dir.path()) - 30.0);
+    let o = run(&["record", "--duration", "300", "--min-free-mb", &leave, "-o", path_str(&log)]);
+    assert_eq!(o.status.code(), Some(1), "a match cut short by the disk is not the match asked for: {}", stderr(&o));
+    assert!(stderr(&o).contains("of the 300.00 asked: the disk holding") && stderr(&o).contains("the log is finished and valid"), "{}", stderr(&o));
+    let info = run(&["info", path_str(&log)]);
+    assert!(info.status.success() && stdout(&info).contains("status:    complete"), "{}", stdout(&info));
+    let seconds: f64 = stdout(&info).lines().find_map(|l| l.strip_prefix("duration:")).and_then(|d| d.split_whitespace().next()).unwrap().parse().unwrap();
+    assert!(seconds < 300.0, "{seconds}");
+    // It says so with the statistics it still prints.
+    assert!(stdout(&o).contains("statistics"), "{}", stdout(&o));
+}
+
+#[test]
+fn a_flip_where_no_chunk_crc_looks_is_noticed_by_the_data_section_crc() {
+    let dir = tmp();
+    let bytes = std::fs::read(demo()).unwrap();
+    let records = crate::common::mcap_records(&bytes);
+    // A message index after a chunk, and a chunk's end time: neither is
+    // under a chunk's own CRC, and no reader of messages needs them.
+    let index = records.iter().filter(|r| r.1 == 0x07).nth(3).unwrap().0;
+    let chunk = records.iter().filter(|r| r.1 == 0x06).nth(2).unwrap().0;
+    let flipped = in_dir(&dir, "flipped.mcap");
+    for at in [index + 9 + 20, chunk + 9 + 9] {
+        let mut b = bytes.clone();
+        b[at] ^= 0x10;
+        std::fs::write(&flipped, &b).unwrap();
+        let o = run(&["info", path_str(&flipped), "--json"]);
+        let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(info["status"], "data damaged", "a flip at byte {at} went unnoticed: {}", info["problems"]);
+        assert_eq!(o.status.code(), Some(1));
+        assert_eq!(info["message_count"], 8130);
+        // Every reader says so, and reads every message.
+        let o = run(&["stats", path_str(&flipped)]);
+        assert!(o.status.success() && stderr(&o).contains("the data section's CRC"), "{}", stderr(&o));
+        let o = run(&["recover", path_str(&flipped), "-o", path_str(&in_dir(&dir, "fixed.mcap")), "--force"]);
+        assert!(stdout(&o).contains("damaged:  outside the messages") && stdout(&o).contains("recovered 8130 messages"), "{}", stdout(&o));
+        let o = run(&["info", path_str(&in_dir(&dir, "fixed.mcap"))]);
+        assert!(stdout(&o).contains("status:    complete"), "{}", stdout(&o));
+    }
 }

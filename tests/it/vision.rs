@@ -470,21 +470,42 @@ fn colours_calibrated_from_samples_read_a_dim_unevenly_lit_hall() {
     assert!(found_calibrated * 100 >= total * 95, "calibrated found {found_calibrated} of {total}");
 }
 
-/// `mi20 live` on `frames` pictures of footage (cycled), its radio on a
-/// pty: the child, the pty and the log's path.
-fn live_on_footage(dir: &tempfile::TempDir, frames: usize) -> (std::process::Child, nix::pty::OpenptyResult, std::path::PathBuf) {
+/// `frames` pictures of footage (15 drawn, cycled by hard links) in
+/// `DIR/camera`.
+fn footage_pictures(dir: &tempfile::TempDir, frames: usize) {
     let pictures = dir.path().join("camera");
     std::fs::create_dir(&pictures).unwrap();
     let shots = footage(frames.min(15) as u64);
     for i in 0..frames {
         let p = pictures.join(format!("frame{i:04}.png"));
-        assert!(opencv::imgcodecs::imwrite(p.to_str().unwrap(), &shots[i % shots.len()], &opencv::core::Vector::new()).unwrap());
+        if i < shots.len() {
+            assert!(opencv::imgcodecs::imwrite(p.to_str().unwrap(), &shots[i], &opencv::core::Vector::new()).unwrap());
+        } else {
+            // The footage cycles: the same picture again, without drawing it again.
+            std::fs::hard_link(pictures.join(format!("frame{:04}.png", i % shots.len())), &p).unwrap();
+        }
+    }
+}
+
+/// `mi20 live` on `frames` pictures of footage (cycled), its radio on a
+/// pty: the child, the pty and the log's path.
+fn live_on_footage(dir: &tempfile::TempDir, frames: usize) -> (std::process::Child, nix::pty::OpenptyResult, std::path::PathBuf) {
+    live_on_footage_with(dir, frames, &[])
+}
+
+/// [`live_on_footage`] with `extra` options (its footage drawn first, if
+/// [`footage_pictures`] has not drawn it yet).
+fn live_on_footage_with(dir: &tempfile::TempDir, frames: usize, extra: &[&str]) -> (std::process::Child, nix::pty::OpenptyResult, std::path::PathBuf) {
+    let pictures = dir.path().join("camera");
+    if !pictures.exists() {
+        footage_pictures(dir, frames);
     }
     let pty = nix::pty::openpty(None, None).unwrap();
     let port = nix::unistd::ttyname(&pty.slave).unwrap();
     let log = dir.path().join("live.mcap");
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_mi20"))
         .args(["live", "--camera", pictures.to_str().unwrap(), "--serial", port.to_str().unwrap(), "-o", log.to_str().unwrap()])
+        .args(extra)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -1070,24 +1091,53 @@ fn calibrate_field_skips_pictures_it_cannot_use_and_names_them() {
 
 #[test]
 fn live_halts_the_robots_on_ctrl_z_and_first_again_on_the_resume() {
-    use nix::sys::signal::{kill, Signal};
+    // Every process gets footage of its own, long enough to outlast the stops.
+    let dirs: std::cell::RefCell<Vec<tempfile::TempDir>> = std::cell::RefCell::new(Vec::new());
+    let logs = std::cell::RefCell::new(Vec::new());
+    let spawn = || {
+        let dir = tempfile::tempdir().unwrap();
+        let (child, pty, log) = live_on_footage(&dir, 900);
+        dirs.borrow_mut().push(dir);
+        logs.borrow_mut().push(log);
+        (child, pty)
+    };
+    let rows = crate::common::signal_table("live", &spawn);
+    assert_eq!(rows.len(), 7);
+    // Every ending kept the recording whole.
+    for log in logs.borrow().iter() {
+        let info = mi20(&["info", log.to_str().unwrap(), "--json"]);
+        assert!(String::from_utf8_lossy(&info.stdout).contains("\"status\": \"complete\""), "{}", String::from_utf8_lossy(&info.stdout));
+    }
+}
+
+#[test]
+fn live_finishes_its_recording_before_the_disk_is_full_and_plays_on_unrecorded() {
     let dir = tempfile::tempdir().unwrap();
-    let (child, pty, log) = live_on_footage(&dir, 300);
-    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+    footage_pictures(&dir, 500);
+    // The pictures' blocks are taken before the free space is measured.
+    nix::unistd::sync();
+    let stat = nix::sys::statvfs::statvfs(dir.path()).unwrap();
+    let free_mb = stat.blocks_available() as f64 * stat.fragment_size() as f64 / 1e6;
+    // 15 MB are left to record in, about half of the footage's log. (Other
+    // tests write and delete beside it: what the recording wrote counts
+    // against the room whatever they free, and what they write only brings
+    // the stop sooner.)
+    let (child, pty, log) = live_on_footage_with(&dir, 500, &["--min-free-mb", &format!("{:.0}", free_mb - 15.0)]);
     let mut deframer = mi20::radio::packet::Deframer::default();
     let mut packets = Vec::new();
-    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() >= 5);
-    kill(pid, Signal::SIGTSTP).unwrap();
-    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt));
-    assert!(crate::common::wait_stopped(child.id()), "Ctrl-Z did not stop live");
-    assert!(crate::common::silent_for(&pty.master, 300), "live drove while stopped");
-    let before = packets.len();
-    kill(pid, Signal::SIGCONT).unwrap();
-    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.len() > before);
-    assert!(packets[before].halt, "the first packet after the resume drives");
-    kill(pid, Signal::SIGTERM).unwrap();
+    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt) && p.len() > 400);
     let o = child.wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let info = mi20(&["info", log.to_str().unwrap(), "--json"]);
-    assert!(String::from_utf8_lossy(&info.stdout).contains("\"status\": \"complete\""), "{}", String::from_utf8_lossy(&info.stdout));
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert_eq!(o.status.code(), Some(1), "a recording cut short is not the one asked for: {err}");
+    assert!(err.contains("under --min-free-mb") && err.contains("the match goes on unrecorded"), "{err}");
+    assert!(out.contains("footage ended after 500 frames"), "the match did not play on: {out} {err}");
+    let at: u64 = err.split("the recording stopped at frame ").nth(1).and_then(|t| t.split(':').next()).unwrap().parse().unwrap();
+    assert!(at < 470, "stopped at frame {at}");
+    // The robots were driven to the end, through frames nobody recorded.
+    assert!(packets.len() >= 490 && packets.iter().skip(at as usize + 20).any(|p| !p.halt), "{} packets", packets.len());
+    let file = mi20::log::LogFile::open(&log).unwrap();
+    let msgs = file.read_complete(&mi20::log::Filter::default()).unwrap();
+    let images = msgs.iter().filter(|m| m.channel == "/camera/image").count() as u64;
+    assert_eq!(images, at + 1, "the log holds the frames up to the stop");
+    println!("stopped at frame {at} of 500, the log {} bytes", std::fs::metadata(&log).unwrap().len());
 }

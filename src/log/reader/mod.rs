@@ -118,12 +118,23 @@ pub struct ScanReport {
     /// Why the summary after the data is damaged (its CRC does not match
     /// the footer's) although the data before it is whole.
     pub summary_damage: Option<String>,
+    /// Why the data section is damaged (its CRC does not match the one its
+    /// end record states) although every record in it read whole.
+    pub data_damage: Option<String>,
 }
 
 impl ScanReport {
     /// What to tell a person about a log whose writer was stopped before
     /// it finished (it is read all the same); `None` for any other log.
     pub fn unfinished_warning(&self, path: &Path) -> Option<String> {
+        if let Some(why) = &self.data_damage {
+            return Some(format!(
+                "{}: damaged: {why}; every chunk passed its own checks, so its {} messages are read; `{}` rewrites it",
+                path.display(),
+                self.messages,
+                recover_command(path)
+            ));
+        }
         if let Some(why) = &self.summary_damage {
             return Some(format!(
                 "{}: its summary is damaged ({why}), but its data is whole: reading the {} messages it holds; `{}` rewrites the summary",

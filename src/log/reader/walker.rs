@@ -35,6 +35,11 @@ pub(super) struct Walker<'f> {
     pub(super) unknown: Vec<(usize, u8)>,
     /// See [`ScanReport::summary_damage`].
     pub(super) summary_damage: Option<String>,
+    /// The CRC of the data section's bytes so far, for the check its end
+    /// record states; `None` once the walk has stepped over damage.
+    pub(super) data_crc: Option<crc32fast::Hasher>,
+    /// See [`ScanReport::data_damage`].
+    pub(super) data_damage: Option<String>,
 }
 
 impl<'f> Walker<'f> {
@@ -52,6 +57,12 @@ impl<'f> Walker<'f> {
             promised: None,
             unknown: Vec::new(),
             summary_damage: None,
+            data_crc: Some({
+                let mut h = crc32fast::Hasher::new();
+                h.update(mcap::MAGIC);
+                h
+            }),
+            data_damage: None,
         }
     }
 
@@ -59,6 +70,8 @@ impl<'f> Walker<'f> {
     /// records the lost stretch up to `next` (or the next whole chunk, when
     /// `next` is not known) and goes on. `header` is the lost chunk's.
     pub(super) fn damaged(&mut self, pos: usize, next: Option<usize>, reason: String, header: Option<&mcap::records::ChunkHeader>) -> bool {
+        // The damage is said; the data section's CRC can only agree with it.
+        self.data_crc = None;
         if !self.salvage {
             self.end = Some(ScanEnd::Truncated { offset: pos as u64, reason });
             return false;
@@ -130,6 +143,7 @@ impl<'f> Walker<'f> {
             file_len: self.bytes.len() as u64,
             lost: self.lost,
             summary_damage: self.summary_damage,
+            data_damage: self.data_damage,
         }
     }
 
@@ -218,7 +232,10 @@ impl<'f> Walker<'f> {
                 self.end = Some(self.end_at_footer(buf, pos, next, &footer));
                 return Ok(false);
             }
-            Record::DataEnd(_) => self.in_summary = true,
+            Record::DataEnd(end) => {
+                self.check_data_crc(end.data_section_crc);
+                self.in_summary = true;
+            }
             Record::Statistics(stats) if self.in_summary => self.promised = Some(stats.message_count),
             Record::MessageIndex(index) if !self.in_summary => {
                 // A lost chunk's indexes say what it held.
@@ -279,9 +296,27 @@ impl<'f> Walker<'f> {
             }
             _ => {}
         }
+        if let Some(crc) = &mut self.data_crc {
+            crc.update(&buf[pos..next]);
+        }
         self.pos = next;
         self.release();
         Ok(true)
+    }
+
+    /// Compare the data section's bytes read so far with the CRC its end
+    /// record states (0: none stated). A mismatch with every record read
+    /// whole is damage in what no record checks: a chunk's times, a message
+    /// index, a record kept outside the chunks.
+    fn check_data_crc(&mut self, stated: u32) {
+        let Some(crc) = self.data_crc.take() else { return };
+        let computed = crc.finalize();
+        if stated != 0 && computed != stated {
+            self.data_damage = Some(format!(
+                "the data section's CRC is {computed:08x}, its end record says {stated:08x}: bytes that no chunk's own CRC covers \
+                 (record and chunk headers, message indexes) are damaged"
+            ));
+        }
     }
 
     /// Hand the pages already read back to the kernel, so a walk over a
