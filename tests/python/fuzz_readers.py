@@ -19,8 +19,9 @@ a damaged input without a word.
 Usage: fuzz_readers.py MI20 OUT_DIR N SOURCE.mcap [SOURCE.mcap ...]
 """
 
-import json
+import concurrent.futures
 import os
+import shutil
 import random
 import statistics
 import struct
@@ -169,9 +170,27 @@ def said(name, code, out, err, baseline):
     return False
 
 
-def main(mi20, out_dir, n, sources):
+def one(mi20, out_dir, i, sources, baseline):
+    """Damaged log `i` (its damage seeded by `i` alone) into every command."""
+    rng = random.Random(2026 * 1_000_003 + i)
+    src = sources[i % len(sources)]
+    data, what = damage(open(src, "rb").read(), rng)
+    work = os.path.join(out_dir, f"w{i}")
+    os.makedirs(work, exist_ok=True)
+    log = os.path.join(work, "damaged.mcap")
+    with open(log, "wb") as f:
+        f.write(data)
+    results = []
+    for name, args in commands(log, work).items():
+        code, out, err, hung, peak = peak_of(mi20, args)
+        silent = not said(name, code, out, err, baseline[(src, name)])
+        results.append((name, code, "panicked" in err, hung, peak, silent, f"{name} on {os.path.basename(src)} #{i}: {what}"))
+    shutil.rmtree(work, ignore_errors=True)
+    return results
+
+
+def main(mi20, out_dir, n, sources, jobs=2):
     os.makedirs(out_dir, exist_ok=True)
-    rng = random.Random(2026)
     rows = {}
     examples = []
     # What each command says of the undamaged logs, to tell its usual words
@@ -185,26 +204,25 @@ def main(mi20, out_dir, n, sources):
             code, out, err, hung, peak = peak_of(mi20, args)
             assert code == 0 and not hung, f"{name} fails on the undamaged {src}: {err}"
             baseline[(src, name)] = set(err.lower().splitlines())
-    for i in range(n):
-        src = sources[i % len(sources)]
-        data, what = damage(open(src, "rb").read(), rng)
-        log = os.path.join(out_dir, "damaged.mcap")
-        with open(log, "wb") as f:
-            f.write(data)
-        for name, args in commands(log, out_dir).items():
-            code, out, err, hung, peak = peak_of(mi20, args)
-            r = rows.setdefault(name, {"runs": 0, "exit": {}, "panics": 0, "hung": 0, "peaks": [], "silent": 0})
-            r["runs"] += 1
-            r["exit"][code] = r["exit"].get(code, 0) + 1
-            r["panics"] += "panicked" in err
-            r["hung"] += hung
-            r["peaks"].append(peak)
-            if not said(name, code, out, err, baseline[(src, name)]):
-                r["silent"] += 1
-                if len(examples) < 40:
-                    examples.append(f"{name} on {os.path.basename(src)} #{i}: {what}")
-        if (i + 1) % 50 == 0:
-            print(f"{i + 1} damaged logs", file=sys.stderr, flush=True)
+    done = 0
+    with concurrent.futures.ThreadPoolExecutor(jobs) as pool:
+        for results in pool.map(lambda i: one(mi20, out_dir, i, sources, baseline), range(n)):
+            for name, code, panicked, hung, peak, silent, what in results:
+                r = rows.setdefault(name, {"runs": 0, "exit": {}, "panics": 0, "hung": 0, "peaks": [], "silent": 0})
+                r["runs"] += 1
+                r["exit"][code] = r["exit"].get(code, 0) + 1
+                r["panics"] += panicked
+                r["hung"] += hung
+                r["peaks"].append(peak)
+                if silent:
+                    r["silent"] += 1
+                    if len(examples) < 40:
+                        examples.append(what)
+            done += 1
+            if done % 50 == 0:
+                print(f"{done} damaged logs", file=sys.stderr, flush=True)
+    print(f"{n} damaged logs from {', '.join(os.path.basename(s) for s in sources)}, each into every command")
+    print()
     print("| command | runs | exit 0 / 1 / 2 | panics | time-outs | peak RSS, max | median | damaged accepted without a word |")
     print("|---|---|---|---|---|---|---|---|")
     bad = False
@@ -212,7 +230,7 @@ def main(mi20, out_dir, n, sources):
         e = r["exit"]
         others = sum(v for k, v in e.items() if k not in (0, 1, 2))
         peak = max(r["peaks"])
-        print(f"| {name} | {r['runs']} | {e.get(0, 0)} / {e.get(1, 0)} / {e.get(2, 0)}{f' (+{others} other)' if others else ''} | {r['panics']} | {r['hung']} | {peak:.0} MB | {statistics.median(r['peaks']):.0} MB | {r['silent']} |")
+        print(f"| {name} | {r['runs']} | {e.get(0, 0)} / {e.get(1, 0)} / {e.get(2, 0)}{f' (+{others} other)' if others else ''} | {r['panics']} | {r['hung']} | {peak:.0f} MB | {statistics.median(r['peaks']):.0f} MB | {r['silent']} |")
         bad |= r["panics"] > 0 or r["hung"] > 0 or peak >= PROMISE_MB or r["silent"] > 0 or others > 0
     for e in examples:
         print("silent:", e)
