@@ -144,6 +144,73 @@ fn bench(c: &mut Criterion) {
         })
     });
     group.finish();
+    h264(c);
+}
+
+/// H.264 against JPEG on the demo's 600 frames of play (#36): the size of
+/// the whole stream at mi20's default settings and of JPEG at quality 90,
+/// printed, and the cost of a frame each way.
+fn h264(c: &mut Criterion) {
+    use mi20::camera::h264::{H264Decoder, H264Encoder, H264Settings};
+    let log = mi20::log::LogFile::open(&Path::new(env!("CARGO_MANIFEST_DIR")).join("logs/demo-seed7.mcap")).expect("demo");
+    let frames: Vec<opencv::core::Mat> = log
+        .read_complete(&mi20::log::Filter::topics(&[mi20::msg::Topic::CameraImage]))
+        .expect("frames")
+        .into_iter()
+        .filter_map(|m| match m.msg {
+            Msg::CompressedImage(i) => Some(mi20::camera::image::decode_image(&i.data).expect("decode")),
+            _ => None,
+        })
+        .collect();
+    let mut encoder = H264Encoder::new(H264Settings::DEFAULT).expect("encoder");
+    let stream: Vec<Vec<u8>> = frames.iter().map(|f| encoder.encode(f).expect("encode").data).collect();
+    let h264_bytes: usize = stream.iter().map(Vec::len).sum();
+    let jpeg_bytes: usize = frames.iter().map(|f| SyntheticCamera::encode_jpeg(f, 90).expect("jpeg").len()).sum();
+    eprintln!(
+        "{} frames: H.264 at {} bit/s {} bytes, JPEG quality 90 {} bytes ({:.1}x smaller)",
+        frames.len(),
+        H264Settings::DEFAULT.bitrate_bps,
+        h264_bytes,
+        jpeg_bytes,
+        jpeg_bytes as f64 / h264_bytes as f64
+    );
+    let group_len = H264Settings::DEFAULT.keyframe_interval as usize;
+    let mut group = c.benchmark_group("one 640x480 frame of play, H.264 against JPEG");
+    let mut next = 0;
+    group.bench_function("H.264 encode, 500 kbit/s, a keyframe every 66 frames (OpenH264)", |b| {
+        b.iter(|| {
+            let f = encoder.encode(&frames[next % group_len]).expect("encode");
+            next += 1;
+            black_box(f)
+        })
+    });
+    group.bench_function("baseline: JPEG encode, quality 90, TurboJPEG", |b| {
+        b.iter(|| {
+            let f = SyntheticCamera::encode_jpeg(&frames[next % group_len], 90).expect("jpeg");
+            next += 1;
+            black_box(f)
+        })
+    });
+    let mut decoder = H264Decoder::new().expect("decoder");
+    // From the first group's keyframe on, its frames in order, then again.
+    next = 0;
+    group.bench_function("H.264 decode (OpenH264)", |b| {
+        b.iter(|| {
+            // A group's frames in order, from its keyframe.
+            let f = decoder.decode(&stream[next % group_len]).expect("decode");
+            next += 1;
+            black_box(f)
+        })
+    });
+    let jpegs: Vec<Vec<u8>> = frames.iter().take(group_len).map(|f| SyntheticCamera::encode_jpeg(f, 90).expect("jpeg")).collect();
+    group.bench_function("baseline: JPEG decode, quality 90, TurboJPEG", |b| {
+        b.iter(|| {
+            let f = mi20::camera::image::decode_image(&jpegs[next % group_len]).expect("decode");
+            next += 1;
+            black_box(f)
+        })
+    });
+    group.finish();
 }
 
 /// The binary's allocator, so the figures are the command's.

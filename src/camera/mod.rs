@@ -7,9 +7,10 @@
 //! * [`tops`]: what each team's robots look like from above, as data, and
 //!   the one rendering of a top that the synthetic camera paints and vision
 //!   matches against.
-//! * [`jpeg`], [`image`]: how frames are encoded and decoded.
+//! * [`jpeg`], [`h264`], [`image`]: how frames are encoded and decoded.
 
 pub mod geometry;
+pub mod h264;
 pub mod image;
 pub mod jpeg;
 pub mod tops;
