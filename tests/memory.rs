@@ -99,6 +99,24 @@ fn hostile_options_and_zip_bombs_stay_under_300_mb() {
     assert!(peak < 300.0, "children peaked at {peak:.0} MB");
 }
 
+/// `tests/python/big_chunk.py`: the demo's messages again and again in
+/// chunks of `mib` MiB, `mib` MiB of them, as `DIR/NAME`; with the number
+/// of messages written.
+fn big_chunk_log(dir: &tempfile::TempDir, name: &str, mib: u32) -> (std::path::PathBuf, u64) {
+    let log = in_dir(dir, name);
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
+    let o = std::process::Command::new(&python)
+        .arg(root.join("tests/python/big_chunk.py"))
+        .arg(root.join("logs/demo-seed7.mcap"))
+        .arg(&log)
+        .args([mib.to_string(), mib.to_string()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (log, String::from_utf8_lossy(&o.stdout).trim().parse().unwrap())
+}
+
 /// An honest log of one chunk just under the reader's cap (the demo's
 /// messages played again until 31 MiB, written by the official Python MCAP
 /// writer with a large chunk size): every reading command reads it whole,
@@ -106,18 +124,7 @@ fn hostile_options_and_zip_bombs_stay_under_300_mb() {
 #[test]
 fn an_honest_chunk_at_the_cap_costs_every_reading_command_under_300_mb() {
     let dir = tmp();
-    let log = in_dir(&dir, "big-chunk.mcap");
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
-    let o = std::process::Command::new(&python)
-        .arg(root.join("tests/python/big_chunk.py"))
-        .arg(root.join("logs/demo-seed7.mcap"))
-        .arg(&log)
-        .args(["31", "31"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let written: u64 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap();
+    let (log, written) = big_chunk_log(&dir, "big-chunk.mcap", 31);
     let bytes = std::fs::read(&log).unwrap();
     let biggest = common::mcap_records(&bytes)
         .into_iter()
@@ -159,15 +166,7 @@ fn an_honest_chunk_at_the_cap_costs_every_reading_command_under_300_mb() {
     // A chunk over the cap (a writer set to 40 MiB chunks) is refused by
     // name, with what to do, in the same memory: not read into twice its
     // size as before.
-    let over = in_dir(&dir, "over-cap.mcap");
-    let o = std::process::Command::new(&python)
-        .arg(root.join("tests/python/big_chunk.py"))
-        .arg(root.join("logs/demo-seed7.mcap"))
-        .arg(&over)
-        .args(["40", "40"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (over, _) = big_chunk_log(&dir, "over-cap.mcap", 40);
     for args in [vec!["info", path_str(&over)], vec!["stats", path_str(&over)]] {
         let o = run(&args);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
