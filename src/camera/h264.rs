@@ -194,3 +194,4 @@ mod tests {
         assert!(H264Decoder::new().unwrap().decode(b"\x00\x00\x00\x01garbage").map_or(true, |f| f.is_none()));
     }
 }
+

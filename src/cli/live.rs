@@ -62,7 +62,6 @@ pub struct LiveArgs {
 }
 
 
-/// Writes the log and hands every radio packet to the serial link.
 /// The live log: being written, or finished early because the disk was
 /// nearly full (the match goes on, unrecorded).
 enum Recording {
@@ -102,6 +101,7 @@ impl Recording {
     }
 }
 
+/// Writes the log and hands every radio packet to the serial link.
 struct LiveSink<'a> {
     recording: Recording,
     link: &'a RadioLink,
@@ -164,6 +164,17 @@ fn finish_recording(mut log: LogSink, out: super::output::Output) -> anyhow::Res
     Ok(output)
 }
 
+/// The live log's description: the run, the devices, and the UTC instant
+/// its log times count from (now).
+fn live_meta(run: &RunConfig, args: &LiveArgs, command_line: &str) -> crate::log::RecordingMeta {
+    let start_utc_ns = now_utc_ns();
+    crate::pipeline::recording_meta(run, command_line, "live")
+        .with("camera", args.camera.clone())
+        .with("serial", args.serial.clone())
+        .with(crate::log::MATCH_START_KEY, start_utc_ns.to_string())
+        .with("match_start_utc", crate::log::time::utc_string(start_utc_ns))
+}
+
 pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     if let Some(d) = args.duration {
         super::check_range("--duration", d, 0.001, super::MAX_DURATION_S, " s")?;
@@ -190,12 +201,7 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     // Log time 0 is this instant; the file holds UTC times from it.
     #[allow(clippy::disallowed_methods)] // live: log time is the wall clock since the start
     let started = std::time::Instant::now();
-    let start_utc_ns = now_utc_ns();
-    let meta = crate::pipeline::recording_meta(&run, &command_line, "live")
-        .with("camera", args.camera.clone())
-        .with("serial", args.serial.clone())
-        .with(crate::log::MATCH_START_KEY, start_utc_ns.to_string())
-        .with("match_start_utc", crate::log::time::utc_string(start_utc_ns));
+    let meta = live_meta(&run, &args, &command_line);
     let stop = Arc::new(AtomicBool::new(false));
     for signal in super::ENDING_SIGNALS {
         signal_hook::flag::register(signal, stop.clone()).context("installing the signal handler")?;
@@ -249,8 +255,11 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
         if let Some(e) = link.take_error() {
             eprintln!("warning: {e}");
         }
-        if let Some(why) = disk.check(ctx.log_time_ns) {
-            sink.recording.stop(frame, why)?;
+        if let Some(why) = disk.check(ctx.log_time_ns)
+            && let Err(e) = sink.recording.stop(frame, why)
+        {
+            // The log could not be finished: end the match, robots halted.
+            break Err(e.context("finishing the recording before the disk is full"));
         }
         frame += 1;
         if is_footage && let Some(wait) = (period * frame as u32).checked_sub(started.elapsed()) {

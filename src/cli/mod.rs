@@ -47,7 +47,7 @@ mod args_prelude {
     pub use clap::{Args, Subcommand};
 
     pub use super::output::ForceArg;
-    pub use super::{DiskArgs, FieldArg, LiveViewerArgs, RerunTarget, TeamColourArg};
+    pub use super::{CodecArgs, DiskArgs, FieldArg, LiveViewerArgs, RerunTarget, TeamColourArg};
     pub use crate::config::{EstimatorKind, MotionKind, VisionKind};
 }
 
@@ -92,6 +92,8 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
+// Parsed once a process: a variant's size costs nothing worth a box.
+#[allow(clippy::large_enum_variant)]
 pub enum Command {
     /// Print a shell completion script: `mi20 completions bash > /etc/bash_completion.d/mi20`.
     #[command(after_help = "Examples:\n  mi20 completions bash > ~/.local/share/bash-completion/completions/mi20\n  mi20 completions zsh > ~/.zfunc/_mi20\n  mi20 completions fish > ~/.config/fish/completions/mi20.fish")]
@@ -217,6 +219,52 @@ pub struct LiveViewerArgs {
     /// messages, counted; the match never waits for it.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = foxglove::DEFAULT_ADDR, value_parser = foxglove::parse_addr)]
     pub foxglove: Option<std::net::SocketAddr>,
+}
+
+/// How camera frames are stored.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum CameraCodec {
+    /// Each frame a JPEG on `/camera/image` (foxglove.CompressedImage), as every log before.
+    #[default]
+    Jpeg,
+    /// An H.264 stream on `/camera/video` (foxglove.CompressedVideo, Annex B), about ten times
+    /// smaller; `replay --from vision` decodes it. Not every reader follows yet: `view`, `export
+    /// video`, `cut` and the Foxglove display still read JPEG frames only
+    H264,
+}
+
+/// `--camera-codec` and the H.264 encoder's settings.
+#[derive(Clone, Copy, Debug, Args)]
+pub struct CodecArgs {
+    /// How the camera frames are stored in the log.
+    #[arg(long, value_enum, default_value_t = CameraCodec::Jpeg)]
+    pub camera_codec: CameraCodec,
+    /// H.264: the target bit rate, kbit/s (50 to 50000).
+    #[arg(long, value_name = "KBIT_S", default_value_t = crate::camera::h264::H264Settings::DEFAULT.bitrate_bps / 1000)]
+    pub h264_kbit_s: u32,
+    /// H.264: a keyframe every this many seconds (0.1 to 2), so a seek or a cut starts cleanly.
+    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    pub keyframe_s: f64,
+}
+
+impl CodecArgs {
+    /// The encoder settings for frames of `size` at `fps`, when the codec is
+    /// H.264; refused by option when they make no sense.
+    pub fn h264(&self, fps: f64, size: (u32, u32)) -> anyhow::Result<Option<crate::camera::h264::H264Settings>> {
+        if self.camera_codec != CameraCodec::H264 {
+            return Ok(None);
+        }
+        check_range("--h264-kbit-s", f64::from(self.h264_kbit_s), 50.0, 50_000.0, "")?;
+        check_range("--keyframe-s", self.keyframe_s, 0.1, 2.0, " s")?;
+        if !size.0.is_multiple_of(2) || !size.1.is_multiple_of(2) {
+            anyhow::bail!("--camera-codec h264 needs an even width and height, got {}x{}", size.0, size.1);
+        }
+        Ok(Some(crate::camera::h264::H264Settings {
+            bitrate_bps: self.h264_kbit_s * 1000,
+            keyframe_interval: ((self.keyframe_s * fps).floor() as u32).max(1),
+            frame_rate_hz: fps as f32,
+        }))
+    }
 }
 
 /// `--min-free-mb`: a recording stops before its disk is full.

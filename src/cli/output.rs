@@ -244,7 +244,10 @@ impl DiskGuard {
             Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
             _ => PathBuf::from("."),
         };
-        let mut guard = DiskGuard { dir, min_free_bytes: (mb * 1e6) as u64, free_at_start: u64::MAX, file: None, next_check_ns: 0 };
+        // A device or a pipe (`-o /dev/null`) fills no disk of ours.
+        let device = std::fs::metadata(output).is_ok_and(|m| !m.is_file() && !m.is_dir());
+        let min_free_bytes = if device { 0 } else { (mb * 1e6) as u64 };
+        let mut guard = DiskGuard { dir, min_free_bytes, free_at_start: u64::MAX, file: None, next_check_ns: 0 };
         if let Some(free) = guard.disk_free_bytes() {
             if free < guard.min_free_bytes {
                 anyhow::bail!(

@@ -106,6 +106,8 @@ pub struct RecordArgs {
     /// JPEG quality of the recorded images, 1-100.
     #[arg(long, default_value_t = 80)]
     pub jpeg_quality: i32,
+    #[command(flatten)]
+    pub codec: CodecArgs,
     /// Pace the match to the wall clock instead of running as fast as possible.
     #[arg(long)]
     pub realtime: bool,
@@ -325,6 +327,7 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
     if !(args.noise.is_finite() && (0.0..=64.0).contains(&args.noise)) {
         anyhow::bail!("--noise must be between 0 and 64 grey levels, got {}", args.noise);
     }
+    let h264 = args.codec.h264(args.camera_fps, (width, height))?;
     let camera = (!args.no_images).then(|| CameraConfig {
         width_px: width,
         height_px: height,
@@ -333,6 +336,7 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
         motion_blur_ms: args.motion_blur_ms,
         latency_ms: args.camera_latency_ms,
         height_mm: args.camera_height_mm,
+        h264,
         ..CameraConfig::default()
     });
     let request = MatchRequest {

@@ -132,6 +132,8 @@ messages! {
     CompressedImage(foxglove::CompressedImage) => CameraImage,
     /// An uncompressed camera image.
     RawImage(foxglove::RawImage) => CameraImage,
+    /// One H.264 camera frame (Annex B).
+    CompressedVideo(foxglove::CompressedVideo) => CameraVideo,
     CameraFrame(v1::CameraFrame) => CameraFrame,
     Blobs(v1::Blobs) => VisionBlobs,
     Snapshot(v1::Snapshot) => VisionSnapshot,
@@ -152,7 +154,7 @@ impl Msg {
     /// timestamp instead).
     pub fn header(&self) -> Option<&v1::Header> {
         match self {
-            Msg::CompressedImage(_) | Msg::RawImage(_) => None,
+            Msg::CompressedImage(_) | Msg::RawImage(_) | Msg::CompressedVideo(_) => None,
             Msg::CameraFrame(m) => m.header.as_ref(),
             Msg::Blobs(m) => m.header.as_ref(),
             Msg::Snapshot(m) => m.header.as_ref(),
@@ -185,6 +187,19 @@ pub fn observation_name(o: v1::Observation) -> &'static str {
 /// Build a header for frame `frame` at `log_time_ns`.
 pub fn header(frame: u64, log_time_ns: u64) -> Option<v1::Header> {
     Some(v1::Header { frame, log_time_ns })
+}
+
+/// An H.264 camera frame at `log_time_ns`, as `/camera/video` carries it.
+pub fn h264_frame(log_time_ns: u64, data: Vec<u8>) -> foxglove::CompressedVideo {
+    foxglove::CompressedVideo {
+        timestamp: Some(prost_types::Timestamp {
+            seconds: (log_time_ns / 1_000_000_000) as i64,
+            nanos: (log_time_ns % 1_000_000_000) as i32,
+        }),
+        frame_id: "camera".to_owned(),
+        data,
+        format: "h264".to_owned(),
+    }
 }
 
 /// A JPEG camera image at `log_time_ns`, as `/camera/image` carries it.

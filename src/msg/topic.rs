@@ -6,6 +6,9 @@ use std::fmt;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Topic {
     CameraImage,
+    /// H.264 camera frames (`foxglove.CompressedVideo`), in place of
+    /// `/camera/image` in a log recorded with `--camera-codec h264`.
+    CameraVideo,
     CameraFrame,
     VisionBlobs,
     VisionSnapshot,
@@ -23,8 +26,9 @@ pub enum Topic {
 
 impl Topic {
     /// Every topic, in pipeline order.
-    pub const ALL: [Topic; 14] = [
+    pub const ALL: [Topic; 15] = [
         Topic::CameraImage,
+        Topic::CameraVideo,
         Topic::CameraFrame,
         Topic::VisionBlobs,
         Topic::VisionSnapshot,
@@ -44,6 +48,7 @@ impl Topic {
     pub const fn name(self) -> &'static str {
         match self {
             Topic::CameraImage => "/camera/image",
+            Topic::CameraVideo => "/camera/video",
             Topic::CameraFrame => "/camera/frame",
             Topic::VisionBlobs => "/vision/blobs",
             Topic::VisionSnapshot => "/vision/snapshot",

@@ -125,6 +125,12 @@ pub struct CameraConfig {
     /// raw frames is about 30 times larger.
     #[serde(skip_serializing_if = "is_false")]
     pub raw_frames: bool,
+    /// Hand each frame on as H.264 (`foxglove.CompressedVideo` on
+    /// `/camera/video`) with these settings instead of as JPEG: a log about
+    /// ten times smaller (`--camera-codec h264`). Absent: JPEG, as every
+    /// log recorded before it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub h264: Option<crate::camera::h264::H264Settings>,
 }
 
 fn is_false(v: &bool) -> bool {
@@ -148,13 +154,14 @@ fn is_default_floor(v: &[f64; 3]) -> bool {
 }
 
 /// A simulated camera's `/camera/image` of one frame, if it has a camera:
-/// JPEG (`foxglove.CompressedImage`) or raw (`foxglove.RawImage`).
+/// JPEG (`foxglove.CompressedImage`), H.264 (`foxglove.CompressedVideo`)
+/// or raw (`foxglove.RawImage`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Picture(pub Option<Msg>);
 
 impl crate::runtime::IntoMsgs for Picture {
     fn topics() -> Vec<crate::msg::Topic> {
-        vec![crate::msg::Topic::CameraImage]
+        vec![crate::msg::Topic::CameraImage, crate::msg::Topic::CameraVideo]
     }
     fn into_msgs(self, out: &mut Vec<Msg>) {
         out.extend(self.0);
@@ -197,6 +204,7 @@ impl Default for CameraConfig {
             side_bgr: None,
             specks: 0,
             raw_frames: false,
+            h264: None,
         }
     }
 }
@@ -262,6 +270,8 @@ pub struct SyntheticCamera {
     tops: Tops,
     /// The paint of every colour class it knows, BGR.
     paints: Vec<(String, [f64; 3])>,
+    /// The stream's encoder, with [`CameraConfig::h264`].
+    h264: Option<crate::camera::h264::H264Encoder>,
 }
 
 impl SyntheticCamera {
@@ -323,7 +333,8 @@ impl SyntheticCamera {
             return Err(CameraError::Geometry(format!("camera lens_k1 must be between -0.5 and 0.5, got {}", cfg.lens_k1)));
         }
         let mut cam =
-            SyntheticCamera { cfg, mapping, background: Mat::default(), gain: Vec::new(), noise: Vec::new(), distortion: None, history: VecDeque::new(), tops, paints };
+            SyntheticCamera { cfg, mapping, background: Mat::default(), gain: Vec::new(), noise: Vec::new(), distortion: None, history: VecDeque::new(), tops, paints, h264: None };
+        cam.h264 = cfg.h264.map(crate::camera::h264::H264Encoder::new).transpose()?;
         cam.background = cam.draw_field()?;
         let (w, h) = (cfg.width_px as usize, cfg.height_px as usize);
         let lamps = cam.lamp_places();
@@ -765,6 +776,8 @@ impl SyntheticCamera {
                 let img = camera.capture(truth, ctx.frame)?;
                 let image = if camera.cfg.raw_frames {
                     Msg::RawImage(crate::camera::image::mat_to_raw(&img, ctx.log_time_ns)?)
+                } else if let Some(encoder) = &mut camera.h264 {
+                    Msg::CompressedVideo(crate::msg::h264_frame(ctx.log_time_ns, encoder.encode(&img)?.data))
                 } else {
                     Msg::CompressedImage(crate::msg::jpeg_image(ctx.log_time_ns, Self::encode_jpeg(&img, jpeg_quality)?))
                 };

@@ -24,7 +24,7 @@ use opencv::core::{Mat, Vector};
 use opencv::prelude::*;
 
 use crate::field::BALL_RADIUS_MM;
-use crate::msg::foxglove::{CompressedImage, RawImage};
+use crate::msg::foxglove::{CompressedImage, CompressedVideo, RawImage};
 use crate::msg::v1::{Blob, Blobs, BallDetection, ColourClass, MissingRobot, OpponentDetection, Point2, Pose2, RejectedTop, RobotDetection, Snapshot, TeamColour};
 use crate::runtime::{Ctx, Current, Stage, StageError};
 use colour::{ColourCalibration, Lut};
@@ -456,6 +456,19 @@ impl Vision {
         })
     }
 
+    /// The snapshot of a frame with no picture to read (an H.264 stream
+    /// before its first keyframe): every robot and the ball unseen.
+    pub fn nothing_seen(&self, ctx: &Ctx) -> Snapshot {
+        Snapshot {
+            header: ctx.header(),
+            robots: self.ours.robots.iter().map(|m| RobotDetection { robot_id: m.id, seen: false, ..Default::default() }).collect(),
+            ball: Some(BallDetection { seen: false, position: None }),
+            opponents: Vec::new(),
+            our_colour: self.cfg.our_colour as i32,
+            expected_opponents: self.expected_opponents(),
+        }
+    }
+
     /// The seeds of candidate tops: every team blob of a team patch's size
     /// (`sized`, whose field places are `field`); and, among the blobs too
     /// small or too large for one (`found`), a team blob up to twice too
@@ -862,7 +875,8 @@ fn field_spans(mapping: &Mapping, field: &FieldCalibration, top_mm: f64) -> Resu
         .collect())
 }
 
-/// The stage: `/camera/image` in, `/vision/blobs` and `/vision/snapshot` out.
+/// The stage: `/camera/image` (or `/camera/video`) in, `/vision/blobs` and
+/// `/vision/snapshot` out.
 pub struct PixelVision {
     vision: Vision,
     /// Whether the field calibration was given; if not, images of another
@@ -871,16 +885,38 @@ pub struct PixelVision {
     /// Where the ball was last seen, from the frames before (so a replay
     /// of the same images finds the same balls).
     last_ball: Option<(f64, f64)>,
+    /// The decoder of an H.264 camera stream, from its first frame on.
+    h264: Option<crate::camera::h264::H264Decoder>,
 }
 
 impl PixelVision {
     pub fn new(cfg: VisionConfig) -> Result<PixelVision, VisionError> {
-        Ok(PixelVision { vision: Vision::new(cfg)?, explicit_field: false, last_ball: None })
+        Ok(PixelVision { vision: Vision::new(cfg)?, explicit_field: false, last_ball: None, h264: None })
     }
 
     /// Vision whose field calibration must match every image.
     pub fn with_field(cfg: VisionConfig) -> Result<PixelVision, VisionError> {
-        Ok(PixelVision { vision: Vision::new(cfg)?, explicit_field: true, last_ball: None })
+        Ok(PixelVision { vision: Vision::new(cfg)?, explicit_field: true, last_ball: None, h264: None })
+    }
+
+    /// The picture of an H.264 frame: exactly the pixels the decoder gives.
+    /// `None` for a frame that completes no picture (a stream read from
+    /// past its keyframe waits for the next one).
+    fn decode_video(&mut self, frame: &CompressedVideo) -> Result<Option<Mat>, StageError> {
+        if frame.format != "h264" {
+            return Err(StageError::failed(format!("/camera/video: format {:?}; mi20 decodes h264", frame.format)));
+        }
+        let decoder = match &mut self.h264 {
+            Some(d) => d,
+            None => self.h264.insert(crate::camera::h264::H264Decoder::new().map_err(|e| StageError::failed(e.to_string()))?),
+        };
+        match decoder.decode(&frame.data) {
+            Ok(image) => Ok(image),
+            // A frame whose references are missing (its group's keyframe
+            // was not read) completes no picture; the next keyframe does.
+            Err(_) if !crate::camera::h264::is_keyframe(&frame.data) => Ok(None),
+            Err(e) => Err(StageError::failed(format!("/camera/video: {e}"))),
+        }
     }
 
 
@@ -901,14 +937,19 @@ impl PixelVision {
 }
 
 impl Stage for PixelVision {
-    type Input = (Option<Current<CompressedImage>>, Option<Current<RawImage>>);
+    type Input = (Option<Current<CompressedImage>>, Option<Current<RawImage>>, Option<Current<CompressedVideo>>);
     type Output = (Blobs, Snapshot);
 
-    fn step(&mut self, ctx: &Ctx, (compressed, raw): Self::Input) -> Result<Self::Output, StageError> {
-        let image = match (compressed, raw) {
-            (Some(Current(c)), _) => decode_image(&c.data),
-            (None, Some(Current(r))) => raw_to_mat(&r),
-            (None, None) => return Err(StageError::failed("no /camera/image in this frame")),
+    fn step(&mut self, ctx: &Ctx, (compressed, raw, video): Self::Input) -> Result<Self::Output, StageError> {
+        let image = match (compressed, raw, video) {
+            (Some(Current(c)), _, _) => decode_image(&c.data),
+            (None, Some(Current(r)), _) => raw_to_mat(&r),
+            (None, None, Some(Current(v))) => match self.decode_video(&v)? {
+                Some(image) => Ok(image),
+                // No picture yet: what vision says of a frame it cannot see.
+                None => return Ok((Blobs { header: ctx.header(), ..Blobs::default() }, self.vision.nothing_seen(ctx))),
+            },
+            (None, None, None) => return Err(StageError::failed("no /camera/image or /camera/video in this frame")),
         }
         .map_err(|e| StageError::failed(e.to_string()))?;
         self.fit_to(&image).map_err(|e| StageError::failed(e.to_string()))?;

@@ -1141,3 +1141,47 @@ fn live_finishes_its_recording_before_the_disk_is_full_and_plays_on_unrecorded()
     assert_eq!(images, at + 1, "the log holds the frames up to the stop");
     println!("stopped at frame {at} of 500, the log {} bytes", std::fs::metadata(&log).unwrap().len());
 }
+
+#[test]
+fn an_h264_recording_is_smaller_decodes_in_foxglove_s_classes_and_replays_through_vision_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let (video, jpeg) = (dir.path().join("h264.mcap"), dir.path().join("jpeg.mcap"));
+    for (log, codec) in [(&video, "h264"), (&jpeg, "jpeg")] {
+        let o = mi20(&["record", "--duration", "4", "--seed", "5", "--camera-codec", codec, "--jpeg-quality", "90", "-o", log.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("right id 100.0 %"), "{codec}: {}", String::from_utf8_lossy(&o.stdout));
+    }
+    let (v, j) = (std::fs::metadata(&video).unwrap().len(), std::fs::metadata(&jpeg).unwrap().len());
+    println!("4 s: H.264 log {v} bytes, JPEG quality 90 log {j} bytes");
+    assert!(v * 4 < j, "H.264 {v} bytes against JPEG {j}");
+    // The channel, as the run configuration says it was encoded.
+    let info: serde_json::Value = serde_json::from_slice(&mi20(&["info", video.to_str().unwrap(), "--json"]).stdout).unwrap();
+    let channels = info["channels"].to_string();
+    assert!(channels.contains("/camera/video") && channels.contains("foxglove.CompressedVideo") && !channels.contains("/camera/image"), "{channels}");
+    let h264 = &info["run_config"]["world"]["physics"]["camera"]["h264"];
+    assert_eq!(h264["keyframe_interval"], 66, "{}", info["run_config"]);
+    assert_eq!(h264["bitrate_bps"], 500_000);
+    // Foxglove's own class reads every frame: Annex B, a keyframe with its
+    // parameter sets every 2 s, stamped at the log time.
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/video_channel.py");
+    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
+    let o = std::process::Command::new(python).arg(script).arg(&video).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let seen: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(seen["frames"], 133, "{seen}");
+    assert_eq!(seen["formats"], serde_json::json!(["h264"]));
+    assert_eq!(seen["keyframes"], serde_json::json!([0, 66, 132]));
+    assert_eq!(seen["keyframes_with_sps_pps"], 3);
+    assert_eq!(seen["annex_b"], true);
+    assert_eq!(seen["stamps_match_log_times"], true);
+    // Replay through vision decodes exactly the pixels the decoder gave the
+    // recording's vision: the same snapshots, message by message.
+    let replayed = dir.path().join("replayed.mcap");
+    let o = mi20(&["replay", video.to_str().unwrap(), "--from", "vision", "-o", replayed.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let msgs = mi20::log::LogFile::open(&replayed).unwrap().read_complete(&mi20::log::Filter::default()).unwrap();
+    let of = |channel: &str| msgs.iter().filter(|m| m.channel == channel).map(|m| m.msg.clone()).collect::<Vec<_>>();
+    let (recorded, again) = (of("/vision/snapshot"), of("/replay/vision/snapshot"));
+    assert_eq!(recorded.len(), 133);
+    assert!(recorded == again, "replay through vision found other things in the same frames");
+}
