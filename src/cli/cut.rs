@@ -234,6 +234,12 @@ fn report(tool: &str, input: &Path, r: &RecoveryReport, output: &Path) {
             input.display(),
             r.bytes_lost
         );
+    } else if let Some(why) = &r.damage_outside_messages {
+        eprintln!(
+            "warning: {}: damaged outside its messages ({why}); every message read whole, and the output's metadata \
+             (mi20.{tool}.input_status) says so",
+            input.display()
+        );
     }
     say!("written:  {}", output.display());
 }

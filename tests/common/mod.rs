@@ -6,7 +6,7 @@ pub mod hall;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use mi20::msg::foxglove::{CompressedImage, RawImage};
+use mi20::msg::foxglove::{CompressedImage, CompressedVideo, RawImage};
 use mi20::msg::v1::*;
 use mi20::msg::Msg;
 
@@ -87,6 +87,7 @@ pub fn one_of_each() -> Vec<(&'static str, Msg)> {
     let ts = Some(prost_types::Timestamp { seconds: 1, nanos: 500 });
     vec![
         ("", Msg::CompressedImage(CompressedImage { timestamp: ts, frame_id: "camera".into(), data: vec![0xff, 0xd8, 1, 2], format: "jpeg".into() })),
+        ("", Msg::CompressedVideo(CompressedVideo { timestamp: ts, frame_id: "camera".into(), data: vec![0, 0, 0, 1, 0x67, 0x42], format: "h264".into() })),
         ("/raw", Msg::RawImage(RawImage { timestamp: ts, frame_id: "camera".into(), width: 2, height: 1, encoding: "bgr8".into(), step: 6, data: vec![1, 2, 3, 4, 5, 6] })),
         ("", Msg::CameraFrame(CameraFrame { header: h(1), width_px: 640, height_px: 480, source: "sim".into(), dropped_frames: 2, capture_latency_ns: 12_000_000 })),
         ("", Msg::Blobs(Blobs { header: h(1), blobs: vec![Blob { colour: ColourClass::Pink as i32, centre_x_px: 10.5, centre_y_px: 20.25, area_px: 30, min_x_px: 8, min_y_px: 18, max_x_px: 13, max_y_px: 23, field: p(-100.0, 50.0), class_name: "pink".into() }], rejected_small: 2, rejected_large: 1, rejected_unused_class: 0, expected_opponents: 5, rejected_tops: vec![RejectedTop { team: "ours".into(), position: p(7.0, 8.0), reason: "patches do not match".into(), score: 0.25 }], missing_robots: vec![MissingRobot { robot_id: 4, reason: "no team patch".into() }] })),

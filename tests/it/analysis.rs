@@ -625,3 +625,32 @@ fn the_report_lists_the_goals_marks_them_on_a_timeline_and_sums_up_each_robot() 
     assert!(page.contains("shot by robot") || shots == 0, "no shooter named");
 }
 
+
+#[test]
+fn a_python_written_log_without_a_data_crc_still_tells_damage_outside_its_messages() {
+    let dir = tmp();
+    let clean = in_dir(&dir, "python.mcap");
+    python_rewrite(&clean, &["--with-metadata"]);
+    let bytes = std::fs::read(&clean).unwrap();
+    let records = crate::common::mcap_records(&bytes);
+    let info = json(&run(&["info", path_str(&clean), "--json"]));
+    assert_eq!(info["status"], "complete", "{}", info["problems"]);
+    let index = records.iter().find(|r| r.1 == 0x07 && r.2 > 30).unwrap().0;
+    let chunk = records.iter().filter(|r| r.1 == 0x06).nth(1).unwrap().0;
+    // A message index entry's offset, a chunk's end time, and a message
+    // index's opcode turned into one the format does not define.
+    let damages: [(usize, u8, &str); 3] = [(index + 9 + 2 + 4 + 8 + 2, 0x10, "message index"), (chunk + 9 + 9, 0x01, "span log times"), (index, 0x20, "does not define")];
+    let damaged = in_dir(&dir, "damaged.mcap");
+    for (at, bit, said) in damages {
+        let mut b = bytes.clone();
+        b[at] ^= bit;
+        std::fs::write(&damaged, &b).unwrap();
+        let o = run(&["info", path_str(&damaged), "--json"]);
+        assert_eq!(o.status.code(), Some(1), "{said}: {}", stderr(&o));
+        let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(info["status"], "data damaged", "{said}: {}", info["problems"]);
+        assert!(info["problems"].to_string().contains(said), "{said}: {}", info["problems"]);
+        let o = run(&["stats", path_str(&damaged)]);
+        assert!(o.status.success() && stderr(&o).contains("damaged"), "{said}: {}", stderr(&o));
+    }
+}

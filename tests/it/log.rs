@@ -93,7 +93,7 @@ fn the_reader_filters_by_topic_and_time_range() {
     assert!(got.iter().all(|m| (300_000_000..600_000_000).contains(&m.log_time_ns)));
     assert!(got.iter().all(|m| m.channel == "/vision/snapshot" || m.channel == "/game/events"));
     assert!(got.windows(2).all(|w| w[0].log_time_ns <= w[1].log_time_ns));
-    assert_eq!(written.len(), 50 * 15);
+    assert_eq!(written.len(), 50 * crate::common::one_of_each().len());
 }
 
 #[test]

@@ -40,6 +40,18 @@ pub(super) struct Walker<'f> {
     pub(super) data_crc: Option<crc32fast::Hasher>,
     /// See [`ScanReport::data_damage`].
     pub(super) data_damage: Option<String>,
+    /// The chunk just read, for the message indexes after it.
+    pub(super) chunk_index: Option<IndexCheck>,
+}
+
+/// What the message indexes after a chunk must say: the chunk's messages
+/// by (channel id, offset in the chunk) with their log times.
+pub(super) struct IndexCheck {
+    chunk_at: usize,
+    messages: BTreeMap<(u16, u64), u64>,
+    /// Index entries read so far, and whether any index followed.
+    indexed: usize,
+    any_index: bool,
 }
 
 impl<'f> Walker<'f> {
@@ -63,6 +75,7 @@ impl<'f> Walker<'f> {
                 h
             }),
             data_damage: None,
+            chunk_index: None,
         }
     }
 
@@ -70,8 +83,10 @@ impl<'f> Walker<'f> {
     /// records the lost stretch up to `next` (or the next whole chunk, when
     /// `next` is not known) and goes on. `header` is the lost chunk's.
     pub(super) fn damaged(&mut self, pos: usize, next: Option<usize>, reason: String, header: Option<&mcap::records::ChunkHeader>) -> bool {
-        // The damage is said; the data section's CRC can only agree with it.
+        // The damage is said; the data section's CRC and the lost chunk's
+        // indexes can only agree with it.
         self.data_crc = None;
+        self.chunk_index = None;
         if !self.salvage {
             self.end = Some(ScanEnd::Truncated { offset: pos as u64, reason });
             return false;
@@ -143,7 +158,10 @@ impl<'f> Walker<'f> {
             file_len: self.bytes.len() as u64,
             lost: self.lost,
             summary_damage: self.summary_damage,
-            data_damage: self.data_damage,
+            data_damage: self.data_damage.or_else(|| {
+                let at: Vec<String> = self.unknown.iter().map(|(at, op)| format!("0x{op:02x} at byte {at}")).collect();
+                (!at.is_empty()).then(|| format!("records of kinds the MCAP format does not define were skipped ({})", at.join(", ")))
+            }),
         }
     }
 
@@ -226,6 +244,7 @@ impl<'f> Walker<'f> {
         };
         if !matches!(record, Record::MessageIndex(_)) {
             self.indexing = None;
+            self.close_index_check();
         }
         match record {
             Record::Footer(footer) => {
@@ -243,35 +262,11 @@ impl<'f> Walker<'f> {
                     let topic = self.seen.channels.get(&index.channel_id).map_or_else(|| format!("channel id {}", index.channel_id), |c| c.topic.clone());
                     *span.messages.entry(topic).or_default() += index.records.len() as u64;
                 }
+                self.check_index(&index);
             }
             Record::Chunk { header, data } if !self.in_summary => {
-                let content = match decompress_chunk(&header, &data) {
-                    Ok(c) => c,
-                    Err(reason) => return Ok(self.damaged(pos, Some(next), reason, Some(&header))),
-                };
-                if matches!(content, Cow::Owned(_)) {
-                    // Its records are read from the decompressed copy: the
-                    // compressed bytes are not needed again.
-                    self.release_before(next);
-                }
-                // Every record of the chunk is parsed before any is handed
-                // out, so a chunk is read whole or lost whole.
-                let mut records = Vec::new();
-                let mut inner = 0;
-                while inner < content.len() {
-                    let Some((opcode, body)) = record_at(&content, inner) else {
-                        return Ok(self.damaged(pos, Some(next), "a chunk ends in the middle of a record".to_owned(), Some(&header)));
-                    };
-                    inner += 9 + body.len();
-                    match mcap::read::parse_record(opcode, body) {
-                        Ok(r) => records.push(r),
-                        Err(e) => return Ok(self.damaged(pos, Some(next), format!("record 0x{opcode:02x} in a chunk: {e}"), Some(&header))),
-                    }
-                }
-                for record in records {
-                    if let Visited::Damaged(reason) = self.seen.visit(record, on_message)? {
-                        return Ok(self.damaged(pos, Some(next), reason, Some(&header)));
-                    }
+                if let Some(end) = self.read_chunk(pos, next, &header, &data, on_message)? {
+                    return Ok(end);
                 }
             }
             Record::Unknown { opcode, data } if !self.in_summary => {
@@ -302,6 +297,106 @@ impl<'f> Walker<'f> {
         self.pos = next;
         self.release();
         Ok(true)
+    }
+
+    /// Read the chunk at `pos` (the record after it at `next`) whole, and
+    /// hand out its messages; `Some` with what [`Walker::step`] returns when
+    /// it is lost.
+    fn read_chunk(
+        &mut self,
+        pos: usize,
+        next: usize,
+        header: &mcap::records::ChunkHeader,
+        data: &[u8],
+        on_message: &mut impl FnMut(RawMessage<'_>) -> Result<(), LogError>,
+    ) -> Result<Option<bool>, LogError> {
+        let content = match decompress_chunk(header, data) {
+            Ok(c) => c,
+            Err(reason) => return Ok(Some(self.damaged(pos, Some(next), reason, Some(header)))),
+        };
+        if matches!(content, Cow::Owned(_)) {
+            // Its records are read from the decompressed copy: the
+            // compressed bytes are not needed again.
+            self.release_before(next);
+        }
+        // Every record of the chunk is parsed before any is handed
+        // out, so a chunk is read whole or lost whole.
+        let mut records = Vec::new();
+        let mut inner = 0;
+        while inner < content.len() {
+            let Some((opcode, body)) = record_at(&content, inner) else {
+                return Ok(Some(self.damaged(pos, Some(next), "a chunk ends in the middle of a record".to_owned(), Some(header))));
+            };
+            let at = inner as u64;
+            inner += 9 + body.len();
+            match mcap::read::parse_record(opcode, body) {
+                Ok(r) => records.push((at, r)),
+                Err(e) => return Ok(Some(self.damaged(pos, Some(next), format!("record 0x{opcode:02x} in a chunk: {e}"), Some(header)))),
+            }
+        }
+        self.expect_index(pos, header, &records);
+        for (_, record) in records {
+            if let Visited::Damaged(reason) = self.seen.visit(record, on_message)? {
+                return Ok(Some(self.damaged(pos, Some(next), reason, Some(header))));
+            }
+        }
+        Ok(None)
+    }
+
+    /// Damage where every record read whole: the first reason is kept.
+    fn note_outside_damage(&mut self, reason: String) {
+        self.data_damage.get_or_insert(reason);
+    }
+
+    /// The chunk at `pos` read whole: its header's times must be its
+    /// messages', and the message indexes after it must list them.
+    fn expect_index(&mut self, pos: usize, header: &mcap::records::ChunkHeader, records: &[(u64, Record<'_>)]) {
+        let messages: BTreeMap<(u16, u64), u64> = records
+            .iter()
+            .filter_map(|(at, r)| match r {
+                Record::Message { header, .. } => Some(((header.channel_id, *at), header.log_time)),
+                _ => None,
+            })
+            .collect();
+        if let (Some(first), Some(last)) = (messages.values().min(), messages.values().max())
+            && (*first, *last) != (header.message_start_time, header.message_end_time)
+        {
+            self.note_outside_damage(format!(
+                "the chunk at byte {pos} says its messages span log times {} to {}, they span {first} to {last}",
+                header.message_start_time, header.message_end_time
+            ));
+        }
+        self.chunk_index = Some(IndexCheck { chunk_at: pos, messages, indexed: 0, any_index: false });
+    }
+
+    /// One message index after the chunk: every entry a message of it.
+    fn check_index(&mut self, index: &mcap::records::MessageIndex) {
+        let Some(check) = &mut self.chunk_index else { return };
+        check.any_index = true;
+        check.indexed += index.records.len();
+        let wrong = index.records.iter().find(|e| check.messages.get(&(index.channel_id, e.offset)) != Some(&e.log_time));
+        if let Some(e) = wrong {
+            let reason = format!(
+                "the message index of channel {} after the chunk at byte {} lists a message at offset {} and log time {} that the chunk does not hold",
+                index.channel_id, check.chunk_at, e.offset, e.log_time
+            );
+            self.note_outside_damage(reason);
+        }
+    }
+
+    /// The indexes after a chunk ended: they listed each of its messages once.
+    fn close_index_check(&mut self) {
+        if let Some(check) = self.chunk_index.take()
+            && check.any_index
+            && check.indexed != check.messages.len()
+        {
+            self.note_outside_damage(format!(
+                "the message indexes after the chunk at byte {} list {} messages, the chunk holds {}",
+                check.chunk_at,
+                check.indexed,
+                check.messages.len()
+            ));
+        }
     }
 
     /// Compare the data section's bytes read so far with the CRC its end
