@@ -36,7 +36,9 @@ pub struct VideoArgs {
     /// heading, the opponents, the ball, and the match time.
     #[arg(long)]
     pub overlay: bool,
-    /// The video to write: .mp4 (MPEG-4 part 2) or .avi (Motion JPEG).
+    /// The video to write: .mp4 (MPEG-4 part 2) or .avi (Motion JPEG); or, for a log of H.264
+    /// frames, .h264: its stream as it is, not encoded again (an Annex B file that ffmpeg, VLC
+    /// and OpenCV play).
     #[arg(short, long)]
     pub output: PathBuf,
     #[command(flatten)]
@@ -49,6 +51,8 @@ pub struct VideoArgs {
 struct Frame {
     t_ns: u64,
     image: Option<Vec<u8>>,
+    /// An H.264 frame: decoded in stream order.
+    video: Option<Vec<u8>>,
     snapshot: Option<Snapshot>,
     truth: Option<SimTruth>,
 }
@@ -83,7 +87,8 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
     let fourcc = match args.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("mp4") => VideoWriter::fourcc('m', 'p', '4', 'v')?,
         Some("avi") => VideoWriter::fourcc('M', 'J', 'P', 'G')?,
-        _ => anyhow::bail!("{}: name an .mp4 (MPEG-4) or .avi (Motion JPEG) file", args.output.display()),
+        Some("h264") => return remux_h264(&args),
+        _ => anyhow::bail!("{}: name an .mp4 (MPEG-4), .avi (Motion JPEG) or .h264 (a log's H.264 stream as it is) file", args.output.display()),
     };
     let origin = args.log.display().to_string();
     let log = LogFile::open(&args.log)?;
@@ -94,10 +99,11 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
     let period_ns = run.as_ref().map_or(crate::field::FRAME_PERIOD_NS, |r| r.timing.frame_period_ns).max(1);
     let fps = 1e9 / period_ns as f64;
     let has = |topic: Topic| report.channels.values().any(|c| c.topic == topic.name());
-    let images = has(Topic::CameraImage);
+    let images = has(Topic::CameraImage) || has(Topic::CameraVideo);
     if !images && !has(Topic::SimTruth) && !has(Topic::VisionSnapshot) {
-        anyhow::bail!("{origin}: holds neither /camera/image nor /sim/truth nor /vision/snapshot: there is nothing to show");
+        anyhow::bail!("{origin}: holds neither /camera/image nor /camera/video nor /sim/truth nor /vision/snapshot: there is nothing to show");
     }
+    let mut h264 = crate::camera::h264::H264Decoder::new()?;
     let painter = top_view_painter(&origin, &meta, run.as_ref(), images)?;
     let camera_mapping = run.as_ref().and_then(crate::pipeline::camera_mapping);
     let inputs = [args.log.as_path()];
@@ -105,14 +111,22 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
     let mut writer: Option<(VideoWriter, (i32, i32), Mapping)> = None;
     let mut written = 0u64;
     let mut write = |frame: Frame| -> anyhow::Result<()> {
-        let picture = match (&frame.image, &painter) {
-            (Some(bytes), _) => crate::camera::image::decode_image(bytes).with_context(|| format!("{origin}: the image at {:.3} s", frame.t_ns as f64 * 1e-9))?,
-            (None, Some(p)) => match frame.truth.clone().or_else(|| frame.snapshot.as_ref().map(truth_of_snapshot)) {
+        let at = || format!("{origin}: the image at {:.3} s", frame.t_ns as f64 * 1e-9);
+        let picture = match (&frame.image, &frame.video, &painter) {
+            (Some(bytes), _, _) => crate::camera::image::decode_image(bytes).with_context(at)?,
+            (None, Some(bytes), _) => match h264.decode(bytes) {
+                Ok(Some(picture)) => picture,
+                // Frames before the stream's first keyframe show nothing.
+                Ok(None) => return Ok(()),
+                Err(_) if !crate::camera::h264::is_keyframe(bytes) => return Ok(()),
+                Err(e) => return Err(anyhow::Error::new(e).context(at())),
+            },
+            (None, None, Some(p)) => match frame.truth.clone().or_else(|| frame.snapshot.as_ref().map(truth_of_snapshot)) {
                 Some(t) => p.render(&t, 0)?,
                 None => return Ok(()),
             },
             // A log with images: a frame without one is not shown.
-            (None, None) => return Ok(()),
+            (None, None, None) => return Ok(()),
         };
         let size = (picture.cols(), picture.rows());
         if writer.is_none() {
@@ -138,7 +152,7 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
         written += 1;
         Ok(())
     };
-    let filter = Filter::topics(&[Topic::CameraImage, Topic::VisionSnapshot, Topic::SimTruth]);
+    let filter = Filter::topics(&[Topic::CameraImage, Topic::CameraVideo, Topic::VisionSnapshot, Topic::SimTruth]);
     let mut pending: Option<Frame> = None;
     for m in log.stream(&filter) {
         let m = m.with_context(|| origin.clone())?;
@@ -150,6 +164,7 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
         let f = pending.get_or_insert_with(|| Frame { t_ns: m.log_time_ns, ..Frame::default() });
         match m.msg {
             Msg::CompressedImage(i) => f.image = Some(i.data),
+            Msg::CompressedVideo(v) => f.video = Some(v.data),
             Msg::Snapshot(s) => f.snapshot = Some(s),
             Msg::SimTruth(t) => f.truth = Some(t),
             _ => {}
@@ -172,6 +187,44 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
         if args.overlay { ", with vision's snapshot" } else { "" },
         args.output.display()
     );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `export video LOG -o F.h264`: the log's H.264 stream as it is, frame
+/// after frame, not encoded again.
+fn remux_h264(args: &VideoArgs) -> anyhow::Result<ExitCode> {
+    use std::io::Write as _;
+    let origin = args.log.display().to_string();
+    if args.overlay {
+        anyhow::bail!("{}: an .h264 file is the stream as it was recorded, with nothing drawn over it: name an .mp4 or .avi for --overlay", args.output.display());
+    }
+    let log = LogFile::open(&args.log)?;
+    let out = super::output::Output::create(&args.output, &[args.log.as_path()], args.force)?;
+    let file = std::fs::File::create(out.partial()).with_context(|| format!("{}: cannot create", out.partial().display()))?;
+    let mut file = std::io::BufWriter::new(file);
+    let (mut frames, mut keyframes) = (0u64, 0u64);
+    let filter = Filter::topics(&[Topic::CameraVideo]);
+    let mut stream = log.stream(&filter);
+    for m in stream.by_ref() {
+        let m = m.with_context(|| origin.clone())?;
+        if let Msg::CompressedVideo(v) = m.msg {
+            // A stream starts at a keyframe, so every frame of it plays.
+            if frames == 0 && !crate::camera::h264::is_keyframe(&v.data) {
+                continue;
+            }
+            keyframes += u64::from(crate::camera::h264::is_keyframe(&v.data));
+            file.write_all(&v.data).with_context(|| format!("{}: cannot write", out.partial().display()))?;
+            frames += 1;
+        }
+    }
+    let report = stream.finish()?;
+    super::readable(&log, &report)?;
+    if frames == 0 {
+        anyhow::bail!("{origin}: holds no H.264 frames (/camera/video) to write as they are; name an .mp4 or .avi to encode its frames");
+    }
+    file.into_inner().map_err(|e| anyhow::anyhow!("{}: cannot write: {}", out.partial().display(), e.error()))?.sync_all()?;
+    out.commit()?;
+    say!("written:  {frames} H.264 frames ({keyframes} keyframes), the log's stream as it is, to {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }
 

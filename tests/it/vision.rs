@@ -1184,4 +1184,18 @@ fn an_h264_recording_is_smaller_decodes_in_foxglove_s_classes_and_replays_throug
     let (recorded, again) = (of("/vision/snapshot"), of("/replay/vision/snapshot"));
     assert_eq!(recorded.len(), 133);
     assert!(recorded == again, "replay through vision found other things in the same frames");
+    // Exported as the stream it is (.h264) and encoded again (.mp4), it
+    // plays in OpenCV with every frame.
+    for name in ["video.h264", "video.mp4"] {
+        let out = dir.path().join(name);
+        let o = mi20(&["export", "video", video.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        let mut capture = opencv::videoio::VideoCapture::from_file_def(out.to_str().unwrap()).unwrap();
+        let (mut frame, mut frames) = (opencv::core::Mat::default(), 0);
+        while opencv::prelude::VideoCaptureTrait::read(&mut capture, &mut frame).unwrap() {
+            assert_eq!((opencv::prelude::MatTraitConst::cols(&frame), opencv::prelude::MatTraitConst::rows(&frame)), (640, 480));
+            frames += 1;
+        }
+        assert_eq!(frames, 133, "{name}");
+    }
 }
