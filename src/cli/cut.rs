@@ -84,8 +84,18 @@ pub fn cut(args: CutArgs) -> anyhow::Result<ExitCode> {
     let latched = latched_before(&log, from_ns)?;
     let mut seen: BTreeMap<u16, u64> = BTreeMap::new();
     let mut in_window = 0u64;
+    let mut video = VideoRecut::new(&log)?;
+    let mut video_error = None;
     let take = |m: &crate::log::RawMessage<'_>| {
         let t = m.match_time_ns();
+        if m.channel.topic == crate::msg::Topic::CameraVideo.name() {
+            let inside = (from_ns..=to_ns).contains(&t);
+            in_window += u64::from(inside);
+            return video.take(m.data, inside).unwrap_or_else(|e| {
+                video_error.get_or_insert(e);
+                Take::Leave
+            });
+        }
         if (from_ns..=to_ns).contains(&t) {
             in_window += 1;
             return Take::AsIs;
@@ -100,6 +110,9 @@ pub fn cut(args: CutArgs) -> anyhow::Result<ExitCode> {
         Take::Leave
     };
     let r = rewrite(&log, out.partial(), "cut", |_| true, take, Some(note))?;
+    if let Some(e) = video_error {
+        bail!("{}: the H.264 frames before the cut could not be encoded again: {e}", args.input.display());
+    }
     if in_window == 0 {
         bail!("{}: no message lies between {from} s and {} of the match; nothing was written", args.input.display(), describe(to));
     }
@@ -209,6 +222,68 @@ fn matches(pattern: &str, topic: &str) -> bool {
     match pattern.strip_suffix('*') {
         Some(prefix) => topic.starts_with(prefix),
         None => topic == pattern,
+    }
+}
+
+/// A cut of an H.264 stream starts on a keyframe: the frames of the window
+/// before the stream's next keyframe are decoded (from the keyframe before
+/// the window, kept for the purpose) and encoded again as a new group, the
+/// first a keyframe; from the next keyframe on, the frames are copied.
+struct VideoRecut {
+    settings: crate::camera::h264::H264Settings,
+    /// The frames since the last keyframe before the window.
+    group: Vec<Vec<u8>>,
+    /// While the window's first group is being encoded again.
+    recut: Option<(crate::camera::h264::H264Decoder, crate::camera::h264::H264Encoder)>,
+    /// The window's first frame has been seen.
+    started: bool,
+}
+
+impl VideoRecut {
+    fn new(log: &LogFile) -> anyhow::Result<VideoRecut> {
+        // The encoder's settings the log was recorded with, else mi20's.
+        let settings = log
+            .summary_metadata()
+            .and_then(|m| m.get(crate::log::METADATA_NAME).cloned())
+            .and_then(|meta| crate::config::RunConfig::from_metadata(&log.path().display().to_string(), &meta).ok())
+            .and_then(|run| run.world.camera().and_then(|c| c.h264))
+            .unwrap_or(crate::camera::h264::H264Settings::DEFAULT);
+        Ok(VideoRecut { settings, group: Vec::new(), recut: None, started: false })
+    }
+
+    /// What the cut does with one `/camera/video` message (its protobuf
+    /// bytes), inside the window or not.
+    fn take(&mut self, bytes: &[u8], inside: bool) -> anyhow::Result<Take> {
+        use prost::Message as _;
+        let frame = crate::msg::foxglove::CompressedVideo::decode(bytes)?;
+        let keyframe = crate::camera::h264::is_keyframe(&frame.data);
+        if !inside {
+            if !self.started {
+                if keyframe {
+                    self.group.clear();
+                }
+                self.group.push(frame.data);
+            }
+            return Ok(Take::Leave);
+        }
+        if !self.started {
+            self.started = true;
+            if keyframe || self.group.is_empty() {
+                return Ok(Take::AsIs);
+            }
+            let mut decoder = crate::camera::h264::H264Decoder::new()?;
+            for data in self.group.drain(..) {
+                let _ = decoder.decode(&data)?;
+            }
+            self.recut = Some((decoder, crate::camera::h264::H264Encoder::new(self.settings)?));
+        }
+        if keyframe {
+            self.recut = None;
+        }
+        let Some((decoder, encoder)) = &mut self.recut else { return Ok(Take::AsIs) };
+        let Some(picture) = decoder.decode(&frame.data)? else { return Ok(Take::Leave) };
+        let again = crate::msg::foxglove::CompressedVideo { data: encoder.encode(&picture)?.data, ..frame };
+        Ok(Take::With { data: again.encode_to_vec() })
     }
 }
 

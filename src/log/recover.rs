@@ -53,7 +53,7 @@ impl RecoveryReport {
 }
 
 /// What a rewrite does with one message.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Take {
     /// Leave it out.
     Leave,
@@ -62,6 +62,9 @@ pub enum Take {
     /// Copy it with this log time (a cut moves the field drawn once before
     /// its window to the window's start).
     At { log_time_ns: u64 },
+    /// Copy it with these bytes instead (a cut encodes the first frames of
+    /// a video stream again, so that it starts on a keyframe).
+    With { data: Vec<u8> },
 }
 
 impl From<bool> for Take {
@@ -164,13 +167,14 @@ pub fn rewrite(
             return Ok(());
         }
         let out_id = channels.out_id(&mut writer, raw.channel).map_err(out_err)?;
-        let log_time = match message(&raw) {
+        let (log_time, replaced) = match message(&raw) {
             Take::Leave => {
                 left_out += 1;
                 return Ok(());
             }
-            Take::AsIs => raw.log_time_ns,
-            Take::At { log_time_ns } => log_time_ns,
+            Take::AsIs => (raw.log_time_ns, None),
+            Take::At { log_time_ns } => (log_time_ns, None),
+            Take::With { data } => (raw.log_time_ns, Some(data)),
         };
         written += 1;
         let t = log_time.saturating_sub(raw.origin_ns);
@@ -184,7 +188,7 @@ pub fn rewrite(
                     log_time,
                     publish_time: raw.publish_time_ns,
                 },
-                raw.data,
+                replaced.as_deref().unwrap_or(raw.data),
             )
             .map_err(out_err)
     })?;

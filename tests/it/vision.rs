@@ -1198,4 +1198,29 @@ fn an_h264_recording_is_smaller_decodes_in_foxglove_s_classes_and_replays_throug
         }
         assert_eq!(frames, 133, "{name}");
     }
+    // A cut that starts inside a group starts on a keyframe (its first
+    // group encoded again) and replays through vision from its first frame.
+    let cut = dir.path().join("cut.mcap");
+    let o = mi20(&["cut", video.to_str().unwrap(), "--from", "1.5", "--to", "3.5", "-o", cut.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = std::process::Command::new(std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned())).arg(script).arg(&cut).output().unwrap();
+    let seen: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(seen["keyframes"][0], 0, "{seen}");
+    assert_eq!(seen["keyframes"][1], 16, "the recorded keyframe at 2.0 s is copied: {seen}");
+    let replayed = dir.path().join("cut-replayed.mcap");
+    let o = mi20(&["replay", cut.to_str().unwrap(), "--from", "vision", "-o", replayed.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let msgs = mi20::log::LogFile::open(&replayed).unwrap().read_complete(&mi20::log::Filter::default()).unwrap();
+    let snapshots: Vec<&mi20::msg::v1::Snapshot> = msgs
+        .iter()
+        .filter(|m| m.channel == "/replay/vision/snapshot")
+        .filter_map(|m| match &m.msg {
+            mi20::msg::Msg::Snapshot(s) => Some(s),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(snapshots.len(), seen["frames"].as_u64().unwrap() as usize);
+    assert!(snapshots[0].robots.iter().all(|r| r.seen), "the cut's first frame shows nothing to vision");
+    let found = snapshots.iter().flat_map(|s| &s.robots).filter(|r| r.seen).count();
+    assert!(found * 100 >= snapshots.len() * 5 * 99, "{found} of {} robots", snapshots.len() * 5);
 }
