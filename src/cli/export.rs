@@ -111,23 +111,7 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
     let mut writer: Option<(VideoWriter, (i32, i32), Mapping)> = None;
     let mut written = 0u64;
     let mut write = |frame: Frame| -> anyhow::Result<()> {
-        let at = || format!("{origin}: the image at {:.3} s", frame.t_ns as f64 * 1e-9);
-        let picture = match (&frame.image, &frame.video, &painter) {
-            (Some(bytes), _, _) => crate::camera::image::decode_image(bytes).with_context(at)?,
-            (None, Some(bytes), _) => match h264.decode(bytes) {
-                Ok(Some(picture)) => picture,
-                // Frames before the stream's first keyframe show nothing.
-                Ok(None) => return Ok(()),
-                Err(_) if !crate::camera::h264::is_keyframe(bytes) => return Ok(()),
-                Err(e) => return Err(anyhow::Error::new(e).context(at())),
-            },
-            (None, None, Some(p)) => match frame.truth.clone().or_else(|| frame.snapshot.as_ref().map(truth_of_snapshot)) {
-                Some(t) => p.render(&t, 0)?,
-                None => return Ok(()),
-            },
-            // A log with images: a frame without one is not shown.
-            (None, None, None) => return Ok(()),
-        };
+        let Some(picture) = picture_of(&frame, painter.as_ref(), &mut h264, &origin)? else { return Ok(()) };
         let size = (picture.cols(), picture.rows());
         if writer.is_none() {
             let w = VideoWriter::new(out.partial().display().to_string().as_str(), fourcc, fps, Size::new(size.0, size.1), true)?;
@@ -188,6 +172,28 @@ pub fn video(args: VideoArgs) -> anyhow::Result<ExitCode> {
         args.output.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The picture of one frame: its image (JPEG, or H.264 decoded in stream
+/// order), else the top view drawn from its truth or snapshot; `None` for a
+/// frame with nothing to show.
+fn picture_of(frame: &Frame, painter: Option<&SyntheticCamera>, h264: &mut crate::camera::h264::H264Decoder, origin: &str) -> anyhow::Result<Option<Mat>> {
+    let at = || format!("{origin}: the image at {:.3} s", frame.t_ns as f64 * 1e-9);
+    Ok(match (&frame.image, &frame.video, painter) {
+        (Some(bytes), _, _) => Some(crate::camera::image::decode_image(bytes).with_context(at)?),
+        (None, Some(bytes), _) => match h264.decode(bytes) {
+            Ok(picture) => picture,
+            // Frames before the stream's first keyframe show nothing.
+            Err(_) if !crate::camera::h264::is_keyframe(bytes) => None,
+            Err(e) => return Err(anyhow::Error::new(e).context(at())),
+        },
+        (None, None, Some(p)) => match frame.truth.clone().or_else(|| frame.snapshot.as_ref().map(truth_of_snapshot)) {
+            Some(t) => Some(p.render(&t, 0)?),
+            None => None,
+        },
+        // A log with images: a frame without one is not shown.
+        (None, None, None) => None,
+    })
 }
 
 /// `export video LOG -o F.h264`: the log's H.264 stream as it is, frame
