@@ -185,6 +185,10 @@ impl Converter {
                 self.rows.image_bytes += img.data.len();
                 self.rows.images.push((key, img.data.clone()));
             }
+            Msg::CompressedVideo(v) if prefix.is_empty() => {
+                self.rows.image_bytes += v.data.len();
+                self.rows.video.push((key, v.data.clone(), crate::camera::h264::is_keyframe(&v.data)));
+            }
             Msg::CameraFrame(f) if self.mapping.as_ref().is_none() && f.width_px > 0 => {
                 self.mapping = crate::camera::geometry::FieldCalibration::default_for(f.width_px, f.height_px).mapping().ok();
             }

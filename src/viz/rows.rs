@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use rerun::{Boxes2D, Color, EncodedImage, LineStrips2D, Points2D, RecordingStream, Scalars, StateChange, TextLog, TimeColumn};
+use rerun::{Boxes2D, Color, EncodedImage, LineStrips2D, Points2D, RecordingStream, Scalars, StateChange, TextLog, TimeColumn, VideoStream};
 
 use super::{rr, VizError};
 
@@ -15,7 +15,11 @@ pub(super) struct Rows {
     pub(super) points: BTreeMap<String, Vec<((i64, i64), Vec<[f32; 2]>, Vec<Color>, Vec<String>, f32)>>,
     pub(super) boxes: BTreeMap<String, Vec<((i64, i64), Vec<[f32; 2]>, Vec<[f32; 2]>, Vec<Color>)>>,
     pub(super) images: Vec<((i64, i64), Vec<u8>)>,
-    /// The bytes of `images`.
+    /// H.264 camera frames (Annex B), with whether each is a keyframe.
+    pub(super) video: Vec<((i64, i64), Vec<u8>, bool)>,
+    /// The stream's codec has been logged (once, static).
+    pub(super) video_started: bool,
+    /// The bytes of `images` and `video`.
     pub(super) image_bytes: usize,
     pub(super) scalars: BTreeMap<String, Vec<((i64, i64), f64)>>,
     pub(super) states: BTreeMap<String, Vec<((i64, i64), String)>>,
@@ -111,6 +115,23 @@ impl Rows {
             let columns = EncodedImage::update_fields()
                 .with_many_blob(blobs)
                 .with_many_media_type(std::iter::repeat_n(rerun::components::MediaType::jpeg(), n))
+                .columns_of_unit_batches()
+                .map_err(rr)?;
+            rec.send_columns("camera/image", index(&keys), columns).map_err(rr)?;
+        }
+        if !self.video.is_empty() {
+            if !self.video_started {
+                rec.log_static("camera/image", &VideoStream::new(rerun::components::VideoCodec::H264)).map_err(rr)?;
+                self.video_started = true;
+            }
+            let rows = std::mem::take(&mut self.video);
+            self.image_bytes = 0;
+            let keys: Vec<_> = rows.iter().map(|r| r.0).collect();
+            let keyframes: Vec<bool> = rows.iter().map(|r| r.2).collect();
+            let samples: Vec<rerun::components::VideoSample> = rows.into_iter().map(|r| r.1.into()).collect();
+            let columns = VideoStream::update_fields()
+                .with_many_sample(samples)
+                .with_many_is_keyframe(keyframes)
                 .columns_of_unit_batches()
                 .map_err(rr)?;
             rec.send_columns("camera/image", index(&keys), columns).map_err(rr)?;

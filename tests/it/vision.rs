@@ -1198,6 +1198,21 @@ fn an_h264_recording_is_smaller_decodes_in_foxglove_s_classes_and_replays_throug
         }
         assert_eq!(frames, 133, "{name}");
     }
+    // The viewer's recording holds the stream as Rerun's VideoStream, a
+    // sample a frame, which the official CLI reads.
+    let rrd = dir.path().join("video.rrd");
+    let o = mi20(&["view", video.to_str().unwrap(), "--save", rrd.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = crate::common::rerun_cli(&["rrd", "print", rrd.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let printed = String::from_utf8_lossy(&o.stdout);
+    assert!(printed.contains("VideoStream:sample") && printed.contains("VideoStream:codec"), "{printed}");
+    let samples: usize = printed
+        .lines()
+        .filter(|l| l.contains("/camera/image") && l.contains("VideoStream:sample"))
+        .filter_map(|l| l.split(" with ").nth(1)?.split(' ').next()?.parse::<usize>().ok())
+        .sum();
+    assert_eq!(samples, 133, "{printed}");
     // A cut that starts inside a group starts on a keyframe (its first
     // group encoded again) and replays through vision from its first frame.
     let cut = dir.path().join("cut.mcap");
