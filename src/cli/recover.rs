@@ -2,7 +2,7 @@
 
 use std::process::ExitCode;
 
-use crate::log::{recover, RecoveryReport, ScanEnd};
+use crate::log::{rewrite, LogFile, RawMessage, RecoveryReport, ScanEnd, Take};
 
 use super::args_prelude::*;
 
@@ -20,8 +20,11 @@ pub struct RecoverArgs {
 
 pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
     let out = super::output::Output::create(&args.output, &[args.input.as_path()], args.force)?;
-    let r = recover(&args.input, out.partial())?;
+    let log = LogFile::open(&args.input)?;
+    let mut video = VideoGaps::new(&log)?;
+    let r = rewrite(&log, out.partial(), "recover", |_| true, |m| video.take(m), None)?;
     out.commit()?;
+    let skipped = video.finish();
     let of = r.promised.map_or(String::new(), |p| format!(" of the {p} its summary promises"));
     say!("recovered {} messages{of} on {} channels ({})", r.messages_recovered, r.topics.len(), span(&r));
     for l in &r.lost {
@@ -70,10 +73,77 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
         };
         say!("in all:   {} bytes lost ({:.1} % of the input), in {tail}", r.bytes_lost, 100.0 * r.lost_fraction());
     }
+    for (from_ns, to_ns, frames) in &skipped {
+        say!(
+            "skipped:  {frames} H.264 frames on /camera/video, log time {:.3} s to {:.3} s: the frames before them were lost, so they \
+             cannot be decoded; the stream goes on at the next keyframe",
+            *from_ns as f64 * 1e-9,
+            *to_ns as f64 * 1e-9
+        );
+    }
     say!("written:  {}", args.output.display());
     Ok(ExitCode::SUCCESS)
 }
 
+/// An H.264 stream whose frames were lost (a damaged chunk stepped over)
+/// goes on at its next keyframe: the frames between, which refer to the
+/// lost ones, are left out and named. Where the losses lie comes from a
+/// first walk over the file: the log times of each lost stretch that held
+/// camera frames (or whose contents are unknown).
+struct VideoGaps {
+    /// The end times of the losses not yet passed, earliest first.
+    breaks: std::collections::VecDeque<u64>,
+    /// A loss lies between the last frame and this one.
+    broken: bool,
+    skipping: Option<(u64, u64, u64)>,
+    skipped: Vec<(u64, u64, u64)>,
+}
+
+impl VideoGaps {
+    fn new(log: &LogFile) -> anyhow::Result<VideoGaps> {
+        let topic = crate::msg::Topic::CameraVideo.name();
+        let walk = log.salvage(|_| Ok(()))?;
+        let mut breaks: Vec<u64> = walk
+            .lost
+            .iter()
+            .filter(|l| l.messages.is_empty() || l.messages.contains_key(topic))
+            .filter_map(|l| l.end_ns.or(l.start_ns))
+            .collect();
+        breaks.sort_unstable();
+        Ok(VideoGaps { breaks: breaks.into(), broken: false, skipping: None, skipped: Vec::new() })
+    }
+
+    fn take(&mut self, m: &RawMessage<'_>) -> Take {
+        use prost::Message as _;
+        if m.channel.topic != crate::msg::Topic::CameraVideo.name() {
+            return Take::AsIs;
+        }
+        let t = m.match_time_ns();
+        while self.breaks.front().is_some_and(|&b| b < t) {
+            self.breaks.pop_front();
+            self.broken = true;
+        }
+        let keyframe = crate::msg::foxglove::CompressedVideo::decode(m.data).is_ok_and(|v| crate::camera::h264::is_keyframe(&v.data));
+        if keyframe {
+            self.broken = false;
+            self.skipped.extend(self.skipping.take());
+            return Take::AsIs;
+        }
+        if !self.broken {
+            return Take::AsIs;
+        }
+        let span = self.skipping.get_or_insert((t, t, 0));
+        span.1 = t;
+        span.2 += 1;
+        Take::Leave
+    }
+
+    /// Every stretch left out, the last one too if the stream ended in it.
+    fn finish(mut self) -> Vec<(u64, u64, u64)> {
+        self.skipped.extend(self.skipping.take());
+        self.skipped
+    }
+}
 /// The match times a rewritten log spans, as `recover`, `cut` and `filter`
 /// print them.
 pub(super) fn span(r: &RecoveryReport) -> String {

@@ -949,6 +949,9 @@ impl Stage for PixelVision {
                 // No picture yet: what vision says of a frame it cannot see.
                 None => return Ok((Blobs { header: ctx.header(), ..Blobs::default() }, self.vision.nothing_seen(ctx))),
             },
+            // A frame whose picture is missing in a stream that had one (a
+            // recovered log's frames left out up to a keyframe) shows nothing.
+            (None, None, None) if self.h264.is_some() => return Ok((Blobs { header: ctx.header(), ..Blobs::default() }, self.vision.nothing_seen(ctx))),
             (None, None, None) => return Err(StageError::failed("no /camera/image or /camera/video in this frame")),
         }
         .map_err(|e| StageError::failed(e.to_string()))?;

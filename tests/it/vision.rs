@@ -1143,7 +1143,7 @@ fn live_finishes_its_recording_before_the_disk_is_full_and_plays_on_unrecorded()
 }
 
 #[test]
-fn an_h264_recording_is_smaller_decodes_in_foxglove_s_classes_and_replays_through_vision_bit_for_bit() {
+fn an_h264_recording_is_smaller_and_foxglove_rerun_opencv_replay_cut_and_recover_follow_it() {
     let dir = tempfile::tempdir().unwrap();
     let (video, jpeg) = (dir.path().join("h264.mcap"), dir.path().join("jpeg.mcap"));
     for (log, codec) in [(&video, "h264"), (&jpeg, "jpeg")] {
@@ -1213,6 +1213,32 @@ fn an_h264_recording_is_smaller_decodes_in_foxglove_s_classes_and_replays_throug
         .filter_map(|l| l.split(" with ").nth(1)?.split(' ').next()?.parse::<usize>().ok())
         .sum();
     assert_eq!(samples, 133, "{printed}");
+    // A flipped byte in one chunk: recover keeps every other group, and
+    // names the frames after the loss that could not be decoded, left out
+    // up to the next keyframe; vision reads every frame kept.
+    let mut bytes = std::fs::read(&video).unwrap();
+    let chunk = crate::common::mcap_records(&bytes).into_iter().filter(|r| r.1 == 0x06).nth(2).unwrap();
+    bytes[chunk.0 + 9 + chunk.2 / 2] ^= 0x40;
+    let (flipped, recovered) = (dir.path().join("flipped.mcap"), dir.path().join("recovered.mcap"));
+    std::fs::write(&flipped, &bytes).unwrap();
+    let o = mi20(&["recover", flipped.to_str().unwrap(), "-o", recovered.to_str().unwrap()]);
+    let said = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success() && said.contains("lost:") && said.contains("H.264 frames on /camera/video"), "{said}");
+    let skipped: usize = said.split("skipped:  ").nth(1).and_then(|t| t.split(' ').next()).unwrap().parse().unwrap();
+    let o = std::process::Command::new(std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned())).arg(script).arg(&recovered).output().unwrap();
+    let kept: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let replayed = dir.path().join("recovered-replayed.mcap");
+    let o = mi20(&["replay", recovered.to_str().unwrap(), "--from", "vision", "-o", replayed.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let msgs = mi20::log::LogFile::open(&replayed).unwrap().read_complete(&mi20::log::Filter::default()).unwrap();
+    let whole = msgs
+        .iter()
+        .filter(|m| m.channel == "/replay/vision/snapshot")
+        .filter(|m| matches!(&m.msg, mi20::msg::Msg::Snapshot(s) if s.robots.iter().all(|r| r.seen)))
+        .count();
+    println!("recovered: {} frames kept, {skipped} left out after the loss; vision saw every robot in {whole}", kept["frames"]);
+    assert!(skipped > 0, "{said}");
+    assert!(whole as u64 * 100 >= kept["frames"].as_u64().unwrap() * 99, "{whole} of {} frames", kept["frames"]);
     // A cut that starts inside a group starts on a keyframe (its first
     // group encoded again) and replays through vision from its first frame.
     let cut = dir.path().join("cut.mcap");
