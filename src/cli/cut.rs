@@ -246,7 +246,7 @@ impl VideoRecut {
             .summary_metadata()
             .and_then(|m| m.get(crate::log::METADATA_NAME).cloned())
             .and_then(|meta| crate::config::RunConfig::from_metadata(&log.path().display().to_string(), &meta).ok())
-            .and_then(|run| run.world.camera().and_then(|c| c.h264))
+            .and_then(|run| run.world.h264())
             .unwrap_or(crate::camera::h264::H264Settings::DEFAULT);
         Ok(VideoRecut { settings, group: Vec::new(), recut: None, started: false })
     }

@@ -43,6 +43,8 @@ pub struct ImportVideoArgs {
     #[arg(short, long)]
     pub output: PathBuf,
     #[command(flatten)]
+    pub codec: CodecArgs,
+    #[command(flatten)]
     pub disk: DiskArgs,
     #[command(flatten)]
     pub force: ForceArg,
@@ -56,7 +58,7 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--fps must be between 5 and 240, got {fps}");
     }
     // What a replay --from vision runs downstream.
-    let run = super::live::camera_run_config(
+    let mut run = super::live::camera_run_config(
         &args.source,
         std::time::Duration::from_secs_f64(1.0 / fps),
         "one-three-rotational",
@@ -64,6 +66,12 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
         None,
         &args.field,
     )?;
+    let mut encoder = None;
+    if let crate::config::WorldSetup::Camera { h264, .. } = &mut run.world {
+        // The frames' size is checked by the encoder at the first frame.
+        *h264 = args.codec.h264(fps, (2, 2))?;
+        encoder = h264.map(crate::camera::h264::H264Encoder::new).transpose()?;
+    }
     // The log holds UTC times from the footage's start.
     let (start_ns, start_from) = match &args.start {
         Some(text) => (crate::log::time::parse_utc(text).map_err(|e| anyhow::anyhow!("--start: {e}"))?, "--start".to_owned()),
@@ -98,11 +106,13 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
         }
         size = Some((w, h));
         let ctx = Ctx::new(frames, frames * period_ns);
-        let data = SyntheticCamera::encode_jpeg(&image, 92)?;
         let t = ctx.log_time_ns;
-        let image_msg = crate::msg::jpeg_image(t, data);
+        let image_msg = match &mut encoder {
+            Some(encoder) => Msg::CompressedVideo(crate::msg::h264_frame(t, encoder.encode(&image)?.data)),
+            None => Msg::CompressedImage(crate::msg::jpeg_image(t, SyntheticCamera::encode_jpeg(&image, 92)?)),
+        };
         let frame = CameraFrame { header: ctx.header(), width_px: w, height_px: h, source: args.source.clone(), dropped_frames: 0, capture_latency_ns: 0 };
-        writer.write(t, &Msg::CompressedImage(image_msg))?;
+        writer.write(t, &image_msg)?;
         writer.write(t, &Msg::CameraFrame(frame))?;
         frames += 1;
     }

@@ -303,7 +303,7 @@ fn print_run(run: &RunConfig) {
                     " at {} (commands to {}), opponent {} from {} ({})",
                     firasim.vision_addr, firasim.command_addr, away.name, away.origin, away.content_hash
                 ),
-                WorldSetup::Camera { source } => format!(": {source}"),
+                WorldSetup::Camera { source, .. } => format!(": {source}"),
                 _ => String::new(),
             },
             _ => String::new(),

@@ -53,6 +53,9 @@ pub struct LiveArgs {
     pub output: Option<PathBuf>,
     #[command(flatten)]
     pub viewers: LiveViewerArgs,
+    /// With H.264, vision reads each frame as the camera gave it; the log holds it encoded.
+    #[command(flatten)]
+    pub codec: CodecArgs,
     /// Once the disk is nearly full the recording is finished and kept, and the match goes on
     /// unrecorded: the robots are not halted for want of disk.
     #[command(flatten)]
@@ -104,6 +107,9 @@ impl Recording {
 /// Writes the log and hands every radio packet to the serial link.
 struct LiveSink<'a> {
     recording: Recording,
+    /// With `--camera-codec h264`: the raw frames vision read are encoded
+    /// here on their way into the log.
+    h264: Option<crate::camera::h264::H264Encoder>,
     link: &'a RadioLink,
     /// The clock the log times count from.
     started: std::time::Instant,
@@ -124,10 +130,14 @@ impl Sink for LiveSink<'_> {
             Msg::Velocities(_) | Msg::RadioPacket(_) => log_time_ns.max(self.started.elapsed().as_nanos() as u64),
             _ => log_time_ns,
         };
-        match &mut self.recording {
-            Recording::Writing(log, _) => log.emit(prefix, log_time_ns, msg),
-            _ => Ok(()),
+        let Recording::Writing(log, _) = &mut self.recording else { return Ok(()) };
+        if let (Msg::RawImage(raw), Some(encoder)) = (msg, &mut self.h264) {
+            let encoded = crate::camera::image::raw_to_mat(raw)
+                .and_then(|picture| encoder.encode(&picture))
+                .map_err(crate::runtime::SinkError::new)?;
+            return log.emit(prefix, log_time_ns, &Msg::CompressedVideo(crate::msg::h264_frame(log_time_ns, encoded.data)));
         }
+        log.emit(prefix, log_time_ns, msg)
     }
 }
 
@@ -135,10 +145,15 @@ impl Sink for LiveSink<'_> {
 /// match like any error: the robots are halted and the recording finished.
 fn step_frame(runner: &mut Runner, ctx: &Ctx, image: &opencv::core::Mat, camera: &str, sink: &mut LiveSink) -> anyhow::Result<()> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> anyhow::Result<()> {
-        let data = SyntheticCamera::encode_jpeg(image, 90)?;
+        // With H.264 vision reads the frame raw (the sink encodes it for
+        // the log), so live vision does not depend on the codec.
+        let picture = match sink.h264 {
+            Some(_) => Msg::RawImage(crate::camera::image::mat_to_raw(image, ctx.log_time_ns)?),
+            None => Msg::CompressedImage(crate::msg::jpeg_image(ctx.log_time_ns, SyntheticCamera::encode_jpeg(image, 90)?)),
+        };
         let (w, h) = (opencv::prelude::MatTraitConst::cols(image) as u32, opencv::prelude::MatTraitConst::rows(image) as u32);
         let recorded = [
-            Msg::CompressedImage(crate::msg::jpeg_image(ctx.log_time_ns, data)),
+            picture,
             Msg::CameraFrame(CameraFrame { header: ctx.header(), width_px: w, height_px: h, source: camera.to_owned(), dropped_frames: 0, capture_latency_ns: 0 }),
         ];
         runner.step(ctx, &recorded, sink)?;
@@ -193,7 +208,13 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     let is_footage = std::path::Path::new(&args.camera).exists();
     let period = Duration::from_secs_f64(1.0 / camera.fps().unwrap_or(1e9 / crate::field::FRAME_PERIOD_NS as f64));
 
-    let run = camera_run_config(&args.camera, period, &args.strategy, args.calibration.as_deref(), args.estimator_config.as_deref(), &super::FieldArg::default())?;
+    let mut run = camera_run_config(&args.camera, period, &args.strategy, args.calibration.as_deref(), args.estimator_config.as_deref(), &super::FieldArg::default())?;
+    let mut h264 = None;
+    if let crate::config::WorldSetup::Camera { h264: settings, .. } = &mut run.world {
+        // The frames' size is checked by the encoder at the first frame.
+        *settings = args.codec.h264(1.0 / period.as_secs_f64(), (2, 2))?;
+        h264 = settings.map(crate::camera::h264::H264Encoder::new).transpose()?;
+    }
     let registry = registry();
     let mut runner = Runner::new(camera_pipeline(&registry, &run)?, "");
 
@@ -227,7 +248,7 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
         eprintln!("live: camera {} -> radio {}; Ctrl-C halts the robots", args.camera, args.serial);
     }
 
-    let mut sink = LiveSink { recording: Recording::Writing(Box::new(log), out), link: &link, started };
+    let mut sink = LiveSink { recording: Recording::Writing(Box::new(log), out), h264, link: &link, started };
     let mut frame = 0u64;
     let outcome: anyhow::Result<String> = loop {
         if stop.load(Ordering::Relaxed) {

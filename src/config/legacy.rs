@@ -100,7 +100,7 @@ pub fn from_metadata(origin: &str, meta: &BTreeMap<String, String>) -> Result<Ru
     let timing = Timing { frame_period_ns, dead_time_ms: estimator.dead_time_ms };
     let world = match pipeline.get("world") {
         Some(name) => WorldSetup::Legacy { name: name.clone(), config: world_json.unwrap_or(Value::Null) },
-        None => WorldSetup::Camera { source: meta.get("camera").or(meta.get("source")).cloned().unwrap_or_default() },
+        None => WorldSetup::Camera { source: meta.get("camera").or(meta.get("source")).cloned().unwrap_or_default(), h264: None },
     };
     let calibration = config
         .pointer("/vision/calibration_toml")
@@ -171,7 +171,7 @@ mod tests {
         ]);
         let c = from_metadata("import.mcap", &m).unwrap();
         assert_eq!(c.timing.frame_period_ns, 40_000_000);
-        assert_eq!(c.world, WorldSetup::Camera { source: "match.mp4".to_owned() });
+        assert_eq!(c.world, WorldSetup::Camera { source: "match.mp4".to_owned(), h264: None });
         assert_eq!(c.vision.calibration.map(|f| f.text), Some("our_colour = \"blue\"\n".to_owned()));
         // The name meant the thesis's team when this layout was written.
         let thesis = StrategySource::builtin("one-three-thesis").toml;

@@ -156,7 +156,13 @@ pub enum WorldSetup {
         away: StrategySource,
     },
     /// Frames from a camera, a video or pictures (`live`, `import`).
-    Camera { source: String },
+    Camera {
+        source: String,
+        /// The frames are logged as H.264 with these settings (absent:
+        /// JPEG, as every log before `--camera-codec`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        h264: Option<crate::camera::h264::H264Settings>,
+    },
     /// A world described in the layout of an earlier build, kept verbatim.
     /// Replays keep the world recorded, so it is never rebuilt.
     Legacy { name: String, config: serde_json::Value },
@@ -194,6 +200,14 @@ impl WorldSetup {
                 config.get("camera").and_then(|c| serde_json::from_value(c.clone()).ok())
             }
             WorldSetup::Camera { .. } => None,
+        }
+    }
+
+    /// How the world's camera frames were encoded as H.264, when they were.
+    pub fn h264(&self) -> Option<crate::camera::h264::H264Settings> {
+        match self {
+            WorldSetup::Camera { h264, .. } => *h264,
+            _ => self.camera().and_then(|c| c.h264),
         }
     }
 }
@@ -333,7 +347,7 @@ impl RunConfig {
     /// Footage from a camera, a video or pictures, through the default
     /// pipeline after the camera.
     pub fn footage(source: &str, timing: Timing, home: StrategySource) -> RunConfig {
-        RunConfig::default_slots(0, timing, WorldSetup::Camera { source: source.to_owned() }, home)
+        RunConfig::default_slots(0, timing, WorldSetup::Camera { source: source.to_owned(), h264: None }, home)
     }
 
     /// The simulated world's camera (`None`: no images).

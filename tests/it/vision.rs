@@ -1265,3 +1265,32 @@ fn an_h264_recording_is_smaller_and_foxglove_rerun_opencv_replay_cut_and_recover
     let found = snapshots.iter().flat_map(|s| &s.robots).filter(|r| r.seen).count();
     assert!(found * 100 >= snapshots.len() * 5 * 99, "{found} of {} robots", snapshots.len() * 5);
 }
+
+#[test]
+fn live_with_h264_reads_the_raw_frames_and_logs_them_encoded() {
+    let dir = tempfile::tempdir().unwrap();
+    let (child, pty, log) = live_on_footage_with(&dir, 40, &["--camera-codec", "h264"]);
+    let mut deframer = mi20::radio::packet::Deframer::default();
+    let mut packets = Vec::new();
+    crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt) && p.len() > 30);
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let msgs = mi20::log::LogFile::open(&log).unwrap().read_complete(&mi20::log::Filter::default()).unwrap();
+    let count = |channel: &str| msgs.iter().filter(|m| m.channel == channel).count();
+    assert_eq!((count("/camera/video"), count("/camera/image")), (40, 0));
+    // Vision read every frame as the camera gave it: every robot the
+    // footage shows is found, the first frame too.
+    let found: Vec<usize> = msgs
+        .iter()
+        .filter_map(|m| match &m.msg {
+            mi20::msg::Msg::Snapshot(s) => Some(s.robots.iter().filter(|r| r.seen).count()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(found.len(), 40);
+    assert!(found[0] > 0 && found.iter().all(|&n| n == found[0]), "{found:?}");
+    // And the stream replays through vision.
+    let replayed = dir.path().join("replayed.mcap");
+    let o = mi20(&["replay", log.to_str().unwrap(), "--from", "vision", "-o", replayed.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
