@@ -66,12 +66,7 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
         None,
         &args.field,
     )?;
-    let mut encoder = None;
-    if let crate::config::WorldSetup::Camera { h264, .. } = &mut run.world {
-        // The frames' size is checked by the encoder at the first frame.
-        *h264 = args.codec.h264(fps, (2, 2))?;
-        encoder = h264.map(crate::camera::h264::H264Encoder::new).transpose()?;
-    }
+    let mut encoder = super::live::footage_codec(&mut run, &args.codec, fps)?;
     // The log holds UTC times from the footage's start.
     let (start_ns, start_from) = match &args.start {
         Some(text) => (crate::log::time::parse_utc(text).map_err(|e| anyhow::anyhow!("--start: {e}"))?, "--start".to_owned()),

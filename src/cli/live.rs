@@ -209,12 +209,7 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
     let period = Duration::from_secs_f64(1.0 / camera.fps().unwrap_or(1e9 / crate::field::FRAME_PERIOD_NS as f64));
 
     let mut run = camera_run_config(&args.camera, period, &args.strategy, args.calibration.as_deref(), args.estimator_config.as_deref(), &super::FieldArg::default())?;
-    let mut h264 = None;
-    if let crate::config::WorldSetup::Camera { h264: settings, .. } = &mut run.world {
-        // The frames' size is checked by the encoder at the first frame.
-        *settings = args.codec.h264(1.0 / period.as_secs_f64(), (2, 2))?;
-        h264 = settings.map(crate::camera::h264::H264Encoder::new).transpose()?;
-    }
+    let h264 = footage_codec(&mut run, &args.codec, 1.0 / period.as_secs_f64())?;
     let registry = registry();
     let mut runner = Runner::new(camera_pipeline(&registry, &run)?, "");
 
@@ -306,6 +301,16 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::FAILURE)
         }
     }
+}
+
+/// `--camera-codec` for footage at `fps`: the H.264 settings into the
+/// camera world's run configuration, and the encoder (`None`: JPEG).
+/// `live` and `import` set theirs up here.
+pub fn footage_codec(run: &mut RunConfig, codec: &CodecArgs, fps: f64) -> anyhow::Result<Option<crate::camera::h264::H264Encoder>> {
+    let crate::config::WorldSetup::Camera { h264, .. } = &mut run.world else { return Ok(None) };
+    // The frames' size is checked by the encoder at the first frame.
+    *h264 = codec.h264(fps, (2, 2))?;
+    Ok(h264.map(crate::camera::h264::H264Encoder::new).transpose()?)
 }
 
 /// The run configuration of footage from `source` at one frame every
