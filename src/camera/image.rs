@@ -45,7 +45,7 @@ pub fn mat_to_raw(img: &Mat, log_time_ns: u64) -> Result<RawImage, CameraError> 
     }
     let data = if img.is_continuous() { img.data_bytes()?.to_vec() } else { img.try_clone()?.data_bytes()?.to_vec() };
     Ok(RawImage {
-        timestamp: Some(prost_types::Timestamp { seconds: (log_time_ns / 1_000_000_000) as i64, nanos: (log_time_ns % 1_000_000_000) as i32 }),
+        timestamp: Some(crate::msg::timestamp(log_time_ns)),
         frame_id: "camera".to_owned(),
         width: img.cols() as u32,
         height: img.rows() as u32,

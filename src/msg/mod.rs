@@ -189,13 +189,15 @@ pub fn header(frame: u64, log_time_ns: u64) -> Option<v1::Header> {
     Some(v1::Header { frame, log_time_ns })
 }
 
+/// A camera frame's stamp: its log time.
+pub fn timestamp(log_time_ns: u64) -> prost_types::Timestamp {
+    prost_types::Timestamp { seconds: (log_time_ns / 1_000_000_000) as i64, nanos: (log_time_ns % 1_000_000_000) as i32 }
+}
+
 /// An H.264 camera frame at `log_time_ns`, as `/camera/video` carries it.
 pub fn h264_frame(log_time_ns: u64, data: Vec<u8>) -> foxglove::CompressedVideo {
     foxglove::CompressedVideo {
-        timestamp: Some(prost_types::Timestamp {
-            seconds: (log_time_ns / 1_000_000_000) as i64,
-            nanos: (log_time_ns % 1_000_000_000) as i32,
-        }),
+        timestamp: Some(timestamp(log_time_ns)),
         frame_id: "camera".to_owned(),
         data,
         format: "h264".to_owned(),
@@ -205,10 +207,7 @@ pub fn h264_frame(log_time_ns: u64, data: Vec<u8>) -> foxglove::CompressedVideo 
 /// A JPEG camera image at `log_time_ns`, as `/camera/image` carries it.
 pub fn jpeg_image(log_time_ns: u64, data: Vec<u8>) -> foxglove::CompressedImage {
     foxglove::CompressedImage {
-        timestamp: Some(prost_types::Timestamp {
-            seconds: (log_time_ns / 1_000_000_000) as i64,
-            nanos: (log_time_ns % 1_000_000_000) as i32,
-        }),
+        timestamp: Some(timestamp(log_time_ns)),
         frame_id: "camera".to_owned(),
         data,
         format: "jpeg".to_owned(),
