@@ -117,6 +117,7 @@ pub fn cut(args: CutArgs) -> anyhow::Result<ExitCode> {
         bail!("{}: no message lies between {from} s and {} of the match; nothing was written", args.input.display(), describe(to));
     }
     out.commit()?;
+    super::warn_of_run_config(&log);
     report("cut", &args.input, &r, &args.output);
     Ok(ExitCode::SUCCESS)
 }
@@ -163,6 +164,7 @@ pub fn filter(args: FilterArgs) -> anyhow::Result<ExitCode> {
         bail!("{}: the filter keeps no message; nothing was written", args.input.display());
     }
     out.commit()?;
+    super::warn_of_run_config(&log);
     report("filter", &args.input, &r, &args.output);
     let mut kept = r.topics.clone();
     kept.sort();
@@ -202,10 +204,7 @@ pub fn cat(args: super::CatArgs) -> anyhow::Result<ExitCode> {
         writeln!(out, "{line}").map_err(|e| crate::log::LogError::Schema { path: "standard output".into(), reason: format!("cannot write: {e}") })
     })?;
     out.flush()?;
-    log.require_readable(&report)?;
-    if let Some(warning) = report.unfinished_warning(log.path()) {
-        eprintln!("warning: {warning}");
-    }
+    super::readable(&log, &report)?;
     if printed == 0 {
         bail!("{}: no message on the channels asked for ({} channels in the log)", args.input.display(), report.channels.len());
     }

@@ -340,13 +340,31 @@ pub const MAX_DURATION_S: f64 = 86_400.0;
 pub const ENDING_SIGNALS: [i32; 3] = [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM, signal_hook::consts::SIGHUP];
 
 /// A log a command reads whole: refused, naming it, when it cannot be
-/// read; a warning when its writer was stopped before it finished.
+/// read; a warning when its writer was stopped before it finished, when it
+/// is damaged outside its messages, or when its run configuration does not
+/// read.
 pub fn readable(log: &crate::log::LogFile, report: &crate::log::ScanReport) -> anyhow::Result<()> {
     log.require_readable(report)?;
     if let Some(w) = report.unfinished_warning(log.path()) {
         eprintln!("warning: {w}");
     }
+    if let Some(w) = crate::config::RunConfig::unreadable_warning(&log.path().display().to_string(), &report.metadata) {
+        eprintln!("warning: {w}");
+    }
     Ok(())
+}
+
+/// A rewrite (`cut`, `filter`, `recover`) keeps its input's metadata as it
+/// is: a run configuration that does not read is said, as every reader
+/// says it.
+pub fn warn_of_run_config(log: &crate::log::LogFile) {
+    let filter = crate::log::Filter::default();
+    let mut stream = log.stream(&filter);
+    if let Ok(metadata) = stream.leading_metadata()
+        && let Some(w) = crate::config::RunConfig::unreadable_warning(&log.path().display().to_string(), metadata)
+    {
+        eprintln!("warning: {w}");
+    }
 }
 
 impl FieldArg {

@@ -24,6 +24,7 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
     let mut video = VideoGaps::new(&log)?;
     let r = rewrite(&log, out.partial(), "recover", |_| true, |m| video.take(m), None)?;
     out.commit()?;
+    super::warn_of_run_config(&log);
     let skipped = video.finish();
     let of = r.promised.map_or(String::new(), |p| format!(" of the {p} its summary promises"));
     say!("recovered {} messages{of} on {} channels ({})", r.messages_recovered, r.topics.len(), span(&r));

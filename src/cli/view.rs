@@ -62,10 +62,7 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
     // a damaged log is refused before the viewer opens; then the messages
     // stream through chunk by chunk.
     let report = log.scan(|_| Ok(()))?;
-    log.require_readable(&report)?;
-    if let Some(w) = report.unfinished_warning(log.path()) {
-        eprintln!("warning: {w}");
-    }
+    super::readable(&log, &report)?;
     let filter = Filter::default();
     let head: Vec<LoggedMsg> = log.stream(&filter).take(RECORDING_ID_MESSAGES).collect::<Result<_, _>>()?;
     let Some(first) = head.first().map(|m| m.log_time_ns) else {

@@ -453,6 +453,18 @@ impl RunConfig {
 
     /// The run configuration of a log, from its `mi20` metadata: this
     /// layout, or the previous one (see [`legacy`]).
+    /// What to tell a reader of a log whose mi20 metadata holds a run
+    /// configuration that does not read (damaged, or of a build that wrote
+    /// fields this one does not know): it is read all the same, but a
+    /// replay would refuse it. `None` when it reads, or there is none.
+    pub fn unreadable_warning(origin: &str, metadata: &std::collections::BTreeMap<String, std::collections::BTreeMap<String, String>>) -> Option<String> {
+        let meta = metadata.get(crate::log::METADATA_NAME)?;
+        meta.get(METADATA_KEY)?;
+        RunConfig::from_metadata(origin, meta)
+            .err()
+            .map(|e| format!("{e}: the log is read without its run configuration, and cannot be replayed"))
+    }
+
     pub fn from_metadata(
         origin: &str,
         meta: &std::collections::BTreeMap<String, String>,

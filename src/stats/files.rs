@@ -197,6 +197,9 @@ fn require_measurable(log: &LogFile, report: &ScanReport) -> Result<(), StatsErr
     if let Some(w) = report.unfinished_warning(log.path()) {
         eprintln!("warning: {w}");
     }
+    if let Some(w) = crate::config::RunConfig::unreadable_warning(&log.path().display().to_string(), &report.metadata) {
+        eprintln!("warning: {w}");
+    }
     let usable = [Topic::SimTruth, Topic::VisionSnapshot, Topic::EstimatorWorld, Topic::GameEvents, Topic::MotionEvents, Topic::StrategyDecisions];
     if !report.channels.values().any(|c| usable.iter().any(|t| c.topic == t.name())) {
         return Err(StatsError::NothingToMeasure {

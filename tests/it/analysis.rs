@@ -654,3 +654,32 @@ fn a_python_written_log_without_a_data_crc_still_tells_damage_outside_its_messag
         assert!(o.status.success() && stderr(&o).contains("damaged"), "{said}: {}", stderr(&o));
     }
 }
+
+#[test]
+fn a_run_configuration_that_does_not_read_is_said_by_every_reader() {
+    let dir = tmp();
+    // A log of this build's layout (the demo's is an earlier one), as the
+    // official Python writer writes it again.
+    let fresh = crate::common::record(&dir, "fresh.mcap", &["--duration", "2", "--no-images"]);
+    let clean = in_dir(&dir, "python.mcap");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/rewrite_log.py");
+    let python = std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned());
+    let o = Command::new(&python).arg(&script).arg(&fresh).arg(&clean).arg("--with-metadata").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut bytes = std::fs::read(&clean).unwrap();
+    // The Python writer keeps metadata outside the chunks and states no
+    // data CRC: a flipped bit in a field's name is damage no CRC sees.
+    let field = b"pursuit_speed_mm_s";
+    let at = bytes.windows(field.len()).position(|w| w == field).expect("the run configuration's motion settings");
+    bytes[at + 15] ^= 0x20;
+    let damaged = in_dir(&dir, "damaged.mcap");
+    std::fs::write(&damaged, &bytes).unwrap();
+    let (d, out) = (path_str(&damaged), path_str(&in_dir(&dir, "out.mcap")).to_owned());
+    for args in [vec!["stats", d], vec!["cat", d], vec!["filter", d, "--exclude", "/tf", "-o", &out, "--force"], vec!["recover", d, "-o", &out, "--force"]] {
+        let o = run(&args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("is not a run configuration") && stderr(&o).contains("cannot be replayed"), "{args:?}: {}", stderr(&o));
+    }
+    let o = run(&["replay", d, "--from", "strategy", "-o", &out, "--force"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+}

@@ -166,7 +166,8 @@ def said(name, code, out, err, baseline):
         status = next((l.split(":", 1)[1].strip() for l in out.splitlines() if l.startswith("status:")), "")
         return status != "complete"
     if name == "recover":
-        return "lost" in out.lower() or "damaged" in out.lower() or "unfinished" in out.lower()
+        said_out = out.lower()
+        return any(w in said_out for w in ("lost:", "damaged", "unfinished", "skipped:", "stopped at byte"))
     return False
 
 
