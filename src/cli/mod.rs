@@ -348,7 +348,7 @@ pub fn readable(log: &crate::log::LogFile, report: &crate::log::ScanReport) -> a
     if let Some(w) = report.unfinished_warning(log.path()) {
         eprintln!("warning: {w}");
     }
-    if let Some(w) = crate::config::RunConfig::unreadable_warning(&log.path().display().to_string(), &report.metadata) {
+    if let Some(w) = crate::config::RunConfig::unreadable_warning(&log.path().display().to_string(), report.metadata.get(crate::log::METADATA_NAME)) {
         eprintln!("warning: {w}");
     }
     Ok(())
@@ -361,7 +361,7 @@ pub fn warn_of_run_config(log: &crate::log::LogFile) {
     let filter = crate::log::Filter::default();
     let mut stream = log.stream(&filter);
     if let Ok(metadata) = stream.leading_metadata()
-        && let Some(w) = crate::config::RunConfig::unreadable_warning(&log.path().display().to_string(), metadata)
+        && let Some(w) = crate::config::RunConfig::unreadable_warning(&log.path().display().to_string(), metadata.get(crate::log::METADATA_NAME))
     {
         eprintln!("warning: {w}");
     }

@@ -161,7 +161,7 @@ pub enum WorldSetup {
         /// The frames are logged as H.264 with these settings (absent:
         /// JPEG, as every log before `--camera-codec`).
         #[serde(default, skip_serializing_if = "Option::is_none")]
-        h264: Option<crate::camera::h264::H264Settings>,
+        h264: Option<crate::sim::camera::H264Settings>,
     },
     /// A world described in the layout of an earlier build, kept verbatim.
     /// Replays keep the world recorded, so it is never rebuilt.
@@ -204,7 +204,7 @@ impl WorldSetup {
     }
 
     /// How the world's camera frames were encoded as H.264, when they were.
-    pub fn h264(&self) -> Option<crate::camera::h264::H264Settings> {
+    pub fn h264(&self) -> Option<crate::sim::camera::H264Settings> {
         match self {
             WorldSetup::Camera { h264, .. } => *h264,
             _ => self.camera().and_then(|c| c.h264),
@@ -457,8 +457,9 @@ impl RunConfig {
     /// configuration that does not read (damaged, or of a build that wrote
     /// fields this one does not know): it is read all the same, but a
     /// replay would refuse it. `None` when it reads, or there is none.
-    pub fn unreadable_warning(origin: &str, metadata: &std::collections::BTreeMap<String, std::collections::BTreeMap<String, String>>) -> Option<String> {
-        let meta = metadata.get(crate::log::METADATA_NAME)?;
+    /// `meta` is the log's mi20 metadata record.
+    pub fn unreadable_warning(origin: &str, meta: Option<&std::collections::BTreeMap<String, String>>) -> Option<String> {
+        let meta = meta?;
         meta.get(METADATA_KEY)?;
         RunConfig::from_metadata(origin, meta)
             .err()

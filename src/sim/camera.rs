@@ -34,6 +34,10 @@ pub enum Surround {
     Wood,
 }
 
+/// How the camera's frames are encoded as H.264 (the run configuration's
+/// name for the camera model's settings).
+pub use crate::camera::h264::H264Settings;
+
 /// Realism knobs, all seeded.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]

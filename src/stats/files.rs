@@ -197,7 +197,7 @@ fn require_measurable(log: &LogFile, report: &ScanReport) -> Result<(), StatsErr
     if let Some(w) = report.unfinished_warning(log.path()) {
         eprintln!("warning: {w}");
     }
-    if let Some(w) = crate::config::RunConfig::unreadable_warning(&log.path().display().to_string(), &report.metadata) {
+    if let Some(w) = crate::config::RunConfig::unreadable_warning(&log.path().display().to_string(), report.metadata.get(crate::log::METADATA_NAME)) {
         eprintln!("warning: {w}");
     }
     let usable = [Topic::SimTruth, Topic::VisionSnapshot, Topic::EstimatorWorld, Topic::GameEvents, Topic::MotionEvents, Topic::StrategyDecisions];

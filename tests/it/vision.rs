@@ -1112,7 +1112,12 @@ fn live_halts_the_robots_on_ctrl_z_and_first_again_on_the_resume() {
 
 #[test]
 fn live_finishes_its_recording_before_the_disk_is_full_and_plays_on_unrecorded() {
-    let dir = tempfile::tempdir().unwrap();
+    // On a disk the other tests do not write to, where there is one (the
+    // free space they free between the measure and live's start would
+    // otherwise be room the recording may take).
+    let free = |p: &std::path::Path| nix::sys::statvfs::statvfs(p).map_or(0.0, |s| s.blocks_available() as f64 * s.fragment_size() as f64 / 1e6);
+    let shm = std::path::Path::new("/dev/shm");
+    let dir = if free(shm) > 300.0 { tempfile::tempdir_in(shm).unwrap() } else { tempfile::tempdir().unwrap() };
     footage_pictures(&dir, 500);
     // The pictures' blocks are taken before the free space is measured.
     nix::unistd::sync();
