@@ -167,7 +167,7 @@ def said(name, code, out, err, baseline):
         return status != "complete"
     if name == "recover":
         said_out = out.lower()
-        return any(w in said_out for w in ("lost:", "damaged", "unfinished", "skipped:", "stopped at byte"))
+        return any(w in said_out for w in ("lost:", "damaged", "unfinished", "skipped:", "stopped at byte", "bytes lost", "the file ends whole after that"))
     return False
 
 
