@@ -21,7 +21,7 @@ pub struct RecoverArgs {
 pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
     let out = super::output::Output::create(&args.output, &[args.input.as_path()], args.force)?;
     let log = LogFile::open(&args.input)?;
-    let mut video = VideoGaps::new(&log)?;
+    let mut video = VideoGaps::new(&log);
     let r = rewrite(&log, out.partial(), "recover", |_| true, |m| video.take(m), None)?;
     out.commit()?;
     super::warn_of_run_config(&log);
@@ -89,21 +89,29 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<ExitCode> {
 /// An H.264 stream whose frames were lost (a damaged chunk stepped over)
 /// goes on at its next keyframe: the frames between, which refer to the
 /// lost ones, are left out and named. Where the losses lie comes from a
-/// first walk over the file: the log times of each lost stretch that held
-/// camera frames (or whose contents are unknown).
-struct VideoGaps {
-    /// The end times of the losses not yet passed, earliest first.
-    breaks: std::collections::VecDeque<u64>,
+/// walk over the file made at the stream's first frame (a log without one
+/// is walked once): the log times of each lost stretch that held camera
+/// frames (or whose contents are unknown).
+struct VideoGaps<'f> {
+    log: &'f LogFile,
+    /// The end times of the losses not yet passed, earliest first; `None`
+    /// until the first frame.
+    breaks: Option<std::collections::VecDeque<u64>>,
     /// A loss lies between the last frame and this one.
     broken: bool,
     skipping: Option<(u64, u64, u64)>,
     skipped: Vec<(u64, u64, u64)>,
 }
 
-impl VideoGaps {
-    fn new(log: &LogFile) -> anyhow::Result<VideoGaps> {
+impl<'f> VideoGaps<'f> {
+    fn new(log: &'f LogFile) -> VideoGaps<'f> {
+        VideoGaps { log, breaks: None, broken: false, skipping: None, skipped: Vec::new() }
+    }
+
+    /// The losses that held camera frames, by their end times.
+    fn losses(&self) -> std::collections::VecDeque<u64> {
         let topic = crate::msg::Topic::CameraVideo.name();
-        let walk = log.salvage(|_| Ok(()))?;
+        let Ok(walk) = self.log.salvage(|_| Ok(())) else { return std::collections::VecDeque::new() };
         let mut breaks: Vec<u64> = walk
             .lost
             .iter()
@@ -111,7 +119,7 @@ impl VideoGaps {
             .filter_map(|l| l.end_ns.or(l.start_ns))
             .collect();
         breaks.sort_unstable();
-        Ok(VideoGaps { breaks: breaks.into(), broken: false, skipping: None, skipped: Vec::new() })
+        breaks.into()
     }
 
     fn take(&mut self, m: &RawMessage<'_>) -> Take {
@@ -120,8 +128,12 @@ impl VideoGaps {
             return Take::AsIs;
         }
         let t = m.match_time_ns();
-        while self.breaks.front().is_some_and(|&b| b < t) {
-            self.breaks.pop_front();
+        if self.breaks.is_none() {
+            self.breaks = Some(self.losses());
+        }
+        let breaks = self.breaks.get_or_insert_with(Default::default);
+        while breaks.front().is_some_and(|&b| b < t) {
+            breaks.pop_front();
             self.broken = true;
         }
         let keyframe = crate::msg::foxglove::CompressedVideo::decode(m.data).is_ok_and(|v| crate::camera::h264::is_keyframe(&v.data));

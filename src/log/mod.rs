@@ -13,7 +13,7 @@ mod writer;
 use std::path::PathBuf;
 
 pub use reader::{recover_command, ChannelInfo, Filter, ForeignMsg, LogFile, LoggedMsg, LostSpan, MessageStream, RawMessage, ScanEnd, ScanReport, MAX_CHUNK_BYTES, MAX_COMPRESSION_RATIO};
-pub use recover::{recover, rewrite, RecoveryReport, Take};
+pub use recover::{rewrite, RecoveryReport, Take};
 pub use time::MATCH_START_KEY;
 pub use writer::{LogWriter, RecordingMeta, WriterOptions, METADATA_NAME};
 

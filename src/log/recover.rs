@@ -86,11 +86,6 @@ fn input_status(report: &super::ScanReport) -> String {
     }
 }
 
-/// Read what `input` still holds and write it to `output` as a finished file.
-pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> {
-    rewrite(&LogFile::open(input)?, output, "recover", |_| true, |_| Take::AsIs, None)
-}
-
 /// The output's channels and schemas, each added at the first message
 /// that needs it.
 #[derive(Default)]
