@@ -22,6 +22,17 @@ pub fn wrap_angle(a: f64) -> f64 {
     if w <= -PI { w + 2.0 * PI } else { w }
 }
 
+/// `x` rounded to the nearest multiple of 2^-`bits`. A value logged with
+/// more digits than it carries (a blob's barycentre to 1e-13 px, a drawn
+/// pose to the femtometre) has random low bits that no compression takes;
+/// rounded to a power of two its binary form ends in zeros, and zstd takes
+/// those. For logged diagnostics and drawings only, never for a value a
+/// stage goes on computing with.
+pub fn dyadic(x: f64, bits: i32) -> f64 {
+    let scale = f64::from(bits).exp2();
+    (x * scale).round() / scale
+}
+
 /// `v` scaled to length 1, or `fallback` where `v` has no direction (shorter
 /// than a nanometre): each caller says what "no direction" means for it.
 pub fn unit_or(v: V2, fallback: V2) -> V2 {
@@ -63,6 +74,18 @@ pub fn meeting_point(from: V2, ball: V2, ball_velocity: V2, speed_mm_s: f64) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dyadic_rounds_to_the_nearest_step_and_leaves_the_low_bits_zero() {
+        let x = 344.380_952_380_952_4;
+        let r = dyadic(x, 10);
+        assert!((r - x).abs() <= 2f64.powi(-11), "{x} -> {r}");
+        // 344 needs 9 bits before the point and 10 after: the other 33 of
+        // the 52-bit mantissa are zero.
+        assert!(r.to_bits().trailing_zeros() >= 33, "{:#x}", r.to_bits());
+        assert_eq!(dyadic(-0.85, 12), -(0.85f64 * 4096.0).round() / 4096.0);
+        assert_eq!(dyadic(3.0, 4), 3.0);
+    }
 
     #[test]
     fn wrap_stays_in_the_half_open_interval() {

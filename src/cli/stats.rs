@@ -181,17 +181,25 @@ fn print_vision(out: &mut dyn std::io::Write, v: &crate::stats::VisionHealth) ->
             r.unused_class
         )?;
     }
+    if v.frames_without_picture > 0 {
+        writeln!(out, "  no picture  {} of {} frames (an H.264 stream before a keyframe, or frames left out of a recovered log)", v.frames_without_picture, v.frames)?;
+    }
     if let Some(a) = &v.against_truth {
         writeln!(
             out,
-            "  vs truth    right id {:.1} % of {} robot frames ({} misplaced); ball {:.1} % of {} frames (within {} mm)",
+            "  vs truth    right id {:.1} % of {} robot frames ({} misplaced); ball {:.1} % of {} frames within {} mm, {:.1} % within {} mm",
             a.identified_share * 100.0,
             a.robot_frames,
             a.misplaced,
             a.ball_found_share * 100.0,
             a.ball_frames,
-            crate::stats::TRUTH_MATCH_MM
+            crate::stats::TRUTH_MATCH_MM,
+            a.ball_close_share * 100.0,
+            crate::stats::BALL_CLOSE_MM
         )?;
+        if a.ball_off_field_frames > 0 {
+            writeln!(out, "  off field   the truth's ball beyond the walls in {} frames, not compared (a simulator let it through a wall)", a.ball_off_field_frames)?;
+        }
     }
     Ok(())
 }
@@ -268,6 +276,10 @@ pub fn print_one(out: &mut dyn std::io::Write, name: &str, s: &MatchStats) -> an
         )?;
     }
     if let Some(v) = &s.vision {
+        print_vision(out, v)?;
+    }
+    if let Some(v) = &s.replayed_vision {
+        writeln!(out, "  replayed    the replay's vision (/replay/vision/...), on the same frames:")?;
         print_vision(out, v)?;
     }
     let th = &s.thresholds;

@@ -30,7 +30,7 @@ impl Display {
             a.circles.push(CircleAnnotation { metadata: vec![kv("robot_id", r.robot_id.to_string())], ..ring(t, u, v, 24.0, self.team_color(Team::Home)) });
             a.texts.push(TextAnnotation {
                 timestamp: ts,
-                position: Some(Point2 { x: u + 12.0, y: v - 12.0 }),
+                position: Some(px(u + 12.0, v - 12.0)),
                 text: r.robot_id.to_string(),
                 font_size: 12.0,
                 text_color: Some(rgba(palette::LABEL)),
@@ -50,7 +50,7 @@ impl Display {
 fn ring(t: u64, u: f64, v: f64, diameter: f64, color: Color) -> CircleAnnotation {
     CircleAnnotation {
         timestamp: Some(stamp(t)),
-        position: Some(Point2 { x: u, y: v }),
+        position: Some(px(u, v)),
         diameter,
         thickness: 2.0,
         outline_color: Some(color),

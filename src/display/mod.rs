@@ -353,9 +353,22 @@ impl Player {
     }
 }
 
-/// Millimetres to metres.
+/// Drawn places are rounded to 2^-12 m (a quarter of a millimetre) and
+/// turns to 2^-14: finer than any screen shows, and a log's display
+/// channels compress to about half of what full doubles take.
+const DRAWN_M_BITS: i32 = 12;
+const DRAWN_TURN_BITS: i32 = 14;
+/// Places on the camera image, to 2^-4 px.
+const DRAWN_PX_BITS: i32 = 4;
+
+/// Millimetres to metres, rounded to what is drawn.
 fn m(mm: f64) -> f64 {
-    mm * 1e-3
+    crate::geom::dyadic(mm * 1e-3, DRAWN_M_BITS)
+}
+
+/// A place on the camera image, rounded to what is drawn.
+fn px(u: f64, v: f64) -> Point2 {
+    Point2 { x: crate::geom::dyadic(u, DRAWN_PX_BITS), y: crate::geom::dyadic(v, DRAWN_PX_BITS) }
 }
 
 fn stamp(t_ns: u64) -> Timestamp {
@@ -364,7 +377,7 @@ fn stamp(t_ns: u64) -> Timestamp {
 
 fn yaw(theta: f64) -> Quaternion {
     let (s, c) = (theta / 2.0).sin_cos();
-    Quaternion { x: 0.0, y: 0.0, z: s, w: c }
+    Quaternion { x: 0.0, y: 0.0, z: crate::geom::dyadic(s, DRAWN_TURN_BITS), w: crate::geom::dyadic(c, DRAWN_TURN_BITS) }
 }
 
 /// A pose at field millimetres `x`, `y`, `z`, turned by `theta` about z.
@@ -412,12 +425,14 @@ mod tests {
         let scene = layout(0, &vss);
         let entity = &scene.entities[0];
         let xs: Vec<f64> = entity.lines.iter().flat_map(|l| l.points.iter().map(|p| p.x.abs())).collect();
-        // VSS 3v3: 750 mm to the goal line, 100 mm goals.
-        assert!((xs.iter().copied().fold(0.0, f64::max) - 0.85).abs() < 1e-9, "{xs:?}");
-        assert!((entity.cubes[0].size.unwrap().x - 1.9).abs() < 1e-9);
+        // VSS 3v3: 750 mm to the goal line, 100 mm goals; drawn to the
+        // quarter millimetre.
+        let drawn = 2f64.powi(-DRAWN_M_BITS);
+        assert!((xs.iter().copied().fold(0.0, f64::max) - 0.85).abs() <= drawn / 2.0, "{xs:?}");
+        assert!((entity.cubes[0].size.unwrap().x - 1.9).abs() <= drawn / 2.0);
         let display = Display::new(None, crate::field::FieldGeometry { robot_size_mm: 180.0, ..vss });
         let pose = crate::msg::v1::Pose2 { x_mm: 0.0, y_mm: 0.0, theta_rad: 0.0 };
-        assert!((robot_box(pose, display.field.robot_size_mm, rgba(0)).size.unwrap().x - 0.18).abs() < 1e-9);
+        assert!((robot_box(pose, display.field.robot_size_mm, rgba(0)).size.unwrap().x - 0.18).abs() <= drawn / 2.0);
     }
 
     #[test]

@@ -285,8 +285,20 @@ fn vision_table(page: &MatchPage) -> String {
     let _ = write!(rows, "<tr><td>ball</td><td>{:.1} %</td></tr>", v.ball_detection_rate * 100.0);
     let _ = write!(rows, "<tr><td>opponents a frame</td><td>{:.2}{}</td></tr>", v.mean_opponents, v.expected_opponents.map_or(String::new(), |e| format!(" of {e}")));
     let _ = write!(rows, "<tr><td>frames dropped</td><td>{}</td></tr>", v.frames_dropped);
+    if v.frames_without_picture > 0 {
+        let _ = write!(rows, "<tr><td>no picture (H.264 before a keyframe)</td><td>{} frames</td></tr>", v.frames_without_picture);
+    }
     if let Some(t) = &v.against_truth {
         let _ = write!(rows, "<tr><td>right id, against the truth</td><td>{:.1} % of {} robot frames</td></tr>", t.identified_share * 100.0, t.robot_frames);
+        let _ = write!(
+            rows,
+            "<tr><td>ball, against the truth</td><td>{:.1} % of {} frames within {} mm, {:.1} % within {} mm</td></tr>",
+            t.ball_found_share * 100.0,
+            t.ball_frames,
+            crate::stats::TRUTH_MATCH_MM,
+            t.ball_close_share * 100.0,
+            crate::stats::BALL_CLOSE_MM
+        );
     }
     format!("<table><tr><th>seen in</th><th>share of {} frames</th></tr>{rows}</table>", v.frames)
 }

@@ -32,7 +32,18 @@ pub const STATS_TOPICS: [Topic; 8] = [
 ];
 
 pub fn stats_filter() -> Filter {
-    Filter::topics(&STATS_TOPICS)
+    with_replayed_vision(Filter::topics(&STATS_TOPICS))
+}
+
+/// `filter` and a replay's vision, which the statistics measure beside the
+/// recorded vision (see [`MatchStats::replayed_vision`]).
+fn with_replayed_vision(mut filter: Filter) -> Filter {
+    if let Some(channels) = filter.channels.as_mut() {
+        for topic in [Topic::VisionSnapshot, Topic::VisionBlobs] {
+            channels.insert(format!("/replay{}", topic.name()));
+        }
+    }
+    filter
 }
 
 /// Why a log could not be measured.
@@ -124,7 +135,7 @@ pub fn of_log(path: &Path, tables: Option<&mut Tables>, field: Option<Definition
     // output names an opponent robot alike, with or without the frames
     // table (which adds the commands).
     let frames = tables.as_ref().is_some_and(|t| t.has_frames());
-    let filter = if frames { Filter::topics(&[&STATS_TOPICS[..], &[Topic::MotionVelocities]].concat()) } else { stats_filter() };
+    let filter = if frames { with_replayed_vision(Filter::topics(&[&STATS_TOPICS[..], &[Topic::MotionVelocities]].concat())) } else { stats_filter() };
     let mut stream = log.stream(&filter);
     let leading = stream.leading_metadata()?.get(METADATA_NAME).cloned();
     let meta = match leading {

@@ -56,7 +56,7 @@ use serde::Serialize;
 pub use tables::summary_table;
 pub use tally::{Goal, MatchEvents, MatchTally};
 pub use crate::config::Thresholds;
-pub use vision::{VisionAccuracy, VisionHealth, TRUTH_MATCH_MM};
+pub use vision::{VisionAccuracy, VisionHealth, BALL_CLOSE_MM, TRUTH_MATCH_MM};
 use crate::field::FieldGeometry;
 use crate::log::LoggedMsg;
 
@@ -119,6 +119,11 @@ pub struct MatchStats {
     /// Transitions that changed a robot's state or plan, per minute.
     pub transitions_per_minute: f64,
     pub vision: Option<VisionHealth>,
+    /// The vision of a replay from vision (`/replay/vision/...` of `mi20
+    /// replay --from vision`), against the same camera frames and truth:
+    /// what a changed calibration, or a lossy camera codec, costs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub replayed_vision: Option<VisionHealth>,
     pub thresholds: Thresholds,
     /// The field the shots and goals were measured against.
     pub field: FieldGeometry,

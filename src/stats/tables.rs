@@ -436,7 +436,7 @@ pub fn match_key<'a>(msgs: impl IntoIterator<Item = &'a LoggedMsg>) -> String {
             h = h.wrapping_mul(0x0100_0000_01b3);
         }
     };
-    for m in msgs.into_iter().filter(|m| !m.channel.starts_with("/replay")).filter(|m| !matches!(m.msg, Msg::CompressedImage(_))).take(200) {
+    for m in msgs.into_iter().filter(|m| !m.channel.starts_with("/replay")).filter(|m| !matches!(m.msg, Msg::CompressedImage(_) | Msg::CompressedVideo(_))).take(200) {
         eat(m.channel.as_bytes());
         eat(&m.log_time_ns.to_le_bytes());
         eat(&m.msg.encode());

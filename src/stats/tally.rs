@@ -155,6 +155,9 @@ pub struct MatchTally {
     stalls: StallTally,
     decisions: Decisions,
     vision: VisionTally,
+    /// A replay's vision (`/replay/vision/...`) against the recorded camera
+    /// frames and truth.
+    replayed_vision: VisionTally,
     /// The estimator's latest opponent tracks (team, then id, x, y), which
     /// name the truth's opponents (see [`Scene::name_as_tracked`]).
     opponent_tracks: Option<(Team, Vec<(u32, f64, f64)>)>,
@@ -179,16 +182,23 @@ impl MatchTally {
             stuck: Stuck::default(),
             stalls: StallTally::default(),
             decisions: Decisions::default(),
-            vision: VisionTally::default(),
+            vision: VisionTally::on(&field),
+            replayed_vision: VisionTally::on(&field),
             opponent_tracks: None,
         }
     }
 
     pub fn push(&mut self, m: &LoggedMsg) {
+        let t = m.log_time_ns;
+        self.replayed_vision.advance(t);
         if m.channel.starts_with("/replay") {
+            match &m.msg {
+                Msg::Snapshot(s) if m.channel == "/replay/vision/snapshot" => self.replayed_vision.snapshot(t, s),
+                Msg::Blobs(b) if m.channel == "/replay/vision/blobs" => self.replayed_vision.blobs(t, b),
+                _ => {}
+            }
             return;
         }
-        let t = m.log_time_ns;
         self.span_ns = Some(self.span_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
         self.vision.advance(t);
         if let Msg::WorldData(w) = &m.msg {
@@ -202,6 +212,7 @@ impl MatchTally {
                 }
                 self.truth.push(scene);
                 self.vision.truth(t, truth);
+                self.replayed_vision.truth(t, truth);
                 self.stalls.truth(truth);
             }
             Msg::Snapshot(s) => {
@@ -215,7 +226,10 @@ impl MatchTally {
             // The estimator's tracks count only in a log with neither truth
             // nor snapshots (a tournament's in-memory matches have all three).
             Msg::WorldData(w) if self.truth.scenes == 0 && self.vision_scenes.scenes == 0 => self.world_scenes.push(Scene::of_world(t, w)),
-            Msg::CameraFrame(f) => self.vision.camera(t, f),
+            Msg::CameraFrame(f) => {
+                self.vision.camera(t, f);
+                self.replayed_vision.camera(t, f);
+            }
             Msg::Blobs(b) => self.vision.blobs(t, b),
             Msg::GameEvent(e) => {
                 // A referee's channel, once it exists, is the only source of
@@ -369,6 +383,7 @@ impl MatchTally {
             state_shares: shares(self.decisions.states),
             transitions_per_minute: per(self.decisions.transitions as f64, minutes),
             vision: self.vision.finish(),
+            replayed_vision: self.replayed_vision.finish(),
             thresholds: self.th,
             field: self.field,
         };

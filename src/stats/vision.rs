@@ -36,6 +36,9 @@ pub struct VisionHealth {
     pub expected_opponents_share: Option<f64>,
     /// Blobs inside the field mask vision dropped, by reason, over the log.
     pub rejected_blobs: Option<RejectedBlobs>,
+    /// Frames in which vision had no picture to read (an H.264 stream
+    /// before a keyframe; `/vision/blobs`' `no_picture`).
+    pub frames_without_picture: u64,
     /// Against `/sim/truth`, when the log has it.
     pub against_truth: Option<VisionAccuracy>,
 }
@@ -53,12 +56,22 @@ pub struct VisionAccuracy {
     /// truth (a wrong identity or a bad fit).
     pub misplaced: u64,
     pub ball_frames: u64,
+    /// Frames whose truth had the ball beyond the walls and goals, where
+    /// no camera framed on the field looks; not among `ball_frames`.
+    pub ball_off_field_frames: u64,
     /// Share of frames in which vision found the ball within `TRUTH_MATCH_MM`.
     pub ball_found_share: f64,
+    /// Share of frames in which vision found the ball within
+    /// `BALL_CLOSE_MM`: half a ball, the measure a lossy camera codec is
+    /// held to.
+    pub ball_close_share: f64,
 }
 
 /// How close a detection must be to the truth to count as right, mm.
 pub const TRUTH_MATCH_MM: f64 = 40.0;
+
+/// The closer measure of the ball, mm (see [`VisionAccuracy::ball_close_share`]).
+pub const BALL_CLOSE_MM: f64 = 20.0;
 
 /// How far back the truth is kept for a snapshot to be compared with: a
 /// camera latency longer than this finds no truth, and that frame is not
@@ -84,6 +97,7 @@ pub struct VisionTally {
     accuracy: VisionAccuracy,
     identified: u64,
     ball_found: u64,
+    ball_close: u64,
     opponents: u64,
     /// Opponents reported at each snapshot's log time, to compare with the
     /// expectation of the blobs message of the same time.
@@ -93,9 +107,19 @@ pub struct VisionTally {
     expected_now: Option<(u64, u32)>,
     blob_frames: u64,
     rejected: RejectedBlobs,
+    without_picture: u64,
+    /// Half the field's extent, goals included, mm: a truth ball beyond it
+    /// is not compared.
+    field_half_mm: Option<(f64, f64)>,
 }
 
 impl VisionTally {
+    /// A tally on `field`: the truth's ball beyond its walls and goals (the
+    /// simulator has let it through a wall) is counted apart.
+    pub fn on(field: &crate::field::FieldGeometry) -> VisionTally {
+        VisionTally { field_half_mm: Some((field.length_mm / 2.0 + field.goal_depth_mm, field.width_mm / 2.0)), ..VisionTally::default() }
+    }
+
     /// Call with every message's log time first, so a pending snapshot is
     /// compared once its time has passed.
     pub fn advance(&mut self, t_ns: u64) {
@@ -124,6 +148,7 @@ impl VisionTally {
         self.rejected.too_small += b.rejected_small;
         self.rejected.too_large += b.rejected_large;
         self.rejected.unused_class += b.rejected_unused_class;
+        self.without_picture += u64::from(!b.no_picture.is_empty());
         if b.expected_opponents > 0 {
             self.expected = Some(b.expected_opponents);
             self.expected_now = Some((t_ns, b.expected_opponents));
@@ -163,7 +188,8 @@ impl VisionTally {
         let Some((t_ns, s)) = self.pending.take() else { return };
         let latency = self.latency_now.filter(|(t, _)| *t == t_ns).map_or(0, |(_, l)| l);
         let Some(truth) = self.truth_at.get(&t_ns.saturating_sub(latency)) else { return };
-        let near = |x: f64, y: f64, p: Option<Point2>| p.is_some_and(|p| (p.x_mm - x).hypot(p.y_mm - y) <= TRUTH_MATCH_MM);
+        let within = |mm: f64, x: f64, y: f64, p: Option<Point2>| p.is_some_and(|p| (p.x_mm - x).hypot(p.y_mm - y) <= mm);
+        let near = |x: f64, y: f64, p: Option<Point2>| within(TRUTH_MATCH_MM, x, y, p);
         for r in truth.robots.iter().filter(|r| r.team == Team::Home as i32) {
             let Some(p) = r.pose else { continue };
             self.accuracy.robot_frames += 1;
@@ -176,9 +202,14 @@ impl VisionTally {
             }
         }
         if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
+            if self.field_half_mm.is_some_and(|(hx, hy)| b.x_mm.abs() > hx || b.y_mm.abs() > hy) {
+                self.accuracy.ball_off_field_frames += 1;
+                return;
+            }
             self.accuracy.ball_frames += 1;
             let found = s.ball.as_ref().filter(|d| d.seen).and_then(|d| d.position);
             self.ball_found += u64::from(near(b.x_mm, b.y_mm, found));
+            self.ball_close += u64::from(within(BALL_CLOSE_MM, b.x_mm, b.y_mm, found));
         }
     }
 
@@ -191,6 +222,7 @@ impl VisionTally {
         let mut a = self.accuracy;
         a.identified_share = self.identified as f64 / a.robot_frames.max(1) as f64;
         a.ball_found_share = self.ball_found as f64 / a.ball_frames.max(1) as f64;
+        a.ball_close_share = self.ball_close as f64 / a.ball_frames.max(1) as f64;
         let frames = self.frames as f64;
         Some(VisionHealth {
             frames: self.frames,
@@ -202,6 +234,7 @@ impl VisionTally {
             expected_opponents: self.expected,
             expected_opponents_share: self.expected.map(|_| self.frames_as_expected as f64 / frames),
             rejected_blobs: (self.blob_frames > 0).then_some(self.rejected),
+            frames_without_picture: self.without_picture,
             // Robot frames are counted only against a truth found.
             against_truth: (a.robot_frames > 0).then_some(a),
         })

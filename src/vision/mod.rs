@@ -24,6 +24,7 @@ use opencv::core::{Mat, Vector};
 use opencv::prelude::*;
 
 use crate::field::BALL_RADIUS_MM;
+use crate::geom::dyadic;
 use crate::msg::foxglove::{CompressedImage, CompressedVideo, RawImage};
 use crate::msg::v1::{Blob, Blobs, BallDetection, ColourClass, MissingRobot, OpponentDetection, Point2, Pose2, RejectedTop, RobotDetection, Snapshot, TeamColour};
 use crate::runtime::{Ctx, Current, Stage, StageError};
@@ -111,6 +112,12 @@ impl VisionConfig {
     }
 }
 
+/// `/vision/blobs` logs a barycentre to 2^-10 px and its place on the field
+/// to 2^-6 mm ([`dyadic`]): the log is for looking at, and full doubles
+/// made the channel the largest after the camera's.
+const BLOB_PX_BITS: i32 = 10;
+const BLOB_MM_BITS: i32 = 6;
+
 /// How far beyond the walls and goals the field mask reaches, mm: the
 /// thickness of a MiroSot wall (25 mm) and a little for a calibration a
 /// pixel off, so that the floor beyond the walls stays out.
@@ -172,6 +179,7 @@ impl Seen {
             expected_opponents: self.expected_opponents,
             rejected_tops: self.rejected_tops.clone(),
             missing_robots: self.missing.clone(),
+            no_picture: String::new(),
         }
     }
 }
@@ -332,14 +340,14 @@ impl Vision {
             .zip(field)
             .map(|(b, f)| Blob {
                 colour: Lut::enum_of(b.class) as i32,
-                centre_x_px: b.cx,
-                centre_y_px: b.cy,
+                centre_x_px: dyadic(b.cx, BLOB_PX_BITS),
+                centre_y_px: dyadic(b.cy, BLOB_PX_BITS),
                 area_px: b.area,
                 min_x_px: b.min_x,
                 min_y_px: b.min_y,
                 max_x_px: b.max_x,
                 max_y_px: b.max_y,
-                field: Some(Point2 { x_mm: f.0, y_mm: f.1 }),
+                field: Some(Point2 { x_mm: dyadic(f.0, BLOB_MM_BITS), y_mm: dyadic(f.1, BLOB_MM_BITS) }),
                 class_name: self.lut.name_of(b.class).to_owned(),
             })
             .collect()
@@ -920,6 +928,11 @@ impl PixelVision {
     }
 
 
+    /// What vision says of a frame without a picture, and why.
+    fn no_picture(&self, ctx: &Ctx, why: &str) -> (Blobs, Snapshot) {
+        (Blobs { header: ctx.header(), no_picture: why.to_owned(), ..Blobs::default() }, self.vision.nothing_seen(ctx))
+    }
+
     /// Without a given field, an image of another size gets the default
     /// calibration for its size; with one, [`Vision::process_near`] refuses
     /// it.
@@ -947,11 +960,11 @@ impl Stage for PixelVision {
             (None, None, Some(Current(v))) => match self.decode_video(&v)? {
                 Some(image) => Ok(image),
                 // No picture yet: what vision says of a frame it cannot see.
-                None => return Ok((Blobs { header: ctx.header(), ..Blobs::default() }, self.vision.nothing_seen(ctx))),
+                None => return Ok(self.no_picture(ctx, "an H.264 frame before its group's keyframe was read")),
             },
             // A frame whose picture is missing in a stream that had one (a
             // recovered log's frames left out up to a keyframe) shows nothing.
-            (None, None, None) if self.h264.is_some() => return Ok((Blobs { header: ctx.header(), ..Blobs::default() }, self.vision.nothing_seen(ctx))),
+            (None, None, None) if self.h264.is_some() => return Ok(self.no_picture(ctx, "no H.264 frame in this frame (left out of a recovered log)")),
             (None, None, None) => return Err(StageError::failed("no /camera/image or /camera/video in this frame")),
         }
         .map_err(|e| StageError::failed(e.to_string()))?;
