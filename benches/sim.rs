@@ -177,7 +177,12 @@ fn h264(c: &mut Criterion) {
     let group_len = H264Settings::DEFAULT.keyframe_interval as usize;
     let mut group = c.benchmark_group("one 640x480 frame of play, H.264 against JPEG");
     let mut next = 0;
-    group.bench_function("H.264 encode, 500 kbit/s, a keyframe every 66 frames (OpenH264)", |b| {
+    let name = format!(
+        "H.264 encode, {} kbit/s (the default), a keyframe every {} frames (OpenH264)",
+        H264Settings::DEFAULT.bitrate_bps / 1000,
+        H264Settings::DEFAULT.keyframe_interval
+    );
+    group.bench_function(name, |b| {
         b.iter(|| {
             let f = encoder.encode(&frames[next % group_len]).expect("encode");
             next += 1;

@@ -59,7 +59,7 @@ impl Slot {
     /// Topics the slot writes, whichever implementation fills it.
     pub fn outputs(self) -> Vec<Topic> {
         match self {
-            Slot::World => vec![Topic::CameraImage, Topic::CameraFrame, Topic::SimTruth, Topic::GameEvents],
+            Slot::World => vec![Topic::CameraImage, Topic::CameraVideo, Topic::CameraFrame, Topic::SimTruth, Topic::GameEvents],
             Slot::Vision => vec![Topic::VisionBlobs, Topic::VisionSnapshot],
             Slot::Estimator => vec![Topic::EstimatorWorld],
             Slot::Strategy => vec![Topic::StrategyObservations, Topic::StrategyDecisions, Topic::StrategyActions],
@@ -485,7 +485,7 @@ pub fn record_pipeline(registry: &Registry, run: &RunConfig) -> Result<Pipeline,
 /// The pipeline of footage (live or imported): the camera's frames are the
 /// world, and every slot after it runs.
 pub fn camera_pipeline(registry: &Registry, run: &RunConfig) -> Result<Pipeline, StageError> {
-    let mut slots = vec![PipelineSlot::recorded(Slot::World.name(), vec![Topic::CameraImage, Topic::CameraFrame])];
+    let mut slots = vec![PipelineSlot::recorded(Slot::World.name(), vec![Topic::CameraImage, Topic::CameraVideo, Topic::CameraFrame])];
     for &slot in &Slot::ALL[1..] {
         slots.push(run_slot(registry, slot, run)?);
     }

@@ -34,11 +34,12 @@ pub struct H264Settings {
 }
 
 impl H264Settings {
-    /// mi20's default: 500 kbit/s and a keyframe every 2 s at 33 fps. On a
-    /// 20 s simulated match (seed 21, nothing tuned on it) vision found
-    /// every robot by its id and the ball in every frame at 300, 500 and
-    /// 900 kbit/s alike, and the log was 13 times smaller than with JPEG at
-    /// quality 90 (docs/measured.md).
+    /// mi20's default: 500 kbit/s and a keyframe every 2 s at 33 fps, for
+    /// 640x480 frames. At 300 kbit/s the README's main job (seed 7) found
+    /// our robots by their ids in 97.2 % of robot frames, robots bunched in
+    /// a corner losing their patches' colours to the halved chroma; at 500,
+    /// 99.4 %, and a 10-minute match's log is still over ten times smaller
+    /// than JPEG's at quality 90 (docs/measured.md).
     pub const DEFAULT: H264Settings = H264Settings { bitrate_bps: 500_000, keyframe_interval: 66, frame_rate_hz: 33.33 };
 }
 
@@ -71,7 +72,16 @@ impl H264Encoder {
             .skip_frames(false)
             .intra_frame_period(IntraFramePeriod::from_num_frames(settings.keyframe_interval))
             .num_threads(1);
-        let encoder = Encoder::with_api_config(OpenH264API::from_source(), config).map_err(h264)?;
+        let mut encoder = Encoder::with_api_config(OpenH264API::from_source(), config).map_err(h264)?;
+        // At its first frame OpenH264 warns on stderr that a bit rate is not
+        // held exactly without skipping frames; mi20 skips none (every
+        // camera frame is in the log), so the warning only alarms. Its
+        // trace level, the one option it takes before that, goes to errors.
+        let mut level = openh264_sys2::WELS_LOG_ERROR as std::os::raw::c_int;
+        // SAFETY: the encoder is created and not yet initialised, which is
+        // when OpenH264 takes the trace level (welsEncoderExt.cpp, SetOption);
+        // the option points at an int that outlives the call.
+        unsafe { encoder.raw_api().set_option(openh264_sys2::ENCODER_OPTION_TRACE_LEVEL, (&raw mut level).cast()) };
         Ok(H264Encoder { encoder, settings, since_keyframe: 0, yuv: Mat::default() })
     }
 

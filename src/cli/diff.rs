@@ -23,9 +23,10 @@ pub struct DiffArgs {
 }
 
 
-/// Every channel but the images, original and replayed.
+/// Every channel but the camera's frames, original and replayed.
 fn filter() -> Filter {
-    let mut f = Filter::topics(&crate::msg::Topic::ALL.into_iter().filter(|t| *t != crate::msg::Topic::CameraImage).collect::<Vec<_>>());
+    use crate::msg::Topic;
+    let mut f = Filter::topics(&Topic::ALL.into_iter().filter(|t| !matches!(t, Topic::CameraImage | Topic::CameraVideo)).collect::<Vec<_>>());
     if let Some(channels) = f.channels.as_mut() {
         let replayed: Vec<String> = channels.iter().map(|c| format!("/replay{c}")).collect();
         channels.extend(replayed);

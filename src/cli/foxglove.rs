@@ -271,6 +271,9 @@ pub fn play(args: super::PlayArgs) -> anyhow::Result<std::process::ExitCode> {
     let mut shown = Vec::new();
     let mut clock: Option<(std::time::Instant, u64)> = None;
     let mut last_t = None;
+    // Played from inside an H.264 group, the frames since its keyframe go
+    // first, so the client's decoder starts on the keyframe.
+    let mut group = Vec::new();
     for m in log.stream(&Filter::default()) {
         let m = m.with_context(|| origin.clone())?;
         let prefix = crate::msg::Topic::from_channel(&m.channel).map_or("", |(p, _)| p);
@@ -280,6 +283,12 @@ pub fn play(args: super::PlayArgs) -> anyhow::Result<std::process::ExitCode> {
         }
         if m.log_time_ns < from_ns {
             shown.clear();
+            if let Msg::CompressedVideo(v) = &m.msg {
+                if crate::camera::h264::is_keyframe(&v.data) {
+                    group.clear();
+                }
+                group.push(m);
+            }
             continue;
         }
         if last_t != Some(m.log_time_ns) {
@@ -295,6 +304,10 @@ pub fn play(args: super::PlayArgs) -> anyhow::Result<std::process::ExitCode> {
             }
             server.time(m.log_time_ns);
             last_t = Some(m.log_time_ns);
+        }
+        for earlier in group.drain(..) {
+            let prefix = crate::msg::Topic::from_channel(&earlier.channel).map_or("", |(p, _)| p);
+            server.offer(prefix, earlier.log_time_ns, &earlier.msg);
         }
         for d in shown.drain(..) {
             server.offer_display(&d);

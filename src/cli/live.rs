@@ -309,7 +309,7 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
 pub fn footage_codec(run: &mut RunConfig, codec: &CodecArgs, fps: f64) -> anyhow::Result<Option<crate::camera::h264::H264Encoder>> {
     let crate::config::WorldSetup::Camera { h264, .. } = &mut run.world else { return Ok(None) };
     // The frames' size is checked by the encoder at the first frame.
-    *h264 = codec.h264(fps, (2, 2))?;
+    *h264 = codec.h264(codec.codec(super::CameraCodec::Jpeg, false)?, fps, (2, 2))?;
     Ok(h264.map(crate::camera::h264::H264Encoder::new).transpose()?)
 }
 

@@ -222,50 +222,77 @@ pub struct LiveViewerArgs {
 }
 
 /// How camera frames are stored.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum CameraCodec {
     /// Each frame a JPEG on `/camera/image` (foxglove.CompressedImage), as every log before.
-    #[default]
     Jpeg,
     /// An H.264 stream on `/camera/video` (foxglove.CompressedVideo, Annex B), about ten times
-    /// smaller; `replay --from vision` decodes it. Not every reader follows yet: `view`, `export
-    /// video`, `cut` and the Foxglove display still read JPEG frames only
+    /// smaller; every reader follows it, and `replay --from vision` decodes it
     H264,
 }
 
 /// `--camera-codec` and the H.264 encoder's settings.
 #[derive(Clone, Copy, Debug, Args)]
 pub struct CodecArgs {
-    /// How the camera frames are stored in the log.
-    #[arg(long, value_enum, default_value_t = CameraCodec::Jpeg)]
-    pub camera_codec: CameraCodec,
-    /// H.264: the target bit rate, kbit/s (50 to 50000).
-    #[arg(long, value_name = "KBIT_S", default_value_t = crate::camera::h264::H264Settings::DEFAULT.bitrate_bps / 1000)]
-    pub h264_kbit_s: u32,
-    /// H.264: a keyframe every this many seconds (0.1 to 2), so a seek or a cut starts cleanly.
-    #[arg(long, value_name = "S", default_value_t = 2.0)]
-    pub keyframe_s: f64,
+    /// How the camera frames are stored in the log [default: h264 for `record`, whose frames the
+    /// seed renders again; jpeg for `live` and `import`, whose footage vision is tuned on]. An
+    /// option of one codec (--jpeg-quality, --h264-kbit-s, --keyframe-s) chooses it
+    #[arg(long, value_enum)]
+    pub camera_codec: Option<CameraCodec>,
+    /// H.264: the target bit rate, kbit/s (50 to 50000) [default: 500, for 640x480 frames; raise
+    /// it for larger or noisier ones]
+    #[arg(long, value_name = "KBIT_S")]
+    pub h264_kbit_s: Option<u32>,
+    /// H.264: a keyframe every this many seconds (0.1 to 2), so a seek or a cut starts cleanly
+    /// [default: 2]
+    #[arg(long, value_name = "S")]
+    pub keyframe_s: Option<f64>,
 }
 
 impl CodecArgs {
-    /// The encoder settings for frames of `size` at `fps`, when the codec is
-    /// H.264; refused by option when they make no sense.
-    pub fn h264(&self, fps: f64, size: (u32, u32)) -> anyhow::Result<Option<crate::camera::h264::H264Settings>> {
-        if self.camera_codec != CameraCodec::H264 {
+    /// The codec asked for: `--camera-codec`, else the codec whose own
+    /// option was given (`jpeg_given`: `--jpeg-quality`), else the
+    /// command's `default`. A codec named beside the other's options is
+    /// refused.
+    pub fn codec(&self, default: CameraCodec, jpeg_given: bool) -> anyhow::Result<CameraCodec> {
+        let h264_given = self.h264_kbit_s.is_some() || self.keyframe_s.is_some();
+        match (self.camera_codec, h264_given, jpeg_given) {
+            (Some(CameraCodec::Jpeg), true, _) => anyhow::bail!("--h264-kbit-s and --keyframe-s are for --camera-codec h264, not jpeg"),
+            (Some(CameraCodec::H264), _, true) => anyhow::bail!("--jpeg-quality is for --camera-codec jpeg, not h264"),
+            (None, true, true) => anyhow::bail!("--jpeg-quality and --h264-kbit-s/--keyframe-s name two codecs; choose one with --camera-codec"),
+            (Some(codec), _, _) => Ok(codec),
+            (None, true, false) => Ok(CameraCodec::H264),
+            (None, false, true) => Ok(CameraCodec::Jpeg),
+            (None, false, false) => Ok(default),
+        }
+    }
+
+    /// The encoder settings for frames of `size` at `fps`, when the codec
+    /// is H.264 (see [`CodecArgs::codec`]); refused by option when they
+    /// make no sense.
+    pub fn h264(&self, codec: CameraCodec, fps: f64, size: (u32, u32)) -> anyhow::Result<Option<crate::camera::h264::H264Settings>> {
+        if codec != CameraCodec::H264 {
             return Ok(None);
         }
-        check_range("--h264-kbit-s", f64::from(self.h264_kbit_s), 50.0, 50_000.0, "")?;
-        check_range("--keyframe-s", self.keyframe_s, 0.1, 2.0, " s")?;
+        let default = crate::camera::h264::H264Settings::DEFAULT;
+        let kbit_s = self.h264_kbit_s.unwrap_or(default.bitrate_bps / 1000);
+        let keyframe_s = self.keyframe_s.unwrap_or(DEFAULT_KEYFRAME_S);
+        check_range("--h264-kbit-s", f64::from(kbit_s), 50.0, 50_000.0, "")?;
+        check_range("--keyframe-s", keyframe_s, 0.1, 2.0, " s")?;
         if !size.0.is_multiple_of(2) || !size.1.is_multiple_of(2) {
             anyhow::bail!("--camera-codec h264 needs an even width and height, got {}x{}", size.0, size.1);
         }
         Ok(Some(crate::camera::h264::H264Settings {
-            bitrate_bps: self.h264_kbit_s * 1000,
-            keyframe_interval: ((self.keyframe_s * fps).floor() as u32).max(1),
+            bitrate_bps: kbit_s * 1000,
+            keyframe_interval: ((keyframe_s * fps).floor() as u32).max(1),
             frame_rate_hz: fps as f32,
         }))
     }
 }
+
+/// A keyframe every 2 s: the longest the issue of record allows a seek or
+/// a cut to wait.
+const DEFAULT_KEYFRAME_S: f64 = 2.0;
 
 /// `--min-free-mb`: a recording stops before its disk is full.
 #[derive(Clone, Copy, Debug, Args)]

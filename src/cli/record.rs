@@ -103,9 +103,10 @@ pub struct RecordArgs {
     /// Sensor noise, standard deviation in grey levels.
     #[arg(long, default_value_t = 4.0)]
     pub noise: f64,
-    /// JPEG quality of the recorded images, 1-100.
-    #[arg(long, default_value_t = 80)]
-    pub jpeg_quality: i32,
+    /// JPEG quality of the recorded images, 1-100 (with --camera-codec jpeg, which it chooses)
+    /// [default: 80]
+    #[arg(long)]
+    pub jpeg_quality: Option<i32>,
     #[command(flatten)]
     pub codec: CodecArgs,
     /// Pace the match to the wall clock instead of running as fast as possible.
@@ -125,6 +126,9 @@ pub struct RecordArgs {
     pub force: ForceArg,
 }
 
+
+/// `--jpeg-quality` unless given.
+const DEFAULT_JPEG_QUALITY: i32 = 80;
 
 /// The longest simulated recording, s: an hour, some 4.5 GB with images.
 pub const MAX_RECORD_S: f64 = 3600.0;
@@ -315,8 +319,9 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
     if !(args.camera_fps.is_finite() && (5.0..=240.0).contains(&args.camera_fps)) {
         anyhow::bail!("--camera-fps must be between 5 and 240, got {}", args.camera_fps);
     }
-    if !(1..=100).contains(&args.jpeg_quality) {
-        anyhow::bail!("--jpeg-quality must be between 1 and 100, got {}", args.jpeg_quality);
+    let jpeg_quality = args.jpeg_quality.unwrap_or(DEFAULT_JPEG_QUALITY);
+    if !(1..=100).contains(&jpeg_quality) {
+        anyhow::bail!("--jpeg-quality must be between 1 and 100, got {jpeg_quality}");
     }
     if !(args.half_s.is_finite() && args.half_s > 0.0 && args.half_s <= MAX_RECORD_S) {
         anyhow::bail!("--half-s must be a positive number of seconds, at most {MAX_RECORD_S}, got {}", args.half_s);
@@ -327,7 +332,8 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
     if !(args.noise.is_finite() && (0.0..=64.0).contains(&args.noise)) {
         anyhow::bail!("--noise must be between 0 and 64 grey levels, got {}", args.noise);
     }
-    let h264 = args.codec.h264(args.camera_fps, (width, height))?;
+    let codec = args.codec.codec(super::CameraCodec::H264, args.jpeg_quality.is_some())?;
+    let h264 = args.codec.h264(codec, args.camera_fps, (width, height))?;
     let camera = (!args.no_images).then(|| CameraConfig {
         width_px: width,
         height_px: height,
@@ -345,7 +351,7 @@ pub fn run_config(args: &RecordArgs) -> anyhow::Result<RunConfig> {
         home: super::strategy("--home", &args.home)?,
         away: super::strategy("--away", &args.away)?,
         camera,
-        jpeg_quality: args.jpeg_quality,
+        jpeg_quality,
         firasim_addrs: (args.firasim_vision.clone(), args.firasim_command.clone()),
         half_s: args.half_s,
         vision: args.vision,

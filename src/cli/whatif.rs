@@ -323,7 +323,8 @@ fn play_one(common: &Common, run: &RunConfig, state: &crate::sim::fork::ForkStat
             let writer = LogWriter::create(out.partial(), &meta, WriterOptions::default())?;
             let mut sink = LogSink::new(writer, crate::pipeline::camera_mapping(run), run.field);
             let quality = run.world.physics().map_or(80, |(p, _)| p.jpeg_quality);
-            let outcome = play_into(common, run, state, &mut JpegFrames { inner: &mut sink, quality })?;
+            let h264 = run.world.h264().map(crate::camera::h264::H264Encoder::new).transpose()?;
+            let outcome = play_into(common, run, state, &mut ForkFrames { inner: &mut sink, quality, h264 })?;
             sink.finish()?;
             out.commit()?;
             outcome
@@ -334,21 +335,30 @@ fn play_one(common: &Common, run: &RunConfig, state: &crate::sim::fork::ForkStat
 }
 
 /// Writes the raw frames a fork's vision read (`CameraConfig::raw_frames`)
-/// into its log as JPEG at the run's quality, as a recording holds them.
-struct JpegFrames<'a> {
+/// into its log as a recording of its run holds them: an H.264 stream of
+/// its own (a keyframe first) when the run's camera encodes H.264, else
+/// JPEG at the run's quality.
+struct ForkFrames<'a> {
     inner: &'a mut dyn crate::runtime::Sink,
     quality: i32,
+    h264: Option<crate::camera::h264::H264Encoder>,
 }
 
-impl crate::runtime::Sink for JpegFrames<'_> {
+impl crate::runtime::Sink for ForkFrames<'_> {
     fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &crate::msg::Msg) -> Result<(), crate::runtime::SinkError> {
-        let crate::msg::Msg::RawImage(raw) = msg else {
+        use crate::msg::Msg;
+        let Msg::RawImage(raw) = msg else {
             return self.inner.emit(prefix, log_time_ns, msg);
         };
-        let jpeg = crate::camera::image::raw_to_mat(raw)
-            .and_then(|img| crate::camera::jpeg::encode(&img, self.quality))
-            .map_err(crate::runtime::SinkError::new)?;
-        self.inner.emit(prefix, log_time_ns, &crate::msg::Msg::CompressedImage(crate::msg::jpeg_image(log_time_ns, jpeg)))
+        let img = crate::camera::image::raw_to_mat(raw).map_err(crate::runtime::SinkError::new)?;
+        let frame = match self.h264.as_mut() {
+            Some(encoder) => Msg::CompressedVideo(crate::msg::h264_frame(log_time_ns, encoder.encode(&img).map_err(crate::runtime::SinkError::new)?.data)),
+            None => Msg::CompressedImage(crate::msg::jpeg_image(
+                log_time_ns,
+                crate::camera::jpeg::encode(&img, self.quality).map_err(crate::runtime::SinkError::new)?,
+            )),
+        };
+        self.inner.emit(prefix, log_time_ns, &frame)
     }
 }
 

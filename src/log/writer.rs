@@ -51,10 +51,10 @@ pub struct WriterOptions {
     pub chunk_size_bytes: u64,
     /// Close a chunk at least this often, in log time.
     pub max_chunk_duration_ns: u64,
-    /// zstd level 1: a headless log is 2 % larger than at level 3 (6.70
-    /// against 6.55 MB for a minute), and the headless 10-minute match
-    /// writes its log in a third less time (`benches/sim.rs`: 3.03 against
-    /// 4.32 s for the whole match).
+    /// zstd level 6. Level 1 was chosen when JPEG frames, which zstd
+    /// cannot shrink, were most of a log; with H.264 frames the rest is,
+    /// and level 6 makes a 20 s match's log 5 % smaller (3.60 to about 3.40
+    /// MB, seed 21) for 4 ms of one core a second of play (docs/measured.md).
     pub zstd_level: u32,
     /// zstd worker threads; 0 compresses on the writing thread. The mcap
     /// crate's default is one per CPU, but a match already keeps two cores
@@ -67,7 +67,7 @@ pub struct WriterOptions {
 
 impl Default for WriterOptions {
     fn default() -> Self {
-        WriterOptions { chunk_size_bytes: 4 << 20, max_chunk_duration_ns: 1_000_000_000, zstd_level: 1, zstd_threads: 0 }
+        WriterOptions { chunk_size_bytes: 4 << 20, max_chunk_duration_ns: 1_000_000_000, zstd_level: 6, zstd_threads: 0 }
     }
 }
 

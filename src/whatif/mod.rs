@@ -43,8 +43,8 @@ use crate::stats::MatchTally;
 
 /// The topics a fork is read from (and their `/replay` recomputations:
 /// see [`fork_filter`]).
-pub const FORK_TOPICS: [Topic; 7] =
-    [Topic::SimTruth, Topic::EstimatorWorld, Topic::VisionSnapshot, Topic::GameEvents, Topic::RfPackets, Topic::CameraImage, Topic::CameraFrame];
+pub const FORK_TOPICS: [Topic; 8] =
+    [Topic::SimTruth, Topic::EstimatorWorld, Topic::VisionSnapshot, Topic::GameEvents, Topic::RfPackets, Topic::CameraImage, Topic::CameraVideo, Topic::CameraFrame];
 
 /// The channels a fork reads up to match time `at_ns`: [`FORK_TOPICS`], and
 /// a replay's own vision and tracks.
@@ -140,7 +140,7 @@ impl Before {
             }
             return;
         }
-        if matches!(m.msg, Msg::CompressedImage(_) | Msg::RawImage(_)) {
+        if matches!(m.msg, Msg::CompressedImage(_) | Msg::RawImage(_) | Msg::CompressedVideo(_)) {
             self.images = true;
         }
         // The world's messages, and what vision saw: the warm-up's vision
@@ -569,7 +569,7 @@ struct Watch<'a> {
 impl Sink for Watch<'_> {
     fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &Msg) -> Result<(), SinkError> {
         self.inner.emit(prefix, log_time_ns, msg)?;
-        if !prefix.is_empty() || matches!(msg, Msg::CompressedImage(_) | Msg::RawImage(_)) {
+        if !prefix.is_empty() || matches!(msg, Msg::CompressedImage(_) | Msg::RawImage(_) | Msg::CompressedVideo(_)) {
             return Ok(());
         }
         self.last_ns = log_time_ns;

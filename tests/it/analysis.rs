@@ -538,9 +538,11 @@ fn a_log_another_program_wrote_replays_from_the_slots_the_user_names_with_defaul
 fn opponents_keep_their_ids_through_kick_offs_and_shots_and_frames_name_them_alike() {
     let dir = tmp();
     // Seed 12 (not a held-out seed) has a goal each way in 40 s, so two
-    // kick-offs, and three shots by the away team.
+    // kick-offs, and three shots by the away team, with the JPEG frames it
+    // was chosen on (vision reads what the codec leaves, and the match
+    // follows what vision read).
     let log = in_dir(&dir, "m.mcap");
-    let o = run(&["record", "--seed", "12", "--duration", "40", "-o", path_str(&log)]);
+    let o = run(&["record", "--seed", "12", "--duration", "40", "--camera-codec", "jpeg", "-o", path_str(&log)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stats = json(&run(&["stats", path_str(&log), "--format", "json"]));
     let goals: u64 = ["home", "away"].iter().map(|t| stats["teams"][t]["goals"].as_u64().unwrap_or(0)).sum();

@@ -70,14 +70,16 @@ fn record_writes_every_stage_and_prints_a_summary() {
         assert!(msgs.iter().any(|m| m.channel == topic), "no {topic}");
     }
     assert_eq!(msgs.iter().filter(|m| m.channel == "/sim/truth").count(), 100);
-    assert_eq!(msgs.iter().filter(|m| m.channel == "/camera/image").count(), 100);
+    // The camera as one H.264 stream, record's default.
+    assert_eq!(msgs.iter().filter(|m| m.channel == "/camera/video").count(), 100);
+    assert_eq!(msgs.iter().filter(|m| m.channel == "/camera/image").count(), 0);
 
     // --no-images: ground-truth vision, named so in the metadata, and no pixels.
     let small = in_dir(&dir, "small.mcap");
     let o = run(&["record", "--duration", "1", "--no-images", "-o", path_str(&small)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let (msgs, report) = LogFile::open(&small).unwrap().read(&Filter::default()).unwrap();
-    assert!(msgs.iter().all(|m| m.channel != "/camera/image" && m.channel != "/vision/blobs"));
+    assert!(msgs.iter().all(|m| !m.channel.starts_with("/camera/video") && m.channel != "/camera/image" && m.channel != "/vision/blobs"));
     assert_eq!(report.metadata["mi20"]["vision"], "truth");
 }
 
@@ -495,7 +497,7 @@ fn a_foxglove_client_sees_a_recorded_match_live_at_the_frame_rate() {
     assert!(child.wait().unwrap().success());
     let (v, times) = received(&client);
     assert_eq!(v["schema"], "foxglove.SceneUpdate");
-    for c in ["/scene/field", "/tf", "/estimator/world", "/camera/image", "/strategy/decisions"] {
+    for c in ["/scene/field", "/tf", "/estimator/world", "/camera/video", "/strategy/decisions"] {
         assert!(v["channels"].as_array().unwrap().iter().any(|t| t == c), "{c} advertised: {}", v["channels"]);
     }
     // A client that keeps up gets every frame from when it subscribed on:
@@ -518,8 +520,8 @@ fn a_stalled_foxglove_client_takes_nothing_from_the_match_s_log() {
     let dir = tmp();
     let log = in_dir(&dir, "m.mcap");
     let (mut child, mut out, url) = serving(&["record", "--realtime", "--duration", "3", "--foxglove", "127.0.0.1:0", "-o", path_str(&log)]);
-    // Subscribed to every channel, camera images too, and never reading.
-    let mut stalled = foxglove_client(&url, "/camera/image", "stall").stdout(std::process::Stdio::piped()).spawn().unwrap();
+    // Subscribed to every channel, camera frames too, and never reading.
+    let mut stalled = foxglove_client(&url, "/camera/video", "stall").stdout(std::process::Stdio::piped()).spawn().unwrap();
     let mut said = String::new();
     std::io::BufReader::new(stalled.stdout.as_mut().unwrap()).read_line(&mut said).unwrap();
     assert_eq!(said.trim(), "subscribed");
@@ -559,6 +561,30 @@ fn play_serves_a_log_at_its_own_pace_from_its_first_frame() {
     let o = run(&["play", demo, "--foxglove", "256.0.0.1:1"]);
     assert_eq!(o.status.code(), Some(2), "a bad address is a usage error: {}", stderr(&o));
     assert!(stderr(&o).contains("256.0.0.1:1"), "{}", stderr(&o));
+}
+
+/// Played from inside an H.264 group, the client gets the group from its
+/// keyframe, so Foxglove's decoder starts there; every frame parses as
+/// Foxglove's own CompressedVideo.
+#[test]
+fn play_from_inside_an_h264_group_starts_the_video_on_its_keyframe() {
+    use std::io::Read as _;
+    let dir = tmp();
+    let log = record(&dir, "m.mcap", &["--duration", "3"]);
+    let (mut child, mut out, url) = serving(&["play", path_str(&log), "--foxglove", "127.0.0.1:0", "--speed", "25", "--from", "1.0"]);
+    let client = foxglove_client(&url, "/camera/video", "read").output().unwrap();
+    let mut rest = String::new();
+    out.read_to_string(&mut rest).unwrap();
+    assert!(child.wait().unwrap().success(), "{rest}");
+    let (v, times) = received(&client);
+    assert_eq!(v["schema"], "foxglove.CompressedVideo");
+    assert_eq!(v["first_is_keyframe"], true, "{v}");
+    let frames: Vec<u64> = messages(&log).iter().filter(|m| m.channel == "/camera/video").map(|m| m.log_time_ns).collect();
+    assert_eq!(frames.len(), 100);
+    // The keyframe at 0 s and every frame after it, the second's before
+    // the pace starts at 1.0 s.
+    assert_eq!(times, frames, "the group from its keyframe and every frame after");
+    assert_eq!(v["decoded"].as_u64(), Some(times.len() as u64));
 }
 
 #[test]
@@ -966,7 +992,12 @@ fn cut_and_filter_copy_part_of_a_log_and_refuse_mistakes() {
     let kept = messages(&cut);
     let window: Vec<&LoggedMsg> = all.iter().filter(|m| (1_000_000_000..=2_500_000_000).contains(&m.log_time_ns)).collect();
     assert_eq!(kept.len(), window.len());
-    assert!(kept.iter().zip(&window).all(|(a, b)| a.channel == b.channel && a.log_time_ns == b.log_time_ns && a.msg == b.msg));
+    // Byte for byte, but for the camera's frames before the stream's first
+    // keyframe in the cut (frame 66, at 1.98 s): that group starts inside
+    // the cut and is encoded again, from a keyframe of its own.
+    let encoded_again = |m: &LoggedMsg| m.channel == "/camera/video" && m.log_time_ns < 1_980_000_000;
+    assert!(kept.iter().zip(&window).all(|(a, b)| a.channel == b.channel && a.log_time_ns == b.log_time_ns && (a.msg == b.msg || encoded_again(a))));
+    assert!(kept.iter().zip(&window).any(|(a, b)| encoded_again(a) && a.msg != b.msg), "the first group is encoded again");
     let file = LogFile::open(&cut).unwrap();
     let meta = file.summary_metadata().unwrap();
     assert_eq!(meta["mi20.cut"]["from_s"], "1");

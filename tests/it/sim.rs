@@ -126,12 +126,13 @@ fn vision_reads_a_distorted_lens_a_late_camera_and_motion_blur() {
         messages(log)
             .into_iter()
             .filter_map(|m| match m.msg {
-                Msg::CompressedImage(i) => Some(i.data),
+                Msg::CompressedVideo(v) => Some(v.data),
                 _ => None,
             })
             .nth(frame)
             .unwrap()
     };
+    // The camera's H.264 frames (record's default) differ where the pictures do.
     assert_ne!(image(&sharp, 50), image(&lens, 50), "the lens changed nothing");
     assert_ne!(image(&sharp, 50), image(&blur, 50), "motion blur changed nothing");
     let latencies: Vec<u64> = messages(&late)

@@ -1151,10 +1151,11 @@ fn live_finishes_its_recording_before_the_disk_is_full_and_plays_on_unrecorded()
 fn an_h264_recording_is_smaller_and_foxglove_rerun_opencv_replay_cut_and_recover_follow_it() {
     let dir = tempfile::tempdir().unwrap();
     let (video, jpeg) = (dir.path().join("h264.mcap"), dir.path().join("jpeg.mcap"));
-    for (log, codec) in [(&video, "h264"), (&jpeg, "jpeg")] {
-        let o = mi20(&["record", "--duration", "4", "--seed", "5", "--camera-codec", codec, "--jpeg-quality", "90", "-o", log.to_str().unwrap()]);
+    // H.264 is record's default; --jpeg-quality chooses JPEG.
+    for (log, codec) in [(&video, &[][..]), (&jpeg, &["--jpeg-quality", "90"][..])] {
+        let o = mi20(&[&["record", "--duration", "4", "--seed", "5", "-o", log.to_str().unwrap()][..], codec].concat());
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        assert!(String::from_utf8_lossy(&o.stdout).contains("right id 100.0 %"), "{codec}: {}", String::from_utf8_lossy(&o.stdout));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("right id 100.0 %"), "{codec:?}: {}", String::from_utf8_lossy(&o.stdout));
     }
     let (v, j) = (std::fs::metadata(&video).unwrap().len(), std::fs::metadata(&jpeg).unwrap().len());
     println!("4 s: H.264 log {v} bytes, JPEG quality 90 log {j} bytes");
@@ -1242,6 +1243,11 @@ fn an_h264_recording_is_smaller_and_foxglove_rerun_opencv_replay_cut_and_recover
         .filter(|m| matches!(&m.msg, mi20::msg::Msg::Snapshot(s) if s.robots.iter().all(|r| r.seen)))
         .count();
     println!("recovered: {} frames kept, {skipped} left out after the loss; vision saw every robot in {whole}", kept["frames"]);
+    // The statistics of the replay count the frames vision had no picture for.
+    let o = mi20(&["stats", replayed.to_str().unwrap()]);
+    let stats = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && stats.contains("replayed    the replay's vision"), "{stats}");
+    assert!(stats.contains(&format!("no picture  {skipped} of ")), "{skipped} frames left out: {stats}");
     assert!(skipped > 0, "{said}");
     assert!(whole as u64 * 100 >= kept["frames"].as_u64().unwrap() * 99, "{whole} of {} frames", kept["frames"]);
     // A cut that starts inside a group starts on a keyframe (its first

@@ -167,7 +167,8 @@ fn rerun_s_own_mcap_import_draws_the_robots_the_ball_and_the_log_lines() {
     }
     assert!(columns("/log").contains("TextLog:text"), "{}", columns("/log"));
     assert!(columns("/tf").contains("Transform3D:parent_frame"), "{}", columns("/tf"));
-    assert!(columns("/camera/image").contains("EncodedImage:blob"), "{}", columns("/camera/image"));
+    // The H.264 camera (record's default) as a VideoStream of Rerun's own.
+    assert!(columns("/camera/video").contains("VideoStream:sample") && columns("/camera/video").contains("VideoStream:codec"), "{}", columns("/camera/video"));
 }
 
 #[test]

@@ -134,19 +134,28 @@ fn a_pixel_fork_hands_vision_the_camera_frames_raw_and_vision_reads_them() {
     let fork = forks.join("fork-seed1-recorded.mcap");
     let info: serde_json::Value = serde_json::from_str(&stdout(&run(&["info", path_str(&fork), "--json"]))).unwrap();
     // The fork's run configuration says so, and its log holds the frames
-    // as JPEG, as a recording does.
+    // as a recording of its run does: an H.264 stream of its own, from a
+    // keyframe.
     let camera = &info["run_config"]["world"]["physics"]["camera"];
     assert_eq!(camera["raw_frames"], true, "{camera}");
     assert_eq!(info["metadata"]["mi20"]["vision"], "pixels");
     let channels = info["channels"].as_array().unwrap();
-    let image = channels.iter().find(|c| c["topic"] == "/camera/image").unwrap();
-    assert_eq!((image["schema"].as_str(), image["message_count"].as_u64()), (Some("foxglove.CompressedImage"), Some(50)), "{image}");
+    let video = channels.iter().find(|c| c["topic"] == "/camera/video").unwrap();
+    assert_eq!((video["schema"].as_str(), video["message_count"].as_u64()), (Some("foxglove.CompressedVideo"), Some(50)), "{video}");
+    let frames = messages(&fork);
+    let first = frames.iter().find(|(c, ..)| c == "/camera/video").unwrap();
+    let first = <mi20::msg::foxglove::CompressedVideo as prost::Message>::decode(&first.2[..]).unwrap();
+    assert!(mi20::camera::h264::is_keyframe(&first.data), "the fork's stream starts on a keyframe");
+    // And replays through vision from its first frame.
+    let replayed = in_dir(&dir, "fork-replayed.mcap");
+    let o = run(&["replay", path_str(&fork), "--from", "vision", "-o", path_str(&replayed)]);
+    assert!(o.status.success(), "{}", stderr(&o));
     // Pixel vision read the raw frames: it found every robot and the ball.
     let s: serde_json::Value = serde_json::from_str(&stdout(&run(&["stats", path_str(&fork), "--format", "json"]))).unwrap();
     let truth = &s["vision"]["against_truth"];
     assert!(truth["identified_share"].as_f64().unwrap() >= 0.98, "{truth}");
     assert!(truth["ball_found_share"].as_f64().unwrap() >= 0.98, "{truth}");
-    // The recorded match's own camera stays JPEG.
+    // The recorded match's own camera reads no raw frames.
     let recorded: serde_json::Value = serde_json::from_str(&stdout(&run(&["info", path_str(&log), "--json"]))).unwrap();
     assert!(recorded["run_config"]["world"]["physics"]["camera"].get("raw_frames").is_none());
 }
@@ -209,7 +218,7 @@ fn a_fork_from_kickoff_with_nothing_changed_plays_the_logged_match_on_bit_for_bi
     let mut got = same.clone();
     expected.sort();
     got.sort();
-    assert!(got.iter().any(|(c, ..)| c == "/camera/image") && got.iter().any(|(c, ..)| c == "/rf/packets"));
+    assert!(got.iter().any(|(c, ..)| c == "/camera/video") && got.iter().any(|(c, ..)| c == "/rf/packets"));
     assert_eq!(got.len(), expected.len());
     assert!(got == expected, "the recorded fork of the log's own seed is the logged match, message for message and byte for byte");
     // Another seed draws the camera's noise anew, and the changed opponent

@@ -5,7 +5,9 @@
         subscribe to TOPIC and read until the server closes; print one JSON
         object: {"channels": [...], "log_times_ns": [...], "schema": name,
         "decoded": n} where decoded counts messages that parse as the
-        advertised Foxglove schema (foxglove-schemas-protobuf).
+        advertised Foxglove schema (foxglove-schemas-protobuf): a scene
+        with robot 0's box, or an H.264 frame of CompressedVideo; for
+        video also "first_is_keyframe" (an IDR picture with its SPS).
     foxglove_client.py URL TOPIC stall
         subscribe to every channel, then never read again: the stalled
         client. Prints "subscribed" once it has, then sleeps until killed.
@@ -19,10 +21,20 @@ import sys
 from urllib.parse import urlparse
 
 import websockets
+from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 MESSAGE_DATA = 1
+
+
+def nal_types(annex_b: bytes) -> set:
+    """The NAL unit types of an Annex B access unit."""
+    types, i = set(), annex_b.find(b"\x00\x00\x01")
+    while i >= 0 and i + 3 < len(annex_b):
+        types.add(annex_b[i + 3] & 0x1F)
+        i = annex_b.find(b"\x00\x00\x01", i + 3)
+    return types
 
 
 async def advertised(ws, want):
@@ -65,7 +77,7 @@ async def main(url: str, topic: str, mode: str) -> int:
         channels = await advertised(ws, topic)
         (cid, c), = [(i, c) for i, c in channels.items() if c["topic"] == topic]
         await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": cid}]}))
-        times, decoded = [], 0
+        times, decoded, first_is_keyframe = [], 0, None
         try:
             async for msg in ws:
                 if not isinstance(msg, bytes) or msg[0] != MESSAGE_DATA:
@@ -77,9 +89,17 @@ async def main(url: str, topic: str, mode: str) -> int:
                 if c["schemaName"] == "foxglove.SceneUpdate":
                     scene = SceneUpdate.FromString(msg[13:])
                     decoded += any(e.id == "robot/home/0" for e in scene.entities)
+                elif c["schemaName"] == "foxglove.CompressedVideo":
+                    video = CompressedVideo.FromString(msg[13:])
+                    decoded += video.format == "h264" and video.data[:4] == b"\x00\x00\x00\x01"
+                    if first_is_keyframe is None:
+                        first_is_keyframe = nal_types(video.data) >= {5, 7, 8}
         except websockets.ConnectionClosed:
             pass
-        print(json.dumps({"channels": sorted(c["topic"] for c in channels.values()), "log_times_ns": times, "schema": c["schemaName"], "decoded": decoded}))
+        out = {"channels": sorted(c["topic"] for c in channels.values()), "log_times_ns": times, "schema": c["schemaName"], "decoded": decoded}
+        if first_is_keyframe is not None:
+            out["first_is_keyframe"] = first_is_keyframe
+        print(json.dumps(out))
         return 0
 
 
