@@ -121,6 +121,29 @@ impl FieldGeometry {
         ]
     }
 
+    /// Whether `(x, y)` (mm) lies inside the wall outline, goals included
+    /// (the even-odd rule).
+    pub fn inside_walls(&self, (x, y): (f64, f64)) -> bool {
+        let outline = self.wall_outline();
+        let edges = outline.iter().zip(outline.iter().cycle().skip(1));
+        edges.filter(|(a, b)| (a.1 > y) != (b.1 > y) && x < a.0 + (y - a.1) / (b.1 - a.1) * (b.0 - a.0)).count() % 2 == 1
+    }
+
+    /// The point of the wall outline nearest to `(x, y)` (mm).
+    pub fn nearest_wall_point(&self, (x, y): (f64, f64)) -> (f64, f64) {
+        let outline = self.wall_outline();
+        outline
+            .iter()
+            .zip(outline.iter().cycle().skip(1))
+            .map(|(a, b)| {
+                let (ab, ap) = ((b.0 - a.0, b.1 - a.1), (x - a.0, y - a.1));
+                let t = ((ap.0 * ab.0 + ap.1 * ab.1) / (ab.0 * ab.0 + ab.1 * ab.1).max(1e-12)).clamp(0.0, 1.0);
+                (a.0 + t * ab.0, a.1 + t * ab.1)
+            })
+            .min_by(|q, r| (q.0 - x).hypot(q.1 - y).total_cmp(&(r.0 - x).hypot(r.1 - y)))
+            .unwrap_or((x, y))
+    }
+
     /// The field's markings in mm, as polylines: the wall outline (closed),
     /// the centre line, the centre circle, both goal and penalty areas and
     /// the goal lines across the mouths. Every drawing of the field (Rerun,
@@ -197,5 +220,25 @@ impl FieldGeometry {
 impl Default for FieldGeometry {
     fn default() -> Self {
         FieldGeometry::MIROSOT
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inside_the_walls_is_the_field_and_the_goals_but_not_behind_a_wall_or_a_corner() {
+        let f = FieldGeometry::MIROSOT;
+        for p in [(0.0, 0.0), (-1200.0, 0.0), (1240.0, 190.0), (1090.0, 880.0 - 70.0)] {
+            assert!(f.inside_walls(p), "{p:?} should be inside");
+        }
+        // Behind the wall beside a goal, behind a corner triangle, and
+        // beyond a goal's back wall.
+        for p in [(1139.0, -799.0), (-1120.0, 780.0), (1090.0, 895.0), (1260.0, 0.0)] {
+            assert!(!f.inside_walls(p), "{p:?} should be outside");
+        }
+        let q = f.nearest_wall_point((-1120.0, 780.0));
+        assert!((q.0 + 1100.0).abs() < 1e-9 && (q.1 - 780.0).abs() < 1e-9, "{q:?}");
     }
 }

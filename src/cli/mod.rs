@@ -290,8 +290,8 @@ impl CodecArgs {
     }
 }
 
-/// A keyframe every 2 s: the longest the issue of record allows a seek or
-/// a cut to wait.
+/// A keyframe every 2 s: the longest a seek, a cut or a damaged group
+/// waits for a clean start.
 const DEFAULT_KEYFRAME_S: f64 = 2.0;
 
 /// `--min-free-mb`: a recording stops before its disk is full.

@@ -130,7 +130,8 @@ pub struct RecordArgs {
 /// `--jpeg-quality` unless given.
 const DEFAULT_JPEG_QUALITY: i32 = 80;
 
-/// The longest simulated recording, s: an hour, some 4.5 GB with images.
+/// The longest simulated recording, s: an hour, some 0.7 GB with H.264
+/// frames (7 GB with JPEG at quality 90).
 pub const MAX_RECORD_S: f64 = 3600.0;
 
 /// A flag that SIGINT, SIGTERM and SIGHUP raise; a second signal exits at

@@ -108,16 +108,15 @@ pub struct VisionTally {
     blob_frames: u64,
     rejected: RejectedBlobs,
     without_picture: u64,
-    /// Half the field's extent, goals included, mm: a truth ball beyond it
-    /// is not compared.
-    field_half_mm: Option<(f64, f64)>,
+    /// The field whose walls a truth ball must be inside to be compared.
+    field: Option<crate::field::FieldGeometry>,
 }
 
 impl VisionTally {
     /// A tally on `field`: the truth's ball beyond its walls and goals (the
     /// simulator has let it through a wall) is counted apart.
     pub fn on(field: &crate::field::FieldGeometry) -> VisionTally {
-        VisionTally { field_half_mm: Some((field.length_mm / 2.0 + field.goal_depth_mm, field.width_mm / 2.0)), ..VisionTally::default() }
+        VisionTally { field: Some(*field), ..VisionTally::default() }
     }
 
     /// Call with every message's log time first, so a pending snapshot is
@@ -202,7 +201,7 @@ impl VisionTally {
             }
         }
         if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
-            if self.field_half_mm.is_some_and(|(hx, hy)| b.x_mm.abs() > hx || b.y_mm.abs() > hy) {
+            if self.field.is_some_and(|f| !f.inside_walls((b.x_mm, b.y_mm))) {
                 self.accuracy.ball_off_field_frames += 1;
                 return;
             }

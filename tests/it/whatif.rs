@@ -150,6 +150,10 @@ fn a_pixel_fork_hands_vision_the_camera_frames_raw_and_vision_reads_them() {
     let replayed = in_dir(&dir, "fork-replayed.mcap");
     let o = run(&["replay", path_str(&fork), "--from", "vision", "-o", path_str(&replayed)]);
     assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&stdout(&run(&["stats", path_str(&replayed), "--format", "json"]))).unwrap();
+    let again = &s["replayed_vision"]["against_truth"];
+    assert!(again["identified_share"].as_f64().unwrap() >= 0.95, "vision on the decoded frames: {again}");
+    assert_eq!(s["replayed_vision"]["frames_without_picture"], 0, "{}", s["replayed_vision"]);
     // Pixel vision read the raw frames: it found every robot and the ball.
     let s: serde_json::Value = serde_json::from_str(&stdout(&run(&["stats", path_str(&fork), "--format", "json"]))).unwrap();
     let truth = &s["vision"]["against_truth"];

@@ -36,6 +36,36 @@ impl PhysicsWorld {
             }
         }
         self.engine.step();
+        self.keep_ball_inside();
+    }
+
+    /// The walls are a line without thickness, and a robot pushing the ball
+    /// into a corner can squeeze it through (seed 7's main job did, at
+    /// 19.3 s, and the referee then gave a goal from behind the goal). The
+    /// ball is then put back inside by the wall it crossed, its speed across
+    /// the wall turned back as a bounce. A ball inside is never
+    /// touched, so a match in which this never happens is the same, bit
+    /// for bit.
+    fn keep_ball_inside(&mut self) {
+        let (x, y) = self.ball_position();
+        let field = crate::field::FieldGeometry::MIROSOT;
+        if field.inside_walls((x, y)) {
+            return;
+        }
+        let (qx, qy) = field.nearest_wall_point((x, y));
+        let (dx, dy) = (qx - x, qy - y);
+        let len = dx.hypot(dy).max(1e-9);
+        let (nx, ny) = (dx / len, dy / len);
+        // Beyond the engine's contact prediction (20 mm), so no contact of
+        // the crossing, whose normal points out, is kept.
+        let inside_mm = crate::field::BALL_RADIUS_MM + f64::from(self.engine.params.prediction_distance()) / M + 5.0;
+        let Some(ball) = self.engine.bodies.get_mut(self.ball) else { return };
+        let v = ball.linvel();
+        let (vx, vy) = (f64::from(v.x), f64::from(v.y));
+        let across = vx * nx + vy * ny;
+        let bounce = if across < 0.0 { (1.0 + self.config.ball_wall_restitution) * across } else { 0.0 };
+        ball.set_translation(Vector::new(((qx + nx * inside_mm) * M) as f32, ((qy + ny * inside_mm) * M) as f32), true);
+        ball.set_linvel(Vector::new((vx - bounce * nx) as f32, (vy - bounce * ny) as f32), true);
     }
 
     /// The drive model of every robot.

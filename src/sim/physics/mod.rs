@@ -587,6 +587,34 @@ mod tests {
         assert!(max_y < MIROSOT.half_width_mm(), "ball at y {max_y}");
     }
 
+    /// Seed 7's main job squeezed the ball through the wall by the corner
+    /// triangle at (-1100, 830): put there, moving on outwards, it is back
+    /// inside the wall line after one frame and moving in, and stays on
+    /// the field.
+    #[test]
+    fn a_ball_squeezed_through_a_wall_is_put_back_inside() {
+        let mut w = world();
+        w.place(w.ball, -1120.0, 780.0, 0.0);
+        if let Some(b) = w.engine.bodies.get_mut(w.ball) {
+            b.set_linvel(Vector::new(-0.6, -0.6), true);
+        }
+        w.advance(0, FRAME_PERIOD_NS);
+        let (x, y) = w.ball_position();
+        assert!(x > -MIROSOT.half_length_mm() && (y - 780.0).abs() < 40.0, "ball at {x}, {y}");
+        assert!(w.engine.bodies[w.ball].linvel().x > 0.0, "the ball still moves out");
+        for frame in 2..60 {
+            w.advance((frame - 1) * FRAME_PERIOD_NS, frame * FRAME_PERIOD_NS);
+            let (x, y) = w.ball_position();
+            assert!(x.abs() < MIROSOT.half_length_mm() && y.abs() < MIROSOT.half_width_mm(), "frame {frame}: ball at {x}, {y}");
+        }
+        // The goal mouth is inside the outline: a ball in the goal stays
+        // where it is, for the referee.
+        let mut w = world();
+        w.place(w.ball, -MIROSOT.half_length_mm() - 60.0, 0.0, 0.0);
+        w.advance(0, FRAME_PERIOD_NS);
+        assert!((w.ball_position().0 + MIROSOT.half_length_mm() + 60.0).abs() < 1.0);
+    }
+
     #[test]
     fn a_ball_in_the_goal_scores_and_resets_to_kick_off() {
         let mut w = world();
