@@ -1119,15 +1119,23 @@ fn live_finishes_its_recording_before_the_disk_is_full_and_plays_on_unrecorded()
     let shm = std::path::Path::new("/dev/shm");
     let dir = if free(shm) > 300.0 { tempfile::tempdir_in(shm).unwrap() } else { tempfile::tempdir().unwrap() };
     footage_pictures(&dir, 500);
+    // The whole footage's log, recorded once with room to spare: the
+    // footage cycles through 15 pictures, so how small it is depends on
+    // what the compression finds again.
+    let (child, pty, whole) = live_on_footage_with(&dir, 500, &["--min-free-mb", "0"]);
+    let mut sent = Vec::new();
+    crate::common::read_packets(&pty.master, &mut mi20::radio::packet::Deframer::default(), &mut sent, |p| p.last().is_some_and(|p| p.halt) && p.len() > 400);
+    assert!(child.wait_with_output().unwrap().status.success());
+    let whole_mb = std::fs::metadata(&whole).unwrap().len() as f64 / 1e6;
+    std::fs::remove_file(&whole).unwrap();
     // The pictures' blocks are taken before the free space is measured.
     nix::unistd::sync();
     let stat = nix::sys::statvfs::statvfs(dir.path()).unwrap();
     let free_mb = stat.blocks_available() as f64 * stat.fragment_size() as f64 / 1e6;
-    // 15 MB are left to record in, about half of the footage's log. (Other
-    // tests write and delete beside it: what the recording wrote counts
-    // against the room whatever they free, and what they write only brings
-    // the stop sooner.)
-    let (child, pty, log) = live_on_footage_with(&dir, 500, &["--min-free-mb", &format!("{:.0}", free_mb - 15.0)]);
+    // Half the footage's log is left to record in. (Other tests write and
+    // delete beside it: what the recording wrote counts against the room
+    // whatever they free, and what they write only brings the stop sooner.)
+    let (child, pty, log) = live_on_footage_with(&dir, 500, &["--min-free-mb", &format!("{:.1}", free_mb - whole_mb / 2.0)]);
     let mut deframer = mi20::radio::packet::Deframer::default();
     let mut packets = Vec::new();
     crate::common::read_packets(&pty.master, &mut deframer, &mut packets, |p| p.last().is_some_and(|p| p.halt) && p.len() > 400);
