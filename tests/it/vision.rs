@@ -1161,12 +1161,12 @@ fn an_h264_recording_is_smaller_and_foxglove_rerun_opencv_replay_cut_and_recover
     let (video, jpeg) = (dir.path().join("h264.mcap"), dir.path().join("jpeg.mcap"));
     // H.264 is record's default; --jpeg-quality chooses JPEG.
     for (log, codec) in [(&video, &[][..]), (&jpeg, &["--jpeg-quality", "90"][..])] {
-        let o = mi20(&[&["record", "--duration", "4", "--seed", "5", "-o", log.to_str().unwrap()][..], codec].concat());
+        let o = mi20(&[&["record", "--duration", "8", "--seed", "5", "-o", log.to_str().unwrap()][..], codec].concat());
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert!(String::from_utf8_lossy(&o.stdout).contains("right id 100.0 %"), "{codec:?}: {}", String::from_utf8_lossy(&o.stdout));
     }
     let (v, j) = (std::fs::metadata(&video).unwrap().len(), std::fs::metadata(&jpeg).unwrap().len());
-    println!("4 s: H.264 log {v} bytes, JPEG quality 90 log {j} bytes");
+    println!("8 s: H.264 log {v} bytes, JPEG quality 90 log {j} bytes");
     assert!(v * 4 < j, "H.264 {v} bytes against JPEG {j}");
     // The channel, as the run configuration says it was encoded.
     let info: serde_json::Value = serde_json::from_slice(&mi20(&["info", video.to_str().unwrap(), "--json"]).stdout).unwrap();
@@ -1182,10 +1182,10 @@ fn an_h264_recording_is_smaller_and_foxglove_rerun_opencv_replay_cut_and_recover
     let o = std::process::Command::new(python).arg(script).arg(&video).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let seen: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(seen["frames"], 133, "{seen}");
+    assert_eq!(seen["frames"], 267, "{seen}");
     assert_eq!(seen["formats"], serde_json::json!(["h264"]));
-    assert_eq!(seen["keyframes"], serde_json::json!([0, 66, 132]));
-    assert_eq!(seen["keyframes_with_sps_pps"], 3);
+    assert_eq!(seen["keyframes"], serde_json::json!([0, 66, 132, 198, 264]));
+    assert_eq!(seen["keyframes_with_sps_pps"], 5);
     assert_eq!(seen["annex_b"], true);
     assert_eq!(seen["stamps_match_log_times"], true);
     // Replay through vision decodes exactly the pixels the decoder gave the
@@ -1196,7 +1196,7 @@ fn an_h264_recording_is_smaller_and_foxglove_rerun_opencv_replay_cut_and_recover
     let msgs = mi20::log::LogFile::open(&replayed).unwrap().read_complete(&mi20::log::Filter::default()).unwrap();
     let of = |channel: &str| msgs.iter().filter(|m| m.channel == channel).map(|m| m.msg.clone()).collect::<Vec<_>>();
     let (recorded, again) = (of("/vision/snapshot"), of("/replay/vision/snapshot"));
-    assert_eq!(recorded.len(), 133);
+    assert_eq!(recorded.len(), 267);
     assert!(recorded == again, "replay through vision found other things in the same frames");
     // Exported as the stream it is (.h264) and encoded again (.mp4), it
     // plays in OpenCV with every frame.
@@ -1210,7 +1210,7 @@ fn an_h264_recording_is_smaller_and_foxglove_rerun_opencv_replay_cut_and_recover
             assert_eq!((opencv::prelude::MatTraitConst::cols(&frame), opencv::prelude::MatTraitConst::rows(&frame)), (640, 480));
             frames += 1;
         }
-        assert_eq!(frames, 133, "{name}");
+        assert_eq!(frames, 267, "{name}");
     }
     // The viewer's recording holds the stream as Rerun's VideoStream, a
     // sample a frame, which the official CLI reads.
@@ -1226,7 +1226,7 @@ fn an_h264_recording_is_smaller_and_foxglove_rerun_opencv_replay_cut_and_recover
         .filter(|l| l.contains("/camera/image") && l.contains("VideoStream:sample"))
         .filter_map(|l| l.split(" with ").nth(1)?.split(' ').next()?.parse::<usize>().ok())
         .sum();
-    assert_eq!(samples, 133, "{printed}");
+    assert_eq!(samples, 267, "{printed}");
     // A flipped byte in one chunk: recover keeps every other group, and
     // names the frames after the loss that could not be decoded, left out
     // up to the next keyframe; vision reads every frame kept.
@@ -1261,12 +1261,13 @@ fn an_h264_recording_is_smaller_and_foxglove_rerun_opencv_replay_cut_and_recover
     // A cut that starts inside a group starts on a keyframe (its first
     // group encoded again) and replays through vision from its first frame.
     let cut = dir.path().join("cut.mcap");
-    let o = mi20(&["cut", video.to_str().unwrap(), "--from", "1.5", "--to", "3.5", "-o", cut.to_str().unwrap()]);
+    let o = mi20(&["cut", video.to_str().unwrap(), "--from", "2.5", "--to", "7.5", "-o", cut.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = std::process::Command::new(std::env::var("MI20_PYTHON").unwrap_or_else(|_| "python3".to_owned())).arg(script).arg(&cut).output().unwrap();
     let seen: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(seen["keyframes"][0], 0, "{seen}");
-    assert_eq!(seen["keyframes"][1], 16, "the recorded keyframe at 2.0 s is copied: {seen}");
+    assert_eq!(seen["keyframes"][1], 48, "the recorded keyframe at 3.96 s is copied: {seen}");
+    assert_eq!(seen["keyframes"][2], 114, "and the one at 5.94 s: {seen}");
     let replayed = dir.path().join("cut-replayed.mcap");
     let o = mi20(&["replay", cut.to_str().unwrap(), "--from", "vision", "-o", replayed.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
