@@ -411,61 +411,31 @@ fn read_pictures(paths: &[std::path::PathBuf], field: Option<&crate::camera::geo
 
 /// Samples per class, one group per picture, from the clicks (each
 /// click's outliers dropped, and a click unlike its class's others on its
-/// picture left out, and named) and the label picture; with each click and
-/// whether it was left out.
+/// picture left out, and named) and the label picture; with each click as
+/// given and what it took.
 #[allow(clippy::type_complexity)]
-fn samples_of(args: &ColoursArgs, hsv_images: &[opencv::core::Mat]) -> anyhow::Result<(BTreeMap<String, Vec<Vec<[u8; 3]>>>, Vec<(String, String, usize, crate::vision::colour::Sample)>, Vec<bool>)> {
+fn samples_of(args: &ColoursArgs, hsv_images: &[opencv::core::Mat]) -> anyhow::Result<(crate::vision::setup::Samples, Vec<(String, crate::vision::setup::Taken)>)> {
+    use crate::vision::setup::{add_pixels, sample_clicks, Click, SetupError};
     use opencv::core::Vec3b;
     use opencv::prelude::*;
-    // Samples per class, one group per picture; each click's outliers
-    // dropped.
-    let mut samples: BTreeMap<String, Vec<Vec<[u8; 3]>>> = BTreeMap::new();
-    let mut add = |class: &str, image: usize, px: &[[u8; 3]]| {
-        let groups = samples.entry(class.to_owned()).or_default();
-        if groups.len() <= image {
-            groups.resize(image + 1, Vec::new());
-        }
-        groups[image].extend_from_slice(px);
-    };
-    let mut taken = Vec::new();
+    let mut clicks = Vec::new();
     for text in &args.samples {
-        let (class, x, y, r, image) = parse_sample(text)?;
-        let hsv = hsv_images.get(image).ok_or_else(|| anyhow::anyhow!("--sample {text:?}: there is no picture {image} (0 to {})", hsv_images.len() - 1))?;
-        let (w, h) = (hsv.cols(), hsv.rows());
-        if x < 0 || y < 0 || x >= w || y >= h {
-            anyhow::bail!("--sample {text:?}: {x},{y} lies outside the {w}x{h} picture {}", args.images[image].display());
-        }
-        let mut disc = Vec::new();
-        for dy in -r..=r {
-            for dx in -r..=r {
-                let (px, py) = (x + dx, y + dy);
-                if px >= 0 && py >= 0 && px < w && py < h && dx * dx + dy * dy <= r * r {
-                    let v: Vec3b = *hsv.at_2d::<Vec3b>(py, px)?;
-                    disc.push([v[0], v[1], v[2]]);
-                }
-            }
-        }
-        let sample = crate::vision::colour::clean_sample(&disc);
-        taken.push((text.clone(), class, image, sample));
+        let (class, x, y, radius, image) = parse_sample(text)?;
+        clicks.push(Click { class, image, x, y, radius });
     }
-    // A click unlike the class's other clicks on its picture is dropped,
-    // and named.
-    let mut odd = vec![false; taken.len()];
-    for (i, (_, class, image, _)) in taken.iter().enumerate() {
-        let group: Vec<usize> = (0..taken.len()).filter(|&k| taken[k].1 == *class && taken[k].2 == *image).collect();
-        if group.first() != Some(&i) {
-            continue;
+    let (mut samples, taken) = sample_clicks(hsv_images, &clicks).map_err(|e| match e {
+        SetupError::NoPicture { click, image, pictures } => anyhow::anyhow!("--sample {:?}: there is no picture {image} (0 to {})", args.samples[click], pictures - 1),
+        SetupError::OffPicture { click, x, y, width, height } => {
+            anyhow::anyhow!("--sample {:?}: {x},{y} lies outside the {width}x{height} picture {}", args.samples[click], args.images[clicks[click].image].display())
         }
-        let samples: Vec<&crate::vision::colour::Sample> = group.iter().map(|&k| &taken[k].3).collect();
-        for k in crate::vision::colour::odd_samples(&samples) {
-            odd[group[k]] = true;
-        }
-    }
-    for ((text, class, image, sample), odd) in taken.iter().zip(&odd) {
-        if *odd {
-            eprintln!("warning: --sample {text}: its colour is unlike the other {class} samples on picture {image}; left out (did it hit a neighbouring patch?)");
-        } else {
-            add(class, *image, &sample.kept);
+        other => other.into(),
+    })?;
+    for ((text, click), t) in args.samples.iter().zip(&clicks).zip(&taken) {
+        if t.odd {
+            eprintln!(
+                "warning: --sample {text}: its colour is unlike the other {} samples on picture {}; left out (did it hit a neighbouring patch?)",
+                click.class, click.image
+            );
         }
     }
     if let Some(mask_path) = &args.mask {
@@ -479,52 +449,15 @@ fn samples_of(args: &ColoursArgs, hsv_images: &[opencv::core::Mat]) -> anyhow::R
                 let label = *mask.at_2d::<u8>(y, x)?;
                 if let Some((name, _)) = crate::vision::colour::KNOWN.get(usize::from(label).wrapping_sub(1)) {
                     let v = *hsv.at_2d::<Vec3b>(y, x)?;
-                    add(name, 0, &[[v[0], v[1], v[2]]]);
+                    add_pixels(&mut samples, name, 0, &[[v[0], v[1], v[2]]]);
                 }
             }
         }
     }
-    Ok((samples, taken, odd))
-}
-
-/// The field of each picture: its pixels, in HSV, inside the field mask
-/// of the given field (or the synthetic camera's framing); and the vision
-/// that masks each picture size.
-#[allow(clippy::type_complexity)]
-fn field_pixels(
-    images: &[opencv::core::Mat],
-    hsv_images: &[opencv::core::Mat],
-    field: Option<&crate::camera::geometry::FieldCalibration>,
-) -> anyhow::Result<(BTreeMap<(u32, u32), crate::vision::Vision>, Vec<Vec<[u8; 3]>>)> {
-    use opencv::prelude::*;
-    let mut masks: BTreeMap<(u32, u32), crate::vision::Vision> = BTreeMap::new();
-    let mut fields_hsv = Vec::new();
-    for (img, hsv) in images.iter().zip(hsv_images) {
-        let (w, h) = (img.cols() as u32, img.rows() as u32);
-        if let std::collections::btree_map::Entry::Vacant(e) = masks.entry((w, h)) {
-            let mut cfg = crate::vision::VisionConfig::default_for(w, h);
-            if let Some(f) = field {
-                cfg.field = f.clone();
-            }
-            e.insert(crate::vision::Vision::new(cfg)?);
-        }
-        let spans = masks[&(w, h)].field_spans();
-        let data = hsv.data_bytes()?;
-        let step = hsv.step1(0)? * hsv.elem_size1();
-        let mut px = Vec::new();
-        for (y, &(a, b)) in spans.iter().enumerate() {
-            for x in a..b {
-                let i = y * step + 3 * x as usize;
-                px.push([data[i], data[i + 1], data[i + 2]]);
-            }
-        }
-        fields_hsv.push(px);
-    }
-    Ok((masks, fields_hsv))
+    Ok((samples, args.samples.iter().cloned().zip(taken).collect()))
 }
 
 pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
-    use opencv::prelude::*;
     if !(args.warn_share.is_finite() && (0.0..=100.0).contains(&args.warn_share)) {
         anyhow::bail!("--warn-share must be a percentage from 0 to 100, got {}", args.warn_share);
     }
@@ -540,9 +473,9 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
         None => field_of(args.base.as_deref())?,
     };
     let (images, hsv_images) = read_pictures(&args.images, field.as_ref())?;
-    let (samples, taken, odd) = samples_of(&args, &hsv_images)?;
+    let (samples, taken) = samples_of(&args, &hsv_images)?;
     let mut cal = crate::vision::colour::ColourCalibration::from_samples(&samples)?;
-    let (masks, fields_hsv) = field_pixels(&images, &hsv_images, field.as_ref())?;
+    let (masks, fields_hsv) = crate::vision::setup::field_pixels(&images, &hsv_images, field.as_ref())?;
     let trimmed = cal.keep_off_floor(&samples, &fields_hsv, args.warn_share / 100.0);
     let lut = cal.lut()?;
     base.insert("our_colour".to_owned(), toml::Value::String(args.our_colour.name().to_owned()));
@@ -556,19 +489,7 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
     );
     crate::vision::calibration::VisionCalibration::parse(&args.output.display().to_string(), &text)?;
     // How much of each picture's field each class covers.
-    let mut shares: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    for (i, img) in images.iter().enumerate() {
-        let (w, h) = (img.cols() as u32, img.rows() as u32);
-        let spans = masks[&(w, h)].field_spans();
-        let inside: u64 = spans.iter().map(|(a, b)| u64::from(b - a)).sum();
-        let blobs = crate::vision::blobs::find_blobs(img.data_bytes()?, w as usize, h as usize, img.step1(0)? * img.elem_size1(), &lut, Some(spans));
-        for name in cal.classes.keys().filter(|n| n.as_str() != "field") {
-            let class = lut.index_of(name);
-            let area: u64 = blobs.iter().filter(|b| Some(b.class) == class).map(|b| u64::from(b.area)).sum();
-            let share = shares.entry(name.clone()).or_insert_with(|| vec![0.0; images.len()]);
-            share[i] = area as f64 / inside.max(1) as f64 * 100.0;
-        }
-    }
+    let shares = crate::vision::setup::class_shares(&images, &masks, &cal, &lut)?;
     super::output::write_file(&args.output, &inputs, args.force, |partial| {
         std::fs::write(partial, &text).with_context(|| format!("{}: cannot write", partial.display()))
     })?;
@@ -576,7 +497,7 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
         let painted = preview(&images[0], &lut)?;
         super::output::write_picture(path, &inputs, args.force, &painted, "the preview")?;
     }
-    for ((text, _, _, sample), _) in taken.iter().zip(&odd).filter(|(_, odd)| !**odd) {
+    for (text, sample) in taken.iter().filter(|(_, t)| !t.odd).map(|(text, t)| (text, &t.sample)) {
         let range = |k: usize| {
             let v: Vec<u8> = sample.kept.iter().map(|p| p[k]).collect();
             (v.iter().copied().min().unwrap_or(0), v.iter().copied().max().unwrap_or(0))
@@ -617,32 +538,10 @@ pub fn colours(args: ColoursArgs) -> anyhow::Result<ExitCode> {
 /// `image` darkened, with every pixel of a colour class painted in a bright
 /// colour of its own (the synthetic camera's paint where it has one).
 fn preview(image: &Mat, lut: &crate::vision::colour::Lut) -> anyhow::Result<Mat> {
-    use opencv::prelude::*;
-    let mut out = image.try_clone()?;
-    let step = out.step1(0)? * out.elem_size1();
-    let (w, h) = (out.cols() as usize, out.rows() as usize);
-    let palette = |class: u8| -> [u8; 3] {
-        let name = lut.name_of(class);
-        match crate::sim::camera::PAINTS.iter().find(|(n, _)| *n == name) {
-            Some((_, c)) => [c[0] as u8, c[1] as u8, c[2] as u8],
-            None => [255, 255, 255],
-        }
-    };
-    let data = out.data_bytes_mut()?;
-    for y in 0..h {
-        for x in 0..w {
-            let p = &mut data[y * step + 3 * x..y * step + 3 * x + 3];
-            let class = lut.class_of(p[0], p[1], p[2]);
-            if crate::vision::colour::Lut::forms_blobs(class) {
-                p.copy_from_slice(&palette(class));
-            } else {
-                for c in p.iter_mut() {
-                    *c /= 3;
-                }
-            }
-        }
-    }
-    Ok(out)
+    Ok(crate::vision::setup::painted(image, lut, |name| match crate::sim::camera::PAINTS.iter().find(|(n, _)| *n == name) {
+        Some((_, c)) => [c[0] as u8, c[1] as u8, c[2] as u8],
+        None => [255, 255, 255],
+    })?)
 }
 
 /// The field's corners found from the walls of each picture (the median

@@ -16,6 +16,7 @@ pub mod calibration;
 pub mod colour;
 pub mod debug;
 pub mod identify;
+pub mod setup;
 pub mod template;
 pub mod truth;
 pub mod walls;
