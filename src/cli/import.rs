@@ -102,10 +102,7 @@ pub fn video(args: ImportVideoArgs) -> anyhow::Result<ExitCode> {
         size = Some((w, h));
         let ctx = Ctx::new(frames, frames * period_ns);
         let t = ctx.log_time_ns;
-        let image_msg = match &mut encoder {
-            Some(encoder) => Msg::CompressedVideo(crate::msg::h264_frame(t, encoder.encode(&image)?.data)),
-            None => Msg::CompressedImage(crate::msg::jpeg_image(t, SyntheticCamera::encode_jpeg(&image, 92)?)),
-        };
+        let image_msg = SyntheticCamera::encoded_frame(&image, t, encoder.as_mut(), 92)?;
         let frame = CameraFrame { header: ctx.header(), width_px: w, height_px: h, source: args.source.clone(), dropped_frames: 0, capture_latency_ns: 0 };
         writer.write(t, &image_msg)?;
         writer.write(t, &Msg::CameraFrame(frame))?;

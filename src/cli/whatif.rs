@@ -346,18 +346,12 @@ struct ForkFrames<'a> {
 
 impl crate::runtime::Sink for ForkFrames<'_> {
     fn emit(&mut self, prefix: &str, log_time_ns: u64, msg: &crate::msg::Msg) -> Result<(), crate::runtime::SinkError> {
-        use crate::msg::Msg;
-        let Msg::RawImage(raw) = msg else {
+        let crate::msg::Msg::RawImage(raw) = msg else {
             return self.inner.emit(prefix, log_time_ns, msg);
         };
-        let img = crate::camera::image::raw_to_mat(raw).map_err(crate::runtime::SinkError::new)?;
-        let frame = match self.h264.as_mut() {
-            Some(encoder) => Msg::CompressedVideo(crate::msg::h264_frame(log_time_ns, encoder.encode(&img).map_err(crate::runtime::SinkError::new)?.data)),
-            None => Msg::CompressedImage(crate::msg::jpeg_image(
-                log_time_ns,
-                crate::camera::jpeg::encode(&img, self.quality).map_err(crate::runtime::SinkError::new)?,
-            )),
-        };
+        let frame = crate::camera::image::raw_to_mat(raw)
+            .and_then(|img| crate::sim::camera::SyntheticCamera::encoded_frame(&img, log_time_ns, self.h264.as_mut(), self.quality))
+            .map_err(crate::runtime::SinkError::new)?;
         self.inner.emit(prefix, log_time_ns, &frame)
     }
 }

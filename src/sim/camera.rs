@@ -780,10 +780,8 @@ impl SyntheticCamera {
                 let img = camera.capture(truth, ctx.frame)?;
                 let image = if camera.cfg.raw_frames {
                     Msg::RawImage(crate::camera::image::mat_to_raw(&img, ctx.log_time_ns)?)
-                } else if let Some(encoder) = &mut camera.h264 {
-                    Msg::CompressedVideo(crate::msg::h264_frame(ctx.log_time_ns, encoder.encode(&img)?.data))
                 } else {
-                    Msg::CompressedImage(crate::msg::jpeg_image(ctx.log_time_ns, Self::encode_jpeg(&img, jpeg_quality)?))
+                    Self::encoded_frame(&img, ctx.log_time_ns, camera.h264.as_mut(), jpeg_quality)?
                 };
                 (Some(image), camera.cfg.width_px, camera.cfg.height_px, camera.latency_ns(), "sim camera")
             }
@@ -803,6 +801,17 @@ impl SyntheticCamera {
     /// Encode a frame as JPEG for `/camera/image`.
     pub fn encode_jpeg(img: &Mat, quality: i32) -> Result<Vec<u8>, CameraError> {
         crate::camera::jpeg::encode(img, quality)
+    }
+
+    /// A frame as a log holds it at `log_time_ns`: the stream's next access
+    /// unit on `/camera/video` when there is an H.264 encoder, else a JPEG
+    /// at `jpeg_quality` on `/camera/image`. Every writer of camera frames
+    /// (the simulated camera, `import`, a fork's log) encodes here.
+    pub fn encoded_frame(img: &Mat, log_time_ns: u64, h264: Option<&mut crate::camera::h264::H264Encoder>, jpeg_quality: i32) -> Result<Msg, CameraError> {
+        Ok(match h264 {
+            Some(encoder) => Msg::CompressedVideo(crate::msg::h264_frame(log_time_ns, encoder.encode(img)?.data)),
+            None => Msg::CompressedImage(crate::msg::jpeg_image(log_time_ns, Self::encode_jpeg(img, jpeg_quality)?)),
+        })
     }
 }
 

@@ -109,14 +109,14 @@ pub struct VisionTally {
     rejected: RejectedBlobs,
     without_picture: u64,
     /// The field whose walls a truth ball must be inside to be compared.
-    field: Option<crate::field::FieldGeometry>,
+    field: crate::field::FieldGeometry,
 }
 
 impl VisionTally {
     /// A tally on `field`: the truth's ball beyond its walls and goals (the
     /// simulator has let it through a wall) is counted apart.
     pub fn on(field: &crate::field::FieldGeometry) -> VisionTally {
-        VisionTally { field: Some(*field), ..VisionTally::default() }
+        VisionTally { field: *field, ..VisionTally::default() }
     }
 
     /// Call with every message's log time first, so a pending snapshot is
@@ -201,7 +201,7 @@ impl VisionTally {
             }
         }
         if let Some(b) = truth.ball.as_ref().and_then(|b| b.position) {
-            if self.field.is_some_and(|f| !f.inside_walls((b.x_mm, b.y_mm))) {
+            if !self.field.inside_walls((b.x_mm, b.y_mm)) {
                 self.accuracy.ball_off_field_frames += 1;
                 return;
             }
